@@ -1,0 +1,52 @@
+"""The `h4d` entry point.
+
+Each command group lives in its own module under `h4d.cli` and exposes
+`register(subparsers)`, which adds its parser and sets `func` to a handler taking the
+parsed `argparse.Namespace`. Handlers import heavy modules lazily so `--help` is fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# Module names under h4d.cli, in the order they appear in `h4d --help`.
+COMMAND_MODULES = ["run", "body", "data", "lmm", "train"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="h4d",
+        description="H4D: compositional 4D humans (shape, motion, clothing) on an open SMPL-format body.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(f"h4d.cli.{name}")
+        except ModuleNotFoundError as exc:  # a command group not built yet in this checkout
+            if exc.name == f"h4d.cli.{name}":
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    from h4d.errors import H4DError
+
+    try:
+        result = args.func(args)
+    except H4DError as exc:
+        print(f"h4d: error: {exc}", file=sys.stderr)
+        return 2
+    return int(result or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
