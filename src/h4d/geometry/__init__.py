@@ -1,0 +1,1 @@
+"""Geometry on meshes and point clouds: graph operators, mesh hierarchies, sampling, distances."""

@@ -1,0 +1,81 @@
+"""H4D's compositional encoder: point-cloud sequences (B, T, N, 3) -> (c_s, c_p, c_m, c_a).
+
+Shape and initial pose come from frame 0 through ResNet-PointNets; motion and auxiliary
+codes from a shared per-frame shallow PointNet followed by one GRU each, read at the last
+step. No correspondences between frames are needed, and N may be any number of points.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from h4d.errors import InputError
+from h4d.model.config import H4DConfig
+from h4d.model.gru_head import GRUHead
+from h4d.model.pointnet import ResnetPointNet, ShallowPointNet
+
+
+def check_points(points: torch.Tensor, num_frames: int) -> None:
+    if not isinstance(points, torch.Tensor) or points.ndim != 4 or points.shape[-1] != 3:
+        shape = tuple(points.shape) if isinstance(points, torch.Tensor) else type(points).__name__
+        raise InputError(f"points must be (B, T, N, 3), got {shape}")
+    if points.shape[0] == 0 or points.shape[2] == 0:
+        raise InputError(f"points must have at least one sequence and one point per frame, got {tuple(points.shape)}")
+    if points.shape[1] != num_frames:
+        raise InputError(f"points must have {num_frames} frames, got {points.shape[1]}")
+    if not torch.isfinite(points).all():
+        raise InputError("points contain NaN or infinite values")
+
+
+class GRUTemporalEncoder(nn.Module):
+    """Per-frame PointNet features, then one GRU per code (motion, auxiliary)."""
+
+    def __init__(self, config: H4DConfig, motion_dim: int):
+        super().__init__()
+        enc = config.encoder
+        self.frame_pointnet = ShallowPointNet(enc.frame_feature, hidden=enc.frame_hidden, num_layers=enc.frame_layers)
+        self.motion_gru = GRUHead(enc.frame_feature, motion_dim, enc.gru_hidden, enc.gru_layers, relu=True)
+        self.aux_gru = GRUHead(enc.frame_feature, config.aux_dim, enc.gru_hidden, enc.gru_layers, relu=True)
+
+    def forward(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        batch, frames, num_points, _ = points.shape
+        frame_features = self.frame_pointnet(points.reshape(batch * frames, num_points, 3))
+        frame_features = frame_features.reshape(batch, frames, -1)  # (B, T, F)
+        # The code is read at the last step, after the GRU has seen the whole window.
+        return self.motion_gru(frame_features)[:, -1], self.aux_gru(frame_features)[:, -1]
+
+
+class PointNetTemporalEncoder(nn.Module):
+    """Ablation "-GRU Enc.": OFlow / 4D-CR's temporal PointNet, which reads point i of every
+    frame as one (3T)-d point, i.e. it assumes correspondences the inputs do not have."""
+
+    def __init__(self, config: H4DConfig, motion_dim: int):
+        super().__init__()
+        enc = config.encoder
+        in_dim = 3 * config.num_frames
+        self.motion_net = ResnetPointNet(motion_dim, in_dim, enc.spatial_hidden, enc.spatial_blocks)
+        self.aux_net = ResnetPointNet(config.aux_dim, in_dim, enc.spatial_hidden, enc.spatial_blocks)
+
+    def forward(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        batch, frames, num_points, _ = points.shape
+        stacked = points.permute(0, 2, 1, 3).reshape(batch, num_points, frames * 3)
+        return self.motion_net(stacked), self.aux_net(stacked)
+
+
+class CompositionalEncoder(nn.Module):
+    def __init__(self, config: H4DConfig, motion_dim: int):
+        super().__init__()
+        enc = config.encoder
+        self.num_frames = config.num_frames
+        self.shape_encoder = ResnetPointNet(config.shape_dim, 3, enc.spatial_hidden, enc.spatial_blocks)
+        self.pose_encoder = ResnetPointNet(config.pose_dim, 3, enc.spatial_hidden, enc.spatial_blocks)
+        temporal = GRUTemporalEncoder if config.temporal_encoder == "gru" else PointNetTemporalEncoder
+        self.temporal = temporal(config, motion_dim)
+
+    def forward(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """points (B, T, N, 3) -> c_s (B, 10), c_p (B, 72), c_m (B, K), c_a (B, 128)."""
+        check_points(points, self.num_frames)
+        first = points[:, 0]  # shape and initial pose need only frame 0
+        c_m, c_a = self.temporal(points)
+        return self.shape_encoder(first), self.pose_encoder(first), c_m, c_a

@@ -1,0 +1,172 @@
+"""H4D: compositional encoder + (LMM, Motion-Comp, Shape-Comp, body model) decoder.
+
+    model = H4D(config, body, lmm)
+    codes = model.encode(points)              # points (B, T, N, 3), translation removed
+    out = model.decode(codes, stage=2)        # poses, offsets, naked / clothed vertices, ...
+
+`decode` never touches the encoder, so applications may optimise `Codes` directly
+(auto-decoding) after `drop_encoder()`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from h4d.errors import InputError
+from h4d.geometry.mesh_hierarchy import MeshHierarchy, build_mesh_hierarchy
+from h4d.model.config import H4DConfig
+from h4d.model.encoders import CompositionalEncoder
+from h4d.model.lmm import LinearMotionModel
+from h4d.model.motion_comp import MotionComp
+from h4d.model.shape_comp import ShapeComp
+
+
+@dataclass
+class Codes:
+    c_s: torch.Tensor  # (B, 10) shape (SMPL betas)
+    c_p: torch.Tensor  # (B, 72) pose of frame 0
+    c_m: torch.Tensor  # (B, K) motion code (LMM coefficients)
+    c_a: torch.Tensor  # (B, 128) auxiliary code
+
+    def detach(self) -> "Codes":
+        return Codes(*(getattr(self, f.name).detach() for f in fields(self)))
+
+    def to(self, *args, **kwargs) -> "Codes":
+        return Codes(*(getattr(self, f.name).to(*args, **kwargs) for f in fields(self)))
+
+    def tensors(self) -> list[torch.Tensor]:
+        return [getattr(self, f.name) for f in fields(self)]
+
+
+@dataclass
+class Decoded:
+    poses_lmm: torch.Tensor  # (B, T, 72) linear-motion-model poses
+    poses: torch.Tensor  # (B, T, 72) final poses (LMM + Motion-Comp residual in stage 2)
+    offsets: torch.Tensor | None  # (B, T, V, 3) canonical clothing offsets (stage 2)
+    vertices_naked: torch.Tensor  # (B, T, V, 3) body with the final poses, no clothing
+    vertices_clothed: torch.Tensor | None  # (B, T, V, 3) offsets added before skinning
+    vertices_lmm: torch.Tensor | None  # (B, T, V, 3) body with the LMM poses (stage 1: = naked)
+    joints: torch.Tensor  # (B, T, 24, 3)
+    keypoints: torch.Tensor  # (B, T, 45, 3)
+
+
+class H4D(nn.Module):
+    def __init__(
+        self,
+        config: H4DConfig,
+        body: nn.Module,
+        lmm: LinearMotionModel | None,
+        hierarchy: MeshHierarchy | None = None,
+        hierarchy_cache: str | Path | None = None,
+    ):
+        super().__init__()
+        self.config = config
+        if config.use_lmm:
+            if lmm is None:
+                raise InputError("H4D with use_lmm=True needs a LinearMotionModel")
+            if lmm.window_length != config.num_frames:
+                raise InputError(f"LMM window of {lmm.window_length} frames, config wants {config.num_frames}")
+            if lmm.body_fingerprint != body.fingerprint:
+                raise InputError(f"LMM fitted for body {lmm.body_fingerprint}, body model is {body.fingerprint}")
+        self.lmm = lmm if config.use_lmm else None
+        self.motion_dim = lmm.code_dim if config.use_lmm else config.motion_dim_without_lmm
+        self.body = body
+        self.encoder: CompositionalEncoder | None = CompositionalEncoder(config, self.motion_dim)
+        mc = config.motion_comp
+        self.motion_comp = (
+            MotionComp(self.motion_dim, config.aux_dim, config.pose_dim, mc.gru_hidden, mc.gru_layers)
+            if config.use_motion_comp else None
+        )
+        self.shape_comp = None
+        if config.use_shape_comp:
+            if hierarchy is None:
+                hierarchy = build_mesh_hierarchy(
+                    body.v_template.detach().cpu().double().numpy(), body.faces.cpu().numpy(),
+                    config.shape_comp.num_levels, hierarchy_cache,
+                )
+            if hierarchy.level_sizes[0] != body.num_vertices:
+                raise InputError(f"mesh hierarchy has {hierarchy.level_sizes[0]} vertices, body has {body.num_vertices}")
+            self.shape_comp = ShapeComp(hierarchy, config.shape_comp, config.aux_dim, config.shape_comp_gru)
+
+    # ------------------------------------------------------------------ encoder
+    def encode(self, points: torch.Tensor) -> Codes:
+        """points (B, T, N, 3), global translation removed -> Codes."""
+        if self.encoder is None:
+            raise InputError("this H4D model has no encoder (dropped for auto-decoding)")
+        return Codes(*self.encoder(points))
+
+    def drop_encoder(self) -> None:
+        self.encoder = None
+
+    # ------------------------------------------------------------------ decoder
+    def decode(self, codes: Codes, stage: int = 2, with_clothed: bool = True, with_lmm_body: bool = False) -> Decoded:
+        """Codes -> Decoded. Stage 1 is the LMM body only; stage 2 adds Motion-Comp and Shape-Comp.
+        `with_lmm_body` also skins the LMM poses in stage 2 (for the loss's lambda_r1 term)."""
+        if stage not in (1, 2):
+            raise InputError(f"stage must be 1 or 2, got {stage}")
+        self._check_codes(codes)
+        batch, frames = codes.c_p.shape[0], self.config.num_frames
+        if self.lmm is not None:
+            poses_lmm = self.lmm.decode(codes.c_p, codes.c_m)
+        else:  # "-LMM": no linear motion, every frame starts from the initial pose
+            poses_lmm = codes.c_p[:, None].expand(-1, frames, -1)
+        poses, offsets = poses_lmm, None
+        if stage == 2:
+            if self.motion_comp is not None:
+                poses = poses_lmm + self.motion_comp(codes.c_m, codes.c_a, poses_lmm)
+            if self.shape_comp is not None:
+                offsets = self.shape_comp(codes.c_a, poses)
+        naked = self._skin(codes.c_s, poses, None)
+        clothed = self._skin(codes.c_s, poses, offsets).vertices if offsets is not None and with_clothed else None
+        if stage == 1:
+            vertices_lmm = naked.vertices
+        else:
+            vertices_lmm = self._skin(codes.c_s, poses_lmm, None).vertices if with_lmm_body else None
+        return Decoded(
+            poses_lmm=poses_lmm, poses=poses, offsets=offsets,
+            vertices_naked=naked.vertices, vertices_clothed=clothed, vertices_lmm=vertices_lmm,
+            joints=naked.joints, keypoints=naked.keypoints,
+        )
+
+    def forward(self, points: torch.Tensor, stage: int = 2) -> tuple[Codes, Decoded]:
+        codes = self.encode(points)
+        return codes, self.decode(codes, stage)
+
+    # ------------------------------------------------------------------ helpers
+    def _skin(self, betas: torch.Tensor, poses: torch.Tensor, offsets: torch.Tensor | None):
+        """Run the body on every frame; returns tensors shaped (B, T, ...)."""
+        batch, frames = poses.shape[:2]
+        flat_betas = betas[:, None].expand(-1, frames, -1).reshape(batch * frames, -1)
+        flat_offsets = None if offsets is None else offsets.reshape(batch * frames, *offsets.shape[2:])
+        out = self.body(betas=flat_betas, pose=poses.reshape(batch * frames, -1), offsets=flat_offsets)
+        return _Skinned(
+            vertices=out.vertices.reshape(batch, frames, *out.vertices.shape[1:]),
+            joints=out.joints[:, :24].reshape(batch, frames, 24, 3),
+            keypoints=out.keypoints.reshape(batch, frames, *out.keypoints.shape[1:]),
+        )
+
+    def _check_codes(self, codes: Codes) -> None:
+        batch = codes.c_p.shape[0] if codes.c_p.ndim == 2 else -1
+        expected = {
+            "c_s": (batch, self.config.shape_dim),
+            "c_p": (batch, self.config.pose_dim),
+            "c_m": (batch, self.motion_dim),
+            "c_a": (batch, self.config.aux_dim),
+        }
+        for name, shape in expected.items():
+            value = getattr(codes, name)
+            if tuple(value.shape) != shape:
+                raise InputError(f"{name} must be {shape}, got {tuple(value.shape)}")
+            if not torch.isfinite(value).all():
+                raise InputError(f"{name} contains NaN or infinite values")
+
+
+@dataclass
+class _Skinned:
+    vertices: torch.Tensor
+    joints: torch.Tensor
+    keypoints: torch.Tensor

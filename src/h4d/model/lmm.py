@@ -1,0 +1,257 @@
+"""The Linear Motion Model: two plain PCAs of per-frame pose changes over a window.
+
+For a window of poses (T, 72), the deltas `pose_t - pose_0` (t = 1..T-1) are split into
+the global orientation (3 per frame, 3(T-1) dims) and the body joints (69 per frame,
+69(T-1) dims); each part gets its own PCA (no whitening). A motion code c_m is the
+concatenation of the two coefficient vectors, and
+
+    pose_0 = c_p,   pose_t = c_p + (c_m_rot PC_rot + mean_rot)_t  (+)  (c_m_body PC_body + mean_body)_t
+
+in axis-angle space (REFERENCE.md, paper Sec. 3.2).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm import tqdm
+
+from h4d.errors import InputError
+from h4d.io import save_npz_atomic
+
+POSE_DIM = 72
+ROT_DIM = 3  # global orientation per frame
+BODY_DIM = POSE_DIM - ROT_DIM
+LMM_FORMAT = 1
+_CHUNK = 4096  # windows per covariance update: bounds memory for millions of windows
+
+
+@dataclass
+class PCA:
+    """Mean, components (K, D) as rows and the full spectrum of explained-variance ratios."""
+
+    mean: np.ndarray  # (D,)
+    components: np.ndarray  # (K, D), orthonormal rows
+    explained_variance: np.ndarray  # (D,) eigenvalues, descending
+    explained_variance_ratio: np.ndarray  # (D,)
+
+
+def fit_pca(data_chunks, dim: int, num_samples: int, threshold: float, desc: str) -> PCA:
+    """PCA of `num_samples` rows of width `dim` streamed as chunks, keeping the fewest
+    components whose cumulative explained-variance ratio reaches `threshold`.
+
+    The covariance is accumulated in float64 and decomposed by SVD (for a symmetric PSD
+    matrix its singular values are its eigenvalues), so memory is O(dim^2) whatever the
+    number of windows.
+    """
+    if not 0.0 < threshold <= 1.0:
+        raise InputError(f"explained-variance threshold must be in (0, 1], got {threshold}")
+    total = np.zeros(dim)
+    scatter = np.zeros((dim, dim))
+    for chunk in tqdm(data_chunks(), desc=desc, unit="chunk", leave=False):
+        total += chunk.sum(axis=0)
+        scatter += chunk.T @ chunk
+    mean = total / num_samples
+    covariance = (scatter - num_samples * np.outer(mean, mean)) / max(num_samples - 1, 1)
+    covariance = 0.5 * (covariance + covariance.T)
+    u, s, _ = np.linalg.svd(covariance, hermitian=True)
+    variance_sum = s.sum()
+    ratio = s / variance_sum if variance_sum > 0 else np.zeros_like(s)
+    cumulative = np.cumsum(ratio)
+    # Smallest m with Q(m) >= threshold (tolerating round-off at threshold = 1).
+    num_components = int(np.searchsorted(cumulative, threshold - 1e-12) + 1) if variance_sum > 0 else 1
+    num_components = min(num_components, dim)
+    return PCA(mean=mean, components=u[:, :num_components].T.copy(), explained_variance=s, explained_variance_ratio=ratio)
+
+
+class LinearMotionModel(nn.Module):
+    """Fixed (non-trainable) linear motion basis; decode/project are differentiable."""
+
+    def __init__(
+        self,
+        rot: PCA,
+        body: PCA,
+        window_length: int,
+        fps: float,
+        body_fingerprint: str,
+        threshold_rot: float,
+        threshold_body: float,
+        num_windows: int,
+    ):
+        super().__init__()
+        steps = window_length - 1
+        if rot.components.shape[1] != ROT_DIM * steps or body.components.shape[1] != BODY_DIM * steps:
+            raise InputError(
+                f"PCA widths {rot.components.shape[1]}/{body.components.shape[1]} do not match a "
+                f"{window_length}-frame window ({ROT_DIM * steps}/{BODY_DIM * steps})"
+            )
+        self.window_length = int(window_length)
+        self.fps = float(fps)
+        self.body_fingerprint = str(body_fingerprint)
+        self.threshold_rot = float(threshold_rot)
+        self.threshold_body = float(threshold_body)
+        self.num_windows = int(num_windows)
+        self.explained_variance_rot = np.asarray(rot.explained_variance, np.float64)
+        self.explained_variance_body = np.asarray(body.explained_variance, np.float64)
+        self.explained_variance_ratio_rot = np.asarray(rot.explained_variance_ratio, np.float64)
+        self.explained_variance_ratio_body = np.asarray(body.explained_variance_ratio, np.float64)
+        as_t = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)  # noqa: E731
+        self.register_buffer("mean_rot", as_t(rot.mean))  # (3(T-1),)
+        self.register_buffer("components_rot", as_t(rot.components))  # (K_rot, 3(T-1))
+        self.register_buffer("mean_body", as_t(body.mean))  # (69(T-1),)
+        self.register_buffer("components_body", as_t(body.components))  # (K_body, 69(T-1))
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def num_rot(self) -> int:
+        return int(self.components_rot.shape[0])
+
+    @property
+    def num_body(self) -> int:
+        return int(self.components_body.shape[0])
+
+    @property
+    def code_dim(self) -> int:
+        return self.num_rot + self.num_body
+
+    # ------------------------------------------------------------------ fitting
+    @classmethod
+    def fit(
+        cls,
+        windows: np.ndarray,
+        fps: float,
+        body_fingerprint: str,
+        threshold_rot: float = 0.9,
+        threshold_body: float = 0.9,
+    ) -> "LinearMotionModel":
+        """windows: (W, T, 72) axis-angle training pose windows (W >= 2)."""
+        windows = np.asarray(windows)
+        if windows.ndim != 3 or windows.shape[2] != POSE_DIM or windows.shape[1] < 2:
+            raise InputError(f"pose windows must be (W, T >= 2, 72), got {windows.shape}")
+        if windows.shape[0] < 2:
+            raise InputError(f"the motion PCA needs at least 2 windows, got {windows.shape[0]}")
+        if not np.isfinite(windows).all():
+            raise InputError("pose windows contain NaN or infinite values")
+        num_windows, length = windows.shape[:2]
+        steps = length - 1
+
+        def chunks(part: slice):
+            def generate():
+                for start in range(0, num_windows, _CHUNK):
+                    w = windows[start : start + _CHUNK].astype(np.float64)
+                    deltas = w[:, 1:] - w[:, :1]  # (w, T-1, 72)
+                    yield deltas[..., part].reshape(w.shape[0], -1)
+
+            return generate
+
+        rot = fit_pca(chunks(slice(0, ROT_DIM)), ROT_DIM * steps, num_windows, threshold_rot, "LMM PCA (orientation)")
+        body = fit_pca(chunks(slice(ROT_DIM, POSE_DIM)), BODY_DIM * steps, num_windows, threshold_body, "LMM PCA (body)")
+        return cls(rot, body, length, fps, body_fingerprint, threshold_rot, threshold_body, num_windows)
+
+    # ------------------------------------------------------------------ decode / project
+    def decode(self, c_p: torch.Tensor, c_m: torch.Tensor) -> torch.Tensor:
+        """c_p (B, 72) initial pose, c_m (B, K) motion code -> poses (B, T, 72)."""
+        if c_p.ndim != 2 or c_p.shape[1] != POSE_DIM:
+            raise InputError(f"c_p must be (B, 72), got {tuple(c_p.shape)}")
+        if c_m.ndim != 2 or c_m.shape != (c_p.shape[0], self.code_dim):
+            raise InputError(f"c_m must be ({c_p.shape[0]}, {self.code_dim}), got {tuple(c_m.shape)}")
+        batch, steps = c_p.shape[0], self.window_length - 1
+        rot = c_m[:, : self.num_rot] @ self.components_rot + self.mean_rot  # (B, 3(T-1))
+        body = c_m[:, self.num_rot :] @ self.components_body + self.mean_body  # (B, 69(T-1))
+        deltas = torch.cat([rot.reshape(batch, steps, ROT_DIM), body.reshape(batch, steps, BODY_DIM)], dim=-1)
+        return torch.cat([c_p[:, None], c_p[:, None] + deltas], dim=1)
+
+    def project(self, poses: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """poses (B, T, 72) -> (c_p (B, 72), c_m (B, K)), the least-squares codes."""
+        if poses.ndim != 3 or poses.shape[1:] != (self.window_length, POSE_DIM):
+            raise InputError(f"poses must be (B, {self.window_length}, 72), got {tuple(poses.shape)}")
+        batch = poses.shape[0]
+        deltas = poses[:, 1:] - poses[:, :1]
+        rot = deltas[..., :ROT_DIM].reshape(batch, -1) - self.mean_rot
+        body = deltas[..., ROT_DIM:].reshape(batch, -1) - self.mean_body
+        c_m = torch.cat([rot @ self.components_rot.T, body @ self.components_body.T], dim=1)
+        return poses[:, 0], c_m
+
+    # ------------------------------------------------------------------ files
+    def metadata(self) -> dict:
+        return {
+            "format": LMM_FORMAT,
+            "window_length": self.window_length,
+            "fps": self.fps,
+            "body_fingerprint": self.body_fingerprint,
+            "threshold_rot": self.threshold_rot,
+            "threshold_body": self.threshold_body,
+            "num_windows": self.num_windows,
+            "num_rot": self.num_rot,
+            "num_body": self.num_body,
+        }
+
+    def save(self, path: str | Path) -> None:
+        save_npz_atomic(
+            path,
+            metadata=np.array(json.dumps(self.metadata())),
+            mean_rot=self.mean_rot.double().cpu().numpy(),
+            components_rot=self.components_rot.double().cpu().numpy(),
+            explained_variance_rot=self.explained_variance_rot,
+            explained_variance_ratio_rot=self.explained_variance_ratio_rot,
+            mean_body=self.mean_body.double().cpu().numpy(),
+            components_body=self.components_body.double().cpu().numpy(),
+            explained_variance_body=self.explained_variance_body,
+            explained_variance_ratio_body=self.explained_variance_ratio_body,
+        )
+
+    @classmethod
+    def load(cls, path: str | Path, body_fingerprint: str | None = None) -> "LinearMotionModel":
+        """Load a saved model; with `body_fingerprint`, refuse one fitted for another body."""
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                arrays = {k: data[k] for k in data.files}
+        except FileNotFoundError:
+            raise InputError("linear motion model file not found", path) from None
+        except Exception as exc:  # truncated or corrupt zip / npy
+            raise InputError(f"cannot read linear motion model ({exc})", path) from None
+        try:
+            meta = json.loads(str(arrays["metadata"]))
+            if meta.get("format") != LMM_FORMAT:
+                raise InputError(f"unsupported linear motion model format {meta.get('format')}", path)
+            parts = {}
+            for name in ("rot", "body"):
+                parts[name] = PCA(
+                    mean=arrays[f"mean_{name}"],
+                    components=arrays[f"components_{name}"],
+                    explained_variance=arrays[f"explained_variance_{name}"],
+                    explained_variance_ratio=arrays[f"explained_variance_ratio_{name}"],
+                )
+                _check_pca(parts[name], path, name)
+            model = cls(
+                parts["rot"], parts["body"], int(meta["window_length"]), float(meta["fps"]),
+                str(meta["body_fingerprint"]), float(meta["threshold_rot"]), float(meta["threshold_body"]),
+                int(meta["num_windows"]),
+            )
+        except KeyError as exc:
+            raise InputError(f"linear motion model is missing key {exc}", path) from None
+        except (json.JSONDecodeError, TypeError, ValueError) as exc:
+            if isinstance(exc, InputError):
+                raise
+            raise InputError(f"malformed linear motion model metadata ({exc})", path) from None
+        if body_fingerprint is not None and model.body_fingerprint != body_fingerprint:
+            raise InputError(
+                f"fitted for body {model.body_fingerprint}, but the body model is {body_fingerprint}", path
+            )
+        return model
+
+
+def _check_pca(pca: PCA, path: Path, name: str) -> None:
+    if pca.components.ndim != 2 or pca.mean.shape != (pca.components.shape[1],):
+        raise InputError(f"{name} PCA: components {pca.components.shape} and mean {pca.mean.shape} disagree", path)
+    if pca.explained_variance.shape != (pca.components.shape[1],) or pca.explained_variance_ratio.shape != pca.explained_variance.shape:
+        raise InputError(f"{name} PCA: explained-variance arrays have the wrong length", path)
+    for key, a in (("mean", pca.mean), ("components", pca.components), ("explained variance", pca.explained_variance)):
+        if not np.isfinite(a).all():
+            raise InputError(f"{name} PCA: {key} contains NaN or infinite values", path)

@@ -1,0 +1,100 @@
+"""CAPE-style graph decoder: a latent (+ pose embedding) -> per-vertex canonical offsets.
+
+fc to the coarsest level, then residual blocks that each up-sample to their level (the
+hierarchy's levels are used coarse to fine, each by consecutive blocks), GroupNorm,
+Chebyshev convolutions with 1, 2, 1 terms and a shortcut, with the pose embedding
+concatenated to every vertex before every block; a final Chebyshev conv to 3 channels
+plus a learned per-vertex bias.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+from h4d.geometry.graph import ChebConv, sparse_matmul_batched
+from h4d.geometry.mesh_hierarchy import MeshHierarchy
+from h4d.model.config import ShapeCompConfig
+
+
+def block_levels(num_blocks: int, num_levels: int) -> list[int]:
+    """Mesh level of each block's output, coarse to fine, ending at level 0.
+    8 blocks on 4 levels -> [3, 3, 2, 2, 1, 1, 0, 0]."""
+    return [num_levels - 1 - (b * num_levels) // num_blocks for b in range(num_blocks)]
+
+
+def _norm(channels: int, groups: int) -> nn.GroupNorm:
+    return nn.GroupNorm(math.gcd(groups, channels), channels)
+
+
+class GraphResBlock(nn.Module):
+    """GN -> ReLU -> Cheb(K1, out/2) -> GN -> ReLU -> Cheb(K2, out/2) -> GN -> ReLU ->
+    Cheb(K3, out), plus a 1-term Chebyshev (per-vertex linear) shortcut."""
+
+    def __init__(self, in_channels: int, out_channels: int, orders: tuple[int, int, int], groups: int):
+        super().__init__()
+        mid = max(out_channels // 2, 1)
+        self.norms = nn.ModuleList([_norm(in_channels, groups), _norm(mid, groups), _norm(mid, groups)])
+        self.convs = nn.ModuleList(
+            [ChebConv(in_channels, mid, orders[0]), ChebConv(mid, mid, orders[1]), ChebConv(mid, out_channels, orders[2])]
+        )
+        self.shortcut = None if in_channels == out_channels else ChebConv(in_channels, out_channels, 1)
+        self.act = nn.ReLU()
+
+    def forward(self, features: torch.Tensor, laplacian: torch.Tensor) -> torch.Tensor:
+        """features (B, V, in) -> (B, V, out)."""
+        x = features
+        for norm, conv in zip(self.norms, self.convs):
+            # GroupNorm wants channels on dim 1.
+            x = conv(self.act(norm(x.transpose(1, 2)).transpose(1, 2)), laplacian)
+        return x + (features if self.shortcut is None else self.shortcut(features))
+
+
+class OffsetDecoder(nn.Module):
+    def __init__(self, hierarchy: MeshHierarchy, config: ShapeCompConfig, num_pose_features: int):
+        super().__init__()
+        if hierarchy.num_levels != config.num_levels:
+            raise ValueError(f"hierarchy has {hierarchy.num_levels} levels, config wants {config.num_levels}")
+        self.config = config
+        self.level_sizes = hierarchy.level_sizes
+        self.levels = block_levels(len(config.block_widths), config.num_levels)
+        for i, lap in enumerate(hierarchy.torch_laplacians()):
+            self.register_buffer(f"laplacian_{i}", lap, persistent=False)
+        for i, up in enumerate(hierarchy.torch_upsamplers()):
+            self.register_buffer(f"upsample_{i}", up, persistent=False)
+        emb = config.pose_embed_dim
+        self.pose_embed = nn.Sequential(
+            nn.Linear(num_pose_features, config.pose_embed_hidden), nn.LeakyReLU(0.2),
+            nn.Linear(config.pose_embed_hidden, emb), nn.LeakyReLU(0.2),
+        )
+        coarsest = config.num_levels - 1
+        self.fc = nn.Linear(config.latent_dim + emb, self.level_sizes[coarsest] * config.coarse_channels)
+        widths = (config.coarse_channels,) + tuple(config.block_widths)
+        self.blocks = nn.ModuleList(
+            [GraphResBlock(widths[b] + emb, widths[b + 1], config.cheb_orders, config.norm_groups) for b in range(len(config.block_widths))]
+        )
+        self.out_conv = ChebConv(widths[-1], 3, config.output_order)
+        self.vertex_bias = nn.Parameter(torch.zeros(self.level_sizes[0], 3))
+
+    def laplacian(self, level: int) -> torch.Tensor:
+        return getattr(self, f"laplacian_{level}")
+
+    def upsample(self, features: torch.Tensor, from_level: int, to_level: int) -> torch.Tensor:
+        for level in range(from_level - 1, to_level - 1, -1):  # e.g. 3 -> 2 uses upsample_2
+            features = sparse_matmul_batched(getattr(self, f"upsample_{level}"), features)
+        return features
+
+    def forward(self, latent: torch.Tensor, pose_features: torch.Tensor) -> torch.Tensor:
+        """latent (B, latent_dim), pose_features (B, P) -> offsets (B, V, 3) on level 0."""
+        batch = latent.shape[0]
+        pose = self.pose_embed(pose_features)  # (B, 32)
+        level = self.config.num_levels - 1
+        x = self.fc(torch.cat([latent, pose], dim=-1)).reshape(batch, self.level_sizes[level], -1)
+        for block, block_level in zip(self.blocks, self.levels):
+            x = self.upsample(x, level, block_level)
+            level = block_level
+            x = torch.cat([x, pose[:, None].expand(-1, x.shape[1], -1)], dim=-1)
+            x = block(x, self.laplacian(level))
+        return self.out_conv(x, self.laplacian(0)) + self.vertex_bias

@@ -1,0 +1,67 @@
+"""PointNet feature extractors with max-pool-and-concat (Occupancy Flow's spatial encoder
+family). They take any number of points: every reduction over points is a max."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+class ResnetBlockFC(nn.Module):
+    """x + fc_1(relu(fc_0(relu(x)))), with a linear shortcut when the widths differ."""
+
+    def __init__(self, size_in: int, size_out: int):
+        super().__init__()
+        size_hidden = min(size_in, size_out)
+        self.fc_0 = nn.Linear(size_in, size_hidden)
+        self.fc_1 = nn.Linear(size_hidden, size_out)
+        self.shortcut = None if size_in == size_out else nn.Linear(size_in, size_out, bias=False)
+        self.act = nn.ReLU()
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        residual = self.fc_1(self.act(self.fc_0(self.act(x))))
+        return residual + (x if self.shortcut is None else self.shortcut(x))
+
+
+def pool_concat(features: torch.Tensor) -> torch.Tensor:
+    """(B, N, C) -> (B, N, 2C): each point's feature beside the max over all points."""
+    pooled = features.max(dim=1, keepdim=True).values.expand_as(features)
+    return torch.cat([features, pooled], dim=-1)
+
+
+class ResnetPointNet(nn.Module):
+    """fc_pos in -> 2h, `num_blocks` residual blocks 2h -> h with pool-concat between them,
+    a final max-pool and fc_c h -> code."""
+
+    def __init__(self, code_dim: int, in_dim: int = 3, hidden: int = 128, num_blocks: int = 5):
+        super().__init__()
+        self.fc_pos = nn.Linear(in_dim, 2 * hidden)
+        self.blocks = nn.ModuleList([ResnetBlockFC(2 * hidden, hidden) for _ in range(num_blocks)])
+        self.fc_c = nn.Linear(hidden, code_dim)
+        self.act = nn.ReLU()
+
+    def forward(self, points: torch.Tensor) -> torch.Tensor:
+        """points: (B, N, in_dim) -> (B, code_dim)."""
+        features = self.blocks[0](self.fc_pos(points))  # (B, N, h)
+        for block in self.blocks[1:]:
+            features = block(pool_concat(features))
+        return self.fc_c(self.act(features.max(dim=1).values))
+
+
+class ShallowPointNet(nn.Module):
+    """fc_pos 3 -> 2h, `num_layers` FC layers (2h -> h) with pool-concat between them,
+    a max-pool and fc_c h -> code: the per-frame feature of the temporal encoders."""
+
+    def __init__(self, code_dim: int = 128, in_dim: int = 3, hidden: int = 128, num_layers: int = 3):
+        super().__init__()
+        self.fc_pos = nn.Linear(in_dim, 2 * hidden)
+        self.layers = nn.ModuleList([nn.Linear(2 * hidden, hidden) for _ in range(num_layers)])
+        self.fc_c = nn.Linear(hidden, code_dim)
+        self.act = nn.ReLU()
+
+    def forward(self, points: torch.Tensor) -> torch.Tensor:
+        """points: (B, N, in_dim) -> (B, code_dim)."""
+        features = self.layers[0](self.act(self.fc_pos(points)))  # (B, N, h)
+        for layer in self.layers[1:]:
+            features = layer(self.act(pool_concat(features)))
+        return self.fc_c(self.act(features.max(dim=1).values))
