@@ -1,0 +1,127 @@
+"""Reading SMPL-format body files (`.npz`, or chumpy-free `.pkl`) into plain arrays.
+
+The same code path serves the shipped open-smpl builds and a user's SMPL / SMPL-H file.
+"""
+
+from __future__ import annotations
+
+import pickle
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from h4d.errors import InputError
+
+ASSETS = Path(__file__).parent / "assets"
+SHIPPED = {"open-smpl": ASSETS / "open-smpl.npz", "open-smpl-lite": ASSETS / "open-smpl-lite.npz"}
+
+REQUIRED_KEYS = ("v_template", "shapedirs", "posedirs", "J_regressor", "weights", "kintree_table", "f")
+
+# SMPL's vertex keypoints (the smplx package's order: nose, eyes, ears, feet, finger tips);
+# valid for every 6890-vertex SMPL-topology file (SMPL, SMPL-H).
+SMPL_KEYPOINT_VERTEX_IDS = (
+    331, 6260, 2800, 4071, 583, 3216, 3226, 3387, 6617, 6624, 6787,
+    2746, 2319, 2445, 2556, 2673, 6191, 5782, 5905, 6016, 6133,
+)
+
+
+def resolve_body_path(name_or_path: str | Path) -> tuple[Path, str]:
+    key = str(name_or_path)
+    if key in SHIPPED:
+        path = SHIPPED[key]
+        if not path.exists():
+            raise InputError(f"shipped body '{key}' is missing from the package; rebuild it with `h4d body build`", path)
+        return path, key
+    path = Path(name_or_path).expanduser()
+    if not path.exists():
+        raise InputError(f"no such body model file (shipped names: {', '.join(SHIPPED)})", path)
+    return path, path.stem
+
+
+def _read_raw(path: Path) -> dict:
+    if path.suffix == ".npz":
+        try:
+            with np.load(path, allow_pickle=True) as data:
+                return {k: data[k] for k in data.files}
+        except (zipfile.BadZipFile, EOFError, ValueError, OSError) as exc:
+            raise InputError(f"not a readable .npz file ({exc})", path) from exc
+    if path.suffix == ".pkl":
+        try:
+            with open(path, "rb") as f:
+                return dict(pickle.load(f, encoding="latin1"))
+        except ModuleNotFoundError as exc:
+            raise InputError(
+                f"this .pkl needs the '{exc.name}' module to unpickle (official SMPL .pkl files contain chumpy "
+                "objects); convert it to a chumpy-free .npz first",
+                path,
+            ) from exc
+        except (pickle.UnpicklingError, EOFError, ValueError, TypeError) as exc:
+            raise InputError(f"not a readable pickle ({exc})", path) from exc
+    raise InputError("unsupported body model file type (expected .npz or .pkl)", path)
+
+
+def _dense(value) -> np.ndarray:
+    if hasattr(value, "toarray"):  # scipy.sparse
+        return np.asarray(value.toarray())
+    arr = np.asarray(value)
+    if arr.dtype == object and arr.shape == ():  # a sparse matrix pickled inside an npz
+        inner = arr.item()
+        return np.asarray(inner.toarray() if hasattr(inner, "toarray") else inner)
+    return arr
+
+
+def load_body_arrays(name_or_path: str | Path) -> tuple[dict[str, np.ndarray], str]:
+    """Load and validate a body file; returns (arrays, name). Adds `parents`,
+    `keypoint_vertex_ids` and `part_ids` when the file does not carry them."""
+    path, name = resolve_body_path(name_or_path)
+    raw = _read_raw(path)
+    missing = [k for k in REQUIRED_KEYS if k not in raw]
+    if missing:
+        raise InputError(f"body model file is missing key(s) {', '.join(missing)}", path)
+    arrays = {k: _dense(raw[k]) for k in REQUIRED_KEYS}
+    for key in ("keypoint_vertex_ids", "part_ids"):
+        if key in raw:
+            arrays[key] = np.asarray(raw[key])
+    _validate(arrays, path)
+    num_vertices, num_joints = arrays["weights"].shape
+    arrays["parents"] = arrays["kintree_table"][0].astype(np.int64).copy()
+    arrays["parents"][0] = -1
+    if "keypoint_vertex_ids" not in arrays:
+        if num_vertices != 6890:
+            raise InputError("body model file has no keypoint_vertex_ids and is not SMPL-topology (6890 vertices)", path)
+        arrays["keypoint_vertex_ids"] = np.array(SMPL_KEYPOINT_VERTEX_IDS)
+    if "part_ids" not in arrays:
+        arrays["part_ids"] = arrays["weights"].argmax(axis=1)
+    return arrays, name
+
+
+def _validate(a: dict[str, np.ndarray], path: Path) -> None:
+    v = a["v_template"]
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise InputError(f"v_template must be (V, 3), got {v.shape}", path)
+    num_vertices = v.shape[0]
+    w = a["weights"]
+    if w.ndim != 2 or w.shape[0] != num_vertices:
+        raise InputError(f"weights must be ({num_vertices}, J), got {w.shape}", path)
+    num_joints = w.shape[1]
+    shapes = {
+        "shapedirs": (3, (num_vertices, 3, None)),
+        "posedirs": (3, (num_vertices, 3, 9 * (num_joints - 1))),
+        "J_regressor": (2, (num_joints, num_vertices)),
+        "kintree_table": (2, (2, num_joints)),
+        "f": (2, (None, 3)),
+    }
+    for key, (ndim, expect) in shapes.items():
+        arr = a[key]
+        if arr.ndim != ndim or any(e is not None and s != e for s, e in zip(arr.shape, expect)):
+            raise InputError(f"{key} must have shape {tuple('*' if e is None else e for e in expect)}, got {arr.shape}", path)
+    for key in ("v_template", "shapedirs", "posedirs", "J_regressor", "weights"):
+        if not np.isfinite(a[key]).all():
+            raise InputError(f"{key} contains NaN or infinite values", path)
+    faces = a["f"]
+    if faces.min() < 0 or faces.max() >= num_vertices:
+        raise InputError(f"f refers to vertex indices outside 0..{num_vertices - 1}", path)
+    parents = a["kintree_table"][0][1:]
+    if (parents >= np.arange(1, num_joints)).any():
+        raise InputError("kintree_table parents must precede their children", path)

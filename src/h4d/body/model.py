@@ -1,0 +1,150 @@
+"""`BodyModel`: an SMPL-format body (open-smpl, or a user's SMPL / SMPL-H file) as a
+batched, differentiable torch module.
+
+    body = BodyModel.load("open-smpl")            # shipped open body, or a path
+    out = body(betas=(B,10), pose=(B,72), transl=(B,3), offsets=(B,V,3))
+    out.vertices, out.joints, out.keypoints, out.v_shaped
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from h4d.body.files import load_body_arrays
+from h4d.body.lbs import axis_angle_to_matrix, batch_rigid_transform, skin_vertices
+from h4d.errors import InputError
+
+
+@dataclass
+class BodyOutput:
+    vertices: torch.Tensor  # (B, V, 3) posed, translated
+    joints: torch.Tensor  # (B, J, 3) posed joints, translated
+    keypoints: torch.Tensor  # (B, 45, 3) 24 joints + 21 vertex keypoints
+    v_shaped: torch.Tensor  # (B, V, 3) canonical T-pose: template + shape (+ offsets)
+
+
+class BodyModel(nn.Module):
+    """Linear blend skinning with SMPL's blend shapes.
+
+    Clothing `offsets` are added to the shaped template BEFORE skinning (H4D's
+    canonical-pose offsets); joints are regressed from the naked shaped body so that
+    clothing never moves the skeleton.
+    """
+
+    def __init__(self, arrays: dict[str, np.ndarray], name: str = "custom", dtype: torch.dtype = torch.float32):
+        super().__init__()
+        self.name = name
+        self.fingerprint = _fingerprint(arrays)
+        as_t = lambda a: torch.as_tensor(np.asarray(a), dtype=dtype)  # noqa: E731
+        v_template = as_t(arrays["v_template"])
+        num_vertices = v_template.shape[0]
+        shapedirs = as_t(arrays["shapedirs"])
+        posedirs = as_t(arrays["posedirs"])
+        self.num_betas = shapedirs.shape[-1]
+        self.num_joints = int(arrays["weights"].shape[1])
+        self.register_buffer("v_template", v_template)
+        self.register_buffer("shapedirs", shapedirs)  # (V, 3, S)
+        # (P, V*3), the layout SMPL's code multiplies with the pose feature.
+        self.register_buffer("posedirs", posedirs.reshape(num_vertices * 3, -1).T.contiguous())
+        self.has_posedirs = bool(posedirs.abs().max() > 0) if posedirs.numel() else False
+        self.register_buffer("J_regressor", as_t(arrays["J_regressor"]))  # (J, V)
+        self.register_buffer("weights", as_t(arrays["weights"]))  # (V, J)
+        self.register_buffer("faces", torch.as_tensor(np.asarray(arrays["f"]).astype(np.int64)))
+        self.register_buffer("keypoint_vertex_ids", torch.as_tensor(arrays["keypoint_vertex_ids"].astype(np.int64)))
+        self.register_buffer("segmentation", torch.as_tensor(arrays["part_ids"].astype(np.int64)))
+        self.parents: tuple[int, ...] = tuple(int(p) for p in arrays["parents"])
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def load(cls, name_or_path: str | Path = "open-smpl", dtype: torch.dtype = torch.float32) -> "BodyModel":
+        """Load a shipped body ("open-smpl", "open-smpl-lite") or an SMPL-format file."""
+        arrays, name = load_body_arrays(name_or_path)
+        return cls(arrays, name=name, dtype=dtype)
+
+    @property
+    def num_vertices(self) -> int:
+        return int(self.v_template.shape[0])
+
+    @property
+    def pose_dim(self) -> int:
+        return 3 * self.num_joints
+
+    # ------------------------------------------------------------------ geometry
+    def shaped(self, betas: torch.Tensor) -> torch.Tensor:
+        """(B, S') betas -> (B, V, 3) naked canonical vertices (extra betas are ignored)."""
+        k = min(betas.shape[-1], self.num_betas)
+        return self.v_template + torch.einsum("vcs,bs->bvc", self.shapedirs[..., :k], betas[..., :k])
+
+    def rest_joints(self, betas: torch.Tensor | None = None) -> torch.Tensor:
+        """T-pose joints (B, J, 3) for `betas` (B, S); the mean shape when None."""
+        if betas is None:
+            betas = self.v_template.new_zeros(1, self.num_betas)
+        return torch.einsum("jv,bvc->bjc", self.J_regressor, self.shaped(betas))
+
+    def forward(
+        self,
+        betas: torch.Tensor,
+        pose: torch.Tensor,
+        transl: torch.Tensor | None = None,
+        offsets: torch.Tensor | None = None,
+    ) -> BodyOutput:
+        """betas (B, S), pose (B, 3J) axis-angle (a 72-d pose drives the first 24
+        joints of a larger skeleton, the rest stay at rest), transl (B, 3),
+        offsets (B, V, 3) canonical clothing offsets."""
+        self._check_inputs(betas, pose, transl, offsets)
+        batch = pose.shape[0]
+        if betas.shape[0] == 1 and batch > 1:
+            betas = betas.expand(batch, -1)
+        v_naked = self.shaped(betas)
+        joints_rest = torch.einsum("jv,bvc->bjc", self.J_regressor, v_naked)
+        if pose.shape[-1] < self.pose_dim:
+            pose = torch.cat([pose, pose.new_zeros(batch, self.pose_dim - pose.shape[-1])], dim=-1)
+        rot_mats = axis_angle_to_matrix(pose.reshape(batch, self.num_joints, 3))
+        v_shaped = v_naked if offsets is None else v_naked + offsets
+        pose_correction = 0.0
+        if self.has_posedirs:
+            eye = torch.eye(3, dtype=pose.dtype, device=pose.device)
+            pose_feature = (rot_mats[:, 1:] - eye).reshape(batch, -1)
+            pose_correction = (pose_feature @ self.posedirs).reshape(batch, -1, 3)
+        joints, transforms = batch_rigid_transform(rot_mats, joints_rest, self.parents)
+        vertices = skin_vertices(v_shaped + pose_correction, self.weights, transforms)
+        ids = self.keypoint_vertex_ids
+        if offsets is not None:  # vertex keypoints come from the naked body: clothing must not move them
+            naked = v_naked[:, ids] + (pose_correction[:, ids] if self.has_posedirs else 0.0)
+            vertex_kp = skin_vertices(naked, self.weights[ids], transforms)
+        if transl is not None:
+            vertices = vertices + transl[:, None]
+            joints = joints + transl[:, None]
+            if offsets is not None:
+                vertex_kp = vertex_kp + transl[:, None]
+        if offsets is None:
+            vertex_kp = vertices[:, ids]
+        keypoints = torch.cat([joints[:, :24], vertex_kp], dim=1)
+        return BodyOutput(vertices=vertices, joints=joints, keypoints=keypoints, v_shaped=v_shaped)
+
+    def _check_inputs(self, betas, pose, transl, offsets) -> None:
+        if pose.ndim != 2 or pose.shape[-1] not in (72, self.pose_dim):
+            raise InputError(f"pose must be (B, 72) or (B, {self.pose_dim}), got {tuple(pose.shape)}")
+        batch = pose.shape[0]
+        if betas.ndim != 2 or betas.shape[0] not in (1, batch):
+            raise InputError(f"betas must be (B, S) with B = {batch} or 1, got {tuple(betas.shape)}")
+        if transl is not None and tuple(transl.shape) != (batch, 3):
+            raise InputError(f"transl must be ({batch}, 3), got {tuple(transl.shape)}")
+        if offsets is not None and tuple(offsets.shape) != (batch, self.num_vertices, 3):
+            raise InputError(f"offsets must be ({batch}, {self.num_vertices}, 3), got {tuple(offsets.shape)}")
+
+
+def _fingerprint(arrays: dict[str, np.ndarray]) -> str:
+    h = hashlib.sha256()
+    for key in ("v_template", "shapedirs", "posedirs", "J_regressor", "weights", "f", "parents"):
+        a = np.ascontiguousarray(np.asarray(arrays[key]))
+        h.update(key.encode())
+        h.update(str(a.shape).encode())
+        h.update(a.astype(np.float64 if a.dtype.kind == "f" else np.int64).tobytes())
+    return h.hexdigest()[:16]
