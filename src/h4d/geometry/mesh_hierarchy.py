@@ -26,7 +26,7 @@ from h4d.errors import InputError
 from h4d.io import save_npz_atomic
 
 HIERARCHY_FORMAT = 1
-CANDIDATE_TRIANGLES = 24  # nearest triangle centroids searched per fine vertex
+CANDIDATE_TRIANGLES = 8  # nearest triangle centroids that give the first distance bound
 
 
 @dataclass
@@ -168,21 +168,39 @@ def barycentric_upsampling(
     """(V_fine, V_coarse) matrix U with U @ coarse = closest points of the fine vertices on
     the coarse surface; row i holds the barycentric weights of that point (they sum to 1)."""
     triangles = coarse_vertices[coarse_faces]  # (F, 3, 3)
+    num_fine = fine_vertices.shape[0]
+    centroids = triangles.mean(axis=1)
+    radii = np.sqrt(((triangles - centroids[:, None]) ** 2).sum(-1)).max(axis=1)  # (F,)
+    tree = cKDTree(centroids)
+    # 1) an upper bound on each vertex's distance from a few nearby triangles
     k = min(CANDIDATE_TRIANGLES, coarse_faces.shape[0])
-    _, candidates = cKDTree(triangles.mean(axis=1)).query(fine_vertices, k=k)
-    candidates = candidates.reshape(fine_vertices.shape[0], k)
-    closest, bary = closest_point_on_triangles(fine_vertices[:, None, :], triangles[candidates])
-    dist2 = ((closest - fine_vertices[:, None, :]) ** 2).sum(-1)  # (Vf, k)
-    best = dist2.argmin(axis=1)
-    rows = np.arange(fine_vertices.shape[0])
-    weights = bary[rows, best]  # (Vf, 3)
-    corner_ids = coarse_faces[candidates[rows, best]]  # (Vf, 3)
+    _, near = tree.query(fine_vertices, k=k)
+    near = near.reshape(num_fine, k)
+    _, bary = closest_point_on_triangles(fine_vertices[:, None, :], triangles[near])
+    bound = np.sqrt(_dist2(fine_vertices[:, None, :], _combine(bary, *_corners(triangles[near]))).min(axis=1))
+    # 2) every triangle that could be closer: |p - centroid| - radius <= bound
+    balls = tree.query_ball_point(fine_vertices, bound + radii.max() + 1e-12)
+    counts = np.array([len(b) for b in balls])
+    owner = np.repeat(np.arange(num_fine), counts)
+    candidate = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])
+    closest, bary = closest_point_on_triangles(fine_vertices[owner], triangles[candidate])
+    dist2 = _dist2(closest, fine_vertices[owner])
+    # per vertex, the candidate with the smallest distance (lexsort: vertex, then distance)
+    order = np.lexsort((dist2, owner))
+    first = order[np.searchsorted(owner[order], np.arange(num_fine))]
+    weights = bary[first]  # (Vf, 3)
+    corner_ids = coarse_faces[candidate[first]]  # (Vf, 3)
+    rows = np.arange(num_fine)
     matrix = sp.coo_matrix(
         (weights.ravel(), (np.repeat(rows, 3), corner_ids.ravel())),
-        shape=(fine_vertices.shape[0], coarse_vertices.shape[0]),
+        shape=(num_fine, coarse_vertices.shape[0]),
     ).tocsr()  # repeated corners of degenerate triangles are summed
     matrix.eliminate_zeros()
     return matrix
+
+
+def _corners(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return triangles[..., 0, :], triangles[..., 1, :], triangles[..., 2, :]
 
 
 def closest_point_on_triangles(points: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
