@@ -59,3 +59,96 @@ def shared_data_root() -> Path:
             pytest.fail(f"CI is set but {_missing_reason()}", pytrace=False)
         pytest.skip(_missing_reason())
     return root
+
+
+# ------------------------------------------------------------------ toy stand-ins
+# A tiny SMPL-format body (one cube per joint, rigidly skinned) and toy clips/identities,
+# so data tests run in seconds without the shipped body or the real data.
+_TOY_JOINTS = [
+    (0, .9, 0), (.1, .85, 0), (-.1, .85, 0), (0, 1., 0), (.1, .5, 0), (-.1, .5, 0), (0, 1.1, 0), (.1, .1, 0),
+    (-.1, .1, 0), (0, 1.2, 0), (.1, .03, .1), (-.1, .03, .1), (0, 1.45, 0), (.07, 1.38, 0), (-.07, 1.38, 0),
+    (0, 1.6, 0), (.18, 1.4, 0), (-.18, 1.4, 0), (.45, 1.4, 0), (-.45, 1.4, 0), (.7, 1.4, 0), (-.7, 1.4, 0),
+    (.78, 1.4, 0), (-.78, 1.4, 0),
+]
+
+
+def make_toy_body_arrays(half: float = 0.04):
+    import numpy as np
+
+    from h4d.body.joints import SMPL_PARENTS
+
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * half
+    cube_faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                           [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    joints = np.array(_TOY_JOINTS, float)
+    verts = (joints[:, None] + corners[None]).reshape(-1, 3)
+    faces = np.concatenate([cube_faces + 8 * j for j in range(24)])
+    part = np.repeat(np.arange(24), 8)
+    weights = np.eye(24)[part]
+    regressor = weights.T / 8.0
+    rng = np.random.default_rng(0)
+    return {
+        "v_template": verts, "f": faces, "weights": weights, "J_regressor": regressor,
+        "shapedirs": rng.normal(0, 0.002, (len(verts), 3, 10)), "posedirs": np.zeros((len(verts), 3, 207)),
+        "parents": np.array(SMPL_PARENTS), "part_ids": part,
+        "keypoint_vertex_ids": np.arange(21) * 9,
+    }
+
+
+def toy_pose_offsets(offsets, pose, body):
+    """Stand-in pose-dependent clothing term: scales the offsets with the pose's magnitude."""
+    import torch
+
+    return offsets[None] * (0.2 * torch.tanh(pose[:, 3:].norm(dim=1)))[:, None, None]
+
+
+@pytest.fixture(scope="session")
+def toy_body():
+    from h4d.body.model import BodyModel
+
+    return BodyModel(make_toy_body_arrays(), name="toy")
+
+
+def make_toy_inputs(body, lengths=(80, 100, 60, 90, 70, 110), splits=("train", "train", "train", "test", "test", "novel")):
+    import numpy as np
+    import torch
+
+    from h4d.data.build import BuildInputs
+    from h4d.data.store import Clips, Identities
+
+    rng = np.random.default_rng(7)
+    poses, trans = [], []
+    for T in lengths:
+        t = np.arange(T)[:, None] / 30.0
+        freq, phase = rng.uniform(0.5, 2, (1, 72)), rng.uniform(0, 6, (1, 72))
+        poses.append(0.4 * np.sin(2 * np.pi * freq * t + phase))
+        trans.append(np.concatenate([t * 1.2 + 5.0, 0.9 + 0 * t, 0 * t - 3.0], 1))  # far from the origin
+    n_ids = 5
+    ids = Identities(
+        names=np.array([f"toy{i:02d}" for i in range(n_ids)]),
+        splits=np.array(["train"] * 3 + ["test"] * 2),
+        outfits=np.array(['{"suit": "toy"}'] * n_ids),
+        betas=rng.normal(0, 1, (n_ids, 10)).astype(np.float32),
+        offsets=rng.normal(0, 0.005, (n_ids, body.num_vertices, 3)).astype(np.float32),
+    )
+    clips = Clips(
+        names=np.array([f"c{i}" for i in range(len(lengths))]), subjects=np.array(["s"] * len(lengths)),
+        splits=np.array(splits), sources=np.array(["synthetic"] * len(lengths)),
+        frame_offsets=np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
+        poses=np.concatenate(poses).astype(np.float32), trans=np.concatenate(trans).astype(np.float32), fps=30.0,
+    )
+    return BuildInputs(clips=clips, identities=ids, body=body, body_name="toy",
+                       pose_offsets_fn=toy_pose_offsets, pose_offsets_name="conftest:toy_pose_offsets",
+                       source={"kind": "synthetic test data"})
+
+
+@pytest.fixture(scope="session")
+def toy_dataset(tmp_path_factory, toy_body):
+    """A built toy dataset folder (tiny counts) and its inputs."""
+    from h4d.data.build import BuildConfig, build_dataset
+
+    root = tmp_path_factory.mktemp("open4d")
+    inputs = make_toy_inputs(toy_body)
+    config = BuildConfig(n_points=256, n_val=5, eval_counts={"test": 6, "test_id": 4, "novel": None})
+    build_dataset(inputs, root, config)
+    return root, inputs, config

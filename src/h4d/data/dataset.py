@@ -1,0 +1,140 @@
+"""`Open4DDataset`: 30-frame windows of a built CMU-Open4D folder as a torch Dataset.
+
+    ds = Open4DDataset("data/open4d", "train", n_points=8192, seed=0)
+    ds.set_epoch(3)
+    item = ds[0]  # points (T,N,3), betas (10,), poses (T,72), trans (T,3),
+                  # vertices_naked / vertices_clothed / offsets (T,V,3), keypoints (T,45,3), ids
+
+Meshes, keypoints and points are translation-removed (`v_posed - transl`, the paper's
+input frame); add `trans` to place them in the world. Training windows draw their
+identity and points from (seed, epoch, index); validation from (seed, index); the
+evaluation sets (test, test_id, novel) return the stored points.
+"""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from h4d.data import store
+from h4d.data.compose import BodyLike, PoseOffsetsFn, pose_window, seed_for
+from h4d.data.windows import EVAL_SETS, WINDOW
+from h4d.errors import InputError
+from h4d.geometry.sampling import sample_surface
+
+SPLITS = ("train", "val", *EVAL_SETS)
+
+
+def resolve_function(dotted: str) -> PoseOffsetsFn:
+    """"package.module:function" (or "package.module.function") -> the function."""
+    module, _, name = dotted.replace(":", ".").rpartition(".")
+    try:
+        return getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as exc:
+        raise InputError(f"the dataset's pose-offset function '{dotted}' is not available ({exc})") from exc
+
+
+class Open4DDataset(Dataset):
+    def __init__(
+        self,
+        root: str | Path,
+        split: str,
+        n_points: int = 8192,
+        seed: int = 0,
+        body: BodyLike | None = None,
+        pose_offsets_fn: PoseOffsetsFn | None = None,
+    ):
+        if split not in SPLITS:
+            raise InputError(f"unknown split '{split}', expected one of {SPLITS}", root)
+        self.root = Path(root)
+        self.split = split
+        self.n_points = int(n_points)
+        self.seed = int(seed)
+        self.epoch = 0
+        self.manifest = store.load_manifest(self.root)
+        if body is None:
+            from h4d.body.model import BodyModel
+
+            body = BodyModel.load(self.manifest["body"]["name"])
+        if body.fingerprint != self.manifest["body"]["fingerprint"]:
+            raise InputError(
+                f"body fingerprint {body.fingerprint} differs from the one the dataset was built with "
+                f"({self.manifest['body']['fingerprint']}); rebuild the dataset or load the same body",
+                self.root / "manifest.json",
+            )
+        self.body = body
+        self.pose_offsets_fn = pose_offsets_fn or resolve_function(self.manifest["pose_offsets"])
+        self.clips = store.load_clips(self.root)
+        self.identities = store.load_identities(self.root, body.num_vertices)
+        windows = store.load_windows(self.root)
+        if split not in windows:
+            raise InputError(f"windows of split '{split}' are missing", self.root / "windows.npz")
+        self.windows = windows[split].astype(np.int64)  # (N, 2) train, (N, 3) otherwise
+        self._check_windows()
+        self.train_identities = np.flatnonzero(self.identities.splits == "train")
+        self.points = None
+        if split in EVAL_SETS:
+            self.points = store.load_points(self.root, split)
+            if self.points.shape[:2] != (len(self.windows), WINDOW):
+                raise InputError(f"stored points {self.points.shape} do not match {len(self.windows)} windows",
+                                 self.root / "points" / f"{split}.npy")
+            if self.points.shape[2] < self.n_points:
+                raise InputError(f"{self.points.shape[2]} stored points per frame, {self.n_points} requested",
+                                 self.root / "points" / f"{split}.npy")
+
+    def _check_windows(self) -> None:
+        w, lengths = self.windows, np.diff(self.clips.frame_offsets)
+        path = self.root / "windows.npz"
+        if w.ndim != 2 or w.shape[1] != (2 if self.split == "train" else 3):
+            raise InputError(f"windows of '{self.split}' have shape {w.shape}", path)
+        if len(w) and (w[:, 0].min() < 0 or w[:, 0].max() >= len(lengths) or (w[:, 1] < 0).any()
+                       or (w[:, 1] + WINDOW > lengths[w[:, 0]]).any()):
+            raise InputError(f"windows of '{self.split}' fall outside their clips", path)
+        if w.shape[1] == 3 and len(w) and (w[:, 2].min() < 0 or w[:, 2].max() >= len(self.identities)):
+            raise InputError(f"windows of '{self.split}' name unknown identities", path)
+
+    def set_epoch(self, epoch: int) -> None:
+        """Training windows draw a new identity and new points every epoch."""
+        self.epoch = int(epoch)
+
+    def __len__(self) -> int:
+        return len(self.windows)
+
+    def _identity_and_generator(self, index: int) -> tuple[int, torch.Generator]:
+        if self.split == "train":
+            key = seed_for(self.seed, self.epoch, index)
+            identity = int(self.train_identities[key % len(self.train_identities)])
+            return identity, torch.Generator().manual_seed(seed_for(self.seed, self.epoch, index, 1))
+        return int(self.windows[index, 2]), torch.Generator().manual_seed(seed_for(self.seed, index, 1))
+
+    def __getitem__(self, index: int) -> dict:
+        if not 0 <= index < len(self):
+            raise IndexError(index)
+        clip, start = int(self.windows[index, 0]), int(self.windows[index, 1])
+        identity, generator = self._identity_and_generator(index)
+        poses, trans = self.clips.window(clip, start, WINDOW)
+        poses_t = torch.from_numpy(np.ascontiguousarray(poses, dtype=np.float32))
+        betas = torch.from_numpy(np.ascontiguousarray(self.identities.betas[identity], dtype=np.float32))
+        offsets = torch.from_numpy(np.ascontiguousarray(self.identities.offsets[identity], dtype=np.float32))
+        meshes = pose_window(self.body, self.pose_offsets_fn, betas, offsets, poses_t)
+        if self.points is not None:
+            stored = np.asarray(self.points[index, :, : self.n_points], dtype=np.float32)
+            points = torch.from_numpy(stored)
+        else:
+            points = sample_surface(meshes["vertices_clothed"], self.body.faces, self.n_points, generator)
+        return {
+            "points": points,
+            "betas": betas,
+            "poses": poses_t,
+            "trans": torch.from_numpy(np.ascontiguousarray(trans, dtype=np.float32)),
+            **meshes,
+            "identity": identity,
+            "identity_name": str(self.identities.names[identity]),
+            "clip": clip,
+            "clip_name": str(self.clips.names[clip]),
+            "start": start,
+        }

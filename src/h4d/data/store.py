@@ -1,0 +1,173 @@
+"""The dataset folder on disk, and its validated readers.
+
+    DIR/manifest.json     versions, body fingerprint, seeds, counts, input hashes
+    DIR/clips.npz         names, subjects, splits, sources (C,); frame_offsets (C+1,);
+                          poses (F, 72), trans (F, 3) float32, all clips packed; fps
+    DIR/identities.npz    names, splits, outfits (I,); betas (I, 10), offsets (I, V, 3) float32
+    DIR/windows.npz       train (N, 2) [clip, start]; val (M, 3) [clip, start, identity];
+                          per eval set S: S (W, 3), S.completion_observed (<=100, 30) bool,
+                          S.retarget_pairs (P, 2)
+    DIR/points/S.npy      (W, 30, 8192, 3) float16, the stored evaluation inputs of set S
+                          (float16: ~0.5 mm steps at 1 m, 1.5 MB per window; memory-mapped)
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from h4d.errors import InputError
+from h4d.io import atomic_path, save_npz_atomic, write_text_atomic
+
+FORMAT_VERSION = 1
+
+
+@dataclass
+class Clips:
+    names: np.ndarray          # (C,) str
+    subjects: np.ndarray       # (C,) str
+    splits: np.ndarray         # (C,) str: train / test / novel
+    sources: np.ndarray        # (C,) str: where the motion came from
+    frame_offsets: np.ndarray  # (C+1,) int64, clip c is frames [o[c], o[c+1])
+    poses: np.ndarray          # (F, 72) float32
+    trans: np.ndarray          # (F, 3) float32
+    fps: float
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def lengths(self) -> list[int]:
+        return np.diff(self.frame_offsets).astype(int).tolist()
+
+    def window(self, clip: int, start: int, length: int) -> tuple[np.ndarray, np.ndarray]:
+        first = int(self.frame_offsets[clip]) + start
+        return self.poses[first : first + length], self.trans[first : first + length]
+
+
+@dataclass
+class Identities:
+    names: np.ndarray    # (I,) str
+    splits: np.ndarray   # (I,) str: train / test
+    outfits: np.ndarray  # (I,) str, JSON description of the outfit
+    betas: np.ndarray    # (I, 10) float32
+    offsets: np.ndarray  # (I, V, 3) float32, canonical clothing offsets
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+
+def save_clips(path: Path, clips: Clips) -> None:
+    save_npz_atomic(
+        path, names=clips.names.astype(str), subjects=clips.subjects.astype(str), splits=clips.splits.astype(str),
+        sources=clips.sources.astype(str), frame_offsets=clips.frame_offsets.astype(np.int64),
+        poses=clips.poses.astype(np.float32), trans=clips.trans.astype(np.float32), fps=np.float64(clips.fps),
+    )
+
+
+def save_identities(path: Path, ids: Identities) -> None:
+    save_npz_atomic(
+        path, names=ids.names.astype(str), splits=ids.splits.astype(str), outfits=ids.outfits.astype(str),
+        betas=ids.betas.astype(np.float32), offsets=ids.offsets.astype(np.float32),
+    )
+
+
+def save_points(path: Path, points: np.ndarray) -> None:
+    """Write (W, T, N, 3) float16 points as a plain .npy so readers can memory-map it."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as f:
+            np.save(f, np.ascontiguousarray(points, dtype=np.float16))
+
+
+def save_json(path: Path, obj: dict) -> None:
+    write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
+
+
+# ---------------------------------------------------------------------------- reading
+def _load_npz(path: Path, keys: tuple[str, ...]) -> dict[str, np.ndarray]:
+    if not path.is_file():
+        raise InputError("file is missing (is this a dataset folder built by `h4d data build`?)", path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            missing = [k for k in keys if k not in z.files]
+            if missing:
+                raise InputError(f"missing keys {missing}", path)
+            return {k: z[k] for k in z.files}
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
+        if isinstance(exc, InputError):
+            raise
+        raise InputError(f"unreadable or truncated npz ({exc})", path) from exc
+
+
+def _check_finite(path: Path, **arrays: np.ndarray) -> None:
+    for name, a in arrays.items():
+        if not np.isfinite(a).all():
+            raise InputError(f"'{name}' contains NaN or infinite values", path)
+
+
+def load_clips(root: Path) -> Clips:
+    path = root / "clips.npz"
+    z = _load_npz(path, ("names", "subjects", "splits", "sources", "frame_offsets", "poses", "trans", "fps"))
+    c, f = len(z["names"]), len(z["poses"])
+    o = z["frame_offsets"]
+    if z["poses"].ndim != 2 or z["poses"].shape[1] != 72:
+        raise InputError(f"poses must be (F, 72), got {z['poses'].shape}", path)
+    if z["trans"].shape != (f, 3):
+        raise InputError(f"trans must be ({f}, 3), got {z['trans'].shape}", path)
+    if o.shape != (c + 1,) or o[0] != 0 or o[-1] != f or np.any(np.diff(o) < 0):
+        raise InputError(f"frame_offsets must be ({c + 1},) increasing from 0 to {f}", path)
+    _check_finite(path, poses=z["poses"], trans=z["trans"])
+    return Clips(z["names"], z["subjects"], z["splits"], z["sources"], o.astype(np.int64),
+                 z["poses"], z["trans"], float(z["fps"]))
+
+
+def load_identities(root: Path, num_vertices: int | None = None) -> Identities:
+    path = root / "identities.npz"
+    z = _load_npz(path, ("names", "splits", "outfits", "betas", "offsets"))
+    n = len(z["names"])
+    if z["betas"].shape != (n, 10):
+        raise InputError(f"betas must be ({n}, 10), got {z['betas'].shape}", path)
+    off = z["offsets"]
+    if off.ndim != 3 or off.shape[0] != n or off.shape[2] != 3:
+        raise InputError(f"offsets must be ({n}, V, 3), got {off.shape}", path)
+    if num_vertices is not None and off.shape[1] != num_vertices:
+        raise InputError(f"offsets have {off.shape[1]} vertices but the body has {num_vertices}", path)
+    _check_finite(path, betas=z["betas"], offsets=off)
+    return Identities(z["names"], z["splits"], z["outfits"], z["betas"], off)
+
+
+def load_windows(root: Path) -> dict[str, np.ndarray]:
+    return _load_npz(root / "windows.npz", ("train", "val"))
+
+
+def load_points(root: Path, eval_set: str) -> np.ndarray:
+    """Memory-mapped (W, T, N, 3) float16 stored points of an evaluation set."""
+    path = root / "points" / f"{eval_set}.npy"
+    if not path.is_file():
+        raise InputError(f"stored points of evaluation set '{eval_set}' are missing", path)
+    try:
+        points = np.load(path, mmap_mode="r")
+    except (ValueError, OSError, EOFError) as exc:
+        raise InputError(f"unreadable or truncated .npy ({exc})", path) from exc
+    if points.ndim != 4 or points.shape[-1] != 3:
+        raise InputError(f"points must be (W, T, N, 3), got {points.shape}", path)
+    return points
+
+
+def load_manifest(root: Path) -> dict:
+    path = root / "manifest.json"
+    if not path.is_file():
+        raise InputError("manifest.json is missing (is this a dataset folder built by `h4d data build`?)", path)
+    try:
+        manifest = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise InputError(f"invalid JSON: {exc.msg}", path, exc.lineno) from exc
+    for key in ("format_version", "body", "seeds", "counts", "eval_sets"):
+        if key not in manifest:
+            raise InputError(f"missing key '{key}'", path)
+    if manifest["format_version"] != FORMAT_VERSION:
+        raise InputError(f"format_version {manifest['format_version']}, this h4d reads {FORMAT_VERSION}", path)
+    return manifest

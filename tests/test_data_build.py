@@ -1,0 +1,127 @@
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import make_toy_inputs, toy_pose_offsets
+from h4d.data import store
+from h4d.data.build import BuildConfig, build_dataset
+from h4d.data.compose import pose_window, seed_for
+from h4d.data.windows import FIRST_START, WINDOW
+from h4d.errors import InputError
+from h4d.geometry.sampling import sample_surface
+
+
+def test_manifest_and_counts(toy_dataset):
+    root, inputs, config = toy_dataset
+    m = store.load_manifest(root)
+    assert m["body"]["fingerprint"] == inputs.body.fingerprint
+    assert m["counts"]["clips"] == {"train": 3, "test": 2, "novel": 1}
+    # train clips 80, 100, 60 frames: starts 15..T-30 -> 36 + 56 + 16 windows before the val slice
+    w = store.load_windows(root)
+    assert len(w["val"]) == 5
+    assert len(w["train"]) < 108 and len(w["train"]) >= 108 - 5 * 59
+    assert m["counts"]["windows"]["train"] == len(w["train"])
+    assert len(w["test"]) == 6 and len(w["test_id"]) == 4
+    # novel clip of 110 frames: non-overlapping starts 15, 45 (75 would end at 105 <= 110: also)
+    assert w["novel"][:, 1].tolist() == [15, 45, 75]
+    assert m["eval_sets"]["test"]["tasks"]["temporal_completion"] == [0, 6]
+
+
+def test_windows_respect_splits(toy_dataset):
+    root, inputs, _ = toy_dataset
+    clips, ids = inputs.clips, inputs.identities
+    w = store.load_windows(root)
+    lengths = np.array(clips.lengths())
+    for name, motion, identity in [("val", "train", "train"), ("test", "test", "train"),
+                                   ("test_id", "test", "test"), ("novel", "novel", "train")]:
+        win = w[name]
+        assert (clips.splits[win[:, 0]] == motion).all(), name
+        assert (ids.splits[win[:, 2]] == identity).all(), name
+        assert (win[:, 1] >= FIRST_START).all() and (win[:, 1] + WINDOW <= lengths[win[:, 0]]).all()
+    train = w["train"]
+    assert (clips.splits[train[:, 0]] == "train").all() and (train[:, 1] >= FIRST_START).all()
+    for clip, start, _ in w["val"]:  # no training window shares a frame with a validation window
+        same = train[train[:, 0] == clip]
+        assert (np.abs(same[:, 1] - start) >= WINDOW).all()
+    obs = w["test.completion_observed"]
+    assert obs.shape == (6, WINDOW) and (obs.sum(1) == 15).all()
+    pairs = w["test.retarget_pairs"]
+    assert len(pairs) == 6 and (pairs[:, 0] != pairs[:, 1]).all()
+
+
+def test_stored_points_lie_on_clothed_mesh_without_translation(toy_dataset, toy_body):
+    root, inputs, config = toy_dataset
+    points = store.load_points(root, "test")
+    assert points.dtype == np.float16 and points.shape == (6, WINDOW, 256, 3)
+    win = store.load_windows(root)["test"]
+    clip, start, identity = win[2]
+    poses, trans = inputs.clips.window(clip, start, WINDOW)
+    meshes = pose_window(toy_body, toy_pose_offsets, torch.from_numpy(inputs.identities.betas[identity]),
+                         torch.from_numpy(inputs.identities.offsets[identity]), torch.from_numpy(poses))
+    # re-sampling with the documented seed rule reproduces the stored points (float16 rounding)
+    g = torch.Generator().manual_seed(seed_for(config.points_seed, 0, 2))
+    again = sample_surface(meshes["vertices_clothed"], toy_body.faces, 256, g).numpy()
+    assert np.abs(points[2].astype(np.float32) - again).max() < 2e-3
+    # the toy clips move 5 m away from the origin: stored points must not carry that translation
+    assert np.abs(points.astype(np.float32).mean(axis=(0, 1, 2)) - np.array([0, 0.9, 0])).max() < 0.6
+    assert np.abs(trans.mean(0) - np.array([5, 0.9, -3])).max() < 3
+
+
+def test_build_is_deterministic_and_seeded(tmp_path, toy_body):
+    config = BuildConfig(n_points=64, n_val=3, eval_counts={"test": 3, "test_id": 2, "novel": None})
+    a, b = tmp_path / "a", tmp_path / "b"
+    build_dataset(make_toy_inputs(toy_body), a, config)
+    build_dataset(make_toy_inputs(toy_body), b, config)
+    wa, wb = store.load_windows(a), store.load_windows(b)
+    for key in wa:
+        assert np.array_equal(wa[key], wb[key]), key
+    assert np.array_equal(store.load_points(a, "test"), store.load_points(b, "test"))
+    c = tmp_path / "c"
+    build_dataset(make_toy_inputs(toy_body), c, BuildConfig(n_points=64, n_val=3, points_seed=9,
+                                                            eval_counts={"test": 3, "test_id": 2, "novel": None}))
+    assert np.array_equal(store.load_windows(c)["test"], wa["test"])
+    assert not np.array_equal(store.load_points(c, "test"), store.load_points(a, "test"))
+    assert not any(p.name.endswith(".tmp") for p in a.rglob("*"))  # atomic writes leave no temporaries
+
+
+def test_bad_inputs_raise(tmp_path, toy_body):
+    inputs = make_toy_inputs(toy_body)
+    inputs.identities.offsets = inputs.identities.offsets[:, :10]
+    with pytest.raises(InputError, match="offsets"):
+        build_dataset(inputs, tmp_path / "x", BuildConfig(n_points=16))
+    inputs = make_toy_inputs(toy_body)
+    inputs.identities.splits[:] = "train"
+    with pytest.raises(InputError, match="test"):
+        build_dataset(inputs, tmp_path / "y", BuildConfig(n_points=16))
+
+
+def test_readers_reject_corrupt_folders(tmp_path, toy_dataset):
+    root, _, _ = toy_dataset
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "clips.npz").write_bytes((root / "clips.npz").read_bytes()[:200])
+    with pytest.raises(InputError, match="clips.npz"):
+        store.load_clips(bad)
+    with np.load(root / "clips.npz") as z:
+        arrays = dict(z)
+    arrays["poses"] = arrays["poses"].copy()
+    arrays["poses"][3, 5] = np.nan
+    store.save_npz_atomic(bad / "clips.npz", **arrays)
+    with pytest.raises(InputError, match="NaN"):
+        store.load_clips(bad)
+    del arrays["trans"]
+    store.save_npz_atomic(bad / "clips.npz", **arrays)
+    with pytest.raises(InputError, match="missing keys"):
+        store.load_clips(bad)
+    (bad / "manifest.json").write_text('{"format_version": 1,\n "body": ')
+    with pytest.raises(InputError, match="manifest.json:2"):
+        store.load_manifest(bad)
+    with pytest.raises(InputError, match="missing"):
+        store.load_identities(bad)
+    m = json.loads((root / "manifest.json").read_text())
+    del m["seeds"]
+    (bad / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(InputError, match="seeds"):
+        store.load_manifest(bad)
