@@ -95,11 +95,11 @@ def make_toy_body_arrays(half: float = 0.04):
     }
 
 
-def toy_pose_offsets(offsets, pose, body):
+def toy_pose_offsets(identity, offsets, pose):
     """Stand-in pose-dependent clothing term: scales the offsets with the pose's magnitude."""
     import torch
 
-    return offsets[None] * (0.2 * torch.tanh(pose[:, 3:].norm(dim=1)))[:, None, None]
+    return offsets[None] * (1 + 0.2 * torch.tanh(pose[:, 3:].norm(dim=1)))[:, None, None]
 
 
 @pytest.fixture(scope="session")

@@ -58,7 +58,7 @@ def test_stored_points_lie_on_clothed_mesh_without_translation(toy_dataset, toy_
     win = store.load_windows(root)["test"]
     clip, start, identity = win[2]
     poses, trans = inputs.clips.window(clip, start, WINDOW)
-    meshes = pose_window(toy_body, toy_pose_offsets, torch.from_numpy(inputs.identities.betas[identity]),
+    meshes = pose_window(toy_body, toy_pose_offsets, int(identity), torch.from_numpy(inputs.identities.betas[identity]),
                          torch.from_numpy(inputs.identities.offsets[identity]), torch.from_numpy(poses))
     # re-sampling with the documented seed rule reproduces the stored points (float16 rounding)
     g = torch.Generator().manual_seed(seed_for(config.points_seed, 0, 2))

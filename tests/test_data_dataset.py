@@ -31,7 +31,7 @@ def test_item_contents_and_shapes(toy_dataset, toy_body):
     assert inputs.identities.splits[item["identity"]] == "train"
     # canonical offsets include the pose term; the clothed mesh is the body posed with them
     base = torch.from_numpy(inputs.identities.offsets[item["identity"]])
-    assert torch.allclose(item["offsets"], base[None] + toy_pose_offsets(base, item["poses"], toy_body), atol=1e-6)
+    assert torch.allclose(item["offsets"], toy_pose_offsets(item["identity"], base, item["poses"]), atol=1e-6)
     posed = toy_body(betas=item["betas"][None].expand(30, -1), pose=item["poses"], offsets=item["offsets"])
     assert torch.allclose(item["vertices_clothed"], posed.vertices, atol=1e-5)
     # translation removed: points sit on the clothed mesh, which is centred near the origin

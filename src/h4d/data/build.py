@@ -123,7 +123,7 @@ def render_points(
     for w, (clip, start, identity) in enumerate(tqdm(windows, desc=desc, unit="window", leave=False)):
         poses, _ = inputs.clips.window(int(clip), int(start), WINDOW)
         meshes = pose_window(
-            inputs.body, inputs.pose_offsets_fn,
+            inputs.body, inputs.pose_offsets_fn, int(identity),
             torch.from_numpy(inputs.identities.betas[identity]).float(),
             torch.from_numpy(inputs.identities.offsets[identity]).float(),
             torch.from_numpy(np.ascontiguousarray(poses)).float(),

@@ -8,8 +8,9 @@ from typing import Callable, Protocol
 import numpy as np
 import torch
 
-# (offsets (V, 3), pose (T, 72), body) -> (T, V, 3), the pose-dependent clothing term
-PoseOffsetsFn = Callable[[torch.Tensor, torch.Tensor, "BodyLike"], torch.Tensor]
+# (identity index, canonical offsets (V, 3), poses (T, 72)) -> per-frame canonical
+# offsets (T, V, 3) with the pose-dependent clothing term included
+PoseOffsetsFn = Callable[[int, torch.Tensor, torch.Tensor], torch.Tensor]
 
 
 class BodyLike(Protocol):
@@ -31,6 +32,7 @@ def seed_for(*keys: int) -> int:
 def pose_window(
     body: BodyLike,
     pose_offsets_fn: PoseOffsetsFn,
+    identity: int,
     betas: torch.Tensor,
     offsets: torch.Tensor,
     poses: torch.Tensor,
@@ -41,10 +43,9 @@ def pose_window(
     (`v_posed - transl`, PROTOCOL.md); add `trans` to place them in the world.
     """
     T = poses.shape[0]
-    pose_term = pose_offsets_fn(offsets, poses, body)
-    if tuple(pose_term.shape) != (T, *offsets.shape):
-        raise ValueError(f"pose_offsets returned {tuple(pose_term.shape)}, expected {(T, *offsets.shape)}")
-    offsets_t = offsets[None] + pose_term  # (T, V, 3)
+    offsets_t = pose_offsets_fn(identity, offsets, poses)  # (T, V, 3)
+    if tuple(offsets_t.shape) != (T, *offsets.shape):
+        raise ValueError(f"pose offsets are {tuple(offsets_t.shape)}, expected {(T, *offsets.shape)}")
     betas_t = betas[None].expand(T, -1)
     naked = body(betas=betas_t, pose=poses)
     clothed = body(betas=betas_t, pose=poses, offsets=offsets_t)

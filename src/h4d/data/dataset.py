@@ -13,7 +13,6 @@ evaluation sets (test, test_id, novel) return the stored points.
 
 from __future__ import annotations
 
-import importlib
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +21,7 @@ from torch.utils.data import Dataset
 
 from h4d.data import store
 from h4d.data.compose import BodyLike, PoseOffsetsFn, pose_window, seed_for
+from h4d.data.pose_term import CLOTHING_POSE_TERM
 from h4d.data.windows import EVAL_SETS, WINDOW
 from h4d.errors import InputError
 from h4d.geometry.sampling import sample_surface
@@ -29,13 +29,14 @@ from h4d.geometry.sampling import sample_surface
 SPLITS = ("train", "val", *EVAL_SETS)
 
 
-def resolve_function(dotted: str) -> PoseOffsetsFn:
-    """"package.module:function" (or "package.module.function") -> the function."""
-    module, _, name = dotted.replace(":", ".").rpartition(".")
-    try:
-        return getattr(importlib.import_module(module), name)
-    except (ImportError, AttributeError) as exc:
-        raise InputError(f"the dataset's pose-offset function '{dotted}' is not available ({exc})") from exc
+def stored_pose_term(name: str, identities: store.Identities, body: BodyLike) -> PoseOffsetsFn:
+    """The pose-dependent clothing term the dataset was built with, from its stored
+    per-identity basis."""
+    if name != CLOTHING_POSE_TERM:
+        raise InputError(f"the dataset was built with pose term '{name}'; pass pose_offsets_fn to read it")
+    from h4d.data.pose_term import ClothingPoseTerm
+
+    return ClothingPoseTerm(identities, body)
 
 
 class Open4DDataset(Dataset):
@@ -67,9 +68,9 @@ class Open4DDataset(Dataset):
                 self.root / "manifest.json",
             )
         self.body = body
-        self.pose_offsets_fn = pose_offsets_fn or resolve_function(self.manifest["pose_offsets"])
         self.clips = store.load_clips(self.root)
         self.identities = store.load_identities(self.root, body.num_vertices)
+        self.pose_offsets_fn = pose_offsets_fn or stored_pose_term(self.manifest["pose_offsets"], self.identities, body)
         windows = store.load_windows(self.root)
         if split not in windows:
             raise InputError(f"windows of split '{split}' are missing", self.root / "windows.npz")
@@ -120,7 +121,7 @@ class Open4DDataset(Dataset):
         poses_t = torch.from_numpy(np.ascontiguousarray(poses, dtype=np.float32))
         betas = torch.from_numpy(np.ascontiguousarray(self.identities.betas[identity], dtype=np.float32))
         offsets = torch.from_numpy(np.ascontiguousarray(self.identities.offsets[identity], dtype=np.float32))
-        meshes = pose_window(self.body, self.pose_offsets_fn, betas, offsets, poses_t)
+        meshes = pose_window(self.body, self.pose_offsets_fn, identity, betas, offsets, poses_t)
         if self.points is not None:
             stored = np.asarray(self.points[index, :, : self.n_points], dtype=np.float32)
             points = torch.from_numpy(stored)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +55,7 @@ class Identities:
     outfits: np.ndarray  # (I,) str, JSON description of the outfit
     betas: np.ndarray    # (I, 10) float32
     offsets: np.ndarray  # (I, V, 3) float32, canonical clothing offsets
+    extras: dict[str, np.ndarray] = field(default_factory=dict)  # per-identity arrays (I, ...), e.g. pose-term basis
 
     def __len__(self) -> int:
         return len(self.names)
@@ -72,6 +73,7 @@ def save_identities(path: Path, ids: Identities) -> None:
     save_npz_atomic(
         path, names=ids.names.astype(str), splits=ids.splits.astype(str), outfits=ids.outfits.astype(str),
         betas=ids.betas.astype(np.float32), offsets=ids.offsets.astype(np.float32),
+        **{f"extra.{k}": v for k, v in ids.extras.items()},
     )
 
 
@@ -136,7 +138,11 @@ def load_identities(root: Path, num_vertices: int | None = None) -> Identities:
     if num_vertices is not None and off.shape[1] != num_vertices:
         raise InputError(f"offsets have {off.shape[1]} vertices but the body has {num_vertices}", path)
     _check_finite(path, betas=z["betas"], offsets=off)
-    return Identities(z["names"], z["splits"], z["outfits"], z["betas"], off)
+    extras = {k[len("extra."):]: v for k, v in z.items() if k.startswith("extra.")}
+    for k, v in extras.items():
+        if len(v) != n:
+            raise InputError(f"'extra.{k}' has {len(v)} rows for {n} identities", path)
+    return Identities(z["names"], z["splits"], z["outfits"], z["betas"], off, extras)
 
 
 def load_windows(root: Path) -> dict[str, np.ndarray]:
