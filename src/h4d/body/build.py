@@ -37,16 +37,16 @@ class TPosedSamples:
     joints: np.ndarray  # (N, 24, 3)
     faces: np.ndarray  # (F, 3)
     weights: np.ndarray  # (V, 24) merged skinning weights
-    anny_vertex_ids: np.ndarray  # (V,) index into anny's mesh of each kept vertex
+    mh_vertex_ids: np.ndarray  # (V,) index of each kept vertex in MakeHuman's hm08 base mesh
 
 
-def tposed_samples(model, num_samples: int, seed: int, chunk: int = 50) -> TPosedSamples:
-    """Sample phenotypes and return T-posed anny bodies in SMPL's frame, keeping the main
-    surface only (anny's mesh also carries eyeballs and a mouth cavity, closed shells
-    inside the head that would break inside/outside tests)."""
+def tposed_samples(model, phen: dict, chunk: int = 50, main_component: bool = True) -> TPosedSamples:
+    """T-posed anny bodies for phenotypes `phen` in SMPL's frame. With `main_component`
+    only the main surface is kept (anny's mesh also carries eyeballs and a mouth cavity,
+    closed shells inside the head that would break inside/outside tests)."""
     from h4d.body import anny_source as A
 
-    phen = A.sample_adult_phenotypes(model, num_samples, seed)
+    num_samples = len(next(iter(phen.values())))
     bone_joint = A.bone_to_joint_map(list(model.bone_labels), list(model.bone_parents))
     joint_bone = [list(model.bone_labels).index(A.SMPL_FROM_ANNY_BONE[n]) for n in SMPL_JOINT_NAMES]
     conv = torch.as_tensor(A.ANNY_TO_SMPL)
@@ -60,13 +60,17 @@ def tposed_samples(model, num_samples: int, seed: int, chunk: int = 50) -> TPose
         joints.append((out["bone_poses"][:, joint_bone, :3, 3] @ conv.T).numpy())
         faces = rest.faces
     vertices = np.concatenate(verts)
-    keep, faces = _main_component(vertices[0], faces)
+    if main_component:
+        keep, faces = _main_component(vertices[0], faces)
+    else:
+        keep = np.arange(vertices.shape[1])
     weights = np.zeros((model.template_vertices.shape[0], 24))
     idx = model.vertex_bone_indices.cpu().numpy()
     w = model.vertex_bone_weights.cpu().numpy()
     np.add.at(weights, (np.arange(len(idx))[:, None].repeat(idx.shape[1], 1), bone_joint[idx]), w)
     weights = weights[keep] / weights[keep].sum(1, keepdims=True)
-    return TPosedSamples(vertices[:, keep], np.concatenate(joints), faces, weights, keep)
+    mh_ids = model.base_mesh_vertex_indices.cpu().numpy()[keep]
+    return TPosedSamples(vertices[:, keep], np.concatenate(joints), faces, weights, mh_ids)
 
 
 def _main_component(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -216,7 +220,7 @@ def build_open_smpl(cfg: BuildConfig, out_path: Path, samples: TPosedSamples | N
 
     if samples is None:
         model = model or A.load_anny()
-        samples = tposed_samples(model, cfg.num_samples, cfg.seed)
+        samples = tposed_samples(model, A.sample_adult_phenotypes(model, cfg.num_samples, cfg.seed))
     verts, faces, weights = samples.vertices, samples.faces, samples.weights
     v_template, shapedirs, ratio = shape_pca(verts)
     report: dict = {"anny_vertices": int(verts.shape[1])}
@@ -227,9 +231,9 @@ def build_open_smpl(cfg: BuildConfig, out_path: Path, samples: TPosedSamples | N
         shapedirs = interpolate(shapedirs, corner_ids, bary)
         weights = interpolate(weights, corner_ids, bary)
         weights /= weights.sum(1, keepdims=True)
-        anny_corners = samples.anny_vertex_ids[corner_ids]
+        mh_corners = samples.mh_vertex_ids[corner_ids]
     else:
-        anny_corners = np.repeat(samples.anny_vertex_ids[:, None], 3, 1)
+        mh_corners = np.repeat(samples.mh_vertex_ids[:, None], 3, 1)
         bary = np.tile([1.0, 0.0, 0.0], (len(v_template), 1))
     regressor = fit_joint_regressor(verts, samples.joints, cfg.regressor_support)
     joint_err = np.linalg.norm(np.einsum("jv,nvc->njc", regressor, verts) - samples.joints, axis=-1)
@@ -247,9 +251,10 @@ def build_open_smpl(cfg: BuildConfig, out_path: Path, samples: TPosedSamples | N
         f=faces.astype(np.int32),
         keypoint_vertex_ids=keypoint_ids,
         part_ids=weights.argmax(1).astype(np.int8),
-        # provenance: each vertex as a barycentric point on anny's "anny" topology mesh
-        anny_corner_ids=anny_corners.astype(np.int32),
-        anny_barycentric=bary.astype(np.float32),
+        # each vertex as a barycentric point on MakeHuman's hm08 base mesh (the
+        # makehuman companion file and .mhclo garments use that vertex order)
+        mh_corner_ids=mh_corners.astype(np.int32),
+        mh_barycentric=bary.astype(np.float32),
     )
     save_npz_atomic(out_path, **arrays)
     import trimesh
@@ -270,15 +275,51 @@ def build_open_smpl(cfg: BuildConfig, out_path: Path, samples: TPosedSamples | N
     return report
 
 
+def build_makehuman_companion(
+    mh_samples: TPosedSamples, betas: np.ndarray, out_path: Path
+) -> dict:
+    """The full hm08 mesh (19,158 vertices incl. helper geometry, the order .mhclo files
+    refer to) in open-smpl's canonical T-pose, with shapedirs regressed on open-smpl's
+    betas so that garments can be fitted to any open-smpl shape without anny."""
+    n = len(betas)
+    design = np.hstack([np.ones((n, 1)), betas])  # (N, 1+K)
+    flat = mh_samples.vertices.reshape(n, -1)
+    coef, *_ = np.linalg.lstsq(design, flat, rcond=None)
+    fit = design @ coef
+    err = np.linalg.norm((fit - flat).reshape(n, -1, 3), axis=-1)
+    v_template = coef[0].reshape(-1, 3)
+    shapedirs = coef[1:].T.reshape(-1, 3, betas.shape[1])
+    save_npz_atomic(
+        out_path,
+        v_template=v_template.astype(np.float32),
+        shapedirs=shapedirs.astype(np.float32),
+        weights=mh_samples.weights.astype(np.float16),
+        f=mh_samples.faces.astype(np.int32),
+    )
+    return {
+        "vertices": int(len(v_template)),
+        "shape_fit_error_mm_mean": float(err.mean() * 1000),
+        "shape_fit_error_mm_p99": float(np.percentile(err, 99) * 1000),
+        "file_bytes": int(Path(out_path).stat().st_size),
+    }
+
+
 def build_all(out_dir: Path, num_samples: int = 400, seed: int = 0, lite_vertices: int = 1200) -> dict:
-    """Build open-smpl (6890 vertices) and open-smpl-lite from one set of anny samples."""
+    """Build open-smpl (6890 vertices), open-smpl-lite and the makehuman companion from
+    one set of anny phenotypes."""
     from h4d.body import anny_source as A
 
     model = A.load_anny()
-    samples = tposed_samples(model, num_samples, seed)
+    phen = A.sample_adult_phenotypes(model, num_samples, seed)
+    samples = tposed_samples(model, phen)
     reports = {}
     for name, nv in (("open-smpl", 6890), ("open-smpl-lite", lite_vertices)):
         cfg = BuildConfig(num_vertices=nv, num_samples=num_samples, seed=seed)
         reports[name] = build_open_smpl(cfg, Path(out_dir) / f"{name}.npz", samples=samples)
+    v_template, shapedirs, _ = shape_pca(samples.vertices)
+    betas = betas_of(samples.vertices, v_template, shapedirs)
+    mh_model = A.load_anny(topology="makehuman")
+    mh_samples = tposed_samples(mh_model, phen, main_component=False)
+    reports["open-smpl-makehuman"] = build_makehuman_companion(mh_samples, betas, Path(out_dir) / "open-smpl-makehuman.npz")
     write_text_atomic(Path(out_dir) / "build_report.json", json.dumps(reports, indent=2) + "\n")
     return reports

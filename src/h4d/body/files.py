@@ -80,7 +80,7 @@ def load_body_arrays(name_or_path: str | Path) -> tuple[dict[str, np.ndarray], s
     if missing:
         raise InputError(f"body model file is missing key(s) {', '.join(missing)}", path)
     arrays = {k: _dense(raw[k]) for k in REQUIRED_KEYS}
-    for key in ("keypoint_vertex_ids", "part_ids"):
+    for key in ("keypoint_vertex_ids", "part_ids", "mh_corner_ids", "mh_barycentric"):
         if key in raw:
             arrays[key] = np.asarray(raw[key])
     _validate(arrays, path)
