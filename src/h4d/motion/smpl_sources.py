@@ -1,0 +1,105 @@
+"""Readers for motion that is already SMPL: AMASS `.npz` and CAPE sequence folders.
+
+Poses pass through retargeting unchanged (only AMASS's Z-up world is turned Y-up).
+SMPL-H poses (AMASS, 156 values) keep their 22 body joints; SMPL's two hand joints,
+which SMPL-H replaces by fingers, are set to identity.
+"""
+
+from __future__ import annotations
+
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from h4d.body.joints import SMPL_JOINT_NAMES, SMPL_PARENTS
+from h4d.errors import InputError
+from h4d.motion.rotations import axis_angle_to_matrix, axis_rotation
+from h4d.motion.source import SourceMotion
+
+CAPE_DEFAULT_FPS = 60.0
+# AMASS is Z up (Y forward); SMPL is Y up: x' = x, y' = z, z' = -y.
+Z_UP_TO_Y_UP = axis_rotation("x", np.array(-np.pi / 2))
+
+
+def _load_npz(path: Path) -> dict[str, np.ndarray]:
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise InputError(f"cannot read .npz: {exc}", path) from None
+
+
+def _smpl_pose_matrices(poses: np.ndarray, path: Path) -> np.ndarray:
+    if poses.ndim != 2 or poses.shape[1] < 66 or poses.shape[1] % 3:
+        raise InputError(f"'poses' must be (T, 72) SMPL or (T, 156) SMPL-H axis-angle, got {poses.shape}", path)
+    if poses.shape[0] == 0:
+        raise InputError("no frames", path)
+    body = np.zeros((poses.shape[0], 24, 3))
+    joints = 24 if poses.shape[1] == 72 else 22
+    body[:, :joints] = poses[:, : joints * 3].reshape(-1, joints, 3)
+    return axis_angle_to_matrix(body)
+
+
+def _smpl_motion(rotations: np.ndarray, trans: np.ndarray, fps: float, path: Path, kind: str, notes: list[str]) -> SourceMotion:
+    return SourceMotion(
+        joint_names=list(SMPL_JOINT_NAMES), parents=np.array(SMPL_PARENTS), offsets=np.zeros((24, 3)),
+        rotations=rotations, root_translation=trans, fps=fps, path=path, smpl_native=True, kind=kind, notes=notes,
+    )
+
+
+def read_amass(path: str | Path, pelvis: np.ndarray | None = None, fps: float | None = None) -> SourceMotion:
+    """AMASS `.npz` (poses, trans, mocap_framerate; betas ignored) -> SMPL-native motion, Y up.
+
+    `pelvis` (3,): the target body's rest pelvis. SMPL rotates the body about the pelvis, so
+    turning the world Y-up moves the translation by R p - p; AMASS's own pelvis would need
+    its SMPL model, the target's is the stand-in (zero when not given).
+    """
+    path = Path(path)
+    data = _load_npz(path)
+    for key in ("poses", "trans"):
+        if key not in data:
+            raise InputError(f"missing key {key!r} (AMASS needs poses, trans, mocap_framerate)", path)
+    poses = np.asarray(data["poses"], dtype=np.float64)
+    trans = np.asarray(data["trans"], dtype=np.float64)
+    if fps is None:
+        if "mocap_framerate" not in data:
+            raise InputError("missing key 'mocap_framerate' (pass fps to override)", path)
+        fps = float(np.asarray(data["mocap_framerate"]).reshape(-1)[0])
+    if not np.all(np.isfinite(poses)) or not np.all(np.isfinite(trans)):
+        raise InputError("poses or trans contain NaN or infinite values", path)
+    if trans.shape != (poses.shape[0], 3):
+        raise InputError(f"'trans' must be ({poses.shape[0]}, 3), got {trans.shape}", path)
+    rotations = _smpl_pose_matrices(poses, path)
+    rotations[:, 0] = Z_UP_TO_Y_UP @ rotations[:, 0]
+    p = np.zeros(3) if pelvis is None else np.asarray(pelvis, dtype=np.float64)
+    trans_y = (trans + p) @ Z_UP_TO_Y_UP.T - p
+    notes = [f"AMASS {poses.shape[1]}-d poses, Z up turned Y up", f"{fps:g} fps"]
+    return _smpl_motion(rotations, trans_y, fps, path, "amass", notes)
+
+
+def read_cape(folder: str | Path, fps: float = CAPE_DEFAULT_FPS) -> SourceMotion:
+    """CAPE sequence folder (one `.npz` per frame with pose (72,), transl (3,), v_posed,
+    v_cano; Y up), frames in file-name order -> SMPL-native motion."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError("CAPE sequence must be a folder of per-frame .npz files", folder)
+    files = sorted(folder.glob("*.npz"))
+    if not files:
+        raise InputError("no .npz frames in the folder", folder)
+    poses, trans = [], []
+    for f in files:
+        data = _load_npz(f)
+        for key in ("pose", "transl"):
+            if key not in data:
+                raise InputError(f"missing key {key!r} (CAPE frames need pose, transl, v_posed, v_cano)", f)
+        pose = np.asarray(data["pose"], dtype=np.float64).reshape(-1)
+        tr = np.asarray(data["transl"], dtype=np.float64).reshape(-1)
+        if pose.shape != (72,) or tr.shape != (3,):
+            raise InputError(f"pose must have 72 values and transl 3, got {pose.shape} and {tr.shape}", f)
+        if not (np.all(np.isfinite(pose)) and np.all(np.isfinite(tr))):
+            raise InputError("pose or transl contain NaN or infinite values", f)
+        poses.append(pose)
+        trans.append(tr)
+    rotations = _smpl_pose_matrices(np.array(poses), folder)
+    return _smpl_motion(rotations, np.array(trans), fps, folder, "cape", [f"CAPE, {len(files)} frames, {fps:g} fps"])
