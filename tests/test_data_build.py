@@ -125,3 +125,15 @@ def test_readers_reject_corrupt_folders(tmp_path, toy_dataset):
     (bad / "manifest.json").write_text(json.dumps(m))
     with pytest.raises(InputError, match="seeds"):
         store.load_manifest(bad)
+
+
+def test_stats(toy_dataset):
+    from h4d.data.stats import dataset_stats, format_stats
+
+    root, inputs, _ = toy_dataset
+    s = dataset_stats(root)
+    assert s["motion"]["train"] == {"clips": 3, "frames": 240, "hours": round(240 / 30 / 3600, 4)}
+    assert s["motion"]["novel"]["frames"] == 110
+    assert s["windows"]["test"] == 6 and s["windows"]["novel"] == 3
+    assert s["identities"] == {"train": 3, "test": 2}
+    assert "train" in format_stats(s)

@@ -1,0 +1,75 @@
+"""`h4d data build|stats|show|download`: the CMU-Open4D dataset folder."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("data", help="build, inspect and render the CMU-Open4D dataset")
+    sub = parser.add_subparsers(dest="data_command", metavar="DATA_COMMAND")
+    parser.set_defaults(func=lambda args: parser.print_help())
+
+    p = sub.add_parser("build", help="write a dataset folder (PROTOCOL.md)")
+    p.add_argument("--data", default=None, help="raw data folder (default ../shared/data; embedded default if absent)")
+    p.add_argument("--out", required=True, type=Path, help="dataset folder to write")
+    p.add_argument("--fps", type=float, default=30.0)
+    p.add_argument("--body", default="open-smpl")
+    p.add_argument("--embedded", action="store_true", help="use the embedded default even if shared data exists")
+    p.add_argument("--points", type=int, default=8192, help="stored points per frame of the evaluation windows")
+    p.set_defaults(func=_build)
+
+    p = sub.add_parser("stats", help="clips, frames, windows per split, hours; writes DIR/stats.json")
+    p.add_argument("root", type=Path)
+    p.set_defaults(func=_stats)
+
+    p = sub.add_parser("show", help="render a window as a filmstrip (points, naked, clothed)")
+    p.add_argument("root", type=Path)
+    p.add_argument("--split", default="test")
+    p.add_argument("--window", type=int, default=0)
+    p.add_argument("--frames", type=int, default=6, help="frames shown, evenly spaced over the window")
+    p.add_argument("-o", "--out", type=Path, required=True)
+    p.set_defaults(func=_show)
+
+    try:
+        from h4d.motion.download import add_download_parser
+    except ImportError:
+        pass
+    else:
+        add_download_parser(sub)
+
+
+def _build(args: argparse.Namespace) -> int:
+    from h4d.data.build import BuildConfig, build_dataset
+    from h4d.data.paths import find_data_root
+    from h4d.data.sources import gather_inputs
+    from h4d.errors import InputError
+
+    root = None if args.embedded else find_data_root(args.data)
+    if root is None and args.data is not None and not args.embedded:
+        raise InputError("raw data folder not found", args.data)
+    print(f"h4d data build: using {'shared data at ' + str(root) if root else 'the embedded default (no shared data)'}")
+    inputs = gather_inputs(root, args.fps, args.body)
+    manifest = build_dataset(inputs, args.out, BuildConfig(n_points=args.points))
+    c = manifest["counts"]
+    print(f"wrote {args.out}: clips {c['clips']}, windows {c['windows']}, identities {c['identities']}")
+    return 0
+
+
+def _stats(args: argparse.Namespace) -> int:
+    from h4d.data.stats import dataset_stats, format_stats
+    from h4d.data.store import save_json
+
+    stats = dataset_stats(args.root)
+    print(format_stats(stats))
+    save_json(args.root / "stats.json", stats)
+    return 0
+
+
+def _show(args: argparse.Namespace) -> int:
+    from h4d.viz.show import show_window
+
+    show_window(args.root, args.split, args.window, args.out, n_frames=args.frames)
+    print(f"wrote {args.out}")
+    return 0

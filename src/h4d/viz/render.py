@@ -1,0 +1,50 @@
+"""Orthographic matplotlib drawing: flat-shaded meshes (painter's order, back faces culled)
+and depth-shaded point clouds, viewed from +Z (the body's front), Y up."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import numpy as np
+from matplotlib.collections import PolyCollection
+
+LIGHT = np.array([0.3, 0.5, 1.0]) / np.linalg.norm([0.3, 0.5, 1.0])
+
+
+def _rotate(vertices: np.ndarray, yaw_deg: float) -> np.ndarray:
+    a = np.deg2rad(yaw_deg)
+    rot = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    return vertices @ rot.T
+
+
+def draw_mesh(ax, vertices: np.ndarray, faces: np.ndarray, color=(0.62, 0.7, 0.85), yaw_deg: float = 0.0) -> None:
+    """vertices (V, 3), faces (F, 3) -> flat-shaded triangles on `ax`."""
+    v = _rotate(np.asarray(vertices, np.float64), yaw_deg)
+    tri = v[np.asarray(faces)]  # (F, 3, 3)
+    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    front = normals[:, 2] > 0  # camera looks down -Z: keep faces facing it
+    tri, normals = tri[front], normals[front]
+    order = np.argsort(tri[:, :, 2].mean(1))  # far to near
+    shade = 0.25 + 0.75 * np.clip(normals[order] @ LIGHT, 0, 1)
+    colors = np.clip(np.asarray(color)[None] * shade[:, None], 0, 1)
+    ax.add_collection(PolyCollection(tri[order][:, :, :2], facecolors=colors, edgecolors="none", antialiased=False))
+    _frame(ax, v)
+
+
+def draw_points(ax, points: np.ndarray, size: float = 0.3, yaw_deg: float = 0.0) -> None:
+    """points (N, 3) coloured by depth (near = dark)."""
+    p = _rotate(np.asarray(points, np.float64), yaw_deg)
+    order = np.argsort(p[:, 2])
+    ax.scatter(p[order, 0], p[order, 1], c=p[order, 2], cmap="viridis", s=size, linewidths=0)
+    _frame(ax, p)
+
+
+def _frame(ax, v: np.ndarray) -> None:
+    lo, hi = v.min(0), v.max(0)
+    centre, half = (lo + hi) / 2, max(hi[0] - lo[0], hi[1] - lo[1]) / 2 * 1.05 + 1e-6
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_aspect("equal")
+    ax.axis("off")

@@ -1,0 +1,58 @@
+import time
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+import trimesh
+
+from conftest import toy_pose_offsets
+from h4d.data.dataset import Open4DDataset
+from h4d.errors import InputError
+from h4d.viz.export import export_mesh, export_points
+from h4d.viz.filmstrip import filmstrip
+from h4d.viz.show import show_window
+
+
+def test_filmstrip_draws_meshes_and_points(tmp_path):
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    out = filmstrip([[("mesh", sphere.vertices, sphere.faces)] * 2, [("points", sphere.vertices)] * 2],
+                    tmp_path / "f.png", row_titles=["mesh", "points"], col_titles=["a", "b"])
+    img = mpimg.imread(out)
+    assert img.shape[0] == 400 and img.shape[1] == 400
+    ink = (img[..., :3].mean(-1) < 0.95).mean()
+    assert 0.1 < ink < 0.8  # something drawn, not everything
+    # flat shading under a light from the upper front: the sphere's top is brighter than its bottom
+    panel = img[:200, :200, :3].mean(-1)
+    assert panel[60:80, 90:110].mean() > panel[140:160, 90:110].mean()
+
+
+def test_mesh_rendering_is_fast_for_7k_vertices(tmp_path):
+    sphere = trimesh.creation.icosphere(subdivisions=5)  # 10k vertices, 20k faces
+    t0 = time.perf_counter()
+    filmstrip([[("mesh", sphere.vertices, sphere.faces)] * 3], tmp_path / "s.png")
+    assert time.perf_counter() - t0 < 10.0
+
+
+def test_show_window(tmp_path, toy_dataset, toy_body):
+    root, _, _ = toy_dataset
+    ds = Open4DDataset(root, "test", n_points=256, body=toy_body, pose_offsets_fn=toy_pose_offsets)
+    out = show_window(root, "test", 1, tmp_path / "w.png", n_frames=4, dataset=ds)
+    img = mpimg.imread(out)
+    assert img.shape[:2] == (600, 800)
+    with pytest.raises(InputError, match="out of range"):
+        show_window(root, "test", 99, tmp_path / "x.png", dataset=ds)
+
+
+def test_export_roundtrip(tmp_path):
+    box = trimesh.creation.box()
+    for suffix in (".ply", ".obj"):
+        path = export_mesh(tmp_path / f"m{suffix}", box.vertices, box.faces)
+        back = trimesh.load(path, process=False)
+        assert np.allclose(back.vertices, box.vertices) and len(back.faces) == 12
+    pts = np.random.default_rng(0).normal(size=(100, 3))
+    back = trimesh.load(export_points(tmp_path / "p.ply", pts))
+    assert np.allclose(np.asarray(back.vertices), pts)
+    with pytest.raises(InputError):
+        export_mesh(tmp_path / "m.stl", box.vertices, box.faces)
+    with pytest.raises(InputError):
+        export_points(tmp_path / "p.ply", pts[:, :2])
