@@ -5,7 +5,7 @@ Driven only by the rotations R_j (3x3, local, SMPL's meaning) of the 14 clothing
 c_v = |offset_v| (cloth thickness of vertex v) and m_v = min(c_v / 5 mm, 1) (0 on bare
 skin), the canonical offsets of frame t are
 
-    offsets_t[v] = offsets[v] + m_v * sum_k (1 - cos theta_k(t)) * wrinkle[v, k]        (1)
+    offsets_t[v] = offsets[v] + sum_k (1 - cos theta_k(t)) * m_v * wrinkle[v, k]        (1)
                               + sag[v] * (sum_j W[v, j] G_j(t)^T g  -  g)               (2)
 
 (1) Wrinkle bands at the 8 flexing joints k (hips, knees, shoulders, elbows):
@@ -52,11 +52,29 @@ GRAVITY = (0.0, -1.0, 0.0)
 
 @dataclass(frozen=True)
 class PoseTermBasis:
-    """Per-identity arrays the pose term needs (stored with the identity)."""
+    """Per-identity arrays of the pose term, kept only for the vertices they move."""
 
-    wrinkle: np.ndarray  # (V, 8, 3) float32, per wrinkle joint (order of WRINKLE_JOINTS)
-    sag: np.ndarray  # (V,) float32
-    weights: np.ndarray  # (V, 24) float32 skinning weights of the body
+    num_vertices: int
+    wrinkle_ids: np.ndarray  # (Nw,) int64 vertices inside some wrinkle band
+    wrinkle: np.ndarray  # (Nw, 8, 3) float32 m_v * wrinkle[v, k] (order of WRINKLE_JOINTS)
+    sag_ids: np.ndarray  # (Ns,) int64 vertices with loose cloth
+    sag: np.ndarray  # (Ns,) float32
+    sag_weights: np.ndarray  # (Ns, 24) float32 skinning weights of those vertices
+
+    def tensors(self, dtype: torch.dtype, device: torch.device | str = "cpu") -> dict[str, torch.Tensor]:
+        key = (dtype, str(device))
+        cache = self.__dict__.setdefault("_tensor_cache", {})
+        if key not in cache:
+            cache[key] = {
+                "wrinkle_ids": torch.as_tensor(self.wrinkle_ids, device=device),
+                # (8, Nw*3): one matmul with the (T, 8) flexion gives all bands
+                "wrinkle": torch.as_tensor(self.wrinkle, dtype=dtype, device=device).permute(1, 0, 2).reshape(
+                    len(WRINKLE_JOINTS), -1).contiguous(),
+                "sag_ids": torch.as_tensor(self.sag_ids, device=device),
+                "sag": torch.as_tensor(self.sag, dtype=dtype, device=device),
+                "sag_weights": torch.as_tensor(self.sag_weights, dtype=dtype, device=device),
+            }
+        return cache[key]
 
 
 def build_pose_basis(
@@ -74,7 +92,8 @@ def build_pose_basis(
         raise InputError("offsets contain NaN or infinite values")
     thickness = np.linalg.norm(offsets, axis=1)
     direction = offsets / np.maximum(thickness, 1e-9)[:, None]
-    amplitude = WRINKLE_GAIN * np.minimum(thickness, WRINKLE_MAX_AMPLITUDE)
+    cover = np.minimum(thickness / COVER_FULL, 1.0)
+    amplitude = cover * WRINKLE_GAIN * np.minimum(thickness, WRINKLE_MAX_AMPLITUDE)
     wrinkle = np.zeros((num_vertices, len(WRINKLE_JOINTS), 3))
     for k, (joint, (child, mirror)) in enumerate(WRINKLE_JOINTS.items()):
         axis = rest_joints[child] - rest_joints[joint]
@@ -87,7 +106,13 @@ def build_pose_basis(
         band = np.exp(-((s / WRINKLE_SIGMA) ** 2)) * np.sin(2 * np.pi * s / WRINKLE_WAVELENGTH) * (in_parts & this_side)
         wrinkle[:, k] = (amplitude * band)[:, None] * direction
     sag = SAG_GAIN * np.maximum(thickness - SAG_SNUG, 0.0)
-    return PoseTermBasis(wrinkle.astype(np.float32), sag.astype(np.float32), np.asarray(weights, np.float32))
+    wrinkle_ids = np.nonzero(np.abs(wrinkle).max(axis=(1, 2)) > 1e-6)[0]
+    sag_ids = np.nonzero(sag > 0)[0]
+    return PoseTermBasis(
+        num_vertices=num_vertices, wrinkle_ids=wrinkle_ids, wrinkle=wrinkle[wrinkle_ids].astype(np.float32),
+        sag_ids=sag_ids, sag=sag[sag_ids].astype(np.float32),
+        sag_weights=np.asarray(weights, np.float32)[sag_ids],
+    )
 
 
 def clothing_chain_rotations(pose: torch.Tensor) -> torch.Tensor:
@@ -113,22 +138,20 @@ def pose_offsets(offsets_cano: torch.Tensor, pose: torch.Tensor, basis: PoseTerm
         raise InputError("pose has no frames")
     if not torch.isfinite(pose).all():
         raise InputError("pose contains NaN or infinite values")
-    if basis.wrinkle.shape[0] != offsets_cano.shape[0]:
-        raise InputError(f"pose basis is for {basis.wrinkle.shape[0]} vertices, offsets have {offsets_cano.shape[0]}")
+    if basis.num_vertices != offsets_cano.shape[0]:
+        raise InputError(f"pose basis is for {basis.num_vertices} vertices, offsets have {offsets_cano.shape[0]}")
     dtype, device = offsets_cano.dtype, offsets_cano.device
-    wrinkle = torch.as_tensor(basis.wrinkle, dtype=dtype, device=device)
-    sag = torch.as_tensor(basis.sag, dtype=dtype, device=device)
-    weights = torch.as_tensor(basis.weights, dtype=dtype, device=device)
+    b = basis.tensors(dtype, device)
     pose = pose.to(dtype)
-    local = axis_angle_to_matrix(pose.reshape(-1, NUM_JOINTS, 3))
+    frames = pose.shape[0]
+    local = axis_angle_to_matrix(pose.reshape(frames, NUM_JOINTS, 3))
     idx = torch.tensor(list(WRINKLE_JOINTS), device=device)
-    trace = local[:, idx].diagonal(dim1=-2, dim2=-1).sum(-1)  # (T, 8)
-    flex = (3.0 - trace) / 2.0  # 1 - cos(theta)
-    thickness = offsets_cano.norm(dim=1)
-    cover = torch.clamp(thickness / COVER_FULL, max=1.0)
-    out = offsets_cano + cover[None, :, None] * torch.einsum("tk,vkc->tvc", flex, wrinkle)
+    flex = (3.0 - local[:, idx].diagonal(dim1=-2, dim2=-1).sum(-1)) / 2.0  # (T, 8) = 1 - cos(theta)
+    out = offsets_cano.unsqueeze(0).repeat(frames, 1, 1)
+    out.index_add_(1, b["wrinkle_ids"], (flex @ b["wrinkle"]).reshape(frames, -1, 3))
     gravity = torch.tensor(GRAVITY, dtype=dtype, device=device)
     chain = clothing_chain_rotations(pose)  # (T, 24, 3, 3)
-    gravity_local = torch.einsum("tjab,a->tjb", chain, gravity)  # G^T g per joint
-    sag_dir = torch.einsum("vj,tjc->tvc", weights, gravity_local) - gravity
-    return out + sag[None, :, None] * sag_dir
+    gravity_local = torch.einsum("tjab,a->tjb", chain, gravity)  # G^T g per joint, (T, 24, 3)
+    sag_dir = torch.matmul(b["sag_weights"], gravity_local) - gravity  # (T, Ns, 3)
+    out.index_add_(1, b["sag_ids"], b["sag"][None, :, None] * sag_dir)
+    return out
