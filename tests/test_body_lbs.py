@@ -1,0 +1,63 @@
+"""Rotations and skinning in h4d.body.lbs against independent references."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from scipy.spatial.transform import Rotation
+
+from h4d.body.lbs import (
+    axis_angle_to_matrix,
+    batch_rigid_transform,
+    matrix_to_axis_angle,
+    skin_vertices,
+)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_axis_angle_matches_scipy(dtype):
+    rng = np.random.default_rng(0)
+    aa = rng.normal(0, 1.2, (200, 3))
+    ours = axis_angle_to_matrix(torch.tensor(aa, dtype=dtype)).double().numpy()
+    ref = Rotation.from_rotvec(aa).as_matrix()
+    tol = 1e-5 if dtype == torch.float32 else 1e-12
+    assert np.abs(ours - ref).max() < tol
+
+
+def test_matrix_to_axis_angle_roundtrip_including_pi():
+    rng = np.random.default_rng(1)
+    axes = rng.normal(size=(100, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    angles = np.concatenate([rng.uniform(0, math.pi, 96), [0.0, 1e-7, math.pi - 1e-6, math.pi]])
+    aa = torch.tensor(axes * angles[:, None])
+    back = matrix_to_axis_angle(axis_angle_to_matrix(aa))
+    # compare as rotations (axis-angle is ambiguous at pi)
+    err = (axis_angle_to_matrix(back) - axis_angle_to_matrix(aa)).abs().max()
+    assert err < 1e-9
+    assert (back.norm(dim=-1) <= math.pi + 1e-9).all()
+
+
+def test_gradient_at_identity_is_exact():
+    aa = torch.zeros(3, dtype=torch.float64, requires_grad=True)
+    v = torch.tensor([0.3, -0.2, 0.5], dtype=torch.float64)
+    (axis_angle_to_matrix(aa) @ v).sum().backward()
+    # d(R v)/d(aa) at 0 is -[v]_x, so the gradient of the sum is cross(v, 1) (column sums)
+    expected = torch.linalg.cross(v, torch.ones(3, dtype=torch.float64))
+    assert torch.allclose(aa.grad, expected, atol=1e-12)
+
+
+def test_forward_kinematics_two_bone_chain():
+    # root at origin, child joint 1 m up the Y axis; rotate the root 90 deg about Z
+    joints = torch.tensor([[[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 2.0, 0.0]]], dtype=torch.float64)
+    rot = torch.zeros(1, 3, 3, dtype=torch.float64)
+    rot[0, 0, 2] = math.pi / 2
+    rot[0, 1, 2] = math.pi / 2  # child turns another 90 deg
+    posed, transforms = batch_rigid_transform(axis_angle_to_matrix(rot), joints, [-1, 0, 1])
+    assert torch.allclose(posed[0, 1], torch.tensor([-1.0, 0.0, 0.0], dtype=torch.float64), atol=1e-12)
+    assert torch.allclose(posed[0, 2], torch.tensor([-1.0, -1.0, 0.0], dtype=torch.float64), atol=1e-12)
+    # a vertex rigidly on bone 1, halfway to joint 2, goes halfway to posed joint 2
+    verts = torch.tensor([[[0.0, 1.5, 0.0]]], dtype=torch.float64)
+    weights = torch.tensor([[0.0, 1.0, 0.0]], dtype=torch.float64)
+    out = skin_vertices(verts, weights, transforms)
+    assert torch.allclose(out[0, 0], torch.tensor([-1.0, -0.5, 0.0], dtype=torch.float64), atol=1e-12)
