@@ -45,21 +45,32 @@ def fit_pca(data_chunks, dim: int, num_samples: int, threshold: float, desc: str
     """PCA of `num_samples` rows of width `dim` streamed as chunks, keeping the fewest
     components whose cumulative explained-variance ratio reaches `threshold`.
 
-    The covariance is accumulated in float64 and decomposed by SVD (for a symmetric PSD
-    matrix its singular values are its eigenvalues), so memory is O(dim^2) whatever the
-    number of windows.
+    Plain PCA by SVD, in float64; for more samples than dimensions the covariance is
+    streamed, so memory stays O(dim^2) whatever the number of windows.
     """
     if not 0.0 < threshold <= 1.0:
         raise InputError(f"explained-variance threshold must be in (0, 1], got {threshold}")
-    total = np.zeros(dim)
-    scatter = np.zeros((dim, dim))
-    for chunk in tqdm(data_chunks(), desc=desc, unit="chunk", leave=False):
-        total += chunk.sum(axis=0)
-        scatter += chunk.T @ chunk
-    mean = total / num_samples
-    covariance = (scatter - num_samples * np.outer(mean, mean)) / max(num_samples - 1, 1)
-    covariance = 0.5 * (covariance + covariance.T)
-    u, s, _ = np.linalg.svd(covariance, hermitian=True)
+    if num_samples <= dim:
+        # Few windows: SVD of the centred data itself, O(W^2 D) instead of O(D^3).
+        data = np.concatenate(list(tqdm(data_chunks(), desc=desc, unit="chunk", leave=False)), axis=0)
+        mean = data.mean(axis=0)
+        _, singular, vt = np.linalg.svd(data - mean, full_matrices=False)
+        s = np.zeros(dim)
+        s[: singular.shape[0]] = singular**2 / max(num_samples - 1, 1)
+        u = np.zeros((dim, dim))
+        u[:, : vt.shape[0]] = vt.T
+    else:
+        # Many windows: stream the covariance in float64, memory O(D^2) for any W; the SVD
+        # of a symmetric PSD matrix gives its eigenvalues.
+        total = np.zeros(dim)
+        scatter = np.zeros((dim, dim))
+        for chunk in tqdm(data_chunks(), desc=desc, unit="chunk", leave=False):
+            total += chunk.sum(axis=0)
+            scatter += chunk.T @ chunk
+        mean = total / num_samples
+        covariance = (scatter - num_samples * np.outer(mean, mean)) / max(num_samples - 1, 1)
+        covariance = 0.5 * (covariance + covariance.T)
+        u, s, _ = np.linalg.svd(covariance, hermitian=True)
     variance_sum = s.sum()
     ratio = s / variance_sum if variance_sum > 0 else np.zeros_like(s)
     cumulative = np.cumsum(ratio)
