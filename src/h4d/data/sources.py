@@ -11,7 +11,7 @@ import numpy as np
 from tqdm import tqdm
 
 from h4d.data.build import BuildInputs
-from h4d.data.pose_term import CLOTHING_POSE_TERM, ClothingPoseTerm
+from h4d.data.pose_term import CLOTHING_POSE_TERM, ClothingPoseTerm, basis_extras
 from h4d.data.store import Clips, Identities
 from h4d.errors import InputError
 
@@ -86,7 +86,7 @@ def make_identity_table(body, data_root: Path | None) -> Identities:
     return Identities(
         np.array([str(i.id) for i in ids]), np.array([i.split for i in ids]), np.array([outfit(i) for i in ids]),
         betas, offsets,
-        {"pose_wrinkle": np.stack([b.wrinkle for b in bases]), "pose_sag": np.stack([b.sag for b in bases])},
+        basis_extras(bases),
     )
 
 

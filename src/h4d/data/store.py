@@ -55,7 +55,8 @@ class Identities:
     outfits: np.ndarray  # (I,) str, JSON description of the outfit
     betas: np.ndarray    # (I, 10) float32
     offsets: np.ndarray  # (I, V, 3) float32, canonical clothing offsets
-    extras: dict[str, np.ndarray] = field(default_factory=dict)  # per-identity arrays (I, ...), e.g. pose-term basis
+    # per-identity arrays of any length (e.g. the clothing pose-term basis): name -> I arrays
+    extras: dict[str, list[np.ndarray]] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.names)
@@ -73,8 +74,21 @@ def save_identities(path: Path, ids: Identities) -> None:
     save_npz_atomic(
         path, names=ids.names.astype(str), splits=ids.splits.astype(str), outfits=ids.outfits.astype(str),
         betas=ids.betas.astype(np.float32), offsets=ids.offsets.astype(np.float32),
-        **{f"extra.{k}": v for k, v in ids.extras.items()},
+        **_ragged(ids.extras),
     )
+
+
+def _ragged(extras: dict[str, list[np.ndarray]]) -> dict[str, np.ndarray]:
+    """Per-identity arrays concatenated on axis 0, with (I+1,) row offsets."""
+    out = {}
+    for name, arrays in extras.items():
+        arrays = [np.asarray(a) for a in arrays]
+        if all(a.ndim == 0 for a in arrays):  # one scalar per identity
+            out[f"extra_scalar.{name}"] = np.stack(arrays)
+            continue
+        out[f"extra.{name}"] = np.concatenate(arrays)
+        out[f"extra_rows.{name}"] = np.concatenate([[0], np.cumsum([len(a) for a in arrays])]).astype(np.int64)
+    return out
 
 
 def save_points(path: Path, points: np.ndarray) -> None:
@@ -138,10 +152,17 @@ def load_identities(root: Path, num_vertices: int | None = None) -> Identities:
     if num_vertices is not None and off.shape[1] != num_vertices:
         raise InputError(f"offsets have {off.shape[1]} vertices but the body has {num_vertices}", path)
     _check_finite(path, betas=z["betas"], offsets=off)
-    extras = {k[len("extra."):]: v for k, v in z.items() if k.startswith("extra.")}
-    for k, v in extras.items():
-        if len(v) != n:
-            raise InputError(f"'extra.{k}' has {len(v)} rows for {n} identities", path)
+    extras = {}
+    for key in [k for k in z if k.startswith("extra.")]:
+        name = key[len("extra."):]
+        rows, data = z.get(f"extra_rows.{name}"), z[key]
+        if rows is None or rows.shape != (n + 1,) or rows[0] != 0 or rows[-1] != len(data) or np.any(np.diff(rows) < 0):
+            raise InputError(f"'extra_rows.{name}' must be ({n + 1},) offsets into 'extra.{name}'", path)
+        extras[name] = [data[rows[i]:rows[i + 1]] for i in range(n)]
+    for key in [k for k in z if k.startswith("extra_scalar.")]:
+        if z[key].shape != (n,):
+            raise InputError(f"'{key}' must be ({n},)", path)
+        extras[key[len("extra_scalar."):]] = [z[key][i][()] for i in range(n)]
     return Identities(z["names"], z["splits"], z["outfits"], z["betas"], off, extras)
 
 

@@ -34,7 +34,7 @@ def draw_mesh(ax, vertices: np.ndarray, faces: np.ndarray, color=(0.62, 0.7, 0.8
 
 
 def draw_points(ax, points: np.ndarray, size: float = 0.3, yaw_deg: float = 0.0) -> None:
-    """points (N, 3) coloured by depth (near = dark)."""
+    """points (N, 3) coloured by depth (near = bright)."""
     p = _rotate(np.asarray(points, np.float64), yaw_deg)
     order = np.argsort(p[:, 2])
     ax.scatter(p[order, 0], p[order, 1], c=p[order, 2], cmap="viridis", s=size, linewidths=0)
