@@ -137,3 +137,14 @@ def test_stats(toy_dataset):
     assert s["windows"]["test"] == 6 and s["windows"]["novel"] == 3
     assert s["identities"] == {"train": 3, "test": 2}
     assert "train" in format_stats(s)
+
+
+def test_ragged_identity_extras_roundtrip(tmp_path, toy_body):
+    ids = make_toy_inputs(toy_body).identities
+    ids.extras = {"rows": [np.arange(k * 3, dtype=np.float32).reshape(k, 3) for k in range(len(ids))],
+                  "count": [np.asarray(7 + k) for k in range(len(ids))]}
+    store.save_identities(tmp_path / "identities.npz", ids)
+    back = store.load_identities(tmp_path)
+    for k in range(len(ids)):
+        assert np.array_equal(back.extras["rows"][k], ids.extras["rows"][k])
+        assert int(back.extras["count"][k]) == 7 + k
