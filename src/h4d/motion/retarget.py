@@ -18,7 +18,7 @@ import numpy as np
 
 from h4d.body.joints import SMPL_JOINT_NAMES, SMPL_PARENTS
 from h4d.errors import InputError
-from h4d.motion.fk import forward_kinematics
+from h4d.motion.fk import forward_kinematics, smpl_forward_kinematics
 from h4d.motion.rotations import axis_rotation, kabsch, matrix_to_axis_angle, rotation_between
 from h4d.motion.skeletons import JointMap, detect_joint_map
 from h4d.motion.source import SourceMotion
@@ -49,13 +49,22 @@ class Retargeted:
     source_feet: np.ndarray  # (T, 4, 3) scaled source ankle/foot positions (L ankle, R ankle, L foot, R foot)
     scale: float
     joint_map: str
+    ground_shift: float = 0.0  # metres subtracted from trans[:, 1] to put the soles on y = 0
 
 
 def retarget(
-    motion: SourceMotion, rest_joints: np.ndarray, joint_map: JointMap | None = None
+    motion: SourceMotion, rest_joints: np.ndarray, joint_map: JointMap | None = None,
+    foot_heights: np.ndarray | None = None, ground: bool = True,
 ) -> Retargeted:
     """SourceMotion -> SMPL poses (T, 72) and translation (T, 3) for a target with T-pose
-    joints `rest_joints` (24, 3) (Y up, facing +Z)."""
+    joints `rest_joints` (24, 3) (Y up, facing +Z).
+
+    foot_heights (4,): height above the sole of the target's left/right ankle and
+    left/right foot joints in the T-pose (default: open-smpl's, scaled by leg length).
+    ground: shift the clip vertically (one constant) so the soles' 5th-percentile height is
+    0; the source floors differ between CMU conversions, and scaling alone leaves feet
+    floating or sunk by the difference in ankle heights.
+    """
     rest_joints = np.asarray(rest_joints, dtype=np.float64)
     if rest_joints.shape != (24, 3) or not np.all(np.isfinite(rest_joints)):
         raise InputError(f"rest_joints must be finite (24, 3), got {rest_joints.shape}")
@@ -116,10 +125,33 @@ def retarget(
     trans = pelvis_world - rest_joints[0]
     feet_names = ("left_ankle", "right_ankle", "left_foot", "right_foot")
     feet = np.stack([world_pos[:, src[n]] if n in src else np.full((t, 3), np.nan) for n in feet_names], axis=1) * scale
+    shift = 0.0
+    if ground:
+        heights = default_foot_heights(rest_joints) if foot_heights is None else np.asarray(foot_heights, dtype=np.float64)
+        _, joints = smpl_forward_kinematics(local, rest_joints, SMPL_PARENTS, trans)
+        shift = float(np.percentile(lowest_sole(joints, heights), GROUND_PERCENTILE))
+        trans[:, 1] -= shift
+        feet[..., 1] -= shift
     return Retargeted(
         rotations=local, poses=matrix_to_axis_angle(local).reshape(t, 72), trans=trans, fps=motion.fps,
-        pairs=pairs, source_feet=feet, scale=scale, joint_map=jm.name,
+        pairs=pairs, source_feet=feet, scale=scale, joint_map=jm.name, ground_shift=shift,
     )
+
+
+GROUND_PERCENTILE = 5.0
+FOOT_JOINTS = (7, 8, 10, 11)  # left/right ankle, left/right foot (ball)
+# open-smpl at mean shape: ankle and ball joints sit 0.0780 m and 0.0265 m above the sole,
+# with a hip-knee-ankle leg of 0.866 m; other bodies scale these by their leg length.
+_FOOT_HEIGHT_PER_LEG = np.array([0.0780, 0.0780, 0.0265, 0.0265]) / 0.866
+
+
+def default_foot_heights(rest_joints: np.ndarray) -> np.ndarray:
+    return _FOOT_HEIGHT_PER_LEG * _leg_length(rest_joints, _SMPL)
+
+
+def lowest_sole(joints: np.ndarray, foot_heights: np.ndarray) -> np.ndarray:
+    """Estimated height of the lowest sole point per frame from posed joints (T, 24, 3)."""
+    return np.min(joints[:, FOOT_JOINTS, 1] - foot_heights, axis=1)
 
 
 def _pairs_for(name: str, src: dict[str, int], aim: dict[str, int]) -> list[tuple[str, int, int, int, int]]:
