@@ -178,11 +178,16 @@ def barycentric_upsampling(
     near = near.reshape(num_fine, k)
     _, bary = closest_point_on_triangles(fine_vertices[:, None, :], triangles[near])
     bound = np.sqrt(_dist2(fine_vertices[:, None, :], _combine(bary, *_corners(triangles[near]))).min(axis=1))
-    # 2) every triangle that could be closer: |p - centroid| - radius <= bound
-    balls = tree.query_ball_point(fine_vertices, bound + radii.max() + 1e-12)
+    # 2) every triangle that could be closer: |p - centroid| - radius <= bound(p). Balls are
+    # drawn around triangles (each with its own radius) so one large sliver triangle does
+    # not inflate the search for every vertex.
+    balls = cKDTree(fine_vertices).query_ball_point(centroids, radii + bound.max() + 1e-12)
     counts = np.array([len(b) for b in balls])
-    owner = np.repeat(np.arange(num_fine), counts)
-    candidate = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])
+    candidate = np.repeat(np.arange(coarse_faces.shape[0]), counts)
+    owner = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])
+    gap = np.sqrt(_dist2(fine_vertices[owner], centroids[candidate])) - radii[candidate]
+    keep = gap <= bound[owner] + 1e-12
+    owner, candidate = owner[keep], candidate[keep]
     closest, bary = closest_point_on_triangles(fine_vertices[owner], triangles[candidate])
     dist2 = _dist2(closest, fine_vertices[owner])
     # per vertex, the candidate with the smallest distance (lexsort: vertex, then distance)
