@@ -28,7 +28,7 @@ class BuildConfig:
     num_vertices: int = 6890  # target after decimation; 0 keeps anny's full mesh
     num_samples: int = 400  # phenotypes for the shape PCA and regressor fit
     seed: int = 0
-    regressor_support: int = 256  # vertices per joint in the J_regressor
+    regressor_support: int = 512  # vertices per joint in the J_regressor
 
 
 @dataclass
@@ -137,7 +137,7 @@ def interpolate(values: np.ndarray, corner_ids: np.ndarray, bary: np.ndarray, ax
     return np.moveaxis(out, 0, axis)
 
 
-def fit_joint_regressor(vertices: np.ndarray, joints: np.ndarray, support: int, ridge: float = 1e-8) -> np.ndarray:
+def fit_joint_regressor(vertices: np.ndarray, joints: np.ndarray, support: int, ridge: float = 1e-10) -> np.ndarray:
     """J_regressor (24, V) with rows summing to 1 (translation invariant), each joint a
     combination of its `support` nearest vertices in the mean T-pose, fitted by
     equality-constrained ridge regression to anny's joints over all sampled shapes.
