@@ -1,0 +1,50 @@
+"""Public API on the real data: cmu_trials, load_clip, the import command, frame-rate table."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from h4d.cli.main import main
+from h4d.errors import InputError
+from h4d.motion import cmu_trials, load_clip
+from h4d.motion.framerates import FPS_DECISIONS
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+pytestmark = [pytest.mark.shared_data, pytest.mark.skipif(not (SHARED / "cmu").is_dir(), reason=f"{SHARED} not present")]
+
+
+def test_cmu_trials_lists_manifest_with_splits():
+    trials = cmu_trials(SHARED)
+    assert len(trials) == 83
+    trial, subject, path, split = trials[0]
+    assert (trial, subject, split) == ("01_01", "01", "train") and path.is_file()
+    assert {t.split for t in trials} <= {"train", "test", "novel"}
+    assert all(t.path.is_file() for t in trials)
+
+
+def test_load_clip_by_trial_uses_fps_table():
+    clip = load_clip("87_03", SHARED)
+    assert FPS_DECISIONS["87_03"][0] == 60.0
+    # 247 frames at 60 fps = 4.1 s -> 124 frames at 30 fps (at 120 fps it would be 62).
+    assert clip.num_frames == 124 and clip.fps == 30.0
+    assert clip.poses.dtype == np.float32 and clip.poses.shape == (124, 72)
+    assert clip.trial == "87_03" and clip.subject == "87"
+    assert np.all(np.isfinite(clip.poses)) and np.all(np.isfinite(clip.trans))
+
+
+def test_load_clip_by_path_and_unknown_trial(tmp_path):
+    clip = load_clip(SHARED / "cmu/bvh/131/131_01.bvh", fps=60)
+    assert clip.num_frames == 497  # 994 frames at 120 fps, no T-pose frame dropped
+    with pytest.raises(InputError, match="99_99"):
+        load_clip("99_99", SHARED)
+
+
+def test_import_command(tmp_path):
+    out = tmp_path / "m.npz"
+    assert main(["motion", "import", "02_01", "-o", str(out), "--data", str(SHARED)]) == 0
+    data = np.load(out)
+    assert data["poses"].shape == (86, 72) and data["trans"].shape == (86, 3) and float(data["fps"]) == 30.0
+    assert main(["motion", "import", str(tmp_path / "missing.bvh"), "-o", str(out)]) == 2

@@ -1,0 +1,48 @@
+"""CMU download against a local HTTP server in a thread."""
+
+from __future__ import annotations
+
+import functools
+import http.server
+import threading
+
+import pytest
+
+from h4d.motion.download import DownloadError, download_cmu
+
+
+@pytest.fixture
+def server(tmp_path):
+    site = tmp_path / "site" / "07"
+    site.mkdir(parents=True)
+    (site / "07.asf").write_text(":version 1.10\n")
+    (site / "07_01.amc").write_text("1\nroot 0 0 0 0 0 0\n")
+    (site / "07_02.amc").write_text("1\nroot 1 1 1 0 0 0\n")
+    handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(tmp_path / "site"))
+    handler.log_message = lambda *a: None
+    httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    thread = threading.Thread(target=httpd.serve_forever, daemon=True)
+    thread.start()
+    yield f"http://127.0.0.1:{httpd.server_address[1]}"
+    httpd.shutdown()
+    httpd.server_close()
+
+
+def test_downloads_until_first_missing_trial(server, tmp_path):
+    dest = tmp_path / "data"
+    paths = download_cmu(["7"], dest, base_url=server)
+    names = sorted(p.name for p in paths)
+    assert names == ["07.asf", "07_01.amc", "07_02.amc"]
+    assert (dest / "cmu/asfamc/07/07_02.amc").read_text() == "1\nroot 1 1 1 0 0 0\n"
+    # A second run keeps what is there.
+    assert download_cmu(["07"], dest, base_url=server) == []
+
+
+def test_explicit_missing_trial_is_an_error(server, tmp_path):
+    with pytest.raises(DownloadError, match="07_05.amc"):
+        download_cmu(["07"], tmp_path, trials=["07_05"], base_url=server)
+
+
+def test_offline_error_is_clear(tmp_path):
+    with pytest.raises(DownloadError, match="offline"):
+        download_cmu(["01"], tmp_path, base_url="http://127.0.0.1:9", timeout=2)
