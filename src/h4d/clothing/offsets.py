@@ -13,9 +13,10 @@ Definitions (canonical T-pose, metres):
   it meets (surfaces within `layer_gap` of the first hit count as one layer: stacked hair
   cards, a jacket over a shirt; a farther surface, e.g. the other trouser leg, does not).
   d is at least `min_thickness` (garment parts modelled inside the skin still add cloth).
-- Uncovered vertices get exactly 0. The field d is cleaned on the body mesh: a 1-ring
-  median removes isolated spikes and a few Laplacian steps with uncovered vertices held at
-  0 smooth it (so offsets taper to 0 over about one ring at garment borders).
+- Uncovered vertices get exactly 0. The field d is cleaned on the body mesh: a vertex
+  whose 1-ring is >= 60 % covered is covered too (closes pinholes the sampled garment
+  surface leaves), a 1-ring median removes isolated spikes, and a few Laplacian steps with
+  uncovered vertices held at 0 smooth it (offsets taper over about one ring at borders).
 """
 
 from __future__ import annotations
@@ -94,10 +95,6 @@ def garment_offsets(
     sample_normals = np.concatenate(nrm)
     sample_owner = np.concatenate(owner)
     tree = cKDTree(samples)
-    # How far each garment sample is from the body: a ray hit only counts when the ray's
-    # vertex is about as near to the sample as the body is (the sample "belongs" to it).
-    body_samples, _ = sample_surface(body_vertices, body_faces, 200_000, rng)
-    sample_body_dist, _ = cKDTree(body_samples).query(samples)
 
     # March every vertex's normal ray and look up the nearest garment sample at each step.
     ts = np.arange(-reach_in, reach_out + 1e-9, step)  # (S,)
@@ -109,6 +106,12 @@ def garment_offsets(
     safe_idx = np.where(hit, idx, 0)
     cos = np.abs(np.einsum("vsc,vc->vs", sample_normals[safe_idx], normals))
     hit &= cos >= min_cos
+    # A hit only counts when the ray's vertex is about as near to the garment sample as the
+    # body is (the sample "belongs" to that vertex); distances only for the samples hit.
+    hit_samples = np.unique(safe_idx[hit])
+    body_samples, _ = sample_surface(body_vertices, body_faces, 150_000, rng)
+    sample_body_dist = np.full(len(samples), np.inf)
+    sample_body_dist[hit_samples] = cKDTree(body_samples).query(samples[hit_samples])[0]
     ray_len = np.linalg.norm(samples[safe_idx] - body_vertices[:, None, :], axis=-1)
     hit &= ray_len <= sample_body_dist[safe_idx] * (1.0 + nearest_slack) + nearest_margin
     # exact ray distance of the hit sample (finer than the step)
@@ -123,23 +126,48 @@ def garment_offsets(
     depth = np.where(covered, np.maximum(t_layer[np.arange(num_vertices), last], min_thickness), 0.0)
     garment = np.where(covered, sample_owner[safe_idx[np.arange(num_vertices), last]], -1).astype(np.int16)
 
-    depth = _clean_field(depth, covered, body_faces, num_vertices, smooth_iters)
+    depth, covered = _clean_field(depth, covered, body_faces, num_vertices, smooth_iters)
     offsets = (depth[:, None] * normals).astype(np.float32)
+    # pinholes closed by the cleanup take their most common neighbouring garment
+    filled = np.nonzero(covered & (garment < 0))[0]
+    if filled.size:
+        adj = vertex_adjacency(body_faces, num_vertices)
+        for v in filled:
+            ring = garment[adj.indices[adj.indptr[v] : adj.indptr[v + 1]]]
+            ring = ring[ring >= 0]
+            garment[v] = np.bincount(ring).argmax() if ring.size else 0
     return OffsetField(offsets=offsets, covered=covered, garment=garment)
 
 
-def _clean_field(depth: np.ndarray, covered: np.ndarray, faces: np.ndarray, num_vertices: int, iters: int) -> np.ndarray:
-    """1-ring median (spike removal) then Laplacian smoothing; uncovered vertices stay 0."""
-    adj = vertex_adjacency(faces, num_vertices)
+def _ring_table(adj, values: np.ndarray) -> np.ndarray:
+    """(V, max_degree) neighbour values, NaN-padded."""
     indptr, nbrs = adj.indptr, adj.indices
-    out = depth.copy()
-    for v in np.nonzero(covered)[0]:
-        ring = nbrs[indptr[v] : indptr[v + 1]]
-        ring = ring[covered[ring]]
-        if len(ring) >= 2:
-            out[v] = np.median(np.append(depth[ring], depth[v]))
+    deg = np.diff(indptr)
+    table = np.full((adj.shape[0], int(deg.max(initial=1))), np.nan)
+    rows = np.repeat(np.arange(adj.shape[0]), deg)
+    cols = np.arange(len(nbrs)) - np.repeat(indptr[:-1], deg)
+    table[rows, cols] = values[nbrs]
+    return table
+
+
+def _clean_field(
+    depth: np.ndarray, covered: np.ndarray, faces: np.ndarray, num_vertices: int, iters: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Close pinholes, 1-ring median (spike removal), then Laplacian smoothing; uncovered
+    vertices stay 0. Returns the cleaned depth (0 where uncovered) and the closed coverage."""
+    adj = vertex_adjacency(faces, num_vertices)
     degree = np.maximum(np.asarray(adj.sum(axis=1)).ravel(), 1.0)
+    # close pinholes: a missed vertex whose ring is mostly covered is covered too
+    covered = covered | ((adj @ covered.astype(np.float64)) / degree >= 0.6)
+    # 1-ring median over covered neighbours (and the vertex itself when it was hit)
+    ring_vals = _ring_table(adj, np.where(depth > 0, depth, np.nan))
+    self_val = np.where(depth > 0, depth, np.nan)
+    stacked = np.concatenate([ring_vals, self_val[:, None]], axis=1)
+    has = np.isfinite(stacked).sum(axis=1) >= 2
+    with np.errstate(all="ignore"):
+        med = np.nanmedian(np.where(has[:, None], stacked, 0.0), axis=1)
+    out = np.where(covered & has, med, np.where(covered, depth, 0.0))
     for _ in range(iters):
         mean_nbr = (adj @ out) / degree
         out = np.where(covered, 0.5 * out + 0.5 * mean_nbr, 0.0)
-    return out
+    return out, covered

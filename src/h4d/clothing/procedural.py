@@ -55,8 +55,7 @@ def procedural_offsets(
         if g.kind not in KINDS:
             raise InputError(f"unknown procedural garment kind {g.kind!r} (known: {', '.join(KINDS)})")
         depth = np.maximum(depth, _garment_depth(g, v, seg, j))
-    covered = depth > 0
-    depth = _clean_field(depth, covered, np.asarray(faces, np.int64), num_vertices, smooth_iters)
+    depth, covered = _clean_field(depth, depth > 0, np.asarray(faces, np.int64), num_vertices, smooth_iters)
     offsets = depth[:, None] * vertex_normals(v, np.asarray(faces, np.int64))
     return offsets.astype(np.float32), covered
 

@@ -38,7 +38,7 @@ def draw_mesh(ax, vertices: np.ndarray, faces: np.ndarray, vertex_colors: np.nda
 
 
 def render_grid(path: str | Path, meshes: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray | None, str]],
-                cols: int = 4, yaw_deg: float = 0.0, size: float = 3.0) -> None:
+                cols: int = 4, yaw_deg: float = 0.0, size: float = 3.0, suptitle: str | None = None) -> None:
     """Save a grid of (vertices, faces, vertex_colors, title) renders to a PNG (atomically)."""
     import matplotlib
 
@@ -54,6 +54,8 @@ def render_grid(path: str | Path, meshes: Sequence[tuple[np.ndarray, np.ndarray,
     for ax, (v, f, col, title) in zip(axes.ravel(), meshes):
         draw_mesh(ax, v, f, col, yaw_deg)
         ax.set_title(title, fontsize=8)
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=9)
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=100, format="png")

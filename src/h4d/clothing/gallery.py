@@ -1,0 +1,78 @@
+"""Render dressed identities in a few poses to PNGs (docs/identities/).
+
+    python -m h4d.clothing.gallery --out docs/identities [--data-root ../shared/data] [--n 6]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+
+# Hand-set poses (axis-angle per SMPL joint) that exercise the clothing joints.
+GALLERY_POSES: dict[str, dict[int, tuple[float, float, float]]] = {
+    "T-pose": {},
+    "arms down": {16: (0.0, 0.0, -1.2), 17: (0.0, 0.0, 1.2)},
+    "stride": {1: (-0.6, 0.0, 0.1), 2: (0.35, 0.0, -0.1), 4: (1.0, 0.0, 0.0), 5: (0.2, 0.0, 0.0),
+               16: (0.0, 0.0, -1.2), 17: (0.0, 0.0, 1.2), 18: (0.0, -1.2, 0.0), 19: (0.0, 0.3, 0.0)},
+    "sit / reach": {1: (-1.4, 0.0, 0.1), 2: (-1.4, 0.0, -0.1), 4: (1.5, 0.0, 0.0), 5: (1.5, 0.0, 0.0),
+                    3: (0.3, 0.0, 0.0), 16: (0.0, 0.9, -0.3), 17: (0.0, -0.2, 1.1), 19: (0.0, 1.4, 0.0)},
+}
+
+
+def gallery_pose(name: str) -> torch.Tensor:
+    pose = torch.zeros(1, 72)
+    for joint, aa in GALLERY_POSES[name].items():
+        pose[0, 3 * joint : 3 * joint + 3] = torch.tensor(aa)
+    return pose
+
+
+def render_identities(identities, body, out_dir: str | Path, poses=tuple(GALLERY_POSES), yaw_deg: float = 20.0) -> list[Path]:
+    """One PNG per identity: naked and clothed in each pose (clothed vertices tinted)."""
+    from h4d.clothing.render import render_grid
+
+    out_dir = Path(out_dir)
+    faces = body.faces.numpy()
+    paths = []
+    for ident in identities:
+        betas = torch.as_tensor(ident.betas)[None]
+        covered = np.linalg.norm(ident.offsets, axis=1) > 0
+        color = np.where(covered[:, None], [0.35, 0.55, 0.85], [0.92, 0.76, 0.66])
+        panels = []
+        for name in poses:
+            pose = gallery_pose(name)
+            with torch.no_grad():
+                clothed = body(betas, pose, offsets=ident.offsets_for(pose)).vertices[0].numpy()
+            panels.append((clothed, faces, color, f"{name}"))
+        with torch.no_grad():
+            naked = body(betas, gallery_pose("T-pose")).vertices[0].numpy()
+        panels.insert(0, (naked, faces, None, "naked"))
+        path = out_dir / f"{ident.id}.png"
+        title = f"{ident.id}: " + " + ".join(ident.outfit)
+        render_grid(path, panels, cols=len(panels), yaw_deg=yaw_deg, size=2.6, suptitle=title)
+        paths.append(path)
+    return paths
+
+
+def main(argv: list[str] | None = None) -> None:
+    from h4d.body.model import BodyModel
+    from h4d.clothing.identities import make_identities
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="docs/identities")
+    ap.add_argument("--data-root", default="../shared/data", help="folder with makehuman/; 'none' for procedural")
+    ap.add_argument("--n", type=int, default=40, help="identities to build (seed 0); renders --show of them")
+    ap.add_argument("--show", default="0,1,2,3,32,33", help="indices of identities to render")
+    args = ap.parse_args(argv)
+    body = BodyModel.load("open-smpl")
+    data_root = None if args.data_root.lower() == "none" else args.data_root
+    ids = make_identities(seed=0, n=args.n, n_train=min(32, args.n), data_root=data_root, body=body)
+    show = [ids[int(i)] for i in args.show.split(",") if int(i) < len(ids)]
+    for p in render_identities(show, body, args.out):
+        print(p)
+
+
+if __name__ == "__main__":
+    main()
