@@ -1,0 +1,61 @@
+"""`h4d run`: the main job, end to end on whatever data is at hand.
+
+Today: build the CMU-Open4D dataset (from ../shared/data when present, else the
+embedded default), print its statistics and render a preview filmstrip.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "run",
+        help="main job: build the dataset (shared data or embedded default) and render a preview",
+        description="Builds the CMU-Open4D dataset folder into OUT/open4d (reused when its manifest "
+        "already matches), writes OUT/open4d/stats.json and renders OUT/preview.png.",
+    )
+    p.add_argument("--data", default=None, help="raw data folder (default ../shared/data; the embedded default if absent)")
+    p.add_argument("--out", type=Path, default=Path("out"), help="output folder (default ./out)")
+    p.add_argument("--embedded", action="store_true", help="use the embedded default even if shared data exists")
+    p.add_argument("--rebuild", action="store_true", help="rebuild the dataset even if one is already there")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from h4d.data.build import BuildConfig, build_dataset
+    from h4d.data.paths import find_data_root
+    from h4d.data.sources import gather_inputs
+    from h4d.data.stats import dataset_stats, format_stats
+    from h4d.data.store import save_json
+    from h4d.errors import InputError
+    from h4d.viz.show import show_window
+
+    data_root = None if args.embedded else find_data_root(args.data)
+    if data_root is None and args.data is not None and not args.embedded:
+        raise InputError("raw data folder not found", args.data)
+    dataset = args.out / "open4d"
+    manifest = dataset / "manifest.json"
+    kind = "shared data at " + str(data_root) if data_root else "the embedded default (no shared data found)"
+    if manifest.exists() and not args.rebuild and _same_source(manifest, data_root):
+        print(f"h4d run: reusing {dataset} (built from {kind}; --rebuild to redo)")
+    else:
+        print(f"h4d run: building {dataset} from {kind}")
+        build_dataset(gather_inputs(data_root, 30.0, "open-smpl"), dataset, BuildConfig())
+    stats = dataset_stats(dataset)
+    save_json(dataset / "stats.json", stats)
+    print(format_stats(stats))
+    preview = show_window(dataset, "test", 0, args.out / "preview.png")
+    print(f"h4d run: preview of test window 0 -> {preview}")
+    return 0
+
+
+def _same_source(manifest: Path, data_root: Path | None) -> bool:
+    try:
+        source = json.loads(manifest.read_text())["source"]
+    except (OSError, ValueError, KeyError):
+        return False
+    return (source.get("data_root") == (str(data_root) if data_root else None))
