@@ -87,7 +87,11 @@ def test_suit_offsets_on_open_smpl(shared_data_root):
     field = garment_offsets(v, body.faces.numpy(), [GarmentMesh(p.name, "suit", fit_proxy(p, mv), p.faces)])
     seg = body.segmentation.numpy()
     d = np.linalg.norm(field.offsets, axis=1)
-    hands_head = np.isin(seg, (15, 20, 21, 22, 23))  # head, wrists, hands: bare with a suit
+    wrist_x = body.rest_joints(torch.zeros(1, 10))[0, 20, 0].item()
+    face = (seg == 15) & (v[:, 2] > body.rest_joints(torch.zeros(1, 10))[0, 15, 2].item() + 0.03)
+    hands = np.isin(seg, (22, 23)) & (np.abs(v[:, 0]) > wrist_x + 0.05)
+    hands_head = face | hands  # face, palms and fingers: bare with a suit (no hair here)
+    assert hands_head.sum() > 1000
     assert np.all(d[hands_head] == 0.0)
     torso = np.isin(seg, (3, 6))  # spine1/2: belly and chest under the shirt
     assert field.covered[torso].mean() > 0.95

@@ -14,6 +14,7 @@ held-out assets, train identities never use them.
 
 from __future__ import annotations
 
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
@@ -193,7 +194,7 @@ def load_identities(path: str | Path, body) -> list[Identity]:
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError) as e:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
         raise InputError(f"cannot read identities file ({e})", path) from None
     keys = ("format_version", "body_fingerprint", "ids", "splits", "sources", "outfits", "betas", "offsets", "covered")
     missing = [k for k in keys if k not in data]

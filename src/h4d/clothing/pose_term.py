@@ -6,7 +6,7 @@ c_v = |offset_v| (cloth thickness of vertex v) and m_v = min(c_v / 5 mm, 1) (0 o
 skin), the canonical offsets of frame t are
 
     offsets_t[v] = offsets[v] + sum_k (1 - cos theta_k(t)) * m_v * wrinkle[v, k]        (1)
-                              + sag[v] * (sum_j W[v, j] G_j(t)^T g  -  g)               (2)
+                              + sag[v] * sum_j W[v, j] (G_j(t)^T g - g)                 (2)
 
 (1) Wrinkle bands at the 8 flexing joints k (hips, knees, shoulders, elbows):
     theta_k = rotation angle of R_k, so a band grows with flexion and vanishes at rest;
@@ -151,7 +151,9 @@ def pose_offsets(offsets_cano: torch.Tensor, pose: torch.Tensor, basis: PoseTerm
     out.index_add_(1, b["wrinkle_ids"], (flex @ b["wrinkle"]).reshape(frames, -1, 3))
     gravity = torch.tensor(GRAVITY, dtype=dtype, device=device)
     chain = clothing_chain_rotations(pose)  # (T, 24, 3, 3)
-    gravity_local = torch.einsum("tjab,a->tjb", chain, gravity)  # G^T g per joint, (T, 24, 3)
-    sag_dir = torch.matmul(b["sag_weights"], gravity_local) - gravity  # (T, Ns, 3)
+    # G^T g - g per joint, blended after the subtraction so the rest pose gives exactly 0
+    # even though float weights do not sum to exactly 1
+    gravity_change = torch.einsum("tjab,a->tjb", chain, gravity) - gravity  # (T, 24, 3)
+    sag_dir = torch.matmul(b["sag_weights"], gravity_change)  # (T, Ns, 3)
     out.index_add_(1, b["sag_ids"], b["sag"][None, :, None] * sag_dir)
     return out

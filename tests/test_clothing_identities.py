@@ -1,0 +1,133 @@
+"""Identities: determinism, split assets, file round trip and bad files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from h4d.body.model import BodyModel
+from h4d.clothing import assets as A
+from h4d.clothing.identities import (choose_outfit, load_identities, make_identities, save_identities,
+                                     split_catalogue)
+from h4d.errors import InputError
+
+
+@pytest.fixture(scope="module")
+def body():
+    return BodyModel.load("open-smpl")
+
+
+@pytest.fixture(scope="module")
+def procedural_ids(body):
+    return make_identities(seed=0, n=4, n_train=2, data_root=None, body=body, progress=False)
+
+
+def test_procedural_identities_are_deterministic(body, procedural_ids):
+    again = make_identities(seed=0, n=4, n_train=2, data_root=None, body=body, progress=False)
+    for a, b in zip(procedural_ids, again):
+        assert a.id == b.id and a.outfit == b.outfit
+        assert np.array_equal(a.betas, b.betas) and np.array_equal(a.offsets, b.offsets)
+        assert np.array_equal(a.pose_basis.wrinkle, b.pose_basis.wrinkle)
+    other = make_identities(seed=1, n=2, n_train=2, data_root=None, body=body, progress=False)
+    assert not np.array_equal(other[0].betas, procedural_ids[0].betas)
+
+
+def test_identity_fields(procedural_ids, body):
+    assert [x.split for x in procedural_ids] == ["train", "train", "test", "test"]
+    assert [x.id for x in procedural_ids] == ["train_00", "train_01", "test_00", "test_01"]
+    for x in procedural_ids:
+        assert x.betas.shape == (10,) and x.betas.dtype == np.float32
+        assert x.offsets.shape == (body.num_vertices, 3) and x.offsets.dtype == np.float32
+        assert x.source == "procedural" and 0.15 < x.covered.mean() < 0.8
+        assert np.all(x.offsets[~x.covered] == 0)
+        out = x.offsets_for(torch.zeros(2, 72))
+        assert torch.equal(out[0], torch.as_tensor(x.offsets))
+    # test betas come from a different stream than the train ones (same seed)
+    train_betas = make_identities(seed=0, n=4, n_train=4, data_root=None, body=body, progress=False)
+    assert not np.array_equal(train_betas[2].betas, procedural_ids[2].betas)
+    assert np.array_equal(train_betas[0].betas, procedural_ids[0].betas)
+
+
+@pytest.mark.parametrize("source", ["makehuman", "procedural"])
+def test_split_assets_are_respected(source):
+    held_suits = A.HELD_OUT_SUITS if source == "makehuman" else A.PROC_HELD_OUT_SUITS
+    held_hair = A.HELD_OUT_HAIR if source == "makehuman" else A.PROC_HELD_OUT_HAIR
+    rng = np.random.default_rng(0)
+    seen = {"train": set(), "test": set()}
+    for i in range(400):
+        split = "train" if i % 2 else "test"
+        o = choose_outfit(rng, split, source, feminine=bool(i % 3))
+        if split == "test":
+            assert o.suit in held_suits and o.hair in held_hair
+        else:
+            assert o.suit not in held_suits and o.hair not in held_hair
+        seen[split] |= {o.suit, o.hair}
+    assert seen["test"] == set(held_suits) | set(held_hair)  # every held-out asset gets used
+    train_catalogue = set()
+    for feminine in (False, True):
+        suits, hair = split_catalogue("train", source, feminine)
+        train_catalogue |= set(suits) | set(hair)
+    assert seen["train"] == train_catalogue and len(train_catalogue) >= 6
+    if source == "makehuman":
+        suits, _ = split_catalogue("train", source, feminine=True)
+        assert all(s.startswith("female_") for s in suits)
+
+
+def test_save_load_round_trip(tmp_path, body, procedural_ids):
+    path = tmp_path / "identities.npz"
+    save_identities(path, procedural_ids, body)
+    loaded = load_identities(path, body)
+    pose = torch.randn(5, 72, generator=torch.Generator().manual_seed(1)) * 0.3
+    for a, b in zip(procedural_ids, loaded):
+        assert (a.id, a.split, a.outfit, a.source) == (b.id, b.split, b.outfit, b.source)
+        assert np.array_equal(a.offsets, b.offsets) and np.array_equal(a.covered, b.covered)
+        assert torch.equal(a.offsets_for(pose), b.offsets_for(pose))
+
+
+def test_bad_identity_files(tmp_path, body, procedural_ids):
+    path = tmp_path / "identities.npz"
+    save_identities(path, procedural_ids, body)
+    truncated = tmp_path / "truncated.npz"
+    truncated.write_bytes(path.read_bytes()[:200])
+    with pytest.raises(InputError, match="truncated.npz"):
+        load_identities(truncated, body)
+    with np.load(path) as z:
+        data = dict(z)
+    missing = tmp_path / "missing.npz"
+    np.savez(missing, **{k: v for k, v in data.items() if k != "offsets"})
+    with pytest.raises(InputError, match="offsets"):
+        load_identities(missing, body)
+    nan = tmp_path / "nan.npz"
+    data_nan = dict(data)
+    data_nan["offsets"] = data["offsets"].copy()
+    data_nan["offsets"][0, 0, 0] = np.nan
+    np.savez(nan, **data_nan)
+    with pytest.raises(InputError, match="NaN"):
+        load_identities(nan, body)
+    lite = BodyModel.load("open-smpl-lite")
+    with pytest.raises(InputError, match="built for body"):
+        load_identities(path, lite)
+    with pytest.raises(InputError, match="n_train"):
+        make_identities(n=3, n_train=4, data_root=None, body=body)
+
+
+@pytest.mark.shared_data
+def test_makehuman_identities(shared_data_root, body):
+    ids = make_identities(seed=0, n=3, n_train=2, data_root=shared_data_root, body=body, progress=False)
+    assert all(x.source == "makehuman" for x in ids)
+    train, test = ids[:2], ids[2]
+    assert test.suit in A.HELD_OUT_SUITS and test.hair in A.HELD_OUT_HAIR
+    for x in train:
+        assert x.suit not in A.HELD_OUT_SUITS and x.hair not in A.HELD_OUT_HAIR
+    seg = body.segmentation.numpy()
+    for x in ids:
+        d = np.linalg.norm(x.offsets, axis=1)
+        v = body.shaped(torch.as_tensor(x.betas)[None])[0].numpy()
+        wrist_x = body.rest_joints(torch.as_tensor(x.betas)[None])[0, 20, 0].item()
+        hands = np.isin(seg, (22, 23)) & (np.abs(v[:, 0]) > wrist_x + 0.05)  # palms and fingers (T-pose)
+        assert hands.sum() > 1000 and np.all(d[hands] == 0)
+        assert x.covered[np.isin(seg, (3, 6))].mean() > 0.9  # torso dressed
+        assert d.max() < 0.12
+    again = make_identities(seed=0, n=1, n_train=1, data_root=shared_data_root, body=body, progress=False)
+    assert np.array_equal(again[0].offsets, ids[0].offsets)
