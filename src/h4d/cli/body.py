@@ -24,6 +24,14 @@ def register(subparsers) -> None:
     build.add_argument("--lite-vertices", type=int, default=1200, help="vertex count of open-smpl-lite")
     build.set_defaults(func=_build)
 
+    check = sub.add_parser(
+        "check",
+        help="compare a body with anny itself: joint regressor and posed-vertex errors in mm (needs anny)",
+    )
+    check.add_argument("body", nargs="?", default="open-smpl", help="open-smpl, open-smpl-lite, or a built .npz")
+    check.add_argument("--bodies", type=int, default=4, help="held-out anny phenotypes to compare on")
+    check.set_defaults(func=_check)
+
     info = sub.add_parser("info", help="print a body model's sizes, joints and fingerprint")
     info.add_argument("body", nargs="?", default="open-smpl", help="open-smpl, open-smpl-lite, or a .npz/.pkl path")
     info.set_defaults(func=_info)
@@ -34,6 +42,13 @@ def _build(args: argparse.Namespace) -> int:
 
     reports = build_all(args.out, num_samples=args.samples, seed=args.seed, lite_vertices=args.lite_vertices)
     print(json.dumps(reports, indent=2))
+    return 0
+
+
+def _check(args: argparse.Namespace) -> int:
+    from h4d.body.check import compare_with_anny
+
+    print(json.dumps(compare_with_anny(args.body, n=args.bodies), indent=2))
     return 0
 
 
