@@ -127,7 +127,43 @@ def test_makehuman_identities(shared_data_root, body):
         wrist_x = body.rest_joints(torch.as_tensor(x.betas)[None])[0, 20, 0].item()
         hands = np.isin(seg, (22, 23)) & (np.abs(v[:, 0]) > wrist_x + 0.05)  # palms and fingers (T-pose)
         assert hands.sum() > 1000 and np.all(d[hands] == 0)
-        assert x.covered[np.isin(seg, (3, 6))].mean() > 0.9  # torso dressed
+        assert x.covered[np.isin(seg, (1, 2, 9))].mean() > 0.8  # chest and thighs dressed (crop tops exist)
         assert d.max() < 0.12
     again = make_identities(seed=0, n=1, n_train=1, data_root=shared_data_root, body=body, progress=False)
     assert np.array_equal(again[0].offsets, ids[0].offsets)
+
+
+@pytest.mark.shared_data
+def test_suits_follow_the_gender_read_from_betas(shared_data_root, body):
+    from h4d.body.makehuman import MakehumanBody
+    from h4d.clothing.gender import SHAPE_BASIS_KEY, feminine_score, shape_basis_key
+
+    assert shape_basis_key(MakehumanBody.load("open-smpl").shapedirs) == SHAPE_BASIS_KEY
+    rng = np.random.default_rng([0, 0])
+    scores = [feminine_score(rng.standard_normal(10)) for _ in range(200)]
+    assert 0.3 < np.mean(np.array(scores) > 0) < 0.7  # both genders occur under beta ~ N(0, I)
+    ids = make_identities(seed=0, n=4, n_train=4, data_root=shared_data_root, body=body, progress=False)
+    for x in ids:
+        assert x.suit.startswith("female_") == (feminine_score(x.betas) > 0)
+
+
+@pytest.mark.anny
+@pytest.mark.slow
+def test_gender_direction_on_fresh_anny_bodies():
+    """Re-derive: T-posed anny adults (a seed the direction was not fitted on) projected onto
+    the companion's shapedirs; the score's sign must match anny's gender phenotype."""
+    pytest.importorskip("anny")
+    from h4d.body import anny_source
+    from h4d.body.build import tposed_samples
+    from h4d.body.makehuman import MakehumanBody
+    from h4d.clothing.gender import feminine_score
+
+    model = anny_source.load_anny("makehuman")
+    phen = anny_source.sample_adult_phenotypes(model, 20, seed=7)
+    samples = tposed_samples(model, phen, chunk=20, main_component=False)
+    mh = MakehumanBody.load("open-smpl")
+    dirs = mh.shapedirs.reshape(-1, 10)
+    betas = np.linalg.lstsq(dirs, (samples.vertices - mh.v_template[None]).reshape(20, -1).T, rcond=None)[0].T
+    female = phen["gender"].numpy() > 0.5
+    predicted = np.array([feminine_score(b) > 0 for b in betas])
+    assert np.mean(predicted == female) >= 0.85

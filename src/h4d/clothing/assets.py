@@ -45,6 +45,7 @@ PROC_HAIR: dict[str, tuple[ProceduralGarment, ...]] = {
 PROC_SHOES = {"proc_shoes": (ProceduralGarment("shoes", 0.012, 0.0),)}
 PROC_HATS = {"proc_cap": (ProceduralGarment("cap", 0.015, 0.005),)}
 PROC_HELD_OUT_SUITS = ("proc_tee_shorts", "proc_dress")
+PROC_FEMININE_ONLY = ("proc_skirt_tee", "proc_dress")
 PROC_HELD_OUT_HAIR = ("proc_hair_thick",)
 
 

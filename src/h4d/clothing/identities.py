@@ -9,7 +9,8 @@ style and optionally shoes and a hat, fitted to the hm08 companion mesh shaped b
 (h4d.body.makehuman) and turned into offsets on the body (h4d.clothing.offsets). Without
 them (data_root None or absent) the outfits are the built-in procedural ones
 (h4d.clothing.procedural) with jittered thickness and looseness. Test identities use only
-held-out assets, train identities never use them.
+held-out assets, train identities never use them. Suits and hair follow the body's
+gender as read from beta (h4d.clothing.gender).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from tqdm import tqdm
 
 from h4d.body.joints import NUM_BETAS
 from h4d.clothing import assets as A
+from h4d.clothing.gender import is_feminine, shape_basis_key
 from h4d.clothing.mhclo import Proxy, fit_proxy, load_proxy
 from h4d.clothing.offsets import GarmentMesh, garment_offsets
 from h4d.clothing.pose_term import PoseTermBasis, build_pose_basis, pose_offsets
@@ -75,7 +77,8 @@ def split_catalogue(split: str, source: str, feminine: bool) -> tuple[tuple[str,
         hair = A.MH_HAIR_FEMALE if feminine else A.MH_HAIR_MALE
         held_suits, held_hair = A.HELD_OUT_SUITS, A.HELD_OUT_HAIR
     else:
-        suits, hair = tuple(A.PROC_SUITS), tuple(A.PROC_HAIR)
+        suits = tuple(s for s in A.PROC_SUITS if feminine or s not in A.PROC_FEMININE_ONLY)
+        hair = tuple(A.PROC_HAIR)
         held_suits, held_hair = A.PROC_HELD_OUT_SUITS, A.PROC_HELD_OUT_HAIR
     if split == "test":
         suits = tuple(s for s in suits if s in held_suits) or tuple(held_suits)
@@ -118,10 +121,16 @@ def make_identities(
         body = BodyModel.load("open-smpl")
     root = A.resolve_data_root(data_root)
     source = "makehuman" if root is not None else "procedural"
-    if source == "makehuman" and mh_body is None:
+    if mh_body is None:
         from h4d.body.makehuman import MakehumanBody
 
-        mh_body = MakehumanBody.load(body.name)
+        try:
+            mh_body = MakehumanBody.load(body.name)
+        except InputError:
+            if source == "makehuman":
+                raise
+            mh_body = None  # procedural garments do not need it; gender then comes from a coin
+    basis_key = None if mh_body is None else shape_basis_key(mh_body.shapedirs)
     # betas ~ N(0, I); test identities draw theirs from a different stream
     train_rng = np.random.default_rng([seed, 0])
     test_rng = np.random.default_rng([seed, 1])
@@ -131,7 +140,7 @@ def make_identities(
         split = "train" if i < n_train else "test"
         rng = train_rng if split == "train" else test_rng
         betas = rng.standard_normal(NUM_BETAS).astype(np.float32)
-        feminine = bool(rng.random() < 0.5)
+        feminine = is_feminine(betas, float(rng.random()), basis_key)
         outfit = choose_outfit(rng, split, source, feminine)
         jitter = rng.uniform(0.8, 1.25, size=2)  # thickness, looseness (procedural only)
         number = i if split == "train" else i - n_train
