@@ -1,4 +1,9 @@
-"""Chebyshev graph convolution on a fixed mesh graph, batched with one sparse matmul per order."""
+"""Chebyshev graph convolution on a fixed mesh graph, batched with one sparse matmul per order.
+
+Two layouts: batch-major (B, V, C), the public one, and vertex-major (V, B, C), which a
+stack of graph layers should use: there the batch folds into the channels for free, so a
+sparse matmul over the whole batch needs no copy.
+"""
 
 from __future__ import annotations
 
@@ -9,14 +14,15 @@ from torch import nn
 
 
 def sparse_matmul_batched(matrix: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
-    """matrix: sparse (R, V); features: (B, V, C) -> (B, R, C).
+    """matrix: sparse (R, V); features: (B, V, C) -> (B, R, C)."""
+    return sparse_matmul_vertex_major(matrix, features.transpose(0, 1)).transpose(0, 1)
 
-    The batch is folded into the channels so the whole batch costs one sparse matmul.
-    """
-    batch, num_vertices, channels = features.shape
-    folded = features.permute(1, 0, 2).reshape(num_vertices, batch * channels)
-    out = torch.sparse.mm(matrix, folded)
-    return out.reshape(matrix.shape[0], batch, channels).permute(1, 0, 2)
+
+def sparse_matmul_vertex_major(matrix: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
+    """matrix: sparse (R, V); features: (V, B, C) -> (R, B, C)."""
+    num_vertices, batch, channels = features.shape
+    out = torch.sparse.mm(matrix, features.reshape(num_vertices, batch * channels))
+    return out.reshape(matrix.shape[0], batch, channels)
 
 
 class ChebConv(nn.Module):
@@ -34,26 +40,38 @@ class ChebConv(nn.Module):
         self.in_channels = in_channels
         self.out_channels = out_channels
         self.order = order
-        # One (K*in, out) matrix: the K Chebyshev terms are concatenated on the channel axis.
-        self.weight = nn.Parameter(torch.empty(order * in_channels, out_channels))
+        self.weight = nn.Parameter(torch.empty(order, in_channels, out_channels))  # W_k per term
         self.bias = nn.Parameter(torch.zeros(out_channels)) if bias else None
         bound = 1.0 / math.sqrt(order * in_channels)
         nn.init.uniform_(self.weight, -bound, bound)
 
     def forward(self, features: torch.Tensor, laplacian: torch.Tensor | None = None) -> torch.Tensor:
         """features: (B, V, in) -> (B, V, out). `laplacian` may be None only when order == 1."""
-        if features.ndim != 3 or features.shape[-1] != self.in_channels:
-            raise ValueError(f"ChebConv expects (B, V, {self.in_channels}), got {tuple(features.shape)}")
-        terms = [features]
+        self._check(features)
+        return self.forward_vertex_major(features.transpose(0, 1), laplacian).transpose(0, 1)
+
+    def forward_vertex_major(self, features: torch.Tensor, laplacian: torch.Tensor | None = None) -> torch.Tensor:
+        """features: (V, B, in) -> (V, B, out)."""
+        self._check(features)
+        num_vertices, batch, _ = features.shape
+        term = features
+        # Accumulate T_k x W_k term by term: no concatenated (V, B, K*in) copy.
+        out = term.reshape(-1, self.in_channels) @ self.weight[0]
         if self.order > 1:
             if laplacian is None:
                 raise ValueError("ChebConv with order > 1 needs the scaled Laplacian")
-            terms.append(sparse_matmul_batched(laplacian, features))
-            for _ in range(2, self.order):
-                terms.append(2.0 * sparse_matmul_batched(laplacian, terms[-1]) - terms[-2])
-        stacked = torch.cat(terms, dim=-1) if len(terms) > 1 else features
-        out = stacked @ self.weight
-        return out if self.bias is None else out + self.bias
+            previous, term = term, sparse_matmul_vertex_major(laplacian, term)
+            out = out.addmm_(term.reshape(-1, self.in_channels), self.weight[1])
+            for k in range(2, self.order):
+                previous, term = term, 2.0 * sparse_matmul_vertex_major(laplacian, term) - previous
+                out = out.addmm_(term.reshape(-1, self.in_channels), self.weight[k])
+        if self.bias is not None:
+            out = out + self.bias
+        return out.reshape(num_vertices, batch, self.out_channels)
+
+    def _check(self, features: torch.Tensor) -> None:
+        if features.ndim != 3 or features.shape[-1] != self.in_channels:
+            raise ValueError(f"ChebConv expects 3-d features with {self.in_channels} channels, got {tuple(features.shape)}")
 
     def extra_repr(self) -> str:
         return f"{self.in_channels}, {self.out_channels}, order={self.order}"

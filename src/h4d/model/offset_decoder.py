@@ -14,7 +14,7 @@ import math
 import torch
 from torch import nn
 
-from h4d.geometry.graph import ChebConv, sparse_matmul_batched
+from h4d.geometry.graph import ChebConv, sparse_matmul_vertex_major
 from h4d.geometry.mesh_hierarchy import MeshHierarchy
 from h4d.model.config import ShapeCompConfig
 
@@ -27,6 +27,31 @@ def block_levels(num_blocks: int, num_levels: int) -> list[int]:
 
 def _norm(channels: int, groups: int) -> nn.GroupNorm:
     return nn.GroupNorm(math.gcd(groups, channels), channels)
+
+
+def group_norm_vertex_major(features: torch.Tensor, norm: nn.GroupNorm) -> torch.Tensor:
+    """nn.GroupNorm's result for features laid out (V, B, C) (statistics per batch item
+    and group, over vertices and the group's channels), without transposing to (B, C, V).
+
+    Per-channel sums of x and x^2 come from reductions over the leading (vertex) axis,
+    which are fast in this layout (torch.var_mean over dim 0 is several times slower on
+    CPU); the group statistics are combined in float64 to keep E[x^2] - E[x]^2 accurate;
+    normalisation and the affine map fold into one scale-and-shift pass.
+    """
+    num_vertices, batch, channels = features.shape
+    groups = norm.num_groups
+    sum_c = features.sum(dim=0).double()  # (B, C)
+    sum_sq_c = (features * features).sum(dim=0).double()
+    count = num_vertices * (channels // groups)
+    mean_g = sum_c.reshape(batch, groups, -1).sum(-1) / count  # (B, G)
+    var_g = (sum_sq_c.reshape(batch, groups, -1).sum(-1) / count - mean_g**2).clamp_min(0.0)
+    rstd_g = torch.rsqrt(var_g + norm.eps)
+    per_channel = lambda g: g[..., None].expand(-1, -1, channels // groups).reshape(batch, channels)  # noqa: E731
+    rstd = per_channel(rstd_g).to(features.dtype)
+    mean = per_channel(mean_g).to(features.dtype)
+    scale = rstd * norm.weight if norm.affine else rstd
+    shift = (norm.bias if norm.affine else 0.0) - mean * scale
+    return torch.addcmul(shift, features, scale)
 
 
 class GraphResBlock(nn.Module):
@@ -44,12 +69,11 @@ class GraphResBlock(nn.Module):
         self.act = nn.ReLU()
 
     def forward(self, features: torch.Tensor, laplacian: torch.Tensor) -> torch.Tensor:
-        """features (B, V, in) -> (B, V, out)."""
+        """features (V, B, in), vertex-major -> (V, B, out)."""
         x = features
         for norm, conv in zip(self.norms, self.convs):
-            # GroupNorm wants channels on dim 1.
-            x = conv(self.act(norm(x.transpose(1, 2)).transpose(1, 2)), laplacian)
-        return x + (features if self.shortcut is None else self.shortcut(features))
+            x = conv.forward_vertex_major(torch.relu_(group_norm_vertex_major(x, norm)), laplacian)
+        return x + (features if self.shortcut is None else self.shortcut.forward_vertex_major(features))
 
 
 class OffsetDecoder(nn.Module):
@@ -82,8 +106,9 @@ class OffsetDecoder(nn.Module):
         return getattr(self, f"laplacian_{level}")
 
     def upsample(self, features: torch.Tensor, from_level: int, to_level: int) -> torch.Tensor:
+        """Vertex-major features (V_from, B, C) -> (V_to, B, C)."""
         for level in range(from_level - 1, to_level - 1, -1):  # e.g. 3 -> 2 uses upsample_2
-            features = sparse_matmul_batched(getattr(self, f"upsample_{level}"), features)
+            features = sparse_matmul_vertex_major(getattr(self, f"upsample_{level}"), features)
         return features
 
     def forward(self, latent: torch.Tensor, pose_features: torch.Tensor) -> torch.Tensor:
@@ -92,9 +117,11 @@ class OffsetDecoder(nn.Module):
         pose = self.pose_embed(pose_features)  # (B, 32)
         level = self.config.num_levels - 1
         x = self.fc(torch.cat([latent, pose], dim=-1)).reshape(batch, self.level_sizes[level], -1)
+        x = x.transpose(0, 1)  # vertex-major (V, B, C) from here on: sparse ops need no copies
         for block, block_level in zip(self.blocks, self.levels):
             x = self.upsample(x, level, block_level)
             level = block_level
-            x = torch.cat([x, pose[:, None].expand(-1, x.shape[1], -1)], dim=-1)
+            x = torch.cat([x, pose[None].expand(x.shape[0], -1, -1)], dim=-1)
             x = block(x, self.laplacian(level))
-        return self.out_conv(x, self.laplacian(0)) + self.vertex_bias
+        offsets = self.out_conv.forward_vertex_major(x, self.laplacian(0)) + self.vertex_bias[:, None]
+        return offsets.transpose(0, 1)

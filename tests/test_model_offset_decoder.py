@@ -1,0 +1,65 @@
+import pytest
+import torch
+import trimesh
+
+from h4d.geometry.graph import ChebConv
+from h4d.geometry.mesh_hierarchy import _to_torch_sparse, build_mesh_hierarchy, scaled_laplacian
+from h4d.model.config import ShapeCompConfig
+from h4d.model.offset_decoder import OffsetDecoder, _norm, block_levels, group_norm_vertex_major
+from h4d.model.shape_comp import clothing_pose_features
+from h4d.body.lbs import axis_angle_to_matrix
+
+
+def test_block_levels_use_each_level_twice_coarse_to_fine():
+    assert block_levels(8, 4) == [3, 3, 2, 2, 1, 1, 0, 0]
+    assert block_levels(4, 4) == [3, 2, 1, 0]
+    assert block_levels(6, 3) == [2, 2, 1, 1, 0, 0]
+
+
+@pytest.mark.parametrize("channels, groups", [(96, 32), (544, 32), (16, 32), (40, 8)])
+def test_vertex_major_group_norm_equals_torch(channels, groups):
+    torch.manual_seed(0)
+    norm = _norm(channels, groups)
+    torch.nn.init.normal_(norm.weight)
+    torch.nn.init.normal_(norm.bias)
+    x = torch.randn(70, 3, channels) * 2 + 3  # a mean well away from 0 tests the variance formula
+    expected = norm(x.permute(1, 2, 0)).permute(2, 0, 1)
+    torch.testing.assert_close(group_norm_vertex_major(x, norm), expected, atol=1e-5, rtol=1e-5)
+
+
+def test_vertex_major_chebconv_equals_batch_major():
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    lap = _to_torch_sparse(scaled_laplacian(len(mesh.vertices), mesh.faces), torch.float32)
+    conv = ChebConv(6, 4, 3)
+    x = torch.randn(2, lap.shape[0], 6)
+    torch.testing.assert_close(conv.forward_vertex_major(x.transpose(0, 1).contiguous(), lap).transpose(0, 1), conv(x, lap))
+
+
+def test_clothing_pose_features_are_the_14_rotation_matrices():
+    poses = torch.randn(2, 3, 72) * 0.5
+    features = clothing_pose_features(poses)
+    assert features.shape == (2, 3, 126)
+    left_hip = axis_angle_to_matrix(poses[1, 2, 3:6])  # joint 1, the first clothing joint
+    torch.testing.assert_close(features[1, 2, :9], left_hip.reshape(9))
+    right_elbow = axis_angle_to_matrix(poses[0, 1, 57:60])  # joint 19, the last one
+    torch.testing.assert_close(features[0, 1, -9:], right_elbow.reshape(9))
+
+
+def test_decoder_shapes_widths_and_independence_of_frames():
+    torch.manual_seed(0)
+    mesh = trimesh.creation.icosphere(subdivisions=3)  # 642 vertices
+    hierarchy = build_mesh_hierarchy(mesh.vertices, mesh.faces, num_levels=4)
+    config = ShapeCompConfig(coarse_channels=16, block_widths=(64, 64, 32, 32, 32, 32, 16, 16), latent_dim=24, norm_groups=8)
+    decoder = OffsetDecoder(hierarchy, config, num_pose_features=126)
+    assert decoder.fc.out_features == hierarchy.level_sizes[3] * 16
+    assert [b.convs[2].out_channels for b in decoder.blocks] == list(config.block_widths)
+    assert [b.convs[0].in_channels for b in decoder.blocks] == [16 + 32, 64 + 32, 64 + 32, 32 + 32, 32 + 32, 32 + 32, 32 + 32, 16 + 32]
+    assert [tuple(c.order for c in b.convs) for b in decoder.blocks] == [(1, 2, 1)] * 8
+    latent, pose = torch.randn(3, 24), torch.randn(3, 126)
+    offsets = decoder(latent, pose)
+    assert offsets.shape == (3, 642, 3)
+    torch.testing.assert_close(decoder(latent[1:2], pose[1:2]), offsets[1:2], atol=1e-5, rtol=1e-5)
+    # the learned per-vertex bias is added as is
+    with torch.no_grad():
+        decoder.vertex_bias[5] += torch.tensor([1.0, 2.0, 3.0])
+    torch.testing.assert_close(decoder(latent, pose)[:, 5] - offsets[:, 5], torch.tensor([[1.0, 2.0, 3.0]] * 3))
