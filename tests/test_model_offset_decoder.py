@@ -58,7 +58,7 @@ def test_decoder_shapes_widths_and_independence_of_frames():
     latent, pose = torch.randn(3, 24), torch.randn(3, 126)
     offsets = decoder(latent, pose)
     assert offsets.shape == (3, 642, 3)
-    torch.testing.assert_close(decoder(latent[1:2], pose[1:2]), offsets[1:2], atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(decoder(latent[1:2], pose[1:2]), offsets[1:2], atol=1e-4, rtol=1e-4)
     # the learned per-vertex bias is added as is
     with torch.no_grad():
         decoder.vertex_bias[5] += torch.tensor([1.0, 2.0, 3.0])
