@@ -160,3 +160,21 @@ def test_bad_codes_raise_input_errors(model):
         model.decode(Codes(codes.c_s, codes.c_p, codes.c_m, codes.c_a * float("nan")))
     with pytest.raises(InputError, match="stage"):
         model.decode(codes, stage=3)
+
+
+def test_open_smpl_body_end_to_end(tmp_path):
+    """The shipped open-smpl body: hierarchy levels as REFERENCE (6890 -> ~862) and a decode."""
+    from h4d.body.model import BodyModel
+    from h4d.model.lmm import LinearMotionModel
+
+    body = BodyModel.load("open-smpl")
+    lmm = LinearMotionModel.fit(motion_windows(60), 30.0, body.fingerprint)
+    model = H4D(H4DConfig.narrow(), body, lmm, hierarchy_cache=tmp_path)
+    sizes = model.shape_comp.decoder.level_sizes
+    assert sizes[0] == body.num_vertices
+    assert all(0.45 < coarse / fine < 0.55 for fine, coarse in zip(sizes, sizes[1:]))
+    assert len(list(tmp_path.glob("mesh_hierarchy_*.npz"))) == 1
+    with torch.no_grad():
+        codes, out = model(torch.randn(1, 30, 64, 3) * 0.3, stage=2)
+    assert out.vertices_clothed.shape == (1, 30, body.num_vertices, 3)
+    assert torch.isfinite(out.vertices_clothed).all()

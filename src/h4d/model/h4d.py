@@ -150,7 +150,9 @@ class H4D(nn.Module):
         )
 
     def _check_codes(self, codes: Codes) -> None:
-        batch = codes.c_p.shape[0] if codes.c_p.ndim == 2 else -1
+        if codes.c_p.ndim != 2:
+            raise InputError(f"c_p must be (B, {self.config.pose_dim}), got {tuple(codes.c_p.shape)}")
+        batch = codes.c_p.shape[0]
         expected = {
             "c_s": (batch, self.config.shape_dim),
             "c_p": (batch, self.config.pose_dim),
