@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from h4d.body.model import BodyModel
-from h4d.clothing.pose_term import WRINKLE_JOINTS, build_pose_basis, pose_offsets
+from h4d.clothing.pose_term import SAG_SNUG, WRINKLE_JOINTS, build_pose_basis, pose_offsets
 from h4d.clothing.procedural import ProceduralGarment, procedural_offsets
 from h4d.errors import InputError
 
@@ -81,17 +81,26 @@ def test_only_clothing_joints_drive_it(dressed):
     assert torch.equal(pose_offsets(offsets, other, basis), ref)
 
 
-def test_loose_cloth_sags_when_the_arm_goes_down(dressed):
-    _, offsets, covered, basis, seg = dressed
+def test_loose_cloth_sags_snug_cloth_does_not(dressed):
+    body, _, _, _, seg = dressed
+    with torch.no_grad():
+        v = body.shaped(torch.zeros(1, 10))[0].double().numpy()
+        joints = body.rest_joints(torch.zeros(1, 10))[0].double().numpy()
+    # snug at the chest, loose towards the hem and the cuffs
+    offsets, _ = procedural_offsets(v, body.faces.numpy(), seg, joints, [ProceduralGarment("longshirt", 0.004, 0.03)])
+    basis = build_pose_basis(offsets, v, joints, seg, body.weights.numpy())
+    offsets = torch.as_tensor(offsets)
     thickness = offsets.norm(dim=-1)
-    out = pose_offsets(offsets, pose_with(j16=(0.0, 0.0, -1.3)), basis)[0]
+    # bend the spine forward: no wrinkle joint moves, so only the sag acts
+    out = pose_offsets(offsets, pose_with(j3=(0.8, 0.0, 0.0)), basis)[0]
     delta = (out - offsets).norm(dim=-1)
-    loose = torch.as_tensor(np.isin(seg, (16, 18))) & (thickness > 0.02)
-    snug = (thickness > 0) & (thickness < 0.0095) & torch.as_tensor(np.isin(seg, (3, 6, 9)))
-    assert loose.any() and delta[loose].max() > 0.003
+    loose = thickness > 0.015
+    snug = (thickness > 0) & (thickness < SAG_SNUG - 5e-4)
+    assert loose.sum() > 100 and snug.sum() > 100
+    assert delta[loose].max() > 0.003
     assert torch.all(delta[snug] < 1e-6)
-    # cloth never moves by more than its looseness (it stays outside the skin)
-    assert torch.all(delta <= torch.clamp(thickness - 0.01, min=0) * 1.01 + 0.02)
+    # the sag never exceeds the looseness: cloth stays outside the skin
+    assert torch.all(delta <= torch.clamp(thickness - SAG_SNUG, min=0) * 1.001 + 1e-6)
 
 
 def test_bad_inputs(dressed):

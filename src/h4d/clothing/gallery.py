@@ -56,6 +56,32 @@ def render_identities(identities, body, out_dir: str | Path, poses=tuple(GALLERY
     return paths
 
 
+def render_pose_term(identity, body, path: str | Path, poses=("stride", "sit / reach"), yaw_deg: float = 20.0,
+                     scale: float = 0.01) -> Path:
+    """Posed clothed meshes coloured by the pose term's size |offsets_t - offsets| (0 to `scale` m)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import colormaps
+
+    from h4d.clothing.render import render_grid
+
+    betas = torch.as_tensor(identity.betas)[None]
+    faces = body.faces.numpy()
+    panels = []
+    for name in poses:
+        pose = gallery_pose(name)
+        offsets_t = identity.offsets_for(pose)
+        delta = (offsets_t[0] - torch.as_tensor(identity.offsets)).norm(dim=-1).numpy()
+        color = colormaps["turbo"](np.clip(delta / scale, 0, 1))[:, :3]
+        with torch.no_grad():
+            verts = body(betas, pose, offsets=offsets_t).vertices[0].numpy()
+        panels.append((verts, faces, color, f"{name}: pose term, max {delta.max() * 100:.1f} cm"))
+    render_grid(path, panels, cols=len(panels), yaw_deg=yaw_deg, size=3.2,
+                suptitle=f"{identity.id} ({identity.suit}): pose-dependent clothing term (turbo, 0-{scale * 100:g} cm)")
+    return Path(path)
+
+
 def main(argv: list[str] | None = None) -> None:
     from h4d.body.model import BodyModel
     from h4d.clothing.identities import make_identities
@@ -64,7 +90,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out", default="docs/identities")
     ap.add_argument("--data-root", default="../shared/data", help="folder with makehuman/; 'none' for procedural")
     ap.add_argument("--n", type=int, default=40, help="identities to build (seed 0); renders --show of them")
-    ap.add_argument("--show", default="0,1,2,3,32,33", help="indices of identities to render")
+    ap.add_argument("--show", default="3,0,1,2,32,33", help="indices of identities to render (first two: pose term too)")
     args = ap.parse_args(argv)
     body = BodyModel.load("open-smpl")
     data_root = None if args.data_root.lower() == "none" else args.data_root
@@ -72,6 +98,14 @@ def main(argv: list[str] | None = None) -> None:
     show = [ids[int(i)] for i in args.show.split(",") if int(i) < len(ids)]
     for p in render_identities(show, body, args.out):
         print(p)
+    for ident in show[:2]:
+        print(render_pose_term(ident, body, Path(args.out) / f"pose_term_{ident.id}.png"))
+    if data_root is not None:  # the built-in fallback too, for comparison
+        proc = make_identities(seed=0, n=2, n_train=1, data_root=None, body=body, progress=False)
+        for ident in proc:
+            ident.id = f"procedural_{ident.id}"
+        for p in render_identities(proc, body, args.out):
+            print(p)
 
 
 if __name__ == "__main__":

@@ -12,12 +12,12 @@ skin), the canonical offsets of frame t are
     theta_k = rotation angle of R_k, so a band grows with flexion and vanishes at rest;
     wrinkle[v, k] = A_v * exp(-(s/sigma)^2) * sin(2 pi s / lambda) * n_v, with s the
     signed distance of v along the bone axis from joint k, n_v the offset direction,
-    A_v = 0.4 * min(c_v, 2 cm), sigma = 6 cm, lambda = 3.5 cm, limited to the two body
+    A_v = 0.6 * min(c_v, 2 cm), sigma = 6 cm, lambda = 3.5 cm, limited to the two body
     parts that meet at the joint (and to that side of the body).
 (2) Sag of loose cloth under gravity g = (0, -1, 0): G_j(t) is joint j's rotation
     composed along the kinematic chain from the clothing joints only (other joints count
     as identity), W the body's skinning weights, so G^T g is gravity seen in the canonical
-    pose of the limb; sag[v] = 0.5 * max(c_v - 1 cm, 0), so snug cloth (<= 1 cm) does not
+    pose of the limb; sag[v] = 0.5 * max(c_v - 6 mm, 0), so snug cloth (<= 6 mm) does not
     move and the displacement stays below the looseness (cloth never crosses the skin).
 Both terms are 0 in the rest pose, exactly.
 """
@@ -42,10 +42,10 @@ WRINKLE_JOINTS: dict[int, tuple[int, int]] = {
 }
 WRINKLE_SIGMA = 0.06
 WRINKLE_WAVELENGTH = 0.035
-WRINKLE_GAIN = 0.4
+WRINKLE_GAIN = 0.6
 WRINKLE_MAX_AMPLITUDE = 0.02
 SAG_GAIN = 0.5
-SAG_SNUG = 0.01
+SAG_SNUG = 0.006
 COVER_FULL = 0.005
 GRAVITY = (0.0, -1.0, 0.0)
 
