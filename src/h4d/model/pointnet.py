@@ -1,10 +1,25 @@
 """PointNet feature extractors with max-pool-and-concat (Occupancy Flow's spatial encoder
-family). They take any number of points: every reduction over points is a max."""
+family). They take any number of points: every reduction over points is a max.
+
+A layer applied to cat([x, max_pool(x)]) is evaluated as x W_a + max_pool(x) W_b: the
+pooled half is one row per cloud, so the (B, N, 2C) concatenation is never built and
+that half of the matmul costs nothing per point. The parameters and the function are
+exactly those of the concatenated form.
+"""
 
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import nn
+
+
+def linear_on_pool_concat(layer: nn.Linear, features: torch.Tensor, pooled: torch.Tensor) -> torch.Tensor:
+    """layer(cat([features, pooled.expand_as(features)], -1)) without the concatenation.
+    features (B, N, C), pooled (B, 1, C), layer: Linear(2C, out)."""
+    channels = features.shape[-1]
+    per_cloud = F.linear(pooled, layer.weight[:, channels:], layer.bias)  # (B, 1, out)
+    return F.linear(features, layer.weight[:, :channels]).add_(per_cloud)
 
 
 class ResnetBlockFC(nn.Module):
@@ -22,11 +37,19 @@ class ResnetBlockFC(nn.Module):
         residual = self.fc_1(self.act(self.fc_0(self.act(x))))
         return residual + (x if self.shortcut is None else self.shortcut(x))
 
+    def forward_pool_concat(self, features: torch.Tensor, pooled: torch.Tensor) -> torch.Tensor:
+        """forward(cat([features, pooled.expand_as(features)], -1)), without building it."""
+        # relu(cat(a, b)) = cat(relu(a), relu(b)), so both halves split cleanly.
+        hidden = linear_on_pool_concat(self.fc_0, self.act(features), self.act(pooled))
+        residual = self.fc_1(self.act(hidden))
+        if self.shortcut is None:
+            return residual + torch.cat([features, pooled.expand_as(features)], dim=-1)
+        return residual.add_(linear_on_pool_concat(self.shortcut, features, pooled))
 
-def pool_concat(features: torch.Tensor) -> torch.Tensor:
-    """(B, N, C) -> (B, N, 2C): each point's feature beside the max over all points."""
-    pooled = features.max(dim=1, keepdim=True).values.expand_as(features)
-    return torch.cat([features, pooled], dim=-1)
+
+def max_pool(features: torch.Tensor) -> torch.Tensor:
+    """(B, N, C) -> (B, 1, C), the max over points."""
+    return features.max(dim=1, keepdim=True).values
 
 
 class ResnetPointNet(nn.Module):
@@ -44,7 +67,7 @@ class ResnetPointNet(nn.Module):
         """points: (B, N, in_dim) -> (B, code_dim)."""
         features = self.blocks[0](self.fc_pos(points))  # (B, N, h)
         for block in self.blocks[1:]:
-            features = block(pool_concat(features))
+            features = block.forward_pool_concat(features, max_pool(features))
         return self.fc_c(self.act(features.max(dim=1).values))
 
 
@@ -63,5 +86,6 @@ class ShallowPointNet(nn.Module):
         """points: (B, N, in_dim) -> (B, code_dim)."""
         features = self.layers[0](self.act(self.fc_pos(points)))  # (B, N, h)
         for layer in self.layers[1:]:
-            features = layer(self.act(pool_concat(features)))
+            features = self.act(features)
+            features = linear_on_pool_concat(layer, features, max_pool(features))
         return self.fc_c(self.act(features.max(dim=1).values))
