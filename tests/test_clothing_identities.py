@@ -167,3 +167,8 @@ def test_gender_direction_on_fresh_anny_bodies():
     female = phen["gender"].numpy() > 0.5
     predicted = np.array([feminine_score(b) > 0 for b in betas])
     assert np.mean(predicted == female) >= 0.85
+
+
+def test_explicit_missing_data_root_is_an_error(tmp_path, body):
+    with pytest.raises(InputError, match="no makehuman"):
+        make_identities(n=1, n_train=1, data_root=tmp_path / "nowhere", body=body, progress=False)

@@ -49,7 +49,10 @@ PROC_FEMININE_ONLY = ("proc_skirt_tee", "proc_dress")
 PROC_HELD_OUT_HAIR = ("proc_hair_thick",)
 
 
-def resolve_data_root(data_root: str | Path | None = "../shared/data") -> Path | None:
+DEFAULT_DATA_ROOT = "../shared/data"
+
+
+def resolve_data_root(data_root: str | Path | None = DEFAULT_DATA_ROOT) -> Path | None:
     """The shared data folder holding `makehuman/`: `data_root` as given (relative to the
     CWD), then `$H4D_SHARED_DATA`, then `data_root` relative to this checkout's root;
     None when none exists or when `data_root` is None (procedural garments only)."""

@@ -104,7 +104,7 @@ def make_identities(
     seed: int = 0,
     n: int = 40,
     n_train: int = 32,
-    data_root: str | Path | None = "../shared/data",
+    data_root: str | Path | None = A.DEFAULT_DATA_ROOT,
     body=None,
     mh_body=None,
     progress: bool = True,
@@ -120,6 +120,9 @@ def make_identities(
 
         body = BodyModel.load("open-smpl")
     root = A.resolve_data_root(data_root)
+    if root is None and data_root is not None and Path(data_root) != Path(A.DEFAULT_DATA_ROOT):
+        # only the default location may be absent (then the built-in garments are used)
+        raise InputError("no makehuman/ folder in the data root given", data_root)
     source = "makehuman" if root is not None else "procedural"
     if mh_body is None:
         from h4d.body.makehuman import MakehumanBody
@@ -158,6 +161,7 @@ def build_identity(ident: str, split: str, betas: np.ndarray, outfit: OutfitChoi
         joints = body.rest_joints(betas_t)[0].double().numpy()
     faces = body.faces.numpy()
     seg = body.segmentation.numpy()
+    kinds = {outfit.suit: "suit", outfit.hair: "hair", outfit.shoes: "shoes", outfit.hat: "hat"}
     names = [x for x in (outfit.suit, outfit.hair, outfit.shoes, outfit.hat) if x]
     if source == "makehuman":
         mh_vertices = mh_body.shaped(betas.astype(np.float64))
@@ -166,7 +170,7 @@ def build_identity(ident: str, split: str, betas: np.ndarray, outfit: OutfitChoi
             if name not in proxies:
                 proxies[name] = load_proxy(root / "makehuman" / A.MH_FILES[name])
             p = proxies[name]
-            garments.append(GarmentMesh(name, "", fit_proxy(p, mh_vertices), p.faces))
+            garments.append(GarmentMesh(name, kinds[name], fit_proxy(p, mh_vertices), p.faces))
         field_ = garment_offsets(v_shaped, faces, garments)
         offsets, covered = field_.offsets, field_.covered
     else:
