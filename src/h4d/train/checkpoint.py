@@ -1,0 +1,167 @@
+"""Training checkpoints: model, optimizer, step, config, the LMM, the body fingerprint and
+RNG states, written atomically and loaded with `torch.load(weights_only=True)`.
+
+The body's arrays are not stored (only its name and fingerprint: the body is a shipped
+asset), nor the LMM's buffers inside the model state (the LMM is stored once, whole).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from h4d.config import diff_configs
+from h4d.errors import CheckpointError
+from h4d.io import atomic_path
+from h4d.model.h4d import H4D
+from h4d.model.lmm import PCA, LinearMotionModel
+
+CHECKPOINT_FORMAT = 1
+CHECKPOINT_KIND = "h4d-train"
+_NOT_STORED = ("body.", "lmm.")  # prefixes of model state that the checkpoint keeps elsewhere
+# Stopping budgets may change between a run and its resumption.
+RESUMABLE_KEYS = ("train.stage1.max_steps", "train.stage1.max_minutes", "train.stage2.max_steps", "train.stage2.max_minutes")
+
+
+# ------------------------------------------------------------------ LMM <-> tensors
+def lmm_state(lmm: LinearMotionModel | None) -> dict | None:
+    if lmm is None:
+        return None
+    state = {"metadata": json.dumps(lmm.metadata())}
+    for part in ("rot", "body"):
+        state[f"mean_{part}"] = getattr(lmm, f"mean_{part}").detach().cpu().double()
+        state[f"components_{part}"] = getattr(lmm, f"components_{part}").detach().cpu().double()
+        state[f"explained_variance_{part}"] = torch.from_numpy(getattr(lmm, f"explained_variance_{part}").copy())
+        state[f"explained_variance_ratio_{part}"] = torch.from_numpy(getattr(lmm, f"explained_variance_ratio_{part}").copy())
+    return state
+
+
+def lmm_from_state(state: dict | None, path: str | Path | None = None) -> LinearMotionModel | None:
+    if state is None:
+        return None
+    try:
+        meta = json.loads(state["metadata"])
+        parts = {
+            part: PCA(
+                mean=state[f"mean_{part}"].numpy(), components=state[f"components_{part}"].numpy(),
+                explained_variance=state[f"explained_variance_{part}"].numpy(),
+                explained_variance_ratio=state[f"explained_variance_ratio_{part}"].numpy(),
+            )
+            for part in ("rot", "body")
+        }
+        return LinearMotionModel(
+            parts["rot"], parts["body"], int(meta["window_length"]), float(meta["fps"]), str(meta["body_fingerprint"]),
+            float(meta["threshold_rot"]), float(meta["threshold_body"]), int(meta["num_windows"]),
+        )
+    except (KeyError, TypeError, ValueError, json.JSONDecodeError) as exc:
+        raise CheckpointError(f"{path}: the stored linear motion model is malformed ({exc})") from None
+
+
+# ------------------------------------------------------------------ save / load
+def model_state(model: H4D) -> dict[str, torch.Tensor]:
+    return {k: v for k, v in model.state_dict().items() if not k.startswith(_NOT_STORED)}
+
+
+def save_checkpoint(
+    path: str | Path,
+    model: H4D,
+    optimizer: torch.optim.Optimizer | None,
+    *,
+    stage: int,
+    step: int,
+    config: dict,
+    body_name: str,
+    extra: dict[str, Any] | None = None,
+) -> None:
+    body = model.body
+    payload = {
+        "format": CHECKPOINT_FORMAT,
+        "kind": CHECKPOINT_KIND,
+        "stage": int(stage),
+        "step": int(step),
+        "model": model_state(model),
+        "optimizer": None if optimizer is None else optimizer.state_dict(),
+        "config": json.dumps(config),
+        "lmm": lmm_state(model.lmm),
+        "body": {"name": str(body_name), "fingerprint": str(body.fingerprint), "num_vertices": int(body.num_vertices)},
+        "rng": {"torch": torch.get_rng_state(), "numpy": json.dumps(_numpy_rng_state())},
+        "extra": json.dumps(extra or {}),
+    }
+    with atomic_path(path) as tmp:
+        torch.save(payload, tmp)
+
+
+def load_checkpoint(path: str | Path) -> dict:
+    """Read and sanity-check a checkpoint; `config` and `extra` come back as dicts."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: checkpoint not found")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # truncated zip, pickle errors, foreign files
+        raise CheckpointError(f"{path}: cannot read checkpoint ({type(exc).__name__}: {exc})") from None
+    if not isinstance(payload, dict) or payload.get("kind") != CHECKPOINT_KIND:
+        raise CheckpointError(f"{path}: not an h4d training checkpoint")
+    if payload.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(f"{path}: unsupported checkpoint format {payload.get('format')}")
+    missing = [k for k in ("stage", "step", "model", "optimizer", "config", "lmm", "body", "rng", "extra") if k not in payload]
+    if missing:
+        raise CheckpointError(f"{path}: checkpoint is missing {missing}")
+    try:
+        payload["config"] = json.loads(payload["config"])
+        payload["extra"] = json.loads(payload["extra"])
+    except (TypeError, json.JSONDecodeError) as exc:
+        raise CheckpointError(f"{path}: malformed checkpoint metadata ({exc})") from None
+    payload["path"] = path
+    return payload
+
+
+def check_body(payload: dict, body: torch.nn.Module) -> None:
+    stored = payload["body"]
+    if stored.get("fingerprint") != body.fingerprint:
+        raise CheckpointError(
+            f"{payload['path']}: checkpoint was trained with body '{stored.get('name')}' "
+            f"(fingerprint {str(stored.get('fingerprint'))[:12]}, {stored.get('num_vertices')} vertices); the body model "
+            f"loaded now has fingerprint {body.fingerprint[:12]} ({body.num_vertices} vertices)"
+        )
+
+
+def check_config(payload: dict, config: dict, section: str | None = None) -> None:
+    """The stored config (or one `section` of it) must equal `config`'s, stopping budgets aside."""
+    stored = payload["config"]
+    if section is not None:
+        stored, config = {section: stored.get(section, {})}, {section: config.get(section, {})}
+    differing = [k for k in diff_configs(stored, config) if k not in RESUMABLE_KEYS]
+    if differing:
+        shown = ", ".join(differing[:8]) + (" ..." if len(differing) > 8 else "")
+        raise CheckpointError(f"{payload['path']}: checkpoint config differs from the current config in: {shown}")
+
+
+def restore_model(payload: dict, model: H4D) -> None:
+    state = payload["model"]
+    expected = set(model_state(model))
+    missing, unexpected = expected - set(state), set(state) - expected
+    if missing or unexpected:
+        raise CheckpointError(
+            f"{payload['path']}: model weights do not fit this network "
+            f"(missing {sorted(missing)[:4]}, unexpected {sorted(unexpected)[:4]})"
+        )
+    try:
+        model.load_state_dict(state, strict=False)
+    except RuntimeError as exc:  # shape mismatches
+        raise CheckpointError(f"{payload['path']}: model weights do not fit this network ({exc})") from None
+
+
+def restore_rng(payload: dict) -> None:
+    torch.set_rng_state(payload["rng"]["torch"])
+    state = json.loads(payload["rng"]["numpy"])
+    np.random.set_state((state[0], np.array(state[1], dtype=np.uint32), *state[2:]))
+
+
+def _numpy_rng_state() -> list:
+    kind, keys, pos, has_gauss, gauss = np.random.get_state()
+    return [kind, keys.tolist(), int(pos), int(has_gauss), float(gauss)]

@@ -1,0 +1,305 @@
+"""Stage-wise H4D training (REFERENCE.md "Training"): one call trains one stage.
+
+    result = train(TrainRequest(config, stage=1, data_root=..., out_dir=...))
+
+Run folder: config.yaml (resolved), lmm.npz, last.pt, best.pt (lowest validation PVE),
+history.json, curves.png, tb/ (TensorBoard). Under torchrun every process trains on its
+own shard (DistributedSampler order, DDP gradient averaging); rank 0 validates and writes.
+`batch_size` is per process.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+from torch.nn.parallel import DistributedDataParallel
+from tqdm import tqdm
+
+from h4d.config import save_yaml, to_dict
+from h4d.data.compose import seed_for
+from h4d.errors import CheckpointError, H4DError, InputError
+from h4d.io import write_text_atomic
+from h4d.model.h4d import H4D
+from h4d.model.lmm import LinearMotionModel
+from h4d.train import checkpoint as ckpt
+from h4d.train.batches import BatchPlan, iterate_batches
+from h4d.train.config import RunConfig
+from h4d.train.distributed import DistInfo, any_true, barrier, cleanup, init_distributed, local_rank_from_env, pick_device
+from h4d.train.objective import TrainingObjective, stage_parameters
+from h4d.train.validate import validate
+
+
+@dataclass
+class TrainRequest:
+    config: RunConfig
+    stage: int
+    data_root: Path
+    out_dir: Path
+    resume: bool = False
+    init: Path | None = None  # stage-1 checkpoint that initialises stage 2
+    lmm_path: Path | None = None  # a fitted LMM (default: fit on the dataset's training windows)
+    max_steps: int | None = None  # None: the config's train.stageN.max_steps (0 = no limit)
+    max_minutes: float | None = None  # None: the config's train.stageN.max_minutes (0 = no limit)
+    body: torch.nn.Module | None = None  # default: BodyModel.load(config.body)
+    pose_offsets_fn: object | None = None  # the dataset's pose term, when not the stored one
+    hierarchy_cache: Path | None = None  # default: ~/.cache/h4d
+    progress: bool = True
+
+
+@dataclass
+class TrainResult:
+    step: int
+    best_pve_mm: float
+    last: Path
+    best: Path
+    history: dict = field(default_factory=dict)
+
+
+def train(request: TrainRequest) -> TrainResult:
+    cfg, stage = request.config, request.stage
+    stage_cfg = cfg.train.stage(stage)
+    if cfg.train.threads:
+        torch.set_num_threads(cfg.train.threads)
+    device = pick_device(cfg.train.device, local_rank_from_env())
+    info = init_distributed(device)
+    try:
+        return _train(request, cfg, stage, stage_cfg, device, info)
+    finally:
+        cleanup(info)
+
+
+def _train(request: TrainRequest, cfg: RunConfig, stage: int, stage_cfg, device: torch.device, info: DistInfo) -> TrainResult:
+    out = Path(request.out_dir)
+    config_dict = to_dict(cfg)
+    body = request.body
+    if body is None:
+        from h4d.body.model import BodyModel
+
+        body = BodyModel.load(cfg.body)
+
+    resume_payload = init_payload = None
+    if request.resume:
+        resume_payload = ckpt.load_checkpoint(out / "last.pt")
+        ckpt.check_body(resume_payload, body)
+        if resume_payload["stage"] != stage:
+            raise CheckpointError(f"{resume_payload['path']}: a stage-{resume_payload['stage']} checkpoint cannot resume stage {stage}")
+        ckpt.check_config(resume_payload, config_dict)
+    elif (out / "last.pt").exists():
+        raise InputError("the run folder already holds last.pt; pass --resume to continue it or choose a new --out", out)
+    if request.init is not None:
+        if stage != 2:
+            raise InputError("--init initialises stage 2 from a stage-1 checkpoint", request.init)
+        init_payload = ckpt.load_checkpoint(request.init)
+        ckpt.check_body(init_payload, body)
+        ckpt.check_config(init_payload, config_dict, section="model")
+
+    lmm = _motion_model(request, cfg, body, resume_payload or init_payload, out, info)
+    torch.manual_seed(cfg.train.seed)
+    cache = request.hierarchy_cache or Path.home() / ".cache" / "h4d"
+    model = H4D(cfg.model, body, lmm, hierarchy_cache=cache)
+    if init_payload is not None and resume_payload is None:
+        ckpt.restore_model(init_payload, model)
+    model.to(device)
+    named = stage_parameters(model, stage)
+    trainable = {id(p) for _, p in named}
+    for p in model.parameters():
+        p.requires_grad_(id(p) in trainable)
+    optimizer = torch.optim.Adam([p for _, p in named], lr=stage_cfg.lr_at(0))
+
+    step, history, best_pve = 0, {"train": [], "val": []}, math.inf
+    if resume_payload is not None:
+        ckpt.restore_model(resume_payload, model)
+        try:
+            optimizer.load_state_dict(resume_payload["optimizer"])
+        except (ValueError, KeyError, RuntimeError) as exc:
+            raise CheckpointError(f"{resume_payload['path']}: optimizer state does not fit ({exc})") from None
+        ckpt.restore_rng(resume_payload)
+        step = int(resume_payload["step"])
+        extra = resume_payload["extra"]
+        history = extra.get("history", history)
+        best_pve = float(extra.get("best_pve_mm", math.inf))
+        if extra.get("world_size", 1) != info.world_size:
+            print(f"h4d train: warning: resuming a {extra.get('world_size')}-process run on {info.world_size} "
+                  "processes: the batch order changes")
+
+    from h4d.data.dataset import Open4DDataset
+
+    train_set = Open4DDataset(request.data_root, "train", cfg.data.n_points, cfg.data.seed, body=body,
+                              pose_offsets_fn=request.pose_offsets_fn)
+    val_set = Open4DDataset(request.data_root, "val", cfg.data.n_points, cfg.data.seed, body=body,
+                            pose_offsets_fn=request.pose_offsets_fn)
+    plan = BatchPlan(len(train_set), stage_cfg.batch_size, info.world_size, info.rank, cfg.data.seed)
+
+    objective = TrainingObjective(model, stage)
+    runner: torch.nn.Module = objective
+    if info.enabled:
+        runner = DistributedDataParallel(
+            objective, device_ids=[device.index] if device.type == "cuda" else None, broadcast_buffers=False,
+        )
+
+    max_steps = stage_cfg.max_steps if request.max_steps is None else request.max_steps
+    max_minutes = stage_cfg.max_minutes if request.max_minutes is None else request.max_minutes
+    writer = None
+    if info.is_main:
+        out.mkdir(parents=True, exist_ok=True)
+        save_yaml(out / "config.yaml", cfg)
+        from torch.utils.tensorboard import SummaryWriter
+
+        writer = SummaryWriter(str(out / "tb"), purge_step=step if step else None)
+
+    meta = {"stage": stage, "body_name": cfg.body, "config": config_dict}
+    state = _LoopState(step=step, history=history, best_pve=best_pve, last_val_step=_last_val_step(history))
+
+    def save(name: str) -> None:
+        extra = {"history": state.history, "best_pve_mm": state.best_pve, "world_size": info.world_size,
+                 "dataset": {"root": str(request.data_root), "train_windows": len(train_set)}}
+        ckpt.save_checkpoint(out / name, model, optimizer, step=state.step, extra=extra, **meta)
+
+    def run_validation() -> None:
+        metrics = validate(model, val_set, stage, cfg.train.val_windows, cfg.train.val_batch,
+                           stage_cfg.offset_frames, device)
+        state.history["val"].append({"step": state.step, **metrics})
+        state.last_val_step = state.step
+        for key, value in metrics.items():
+            writer.add_scalar(f"val/{key}", value, state.step)
+        improved = metrics["pve_mm"] < state.best_pve
+        if improved:
+            state.best_pve = metrics["pve_mm"]
+            save("best.pt")
+        save("last.pt")
+        write_text_atomic(out / "history.json", _json(state.history))
+        from h4d.train.curves import plot_training_curves
+
+        plot_training_curves(state.history, out / "curves.png", f"H4D stage {stage} ({out.name})")
+        tqdm.write(f"step {state.step}: val PVE {metrics['pve_mm']:.1f} mm, MPJPE {metrics['mpjpe_mm']:.1f} mm"
+                   + (f", offsets {metrics['offsets_mm']:.2f} mm" if "offsets_mm" in metrics else "")
+                   + (" (best)" if improved else ""))
+
+    start_time = time.perf_counter()
+    bar = tqdm(total=max_steps or None, initial=step, desc=f"stage {stage}", unit="step",
+               disable=not (request.progress and info.is_main), dynamic_ncols=True)
+    running: dict[str, float] = {}
+    window_count, window_clock = 0, time.perf_counter()
+    spb = stage_cfg.steps_per_batch
+    frames = cfg.model.num_frames
+    model.train()
+    try:
+        stop = _should_stop(state.step, max_steps, start_time, max_minutes, info, device)
+        batches = iterate_batches(train_set, plan, state.step // spb, cfg.train.num_workers)
+        while not stop:
+            batch_number, batch = next(batches)
+            batch = {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+            repeat = state.step - batch_number * spb  # > 0 only for the first batch after a resume
+            for _ in range(repeat, spb):
+                for group in optimizer.param_groups:
+                    group["lr"] = stage_cfg.lr_at(state.step)
+                offset_frames = _offset_frames(stage, stage_cfg.offset_frames, frames, cfg.train.seed, state.step,
+                                               info.rank, device)
+                losses = runner(batch["points"], batch["betas"], batch["vertices_naked"],
+                                batch["offsets"] if stage == 2 else None, offset_frames)
+                if not torch.isfinite(losses["total"]):
+                    raise H4DError(f"non-finite training loss at step {state.step}: "
+                                   + ", ".join(f"{k}={v.item():.4g}" for k, v in losses.items()))
+                optimizer.zero_grad(set_to_none=True)
+                losses["total"].backward()
+                if cfg.train.grad_clip:
+                    torch.nn.utils.clip_grad_norm_([p for _, p in named], cfg.train.grad_clip)
+                optimizer.step()
+                state.step += 1
+                window_count += batch["points"].shape[0] * info.world_size
+                for key, value in losses.items():
+                    running[key] = running.get(key, 0.0) + float(value.detach())
+                running["_n"] = running.get("_n", 0.0) + 1
+                bar.update(1)
+                if state.step % cfg.train.log_every == 0 and info.is_main:
+                    rate = window_count / max(time.perf_counter() - window_clock, 1e-9)
+                    row = {"step": state.step, "lr": optimizer.param_groups[0]["lr"], "windows_per_s": rate,
+                           **{k: v / running["_n"] for k, v in running.items() if k != "_n"}}
+                    state.history["train"].append(row)
+                    for key, value in row.items():
+                        if key != "step":
+                            writer.add_scalar(f"train/{key}", value, state.step)
+                    bar.set_postfix(loss=f"{row['total']:.4g}", win_s=f"{rate:.2f}",
+                                    **({"left_min": f"{_minutes_left(start_time, max_minutes):.1f}"} if max_minutes else {}))
+                    running, window_count, window_clock = {}, 0, time.perf_counter()
+                if state.step % cfg.train.val_every == 0:
+                    if info.is_main:
+                        run_validation()
+                    barrier(info)
+                elif state.step % cfg.train.checkpoint_every == 0 and info.is_main:
+                    save("last.pt")
+                stop = _should_stop(state.step, max_steps, start_time, max_minutes, info, device)
+                if stop:
+                    break
+        if info.is_main and state.last_val_step != state.step:
+            run_validation()  # best.pt and last.pt always reflect the final step
+        barrier(info)
+    finally:
+        bar.close()
+        if writer is not None:
+            writer.close()
+    return TrainResult(step=state.step, best_pve_mm=state.best_pve, last=out / "last.pt", best=out / "best.pt",
+                       history=state.history)
+
+
+@dataclass
+class _LoopState:
+    step: int
+    history: dict
+    best_pve: float
+    last_val_step: int
+
+
+def _motion_model(request: TrainRequest, cfg: RunConfig, body, payload: dict | None, out: Path,
+                  info: DistInfo) -> LinearMotionModel | None:
+    """The LMM: from the checkpoint being resumed or initialised from, a given file, or
+    fitted on the dataset's training windows (and saved as RUN_DIR/lmm.npz)."""
+    if not cfg.model.use_lmm:
+        return None
+    if payload is not None and payload["lmm"] is not None:
+        lmm = ckpt.lmm_from_state(payload["lmm"], payload["path"])
+        if request.lmm_path is not None:
+            given = LinearMotionModel.load(request.lmm_path, body.fingerprint)
+            if not torch.equal(given.components_body, lmm.components_body) or not torch.equal(given.components_rot, lmm.components_rot):
+                raise CheckpointError(f"{payload['path']}: its LMM differs from --lmm {request.lmm_path}")
+        return lmm
+    if request.lmm_path is not None:
+        return LinearMotionModel.load(request.lmm_path, body.fingerprint)
+    from h4d.train.lmm_fit import fit_lmm_from_dataset
+
+    lmm = fit_lmm_from_dataset(request.data_root, cfg.lmm.variance_rot, cfg.lmm.variance_body)
+    if info.is_main:
+        lmm.save(out / "lmm.npz")
+    return lmm
+
+
+def _offset_frames(stage: int, count: int, frames: int, seed: int, step: int, rank: int,
+                   device: torch.device) -> torch.Tensor | None:
+    """The frames whose offsets this step supervises: a fresh seeded draw per step and rank."""
+    if stage != 2 or count <= 0 or count >= frames:
+        return None
+    generator = torch.Generator().manual_seed(seed_for(seed, step, rank, 2))
+    return torch.randperm(frames, generator=generator)[:count].sort().values.to(device)
+
+
+def _minutes_left(start: float, max_minutes: float) -> float:
+    return max(max_minutes - (time.perf_counter() - start) / 60.0, 0.0)
+
+
+def _should_stop(step: int, max_steps: int, start: float, max_minutes: float, info: DistInfo, device: torch.device) -> bool:
+    local = bool(max_steps and step >= max_steps) or bool(max_minutes and _minutes_left(start, max_minutes) <= 0)
+    return any_true(local, info, device)
+
+
+def _last_val_step(history: dict) -> int:
+    return history["val"][-1]["step"] if history.get("val") else -1
+
+
+def _json(data) -> str:
+    import json
+
+    return json.dumps(data, indent=1)
