@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from h4d.errors import InputError
-from h4d.geometry.sampling import face_areas, sample_surface, sample_surface_full
+from h4d.geometry.sampling import alias_table, draw_faces, face_areas, sample_surface, sample_surface_full
 
 
 def _uneven_mesh() -> tuple[torch.Tensor, torch.Tensor]:
@@ -106,3 +106,54 @@ def test_speed_30_frames_8192_points():
         sample_surface(verts, faces, 8192, g)
     per_call = (time.perf_counter() - t0) / 5
     assert per_call < 0.5  # measured 50-70 ms on one shared core; only catches pathological slowness
+
+
+def test_alias_table_reproduces_the_distribution():
+    for seed in range(8):
+        g = torch.Generator().manual_seed(seed)
+        F = int(torch.randint(2, 3000, (1,), generator=g))
+        w = torch.rand(F, generator=g, dtype=torch.float64) ** 4 * 100  # heavy-tailed
+        w[torch.rand(F, generator=g) < 0.2] = 0
+        w[int(torch.randint(0, F, (1,), generator=g))] = 1e4  # one face dominates
+        keep, alias = alias_table(w)
+        assert ((keep >= 0) & (keep <= 1)).all()
+        implied = keep.clone().index_add_(0, alias, 1 - keep) / F  # P(face) the table draws
+        assert torch.allclose(implied, w / w.sum(), rtol=0, atol=1e-12)
+
+
+def _frames_with_changing_ratios() -> tuple[torch.Tensor, torch.Tensor]:
+    """Three frames of four triangles whose area ratios differ per frame (up to 10x)."""
+    base = torch.tensor([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    scales = torch.tensor([[1.0, 1.0, 1.0, 1.0], [3.0, 1.0, 0.3, 1.0], [0.5, 2.0, 2.0, 0.1]])  # (B, faces)
+    verts = torch.stack([torch.cat([base * s.sqrt() + torch.tensor([3.0 * k, 0, 0]) for k, s in enumerate(row)])
+                         for row in scales])
+    return verts, torch.arange(12).reshape(4, 3)
+
+
+@pytest.mark.parametrize("method, candidates", [("alias", None), ("alias", 7000), ("inverse_cdf", None)])
+def test_each_frame_follows_its_own_areas(method, candidates):  # 7000: rows need top-up rounds
+    verts, faces = _frames_with_changing_ratios()
+    areas = face_areas(verts, faces)
+    n = 60_000
+    ids = draw_faces(areas, n, torch.Generator().manual_seed(4), method=method, candidates=candidates)
+    assert ids.shape == (3, n)
+    for b in range(3):
+        counts = torch.bincount(ids[b], minlength=4).double()
+        expected = n * areas[b].double() / areas[b].sum()
+        chi2 = ((counts - expected) ** 2 / expected).sum().item()
+        assert chi2 < 20.0, (b, counts, expected)  # 3 dof: P(chi2 > 20) < 2e-4
+
+
+def test_points_come_in_random_order_and_frames_are_independent():
+    # identical frames: a sampler that shared draws between frames, or returned faces in
+    # sorted order, would show it here
+    verts, faces = _uneven_mesh()
+    verts = verts[:1].expand(2, -1, -1)
+    ids = sample_surface_full(verts, faces, 20_000, torch.Generator().manual_seed(8)).face_ids.double()
+    p = face_areas(verts, faces)[0].double()
+    p = p / p.sum()
+    same = (ids[0] == ids[1]).double().mean().item()
+    assert abs(same - (p * p).sum().item()) < 0.02
+    position = torch.arange(ids.shape[1], dtype=torch.float64)
+    corr = torch.corrcoef(torch.stack([position, ids[0]]))[0, 1].item()
+    assert abs(corr) < 0.05
