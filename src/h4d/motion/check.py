@@ -14,11 +14,14 @@ from tqdm import tqdm
 
 from h4d.body.joints import SMPL_JOINT_NAMES, SMPL_PARENTS
 from h4d.errors import H4DError
+from h4d.motion.bones import bone_errors, bone_specs
 from h4d.motion.clips import cmu_trials, default_rest_joints, import_motion
+from h4d.motion.contact import contact_metrics
 from h4d.motion.fk import smpl_forward_kinematics
 from h4d.motion.resample import resample
 from h4d.motion.retarget import FOOT_JOINTS, default_foot_heights, lowest_sole
-from h4d.motion.rotations import angle_between, rotation_angle
+from h4d.motion.rotations import rotation_angle
+from h4d.motion.skeletons import detect_joint_map
 
 CONTACT_M = 0.03  # a foot is in contact when its sole is within 3 cm of the clip's ground
 FLOAT_M = 0.10  # both feet this far above the ground: airborne or floating
@@ -26,6 +29,10 @@ SINK_M = -0.03
 JUMP_DEG = 90.0
 HYPEREXTEND_DEG = 15.0
 BODY_JOINTS = list(range(1, 22))
+# Bounds the check holds trials to (docs/motion.md states them).
+SLIDE_EXTRA_MPS = 0.02  # target's planted landmarks may move this much faster than the source's
+HEIGHT_P95_M = 0.06  # planted landmarks within this of their flat-foot height (95th percentile)
+HIST_BINS = np.linspace(0.0, 180.0, 1801)  # 0.1 deg bins for bone-angle percentiles over all trials
 
 
 @dataclass
@@ -39,6 +46,16 @@ class TrialCheck:
     fps_in: float = 0.0
     frames_out: int = 0
     bone_error: dict[str, tuple[float, float, int]] = field(default_factory=dict)  # label -> (mean, max, frames)
+    bone_hist: dict[str, np.ndarray] = field(default_factory=dict)  # label -> counts over HIST_BINS
+    bone_raw_mean: dict[str, float] = field(default_factory=dict)  # label -> mean against the unrepaired source
+    bone_kind: dict[str, str] = field(default_factory=dict)
+    aimed: set[str] = field(default_factory=set)  # bone labels the retarget aims at the source bone
+    repaired_frames: int = 0  # joint-frames slerped across by the glitch repair
+    sustained: list[str] = field(default_factory=list)  # source jumps that do not come back
+    jump_list: list[str] = field(default_factory=list)  # "joint at t s (deg)" per remaining output jump
+    contact_frac: float = np.nan
+    slide_p95: float = np.nan
+    height_p95: float = np.nan
     nan: bool = False
     sole_p5_p50_p95: tuple[float, float, float] = (np.nan, np.nan, np.nan)
     airborne_frac: float = np.nan
@@ -69,9 +86,18 @@ def check_trial(entry, data_root, rest_joints: np.ndarray, fps_out: float = 30.0
     out.joint_map, out.frames_in, out.fps_in = result.joint_map, motion.num_frames, motion.fps
     out.ground_shift = result.ground_shift
     _, joints = smpl_forward_kinematics(result.rotations, rest_joints, SMPL_PARENTS, result.trans)
-    for pair in result.pairs:
-        err = angle_between(joints[:, pair.smpl_to] - joints[:, pair.smpl_from], pair.source_dirs)
-        out.bone_error[pair.label] = (float(err.mean()), float(err.max()), len(err))
+    if result.source_joints:
+        jm = detect_joint_map(motion.joint_names, motion.path)
+        kinds = {b.label: b.kind for b in bone_specs(motion, result)}
+        raw = bone_errors(motion, result, rest_joints, jm, motion.unrepaired) if motion.unrepaired is not None else None
+        for label, err in bone_errors(motion, result, rest_joints, jm).items():
+            out.bone_error[label] = (float(err.mean()), float(err.max()), len(err))
+            out.bone_hist[label] = np.histogram(err, HIST_BINS)[0]
+            out.bone_raw_mean[label] = float((raw[label] if raw is not None else err).mean())
+            out.bone_kind[label] = kinds[label]
+    out.aimed = {p.label for p in result.pairs}
+    out.repaired_frames = sum(g.stop - g.start for g in motion.glitches if g.repaired)
+    out.sustained = [g.describe(motion.fps) for g in motion.glitches if not g.repaired]
 
     rot, trans = resample(result.rotations, result.trans, result.fps, fps_out)
     out.frames_out = rot.shape[0]
@@ -81,11 +107,11 @@ def check_trial(entry, data_root, rest_joints: np.ndarray, fps_out: float = 30.0
     out.sole_p5_p50_p95 = tuple(float(v) for v in np.percentile(sole, [5, 50, 95]))
     out.airborne_frac = float(np.mean(sole > FLOAT_M))
     out.sunk_frac = float(np.mean(sole < SINK_M))
-    out.slide_target = _sliding(j30[:, FOOT_JOINTS], fps_out, default_foot_heights(rest_joints))
-    src_feet = result.source_feet
-    if np.all(np.isfinite(src_feet)):
-        pos = resample_positions(src_feet, result.fps, fps_out)
-        out.slide_source = _sliding(pos, fps_out, np.zeros(4))
+    if np.all(np.isfinite(result.source_feet)):
+        # At the source rate, same landmarks on both sides, contact from the source.
+        c = contact_metrics(joints[:, FOOT_JOINTS], result.source_feet, result.fps, default_foot_heights(rest_joints))
+        out.contact_frac, out.slide_target, out.slide_source = c["contact_frac"], c["slide_target"], c["slide_source"]
+        out.slide_p95, out.height_p95 = c["slide_target_p95"], c["height_p95"]
     # Knees bend about +X (shin swings back); elbows about -Y (left) / +Y (right).
     knee = _rotvec(rot[:, [4, 5]])
     out.knee_back_frac = float(np.mean(knee[..., 0] < -np.radians(HYPEREXTEND_DEG)))
@@ -94,6 +120,7 @@ def check_trial(entry, data_root, rest_joints: np.ndarray, fps_out: float = 30.0
                                                          elbow[:, 1, 1] < -np.radians(HYPEREXTEND_DEG)])))
     step = rotation_angle(np.swapaxes(rot[:-1], -1, -2) @ rot[1:])  # (T-1, 24)
     out.jumps = int(np.sum(step > JUMP_DEG))
+    out.jump_list = [f"{SMPL_JOINT_NAMES[j]} at {f / fps_out:.2f} s ({step[f, j]:.0f} deg)" for f, j in zip(*np.nonzero(step > JUMP_DEG))]
     # Speeds at the frame rate used, for the frame-rate decisions.
     out.root_speed = float(np.median(np.linalg.norm(np.diff(trans[:, [0, 2]], axis=0), axis=-1)) * fps_out)
     out.angular_speed_p95 = float(np.percentile(step[:, BODY_JOINTS], 95) * fps_out)
@@ -104,31 +131,10 @@ def check_trial(entry, data_root, rest_joints: np.ndarray, fps_out: float = 30.0
     return out
 
 
-def resample_positions(values: np.ndarray, fps_in: float, fps_out: float) -> np.ndarray:
-    from h4d.motion.resample import resample_linear, sample_times
-
-    return resample_linear(values, sample_times(values.shape[0], fps_in, fps_out))
-
-
 def _rotvec(mats: np.ndarray) -> np.ndarray:
     from h4d.motion.rotations import matrix_to_axis_angle
 
     return matrix_to_axis_angle(mats)
-
-
-def _sliding(feet: np.ndarray, fps: float, heights: np.ndarray) -> float:
-    """Mean horizontal speed (m/s) of the lowest foot joint over frames where it stays the
-    lowest and within CONTACT_M of the clip's ground (5th percentile)."""
-    sole = feet[..., 1] - heights  # (T, 4)
-    lowest = np.argmin(sole, axis=1)
-    ground = np.percentile(sole.min(axis=1), 5)
-    contact = sole[np.arange(len(sole)), lowest] < ground + CONTACT_M
-    same = (lowest[1:] == lowest[:-1]) & contact[1:] & contact[:-1]
-    if not np.any(same):
-        return float("nan")
-    idx = np.nonzero(same)[0]
-    step = feet[idx + 1, lowest[idx]][:, [0, 2]] - feet[idx, lowest[idx]][:, [0, 2]]
-    return float(np.mean(np.linalg.norm(step, axis=-1)) * fps)
 
 
 def cadence(joints: np.ndarray, fps: float) -> float:
@@ -176,20 +182,25 @@ def flight_accelerations(joints: np.ndarray, sole: np.ndarray, fps: float, min_s
 def _judge(c: TrialCheck) -> None:
     if c.nan:
         c.problems.append("NaN in poses or translation")
-    bones = {k: v for k, v in c.bone_error.items() if "->" in k}
+    # Aimed bones must follow the source; the others carry constant rest-pose differences.
+    bones = {k: v for k, v in c.bone_error.items() if k in c.aimed}
     worst = max(bones.items(), key=lambda kv: kv[1][0], default=None)
     if worst and worst[1][0] > 1.0:
         c.problems.append(f"bone {worst[0]} off by {worst[1][0]:.1f} deg on average")
     if c.jumps:
-        c.problems.append(f"{c.jumps} joint rotations jump > {JUMP_DEG:g} deg between frames")
+        shown = ", ".join(c.jump_list[:4]) + (", ..." if len(c.jump_list) > 4 else "")
+        c.problems.append(f"{c.jumps} joint rotations jump > {JUMP_DEG:g} deg between frames, in the source "
+                          f"and not a short spike ({shown})")
     if c.knee_back_frac > 0.01:
         c.problems.append(f"knee bends backwards > {HYPEREXTEND_DEG:g} deg in {100 * c.knee_back_frac:.1f}% of frames")
     if c.elbow_back_frac > 0.01:
         c.problems.append(f"elbow bends backwards > {HYPEREXTEND_DEG:g} deg in {100 * c.elbow_back_frac:.1f}% of frames")
     if c.sunk_frac > 0.05:
         c.problems.append(f"feet below ground (< {100 * SINK_M:.0f} cm) in {100 * c.sunk_frac:.0f}% of frames")
-    if np.isfinite(c.slide_source) and c.slide_target > c.slide_source + 0.05:
-        c.problems.append(f"retarget adds foot sliding ({c.slide_target:.2f} vs source {c.slide_source:.2f} m/s)")
+    if np.isfinite(c.slide_source) and c.slide_target > c.slide_source + SLIDE_EXTRA_MPS:
+        c.problems.append(f"planted feet slide more than the source's ({c.slide_target:.3f} vs {c.slide_source:.3f} m/s)")
+    if np.isfinite(c.height_p95) and c.height_p95 > HEIGHT_P95_M:
+        c.problems.append(f"planted feet off their flat-foot height by {100 * c.height_p95:.1f} cm (p95)")
 
 
 def check_all(data_root=None, fps_out: float = 30.0, trials: list[str] | None = None,
@@ -211,3 +222,29 @@ def bone_error_table(results: list[TrialCheck]) -> dict[str, tuple[float, float,
     order = {name: i for i, name in enumerate(SMPL_JOINT_NAMES)}
     keys = sorted(acc, key=lambda k: (order.get(k.split("->")[0].split(" ")[0], 99), k))
     return {k: (acc[k][0] / acc[k][2], acc[k][1], int(acc[k][2])) for k in keys}
+
+
+@dataclass
+class BoneStats:
+    kind: str
+    mean: float
+    p5: float
+    p50: float
+    p95: float
+    max: float
+    raw_mean: float  # against the source before glitch repair
+    frames: int
+
+
+def bone_distribution(results: list[TrialCheck]) -> dict[str, BoneStats]:
+    """Per SMPL bone over all trials (frame-weighted): mean, percentiles (0.1 deg bins), max."""
+    table = bone_error_table(results)
+    out = {}
+    for label, (mean, mx, n) in table.items():
+        hist = sum(r.bone_hist[label] for r in results if label in r.bone_hist)
+        cdf = np.cumsum(hist) / max(1, hist.sum())
+        pct = [float(HIST_BINS[min(len(cdf) - 1, np.searchsorted(cdf, q))]) for q in (0.05, 0.5, 0.95)]  # bin lower edges
+        raw = sum(r.bone_raw_mean[label] * r.bone_error[label][2] for r in results if label in r.bone_raw_mean) / n
+        kinds = {r.bone_kind[label] for r in results if label in r.bone_kind}
+        out[label] = BoneStats("/".join(sorted(kinds)), mean, *pct, mx, raw, n)
+    return out

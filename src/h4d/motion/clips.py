@@ -18,10 +18,11 @@ from h4d.errors import InputError
 from h4d.motion.asfamc import read_amc
 from h4d.motion.bvh import read_bvh
 from h4d.motion.framerates import decided_fps
+from h4d.motion.glitches import driving_joints, repair_glitches
 from h4d.motion.resample import resample
 from h4d.motion.retarget import Retargeted, retarget
 from h4d.motion.rotations import matrix_to_axis_angle
-from h4d.motion.skeletons import JointMap, load_joint_map
+from h4d.motion.skeletons import JointMap, detect_joint_map, load_joint_map
 from h4d.motion.smpl_sources import read_amass, read_cape
 from h4d.motion.source import SourceMotion
 
@@ -157,9 +158,13 @@ def default_rest_joints() -> np.ndarray:
 
 def import_motion(
     path_or_trial: str | Path, data_root: str | Path | None = None, rest_joints: np.ndarray | None = None,
-    joint_map: JointMap | str | Path | None = None, source_fps: float | None = None,
+    joint_map: JointMap | str | Path | None = None, source_fps: float | None = None, repair: bool = True,
 ) -> tuple[SourceMotion, Retargeted, str | None, str | None]:
-    """Read and retarget at the source rate: (source, retargeted, trial, subject)."""
+    """Read and retarget at the source rate: (source, retargeted, trial, subject).
+
+    repair: slerp across short rotation spikes of the source joints that drive SMPL
+    (`h4d.motion.glitches`); the returned source then holds the repaired rotations, with
+    the originals in `unrepaired` and the runs in `glitches`."""
     trial = subject = None
     text = str(path_or_trial)
     asf = None
@@ -178,6 +183,13 @@ def import_motion(
     if trial is not None:
         motion.notes.append(decided_fps(trial, motion.fps)[1])
     jm = load_joint_map(joint_map) if isinstance(joint_map, (str, Path)) else joint_map
+    if repair:
+        if motion.smpl_native:
+            driving = None
+        else:
+            used = jm or detect_joint_map(motion.joint_names, motion.path)
+            driving = driving_joints(motion, [*used.joints.values(), *used.aim.values()])
+        motion, _ = repair_glitches(motion, driving)
     return motion, retarget(motion, rest, jm), trial, subject
 
 

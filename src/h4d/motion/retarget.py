@@ -12,12 +12,13 @@ with their source joint.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from h4d.body.joints import SMPL_JOINT_NAMES, SMPL_PARENTS
 from h4d.errors import InputError
+from h4d.motion.contact import anchor_shift, source_contacts
 from h4d.motion.fk import forward_kinematics, smpl_forward_kinematics
 from h4d.motion.rotations import axis_rotation, kabsch, matrix_to_axis_angle, rotation_between
 from h4d.motion.skeletons import JointMap, detect_joint_map
@@ -50,20 +51,28 @@ class Retargeted:
     scale: float
     joint_map: str
     ground_shift: float = 0.0  # metres subtracted from trans[:, 1] to put the soles on y = 0
+    facing: np.ndarray = field(default_factory=lambda: np.eye(3))  # (3, 3) about Y, source world -> SMPL facing
+    source_joints: dict[str, int] = field(default_factory=dict)  # SMPL joint name -> source joint index
+    aim_joints: dict[str, int] = field(default_factory=dict)  # SMPL joint name -> source joint its bone aims at
+    root_shift: np.ndarray | None = None  # (T, 3) horizontal root correction added by foot anchoring
 
 
 def retarget(
     motion: SourceMotion, rest_joints: np.ndarray, joint_map: JointMap | None = None,
-    foot_heights: np.ndarray | None = None, ground: bool = True,
+    foot_heights: np.ndarray | None = None, ground: bool = True, anchor_feet: bool = True,
 ) -> Retargeted:
     """SourceMotion -> SMPL poses (T, 72) and translation (T, 3) for a target with T-pose
     joints `rest_joints` (24, 3) (Y up, facing +Z).
 
     foot_heights (4,): height above the sole of the target's left/right ankle and
     left/right foot joints in the T-pose (default: open-smpl's, scaled by leg length).
-    ground: shift the clip vertically (one constant) so the soles' 5th-percentile height is
-    0; the source floors differ between CMU conversions, and scaling alone leaves feet
-    floating or sunk by the difference in ankle heights.
+    ground: shift the clip vertically (one constant) so the ankle/toe landmarks the source
+    has planted stand at their flat-foot height (median over contact frames; without
+    contacts, the soles' 5th-percentile height goes to 0); the source floors differ
+    between CMU conversions, and scaling alone leaves feet floating or sunk by the
+    difference in ankle heights.
+    anchor_feet: shift the root horizontally so the target's ankles/toes stay where the
+    scaled source's are while the source foot is planted (`h4d.motion.contact`).
     """
     rest_joints = np.asarray(rest_joints, dtype=np.float64)
     if rest_joints.shape != (24, 3) or not np.all(np.isfinite(rest_joints)):
@@ -126,15 +135,26 @@ def retarget(
     feet_names = ("left_ankle", "right_ankle", "left_foot", "right_foot")
     feet = np.stack([world_pos[:, src[n]] if n in src else np.full((t, 3), np.nan) for n in feet_names], axis=1) * scale
     shift = 0.0
+    root_shift = np.zeros((t, 3))
+    contacts = source_contacts(feet, motion.fps) if np.all(np.isfinite(feet)) else None
+    if anchor_feet and contacts is not None:
+        _, joints = smpl_forward_kinematics(local, rest_joints, SMPL_PARENTS, trans)
+        root_shift = anchor_shift(joints[:, FOOT_JOINTS], feet, contacts)
+        trans = trans + root_shift
     if ground:
         heights = default_foot_heights(rest_joints) if foot_heights is None else np.asarray(foot_heights, dtype=np.float64)
         _, joints = smpl_forward_kinematics(local, rest_joints, SMPL_PARENTS, trans)
-        shift = float(np.percentile(lowest_sole(joints, heights), GROUND_PERCENTILE))
+        if contacts is not None and contacts.any():
+            # Planted landmarks stand at their flat-foot height: median over contact frames.
+            shift = float(np.median((joints[:, FOOT_JOINTS, 1] - heights)[contacts]))
+        else:
+            shift = float(np.percentile(lowest_sole(joints, heights), GROUND_PERCENTILE))
         trans[:, 1] -= shift
         feet[..., 1] -= shift
     return Retargeted(
         rotations=local, poses=matrix_to_axis_angle(local).reshape(t, 72), trans=trans, fps=motion.fps,
         pairs=pairs, source_feet=feet, scale=scale, joint_map=jm.name, ground_shift=shift,
+        facing=facing, source_joints=src, aim_joints=aim, root_shift=root_shift,
     )
 
 

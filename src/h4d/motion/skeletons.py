@@ -39,7 +39,7 @@ def _limbs(l: str, r: str, names: dict[str, str]) -> tuple[dict[str, str], dict[
 
 _ASF_LIMBS = _limbs("l", "r", {
     "hip": "{s}femur", "knee": "{s}tibia", "ankle": "{s}foot", "foot": "{s}toes",
-    "collar": "{s}clavicle", "shoulder": "{s}humerus", "elbow": "{s}radius", "wrist": "{s}wrist", "hand": "{s}fingers",
+    "collar": "{s}clavicle", "shoulder": "{s}humerus", "elbow": "{s}radius", "wrist": "{s}wrist", "hand": "{s}hand",
 })
 CMU_ASF = JointMap("cmu-asf", _sided(
     {"pelvis": "root", "spine1": "lowerback", "spine2": "upperback", "spine3": "thorax", "neck": "lowerneck", "head": "head"},

@@ -37,6 +37,9 @@ class SourceMotion:
     smpl_native: bool = False
     kind: str = "unknown"
     notes: list[str] = field(default_factory=list)
+    # Set by `glitches.repair_glitches`: the rotations as read, and the suspect runs found.
+    unrepaired: np.ndarray | None = None
+    glitches: list = field(default_factory=list)
 
     def __post_init__(self) -> None:
         j = len(self.joint_names)
