@@ -69,6 +69,10 @@ def test_no_garments_and_bad_input():
         garment_offsets(bad, body_f, [])
     with pytest.raises(InputError, match=r"\(V, 3\)"):
         garment_offsets(body_v[:, :2], body_f, [])
+    with pytest.raises(InputError, match="outside"):
+        garment_offsets(body_v, body_f + len(body_v), [])
+    with pytest.raises(InputError, match="garment 'g'"):
+        garment_offsets(body_v, body_f, [GarmentMesh("g", "suit", body_v, body_f[:, :2])])
 
 
 @pytest.mark.shared_data

@@ -73,6 +73,7 @@ def garment_offsets(
     if not np.isfinite(body_vertices).all():
         raise InputError("body vertices contain NaN or infinite values")
     num_vertices = len(body_vertices)
+    _check_faces(body_faces, num_vertices, "body")
     normals = vertex_normals(body_vertices, body_faces)
     if not garments:
         zero = np.zeros((num_vertices, 3), np.float32)
@@ -83,8 +84,9 @@ def garment_offsets(
     for gi, g in enumerate(garments):
         gv = np.asarray(g.vertices, np.float64)
         gf = np.asarray(g.faces, np.int64)
-        if not np.isfinite(gv).all():
-            raise InputError(f"garment {g.name!r} has NaN or infinite vertices")
+        if gv.ndim != 2 or gv.shape[1] != 3 or not np.isfinite(gv).all():
+            raise InputError(f"garment {g.name!r} needs finite (P, 3) vertices, got shape {gv.shape}")
+        _check_faces(gf, len(gv), f"garment {g.name!r}")
         area = 0.5 * np.linalg.norm(np.cross(gv[gf[:, 1]] - gv[gf[:, 0]], gv[gf[:, 2]] - gv[gf[:, 0]]), axis=1).sum()
         count = int(min(max(area / sample_spacing**2, 1000), 600_000))
         p, fid = sample_surface(gv, gf, count, rng)
@@ -137,6 +139,13 @@ def garment_offsets(
             ring = ring[ring >= 0]
             garment[v] = np.bincount(ring).argmax() if ring.size else 0
     return OffsetField(offsets=offsets, covered=covered, garment=garment)
+
+
+def _check_faces(faces: np.ndarray, num_vertices: int, what: str) -> None:
+    if faces.ndim != 2 or faces.shape[1] != 3 or len(faces) == 0:
+        raise InputError(f"{what} faces must be (F, 3) triangles, got {faces.shape}")
+    if faces.min() < 0 or faces.max() >= num_vertices:
+        raise InputError(f"{what} faces refer to vertices outside 0..{num_vertices - 1}")
 
 
 def _ring_table(adj, values: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from h4d.clothing.offsets import _clean_field
+from h4d.clothing.offsets import _check_faces, _clean_field
 from h4d.clothing.surface import vertex_normals
 from h4d.errors import InputError
 
@@ -48,6 +48,8 @@ def procedural_offsets(
     if v.ndim != 2 or v.shape[1] != 3 or np.shape(segmentation) != (num_vertices,) or np.shape(rest_joints) != (24, 3):
         raise InputError(f"need v_shaped (V,3), segmentation (V,), rest_joints (24,3); got {v.shape}, "
                          f"{np.shape(segmentation)}, {np.shape(rest_joints)}")
+    faces = np.asarray(faces, np.int64)
+    _check_faces(faces, num_vertices, "body")
     seg = np.asarray(segmentation)
     j = np.asarray(rest_joints, np.float64)
     depth = np.zeros(num_vertices)
