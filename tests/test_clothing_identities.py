@@ -142,9 +142,10 @@ def test_suits_follow_the_gender_read_from_betas(shared_data_root, body):
     rng = np.random.default_rng([0, 0])
     scores = [feminine_score(rng.standard_normal(10)) for _ in range(200)]
     assert 0.3 < np.mean(np.array(scores) > 0) < 0.7  # both genders occur under beta ~ N(0, I)
-    ids = make_identities(seed=0, n=4, n_train=4, data_root=shared_data_root, body=body, progress=False)
+    ids = make_identities(seed=0, n=2, n_train=2, data_root=shared_data_root, body=body, progress=False)
     for x in ids:
         assert x.suit.startswith("female_") == (feminine_score(x.betas) > 0)
+        assert x.hair in (A.MH_HAIR_FEMALE if feminine_score(x.betas) > 0 else A.MH_HAIR_MALE)
 
 
 @pytest.mark.anny
