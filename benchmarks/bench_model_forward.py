@@ -76,7 +76,26 @@ def matmul_gflops(size: int = 2048, repeats: int = 5) -> float:
     return 2 * size**3 * repeats / (time.perf_counter() - start) / 1e9
 
 
-def bench(name: str, config: H4DConfig, body: BodyModel, points: int, repeats: int, cache: Path) -> dict:
+def train_step_seconds(model: H4D, cloud: torch.Tensor, repeats: int) -> float:
+    """Median seconds of one stage-2 forward + backward of the reference loss (zero targets)."""
+    from h4d.model.losses import Targets, h4d_loss
+
+    v = model.body.num_vertices
+    frames = cloud.shape[1]
+    targets = Targets(betas=torch.zeros(cloud.shape[0], 10), vertices=torch.zeros(cloud.shape[0], frames, v, 3),
+                      offsets=torch.zeros(cloud.shape[0], frames, v, 3))
+    times = []
+    for _ in range(repeats + 1):
+        model.zero_grad(set_to_none=True)
+        start = time.perf_counter()
+        codes = model.encode(cloud)
+        out = model.decode(codes, stage=2, with_clothed=False)
+        h4d_loss(codes, out, targets, model.config.stage2_loss)["total"].backward()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times[1:])  # the first is a warm-up
+
+
+def bench(name: str, config: H4DConfig, body: BodyModel, points: int, repeats: int, cache: Path, backward: bool) -> dict:
     torch.manual_seed(0)
     model = H4D(config, body, random_lmm(body.fingerprint), hierarchy_cache=cache).eval()
     cloud = torch.randn(1, config.num_frames, points, 3) * 0.3
@@ -100,7 +119,7 @@ def bench(name: str, config: H4DConfig, body: BodyModel, points: int, repeats: i
         with counter:
             model.decode(codes, stage=2)
         decode_flops = counter.get_total_flops() + uncounted_flops(model.shape_comp.decoder, config.num_frames)
-    return {
+    result = {
         "config": name,
         "points_per_frame": points,
         "frames": config.num_frames,
@@ -113,6 +132,9 @@ def bench(name: str, config: H4DConfig, body: BodyModel, points: int, repeats: i
         "encode_gflop": encode_flops / 1e9,
         "decode_gflop": decode_flops / 1e9,
     }
+    if backward:
+        result["train_step_s_median"] = train_step_seconds(model.train(), cloud, repeats)
+    return result
 
 
 def main() -> None:
@@ -122,6 +144,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--threads", type=int, default=torch.get_num_threads())
     parser.add_argument("--configs", nargs="+", default=["reference", "narrow"], choices=["reference", "narrow"])
+    parser.add_argument("--backward", action="store_true", help="also time a stage-2 forward+backward (batch 1)")
     parser.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "h4d" / "mesh_hierarchy")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -130,7 +153,7 @@ def main() -> None:
     print(json.dumps(machine))
     for name in args.configs:
         config = H4DConfig() if name == "reference" else H4DConfig.narrow()
-        print(json.dumps(bench(name, config, body, args.points, args.repeats, args.cache)))
+        print(json.dumps(bench(name, config, body, args.points, args.repeats, args.cache, args.backward)))
 
 
 if __name__ == "__main__":
