@@ -178,3 +178,18 @@ def test_open_smpl_body_end_to_end(tmp_path):
         codes, out = model(torch.randn(1, 30, 64, 3) * 0.3, stage=2)
     assert out.vertices_clothed.shape == (1, 30, body.num_vertices, 3)
     assert torch.isfinite(out.vertices_clothed).all()
+
+
+def test_state_dict_round_trip_with_the_saved_hierarchy(body, lmm, tmp_path):
+    model = make_model(body, lmm)
+    model.hierarchy.save(tmp_path / "hierarchy.npz")
+    torch.save(model.state_dict(), tmp_path / "model.pt")
+    from h4d.geometry.mesh_hierarchy import MeshHierarchy
+
+    torch.manual_seed(123)  # different initial weights
+    restored = H4D(H4DConfig.narrow(), body, lmm, hierarchy=MeshHierarchy.load(tmp_path / "hierarchy.npz"))
+    restored.load_state_dict(torch.load(tmp_path / "model.pt"))
+    codes = random_codes(model, seed=4)
+    with torch.no_grad():
+        torch.testing.assert_close(restored.decode(codes).vertices_clothed, model.decode(codes).vertices_clothed)
+    assert not any("laplacian" in k or "upsample" in k for k in model.state_dict())  # sparse graphs stay out

@@ -82,6 +82,9 @@ class H4D(nn.Module):
             if config.use_motion_comp else None
         )
         self.shape_comp = None
+        # Kept so checkpoints can store the exact hierarchy (MeshHierarchy.save): a rebuild
+        # with another decimation library version could change the level sizes.
+        self.hierarchy: MeshHierarchy | None = None
         if config.use_shape_comp:
             if hierarchy is None:
                 hierarchy = build_mesh_hierarchy(
@@ -90,6 +93,7 @@ class H4D(nn.Module):
                 )
             if hierarchy.level_sizes[0] != body.num_vertices:
                 raise InputError(f"mesh hierarchy has {hierarchy.level_sizes[0]} vertices, body has {body.num_vertices}")
+            self.hierarchy = hierarchy
             self.shape_comp = ShapeComp(hierarchy, config.shape_comp, config.aux_dim, config.shape_comp_gru)
 
     # ------------------------------------------------------------------ encoder
