@@ -96,16 +96,22 @@ def test_bad_input_raises(verts, faces, n):
 
 
 def test_speed_30_frames_8192_points():
-    # a 7k-vertex, 14k-face mesh (open-smpl's size), 30 frames
+    # a 7k-vertex, 14k-face mesh (open-smpl's size), 30 unrelated frames (the fallback
+    # path); one thread and CPU time, so other jobs on the machine do not decide it
     g = torch.Generator().manual_seed(0)
     verts = torch.rand(30, 7000, 3, generator=g)
     faces = torch.randint(0, 7000, (14000, 3), generator=g)
-    sample_surface(verts, faces, 8192, g)  # warm-up
-    t0 = time.perf_counter()
-    for _ in range(5):
-        sample_surface(verts, faces, 8192, g)
-    per_call = (time.perf_counter() - t0) / 5
-    assert per_call < 0.5  # measured 50-70 ms on one shared core; only catches pathological slowness
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        sample_surface(verts, faces, 8192, g)  # warm-up
+        t0 = time.process_time()
+        for _ in range(5):
+            sample_surface(verts, faces, 8192, g)
+        per_call = (time.process_time() - t0) / 5
+    finally:
+        torch.set_num_threads(threads)
+    assert per_call < 0.25  # measured 50 ms; only catches pathological slowness
 
 
 def test_alias_table_reproduces_the_distribution():

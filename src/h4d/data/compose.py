@@ -1,5 +1,11 @@
 """Pose one identity through one window: naked and clothed meshes, canonical offsets
-(with the pose-dependent clothing term) and keypoints, all translation-removed."""
+(with the pose-dependent clothing term) and keypoints, all translation-removed.
+
+The naked and the clothed body share betas, pose and skinning, so both come from one
+linear-blend-skinning pass (the body's own forward would repeat it): the clothed mesh
+is the naked one plus the blended rotations applied to the canonical offsets. The result
+equals `body(betas, pose)` and `body(betas, pose, offsets=...)` (tests/test_data_compose.py).
+"""
 
 from __future__ import annotations
 
@@ -8,17 +14,30 @@ from typing import Callable, Protocol
 import numpy as np
 import torch
 
+from h4d.body.lbs import axis_angle_to_matrix, batch_rigid_transform
+
 # (identity index, canonical offsets (V, 3), poses (T, 72)) -> per-frame canonical
 # offsets (T, V, 3) with the pose-dependent clothing term included
 PoseOffsetsFn = Callable[[int, torch.Tensor, torch.Tensor], torch.Tensor]
 
 
 class BodyLike(Protocol):
-    faces: torch.Tensor
+    """What posing needs of a body (h4d.body.model.BodyModel provides it)."""
+
+    faces: torch.Tensor            # (F, 3)
     fingerprint: str
+    num_joints: int
+    parents: tuple[int, ...]
+    J_regressor: torch.Tensor      # (J, V)
+    weights: torch.Tensor          # (V, J)
+    posedirs: torch.Tensor         # (P, V*3)
+    has_posedirs: bool
+    keypoint_vertex_ids: torch.Tensor  # (21,)
 
     @property
     def num_vertices(self) -> int: ...
+
+    def shaped(self, betas: torch.Tensor) -> torch.Tensor: ...
 
     def __call__(self, betas, pose, transl=None, offsets=None): ...
 
@@ -46,12 +65,49 @@ def pose_window(
     offsets_t = pose_offsets_fn(identity, offsets, poses)  # (T, V, 3)
     if tuple(offsets_t.shape) != (T, *offsets.shape):
         raise ValueError(f"pose offsets are {tuple(offsets_t.shape)}, expected {(T, *offsets.shape)}")
-    betas_t = betas[None].expand(T, -1)
-    naked = body(betas=betas_t, pose=poses)
-    clothed = body(betas=betas_t, pose=poses, offsets=offsets_t)
-    return {
-        "vertices_naked": naked.vertices,
-        "vertices_clothed": clothed.vertices,
-        "offsets": offsets_t,
-        "keypoints": naked.keypoints,
-    }
+    naked, clothed, keypoints = pose_naked_and_clothed(body, betas, poses, offsets_t)
+    return {"vertices_naked": naked, "vertices_clothed": clothed, "offsets": offsets_t, "keypoints": keypoints}
+
+
+def pose_naked_and_clothed(
+    body, betas: torch.Tensor, poses: torch.Tensor, offsets_t: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """One identity, T frames, one skinning pass: betas (10,), poses (T, 72), canonical
+    offsets (T, V, 3) -> naked (T, V, 3), clothed (T, V, 3), keypoints (T, 45, 3).
+
+    SMPL's forward (h4d.body.model) with the blended transforms computed once; joints
+    and vertex keypoints come from the naked body, as the body model does.
+    """
+    T, J = poses.shape[0], body.num_joints
+    v_rest = body.shaped(betas[None])  # (1, V, 3) naked canonical
+    joints_rest = torch.einsum("jv,bvc->bjc", body.J_regressor, v_rest).expand(T, -1, -1)
+    if poses.shape[1] < 3 * J:  # a 72-d pose drives the first 24 joints of a larger skeleton
+        poses = torch.cat([poses, poses.new_zeros(T, 3 * J - poses.shape[1])], dim=1)
+    rot_mats = axis_angle_to_matrix(poses.reshape(T, J, 3))
+    if body.has_posedirs:
+        eye = torch.eye(3, dtype=poses.dtype, device=poses.device)
+        v_rest = v_rest + ((rot_mats[:, 1:] - eye).reshape(T, -1) @ body.posedirs).reshape(T, -1, 3)
+    joints, transforms = batch_rigid_transform(rot_mats, joints_rest, body.parents)
+    # per-vertex blended [R | t] as (V, 12, T) from one 2-D matmul, applied coordinate by
+    # coordinate on (V, T) planes: far cheaper on CPU than V*T tiny 3x3 matmuls, and the
+    # (3, V, T) result is the layout the surface sampler gathers from
+    per_joint = transforms[:, :, :3, :].permute(1, 2, 3, 0).reshape(J, 12 * T)
+    blended = (body.weights @ per_joint).view(-1, 3, 4, T)
+    rest = v_rest.permute(2, 1, 0)  # (3, V, 1) or (3, V, T) with pose blend shapes
+    naked = _apply(blended, rest, translate=True)
+    clothed = _apply(blended, offsets_t.permute(2, 1, 0), translate=False).add_(naked)
+    naked, clothed = naked.permute(2, 1, 0), clothed.permute(2, 1, 0)  # (T, V, 3) views of planes
+    keypoints = torch.cat([joints[:, :24], naked[:, body.keypoint_vertex_ids]], dim=1)
+    return naked, clothed, keypoints
+
+
+def _apply(blended: torch.Tensor, vectors: torch.Tensor, translate: bool) -> torch.Tensor:
+    """blended (V, 3, 4, T), vectors (3, V, T or 1) -> R v (+ t) as (3, V, T) planes."""
+    out = torch.empty(3, blended.shape[0], blended.shape[-1], dtype=blended.dtype, device=blended.device)
+    for i in range(3):
+        row = blended[:, i]  # (V, 4, T)
+        plane = torch.mul(row[:, 0], vectors[0], out=out[i])
+        plane.addcmul_(row[:, 1], vectors[1]).addcmul_(row[:, 2], vectors[2])
+        if translate:
+            plane.add_(row[:, 3])
+    return out

@@ -33,20 +33,20 @@ MIN_ACCEPTANCE = 0.5  # below this shared-proposal acceptance, draw_faces search
 
 def face_areas(vertices: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
     """vertices (B, V, 3), faces (F, 3) -> areas (B, F)."""
-    # gather whole rows of a (V, 3, B) layout and work on contiguous coordinate planes:
-    # several times faster on CPU than indexing (B, V, 3) with (F, 3)
-    planes = vertices.permute(1, 2, 0).contiguous()
-    v0 = planes.index_select(0, faces[:, 0])
-    e1 = planes.index_select(0, faces[:, 1]) - v0  # (F, 3, B)
-    e2 = planes.index_select(0, faces[:, 2]) - v0
-    x1, y1, z1 = e1.unbind(1)
-    x2, y2, z2 = e2.unbind(1)
+    # coordinate planes (3, V, B): each gather copies whole rows of B values and the
+    # arithmetic runs on contiguous (F, B) planes, several times faster on CPU than
+    # indexing (B, V, 3) with (F, 3). Free when `vertices` is already a view of planes.
+    x, y, z = vertices.permute(2, 1, 0).contiguous()
+    corner = [faces[:, k] for k in range(3)]
+    x0, y0, z0 = (p.index_select(0, corner[0]) for p in (x, y, z))
+    x1, y1, z1 = (p.index_select(0, corner[1]).sub_(p0) for p, p0 in ((x, x0), (y, y0), (z, z0)))
+    x2, y2, z2 = (p.index_select(0, corner[2]).sub_(p0) for p, p0 in ((x, x0), (y, y0), (z, z0)))
     # in-place arithmetic: this function is memory-bound
-    cx = (y1 * z2).sub_(z1 * y2)
-    cy = (z1 * x2).sub_(x1 * z2)
-    cz = (x1 * y2).sub_(y1 * x2)
-    cross_sq = cx.square_().add_(cy.square_()).add_(cz.square_())
-    return cross_sq.sqrt_().mul_(0.5).T.contiguous()
+    cx = torch.addcmul(y1 * z2, z1, y2, value=-1)
+    cy = torch.addcmul(z1 * x2, x1, z2, value=-1)
+    cz = torch.addcmul(x1 * y2, y1, x2, value=-1)
+    cross_sq = cx.mul_(cx).addcmul_(cy, cy).addcmul_(cz, cz)
+    return cross_sq.sqrt_().mul_(0.5).T
 
 
 def alias_table(weights: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -120,8 +120,8 @@ def draw_faces(
     """areas (B, F) -> (B, n) long face ids, each row iid with probability proportional
     to its areas. method: "alias" (shared proposal + rejection), "inverse_cdf", or
     "auto" (alias unless its acceptance rate is below MIN_ACCEPTANCE). `candidates` per
-    row and round of the alias method (default: enough that a second round is needed
-    with probability ~1e-9; tests set it low to exercise the top-up)."""
+    row and round of the alias method (default: 4 standard deviations above the expected
+    need, so about one row in 30,000 takes a second round; tests set it low)."""
     if method not in ("auto", "alias", "inverse_cdf"):
         raise ValueError(f"unknown method {method!r}")
     B, F = areas.shape
@@ -134,16 +134,16 @@ def draw_faces(
         return draw_faces_inverse_cdf(areas, n, generator)
     keep, alias = alias_table(proposal)
     if candidates is None:
-        candidates = math.ceil((n + 6 * math.sqrt(n) + 16) / rate)
-    flat_areas = areas.reshape(-1)
-    row_start = (torch.arange(B, device=device) * F)[:, None]
+        candidates = math.ceil((n + 4 * math.sqrt(n) + 16) / rate)
+    flat_areas = areas.T.contiguous().view(-1)  # face-major: free for face_areas' output
+    frame = torch.arange(B, device=device)[:, None]
 
-    def one_round(rows: int, row_offsets: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def one_round(rows: int, frames: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         face = _propose(keep, alias, (rows, candidates), generator, device)
-        ratio = flat_areas[face + row_offsets] / proposal[face]
+        ratio = flat_areas[face * B + frames] / proposal[face]
         return face, torch.rand(rows, candidates, generator=generator, device=device, dtype=ratio.dtype) < ratio
 
-    face, accepted = one_round(B, row_start)
+    face, accepted = one_round(B, frame)
     rank = accepted.cumsum(1)
     if bool((rank[:, -1] >= n).all()):
         return face[accepted & (rank <= n)].view(B, n)  # row-major: each row's first n
@@ -151,7 +151,7 @@ def draw_faces(
     for b in range(B):  # rare: top up the short rows round by round
         got = [face[b][accepted[b]]]
         while sum(len(g) for g in got) < n:
-            f, a = one_round(1, row_start[b : b + 1])
+            f, a = one_round(1, frame[b : b + 1])
             got.append(f[0][a[0]])
         out[b] = torch.cat(got)[:n]
     return out
