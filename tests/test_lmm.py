@@ -141,3 +141,19 @@ def test_plot_writes_a_png(lmm, tmp_path):
     plot_explained_variance(lmm, path)
     data = path.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+
+
+@pytest.mark.parametrize("num_samples", [8, 50])  # fewer samples than dims (data SVD) and more (covariance)
+def test_fit_pca_matches_the_covariance_eigendecomposition(num_samples):
+    from h4d.model.lmm import fit_pca
+
+    rng = np.random.default_rng(5)
+    data = rng.normal(size=(num_samples, 12)) @ rng.normal(size=(12, 12))
+    pca = fit_pca(lambda: iter([data[:5], data[5:]]), 12, num_samples, 0.95, "test")
+    eigenvalues = np.sort(np.linalg.eigvalsh(np.cov(data.T)))[::-1]
+    np.testing.assert_allclose(pca.explained_variance, np.clip(eigenvalues, 0, None), atol=1e-9 * eigenvalues[0])
+    np.testing.assert_allclose(pca.mean, data.mean(0), atol=1e-12)
+    np.testing.assert_allclose(pca.components @ pca.components.T, np.eye(len(pca.components)), atol=1e-9)
+    # the kept components span the top eigenvectors: projecting the covariance keeps their variance
+    kept = np.trace(pca.components @ np.cov(data.T) @ pca.components.T)
+    assert kept == pytest.approx(eigenvalues[: len(pca.components)].sum(), rel=1e-9)
