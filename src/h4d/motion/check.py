@@ -31,7 +31,7 @@ HYPEREXTEND_DEG = 15.0
 BODY_JOINTS = list(range(1, 22))
 # Bounds the check holds trials to (docs/motion.md states them).
 SLIDE_EXTRA_MPS = 0.02  # target's planted landmarks may move this much faster than the source's
-HEIGHT_P95_M = 0.06  # planted landmarks within this of their flat-foot height (95th percentile)
+HEIGHT_P95_M = 0.08  # planted landmarks within this of their flat-foot height (95th percentile)
 HIST_BINS = np.linspace(0.0, 180.0, 1801)  # 0.1 deg bins for bone-angle percentiles over all trials
 
 

@@ -35,8 +35,8 @@ How importing works:
    source landmark (ankle or toe joint) is planted when it is within {ch:g} m of its own
    floor (2nd percentile height) and moves slower than {cv:g} m/s; the root is shifted
    horizontally by the running sum of the planted landmarks' excess steps (target minus
-   scaled source), and vertically by one constant per clip so planted landmarks stand at
-   their flat-foot height (median).
+   scaled source), and vertically by one constant per clip so the soles' 5th-percentile
+   height is 0 (a median of planted heights sank dancers on the balls of their feet).
 
 Investigation of the > 90 deg jumps (before this repair: 29 trials): at every flagged
 frame the source's own local and world rotations of the mapped joint jump by the same

@@ -66,11 +66,9 @@ def retarget(
 
     foot_heights (4,): height above the sole of the target's left/right ankle and
     left/right foot joints in the T-pose (default: open-smpl's, scaled by leg length).
-    ground: shift the clip vertically (one constant) so the ankle/toe landmarks the source
-    has planted stand at their flat-foot height (median over contact frames; without
-    contacts, the soles' 5th-percentile height goes to 0); the source floors differ
-    between CMU conversions, and scaling alone leaves feet floating or sunk by the
-    difference in ankle heights.
+    ground: shift the clip vertically (one constant) so the soles' 5th-percentile height is
+    0; the source floors differ between CMU conversions, and scaling alone leaves feet
+    floating or sunk by the difference in ankle heights.
     anchor_feet: shift the root horizontally so the target's ankles/toes stay where the
     scaled source's are while the source foot is planted (`h4d.motion.contact`).
     """
@@ -144,11 +142,9 @@ def retarget(
     if ground:
         heights = default_foot_heights(rest_joints) if foot_heights is None else np.asarray(foot_heights, dtype=np.float64)
         _, joints = smpl_forward_kinematics(local, rest_joints, SMPL_PARENTS, trans)
-        if contacts is not None and contacts.any():
-            # Planted landmarks stand at their flat-foot height: median over contact frames.
-            shift = float(np.median((joints[:, FOOT_JOINTS, 1] - heights)[contacts]))
-        else:
-            shift = float(np.percentile(lowest_sole(joints, heights), GROUND_PERCENTILE))
+        # (A median of the planted landmarks' heights was tried: it sinks dancers who stay
+        # on the balls of their feet, 61_11 55 % of frames below -3 cm.)
+        shift = float(np.percentile(lowest_sole(joints, heights), GROUND_PERCENTILE))
         trans[:, 1] -= shift
         feet[..., 1] -= shift
     return Retargeted(
