@@ -63,3 +63,15 @@ def test_decoder_shapes_widths_and_independence_of_frames():
     with torch.no_grad():
         decoder.vertex_bias[5] += torch.tensor([1.0, 2.0, 3.0])
     torch.testing.assert_close(decoder(latent, pose)[:, 5] - offsets[:, 5], torch.tensor([[1.0, 2.0, 3.0]] * 3))
+
+
+def test_vertex_major_group_norm_gradients_equal_torch():
+    torch.manual_seed(1)
+    norm = _norm(64, 32)
+    torch.nn.init.normal_(norm.weight)
+    x = (torch.randn(40, 2, 64) + 1).requires_grad_(True)
+    upstream = torch.randn(40, 2, 64)
+    ours = torch.autograd.grad((group_norm_vertex_major(x, norm) * upstream).sum(), [x, norm.weight, norm.bias])
+    ref = torch.autograd.grad((norm(x.permute(1, 2, 0)).permute(2, 0, 1) * upstream).sum(), [x, norm.weight, norm.bias])
+    for a, b in zip(ours, ref):
+        torch.testing.assert_close(a, b, atol=1e-4, rtol=1e-4)
