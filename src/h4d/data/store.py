@@ -44,8 +44,12 @@ class Clips:
         return np.diff(self.frame_offsets).astype(int).tolist()
 
     def window(self, clip: int, start: int, length: int) -> tuple[np.ndarray, np.ndarray]:
+        """Poses (length, 72) with frame 0 canonical and the rest continuous from it
+        (h4d.motion.rotations.canonical_window), and translations (length, 3)."""
+        from h4d.motion.rotations import canonical_window
+
         first = int(self.frame_offsets[clip]) + start
-        return self.poses[first : first + length], self.trans[first : first + length]
+        return canonical_window(self.poses[first : first + length]), self.trans[first : first + length]
 
 
 @dataclass

@@ -207,7 +207,8 @@ def load_clip(
     """
     motion, result, trial, subject = import_motion(path_or_trial, data_root, rest_joints, joint_map, source_fps)
     rotations, trans = resample(result.rotations, result.trans, result.fps, fps)
-    poses = matrix_to_axis_angle(rotations).reshape(-1, 72)
+    # continuous over time (no jumps at pi), which the LMM's axis-angle deltas need
+    poses = unwrap_axis_angle(matrix_to_axis_angle(rotations)).reshape(-1, 72)
     if not (np.all(np.isfinite(poses)) and np.all(np.isfinite(trans))):
         raise InputError("retargeted motion contains NaN", motion.path)
     notes = [*motion.notes, f"joint map {result.joint_map}", f"translation scale {result.scale:.4f}",

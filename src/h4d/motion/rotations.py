@@ -139,3 +139,40 @@ def _skew(v: np.ndarray) -> np.ndarray:
     x, y, z = v[..., 0], v[..., 1], v[..., 2]
     zero = np.zeros_like(x)
     return np.stack([zero, -z, y, z, zero, -x, -y, x, zero], axis=-1).reshape(*v.shape[:-1], 3, 3)
+
+
+def unwrap_axis_angle(axis_angle: np.ndarray) -> np.ndarray:
+    """Make axis-angle sequences (T, ..., 3) continuous over time.
+
+    matrix_to_axis_angle returns angles in [0, pi], so a joint turning through pi jumps
+    to the antipodal vector (e.g. a subject turning around). The same rotation is also
+    a + 2 pi k a/|a| for any integer k; per frame this picks the representative closest
+    to the previous frame. The LMM adds poses in axis-angle space, so its training
+    deltas must not contain those jumps.
+    """
+    out = np.array(axis_angle, dtype=np.float64, copy=True)
+    for t in range(1, len(out)):
+        current, previous = out[t], out[t - 1]
+        angle = np.linalg.norm(current, axis=-1, keepdims=True)
+        prev_angle = np.linalg.norm(previous, axis=-1, keepdims=True)
+        # a (near-)identity rotation has no axis of its own: continue along the previous one
+        prev_axis = np.divide(previous, prev_angle, out=np.zeros_like(previous), where=prev_angle > 1e-8)
+        axis = np.where(angle > 1e-8, current / np.maximum(angle, 1e-12), prev_axis)
+        # the k minimising |a + 2 pi k axis - previous| is the rounding of the projection
+        k = np.round(((previous - current) * axis).sum(-1, keepdims=True) / (2 * np.pi))
+        out[t] = current + 2 * np.pi * k * axis
+    return out
+
+
+def canonical_window(axis_angle: np.ndarray) -> np.ndarray:
+    """Poses of a window (..., T, 72) with frame 0 in the canonical range (angles <= pi)
+    and later frames continuous from it: the form the LMM's deltas `pose_t - pose_0`
+    and the initial-pose code c_p (a regression target near the canonical range) assume."""
+    shape = axis_angle.shape
+    aa = np.asarray(axis_angle, dtype=np.float64).reshape(*shape[:-1], -1, 3)
+    angle = np.linalg.norm(aa, axis=-1, keepdims=True)
+    axis = np.divide(aa, angle, out=np.zeros_like(aa), where=angle > 1e-8)
+    wrapped = np.remainder(angle + np.pi, 2 * np.pi) - np.pi  # same rotation, angle in [-pi, pi)
+    canonical = axis * wrapped
+    time_first = np.moveaxis(canonical, -3, 0)  # (T, ..., J, 3)
+    return np.moveaxis(unwrap_axis_angle(time_first), 0, -3).reshape(shape).astype(axis_angle.dtype)

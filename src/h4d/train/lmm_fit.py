@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from h4d.motion.rotations import canonical_window
+
 from h4d.data import store
 from h4d.data.windows import WINDOW
 from h4d.errors import InputError
@@ -30,6 +32,7 @@ def training_pose_windows(root: str | Path) -> tuple[np.ndarray, float, str]:
         raise InputError("training windows fall outside their clips", root / "windows.npz")
     first = clips.frame_offsets[train[:, 0]] + train[:, 1]  # (W,) first frame in the packed poses
     poses = clips.poses[first[:, None] + np.arange(WINDOW)[None]]  # (W, 30, 72)
+    poses = canonical_window(poses)  # as Clips.window gives them to the dataset
     try:
         fingerprint = str(manifest["body"]["fingerprint"])
     except (KeyError, TypeError):
