@@ -48,16 +48,21 @@ class BodyModel(nn.Module):
         posedirs = as_t(arrays["posedirs"])
         self.num_betas = shapedirs.shape[-1]
         self.num_joints = int(arrays["weights"].shape[1])
-        self.register_buffer("v_template", v_template)
-        self.register_buffer("shapedirs", shapedirs)  # (V, 3, S)
-        # (P, V*3), the layout SMPL's code multiplies with the pose feature.
-        self.register_buffer("posedirs", posedirs.reshape(num_vertices * 3, -1).T.contiguous())
+        # Non-persistent: the arrays come from the body file, not from checkpoints, which
+        # store the fingerprint instead (and stay small: posedirs alone is 17 MB).
+        buffer = lambda name, value: self.register_buffer(name, value, persistent=False)  # noqa: E731
+        buffer("v_template", v_template)
+        buffer("shapedirs", shapedirs)  # (V, 3, S)
         self.has_posedirs = bool(posedirs.abs().max() > 0) if posedirs.numel() else False
-        self.register_buffer("J_regressor", as_t(arrays["J_regressor"]))  # (J, V)
-        self.register_buffer("weights", as_t(arrays["weights"]))  # (V, J)
-        self.register_buffer("faces", torch.as_tensor(np.asarray(arrays["f"]).astype(np.int64)))
-        self.register_buffer("keypoint_vertex_ids", torch.as_tensor(arrays["keypoint_vertex_ids"].astype(np.int64)))
-        self.register_buffer("segmentation", torch.as_tensor(arrays["part_ids"].astype(np.int64)))
+        # (P, V*3), the layout SMPL's code multiplies with the pose feature; open-smpl's
+        # are all zero, so it keeps none.
+        posedirs = posedirs.reshape(num_vertices * 3, -1).T.contiguous() if self.has_posedirs else posedirs.new_zeros(0)
+        buffer("posedirs", posedirs)
+        buffer("J_regressor", as_t(arrays["J_regressor"]))  # (J, V)
+        buffer("weights", as_t(arrays["weights"]))  # (V, J)
+        buffer("faces", torch.as_tensor(np.asarray(arrays["f"]).astype(np.int64)))
+        buffer("keypoint_vertex_ids", torch.as_tensor(arrays["keypoint_vertex_ids"].astype(np.int64)))
+        buffer("segmentation", torch.as_tensor(arrays["part_ids"].astype(np.int64)))
         self.parents: tuple[int, ...] = tuple(int(p) for p in arrays["parents"])
 
     # ------------------------------------------------------------------ loading
