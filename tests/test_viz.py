@@ -56,3 +56,29 @@ def test_export_roundtrip(tmp_path):
         export_mesh(tmp_path / "m.stl", box.vertices, box.faces)
     with pytest.raises(InputError):
         export_points(tmp_path / "p.ply", pts[:, :2])
+
+
+def _ink(img: np.ndarray) -> float:
+    return float((img[..., :3].mean(-1) < 0.95).mean())
+
+
+def test_shared_view_keeps_relative_size(tmp_path):
+    sphere = trimesh.creation.icosphere(subdivisions=2)
+    small, large = sphere.vertices * 0.5, sphere.vertices
+    row = [[("mesh", small, sphere.faces), ("mesh", large, sphere.faces)]]
+    img = mpimg.imread(filmstrip(row, tmp_path / "s.png"))
+    left, right = _ink(img[:, :200]), _ink(img[:, 200:])
+    assert 0.15 < left / right < 0.35  # area ratio 1/4 under one view
+    img = mpimg.imread(filmstrip(row, tmp_path / "z.png", shared_view=False))
+    assert abs(_ink(img[:, :200]) - _ink(img[:, 200:])) < 0.02  # each panel zoomed on its content
+
+
+def test_cloth_faces_are_coloured_apart_from_skin():
+    from h4d.viz.render import CLOTH, SKIN
+    from h4d.viz.show import cloth_colors
+
+    faces = np.array([[0, 1, 2], [1, 2, 3], [3, 4, 5]])
+    offsets = np.zeros((6, 3))
+    offsets[:3, 2] = 0.01  # 1 cm of cloth on face 0's vertices; face 1 averages 6.7 mm
+    colors = cloth_colors(offsets, faces)
+    assert np.allclose(colors[0], CLOTH) and np.allclose(colors[1], CLOTH) and np.allclose(colors[2], SKIN)

@@ -18,6 +18,9 @@ def register(subparsers) -> None:
     p.add_argument("--body", default="open-smpl")
     p.add_argument("--embedded", action="store_true", help="use the embedded default even if shared data exists")
     p.add_argument("--points", type=int, default=8192, help="stored points per frame of the evaluation windows")
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch threads (default 1: the work is many small ops, and extra threads on a busy "
+                        "machine made it several times slower)")
     p.set_defaults(func=_build)
 
     p = sub.add_parser("stats", help="clips, frames, windows per split, hours; writes DIR/stats.json")
@@ -41,6 +44,10 @@ def register(subparsers) -> None:
 
 
 def _build(args: argparse.Namespace) -> int:
+    import time
+
+    import torch
+
     from h4d.data.build import BuildConfig, build_dataset
     from h4d.data.paths import find_data_root
     from h4d.data.sources import gather_inputs
@@ -49,11 +56,17 @@ def _build(args: argparse.Namespace) -> int:
     root = None if args.embedded else find_data_root(args.data)
     if root is None and args.data is not None and not args.embedded:
         raise InputError("raw data folder not found", args.data)
+    if args.threads < 1:
+        raise InputError(f"--threads must be >= 1, got {args.threads}")
+    torch.set_num_threads(args.threads)
     print(f"h4d data build: using {'shared data at ' + str(root) if root else 'the embedded default (no shared data)'}")
+    t0 = time.time()
     inputs = gather_inputs(root, args.fps, args.body)
     manifest = build_dataset(inputs, args.out, BuildConfig(n_points=args.points))
     c = manifest["counts"]
-    print(f"wrote {args.out}: clips {c['clips']}, windows {c['windows']}, identities {c['identities']}")
+    size = sum(p.stat().st_size for p in Path(args.out).rglob("*") if p.is_file()) / 2**20
+    print(f"wrote {args.out} in {time.time() - t0:.0f} s ({size:.0f} MB): clips {c['clips']}, windows {c['windows']}, "
+          f"identities {c['identities']}")
     return 0
 
 

@@ -18,7 +18,7 @@ from tqdm import tqdm
 import h4d
 from h4d.data import store
 from h4d.data.compose import BodyLike, PoseOffsetsFn, pose_window, seed_for
-from h4d.data.windows import EVAL_SETS, NOISE_SIGMAS_MM, WINDOW, EvalSet, draw_eval_set, enumerate_windows, split_validation
+from h4d.data.windows import EVAL_SETS, FIRST_START, NOISE_SIGMAS_MM, WINDOW, EvalSet, draw_eval_set, enumerate_windows, split_validation
 from h4d.errors import InputError
 from h4d.geometry.sampling import sample_surface
 
@@ -39,7 +39,7 @@ class BuildConfig:
     window_seed: int = 0    # evaluation windows, identity pairing, completion masks
     points_seed: int = 1    # stored evaluation point clouds
     n_points: int = 8192
-    n_val: int = 100
+    n_val: int = 100        # validation windows: at most 1 % of the training windows, at least 5
     eval_counts: dict = field(default_factory=lambda: {k: v[2] for k, v in EVAL_SETS.items()})
 
 
@@ -58,11 +58,16 @@ def build_dataset(inputs: BuildInputs, out: Path, config: BuildConfig = BuildCon
             raise InputError(f"no '{s}' identities", "identities")
 
     train = enumerate_windows(lengths, by_split["train"])
-    train, val = split_validation(train, config.n_val, rng)
+    # each validation window drops up to 59 overlapping training windows: on small motion
+    # sets (the embedded default) 100 of them would leave almost nothing to train on
+    n_val = min(config.n_val, max(5, len(train) // 100))
+    train, val = split_validation(train, n_val, rng)
     val = np.concatenate([val, rng.choice(id_by_split["train"], size=len(val))[:, None]], 1).astype(np.int64)
     eval_sets: dict[str, EvalSet] = {}
     for name, (motion_split, id_split, _) in EVAL_SETS.items():
-        stride = WINDOW if name == "novel" else 1  # novel: all non-overlapping windows
+        # novel: PROTOCOL's "all" windows, taken non-overlapping (stride 30 from frame 15)
+        # so every frame is scored once and the stored points stay small
+        stride = WINDOW if name == "novel" else 1
         pool = enumerate_windows(lengths, by_split[motion_split], stride=stride)
         es = draw_eval_set(name, pool, id_by_split[id_split], config.eval_counts.get(name), rng)
         if name == "novel":
@@ -98,6 +103,13 @@ def build_dataset(inputs: BuildInputs, out: Path, config: BuildConfig = BuildCon
         "points": {"per_frame": config.n_points, "dtype": "float16", "frame": "v_posed - transl",
                    "sampling": "area-weighted on the clothed posed mesh (h4d.geometry.sampling)"},
         "noise_sigmas_mm": list(NOISE_SIGMAS_MM),
+        "window_rules": {
+            "train": f"every start from frame {FIRST_START} (stride 1) of the train clips, minus validation overlaps",
+            "val": f"min({config.n_val}, max(5, 1% of training windows)) seeded training windows; training windows "
+                   "sharing a frame with one are dropped",
+            "test, test_id": "seeded draw of up to 200 windows (stride-1 pool); tasks on 100 or 50 use the first ones",
+            "novel": f"all non-overlapping windows of the novel clips: starts {FIRST_START}, {FIRST_START + WINDOW}, ...",
+        },
         "counts": {
             "clips": {s: len(c) for s, c in by_split.items()},
             "frames": {s: int(sum(lengths[c] for c in cs)) for s, cs in by_split.items()},

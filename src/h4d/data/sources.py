@@ -42,18 +42,27 @@ def cmu_clips(data_root: Path, fps: float, rest_joints: np.ndarray) -> tuple[Cli
     return _pack(names, subjects, splits, sources, poses, trans, fps), files
 
 
-def embedded_clips(fps: float) -> Clips:
-    if not EMBEDDED_MOTION.is_file():
+def embedded_clips(fps: float, path: Path = EMBEDDED_MOTION) -> Clips:
+    """The CMU clips shipped in h4d (scripts/make_embedded_motion.py)."""
+    from h4d.data.store import _load_npz
+
+    if not Path(path).is_file():
         raise InputError("the embedded motion asset is missing; regenerate it with scripts/make_embedded_motion.py",
-                         EMBEDDED_MOTION)
-    with np.load(EMBEDDED_MOTION) as z:
-        if float(z["fps"]) != fps:
-            raise InputError(f"the embedded motion is stored at {float(z['fps']):g} fps, {fps:g} requested",
-                             EMBEDDED_MOTION)
-        o = z["frame_offsets"]
-        cut = lambda a: [a[o[i]:o[i + 1]].astype(np.float32) for i in range(len(o) - 1)]  # noqa: E731
-        return _pack(list(z["names"]), list(z["subjects"]), list(z["splits"]),
-                     [f"embedded/{n}" for n in z["names"]], cut(z["poses"]), cut(z["trans"]), fps)
+                         path)
+    z = _load_npz(Path(path), ("names", "subjects", "splits", "frame_offsets", "poses", "trans", "fps"))
+    if float(z["fps"]) != fps:
+        raise InputError(f"the embedded motion is stored at {float(z['fps']):g} fps, {fps:g} requested", path)
+    o, n = z["frame_offsets"], len(z["names"])
+    if (z["poses"].ndim != 2 or z["poses"].shape[1] != 72 or z["trans"].shape != (len(z["poses"]), 3)
+            or o.shape != (n + 1,) or o[0] != 0 or o[-1] != len(z["poses"]) or np.any(np.diff(o) < 0)):
+        raise InputError(f"inconsistent shapes: poses {z['poses'].shape}, trans {z['trans'].shape}, "
+                         f"frame_offsets {o.shape} for {n} clips", path)
+    cut = lambda a: [a[o[i]:o[i + 1]].astype(np.float32) for i in range(n)]  # noqa: E731
+    poses, trans = cut(z["poses"]), cut(z["trans"])
+    if not all(np.isfinite(p).all() for p in poses + trans):
+        raise InputError("poses or trans contain NaN or infinite values", path)
+    return _pack(list(z["names"]), list(z["subjects"]), list(z["splits"]),
+                 [f"embedded/{n}" for n in z["names"]], poses, trans, fps)
 
 
 def _pack(names, subjects, splits, sources, poses, trans, fps) -> Clips:
@@ -64,29 +73,22 @@ def _pack(names, subjects, splits, sources, poses, trans, fps) -> Clips:
 
 
 def make_identity_table(body, data_root: Path | None) -> Identities:
-    """40 identities from seed 0 (32 train, 8 test) with their pose-term basis."""
+    """40 identities from seed 0 (32 train, 8 test) with their pose-term basis;
+    MakeHuman garments from `data_root`, procedural garments when it is None."""
+    import json
+
     try:
         from h4d.clothing.identities import make_identities
-        from h4d.clothing.pose_term import build_pose_basis
     except ImportError as exc:
         raise InputError(f"clothed identities need h4d.clothing.identities ({exc})") from exc
     ids = make_identities(IDENTITY_SEED, N_IDENTITIES, N_TRAIN_IDENTITIES, data_root, body)
-    import json
-
-    import torch
-
-    betas = np.stack([np.asarray(i.betas, np.float32) for i in ids])
-    offsets = np.stack([np.asarray(i.offsets, np.float32) for i in ids])
-    with torch.no_grad():
-        v_shaped = body.shaped(torch.from_numpy(betas)).numpy()
-        rest = body.rest_joints(torch.from_numpy(betas)).numpy()
-    seg, weights = body.segmentation.numpy(), body.weights.numpy()
-    bases = [build_pose_basis(offsets[k], v_shaped[k], rest[k], seg, weights) for k in range(len(ids))]
-    outfit = lambda i: json.dumps(getattr(i, "outfit", None), default=str)  # noqa: E731
+    outfit = lambda i: json.dumps({"source": i.source, "suit": i.suit, "hair": i.hair,  # noqa: E731
+                                   "shoes": i.shoes, "hat": i.hat})
     return Identities(
         np.array([str(i.id) for i in ids]), np.array([i.split for i in ids]), np.array([outfit(i) for i in ids]),
-        betas, offsets,
-        basis_extras(bases),
+        np.stack([np.asarray(i.betas, np.float32) for i in ids]),
+        np.stack([np.asarray(i.offsets, np.float32) for i in ids]),
+        basis_extras([i.pose_basis for i in ids]),
     )
 
 
@@ -105,7 +107,10 @@ def gather_inputs(data_root: Path | None, fps: float, body_name: str) -> BuildIn
                   "input_hash": {"cmu": hash_files(files), "makehuman": hash_files(mh)}}
     else:
         clips = embedded_clips(fps)
+        with np.load(EMBEDDED_MOTION) as z:
+            retargeted_to = str(z["body"]) if "body" in z.files else "unknown"
         source = {"kind": "embedded default (CMU clips shipped in h4d + procedural garments)",
+                  "motion_retargeted_to": retargeted_to,
                   "input_hash": {"embedded_motion": hash_files([EMBEDDED_MOTION])}}
     identities = make_identity_table(body, data_root)
     return BuildInputs(clips, identities, body, body_name, ClothingPoseTerm(identities, body), CLOTHING_POSE_TERM, source)

@@ -12,9 +12,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from h4d.io import atomic_path
-from h4d.viz.render import draw_mesh, draw_points
+from h4d.viz.render import content_bounds, draw_mesh, draw_points
 
-# a panel: ("points", (N,3)) or ("mesh", (V,3), (F,3))
+# a panel: ("points", (N,3)), ("mesh", (V,3), (F,3)) or ("mesh", (V,3), (F,3), face colours (F,3))
 Panel = tuple
 
 
@@ -25,9 +25,12 @@ def filmstrip(
     col_titles: Sequence[str] = (),
     panel_size: float = 2.0,
     dpi: int = 100,
+    shared_view: bool = True,
 ) -> Path:
-    """Render `rows` (each a list of panels, one per frame) into one PNG."""
+    """Render `rows` (each a list of panels, one per frame) into one PNG. With
+    `shared_view` every panel uses the same square view (motion and size stay visible)."""
     n_rows, n_cols = len(rows), max(len(r) for r in rows)
+    bounds = content_bounds([p[1] for row in rows for p in row]) if shared_view else None
     fig, axes = plt.subplots(n_rows, n_cols, figsize=(panel_size * n_cols, panel_size * n_rows), squeeze=False)
     for r, row in enumerate(rows):
         for c in range(n_cols):
@@ -37,9 +40,10 @@ def filmstrip(
                 continue
             kind, *data = row[c]
             if kind == "points":
-                draw_points(ax, np.asarray(data[0]))
+                draw_points(ax, np.asarray(data[0]), bounds=bounds)
             elif kind == "mesh":
-                draw_mesh(ax, np.asarray(data[0]), np.asarray(data[1]))
+                colors = np.asarray(data[2]) if len(data) > 2 else None
+                draw_mesh(ax, np.asarray(data[0]), np.asarray(data[1]), face_colors=colors, bounds=bounds)
             else:
                 raise ValueError(f"unknown panel kind {kind!r}")
             if r == 0 and c < len(col_titles):

@@ -7,6 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from h4d.viz.filmstrip import filmstrip
+from h4d.viz.render import CLOTH, SKIN
+
+CLOTH_MM = 2.0  # faces whose vertices sit this far out of the naked body are drawn as cloth
 
 
 def show_window(root: Path, split: str, index: int, out: Path, n_frames: int = 6, dataset=None) -> Path:
@@ -22,9 +25,17 @@ def show_window(root: Path, split: str, index: int, out: Path, n_frames: int = 6
     rows = [
         [("points", item["points"][t].numpy()) for t in frames],
         [("mesh", item["vertices_naked"][t].numpy(), faces) for t in frames],
-        [("mesh", item["vertices_clothed"][t].numpy(), faces) for t in frames],
+        [("mesh", item["vertices_clothed"][t].numpy(), faces, cloth_colors(item["offsets"][t].numpy(), faces))
+         for t in frames],
     ]
     title = f"{split} #{index}: {item['clip_name']}@{item['start']}, {item['identity_name']}"
     cols = [f"t={t}" for t in frames]
     cols[0] = f"{title}\nt={frames[0]}"
     return filmstrip(rows, out, row_titles=["points", "naked", "clothed"], col_titles=cols)
+
+
+def cloth_colors(offsets: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(V, 3) canonical offsets -> (F, 3) colours: cloth where the mean offset of a face's
+    vertices exceeds CLOTH_MM, skin elsewhere."""
+    thickness = np.linalg.norm(offsets, axis=1)[faces].mean(1)
+    return np.where((thickness > CLOTH_MM / 1000)[:, None], np.asarray(CLOTH), np.asarray(SKIN))
