@@ -24,7 +24,7 @@ from h4d.data.compose import BodyLike, PoseOffsetsFn, pose_window, seed_for
 from h4d.data.pose_term import CLOTHING_POSE_TERM
 from h4d.data.windows import EVAL_SETS, WINDOW
 from h4d.errors import InputError
-from h4d.geometry.sampling import sample_surface
+from h4d.data.fast_sampling import sample_points
 
 SPLITS = ("train", "val", *EVAL_SETS)
 
@@ -126,7 +126,7 @@ class Open4DDataset(Dataset):
             stored = np.asarray(self.points[index, :, : self.n_points], dtype=np.float32)
             points = torch.from_numpy(stored)
         else:
-            points = sample_surface(meshes["vertices_clothed"], self.body.faces, self.n_points, generator)
+            points = sample_points(meshes["vertices_clothed"], self.body.faces, self.n_points, generator)
         return {
             "points": points,
             "betas": betas,
