@@ -26,16 +26,16 @@ class StageConfig:
     # Frames whose clothing offsets are decoded and supervised per step (stage 2); 0 = all.
     # Shape-Comp's GRU still runs over all frames: only the graph decoder is subsampled.
     offset_frames: int = 0
-    # Default stopping budget when the CLI gives neither --steps nor --minutes; 0 = none
+    # Default stopping budget when the CLI gives neither --steps nor --minutes; None = none
     # (the paper trains until stopped). Not compared when a run is resumed.
-    max_steps: int = 0  # total optimizer steps of the stage
-    max_minutes: float = 0.0  # wall-clock minutes of one invocation
+    max_steps: int | None = None  # total optimizer steps of the stage
+    max_minutes: float | None = None  # wall-clock minutes of one invocation
 
     def __post_init__(self) -> None:
         for name in ("batch_size", "steps_per_batch", "lr_decay_step"):
             if getattr(self, name) < 1:
                 raise InputError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.offset_frames < 0 or self.max_steps < 0 or self.max_minutes < 0:
+        if self.offset_frames < 0 or (self.max_steps or 0) < 0 or (self.max_minutes or 0) < 0:
             raise InputError("offset_frames, max_steps and max_minutes must be >= 0")
         if not (self.lr > 0 and self.lr_decayed > 0):
             raise InputError("learning rates must be positive")

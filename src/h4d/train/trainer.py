@@ -42,8 +42,8 @@ class TrainRequest:
     resume: bool = False
     init: Path | None = None  # stage-1 checkpoint that initialises stage 2
     lmm_path: Path | None = None  # a fitted LMM (default: fit on the dataset's training windows)
-    max_steps: int | None = None  # None: the config's train.stageN.max_steps (0 = no limit)
-    max_minutes: float | None = None  # None: the config's train.stageN.max_minutes (0 = no limit)
+    max_steps: int | None = None  # total steps of the stage; None: the config's train.stageN.max_steps
+    max_minutes: float | None = None  # None: the config's train.stageN.max_minutes (both None: no limit)
     body: torch.nn.Module | None = None  # default: BodyModel.load(config.body)
     pose_offsets_fn: object | None = None  # the dataset's pose term, when not the stored one
     hierarchy_cache: Path | None = None  # default: ~/.cache/h4d
@@ -57,6 +57,7 @@ class TrainResult:
     last: Path
     best: Path
     history: dict = field(default_factory=dict)
+    model: H4D | None = None  # the trained network (this process's replica)
 
 
 def train(request: TrainRequest) -> TrainResult:
@@ -180,7 +181,7 @@ def _train(request: TrainRequest, cfg: RunConfig, stage: int, stage_cfg, device:
                    + (" (best)" if improved else ""))
 
     start_time = time.perf_counter()
-    bar = tqdm(total=max_steps or None, initial=step, desc=f"stage {stage}", unit="step",
+    bar = tqdm(total=max_steps, initial=step, desc=f"stage {stage}", unit="step",
                disable=not (request.progress and info.is_main), dynamic_ncols=True)
     running: dict[str, float] = {}
     window_count, window_clock = 0, time.perf_counter()
@@ -224,7 +225,8 @@ def _train(request: TrainRequest, cfg: RunConfig, stage: int, stage_cfg, device:
                         if key != "step":
                             writer.add_scalar(f"train/{key}", value, state.step)
                     bar.set_postfix(loss=f"{row['total']:.4g}", win_s=f"{rate:.2f}",
-                                    **({"left_min": f"{_minutes_left(start_time, max_minutes):.1f}"} if max_minutes else {}))
+                                    **({"left_min": f"{_minutes_left(start_time, max_minutes):.1f}"}
+                                       if max_minutes is not None else {}))
                     running, window_count, window_clock = {}, 0, time.perf_counter()
                 if state.step % cfg.train.val_every == 0:
                     if info.is_main:
@@ -243,7 +245,7 @@ def _train(request: TrainRequest, cfg: RunConfig, stage: int, stage_cfg, device:
         if writer is not None:
             writer.close()
     return TrainResult(step=state.step, best_pve_mm=state.best_pve, last=out / "last.pt", best=out / "best.pt",
-                       history=state.history)
+                       history=state.history, model=model)
 
 
 @dataclass
@@ -290,8 +292,9 @@ def _minutes_left(start: float, max_minutes: float) -> float:
     return max(max_minutes - (time.perf_counter() - start) / 60.0, 0.0)
 
 
-def _should_stop(step: int, max_steps: int, start: float, max_minutes: float, info: DistInfo, device: torch.device) -> bool:
-    local = bool(max_steps and step >= max_steps) or bool(max_minutes and _minutes_left(start, max_minutes) <= 0)
+def _should_stop(step: int, max_steps: int | None, start: float, max_minutes: float | None, info: DistInfo,
+                 device: torch.device) -> bool:
+    local = (max_steps is not None and step >= max_steps) or (max_minutes is not None and _minutes_left(start, max_minutes) <= 0)
     return any_true(local, info, device)
 
 

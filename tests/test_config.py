@@ -1,0 +1,138 @@
+"""h4d.config: typed dataclass configs from YAML with dotted overrides."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import pytest
+
+from h4d.config import apply_overrides, diff_configs, dump_yaml, from_dict, load_config, parse_override, read_yaml, to_dict
+from h4d.errors import InputError
+from h4d.train.config import CONFIG_DIR, RunConfig, load_run_config
+
+
+@dataclass
+class Inner:
+    width: int = 4
+    rate: float = 0.5
+    name: str = "a"
+    flag: bool = False
+    sizes: tuple[int, ...] = (1, 2)
+    pair: tuple[int, int] = (3, 4)
+    limit: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.width < 1:
+            raise InputError(f"width must be >= 1, got {self.width}")
+
+
+@dataclass
+class Outer:
+    inner: Inner = field(default_factory=Inner)
+    special: Inner = field(default_factory=lambda: Inner(width=9, name="special"))
+    top: int = 1
+
+
+def test_overrides_are_typed():
+    cfg = apply_overrides(Outer(), ["inner.width=7", "inner.rate=1e-4", "inner.flag=true", "inner.name=b",
+                                   "inner.sizes=[5, 6, 7]", "inner.pair=8,9", "inner.limit=12", "top=3"])
+    assert cfg.inner.width == 7 and isinstance(cfg.inner.width, int)
+    assert cfg.inner.rate == pytest.approx(1e-4) and isinstance(cfg.inner.rate, float)
+    assert cfg.inner.flag is True and cfg.inner.name == "b"
+    assert cfg.inner.sizes == (5, 6, 7) and cfg.inner.pair == (8, 9) and cfg.inner.limit == 12
+    assert cfg.top == 3
+    assert apply_overrides(cfg, ["inner.limit=none"]).inner.limit is None
+    # the original is untouched
+    assert Outer().inner.width == 4
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("inner.widht=3", "unknown config key 'inner.widht'"),
+        ("nope.width=3", "unknown config key 'nope'"),
+        ("inner.width=2.5", "'inner.width' must be an integer"),
+        ("inner.width=abc", "'inner.width' must be an integer"),
+        ("inner.rate=fast", "'inner.rate' must be a number"),
+        ("inner.flag=maybe", "'inner.flag' must be true or false"),
+        ("inner.pair=[1, 2, 3]", "'inner.pair' must have 2 items"),
+        ("inner=3", "'inner' is a section"),
+        ("top.x=3", "'top' is not a section"),
+        ("inner.width", "must look like section.key=value"),
+        ("inner.width=0", "width must be >= 1"),  # the dataclass's own check runs
+        ("inner.rate=nan", "is NaN"),
+    ],
+)
+def test_bad_overrides_name_the_key(override, message):
+    with pytest.raises(InputError, match=message.replace("[", r"\[").replace("(", r"\(")):
+        apply_overrides(Outer(), [override])
+
+
+def test_parse_override_splits_on_first_equals():
+    assert parse_override("a.b=x=y") == (["a", "b"], "x=y")
+    with pytest.raises(InputError, match="empty key"):
+        parse_override("a..b=1")
+
+
+def test_partial_section_keeps_the_parents_default():
+    cfg = from_dict(Outer, {"special": {"rate": 2.0}})
+    assert cfg.special.width == 9 and cfg.special.name == "special" and cfg.special.rate == 2.0
+    assert cfg.inner == Inner()
+
+
+def test_from_dict_rejects_wrong_types_and_unknown_keys(tmp_path):
+    with pytest.raises(InputError, match="'inner.width' must be an integer, got True"):
+        from_dict(Outer, {"inner": {"width": True}})
+    with pytest.raises(InputError, match="'inner' must be a mapping"):
+        from_dict(Outer, {"inner": [1, 2]})
+    with pytest.raises(InputError, match="unknown config key 'inner.colour'"):
+        from_dict(Outer, {"inner": {"colour": 1}}, source=tmp_path / "x.yaml")
+
+
+def test_yaml_round_trip_and_file_errors(tmp_path):
+    cfg = apply_overrides(Outer(), ["inner.sizes=[3]", "special.limit=5"])
+    path = tmp_path / "c.yaml"
+    path.write_text(dump_yaml(cfg))
+    assert load_config(Outer, path, tmp_path) == cfg
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("inner:\n  width: 3\n   rate: [\n")
+    with pytest.raises(InputError, match="bad.yaml:.*malformed YAML"):
+        read_yaml(bad)
+    listed = tmp_path / "list.yaml"
+    listed.write_text("- 1\n- 2\n")
+    with pytest.raises(InputError, match="must hold a mapping"):
+        load_config(Outer, listed, tmp_path)
+    with pytest.raises(InputError, match="config file not found"):
+        load_config(Outer, tmp_path / "missing.yaml", tmp_path)
+    with pytest.raises(InputError, match="unknown config 'nosuch'"):
+        load_config(Outer, "nosuch", tmp_path)
+
+
+def test_diff_configs_lists_dotted_keys():
+    a, b = to_dict(Outer()), to_dict(apply_overrides(Outer(), ["inner.rate=0.25", "top=2"]))
+    assert diff_configs(a, b) == ["inner.rate", "top"]
+    assert diff_configs(a, a) == []
+
+
+def test_shipped_configs_load_and_paper_is_the_reference():
+    names = sorted(p.stem for p in CONFIG_DIR.glob("*.yaml"))
+    assert {"paper", "cpu", "tiny"} <= set(names)
+    paper = load_run_config("paper")
+    differing = diff_configs(to_dict(paper), to_dict(RunConfig()))
+    assert differing == ["train.num_workers"]  # everything else is REFERENCE.md's default
+    assert paper.data.n_points == 8192 and paper.train.stage1.batch_size == 16 and paper.train.stage2.batch_size == 4
+    assert paper.train.stage1.lr_at(199_999) == 1e-4 and paper.train.stage1.lr_at(200_000) == 1e-5
+    assert paper.model.encoder.gru_hidden == 512 and paper.model.stage2_loss.offsets == 30.0
+    cpu = load_run_config("cpu")
+    assert cpu.body == "open-smpl"  # the benchmark's full body, whatever else shrinks
+    assert 1024 <= cpu.data.n_points <= 2048 and cpu.train.stage2.offset_frames > 0
+    assert cpu.train.stage1.max_minutes + cpu.train.stage2.max_minutes <= 50
+    assert load_run_config("tiny").body == "open-smpl-lite"
+    assert load_run_config("cpu", ["model.encoder.gru_hidden=256"]).model.encoder.gru_hidden == 256
+
+
+def test_model_section_checks_run_on_override():
+    with pytest.raises(InputError, match="temporal_encoder"):
+        load_run_config("tiny", ["model.temporal_encoder=lstm"])
+    with pytest.raises(InputError, match="batch_size must be >= 1"):
+        load_run_config("tiny", ["train.stage1.batch_size=0"])

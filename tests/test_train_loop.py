@@ -1,0 +1,146 @@
+"""Stage-wise training on the toy dataset with the tiny config: learning, checkpoints,
+exact resumption, mismatch errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+
+from conftest import make_toy_body_arrays, toy_pose_offsets
+from h4d.body.model import BodyModel
+from h4d.data.dataset import Open4DDataset
+from h4d.errors import CheckpointError, InputError
+from h4d.train import checkpoint as ckpt
+from h4d.train.batches import collate
+from h4d.train.config import load_run_config
+from h4d.train.objective import TrainingObjective
+from h4d.train.trainer import TrainRequest, train
+
+
+def run(toy_dataset, toy_body, out: Path, stage: int = 1, steps: int = 6, overrides=(), **kwargs):
+    root = toy_dataset[0]
+    config = load_run_config("tiny", list(overrides))
+    request = TrainRequest(config, stage, root, out, max_steps=steps, body=kwargs.pop("body", toy_body),
+                           pose_offsets_fn=toy_pose_offsets, progress=False, **kwargs)
+    return train(request)
+
+
+def fixed_batch_loss(model, toy_dataset, toy_body, stage: int) -> dict[str, float]:
+    ds = Open4DDataset(toy_dataset[0], "train", 64, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets)
+    batch = collate([ds[i] for i in range(8)])
+    with torch.no_grad():
+        losses = TrainingObjective(model, stage)(batch["points"], batch["betas"], batch["vertices_naked"], batch["offsets"])
+    return {k: float(v) for k, v in losses.items()}
+
+
+def test_stage1_then_stage2_learn(toy_dataset, toy_body, tmp_path):
+    common = ["train.stage1.lr=3e-3", "train.stage2.lr=3e-3", "train.val_every=1000"]
+    first = run(toy_dataset, toy_body, tmp_path / "s0", steps=0, overrides=common)
+    before = fixed_batch_loss(first.model, toy_dataset, toy_body, 1)
+    s1 = run(toy_dataset, toy_body, tmp_path / "s1", steps=40, overrides=common)
+    after = fixed_batch_loss(s1.model, toy_dataset, toy_body, 1)
+    assert after["total"] < 0.7 * before["total"], (before, after)
+    assert after["lmm_vertices"] < before["lmm_vertices"]
+    # stage 1 leaves the modules without a stage-1 loss term untouched
+    init_state = ckpt.model_state(first.model)
+    for name, value in ckpt.model_state(s1.model).items():
+        untouched = name.startswith(("motion_comp.", "shape_comp.")) or ".aux_" in name
+        assert torch.equal(value, init_state[name]) == untouched, name
+    # stage 2 from stage 1: the offset term falls, and the run records curves and a best checkpoint
+    s2_start = fixed_batch_loss(s1.model, toy_dataset, toy_body, 2)
+    s2 = run(toy_dataset, toy_body, tmp_path / "s2", stage=2, steps=30, overrides=common, init=s1.last)
+    s2_end = fixed_batch_loss(s2.model, toy_dataset, toy_body, 2)
+    assert s2_end["offsets"] < 0.7 * s2_start["offsets"], (s2_start, s2_end)
+    for name in ("last.pt", "best.pt", "curves.png", "history.json", "config.yaml", "lmm.npz"):
+        assert (tmp_path / "s1" / name).is_file(), name
+    assert any((tmp_path / "s2" / "tb").iterdir())
+    assert s2.history["val"][-1]["step"] == 30 and "offsets_mm" in s2.history["val"][-1]
+
+
+def test_validation_metrics_and_best_checkpoint(toy_dataset, toy_body, tmp_path):
+    result = run(toy_dataset, toy_body, tmp_path / "r", steps=20, overrides=["train.val_every=5"])
+    steps = [row["step"] for row in result.history["val"]]
+    assert steps == [5, 10, 15, 20]
+    pves = [row["pve_mm"] for row in result.history["val"]]
+    assert result.best_pve_mm == pytest.approx(min(pves))
+    best = ckpt.load_checkpoint(result.best)
+    assert best["step"] == steps[pves.index(min(pves))]
+    assert all(0 < row["mpjpe_mm"] < 5000 and row["windows"] == 4 for row in result.history["val"])
+
+
+def test_checkpoint_round_trip(toy_dataset, toy_body, tmp_path):
+    result = run(toy_dataset, toy_body, tmp_path / "r", steps=4)
+    payload = ckpt.load_checkpoint(result.last)
+    assert payload["step"] == 4 and payload["stage"] == 1
+    assert payload["body"]["fingerprint"] == toy_body.fingerprint
+    assert payload["config"]["model"]["aux_dim"] == 16
+    assert not any(k.startswith(("body.", "lmm.")) for k in payload["model"])
+    lmm = ckpt.lmm_from_state(payload["lmm"])
+    assert torch.equal(lmm.components_body, result.model.lmm.components_body)
+    assert lmm.explained_variance_ratio_body.sum() == pytest.approx(1.0)
+    for name, value in ckpt.model_state(result.model).items():
+        assert torch.equal(payload["model"][name], value), name
+    assert len(payload["optimizer"]["state"]) > 0
+
+
+def test_resume_is_bitwise_identical(toy_dataset, toy_body, tmp_path):
+    # k = 5 stops in the middle of a loaded batch (2 optimizer steps per batch in tiny)
+    straight = run(toy_dataset, toy_body, tmp_path / "straight", steps=10)
+    run(toy_dataset, toy_body, tmp_path / "killed", steps=5)
+    resumed = run(toy_dataset, toy_body, tmp_path / "killed", steps=10, resume=True)
+    assert resumed.step == 10
+    a, b = ckpt.model_state(straight.model), ckpt.model_state(resumed.model)
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    # and the runs did move the weights (the comparison is not vacuous)
+    fresh = run(toy_dataset, toy_body, tmp_path / "fresh", steps=0)
+    assert not all(torch.equal(a[k], v) for k, v in ckpt.model_state(fresh.model).items())
+    # a resumed run without --resume is refused rather than overwritten
+    with pytest.raises(InputError, match="already holds last.pt"):
+        run(toy_dataset, toy_body, tmp_path / "killed", steps=12)
+
+
+def test_mismatched_checkpoints_are_refused(toy_dataset, toy_body, tmp_path):
+    out = tmp_path / "r"
+    run(toy_dataset, toy_body, out, steps=2)
+    other_body = BodyModel(make_toy_body_arrays(half=0.05), name="toy-wide")
+    with pytest.raises(CheckpointError, match="fingerprint"):
+        run(toy_dataset, toy_body, out, steps=4, resume=True, body=other_body)
+    with pytest.raises(CheckpointError, match=r"differs from the current config in: train\.stage1\.lr"):
+        run(toy_dataset, toy_body, out, steps=4, resume=True, overrides=["train.stage1.lr=5e-3"])
+    with pytest.raises(CheckpointError, match="stage-1 checkpoint cannot resume stage 2"):
+        run(toy_dataset, toy_body, out, stage=2, steps=4, resume=True)
+    with pytest.raises(CheckpointError, match=r"model\.encoder\.gru_hidden"):
+        run(toy_dataset, toy_body, tmp_path / "s2", stage=2, steps=2, init=out / "last.pt",
+            overrides=["model.encoder.gru_hidden=32"])
+    # the step budget may change on resume
+    assert run(toy_dataset, toy_body, out, steps=3, resume=True).step == 3
+
+
+def test_corrupt_checkpoints(tmp_path):
+    with pytest.raises(CheckpointError, match="not found"):
+        ckpt.load_checkpoint(tmp_path / "none.pt")
+    truncated = tmp_path / "t.pt"
+    torch.save({"kind": "h4d-train", "format": 1, "model": {}}, truncated)
+    data = truncated.read_bytes()
+    truncated.write_bytes(data[: len(data) // 2])
+    with pytest.raises(CheckpointError, match="cannot read checkpoint"):
+        ckpt.load_checkpoint(truncated)
+    foreign = tmp_path / "f.pt"
+    torch.save({"weights": torch.zeros(2)}, foreign)
+    with pytest.raises(CheckpointError, match="not an h4d training checkpoint"):
+        ckpt.load_checkpoint(foreign)
+    partial = tmp_path / "p.pt"
+    torch.save({"kind": "h4d-train", "format": 1, "model": {}}, partial)
+    with pytest.raises(CheckpointError, match="missing"):
+        ckpt.load_checkpoint(partial)
+
+
+def test_bad_requests(toy_dataset, toy_body, tmp_path):
+    with pytest.raises(InputError, match="initialises stage 2"):
+        run(toy_dataset, toy_body, tmp_path / "a", stage=1, steps=1, init=tmp_path / "x.pt")
+    with pytest.raises(CheckpointError, match="checkpoint not found"):
+        run(toy_dataset, toy_body, tmp_path / "b", steps=1, resume=True)
+    with pytest.raises(InputError, match="cannot fill one batch"):
+        run(toy_dataset, toy_body, tmp_path / "c", steps=1, overrides=["train.stage1.batch_size=100000"])
