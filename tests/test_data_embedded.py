@@ -21,7 +21,7 @@ def test_embedded_clips_cover_every_split():
     assert (lengths >= FIRST_START + WINDOW).all()  # every clip yields windows
     assert 20 < lengths.sum() / 30.0 < 60  # seconds of motion: small but not trivial
     assert clips.poses.dtype == np.float32 and clips.poses.shape == (lengths.sum(), 72)
-    assert np.abs(clips.poses).max() < 2 * np.pi and np.isfinite(clips.trans).all()
+    assert np.abs(clips.poses).max() < 4 * np.pi and np.isfinite(clips.trans).all()  # unwrapped over time
     # real motion moves: every clip's joints rotate and its root travels
     for c in range(len(clips)):
         poses, trans = clips.window(c, 0, lengths[c])

@@ -8,7 +8,10 @@
 Meshes, keypoints and points are translation-removed (`v_posed - transl`, the paper's
 input frame); add `trans` to place them in the world. Training windows draw their
 identity and points from (seed, epoch, index); validation from (seed, index); the
-evaluation sets (test, test_id, novel) return the stored points.
+evaluation sets (test, test_id, novel) return the stored points. Training and validation
+points are sampled on the fly (h4d.data.fast_sampling: a fused Warp CPU kernel when
+warp-lang is installed, else the torch reference); one window costs ~30-50 ms of one
+core, so run it single-threaded and parallelise with DataLoader workers.
 """
 
 from __future__ import annotations

@@ -16,7 +16,9 @@ FIRST_START = 15  # training windows skip the first 15 frames of a clip (PROTOCO
 EVAL_SETS = {
     "test": ("test", "train", 200),      # main evaluation: unseen motions, seen identities
     "test_id": ("test", "test", 200),    # unseen motions on held-out identities
-    "novel": ("novel", "train", None),   # every non-overlapping novel window
+    # PROTOCOL's novel task scores "all" windows: taken non-overlapping (starts 15, 45, ...),
+    # so every novel frame is scored once and the stored points stay small
+    "novel": ("novel", "train", None),
 }
 NOISE_SIGMAS_MM = (0, 5, 10, 20, 30)
 
