@@ -82,3 +82,13 @@ def test_cloth_faces_are_coloured_apart_from_skin():
     offsets[:3, 2] = 0.01  # 1 cm of cloth on face 0's vertices; face 1 averages 6.7 mm
     colors = cloth_colors(offsets, faces)
     assert np.allclose(colors[0], CLOTH) and np.allclose(colors[1], CLOTH) and np.allclose(colors[2], SKIN)
+
+
+def test_facing_yaw_turns_the_heading_to_the_camera():
+    from h4d.viz.show import facing_yaw
+
+    assert facing_yaw(np.zeros(3)) == pytest.approx(0.0, abs=1e-9)
+    assert facing_yaw(np.array([0.0, np.pi / 2, 0.0])) == pytest.approx(-90.0)  # facing +X
+    assert abs(facing_yaw(np.array([0.0, np.pi, 0.0]))) == pytest.approx(180.0)  # facing away
+    # a forward lean (rotation about X) does not change the heading
+    assert facing_yaw(np.array([0.4, 0.0, 0.0])) == pytest.approx(0.0, abs=1e-9)

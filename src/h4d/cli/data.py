@@ -32,6 +32,8 @@ def register(subparsers) -> None:
     p.add_argument("--split", default="test")
     p.add_argument("--window", type=int, default=0)
     p.add_argument("--frames", type=int, default=6, help="frames shown, evenly spaced over the window")
+    p.add_argument("--yaw", type=float, default=None,
+                   help="turn the view about the vertical axis (degrees; default: face the body's frame-0 heading)")
     p.add_argument("-o", "--out", type=Path, required=True)
     p.set_defaults(func=_show)
 
@@ -83,6 +85,6 @@ def _stats(args: argparse.Namespace) -> int:
 def _show(args: argparse.Namespace) -> int:
     from h4d.viz.show import show_window
 
-    show_window(args.root, args.split, args.window, args.out, n_frames=args.frames)
+    show_window(args.root, args.split, args.window, args.out, n_frames=args.frames, yaw_deg=args.yaw)
     print(f"wrote {args.out}")
     return 0

@@ -26,11 +26,13 @@ def filmstrip(
     panel_size: float = 2.0,
     dpi: int = 100,
     shared_view: bool = True,
+    yaw_deg: float = 0.0,
 ) -> Path:
     """Render `rows` (each a list of panels, one per frame) into one PNG. With
-    `shared_view` every panel uses the same square view (motion and size stay visible)."""
+    `shared_view` every panel uses the same square view (motion and size stay visible);
+    `yaw_deg` turns everything about the vertical axis before the front (+Z) view."""
     n_rows, n_cols = len(rows), max(len(r) for r in rows)
-    bounds = content_bounds([p[1] for row in rows for p in row]) if shared_view else None
+    bounds = content_bounds([p[1] for row in rows for p in row], yaw_deg) if shared_view else None
     fig, axes = plt.subplots(n_rows, n_cols, figsize=(panel_size * n_cols, panel_size * n_rows), squeeze=False)
     for r, row in enumerate(rows):
         for c in range(n_cols):
@@ -40,10 +42,11 @@ def filmstrip(
                 continue
             kind, *data = row[c]
             if kind == "points":
-                draw_points(ax, np.asarray(data[0]), bounds=bounds)
+                draw_points(ax, np.asarray(data[0]), bounds=bounds, yaw_deg=yaw_deg)
             elif kind == "mesh":
                 colors = np.asarray(data[2]) if len(data) > 2 else None
-                draw_mesh(ax, np.asarray(data[0]), np.asarray(data[1]), face_colors=colors, bounds=bounds)
+                draw_mesh(ax, np.asarray(data[0]), np.asarray(data[1]), face_colors=colors, bounds=bounds,
+                          yaw_deg=yaw_deg)
             else:
                 raise ValueError(f"unknown panel kind {kind!r}")
             if r == 0 and c < len(col_titles):

@@ -12,7 +12,18 @@ from h4d.viz.render import CLOTH, SKIN
 CLOTH_MM = 2.0  # faces whose vertices sit this far out of the naked body are drawn as cloth
 
 
-def show_window(root: Path, split: str, index: int, out: Path, n_frames: int = 6, dataset=None) -> Path:
+def facing_yaw(global_orient: np.ndarray) -> float:
+    """Yaw (degrees) that turns a body with root axis-angle `global_orient` (3,) to face
+    the +Z camera: its forward direction R (0, 0, 1), projected on the floor, goes to +Z."""
+    from scipy.spatial.transform import Rotation
+
+    forward = Rotation.from_rotvec(np.asarray(global_orient, np.float64)).apply([0.0, 0.0, 1.0])
+    return -float(np.degrees(np.arctan2(forward[0], forward[2])))
+
+
+def show_window(root: Path, split: str, index: int, out: Path, n_frames: int = 6, dataset=None,
+                yaw_deg: float | None = None) -> Path:
+    """yaw_deg None: view the body from the front of its frame-0 heading."""
     from h4d.data.dataset import Open4DDataset
     from h4d.errors import InputError
 
@@ -31,7 +42,8 @@ def show_window(root: Path, split: str, index: int, out: Path, n_frames: int = 6
     title = f"{split} #{index}: {item['clip_name']}@{item['start']}, {item['identity_name']}"
     cols = [f"t={t}" for t in frames]
     cols[0] = f"{title}\nt={frames[0]}"
-    return filmstrip(rows, out, row_titles=["points", "naked", "clothed"], col_titles=cols)
+    yaw = facing_yaw(item["poses"][0, :3].numpy()) if yaw_deg is None else float(yaw_deg)
+    return filmstrip(rows, out, row_titles=["points", "naked", "clothed"], col_titles=cols, yaw_deg=yaw)
 
 
 def cloth_colors(offsets: np.ndarray, faces: np.ndarray) -> np.ndarray:
