@@ -102,12 +102,18 @@ def _check(vertices: torch.Tensor, faces: torch.Tensor, n: int) -> None:
         raise InputError("vertices contain NaN or infinite values", "vertices")
 
 
+def _take(values: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """values (K,)[index] for any index shape; index_select is several times faster on
+    CPU than advanced indexing."""
+    return values.index_select(0, index.reshape(-1)).view(index.shape)
+
+
 def _propose(keep, alias, shape, generator, device) -> torch.Tensor:
     """Faces drawn from the alias table: one float64 uniform gives bucket and coin."""
     x = torch.rand(shape, generator=generator, dtype=torch.float64, device=device).mul_(keep.numel())
     bucket = x.long().clamp_(max=keep.numel() - 1)
     coin = x.sub_(bucket)
-    return torch.where(coin < keep[bucket], bucket, alias[bucket])
+    return torch.where(coin < _take(keep, bucket), bucket, _take(alias, bucket))
 
 
 def draw_faces(
@@ -140,13 +146,13 @@ def draw_faces(
 
     def one_round(rows: int, frames: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         face = _propose(keep, alias, (rows, candidates), generator, device)
-        ratio = flat_areas[face * B + frames] / proposal[face]
+        ratio = _take(flat_areas, face * B + frames).div_(_take(proposal, face))
         return face, torch.rand(rows, candidates, generator=generator, device=device, dtype=ratio.dtype) < ratio
 
     face, accepted = one_round(B, frame)
     rank = accepted.cumsum(1)
     if bool((rank[:, -1] >= n).all()):
-        return face[accepted & (rank <= n)].view(B, n)  # row-major: each row's first n
+        return torch.masked_select(face, accepted & (rank <= n)).view(B, n)  # row-major: each row's first n
     out = torch.empty(B, n, dtype=torch.long, device=device)
     for b in range(B):  # rare: top up the short rows round by round
         got = [face[b][accepted[b]]]
