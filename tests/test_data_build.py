@@ -86,6 +86,15 @@ def test_build_is_deterministic_and_seeded(tmp_path, toy_body):
     assert not any(p.name.endswith(".tmp") for p in a.rglob("*"))  # atomic writes leave no temporaries
 
 
+def test_validation_is_capped_on_small_motion_sets(tmp_path, toy_body):
+    # 108 toy training windows: 100 validation windows (the default) would leave none to
+    # train on; the cap is max(5, 1 % of the training windows)
+    m = build_dataset(make_toy_inputs(toy_body), tmp_path,
+                      BuildConfig(n_points=16, eval_counts={"test": 2, "test_id": 2, "novel": None}))
+    assert m["counts"]["windows"]["val"] == 5 and m["counts"]["windows"]["train"] > 0
+    assert "novel" in m["window_rules"] and "non-overlapping" in m["window_rules"]["novel"]
+
+
 def test_bad_inputs_raise(tmp_path, toy_body):
     inputs = make_toy_inputs(toy_body)
     inputs.identities.offsets = inputs.identities.offsets[:, :10]
