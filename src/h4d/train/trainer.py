@@ -98,6 +98,7 @@ def _train(request: TrainRequest, cfg: RunConfig, stage: int, stage_cfg, device:
         ckpt.check_body(init_payload, body)
         ckpt.check_config(init_payload, config_dict, section="model")
 
+    _check_dataset_body(Path(request.data_root), body, cfg.body)
     lmm = _motion_model(request, cfg, body, resume_payload or init_payload, out, info)
     torch.manual_seed(cfg.train.seed)
     cache = request.hierarchy_cache or Path.home() / ".cache" / "h4d"
@@ -277,6 +278,20 @@ def _motion_model(request: TrainRequest, cfg: RunConfig, body, payload: dict | N
     if info.is_main:
         lmm.save(out / "lmm.npz")
     return lmm
+
+
+def _check_dataset_body(root: Path, body, body_name: str) -> None:
+    """Fail before any work when the dataset was built for another body."""
+    from h4d.data import store
+
+    manifest = store.load_manifest(root)
+    built = manifest["body"]
+    if built.get("fingerprint") != body.fingerprint:
+        raise InputError(
+            f"the dataset was built with body '{built.get('name')}' (fingerprint {str(built.get('fingerprint'))[:12]}), "
+            f"the config's body '{body_name}' has fingerprint {body.fingerprint[:12]}; set body={built.get('name')} "
+            "or rebuild the dataset", root / "manifest.json",
+        )
 
 
 def _offset_frames(stage: int, count: int, frames: int, seed: int, step: int, rank: int,
