@@ -108,9 +108,11 @@ def sample_points(
     wp, sample_frames, face_areas_and_max = _warp()
     B, F = vertices.shape[0], faces.shape[0]
     with torch.no_grad():
-        faces32 = wp.from_torch(faces.int().contiguous())
+        # torch tensors stay bound to names while warp reads their memory
+        faces_i32 = faces.int().contiguous()
         # (3, V, B) planes: free when the meshes come from h4d.data.compose (a view of them)
-        planes = wp.from_torch(vertices.permute(2, 1, 0).contiguous())
+        planes_t = vertices.permute(2, 1, 0).contiguous()
+        faces32, planes = wp.from_torch(faces_i32), wp.from_torch(planes_t)
         areas = torch.empty(F, B, dtype=torch.float32)  # face-major
         proposal = torch.empty(F, dtype=torch.float32)
         wp.launch(face_areas_and_max, dim=F, device="cpu",
@@ -119,9 +121,10 @@ def sample_points(
         if not rate >= MIN_ACCEPTANCE:  # unrelated meshes, or a zero-area frame (the reference raises)
             return sample_surface(vertices, faces, n, generator)
         keep, alias = alias_table(proposal)
+        keep32, alias32 = keep.float(), alias.int()
         seed = int(torch.randint(0, 2**31 - 1, (1,), generator=generator))
         points = torch.empty(B, n, 3, dtype=torch.float32)
         wp.launch(sample_frames, dim=B, device="cpu", inputs=[
-            wp.from_torch(keep.float()), wp.from_torch(alias.int()), wp.from_torch(areas),
+            wp.from_torch(keep32), wp.from_torch(alias32), wp.from_torch(areas),
             wp.from_torch(proposal), faces32, planes, seed, n, wp.from_torch(points)])
     return points
