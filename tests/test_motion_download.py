@@ -46,3 +46,12 @@ def test_explicit_missing_trial_is_an_error(server, tmp_path):
 def test_offline_error_is_clear(tmp_path):
     with pytest.raises(DownloadError, match="offline"):
         download_cmu(["01"], tmp_path, base_url="http://127.0.0.1:9", timeout=2)
+
+
+def test_cli_data_download_cmu(server, tmp_path, capsys):
+    from h4d.cli.main import main
+
+    dest = tmp_path / "cli"
+    assert main(["data", "download", "cmu", "--subjects", "07", "--dest", str(dest), "--base-url", server]) == 0
+    assert (dest / "cmu/asfamc/07/07_01.amc").is_file()
+    assert "downloaded 3 files" in capsys.readouterr().out

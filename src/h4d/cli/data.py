@@ -37,12 +37,11 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--out", type=Path, required=True)
     p.set_defaults(func=_show)
 
-    try:
-        from h4d.motion.download import add_download_parser
-    except ImportError:
-        pass
-    else:
-        add_download_parser(sub)
+    from h4d.motion.download import add_download_parser
+
+    download = sub.add_parser("download", help="fetch raw motion capture (needs internet)")
+    download.set_defaults(func=lambda args: download.print_help())
+    add_download_parser(download.add_subparsers(dest="download_source", metavar="SOURCE"))
 
 
 def _build(args: argparse.Namespace) -> int:

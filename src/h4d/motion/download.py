@@ -86,7 +86,7 @@ def add_download_parser(subparsers: argparse._SubParsersAction) -> argparse.Argu
     parser = subparsers.add_parser("cmu", help="CMU mocap ASF/AMC trials from mocap.cs.cmu.edu")
     parser.add_argument("--subjects", nargs="+", required=True, help="subject numbers, e.g. 01 02")
     parser.add_argument("--trials", nargs="*", default=None, help="only these trial ids (e.g. 01_01)")
-    parser.add_argument("--dest", default="../shared/data", help="data folder (files go to <dest>/cmu/asfamc)")
+    parser.add_argument("--dest", default="data", help="data folder (files go to <dest>/cmu/asfamc; default ./data)")
     parser.add_argument("--base-url", default=DEFAULT_BASE_URL, help="server with <SS>/<SS>_<TT>.amc and <SS>/<SS>.asf")
     parser.add_argument("--timeout", type=float, default=30.0)
     parser.add_argument("--overwrite", action="store_true")
