@@ -1,0 +1,58 @@
+"""`h4d eval ...`: score trained models on the CMU-Open4D evaluation sets."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("eval", help="evaluate trained models (shape & motion recovery)")
+    sub = parser.add_subparsers(dest="eval_command", metavar="TASK", required=True)
+    p = sub.add_parser(
+        "recovery",
+        help="feed-forward shape & motion recovery: PVE, MPJPE, PA-MPJPE, acceleration (mm)",
+        description="Encodes each window's points and scores the decoded naked body. Give one or more "
+        "checkpoints and/or --mean-pose for the trivial baseline.",
+    )
+    p.add_argument("checkpoints", nargs="*", type=Path, help="training checkpoints (.pt)")
+    p.add_argument("--data", type=Path, required=True, help="dataset folder written by `h4d data build`")
+    p.add_argument("--split", default="val", help="val, test, test_id or novel (default val)")
+    p.add_argument("--windows", type=int, default=0, help="first N windows of the split (default all)")
+    p.add_argument("--mean-pose", action="store_true", help="also score the mean-training-pose baseline")
+    p.add_argument("--points", type=int, default=None, help="input points per frame (default: the checkpoint's config)")
+    p.add_argument("-o", "--out", type=Path, default=None, help="write the results as JSON")
+    p.set_defaults(func=_recovery)
+
+
+def _recovery(args: argparse.Namespace) -> int:
+    import torch
+
+    from h4d.data.dataset import Open4DDataset
+    from h4d.errors import InputError
+    from h4d.eval.recovery import evaluate_mean_pose, evaluate_model, load_trained_model, mean_training_pose
+    from h4d.io import write_text_atomic
+
+    if not args.checkpoints and not args.mean_pose:
+        raise InputError("give at least one checkpoint or --mean-pose")
+    torch.set_num_threads(1)  # faster than 2 on a shared 2-core machine (BENCHMARKS.md)
+    results = {}
+    body = None
+    for path in args.checkpoints:
+        model, stage, payload = load_trained_model(path)
+        points = args.points or int(payload["config"]["data"]["n_points"])
+        dataset = Open4DDataset(args.data, args.split, n_points=points, body=model.body)
+        results[str(path)] = {"stage": stage, "step": int(payload["step"]), **evaluate_model(model, stage, dataset, args.windows)}
+        body = model.body
+    if args.mean_pose:
+        from h4d.body.model import BodyModel
+
+        body = body or BodyModel.load("open-smpl")
+        dataset = Open4DDataset(args.data, args.split, n_points=64, body=body)
+        results["mean-pose"] = evaluate_mean_pose(body, dataset, mean_training_pose(args.data), args.windows)
+    text = json.dumps({"split": args.split, "results": results}, indent=2)
+    print(text)
+    if args.out:
+        write_text_atomic(args.out, text + "\n")
+    return 0

@@ -1,0 +1,1 @@
+"""Evaluation: metrics (REFERENCE.md conventions), trained-model loading, task runners."""

@@ -1,0 +1,43 @@
+"""PA-MPJPE and acceleration metrics against constructed cases with known answers."""
+
+import math
+
+import pytest
+import torch
+
+from h4d.body.lbs import axis_angle_to_matrix
+from h4d.eval.motion_metrics import acceleration_error_mm, acceleration_mm, pa_mpjpe_mm, procrustes_align
+
+
+def test_procrustes_undoes_a_similarity_transform():
+    g = torch.Generator().manual_seed(0)
+    target = torch.randn(2, 5, 45, 3, generator=g, dtype=torch.float64)
+    rotation = axis_angle_to_matrix(torch.randn(2, 5, 3, generator=g, dtype=torch.float64))
+    moved = 1.7 * target @ rotation.transpose(-1, -2) + torch.tensor([0.3, -1.0, 2.0], dtype=torch.float64)
+    assert torch.allclose(procrustes_align(moved, target), target, atol=1e-9)
+    assert pa_mpjpe_mm(moved, target).max() < 1e-6
+
+
+def test_procrustes_never_reflects():
+    target = torch.randn(1, 1, 20, 3, dtype=torch.float64)
+    mirrored = target * torch.tensor([-1.0, 1.0, 1.0], dtype=torch.float64)  # a reflection, not a rotation
+    assert pa_mpjpe_mm(mirrored, target).item() > 1.0
+
+
+def test_pa_mpjpe_of_a_known_offset():
+    target = torch.zeros(1, 2, 4, 3)
+    target[..., 0, 0], target[..., 1, 0], target[..., 2, 1], target[..., 3, 1] = 1, -1, 1, -1
+    pred = target.clone()
+    pred[..., 0, 2] = 0.01  # one keypoint 10 mm off, out of the plane
+    err = pa_mpjpe_mm(pred, target).item()
+    assert 0 < err < 10.0 / 4 + 1e-6  # alignment can only reduce the mean of 10 mm / 4
+
+
+def test_acceleration():
+    t = torch.arange(30, dtype=torch.float64)
+    linear = (t[None, :, None, None] * torch.tensor([0.01, 0.0, 0.0], dtype=torch.float64)).expand(1, 30, 45, 3)
+    assert acceleration_mm(linear).item() == pytest.approx(0.0, abs=1e-9)
+    quadratic = 0.5 * 0.002 * t[None, :, None, None] ** 2 * torch.tensor([0.0, 1.0, 0.0], dtype=torch.float64)
+    assert acceleration_mm(quadratic.expand(1, 30, 45, 3)).item() == pytest.approx(2.0, rel=1e-9)  # 2 mm / frame^2
+    assert acceleration_error_mm(quadratic.expand(1, 30, 45, 3), linear).item() == pytest.approx(2.0, rel=1e-9)
+    assert math.isfinite(acceleration_error_mm(linear, linear).item())
