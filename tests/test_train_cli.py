@@ -35,3 +35,19 @@ def test_cli_errors_name_the_problem(toy_dataset, tmp_path, capsys):
     # the shipped tiny config names open-smpl-lite, not the toy body the dataset was built with
     assert main(args + ["--steps", "1"]) == 2
     assert "fingerprint" in capsys.readouterr().err
+
+
+def test_resume_without_config_reads_the_run_folder(tmp_path):
+    import argparse
+
+    from h4d.cli.train import resolve_config
+    from h4d.config import save_yaml, to_dict
+    from h4d.train.config import load_run_config
+
+    run = tmp_path / "run"
+    config = load_run_config("tiny", ["train.stage1.lr=5e-4", "model.shape_comp.block_widths=[16, 16]"])
+    save_yaml(run / "config.yaml", config)
+    args = argparse.Namespace(config=None, set=[], out=run, resume=True)
+    assert to_dict(resolve_config(args)) == to_dict(config)
+    args = argparse.Namespace(config=None, set=[], out=run, resume=False)
+    assert to_dict(resolve_config(args)) == to_dict(load_run_config("paper"))

@@ -42,8 +42,10 @@ class TrainRequest:
     resume: bool = False
     init: Path | None = None  # stage-1 checkpoint that initialises stage 2
     lmm_path: Path | None = None  # a fitted LMM (default: fit on the dataset's training windows)
-    max_steps: int | None = None  # total steps of the stage; None: the config's train.stageN.max_steps
-    max_minutes: float | None = None  # None: the config's train.stageN.max_minutes (both None: no limit)
+    # Stopping: total optimizer steps of the stage and/or minutes of this call; when both are
+    # None, the config's train.stageN.max_steps / max_minutes (None there too: no limit).
+    max_steps: int | None = None
+    max_minutes: float | None = None
     body: torch.nn.Module | None = None  # default: BodyModel.load(config.body)
     pose_offsets_fn: object | None = None  # the dataset's pose term, when not the stored one
     hierarchy_cache: Path | None = None  # default: ~/.cache/h4d
@@ -143,8 +145,10 @@ def _train(request: TrainRequest, cfg: RunConfig, stage: int, stage_cfg, device:
             objective, device_ids=[device.index] if device.type == "cuda" else None, broadcast_buffers=False,
         )
 
-    max_steps = stage_cfg.max_steps if request.max_steps is None else request.max_steps
-    max_minutes = stage_cfg.max_minutes if request.max_minutes is None else request.max_minutes
+    # an explicit --steps / --minutes replaces the config's budget as a whole
+    max_steps, max_minutes = request.max_steps, request.max_minutes
+    if max_steps is None and max_minutes is None:
+        max_steps, max_minutes = stage_cfg.max_steps, stage_cfg.max_minutes
     writer = None
     if info.is_main:
         out.mkdir(parents=True, exist_ok=True)
