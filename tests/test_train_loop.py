@@ -144,3 +144,17 @@ def test_bad_requests(toy_dataset, toy_body, tmp_path):
         run(toy_dataset, toy_body, tmp_path / "b", steps=1, resume=True)
     with pytest.raises(InputError, match="cannot fill one batch"):
         run(toy_dataset, toy_body, tmp_path / "c", steps=1, overrides=["train.stage1.batch_size=100000"])
+
+
+def test_config_budget_and_loader_workers(toy_dataset, toy_body, tmp_path):
+    # the config's own budget applies when the request gives none; explicit steps replace it
+    root = toy_dataset[0]
+    config = load_run_config("tiny", ["train.stage1.max_steps=3", "train.stage1.max_minutes=5"])
+    request = TrainRequest(config, 1, root, tmp_path / "budget", body=toy_body, pose_offsets_fn=toy_pose_offsets,
+                           progress=False)
+    assert train(request).step == 3
+    # worker processes load the same batches as the main process
+    inline = run(toy_dataset, toy_body, tmp_path / "w0", steps=4)
+    workers = run(toy_dataset, toy_body, tmp_path / "w1", steps=4, overrides=["train.num_workers=1"])
+    a, b = ckpt.model_state(inline.model), ckpt.model_state(workers.model)
+    assert all(torch.equal(a[k], b[k]) for k in a)
