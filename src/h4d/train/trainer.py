@@ -157,7 +157,9 @@ def _train(request: TrainRequest, cfg: RunConfig, stage: int, stage_cfg, device:
 
         writer = SummaryWriter(str(out / "tb"), purge_step=step if step else None)
 
-    meta = {"stage": stage, "body_name": cfg.body, "config": config_dict}
+    meta = {"stage": stage, "body_name": getattr(body, "name", cfg.body), "config": config_dict}
+    if info.is_main and model.lmm is not None and not (out / "lmm.npz").exists():
+        model.lmm.save(out / "lmm.npz")  # every run folder holds the basis it was trained with
     state = _LoopState(step=step, history=history, best_pve=best_pve, last_val_step=_last_val_step(history))
 
     def save(name: str) -> None:
@@ -264,7 +266,7 @@ class _LoopState:
 def _motion_model(request: TrainRequest, cfg: RunConfig, body, payload: dict | None, out: Path,
                   info: DistInfo) -> LinearMotionModel | None:
     """The LMM: from the checkpoint being resumed or initialised from, a given file, or
-    fitted on the dataset's training windows (and saved as RUN_DIR/lmm.npz)."""
+    fitted on the dataset's training windows (every run folder gets a copy as lmm.npz)."""
     if not cfg.model.use_lmm:
         return None
     if payload is not None and payload["lmm"] is not None:
@@ -278,10 +280,7 @@ def _motion_model(request: TrainRequest, cfg: RunConfig, body, payload: dict | N
         return LinearMotionModel.load(request.lmm_path, body.fingerprint)
     from h4d.train.lmm_fit import fit_lmm_from_dataset
 
-    lmm = fit_lmm_from_dataset(request.data_root, cfg.lmm.variance_rot, cfg.lmm.variance_body)
-    if info.is_main:
-        lmm.save(out / "lmm.npz")
-    return lmm
+    return fit_lmm_from_dataset(request.data_root, cfg.lmm.variance_rot, cfg.lmm.variance_body)
 
 
 def _check_dataset_body(root: Path, body, body_name: str) -> None:
