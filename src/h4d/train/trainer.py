@@ -224,7 +224,13 @@ def _train(request: TrainRequest, cfg: RunConfig, stage: int, stage_cfg, device:
                 running["_n"] = running.get("_n", 0.0) + 1
                 bar.update(1)
                 if state.step % cfg.train.log_every == 0 and info.is_main:
-                    rate = window_count / max(time.perf_counter() - window_clock, 1e-9)
+                    interval = max(time.perf_counter() - window_clock, 1e-9)
+                    rate = window_count / interval
+                    if max_steps is None and max_minutes is not None:
+                        # a time budget: project the steps it allows so tqdm shows an ETA
+                        left_s = _minutes_left(start_time, max_minutes) * 60.0
+                        bar.total = state.step + int(cfg.train.log_every / interval * left_s)
+                        bar.refresh()
                     row = {"step": state.step, "lr": optimizer.param_groups[0]["lr"], "windows_per_s": rate,
                            **{k: v / running["_n"] for k, v in running.items() if k != "_n"}}
                     state.history["train"].append(row)
