@@ -1,5 +1,6 @@
 """Forward time and FLOPs of H4D per 30-frame window (encode + stage-2 decode, clothed and
-naked bodies), for the REFERENCE widths and the narrow CPU config.
+naked bodies), for the shipped training configs (`paper` = REFERENCE widths, `cpu`), with
+the machine's measured matmul rate so the ratio to the compute limit is visible.
 
     python benchmarks/bench_model_forward.py --points 8192 --repeats 5
 
@@ -143,7 +144,7 @@ def main() -> None:
     parser.add_argument("--points", type=int, default=8192)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--threads", type=int, default=torch.get_num_threads())
-    parser.add_argument("--configs", nargs="+", default=["reference", "narrow"], choices=["reference", "narrow"])
+    parser.add_argument("--configs", nargs="+", default=["paper", "cpu"], help="shipped configs (paper, cpu, tiny) or YAML paths")
     parser.add_argument("--backward", action="store_true", help="also time a stage-2 forward+backward (batch 1)")
     parser.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "h4d" / "mesh_hierarchy")
     args = parser.parse_args()
@@ -151,9 +152,16 @@ def main() -> None:
     body = BodyModel.load(args.body)
     machine = {"device": "cpu", "threads": torch.get_num_threads(), "matmul_gflops": round(matmul_gflops(), 1)}
     print(json.dumps(machine))
+    from h4d.train.config import load_run_config
+
     for name in args.configs:
-        config = H4DConfig() if name == "reference" else H4DConfig.narrow()
-        print(json.dumps(bench(name, config, body, args.points, args.repeats, args.cache, args.backward)))
+        config = load_run_config(name).model
+        result = bench(name, config, body, args.points, args.repeats, args.cache, args.backward)
+        # time the FLOPs would take at the measured matmul rate, over the measured time
+        limit_s = (result["encode_gflop"] + result["decode_gflop"]) / machine["matmul_gflops"]
+        result["compute_limit_s"] = limit_s
+        result["ratio_to_limit"] = result["forward_s_median"] / limit_s
+        print(json.dumps(result))
 
 
 if __name__ == "__main__":
