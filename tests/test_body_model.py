@@ -180,3 +180,42 @@ def test_gradients_and_float64():
     body(betas, pose).vertices.square().sum().backward()
     assert pose.grad.abs().sum() > 0 and betas.grad.abs().sum() > 0
     assert torch.isfinite(pose.grad).all()
+
+
+def test_smplh_file_takes_a_72d_pose(tmp_path):
+    """SMPL-H (52 joints): a 72-d pose drives the 22 shared joints, the fingers stay at rest."""
+    rng = np.random.default_rng(5)
+    num_vertices, num_joints = 6890, 52
+    # fingers: five chains of three per hand (SMPL-H order: left 22..36 off joint 20, right 37..51 off 21)
+    parents = list(SMPL_PARENTS[:22])
+    for wrist, start in ((20, 22), (21, 37)):
+        for finger in range(5):
+            base = start + 3 * finger
+            parents += [wrist, base, base + 1]
+    part = rng.integers(0, num_joints, num_vertices)
+    reg = np.zeros((num_joints, num_vertices))
+    for j in range(num_joints):
+        ids = np.where(part == j)[0]
+        reg[j, ids] = 1.0 / max(len(ids), 1)
+    d = {
+        "v_template": rng.normal(0, 0.3, (num_vertices, 3)),
+        "shapedirs": rng.normal(0, 0.01, (num_vertices, 3, 16)),
+        "posedirs": np.zeros((num_vertices, 3, 9 * (num_joints - 1))),
+        "J_regressor": reg,
+        "weights": np.eye(num_joints)[part],
+        "kintree_table": np.stack([np.array(parents), np.arange(num_joints)]),
+        "f": rng.integers(0, num_vertices, (50, 3)),
+    }
+    np.savez(tmp_path / "SMPLH.npz", **d)
+    body = BodyModel.load(tmp_path / "SMPLH.npz")
+    assert body.num_joints == 52 and body.num_betas == 16
+    pose = torch.zeros(1, 72)
+    pose[0, 3 * 22 :] = 1.0  # SMPL's hand joints: ignored on SMPL-H
+    rest = body(torch.zeros(1, 10), torch.zeros(1, 72))
+    out = body(torch.zeros(1, 10), pose)
+    assert torch.allclose(out.vertices, rest.vertices)
+    pose[0, 3 * 20 + 2] = 0.5  # the left wrist moves the left fingers
+    moved = body(torch.zeros(1, 10), pose)
+    left_fingers = torch.as_tensor(np.isin(part, range(22, 37)))
+    assert (moved.vertices[0, left_fingers] - rest.vertices[0, left_fingers]).norm(dim=-1).min() > 0
+    assert out.keypoints.shape == (1, 45, 3)

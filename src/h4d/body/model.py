@@ -64,6 +64,9 @@ class BodyModel(nn.Module):
         buffer("keypoint_vertex_ids", torch.as_tensor(arrays["keypoint_vertex_ids"].astype(np.int64)))
         buffer("segmentation", torch.as_tensor(arrays["part_ids"].astype(np.int64)))
         self.parents: tuple[int, ...] = tuple(int(p) for p in arrays["parents"])
+        # The 24 joints of the 45 keypoints: SMPL's own, or for SMPL-H (52 joints) its first
+        # 22 plus the index-finger roots (22, 37) standing in for SMPL's hand joints.
+        self.keypoint_joint_ids = list(range(24)) if self.num_joints == 24 else list(range(22)) + [22, 37]
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -109,7 +112,11 @@ class BodyModel(nn.Module):
         v_naked = self.shaped(betas)
         joints_rest = torch.einsum("jv,bvc->bjc", self.J_regressor, v_naked)
         if pose.shape[-1] < self.pose_dim:
-            pose = torch.cat([pose, pose.new_zeros(batch, self.pose_dim - pose.shape[-1])], dim=-1)
+            # A 72-d SMPL pose on a larger skeleton (SMPL-H: 52 joints): SMPL's first 22
+            # joints are shared; SMPL's two hand joints have no SMPL-H counterpart (its
+            # joints 22+ are fingers), so the hands stay at rest.
+            shared = pose[:, : 3 * 22]
+            pose = torch.cat([shared, pose.new_zeros(batch, self.pose_dim - shared.shape[-1])], dim=-1)
         rot_mats = axis_angle_to_matrix(pose.reshape(batch, self.num_joints, 3))
         v_shaped = v_naked if offsets is None else v_naked + offsets
         pose_correction = 0.0
@@ -130,7 +137,7 @@ class BodyModel(nn.Module):
                 vertex_kp = vertex_kp + transl[:, None]
         if offsets is None:
             vertex_kp = vertices[:, ids]
-        keypoints = torch.cat([joints[:, :24], vertex_kp], dim=1)
+        keypoints = torch.cat([joints[:, self.keypoint_joint_ids], vertex_kp], dim=1)
         return BodyOutput(vertices=vertices, joints=joints, keypoints=keypoints, v_shaped=v_shaped)
 
     def _check_inputs(self, betas, pose, transl, offsets) -> None:
