@@ -165,3 +165,17 @@ def restore_rng(payload: dict) -> None:
 def _numpy_rng_state() -> list:
     kind, keys, pos, has_gauss, gauss = np.random.get_state()
     return [kind, keys.tolist(), int(pos), int(has_gauss), float(gauss)]
+
+
+def export_model(source: str | Path, target: str | Path) -> dict:
+    """Write a release copy of a checkpoint without the optimizer state (a third of the size;
+    it evaluates and initialises like the original but cannot `--resume` bitwise)."""
+    payload = load_checkpoint(source)
+    payload.pop("path")
+    payload["optimizer"] = None
+    payload["config"] = json.dumps(payload["config"])
+    payload["extra"] = json.dumps({**payload["extra"], "exported_from": str(source)})
+    with atomic_path(target) as tmp:
+        torch.save(payload, tmp)
+    return {"source": str(source), "target": str(target), "bytes": Path(target).stat().st_size,
+            "stage": payload["stage"], "step": payload["step"]}
