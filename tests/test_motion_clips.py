@@ -12,8 +12,11 @@ from h4d.errors import InputError
 from h4d.motion import cmu_trials, load_clip
 from h4d.motion.framerates import FPS_DECISIONS
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
-pytestmark = [pytest.mark.shared_data, pytest.mark.skipif(not (SHARED / "cmu").is_dir(), reason=f"{SHARED} not present")]
+from conftest import find_shared_data
+
+# A missing folder is handled by the shared_data marker (skip here, fail under $CI).
+SHARED = find_shared_data() or Path("/shared-data-not-found")
+pytestmark = pytest.mark.shared_data
 
 
 def test_cmu_trials_lists_manifest_with_splits():

@@ -13,8 +13,10 @@ from h4d.motion.bvh import read_bvh
 from h4d.motion.fk import forward_kinematics
 from h4d.motion.units import CMU_UNIT_M
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu"
-shared = pytest.mark.skipif(not SHARED.is_dir(), reason=f"{SHARED} not present")
+from conftest import find_shared_data
+
+# A missing folder is handled by the shared_data marker (skip here, fail under $CI).
+SHARED = (find_shared_data() or Path("/shared-data-not-found")) / "cmu"
 
 TINY_BVH = """HIERARCHY
 ROOT hip
@@ -90,7 +92,6 @@ def test_malformed_bvh_names_the_line(tmp_path):
     assert info.value.line == 25
 
 
-@shared
 @pytest.mark.shared_data
 @pytest.mark.parametrize(
     "rel, frames, joints, scale",
@@ -112,7 +113,6 @@ def test_real_bvh(rel, frames, joints, scale):
     assert 0.5 < np.median(m.root_translation[:, 1]) < 1.6
 
 
-@shared
 @pytest.mark.shared_data
 def test_real_asf_amc_first_frame():
     asf = read_asf(SHARED / "asfamc/01/01.asf")
@@ -131,7 +131,6 @@ def test_real_asf_amc_first_frame():
     assert m.offsets[i["lfemur"], 0] > 0 and m.offsets[i["ltoes"], 2] > 0
 
 
-@shared
 @pytest.mark.shared_data
 def test_malformed_amc(tmp_path):
     asf = SHARED / "asfamc/02/02.asf"
