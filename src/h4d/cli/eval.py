@@ -21,6 +21,9 @@ def register(subparsers) -> None:
     p.add_argument("--split", default="val", help="val, test, test_id or novel (default val)")
     p.add_argument("--windows", type=int, default=0, help="first N windows of the split (default all)")
     p.add_argument("--mean-pose", action="store_true", help="also score the mean-training-pose baseline")
+    p.add_argument("--decode-stages", type=int, nargs="+", default=None,
+                   help="decode each checkpoint as these stages (1 = LMM poses only; at most the "
+                   "checkpoint's own stage; default: its own)")
     p.add_argument("--points", type=int, default=None, help="input points per frame (default: the checkpoint's config)")
     p.add_argument("-o", "--out", type=Path, default=None, help="write the results as JSON")
     p.set_defaults(func=_recovery)
@@ -43,7 +46,12 @@ def _recovery(args: argparse.Namespace) -> int:
         model, stage, payload = load_trained_model(path)
         points = args.points or int(payload["config"]["data"]["n_points"])
         dataset = Open4DDataset(args.data, args.split, n_points=points, body=model.body)
-        results[str(path)] = {"stage": stage, "step": int(payload["step"]), **evaluate_model(model, stage, dataset, args.windows)}
+        for decode_stage in args.decode_stages or [stage]:
+            if decode_stage > stage:
+                raise InputError(f"a stage-{stage} checkpoint cannot decode as stage {decode_stage}", path)
+            key = str(path) if args.decode_stages is None else f"{path} (decoded as stage {decode_stage})"
+            results[key] = {"stage": stage, "decode_stage": decode_stage, "step": int(payload["step"]),
+                            **evaluate_model(model, decode_stage, dataset, args.windows)}
         body = model.body
     if args.mean_pose:
         from h4d.body.model import BodyModel
