@@ -1,7 +1,9 @@
 """`h4d run`: the main job, end to end on whatever data is at hand.
 
-Today: build the CMU-Open4D dataset (from ../shared/data when present, else the
-embedded default), print its statistics and render a preview filmstrip.
+Build the CMU-Open4D dataset (from ../shared/data when present, else the embedded
+default), print its statistics, render a preview filmstrip, and reconstruct a test window
+with the shipped trained model (checkpoints/h4d-cpu.pt): a filmstrip of input, ground
+truth and the decoded clothed / naked bodies, plus per-frame OBJ / PLY exports.
 """
 
 from __future__ import annotations
@@ -9,6 +11,9 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+
+
+SHIPPED_CHECKPOINT = Path(__file__).resolve().parents[3] / "checkpoints" / "h4d-cpu.pt"
 
 
 def register(subparsers) -> None:
@@ -22,6 +27,8 @@ def register(subparsers) -> None:
     p.add_argument("--out", type=Path, default=Path("out"), help="output folder (default ./out)")
     p.add_argument("--embedded", action="store_true", help="use the embedded default even if shared data exists")
     p.add_argument("--rebuild", action="store_true", help="rebuild the dataset even if one is already there")
+    p.add_argument("--checkpoint", type=Path, default=SHIPPED_CHECKPOINT,
+                   help="trained model for the reconstruction step (default: the shipped checkpoints/h4d-cpu.pt)")
     p.set_defaults(func=_run)
 
 
@@ -50,6 +57,21 @@ def _run(args: argparse.Namespace) -> int:
     print(format_stats(stats))
     preview = show_window(dataset, "test", 0, args.out / "preview.png")
     print(f"h4d run: preview of test window 0 -> {preview}")
+    if not args.checkpoint.is_file():
+        print(f"h4d run: no trained model at {args.checkpoint}; skipping the reconstruction")
+        return 0
+    import torch
+
+    from h4d.data.dataset import Open4DDataset
+    from h4d.eval.recovery import load_trained_model
+    from h4d.viz.reconstruction import show_reconstruction
+
+    torch.set_num_threads(1)
+    model, stage, payload = load_trained_model(args.checkpoint)
+    test = Open4DDataset(dataset, "test", n_points=int(payload["config"]["data"]["n_points"]), body=model.body)
+    result = show_reconstruction(model, stage, test, 0, args.out / "reconstruction.png", args.out / "reconstruction")
+    print(f"h4d run: reconstructed test window 0 with {args.checkpoint.name} (PVE {result['pve_mm']:.0f} mm, "
+          f"MPJPE {result['mpjpe_mm']:.0f} mm) -> {result['png']}, meshes in {result['exports']}")
     return 0
 
 

@@ -1,0 +1,67 @@
+"""Recovery evaluation and the reconstruction render on the toy dataset: the metrics of a
+model equal the metrics computed by hand, the mean-pose baseline is finite and worse
+than the ground truth, and the render writes its PNG and per-frame exports."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from h4d.data.dataset import Open4DDataset
+from h4d.eval.recovery import evaluate_mean_pose, evaluate_model, mean_training_pose
+from h4d.model.config import H4DConfig
+from h4d.model.h4d import H4D
+from h4d.model.lmm import LinearMotionModel
+from h4d.train.lmm_fit import training_pose_windows
+from h4d.train.metrics import mpjpe_mm, pve_mm
+
+from conftest import toy_pose_offsets
+
+
+@pytest.fixture(scope="module")
+def toy_model(toy_dataset, toy_body):
+    root, _, _ = toy_dataset
+    poses, fps, fingerprint = training_pose_windows(root)
+    torch.manual_seed(0)
+    return H4D(H4DConfig.narrow(), toy_body, LinearMotionModel.fit(poses, fps, fingerprint)).eval()
+
+
+@pytest.mark.parametrize("stage", [1, 2])
+def test_evaluate_model_matches_hand_computed_metrics(toy_dataset, toy_body, toy_model, stage):
+    root, _, _ = toy_dataset
+    ds = Open4DDataset(root, "test", n_points=64, body=toy_body, pose_offsets_fn=toy_pose_offsets)
+    result = evaluate_model(toy_model, stage, ds, windows=3, batch_size=2)
+    pve, mpjpe = [], []
+    with torch.no_grad():
+        for i in range(3):
+            item = ds[i]
+            out = toy_model.decode(toy_model.encode(item["points"][None]), stage=stage)
+            pve.append(float(pve_mm(out.vertices_naked, item["vertices_naked"][None])))
+            mpjpe.append(float(mpjpe_mm(out.keypoints, item["keypoints"][None])))
+    assert result["windows"] == 3
+    assert result["pve_mm"] == pytest.approx(np.mean(pve), rel=1e-4)
+    assert result["mpjpe_mm"] == pytest.approx(np.mean(mpjpe), rel=1e-4)
+    assert result["pa_mpjpe_mm"] <= result["mpjpe_mm"] + 1e-3  # alignment can only help
+
+
+def test_mean_pose_baseline(toy_dataset, toy_body):
+    root, _, _ = toy_dataset
+    mean = mean_training_pose(root)
+    assert mean.shape == (72,) and np.isfinite(mean).all()
+    ds = Open4DDataset(root, "test", n_points=64, body=toy_body, pose_offsets_fn=toy_pose_offsets)
+    result = evaluate_mean_pose(toy_body, ds, mean, windows=4)
+    assert result["accel_mm"] == pytest.approx(0.0, abs=1e-6)  # a constant pose does not move
+    assert result["pve_mm"] > 1.0 and result["mpjpe_mm"] > 1.0
+
+
+def test_reconstruction_render_and_exports(toy_dataset, toy_body, toy_model, tmp_path):
+    from h4d.viz.reconstruction import show_reconstruction
+
+    root, _, _ = toy_dataset
+    ds = Open4DDataset(root, "test", n_points=64, body=toy_body, pose_offsets_fn=toy_pose_offsets)
+    result = show_reconstruction(toy_model, 2, ds, 0, tmp_path / "r.png", tmp_path / "meshes", n_frames=3)
+    assert (tmp_path / "r.png").stat().st_size > 1000
+    assert len(list((tmp_path / "meshes").glob("clothed_*.obj"))) == 30
+    assert len(list((tmp_path / "meshes").glob("points_*.ply"))) == 30
+    assert np.isfinite(result["pve_mm"])
