@@ -36,13 +36,18 @@ class ShapeComp(nn.Module):
             self.latent = nn.Linear(aux_dim, config.latent_dim)
         self.decoder = OffsetDecoder(hierarchy, config, NUM_POSE_FEATURES)
 
-    def forward(self, c_a: torch.Tensor, poses: torch.Tensor) -> torch.Tensor:
-        """c_a (B, A), poses (B, T, 72) -> offsets (B, T, V, 3) in the canonical pose."""
-        batch, frames = poses.shape[:2]
+    def forward(self, c_a: torch.Tensor, poses: torch.Tensor, frames: torch.Tensor | None = None) -> torch.Tensor:
+        """c_a (B, A), poses (B, T, 72) -> offsets (B, T, V, 3) in the canonical pose, or
+        (B, F, V, 3) for the frame indices `frames` (F,): the GRU still runs over all T
+        frames, only the graph decoder (most of the cost) is restricted."""
+        batch, length = poses.shape[:2]
         rot14 = clothing_pose_features(poses)  # (B, T, 126)
         if self.use_gru:
-            latent = self.gru(torch.cat([c_a[:, None].expand(-1, frames, -1), rot14], dim=-1))
+            latent = self.gru(torch.cat([c_a[:, None].expand(-1, length, -1), rot14], dim=-1))
         else:
-            latent = self.latent(c_a)[:, None].expand(-1, frames, -1)
-        offsets = self.decoder(latent.reshape(batch * frames, -1), rot14.reshape(batch * frames, -1))
-        return offsets.reshape(batch, frames, -1, 3)
+            latent = self.latent(c_a)[:, None].expand(-1, length, -1)
+        if frames is not None:
+            latent, rot14 = latent[:, frames], rot14[:, frames]
+        count = latent.shape[1]
+        offsets = self.decoder(latent.reshape(batch * count, -1), rot14.reshape(batch * count, -1))
+        return offsets.reshape(batch, count, -1, 3)

@@ -19,7 +19,6 @@ from torch import nn
 from h4d.errors import InputError
 from h4d.model.h4d import H4D, Codes
 from h4d.model.losses import shape_l2, vertex_l1
-from h4d.model.shape_comp import clothing_pose_features
 
 
 @dataclass
@@ -48,26 +47,11 @@ def decode_for_training(model: H4D, codes: Codes, stage: int, offset_frames: tor
         if model.shape_comp is not None:
             if offset_frames is None:
                 offset_frames = torch.arange(frames, device=poses.device)
-            offsets = _shape_comp_frames(model, codes.c_a, poses, offset_frames)
+            offsets = model.shape_comp(codes.c_a, poses, offset_frames)
     else:
         offset_frames = None
     skinned = model._skin(codes.c_s, poses, None)
     return TrainingDecoded(poses, skinned.vertices, skinned.keypoints, offsets, offset_frames if offsets is not None else None)
-
-
-def _shape_comp_frames(model: H4D, c_a: torch.Tensor, poses: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
-    """ShapeComp.forward restricted to `frames` after the (full-length) GRU."""
-    shape_comp = model.shape_comp
-    batch, length = poses.shape[:2]
-    rot14 = clothing_pose_features(poses)  # (B, T, 126)
-    if shape_comp.use_gru:
-        latent = shape_comp.gru(torch.cat([c_a[:, None].expand(-1, length, -1), rot14], dim=-1))
-    else:
-        latent = shape_comp.latent(c_a)[:, None].expand(-1, length, -1)
-    latent, rot14 = latent[:, frames], rot14[:, frames]
-    count = frames.shape[0]
-    offsets = shape_comp.decoder(latent.reshape(batch * count, -1), rot14.reshape(batch * count, -1))
-    return offsets.reshape(batch, count, -1, 3)
 
 
 def stage_parameters(model: H4D, stage: int) -> list[tuple[str, nn.Parameter]]:
