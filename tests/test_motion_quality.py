@@ -17,14 +17,7 @@ from h4d.motion.rotations import axis_angle_to_matrix, axis_rotation, matrix_to_
 from h4d.motion.skeletons import JointMap
 from h4d.motion.source import SourceMotion
 
-# SMPL-topology T-pose (metres, Y up, facing +Z, left at +X).
-REST = np.array([
-    [0.0, 0.08, 0.015], [0.11, 0.06, 0.006], [-0.11, 0.06, 0.006], [0.0, 0.16, -0.025], [0.11, -0.31, 0.037],
-    [-0.11, -0.31, 0.037], [0.0, 0.23, -0.01], [0.11, -0.745, 0.006], [-0.11, -0.745, 0.006], [0.0, 0.31, -0.012],
-    [0.12, -0.8, 0.15], [-0.12, -0.8, 0.15], [0.0, 0.62, 0.016], [0.023, 0.543, 0.03], [-0.023, 0.543, 0.03],
-    [0.0, 0.716, 0.049], [0.175, 0.522, 0.026], [-0.175, 0.522, 0.026], [0.432, 0.522, 0.026], [-0.432, 0.522, 0.026],
-    [0.662, 0.522, 0.026], [-0.662, 0.522, 0.026], [0.768, 0.522, 0.026], [-0.767, 0.522, 0.026],
-])
+from test_motion_retarget import REST  # SMPL-topology T-pose (metres, Y up, facing +Z, left at +X)
 MAP = JointMap("test", {n: f"src_{n}" for n in SMPL_JOINT_NAMES})
 L_SHOULDER = SMPL_JOINT_NAMES.index("left_shoulder")
 

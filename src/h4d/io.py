@@ -45,3 +45,18 @@ def save_npz_atomic(path: str | Path, compressed: bool = True, **arrays: np.ndar
     buf = io.BytesIO()
     (np.savez_compressed if compressed else np.savez)(buf, **arrays)
     write_bytes_atomic(path, buf.getvalue())
+
+
+def load_npz(path: str | Path, what: str) -> dict[str, np.ndarray]:
+    """All arrays of an .npz (no pickles); a missing, truncated or corrupt file raises
+    InputError naming `what` and the file."""
+    from h4d.errors import InputError
+
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except FileNotFoundError:
+        raise InputError(f"{what} file not found", path) from None
+    except Exception as exc:  # zip/npy decoding errors of truncated or corrupt files
+        raise InputError(f"cannot read {what} ({exc})", path) from None

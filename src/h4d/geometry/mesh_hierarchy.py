@@ -23,7 +23,7 @@ from scipy.spatial import cKDTree
 from tqdm import tqdm
 
 from h4d.errors import InputError
-from h4d.io import save_npz_atomic
+from h4d.io import load_npz, save_npz_atomic
 
 HIERARCHY_FORMAT = 1
 CANDIDATE_TRIANGLES = 8  # nearest triangle centroids that give the first distance bound
@@ -71,13 +71,7 @@ class MeshHierarchy:
     @classmethod
     def load(cls, path: str | Path) -> "MeshHierarchy":
         path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                arrays = {k: data[k] for k in data.files}
-        except FileNotFoundError:
-            raise InputError("mesh hierarchy file not found", path) from None
-        except Exception as exc:  # zip/npy decoding errors of truncated or corrupt files
-            raise InputError(f"cannot read mesh hierarchy ({exc})", path) from None
+        arrays = load_npz(path, "mesh hierarchy")
         try:
             if int(arrays["format"]) != HIERARCHY_FORMAT:
                 raise InputError(f"unsupported mesh hierarchy format {int(arrays['format'])}", path)

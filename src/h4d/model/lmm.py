@@ -22,7 +22,7 @@ from torch import nn
 from tqdm import tqdm
 
 from h4d.errors import InputError
-from h4d.io import save_npz_atomic
+from h4d.io import load_npz, save_npz_atomic
 
 POSE_DIM = 72
 ROT_DIM = 3  # global orientation per frame
@@ -220,13 +220,7 @@ class LinearMotionModel(nn.Module):
     def load(cls, path: str | Path, body_fingerprint: str | None = None) -> "LinearMotionModel":
         """Load a saved model; with `body_fingerprint`, refuse one fitted for another body."""
         path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                arrays = {k: data[k] for k in data.files}
-        except FileNotFoundError:
-            raise InputError("linear motion model file not found", path) from None
-        except Exception as exc:  # truncated or corrupt zip / npy
-            raise InputError(f"cannot read linear motion model ({exc})", path) from None
+        arrays = load_npz(path, "linear motion model")
         try:
             meta = json.loads(str(arrays["metadata"]))
             if meta.get("format") != LMM_FORMAT:

@@ -84,10 +84,7 @@ CGSPEED_3DSMAX = JointMap("cgspeed-3dsmax", _sided(
     *_MAX_LIMBS,
 ), aim={"spine3": "Neck"})
 
-_MH_LIMBS = _limbs("l", "r", {
-    "hip": "{s}hip", "knee": "{s}knee", "ankle": "{s}foot", "collar": "{s}collar", "shoulder": "{s}shoulder",
-    "elbow": "{s}elbow", "wrist": "{s}hand",
-})
+_MH_LIMBS = _MB_LOWER_LIMBS  # the MakeHuman-style files name their limbs like the lower-case MotionBuilder ones
 MAKEHUMAN_165 = JointMap("makehuman-165", _sided(
     {"pelvis": "hip", "spine1": "abdomen", "spine2": "chest", "spine3": "chest", "neck": "neck", "head": "head",
      "left_foot": "toe3-1.l", "right_foot": "toe3-1.r", "left_hand": "finger3-1.l", "right_hand": "finger3-1.r"},
