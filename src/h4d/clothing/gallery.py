@@ -29,10 +29,24 @@ def gallery_pose(name: str) -> torch.Tensor:
     return pose
 
 
+def render_grid(path: str | Path, panels, yaw_deg: float, size: float, suptitle: str) -> Path:
+    """One row of (vertices, faces, vertex colours or None, title) meshes through the shared
+    h4d.viz filmstrip renderer (vertex colours averaged per face)."""
+    from h4d.viz.filmstrip import filmstrip
+    from h4d.viz.render import SKIN
+
+    row = []
+    for vertices, faces, vertex_colors, _ in panels:
+        colors = np.broadcast_to(np.asarray(SKIN, np.float64), (len(faces), 3)) if vertex_colors is None \
+            else np.asarray(vertex_colors)[faces].mean(axis=1)
+        row.append(("mesh", vertices, faces, colors))
+    titles = [title for *_, title in panels]
+    titles[0] = f"{suptitle}\n{titles[0]}"
+    return filmstrip([row], path, col_titles=titles, panel_size=size, yaw_deg=yaw_deg)
+
+
 def render_identities(identities, body, out_dir: str | Path, poses=tuple(GALLERY_POSES), yaw_deg: float = 20.0) -> list[Path]:
     """One PNG per identity: naked and clothed in each pose (clothed vertices tinted)."""
-    from h4d.clothing.render import render_grid
-
     out_dir = Path(out_dir)
     faces = body.faces.numpy()
     paths = []
@@ -51,7 +65,7 @@ def render_identities(identities, body, out_dir: str | Path, poses=tuple(GALLERY
         panels.insert(0, (naked, faces, None, "naked"))
         path = out_dir / f"{ident.id}.png"
         title = f"{ident.id}: " + " + ".join(ident.outfit)
-        render_grid(path, panels, cols=len(panels), yaw_deg=yaw_deg, size=2.6, suptitle=title)
+        render_grid(path, panels, yaw_deg=yaw_deg, size=2.6, suptitle=title)
         paths.append(path)
     return paths
 
@@ -64,8 +78,6 @@ def render_pose_term(identity, body, path: str | Path, poses=("stride", "sit / r
     matplotlib.use("Agg")
     from matplotlib import colormaps
 
-    from h4d.clothing.render import render_grid
-
     betas = torch.as_tensor(identity.betas)[None]
     faces = body.faces.numpy()
     panels = []
@@ -77,8 +89,8 @@ def render_pose_term(identity, body, path: str | Path, poses=("stride", "sit / r
         with torch.no_grad():
             verts = body(betas, pose, offsets=offsets_t).vertices[0].numpy()
         panels.append((verts, faces, color, f"{name}: pose term, max {delta.max() * 100:.1f} cm"))
-    render_grid(path, panels, cols=len(panels), yaw_deg=yaw_deg, size=3.2,
-                suptitle=f"{identity.id} ({identity.suit}): pose-dependent clothing term (turbo, 0-{scale * 100:g} cm)")
+    render_grid(path, panels, yaw_deg=yaw_deg, size=3.2,
+                suptitle=f"{identity.id}: pose term, 0-{scale * 100:g} cm")
     return Path(path)
 
 
