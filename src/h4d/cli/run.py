@@ -19,7 +19,7 @@ SHIPPED_CHECKPOINT = Path(__file__).resolve().parents[3] / "checkpoints" / "h4d-
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "run",
-        help="main job: build the dataset (shared data or embedded default) and render a preview",
+        help="main job: build the dataset (shared data or embedded default), preview it, reconstruct with the shipped model",
         description="Builds the CMU-Open4D dataset folder into OUT/open4d (reused when its manifest "
         "already matches), writes OUT/open4d/stats.json and renders OUT/preview.png.",
     )
