@@ -6,7 +6,7 @@
 import argparse
 import json
 
-from h4d.train.checkpoint import export_model
+from h4d.model.checkpoint import export_model
 
 parser = argparse.ArgumentParser(description=__doc__)
 parser.add_argument("source")

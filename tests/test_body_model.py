@@ -219,3 +219,24 @@ def test_smplh_file_takes_a_72d_pose(tmp_path):
     left_fingers = torch.as_tensor(np.isin(part, range(22, 37)))
     assert (moved.vertices[0, left_fingers] - rest.vertices[0, left_fingers]).norm(dim=-1).min() > 0
     assert out.keypoints.shape == (1, 45, 3)
+
+
+def test_forward_sequence_equals_forward_frame_by_frame():
+    body = BodyModel.load("open-smpl-lite")
+    torch.manual_seed(1)
+    b, t = 2, 3
+    betas, poses = torch.randn(b, 10), torch.randn(b, t, 72) * 0.4
+    offsets = torch.randn(b, t, body.num_vertices, 3) * 0.01
+    seq = body.forward_sequence(betas, poses, offsets)
+    flat_betas = betas[:, None].expand(-1, t, -1).reshape(b * t, -1)
+    naked = body(flat_betas, poses.reshape(b * t, -1))
+    clothed = body(flat_betas, poses.reshape(b * t, -1), offsets=offsets.reshape(b * t, -1, 3))
+    assert torch.allclose(seq.vertices.reshape(b * t, -1, 3), naked.vertices, atol=1e-6)
+    assert torch.allclose(seq.vertices_clothed.reshape(b * t, -1, 3), clothed.vertices, atol=1e-6)
+    assert torch.allclose(seq.keypoints.reshape(b * t, -1, 3), naked.keypoints, atol=1e-6)
+    ids = torch.tensor([0, 5, 17, body.num_vertices - 1])
+    subset = body.forward_sequence(betas, poses, offsets, vertex_ids=ids)
+    assert torch.allclose(subset.vertices, seq.vertices[:, :, ids])
+    assert torch.allclose(subset.vertices_clothed, seq.vertices_clothed[:, :, ids])
+    with pytest.raises(InputError):
+        body.forward_sequence(betas, poses[:1])

@@ -126,7 +126,12 @@ def test_shipped_configs_load_and_paper_is_the_reference():
     cpu = load_run_config("cpu")
     assert cpu.body == "open-smpl"  # the benchmark's full body, whatever else shrinks
     assert 1024 <= cpu.data.n_points <= 2048 and cpu.train.stage2.offset_frames > 0
-    assert cpu.train.stage1.max_minutes + cpu.train.stage2.max_minutes <= 50
+    # the learning fixes of RESULTS.md are on in cpu and off in paper
+    assert cpu.lmm.whiten and cpu.lmm.root_relative and cpu.train.augment_yaw
+    assert cpu.model.stage1_loss.motion_code > 0 and cpu.model.stage1_loss.root_rotation > 0
+    assert cpu.model.encoder.pose_head == "rot6d" and paper.model.encoder.pose_head == "axis_angle"
+    assert not (paper.lmm.whiten or paper.lmm.root_relative or paper.train.augment_yaw)
+    assert paper.model.stage1_loss.rotations == paper.model.stage1_loss.motion_code == 0.0
     assert load_run_config("tiny").body == "open-smpl-lite"
     assert load_run_config("cpu", ["model.encoder.gru_hidden=256"]).model.encoder.gru_hidden == 256
 

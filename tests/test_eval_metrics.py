@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from h4d.body.lbs import axis_angle_to_matrix
-from h4d.eval.motion_metrics import acceleration_error_mm, acceleration_mm, pa_mpjpe_mm, procrustes_align
+from h4d.eval.metrics import acceleration_error_mm, acceleration_mm, pa_mpjpe_mm, procrustes_align
 
 
 def test_procrustes_undoes_a_similarity_transform():
@@ -41,3 +41,23 @@ def test_acceleration():
     assert acceleration_mm(quadratic.expand(1, 30, 45, 3)).item() == pytest.approx(2.0, rel=1e-9)  # 2 mm / frame^2
     assert acceleration_error_mm(quadratic.expand(1, 30, 45, 3), linear).item() == pytest.approx(2.0, rel=1e-9)
     assert math.isfinite(acceleration_error_mm(linear, linear).item())
+
+
+def test_heading_error_of_known_turns():
+    from h4d.eval.metrics import heading_error_deg
+
+    yaw = lambda deg: torch.tensor([0.0, math.radians(deg), 0.0])  # noqa: E731
+    assert heading_error_deg(yaw(30), yaw(-20)).item() == pytest.approx(50.0, abs=1e-3)
+    assert heading_error_deg(yaw(170), yaw(-170)).item() == pytest.approx(20.0, abs=1e-3)  # wraps
+    # a pitch or roll alone does not change the heading
+    pitch = torch.tensor([0.3, 0.0, 0.0])
+    assert heading_error_deg(pitch, torch.zeros(3)).item() == pytest.approx(0.0, abs=1e-3)
+
+
+def test_rotation_6d_is_a_rotation_and_identity_at_its_default():
+    from h4d.body.lbs import rotation_6d_to_matrix
+
+    m = rotation_6d_to_matrix(torch.randn(100, 6))
+    assert torch.allclose(m @ m.transpose(-1, -2), torch.eye(3).expand(100, 3, 3), atol=1e-5)
+    assert torch.allclose(torch.linalg.det(m), torch.ones(100), atol=1e-5)
+    assert torch.allclose(rotation_6d_to_matrix(torch.tensor([1.0, 0, 0, 0, 1, 0])), torch.eye(3))

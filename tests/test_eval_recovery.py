@@ -9,12 +9,13 @@ import pytest
 import torch
 
 from h4d.data.dataset import Open4DDataset
+from h4d.data.store import training_pose_windows
+from h4d.errors import InputError
+from h4d.eval.metrics import mpjpe_mm, pve_mm
 from h4d.eval.recovery import evaluate_mean_pose, evaluate_model, mean_training_pose
 from h4d.model.config import H4DConfig
 from h4d.model.h4d import H4D
 from h4d.model.lmm import LinearMotionModel
-from h4d.train.lmm_fit import training_pose_windows
-from h4d.train.metrics import mpjpe_mm, pve_mm
 
 from conftest import toy_pose_offsets
 
@@ -55,13 +56,17 @@ def test_mean_pose_baseline(toy_dataset, toy_body):
     assert result["pve_mm"] > 1.0 and result["mpjpe_mm"] > 1.0
 
 
-def test_reconstruction_render_and_exports(toy_dataset, toy_body, toy_model, tmp_path):
-    from h4d.viz.reconstruction import show_reconstruction
+def test_reconstruction_window_and_filmstrip(toy_dataset, toy_body, toy_model, tmp_path):
+    from h4d.eval.recovery import evaluate_model, reconstruct_window
+    from h4d.viz.reconstruction import reconstruction_filmstrip
 
     root, _, _ = toy_dataset
     ds = Open4DDataset(root, "test", n_points=64, body=toy_body, pose_offsets_fn=toy_pose_offsets)
-    result = show_reconstruction(toy_model, 2, ds, 0, tmp_path / "r.png", tmp_path / "meshes", n_frames=3)
-    assert (tmp_path / "r.png").stat().st_size > 1000
-    assert len(list((tmp_path / "meshes").glob("clothed_*.obj"))) == 30
-    assert len(list((tmp_path / "meshes").glob("points_*.ply"))) == 30
-    assert np.isfinite(result["pve_mm"])
+    result = reconstruct_window(toy_model, 2, ds, 0)
+    assert result["vertices_clothed"].shape == result["vertices_naked"].shape == (30, toy_body.num_vertices, 3)
+    # the same number the evaluation gives for that window alone
+    assert result["pve_mm"] == pytest.approx(evaluate_model(toy_model, 2, ds, windows=1)["pve_mm"], rel=1e-4)
+    png = reconstruction_filmstrip(result["item"], result, toy_body.faces.numpy(), tmp_path / "r.png", "t", n_frames=3)
+    assert png.stat().st_size > 1000
+    with pytest.raises(InputError, match="out of range"):
+        reconstruct_window(toy_model, 2, ds, len(ds))

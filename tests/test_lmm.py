@@ -157,3 +157,43 @@ def test_fit_pca_matches_the_covariance_eigendecomposition(num_samples):
     # the kept components span the top eigenvectors: projecting the covariance keeps their variance
     kept = np.trace(pca.components @ np.cov(data.T) @ pca.components.T)
     assert kept == pytest.approx(eigenvalues[: len(pca.components)].sum(), rel=1e-9)
+
+
+def _turn_windows(windows: np.ndarray, yaw: float) -> np.ndarray:
+    """Every frame's root orientation pre-multiplied by a turn about +Y."""
+    from h4d.motion.rotations import axis_angle_to_matrix, matrix_to_axis_angle
+
+    c, s = np.cos(yaw), np.sin(yaw)
+    turn = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    out = windows.copy()
+    out[..., :3] = matrix_to_axis_angle(turn @ axis_angle_to_matrix(windows[..., :3]))
+    return out
+
+
+def test_whitened_root_relative_codes(windows):
+    lmm = LinearMotionModel.fit(windows, 30.0, "abc", 1.0, 1.0, whiten=True, root_relative=True)
+    poses = torch.as_tensor(windows[:40], dtype=torch.float32)
+    c_p, c_m = lmm.project(poses)
+    # unit variance over the fitted windows (up to the 40-window sample)
+    full = lmm.project(torch.as_tensor(windows, dtype=torch.float32))[1]
+    assert torch.allclose(full.std(0)[:5], torch.ones(5), atol=0.02)
+    # decode(project(x)) = x as rotations at threshold 1
+    from h4d.body.lbs import axis_angle_to_matrix
+
+    back = lmm.decode(c_p, c_m)
+    rot = lambda p: axis_angle_to_matrix(p.reshape(*p.shape[:2], 24, 3))  # noqa: E731
+    assert (rot(back) - rot(poses)).abs().max() < 1e-4
+    # a turn of the whole window leaves the root-relative code unchanged, not the world one
+    turned = torch.as_tensor(_turn_windows(windows[:40], 2.0), dtype=torch.float32)
+    assert torch.allclose(lmm.project(turned)[1], c_m, atol=1e-3)
+    world = LinearMotionModel.fit(windows, 30.0, "abc", 1.0, 1.0)
+    assert not torch.allclose(world.project(turned)[1], world.project(poses)[1], atol=1e-2)
+
+
+def test_options_survive_save_load(windows, tmp_path):
+    lmm = LinearMotionModel.fit(windows, 30.0, "abc", 0.9, 0.9, whiten=True, root_relative=True)
+    lmm.save(tmp_path / "lmm.npz")
+    back = LinearMotionModel.load(tmp_path / "lmm.npz")
+    assert back.whiten and back.root_relative
+    poses = torch.as_tensor(windows[:4], dtype=torch.float32)
+    assert torch.allclose(back.project(poses)[1], lmm.project(poses)[1], atol=1e-5)

@@ -143,10 +143,12 @@ def test_ablation_switches(body, lmm):
 
 def test_config_round_trip_and_validation(body, lmm):
     config = H4DConfig.narrow(use_shape_comp=False)
-    assert H4DConfig.from_dict(config.to_dict()) == config
-    assert H4DConfig.from_dict(H4DConfig().to_dict()) == H4DConfig()
-    with pytest.raises(InputError, match="unknown keys"):
-        H4DConfig.from_dict({**config.to_dict(), "colour": 1})
+    from h4d.config import from_dict, to_dict
+
+    assert from_dict(H4DConfig, to_dict(config)) == config
+    assert from_dict(H4DConfig, to_dict(H4DConfig())) == H4DConfig()
+    with pytest.raises(InputError, match="unknown config key"):
+        from_dict(H4DConfig, {**to_dict(config), "colour": 1})
     other = LinearMotionModel.fit(motion_windows(40), 30.0, "someone-else")
     with pytest.raises(InputError, match="fitted for body"):
         H4D(H4DConfig.narrow(), body, other)

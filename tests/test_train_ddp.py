@@ -27,7 +27,7 @@ def _worker(rank: int, world: int, port: int, root: str, out: str, src: str) -> 
     sys.path[:0] = [src, str(Path(__file__).parent)]
     from conftest import make_toy_body_arrays, toy_pose_offsets
     from h4d.body.model import BodyModel
-    from h4d.train.checkpoint import model_state
+    from h4d.model.checkpoint import model_state
     from h4d.train.config import load_run_config
     from h4d.train.trainer import TrainRequest, train
 
@@ -50,7 +50,7 @@ def test_two_process_ddp_keeps_replicas_identical(toy_dataset, tmp_path):
     # rank 0 wrote the checkpoint at the final step, and training moved the weights
     from conftest import make_toy_body_arrays, toy_pose_offsets
     from h4d.body.model import BodyModel
-    from h4d.train.checkpoint import load_checkpoint, model_state
+    from h4d.model.checkpoint import load_checkpoint, model_state
     from h4d.train.config import load_run_config
     from h4d.train.trainer import TrainRequest, train
 

@@ -12,8 +12,8 @@ from conftest import make_toy_body_arrays, toy_pose_offsets
 from h4d.body.model import BodyModel
 from h4d.data.dataset import Open4DDataset
 from h4d.errors import CheckpointError, InputError
-from h4d.train import checkpoint as ckpt
-from h4d.train.batches import collate
+from h4d.model import checkpoint as ckpt
+from h4d.data.dataset import collate
 from h4d.train.config import load_run_config
 from h4d.train.objective import TrainingObjective
 from h4d.train.trainer import TrainRequest, train
@@ -158,3 +158,54 @@ def test_config_budget_and_loader_workers(toy_dataset, toy_body, tmp_path):
     workers = run(toy_dataset, toy_body, tmp_path / "w1", steps=4, overrides=["train.num_workers=1"])
     a, b = ckpt.model_state(inline.model), ckpt.model_state(workers.model)
     assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+LEARNING_FIXES = [
+    "model.encoder.pose_head=rot6d", "lmm.whiten=true", "lmm.root_relative=true",
+    "model.encoder.frame_pose_head=true", "model.encoder.motion_from_frames=true",
+    "model.stage1_loss.rotations=0.5", "model.stage1_loss.root_rotation=0.5", "model.stage1_loss.motion_code=0.1",
+    "model.stage1_loss.rest_vertices=10.0", "model.stage1_loss.shape=0.1", "model.stage1_loss.frame_rotations=0.5",
+    "train.stage1.supervised_vertices=300",
+]
+
+
+@pytest.mark.parametrize("fixes", [False, True], ids=["paper-losses", "cpu-learning-fixes"])
+def test_the_model_can_fit_a_batch(toy_dataset, toy_body, fixes):
+    """A model that cannot learn (a broken rotation head, an LMM that does not decode what it
+    projects, a loss that points the wrong way) keeps its starting error on windows it is
+    trained on; a working one must lose most of it within a few dozen steps."""
+    from h4d.model.h4d import H4D
+    from h4d.train.lmm_fit import fit_lmm_from_dataset
+    from h4d.eval.metrics import mpjpe_mm, pve_mm
+    from h4d.train.objective import decode_for_training, stage_parameters
+
+    overrides = ["model.encoder.spatial_hidden=32", "model.encoder.frame_hidden=32", "model.encoder.gru_hidden=64"]
+    overrides += LEARNING_FIXES if fixes else []
+    config = load_run_config("tiny", overrides)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # many small ops: extra threads only contend (cpu.yaml)
+    lmm = fit_lmm_from_dataset(toy_dataset[0], 0.9, 0.9, config.lmm.whiten, config.lmm.root_relative)
+    torch.manual_seed(0)
+    model = H4D(config.model, toy_body, lmm)
+    ds = Open4DDataset(toy_dataset[0], "train", 64, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets)
+    batch = collate([ds[i] for i in range(0, len(ds), max(len(ds) // 8, 1))][:8])
+    objective = TrainingObjective(model, 1)
+    optimizer = torch.optim.Adam([p for _, p in stage_parameters(model, 1)], lr=3e-3)
+
+    def errors() -> tuple[float, float]:
+        with torch.no_grad():
+            decoded = decode_for_training(model, model.encode(batch["points"]), 1)
+        return (float(pve_mm(decoded.vertices_naked, batch["vertices_naked"]).mean()),
+                float(mpjpe_mm(decoded.keypoints, batch["keypoints"]).mean()))
+
+    start = errors()
+    try:
+        for _ in range(100):
+            losses = objective(batch["points"], batch["betas"], batch["vertices_naked"], None, None, batch["poses"])
+            optimizer.zero_grad()
+            losses["total"].backward()
+            optimizer.step()
+    finally:
+        torch.set_num_threads(threads)
+    end = errors()
+    assert end[0] < 0.5 * start[0] and end[1] < 0.5 * start[1], (start, end)

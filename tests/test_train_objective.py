@@ -12,8 +12,9 @@ from h4d.model.config import H4DConfig
 from h4d.model.h4d import H4D, Codes
 from h4d.model.lmm import LinearMotionModel
 from h4d.model.losses import Targets, h4d_loss
-from h4d.train.lmm_fit import fit_lmm_from_dataset, training_pose_windows
-from h4d.train.metrics import mpjpe_mm, offsets_l1_mm, pve_mm
+from h4d.data.store import training_pose_windows
+from h4d.train.lmm_fit import fit_lmm_from_dataset
+from h4d.eval.metrics import mpjpe_mm, offsets_l1_mm, pve_mm
 from h4d.train.objective import TrainingObjective, decode_for_training, stage_parameters
 from h4d.train.validate import validation_frames
 from test_lmm import motion_windows

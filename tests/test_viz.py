@@ -10,7 +10,8 @@ from h4d.data.dataset import Open4DDataset
 from h4d.errors import InputError
 from h4d.viz.export import export_mesh, export_points
 from h4d.viz.filmstrip import filmstrip
-from h4d.viz.show import show_window
+from h4d.data.dataset import window_item, window_title
+from h4d.viz.show import window_filmstrip
 
 
 def test_filmstrip_draws_meshes_and_points(tmp_path):
@@ -36,11 +37,12 @@ def test_mesh_rendering_is_fast_for_7k_vertices(tmp_path):
 def test_show_window(tmp_path, toy_dataset, toy_body):
     root, _, _ = toy_dataset
     ds = Open4DDataset(root, "test", n_points=256, body=toy_body, pose_offsets_fn=toy_pose_offsets)
-    out = show_window(root, "test", 1, tmp_path / "w.png", n_frames=4, dataset=ds)
+    item = window_item(ds, 1)
+    out = window_filmstrip(item, ds.body.faces.numpy(), tmp_path / "w.png", window_title(item, "test", 1), n_frames=4)
     img = mpimg.imread(out)
     assert img.shape[:2] == (600, 800)
     with pytest.raises(InputError, match="out of range"):
-        show_window(root, "test", 99, tmp_path / "x.png", dataset=ds)
+        window_item(ds, 99)
 
 
 def test_export_roundtrip(tmp_path):

@@ -30,6 +30,19 @@ def axis_angle_to_matrix(axis_angle: torch.Tensor) -> torch.Tensor:
     return eye + a[..., None] * skew + b[..., None] * (skew @ skew)
 
 
+def rotation_6d_to_matrix(rot6d: torch.Tensor) -> torch.Tensor:
+    """(..., 6) -> (..., 3, 3): Zhou et al.'s continuous representation (CVPR 2019).
+
+    The two 3-vectors are the first two columns before Gram-Schmidt; the third is their
+    cross product. Every rotation has a neighbourhood of 6D values, unlike axis-angle at pi.
+    """
+    a1, a2 = rot6d[..., :3], rot6d[..., 3:]
+    b1 = F.normalize(a1, dim=-1)
+    b2 = F.normalize(a2 - (b1 * a2).sum(-1, keepdim=True) * b1, dim=-1)
+    b3 = torch.cross(b1, b2, dim=-1)
+    return torch.stack([b1, b2, b3], dim=-1)
+
+
 def matrix_to_axis_angle(matrix: torch.Tensor) -> torch.Tensor:
     """(..., 3, 3) rotation matrices -> (..., 3) axis-angle with angle in [0, pi].
 
@@ -48,7 +61,7 @@ def matrix_to_quaternion(matrix: torch.Tensor) -> torch.Tensor:
             torch.stack(
                 [1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], dim=-1
             ),
-            min=0.0,
+            min=1e-12,  # not 0: sqrt's gradient at 0 is infinite (NaN through the unused candidates)
         )
     )
     r21_12 = m[..., 2, 1] - m[..., 1, 2]

@@ -29,6 +29,15 @@ class BodyOutput:
     v_shaped: torch.Tensor  # (B, V, 3) canonical T-pose: template + shape (+ offsets)
 
 
+@dataclass
+class SequenceOutput:
+    vertices: torch.Tensor  # (B, T, K, 3) naked posed vertices (K = V, or the asked subset)
+    vertices_clothed: torch.Tensor | None  # (B, T, K, 3) with the canonical offsets, when given
+    joints: torch.Tensor  # (B, T, J, 3)
+    keypoints: torch.Tensor  # (B, T, 45, 3) from the naked body
+    v_shaped: torch.Tensor  # (B, V, 3) naked canonical T-pose of each window
+
+
 class BodyModel(nn.Module):
     """Linear blend skinning with SMPL's blend shapes.
 
@@ -139,6 +148,59 @@ class BodyModel(nn.Module):
             vertex_kp = vertices[:, ids]
         keypoints = torch.cat([joints[:, self.keypoint_joint_ids], vertex_kp], dim=1)
         return BodyOutput(vertices=vertices, joints=joints, keypoints=keypoints, v_shaped=v_shaped)
+
+    def forward_sequence(
+        self,
+        betas: torch.Tensor,
+        poses: torch.Tensor,
+        offsets: torch.Tensor | None = None,
+        vertex_ids: torch.Tensor | None = None,
+    ) -> "SequenceOutput":
+        """Windows of frames sharing one shape: betas (B, S), poses (B, T, 72 or 3J),
+        offsets (B, T, V, 3) or None, vertex_ids (K,) to skin only those vertices (all when None).
+
+        Equals `forward` frame by frame (no translation), but the shape-dependent work
+        (blend shapes, joint regression) runs once per window, and only the asked vertices
+        are skinned: a training loss on a vertex subset costs a fraction of the full mesh."""
+        if betas.ndim != 2 or poses.ndim != 3 or poses.shape[0] != betas.shape[0]:
+            raise InputError(f"betas must be (B, S) and poses (B, T, P), got {tuple(betas.shape)} and {tuple(poses.shape)}")
+        batch, frames = poses.shape[:2]
+        if offsets is not None and tuple(offsets.shape) != (batch, frames, self.num_vertices, 3):
+            raise InputError(f"offsets must be ({batch}, {frames}, {self.num_vertices}, 3), got {tuple(offsets.shape)}")
+        flat = poses.reshape(batch * frames, -1)
+        self._check_inputs(betas, flat[:batch] if frames else flat, None, None)
+        if flat.shape[-1] < self.pose_dim:  # a 72-d pose on SMPL-H: see forward
+            shared = flat[:, : 3 * 22]
+            flat = torch.cat([shared, flat.new_zeros(flat.shape[0], self.pose_dim - shared.shape[-1])], dim=-1)
+        v_naked = self.shaped(betas)  # (B, V, 3), once per window
+        joints_rest = torch.einsum("jv,bvc->bjc", self.J_regressor, v_naked)
+        rot_mats = axis_angle_to_matrix(flat.reshape(batch * frames, self.num_joints, 3))
+        expand = lambda x: x[:, None].expand(batch, frames, *x.shape[1:]).reshape(batch * frames, *x.shape[1:])  # noqa: E731
+        joints, transforms = batch_rigid_transform(rot_mats, expand(joints_rest), self.parents)
+        ids = vertex_ids
+        kp_ids = self.keypoint_vertex_ids
+
+        def skin(rest: torch.Tensor, which: torch.Tensor | None) -> torch.Tensor:
+            """rest (B*T, K, 3) rest-pose points of vertices `which` (all when None)."""
+            if self.has_posedirs:
+                eye = torch.eye(3, dtype=flat.dtype, device=flat.device)
+                feature = (rot_mats[:, 1:] - eye).reshape(batch * frames, -1)
+                dirs = self.posedirs.reshape(self.posedirs.shape[0], -1, 3)
+                dirs = dirs if which is None else dirs[:, which]
+                rest = rest + (feature @ dirs.reshape(dirs.shape[0], -1)).reshape(rest.shape)
+            weights = self.weights if which is None else self.weights[which]
+            return skin_vertices(rest, weights, transforms)
+
+        pick = lambda v: v if ids is None else v[:, ids]  # noqa: E731
+        naked = skin(expand(pick(v_naked)), ids)
+        clothed = None
+        if offsets is not None:
+            clothed = skin(expand(pick(v_naked)) + pick(offsets.reshape(batch * frames, self.num_vertices, 3)), ids)
+        vertex_kp = skin(expand(v_naked[:, kp_ids]), kp_ids)
+        keypoints = torch.cat([joints[:, self.keypoint_joint_ids], vertex_kp], dim=1)
+        unflat = lambda x: None if x is None else x.reshape(batch, frames, *x.shape[1:])  # noqa: E731
+        return SequenceOutput(vertices=unflat(naked), vertices_clothed=unflat(clothed), joints=unflat(joints),
+                              keypoints=unflat(keypoints), v_shaped=v_naked)
 
     def _check_inputs(self, betas, pose, transl, offsets) -> None:
         if pose.ndim != 2 or pose.shape[-1] not in (72, self.pose_dim):

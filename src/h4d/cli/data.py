@@ -82,8 +82,12 @@ def _stats(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from h4d.viz.show import show_window
+    from h4d.data.dataset import Open4DDataset, window_item, window_title
+    from h4d.viz.show import window_filmstrip
 
-    show_window(args.root, args.split, args.window, args.out, n_frames=args.frames, yaw_deg=args.yaw)
+    dataset = Open4DDataset(args.root, args.split)
+    item = window_item(dataset, args.window)
+    window_filmstrip(item, dataset.body.faces.numpy(), args.out, window_title(item, args.split, args.window),
+                     n_frames=args.frames, yaw_deg=args.yaw)
     print(f"wrote {args.out}")
     return 0

@@ -34,7 +34,8 @@ def _recovery(args: argparse.Namespace) -> int:
 
     from h4d.data.dataset import Open4DDataset
     from h4d.errors import InputError
-    from h4d.eval.recovery import evaluate_mean_pose, evaluate_model, load_trained_model, mean_training_pose
+    from h4d.eval.recovery import evaluate_mean_pose, evaluate_model, mean_training_pose
+    from h4d.model.checkpoint import load_trained_model
     from h4d.io import write_text_atomic
 
     if not args.checkpoints and not args.mean_pose:

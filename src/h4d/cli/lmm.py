@@ -35,7 +35,7 @@ def _fit(args: argparse.Namespace) -> int:
         if not 0.0 < args.variance <= 1.0:
             raise InputError(f"--variance must be in (0, 1], got {args.variance}")
         rot = body = args.variance
-    lmm = fit_lmm_from_dataset(args.data, rot, body)
+    lmm = fit_lmm_from_dataset(args.data, rot, body, config.lmm.whiten, config.lmm.root_relative)
     lmm.save(args.output)
     plot = args.plot or args.output.with_suffix(".png")
     plot_explained_variance(lmm, plot)

@@ -39,7 +39,8 @@ def _run(args: argparse.Namespace) -> int:
     from h4d.data.stats import dataset_stats, format_stats
     from h4d.data.store import save_json
     from h4d.errors import InputError
-    from h4d.viz.show import show_window
+    from h4d.data.dataset import Open4DDataset, window_item, window_title
+    from h4d.viz.show import window_filmstrip
 
     data_root = None if args.embedded else find_data_root(args.data)
     if data_root is None and args.data is not None and not args.embedded:
@@ -55,23 +56,34 @@ def _run(args: argparse.Namespace) -> int:
     stats = dataset_stats(dataset)
     save_json(dataset / "stats.json", stats)
     print(format_stats(stats))
-    preview = show_window(dataset, "test", 0, args.out / "preview.png")
+    test_set = Open4DDataset(dataset, "test")
+    first = window_item(test_set, 0)
+    preview = window_filmstrip(first, test_set.body.faces.numpy(), args.out / "preview.png",
+                               window_title(first, "test", 0))
     print(f"h4d run: preview of test window 0 -> {preview}")
     if not args.checkpoint.is_file():
         print(f"h4d run: no trained model at {args.checkpoint}; skipping the reconstruction")
         return 0
     import torch
 
-    from h4d.data.dataset import Open4DDataset
-    from h4d.eval.recovery import load_trained_model
-    from h4d.viz.reconstruction import show_reconstruction
+    from h4d.eval.recovery import reconstruct_window
+    from h4d.model.checkpoint import load_trained_model
+    from h4d.viz.export import export_mesh, export_points
+    from h4d.viz.reconstruction import reconstruction_filmstrip
 
     torch.set_num_threads(1)
     model, stage, payload = load_trained_model(args.checkpoint)
     test = Open4DDataset(dataset, "test", n_points=int(payload["config"]["data"]["n_points"]), body=model.body)
-    result = show_reconstruction(model, stage, test, 0, args.out / "reconstruction.png", args.out / "reconstruction")
+    result = reconstruct_window(model, stage, test, 0)
+    faces = model.body.faces.numpy()
+    title = f"{window_title(result['item'], 'test', 0)}: PVE {result['pve_mm']:.0f} mm, MPJPE {result['mpjpe_mm']:.0f} mm"
+    png = reconstruction_filmstrip(result["item"], result, faces, args.out / "reconstruction.png", title)
+    meshes = args.out / "reconstruction"
+    for t in range(result["vertices_clothed"].shape[0]):
+        export_mesh(meshes / f"clothed_{t:02d}.obj", result["vertices_clothed"][t], faces)
+        export_points(meshes / f"points_{t:02d}.ply", result["item"]["points"][t].numpy())
     print(f"h4d run: reconstructed test window 0 with {args.checkpoint.name} (PVE {result['pve_mm']:.0f} mm, "
-          f"MPJPE {result['mpjpe_mm']:.0f} mm) -> {result['png']}, meshes in {result['exports']}")
+          f"MPJPE {result['mpjpe_mm']:.0f} mm) -> {png}, meshes in {meshes}")
     return 0
 
 

@@ -21,6 +21,9 @@ def register(subparsers) -> None:
     p.add_argument("--out", type=Path, required=True, help="run folder (checkpoints, curves, TensorBoard)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last.pt")
     p.add_argument("--init", type=Path, default=None, help="stage-1 checkpoint that initialises stage 2")
+    p.add_argument("--warm-start", type=Path, default=None,
+                   help="checkpoint of another network: every weight whose name and shape match is copied "
+                        "(the rest keep their initialisation; both counts are printed); its LMM is not used")
     p.add_argument("--lmm", type=Path, default=None, help="fitted LMM (.npz from `h4d lmm fit`); default: fit it")
     p.add_argument("--steps", type=int, default=None, help="stop at this total optimizer step of the stage (default: the config's budget)")
     p.add_argument("--minutes", type=float, default=None, help="stop after this many minutes of this invocation")
@@ -51,7 +54,7 @@ def _train(args: argparse.Namespace) -> int:
         print("h4d train: note: stage 2 without --init starts from random weights (the paper starts from stage 1)")
     result = train(TrainRequest(
         config=config, stage=args.stage, data_root=args.data, out_dir=args.out, resume=args.resume,
-        init=args.init, lmm_path=args.lmm, max_steps=args.steps, max_minutes=args.minutes,
+        init=args.init, warm_start=args.warm_start, lmm_path=args.lmm, max_steps=args.steps, max_minutes=args.minutes,
         progress=not args.no_progress,
     ))
     print(f"stage {args.stage}: stopped at step {result.step}; best validation PVE {result.best_pve_mm:.1f} mm; "

@@ -6,7 +6,6 @@ canonical per-vertex offsets on the body, with a deterministic pose-dependent te
     procedural  asset-free garments on the body's segmentation
     pose_term   wrinkles and sag driven by the 14 clothing joints
     identities  make / save / load the protocol's identities
-    gallery     PNG renders (docs/identities)
 
 Definitions and measured numbers: docs/identities/README.md.
 """

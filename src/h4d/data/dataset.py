@@ -30,6 +30,13 @@ from h4d.errors import InputError
 from h4d.data.fast_sampling import sample_points
 
 SPLITS = ("train", "val", *EVAL_SETS)
+# The item fields training and evaluation batch (the rest are names and ids).
+BATCH_FIELDS = ("points", "betas", "poses", "vertices_naked", "offsets", "keypoints")
+
+
+def collate(items: list[dict]) -> dict[str, torch.Tensor]:
+    """Dataset items -> a batch of the tensors in BATCH_FIELDS, stacked along a new dim 0."""
+    return {key: torch.stack([item[key] for item in items]) for key in BATCH_FIELDS}
 
 
 def stored_pose_term(name: str, identities: store.Identities, body: BodyLike) -> PoseOffsetsFn:
@@ -40,6 +47,18 @@ def stored_pose_term(name: str, identities: store.Identities, body: BodyLike) ->
     from h4d.data.pose_term import ClothingPoseTerm
 
     return ClothingPoseTerm(identities, body)
+
+
+def window_item(dataset: "Open4DDataset", index: int) -> dict:
+    """dataset[index], with an out-of-range index a clear InputError (not an IndexError)."""
+    if not 0 <= index < len(dataset):
+        raise InputError(f"window {index} out of range: split '{dataset.split}' has {len(dataset)} windows", dataset.root)
+    return dataset[index]
+
+
+def window_title(item: dict, split: str, index: int) -> str:
+    """A filmstrip title naming the window: split, index, clip@start, identity."""
+    return f"{split} #{index}: {item['clip_name']}@{item['start']}, {item['identity_name']}"
 
 
 class Open4DDataset(Dataset):

@@ -10,32 +10,15 @@ import torch
 from torch.utils.data import DataLoader, Subset
 from tqdm import tqdm
 
-from h4d.eval.motion_metrics import acceleration_error_mm, acceleration_mm, pa_mpjpe_mm
-from h4d.train.metrics import mpjpe_mm, pve_mm
+from h4d.eval.metrics import acceleration_error_mm, acceleration_mm, heading_error_deg, mpjpe_mm, pa_mpjpe_mm, pve_mm
 
-METRICS = ("pve_mm", "mpjpe_mm", "pa_mpjpe_mm", "accel_error_mm", "accel_mm")
-
-
-def load_trained_model(checkpoint: str | Path, device: str = "cpu"):
-    """(H4D in eval mode, its stage, the checkpoint payload) from a training checkpoint."""
-    from h4d.body.model import BodyModel
-    from h4d.config import from_dict
-    from h4d.model.h4d import H4D
-    from h4d.train import checkpoint as ckpt
-    from h4d.train.config import RunConfig
-
-    payload = ckpt.load_checkpoint(checkpoint)
-    cfg = from_dict(RunConfig, payload["config"], source=checkpoint)
-    body = BodyModel.load(cfg.body)
-    ckpt.check_body(payload, body)
-    model = H4D(cfg.model, body, ckpt.lmm_from_state(payload["lmm"], payload["path"]),
-                hierarchy_cache=Path.home() / ".cache" / "h4d")
-    ckpt.restore_model(payload, model)
-    return model.to(device).eval(), int(payload["stage"]), payload
+METRICS = ("pve_mm", "mpjpe_mm", "pa_mpjpe_mm", "accel_error_mm", "accel_mm", "heading_deg")
 
 
-def _scores(naked: torch.Tensor, keypoints: torch.Tensor, batch: dict) -> dict[str, torch.Tensor]:
+def _scores(naked: torch.Tensor, keypoints: torch.Tensor, batch: dict, root0: torch.Tensor) -> dict[str, torch.Tensor]:
+    """root0 (B, 3): the predicted frame-0 root orientation (axis-angle), for the heading error."""
     return {
+        "heading_deg": heading_error_deg(root0, batch["poses"][:, 0, :3]),
         "pve_mm": pve_mm(naked, batch["vertices_naked"]),
         "mpjpe_mm": mpjpe_mm(keypoints, batch["keypoints"]),
         "pa_mpjpe_mm": pa_mpjpe_mm(keypoints, batch["keypoints"]),
@@ -46,12 +29,13 @@ def _scores(naked: torch.Tensor, keypoints: torch.Tensor, batch: dict) -> dict[s
 
 def _mean(rows: list[dict[str, torch.Tensor]], count: int) -> dict[str, float]:
     out = {k: float(torch.cat([r[k] for r in rows]).mean()) for k in METRICS}
+    out["heading_deg_median"] = float(torch.cat([r["heading_deg"] for r in rows]).median())
     out["windows"] = count
     return out
 
 
 def _loader(dataset, windows: int, batch_size: int):
-    from h4d.train.batches import collate
+    from h4d.data.dataset import collate
 
     count = len(dataset) if windows <= 0 else min(windows, len(dataset))
     return DataLoader(Subset(dataset, range(count)), batch_size=batch_size, shuffle=False, collate_fn=collate), count
@@ -63,14 +47,34 @@ def evaluate_model(model, stage: int, dataset, windows: int = 0, batch_size: int
     loader, count = _loader(dataset, windows, batch_size)
     rows = []
     for batch in tqdm(loader, desc=f"evaluate stage {stage}", unit="batch"):
-        decoded = model.decode(model.encode(batch["points"]), stage=stage)
-        rows.append(_scores(decoded.vertices_naked, decoded.keypoints, batch))
+        decoded = model.decode(model.encode(batch["points"]), stage=stage, with_clothed=False)
+        rows.append(_scores(decoded.vertices_naked, decoded.keypoints, batch, decoded.poses[:, 0, :3]))
     return _mean(rows, count)
+
+
+@torch.no_grad()
+def reconstruct_window(model, stage: int, dataset, index: int) -> dict:
+    """Encode and decode window `index` of `dataset`: the window's item, the predicted
+    (T, V, 3) clothed / naked vertices and offsets as numpy arrays, and its PVE / MPJPE (mm)."""
+    from h4d.data.dataset import window_item
+
+    item = window_item(dataset, index)
+    decoded = model.decode(model.encode(item["points"][None]), stage=stage)
+    naked = decoded.vertices_naked
+    clothed = decoded.vertices_clothed if decoded.vertices_clothed is not None else naked
+    return {
+        "item": item,
+        "vertices_clothed": clothed[0].numpy(),
+        "vertices_naked": naked[0].numpy(),
+        "offsets": None if decoded.offsets is None else decoded.offsets[0].numpy(),
+        "pve_mm": float(pve_mm(naked, item["vertices_naked"][None])),
+        "mpjpe_mm": float(mpjpe_mm(decoded.keypoints, item["keypoints"][None])),
+    }
 
 
 def mean_training_pose(root: str | Path) -> np.ndarray:
     """(72,) mean over every frame of every training window (canonical windows)."""
-    from h4d.train.lmm_fit import training_pose_windows
+    from h4d.data.store import training_pose_windows
 
     poses, _, _ = training_pose_windows(root)
     return poses.reshape(-1, 72).mean(0)
@@ -87,5 +91,5 @@ def evaluate_mean_pose(body, dataset, mean_pose: np.ndarray, windows: int = 0, b
         b, t = batch["keypoints"].shape[:2]
         naked = out.vertices[None].expand(b, t, -1, -1)
         keypoints = out.keypoints[None].expand(b, t, -1, -1)
-        rows.append(_scores(naked, keypoints, batch))
+        rows.append(_scores(naked, keypoints, batch, pose[:, :3].expand(b, -1)))
     return _mean(rows, count)

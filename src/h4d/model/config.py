@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields, is_dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from h4d.errors import InputError
@@ -17,6 +17,19 @@ class EncoderConfig:
     frame_feature: int = 128  # per-frame feature fed to the temporal GRUs
     gru_hidden: int = 512
     gru_layers: int = 2
+    # Output of the initial-pose encoder: "axis_angle" (the paper: 72 numbers regressed
+    # directly) or "rot6d" (24 continuous 6D rotations, turned into c_p's axis-angle).
+    pose_head: str = "axis_angle"
+    # Beyond the paper: a per-frame pose read-out (24 6D rotations per frame) on the shared
+    # per-frame PointNet feature, supervised with every frame's rotations, and fed to the
+    # motion GRU beside the feature. The GRU then maps per-frame poses to the LMM code (a
+    # near-linear map) instead of learning pose perception from c_m's loss alone.
+    frame_pose_head: bool = False
+    # With frame_pose_head and the LMM: c_m = lmm.project(per-frame poses) + the motion GRU's
+    # output (a residual that starts near 0). The code is then exactly as good as the
+    # per-frame poses from the first step on, instead of a GRU regressing it from scratch
+    # (which collapsed to a constant on CPU budgets: RESULTS.md).
+    motion_from_frames: bool = False
 
 
 @dataclass
@@ -42,12 +55,19 @@ class ShapeCompConfig:
 
 @dataclass
 class LossWeights:
-    """Weights of the paper's Eq. (4) per training stage (supplementary Sec. 1.3)."""
+    """Weights of the paper's Eq. (4) per training stage (supplementary Sec. 1.3), and of
+    the direct terms beyond the paper (0 in the `paper` config)."""
 
     shape: float = 1.0  # lambda_s: ||c_s - beta*||^2
     lmm_vertices: float = 1.0  # lambda_r1 (stage 1): L1 of the LMM body
     motion_vertices: float = 0.0  # lambda_r2 (stage 2): L1 of the Motion-Comp body
     offsets: float = 0.0  # lambda_r3 (stage 2): L1 of the canonical offsets
+    # Beyond the paper: direct supervision of what vertex L1 reaches only through skinning.
+    rotations: float = 0.0  # mean ||R - R*||_F^2 over the stage's poses (every joint, every frame)
+    root_rotation: float = 0.0  # the same for the root alone (the heading), every frame
+    motion_code: float = 0.0  # mean (c_m - lmm.project(GT))^2 (unit scale with a whitened LMM)
+    rest_vertices: float = 0.0  # L1 of the rest-pose shaped body: shape error as the surface sees it
+    frame_rotations: float = 0.0  # mean ||R - R*||_F^2 of the encoder's per-frame pose head (frame_pose_head)
 
     @classmethod
     def stage(cls, stage: int) -> "LossWeights":
@@ -78,6 +98,10 @@ class H4DConfig:
     shape_comp_gru: bool = True  # False = per-frame CAPE-style decoder (noise-robustness baseline)
 
     def __post_init__(self) -> None:
+        if self.encoder.pose_head not in ("axis_angle", "rot6d"):
+            raise InputError(f"encoder.pose_head must be 'axis_angle' or 'rot6d', got {self.encoder.pose_head!r}")
+        if self.encoder.motion_from_frames and not (self.encoder.frame_pose_head and self.use_lmm):
+            raise InputError("encoder.motion_from_frames needs encoder.frame_pose_head and use_lmm")
         if self.temporal_encoder not in ("gru", "pointnet"):
             raise InputError(f"temporal_encoder must be 'gru' or 'pointnet', got {self.temporal_encoder!r}")
         if len(self.shape_comp.block_widths) < self.shape_comp.num_levels:
@@ -100,29 +124,3 @@ class H4DConfig:
             setattr(config, key, value)
         config.__post_init__()
         return config
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict) -> "H4DConfig":
-        return _from_dict(cls, data)
-
-
-def _from_dict(kind: type, data: dict):
-    if not isinstance(data, dict):
-        raise InputError(f"{kind.__name__}: expected a mapping, got {type(data).__name__}")
-    known = {f.name: f for f in fields(kind)}
-    unknown = set(data) - set(known)
-    if unknown:
-        raise InputError(f"{kind.__name__}: unknown keys {sorted(unknown)}")
-    values = {}
-    for name, value in data.items():
-        default = known[name].default_factory() if callable(known[name].default_factory) else known[name].default
-        if is_dataclass(default):
-            values[name] = _from_dict(type(default), value)
-        elif isinstance(default, tuple):
-            values[name] = tuple(value)
-        else:
-            values[name] = value
-    return kind(**values)

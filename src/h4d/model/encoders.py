@@ -10,6 +10,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from h4d.body.lbs import matrix_to_axis_angle, rotation_6d_to_matrix
 from h4d.errors import InputError
 from h4d.model.config import H4DConfig
 from h4d.model.gru_head import GRUHead
@@ -29,21 +30,39 @@ def check_points(points: torch.Tensor, num_frames: int) -> None:
 
 
 class GRUTemporalEncoder(nn.Module):
-    """Per-frame PointNet features, then one GRU per code (motion, auxiliary)."""
+    """Per-frame PointNet features, then one GRU per code (motion, auxiliary); optionally a
+    per-frame pose read-out whose rotations also feed the motion GRU."""
 
     def __init__(self, config: H4DConfig, motion_dim: int):
         super().__init__()
         enc = config.encoder
         self.frame_pointnet = ShallowPointNet(enc.frame_feature, hidden=enc.frame_hidden, num_layers=enc.frame_layers)
-        self.motion_gru = GRUHead(enc.frame_feature, motion_dim, enc.gru_hidden, enc.gru_layers, relu=True)
+        self.num_joints = config.pose_dim // 3
+        self.frame_pose = None
+        motion_in = enc.frame_feature
+        if enc.frame_pose_head:
+            self.frame_pose = nn.Linear(enc.frame_feature, 6 * self.num_joints)
+            with torch.no_grad():  # start at the rest pose
+                self.frame_pose.weight.mul_(0.1)
+                self.frame_pose.bias.copy_(torch.tensor([1.0, 0, 0, 0, 1.0, 0]).repeat(self.num_joints))
+            motion_in += 9 * self.num_joints
+        self.motion_gru = GRUHead(motion_in, motion_dim, enc.gru_hidden, enc.gru_layers, relu=True)
         self.aux_gru = GRUHead(enc.frame_feature, config.aux_dim, enc.gru_hidden, enc.gru_layers, relu=True)
+        self.last_frame_rotations: torch.Tensor | None = None  # (B, T, J, 3, 3) of the latest forward
 
     def forward(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         batch, frames, num_points, _ = points.shape
         frame_features = self.frame_pointnet(points.reshape(batch * frames, num_points, 3))
         frame_features = frame_features.reshape(batch, frames, -1)  # (B, T, F)
+        motion_in = frame_features
+        self.last_frame_rotations = None
+        if self.frame_pose is not None:
+            rot6d = self.frame_pose(frame_features).reshape(batch, frames, self.num_joints, 6)
+            rotations = rotation_6d_to_matrix(rot6d)  # (B, T, J, 3, 3)
+            self.last_frame_rotations = rotations
+            motion_in = torch.cat([frame_features, rotations.reshape(batch, frames, -1)], dim=-1)
         # The code is read at the last step, after the GRU has seen the whole window.
-        return self.motion_gru(frame_features)[:, -1], self.aux_gru(frame_features)[:, -1]
+        return self.motion_gru(motion_in)[:, -1], self.aux_gru(frame_features)[:, -1]
 
 
 class PointNetTemporalEncoder(nn.Module):
@@ -63,13 +82,35 @@ class PointNetTemporalEncoder(nn.Module):
         return self.motion_net(stacked), self.aux_net(stacked)
 
 
+class Rot6dPoseHead(nn.Module):
+    """ResNet-PointNet -> 24 continuous 6D rotations -> axis-angle c_p (B, 72).
+
+    The read-out starts at the rest pose (identity 6D bias, small weights), so a fresh
+    network predicts a T-pose rather than random twists."""
+
+    def __init__(self, pose_dim: int, hidden: int, blocks: int):
+        super().__init__()
+        self.num_joints = pose_dim // 3
+        self.net = ResnetPointNet(6 * self.num_joints, 3, hidden, blocks)
+        with torch.no_grad():
+            self.net.fc_c.weight.mul_(0.1)
+            self.net.fc_c.bias.copy_(torch.tensor([1.0, 0, 0, 0, 1.0, 0]).repeat(self.num_joints))
+
+    def forward(self, points: torch.Tensor) -> torch.Tensor:
+        rot6d = self.net(points).reshape(points.shape[0], self.num_joints, 6)
+        return matrix_to_axis_angle(rotation_6d_to_matrix(rot6d)).reshape(points.shape[0], -1)
+
+
 class CompositionalEncoder(nn.Module):
     def __init__(self, config: H4DConfig, motion_dim: int):
         super().__init__()
         enc = config.encoder
         self.num_frames = config.num_frames
         self.shape_encoder = ResnetPointNet(config.shape_dim, 3, enc.spatial_hidden, enc.spatial_blocks)
-        self.pose_encoder = ResnetPointNet(config.pose_dim, 3, enc.spatial_hidden, enc.spatial_blocks)
+        if enc.pose_head == "rot6d":
+            self.pose_encoder = Rot6dPoseHead(config.pose_dim, enc.spatial_hidden, enc.spatial_blocks)
+        else:
+            self.pose_encoder = ResnetPointNet(config.pose_dim, 3, enc.spatial_hidden, enc.spatial_blocks)
         temporal = GRUTemporalEncoder if config.temporal_encoder == "gru" else PointNetTemporalEncoder
         self.temporal = temporal(config, motion_dim)
 

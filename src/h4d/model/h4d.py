@@ -16,6 +16,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from h4d.body.lbs import matrix_to_axis_angle
 from h4d.errors import InputError
 from h4d.geometry.mesh_hierarchy import MeshHierarchy, build_mesh_hierarchy
 from h4d.model.config import H4DConfig
@@ -101,7 +102,18 @@ class H4D(nn.Module):
         """points (B, T, N, 3), global translation removed -> Codes."""
         if self.encoder is None:
             raise InputError("this H4D model has no encoder (dropped for auto-decoding)")
-        return Codes(*self.encoder(points))
+        codes = Codes(*self.encoder(points))
+        if self.config.encoder.motion_from_frames:
+            rotations = self.frame_rotations()  # (B, T, J, 3, 3)
+            frame_poses = matrix_to_axis_angle(rotations).reshape(*rotations.shape[:2], -1)
+            codes.c_m = codes.c_m + self.lmm.project(_continuous_in_time(frame_poses))[1]
+        return codes
+
+    def frame_rotations(self) -> torch.Tensor | None:
+        """(B, T, J, 3, 3) per-frame rotations of the latest `encode` when the encoder has
+        a per-frame pose head (config.encoder.frame_pose_head), else None: a training signal."""
+        temporal = getattr(self.encoder, "temporal", None) if self.encoder is not None else None
+        return getattr(temporal, "last_frame_rotations", None)
 
     def drop_encoder(self) -> None:
         self.encoder = None
@@ -124,8 +136,10 @@ class H4D(nn.Module):
                 poses = poses_lmm + self.motion_comp(codes.c_m, codes.c_a, poses_lmm)
             if self.shape_comp is not None:
                 offsets = self.shape_comp(codes.c_a, poses)
-        naked = self._skin(codes.c_s, poses, None)
-        clothed = self._skin(codes.c_s, poses, offsets).vertices if offsets is not None and with_clothed else None
+        # one skinning pass gives the naked and the clothed body (same poses, same transforms)
+        both = self.body.forward_sequence(codes.c_s, poses, offsets if with_clothed else None)
+        naked = _Skinned(vertices=both.vertices, joints=both.joints[:, :, :24], keypoints=both.keypoints)
+        clothed = both.vertices_clothed
         if stage == 1:
             vertices_lmm = naked.vertices
         else:
@@ -141,16 +155,16 @@ class H4D(nn.Module):
         return codes, self.decode(codes, stage)
 
     # ------------------------------------------------------------------ helpers
-    def _skin(self, betas: torch.Tensor, poses: torch.Tensor, offsets: torch.Tensor | None):
-        """Run the body on every frame; returns tensors shaped (B, T, ...)."""
-        batch, frames = poses.shape[:2]
-        flat_betas = betas[:, None].expand(-1, frames, -1).reshape(batch * frames, -1)
-        flat_offsets = None if offsets is None else offsets.reshape(batch * frames, *offsets.shape[2:])
-        out = self.body(betas=flat_betas, pose=poses.reshape(batch * frames, -1), offsets=flat_offsets)
+    def _skin(self, betas: torch.Tensor, poses: torch.Tensor, offsets: torch.Tensor | None,
+              vertex_ids: torch.Tensor | None = None):
+        """Run the body on every frame; returns tensors shaped (B, T, ...). With offsets the
+        vertices are the clothed ones (keypoints always from the naked body); `vertex_ids`
+        skins only those vertices."""
+        out = self.body.forward_sequence(betas, poses, offsets, vertex_ids)
         return _Skinned(
-            vertices=out.vertices.reshape(batch, frames, *out.vertices.shape[1:]),
-            joints=out.joints[:, :24].reshape(batch, frames, 24, 3),
-            keypoints=out.keypoints.reshape(batch, frames, *out.keypoints.shape[1:]),
+            vertices=out.vertices if offsets is None else out.vertices_clothed,
+            joints=out.joints[:, :, :24],
+            keypoints=out.keypoints,
         )
 
     def _check_codes(self, codes: Codes) -> None:
@@ -169,6 +183,21 @@ class H4D(nn.Module):
                 raise InputError(f"{name} must be {shape}, got {tuple(value.shape)}")
             if not torch.isfinite(value).all():
                 raise InputError(f"{name} contains NaN or infinite values")
+
+
+def _continuous_in_time(poses: torch.Tensor) -> torch.Tensor:
+    """(B, T, 72) axis-angle (angles in [0, pi]) -> the same rotations with each joint's
+    axis-angle continuous over time (v or v - 2 pi v/|v|, whichever is nearer the previous
+    frame), as the LMM's additive deltas assume: the training windows are unwrapped so."""
+    aa = poses.reshape(*poses.shape[:2], -1, 3)
+    out = [aa[:, 0]]
+    for t in range(1, aa.shape[1]):
+        v = aa[:, t]
+        angle = v.norm(dim=-1, keepdim=True)
+        alternative = v - 2 * torch.pi * v / angle.clamp_min(1e-8)
+        closer = (alternative - out[-1]).norm(dim=-1, keepdim=True) < (v - out[-1]).norm(dim=-1, keepdim=True)
+        out.append(torch.where(closer & (angle > 1e-8), alternative, v))
+    return torch.stack(out, dim=1).reshape(poses.shape)
 
 
 @dataclass

@@ -8,6 +8,15 @@ concatenation of the two coefficient vectors, and
     pose_0 = c_p,   pose_t = c_p + (c_m_rot PC_rot + mean_rot)_t  (+)  (c_m_body PC_body + mean_body)_t
 
 in axis-angle space (REFERENCE.md, paper Sec. 3.2).
+
+Two options beyond the paper (both off in the `paper` config):
+- `whiten`: the coefficients are scaled to unit variance (c_m_k = projection / sqrt(lambda_k)),
+  so a regressor's outputs and a direct L2 on c_m weigh every component alike; the
+  un-whitened scales run from ~6 down to ~0.5 on CMU, while a fresh head outputs ~0.1.
+- `root_relative`: the orientation deltas are log(R_0^T R_t), the root's rotation since
+  frame 0 expressed in the frame-0 body's axes, and decode composes R_t = R_0 exp(delta_t).
+  World axis-angle differences change when the whole window is turned about the vertical
+  axis; these do not, so yaw augmentation and heading changes leave c_m unchanged.
 """
 
 from __future__ import annotations
@@ -21,13 +30,14 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
+from h4d.body.lbs import axis_angle_to_matrix, matrix_to_axis_angle
 from h4d.errors import InputError
 from h4d.io import load_npz, save_npz_atomic
 
 POSE_DIM = 72
 ROT_DIM = 3  # global orientation per frame
 BODY_DIM = POSE_DIM - ROT_DIM
-LMM_FORMAT = 1
+LMM_FORMAT = 2  # 2 adds `whiten` and `root_relative`; format-1 files load with both off
 _CHUNK = 4096  # windows per covariance update: bounds memory for millions of windows
 
 
@@ -93,6 +103,8 @@ class LinearMotionModel(nn.Module):
         threshold_rot: float,
         threshold_body: float,
         num_windows: int,
+        whiten: bool = False,
+        root_relative: bool = False,
     ):
         super().__init__()
         steps = window_length - 1
@@ -107,6 +119,8 @@ class LinearMotionModel(nn.Module):
         self.threshold_rot = float(threshold_rot)
         self.threshold_body = float(threshold_body)
         self.num_windows = int(num_windows)
+        self.whiten = bool(whiten)
+        self.root_relative = bool(root_relative)
         self.explained_variance_rot = np.asarray(rot.explained_variance, np.float64)
         self.explained_variance_body = np.asarray(body.explained_variance, np.float64)
         self.explained_variance_ratio_rot = np.asarray(rot.explained_variance_ratio, np.float64)
@@ -116,6 +130,11 @@ class LinearMotionModel(nn.Module):
         self.register_buffer("components_rot", as_t(rot.components))  # (K_rot, 3(T-1))
         self.register_buffer("mean_body", as_t(body.mean))  # (69(T-1),)
         self.register_buffer("components_body", as_t(body.components))  # (K_body, 69(T-1))
+        # Per-coefficient scale: sqrt(eigenvalue) when whitened, else 1 (derived, not stored).
+        for name, pca in (("rot", rot), ("body", body)):
+            k = pca.components.shape[0]
+            std = np.sqrt(np.maximum(np.asarray(pca.explained_variance[:k], np.float64), 1e-12))
+            self.register_buffer(f"scale_{name}", as_t(std if self.whiten else np.ones(k)), persistent=False)
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -139,6 +158,8 @@ class LinearMotionModel(nn.Module):
         body_fingerprint: str,
         threshold_rot: float = 0.9,
         threshold_body: float = 0.9,
+        whiten: bool = False,
+        root_relative: bool = False,
     ) -> "LinearMotionModel":
         """windows: (W, T, 72) axis-angle training pose windows (W >= 2)."""
         windows = np.asarray(windows)
@@ -155,14 +176,15 @@ class LinearMotionModel(nn.Module):
             def generate():
                 for start in range(0, num_windows, _CHUNK):
                     w = windows[start : start + _CHUNK].astype(np.float64)
-                    deltas = w[:, 1:] - w[:, :1]  # (w, T-1, 72)
+                    deltas = _deltas_numpy(w, root_relative)  # (w, T-1, 72)
                     yield deltas[..., part].reshape(w.shape[0], -1)
 
             return generate
 
         rot = fit_pca(chunks(slice(0, ROT_DIM)), ROT_DIM * steps, num_windows, threshold_rot, "LMM PCA (orientation)")
         body = fit_pca(chunks(slice(ROT_DIM, POSE_DIM)), BODY_DIM * steps, num_windows, threshold_body, "LMM PCA (body)")
-        return cls(rot, body, length, fps, body_fingerprint, threshold_rot, threshold_body, num_windows)
+        return cls(rot, body, length, fps, body_fingerprint, threshold_rot, threshold_body, num_windows,
+                   whiten=whiten, root_relative=root_relative)
 
     # ------------------------------------------------------------------ decode / project
     def decode(self, c_p: torch.Tensor, c_m: torch.Tensor) -> torch.Tensor:
@@ -172,10 +194,16 @@ class LinearMotionModel(nn.Module):
         if c_m.ndim != 2 or c_m.shape != (c_p.shape[0], self.code_dim):
             raise InputError(f"c_m must be ({c_p.shape[0]}, {self.code_dim}), got {tuple(c_m.shape)}")
         batch, steps = c_p.shape[0], self.window_length - 1
-        rot = c_m[:, : self.num_rot] @ self.components_rot + self.mean_rot  # (B, 3(T-1))
-        body = c_m[:, self.num_rot :] @ self.components_body + self.mean_body  # (B, 69(T-1))
-        deltas = torch.cat([rot.reshape(batch, steps, ROT_DIM), body.reshape(batch, steps, BODY_DIM)], dim=-1)
-        return torch.cat([c_p[:, None], c_p[:, None] + deltas], dim=1)
+        rot = (c_m[:, : self.num_rot] * self.scale_rot) @ self.components_rot + self.mean_rot  # (B, 3(T-1))
+        body = (c_m[:, self.num_rot :] * self.scale_body) @ self.components_body + self.mean_body  # (B, 69(T-1))
+        rot, body = rot.reshape(batch, steps, ROT_DIM), body.reshape(batch, steps, BODY_DIM)
+        later_body = c_p[:, None, ROT_DIM:] + body
+        if self.root_relative:
+            r0 = axis_angle_to_matrix(c_p[:, :ROT_DIM])[:, None]  # (B, 1, 3, 3)
+            later_root = matrix_to_axis_angle(r0 @ axis_angle_to_matrix(rot))
+        else:
+            later_root = c_p[:, None, :ROT_DIM] + rot
+        return torch.cat([c_p[:, None], torch.cat([later_root, later_body], dim=-1)], dim=1)
 
     def project(self, poses: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """poses (B, T, 72) -> (c_p (B, 72), c_m (B, K)), the least-squares codes."""
@@ -183,9 +211,13 @@ class LinearMotionModel(nn.Module):
             raise InputError(f"poses must be (B, {self.window_length}, 72), got {tuple(poses.shape)}")
         batch = poses.shape[0]
         deltas = poses[:, 1:] - poses[:, :1]
+        if self.root_relative:
+            r0 = axis_angle_to_matrix(poses[:, :1, :ROT_DIM])
+            root = matrix_to_axis_angle(r0.transpose(-1, -2) @ axis_angle_to_matrix(poses[:, 1:, :ROT_DIM]))
+            deltas = torch.cat([root, deltas[..., ROT_DIM:]], dim=-1)
         rot = deltas[..., :ROT_DIM].reshape(batch, -1) - self.mean_rot
         body = deltas[..., ROT_DIM:].reshape(batch, -1) - self.mean_body
-        c_m = torch.cat([rot @ self.components_rot.T, body @ self.components_body.T], dim=1)
+        c_m = torch.cat([(rot @ self.components_rot.T) / self.scale_rot, (body @ self.components_body.T) / self.scale_body], dim=1)
         return poses[:, 0], c_m
 
     # ------------------------------------------------------------------ files
@@ -200,6 +232,8 @@ class LinearMotionModel(nn.Module):
             "num_windows": self.num_windows,
             "num_rot": self.num_rot,
             "num_body": self.num_body,
+            "whiten": self.whiten,
+            "root_relative": self.root_relative,
         }
 
     def save(self, path: str | Path) -> None:
@@ -217,14 +251,23 @@ class LinearMotionModel(nn.Module):
         )
 
     @classmethod
+    def from_parts(cls, rot: PCA, body: PCA, meta: dict, path: str | Path | None = None) -> "LinearMotionModel":
+        """The model from its two PCAs and `metadata()` (a file or a checkpoint's copy)."""
+        if meta.get("format") not in (1, LMM_FORMAT):
+            raise InputError(f"unsupported linear motion model format {meta.get('format')}", path)
+        return cls(
+            rot, body, int(meta["window_length"]), float(meta["fps"]), str(meta["body_fingerprint"]),
+            float(meta["threshold_rot"]), float(meta["threshold_body"]), int(meta["num_windows"]),
+            whiten=bool(meta.get("whiten", False)), root_relative=bool(meta.get("root_relative", False)),
+        )
+
+    @classmethod
     def load(cls, path: str | Path, body_fingerprint: str | None = None) -> "LinearMotionModel":
         """Load a saved model; with `body_fingerprint`, refuse one fitted for another body."""
         path = Path(path)
         arrays = load_npz(path, "linear motion model")
         try:
             meta = json.loads(str(arrays["metadata"]))
-            if meta.get("format") != LMM_FORMAT:
-                raise InputError(f"unsupported linear motion model format {meta.get('format')}", path)
             parts = {}
             for name in ("rot", "body"):
                 parts[name] = PCA(
@@ -234,11 +277,7 @@ class LinearMotionModel(nn.Module):
                     explained_variance_ratio=arrays[f"explained_variance_ratio_{name}"],
                 )
                 _check_pca(parts[name], path, name)
-            model = cls(
-                parts["rot"], parts["body"], int(meta["window_length"]), float(meta["fps"]),
-                str(meta["body_fingerprint"]), float(meta["threshold_rot"]), float(meta["threshold_body"]),
-                int(meta["num_windows"]),
-            )
+            model = cls.from_parts(parts["rot"], parts["body"], meta, path)
         except KeyError as exc:
             raise InputError(f"linear motion model is missing key {exc}", path) from None
         except (json.JSONDecodeError, TypeError, ValueError) as exc:
@@ -250,6 +289,17 @@ class LinearMotionModel(nn.Module):
                 f"fitted for body {model.body_fingerprint}, but the body model is {body_fingerprint}", path
             )
         return model
+
+
+def _deltas_numpy(windows: np.ndarray, root_relative: bool) -> np.ndarray:
+    """(W, T, 72) float64 poses -> (W, T-1, 72) LMM deltas (see the module docstring)."""
+    deltas = windows[:, 1:] - windows[:, :1]
+    if root_relative:
+        from h4d.motion.rotations import axis_angle_to_matrix as aa_to_m, matrix_to_axis_angle as m_to_aa
+
+        r0 = aa_to_m(windows[:, :1, :ROT_DIM])
+        deltas[..., :ROT_DIM] = m_to_aa(np.swapaxes(r0, -1, -2) @ aa_to_m(windows[:, 1:, :ROT_DIM]))
+    return deltas
 
 
 def _check_pca(pca: PCA, path: Path, name: str) -> None:

@@ -38,6 +38,24 @@ def shape_l2(c_s: torch.Tensor, betas: torch.Tensor) -> torch.Tensor:
     return ((c_s - betas) ** 2).sum(dim=-1).mean()
 
 
+def rotation_l2(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """(..., 3, 3) pair -> mean squared Frobenius distance ||R - R*||_F^2 (= 4 (1 - cos angle))."""
+    if predicted.shape != target.shape:
+        raise InputError(f"rotation L2: prediction {tuple(predicted.shape)} and target {tuple(target.shape)} differ")
+    return ((predicted - target) ** 2).sum(dim=(-1, -2)).mean()
+
+
+def rest_surface_l1(shapedirs: torch.Tensor, c_s: torch.Tensor, betas: torch.Tensor) -> torch.Tensor:
+    """Mean per-vertex L1 norm of the rest-pose surface difference (c_s - beta*) shapedirs:
+    the shape error weighted by what each component does to the surface (metres).
+    shapedirs (V, 3, S), c_s / betas (B, S)."""
+    if c_s.shape != betas.shape or shapedirs.shape[-1] != c_s.shape[-1]:
+        raise InputError(f"rest-surface loss: c_s {tuple(c_s.shape)}, betas {tuple(betas.shape)}, "
+                         f"shapedirs {tuple(shapedirs.shape)} do not fit")
+    difference = torch.einsum("vcs,bs->bvc", shapedirs, c_s - betas)
+    return difference.abs().sum(dim=-1).mean()
+
+
 def h4d_loss(codes: Codes, decoded: Decoded, targets: Targets, weights: LossWeights) -> dict[str, torch.Tensor]:
     """Weighted terms and their sum under "total"; terms with weight 0 are not computed."""
     terms: dict[str, torch.Tensor] = {}

@@ -16,14 +16,8 @@ from typing import Iterator
 import torch
 from torch.utils.data import DataLoader, Dataset, DistributedSampler
 
+from h4d.data.dataset import collate
 from h4d.errors import InputError
-
-# The dataset item fields training needs (the rest are names and ids).
-TRAIN_FIELDS = ("points", "betas", "vertices_naked", "offsets", "keypoints")
-
-
-def collate(items: list[dict]) -> dict[str, torch.Tensor]:
-    return {key: torch.stack([item[key] for item in items]) for key in TRAIN_FIELDS}
 
 
 @dataclass

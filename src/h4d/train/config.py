@@ -26,6 +26,10 @@ class StageConfig:
     # Frames whose clothing offsets are decoded and supervised per step (stage 2); 0 = all.
     # Shape-Comp's GRU still runs over all frames: only the graph decoder is subsampled.
     offset_frames: int = 0
+    # Vertices whose body L1 is supervised per step, a fresh random subset each step (the
+    # mean over a uniform subset is an unbiased estimate of the full-mesh term); 0 = all.
+    # Only those are skinned: skinning is ~40 % of a stage-1 step on the full mesh.
+    supervised_vertices: int = 0
     # Default stopping budget when the CLI gives neither --steps nor --minutes; None = none
     # (the paper trains until stopped). Not compared when a run is resumed.
     max_steps: int | None = None  # total optimizer steps of the stage
@@ -35,7 +39,7 @@ class StageConfig:
         for name in ("batch_size", "steps_per_batch", "lr_decay_step"):
             if getattr(self, name) < 1:
                 raise InputError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.offset_frames < 0 or (self.max_steps or 0) < 0 or (self.max_minutes or 0) < 0:
+        if self.offset_frames < 0 or self.supervised_vertices < 0 or (self.max_steps or 0) < 0 or (self.max_minutes or 0) < 0:
             raise InputError("offset_frames, max_steps and max_minutes must be >= 0")
         if not (self.lr > 0 and self.lr_decayed > 0):
             raise InputError("learning rates must be positive")
@@ -56,6 +60,9 @@ class TrainConfig:
     num_workers: int = 0  # DataLoader worker processes per training process
     threads: int = 0  # torch intra-op threads per process; 0 = torch's default
     grad_clip: float = 0.0  # max gradient norm; 0 = off (the reference code does not clip)
+    # Turn every training window by a random angle about the vertical axis (h4d.train.augment).
+    # Needs lmm.root_relative (world axis-angle LMM deltas change under a turn) when the LMM is used.
+    augment_yaw: bool = False
     seed: int = 0  # network initialisation and the per-step offset-frame draws
     device: str = "auto"  # "auto" (cuda when available), "cpu", "cuda"
 
@@ -90,6 +97,8 @@ class DataConfig:
 class LMMConfig:
     variance_rot: float = 0.9  # explained-variance threshold of the orientation PCA
     variance_body: float = 0.9  # ... and of the body-joint PCA
+    whiten: bool = False  # unit-variance coefficients (h4d.model.lmm); the paper's LMM is not whitened
+    root_relative: bool = False  # orientation deltas log(R_0^T R_t) instead of world axis-angle differences
 
     def __post_init__(self) -> None:
         for name in ("variance_rot", "variance_body"):

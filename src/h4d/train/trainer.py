@@ -25,7 +25,8 @@ from h4d.errors import CheckpointError, H4DError, InputError
 from h4d.io import write_text_atomic
 from h4d.model.h4d import H4D
 from h4d.model.lmm import LinearMotionModel
-from h4d.train import checkpoint as ckpt
+from h4d.model import checkpoint as ckpt
+from h4d.train.augment import augment_yaw
 from h4d.train.batches import BatchPlan, iterate_batches
 from h4d.train.config import RunConfig
 from h4d.train.distributed import DistInfo, any_true, barrier, cleanup, init_distributed, local_rank_from_env, pick_device
@@ -41,6 +42,7 @@ class TrainRequest:
     out_dir: Path
     resume: bool = False
     init: Path | None = None  # stage-1 checkpoint that initialises stage 2
+    warm_start: Path | None = None  # any checkpoint: copy the weights whose name and shape match
     lmm_path: Path | None = None  # a fitted LMM (default: fit on the dataset's training windows)
     # Stopping: total optimizer steps of the stage and/or minutes of this call; when both are
     # None, the config's train.stageN.max_steps / max_minutes (None there too: no limit).
@@ -107,6 +109,13 @@ def _train(request: TrainRequest, cfg: RunConfig, stage: int, stage_cfg, device:
     model = H4D(cfg.model, body, lmm, hierarchy_cache=cache)
     if init_payload is not None and resume_payload is None:
         ckpt.restore_model(init_payload, model)
+    if request.warm_start is not None and resume_payload is None:
+        warm = ckpt.load_checkpoint(request.warm_start)
+        ckpt.check_body(warm, body)
+        copied, kept = ckpt.restore_matching(warm, model)
+        if info.is_main:
+            print(f"h4d train: warm start from {request.warm_start}: {copied} tensors copied, "
+                  f"{len(kept)} kept their initialisation" + (f" ({', '.join(kept[:6])}{' ...' if len(kept) > 6 else ''})" if kept else ""))
     model.to(device)
     named = stage_parameters(model, stage)
     trainable = {id(p) for _, p in named}
@@ -138,6 +147,9 @@ def _train(request: TrainRequest, cfg: RunConfig, stage: int, stage_cfg, device:
                             pose_offsets_fn=request.pose_offsets_fn)
     plan = BatchPlan(len(train_set), stage_cfg.batch_size, info.world_size, info.rank, cfg.data.seed)
 
+    if cfg.train.augment_yaw and model.lmm is not None and not model.lmm.root_relative:
+        raise InputError("train.augment_yaw needs a root-relative LMM (lmm.root_relative=true): world axis-angle "
+                         "deltas are not the same motion after a turn")
     objective = TrainingObjective(model, stage)
     runner: torch.nn.Module = objective
     if info.enabled:
@@ -183,7 +195,7 @@ def _train(request: TrainRequest, cfg: RunConfig, stage: int, stage_cfg, device:
         from h4d.train.curves import plot_training_curves
 
         plot_training_curves(state.history, out / "curves.png", f"H4D stage {stage} ({out.name})")
-        tqdm.write(f"step {state.step}: val PVE {metrics['pve_mm']:.1f} mm, MPJPE {metrics['mpjpe_mm']:.1f} mm"
+        tqdm.write(f"step {state.step}: val PVE {metrics['pve_mm']:.1f} mm, MPJPE {metrics['mpjpe_mm']:.1f} mm, heading {metrics['heading_deg']:.1f} deg"
                    + (f", offsets {metrics['offsets_mm']:.2f} mm" if "offsets_mm" in metrics else "")
                    + (" (best)" if improved else ""))
 
@@ -207,8 +219,14 @@ def _train(request: TrainRequest, cfg: RunConfig, stage: int, stage_cfg, device:
                     group["lr"] = stage_cfg.lr_at(state.step)
                 offset_frames = _offset_frames(stage, stage_cfg.offset_frames, frames, cfg.train.seed, state.step,
                                                info.rank, device)
-                losses = runner(batch["points"], batch["betas"], batch["vertices_naked"],
-                                batch["offsets"] if stage == 2 else None, offset_frames)
+                seen = batch
+                if cfg.train.augment_yaw:
+                    seen = augment_yaw(batch, _yaw_angles(batch["points"].shape[0], cfg.train.seed, state.step,
+                                                          info.rank, device))
+                vertex_ids = _vertex_subset(stage_cfg.supervised_vertices, body.num_vertices, cfg.train.seed,
+                                            state.step, info.rank, device)
+                losses = runner(seen["points"], seen["betas"], seen["vertices_naked"],
+                                seen["offsets"] if stage == 2 else None, offset_frames, seen["poses"], vertex_ids)
                 if not torch.isfinite(losses["total"]):
                     raise H4DError(f"non-finite training loss at step {state.step}: "
                                    + ", ".join(f"{k}={v.item():.4g}" for k, v in losses.items()))
@@ -286,7 +304,8 @@ def _motion_model(request: TrainRequest, cfg: RunConfig, body, payload: dict | N
         return LinearMotionModel.load(request.lmm_path, body.fingerprint)
     from h4d.train.lmm_fit import fit_lmm_from_dataset
 
-    return fit_lmm_from_dataset(request.data_root, cfg.lmm.variance_rot, cfg.lmm.variance_body)
+    return fit_lmm_from_dataset(request.data_root, cfg.lmm.variance_rot, cfg.lmm.variance_body,
+                                cfg.lmm.whiten, cfg.lmm.root_relative)
 
 
 def _check_dataset_body(root: Path, body, body_name: str) -> None:
@@ -310,6 +329,21 @@ def _offset_frames(stage: int, count: int, frames: int, seed: int, step: int, ra
         return None
     generator = torch.Generator().manual_seed(seed_for(seed, step, rank, 2))
     return torch.randperm(frames, generator=generator)[:count].sort().values.to(device)
+
+
+def _vertex_subset(count: int, num_vertices: int, seed: int, step: int, rank: int,
+                   device: torch.device) -> torch.Tensor | None:
+    """The vertices whose L1 this step supervises (None = all): a seeded draw per step and rank."""
+    if count <= 0 or count >= num_vertices:
+        return None
+    generator = torch.Generator().manual_seed(seed_for(seed, step, rank, 4))
+    return torch.randperm(num_vertices, generator=generator)[:count].sort().values.to(device)
+
+
+def _yaw_angles(count: int, seed: int, step: int, rank: int, device: torch.device) -> torch.Tensor:
+    """(count,) turns in [-pi, pi) for this step's windows: a seeded draw per step and rank."""
+    generator = torch.Generator().manual_seed(seed_for(seed, step, rank, 3))
+    return ((torch.rand(count, generator=generator) * 2.0 - 1.0) * math.pi).to(device)
 
 
 def _minutes_left(start: float, max_minutes: float) -> float:

@@ -6,8 +6,8 @@ import torch
 from torch.utils.data import DataLoader, Dataset, Subset
 
 from h4d.model.h4d import H4D
-from h4d.train.batches import collate
-from h4d.train.metrics import mpjpe_mm, offsets_l1_mm, pve_mm
+from h4d.data.dataset import collate
+from h4d.eval.metrics import heading_error_deg, mpjpe_mm, offsets_l1_mm, pve_mm
 from h4d.train.objective import decode_for_training
 
 
@@ -24,19 +24,21 @@ def validate(
     offset_frames: int, device: torch.device | str = "cpu",
 ) -> dict[str, float]:
     """Mean over the first `windows` validation windows (all when 0) of PVE and MPJPE of
-    the stage's naked body, and in stage 2 the offset L1 on `offset_frames` frames."""
+    the stage's naked body, the frame-0 heading error (degrees), and in stage 2 the offset
+    L1 on `offset_frames` frames."""
     count = len(dataset) if windows <= 0 else min(windows, len(dataset))
     loader = DataLoader(Subset(dataset, range(count)), batch_size=batch_size, shuffle=False, collate_fn=collate)
     frames = validation_frames(model.config.num_frames, offset_frames, device)
     was_training = model.training
     model.eval()
-    sums = {"pve_mm": 0.0, "mpjpe_mm": 0.0, "offsets_mm": 0.0}
+    sums = {"pve_mm": 0.0, "mpjpe_mm": 0.0, "heading_deg": 0.0, "offsets_mm": 0.0}
     try:
         for batch in loader:
             batch = {k: v.to(device) for k, v in batch.items()}
             decoded = decode_for_training(model, model.encode(batch["points"]), stage, frames)
             sums["pve_mm"] += pve_mm(decoded.vertices_naked, batch["vertices_naked"]).sum().item()
             sums["mpjpe_mm"] += mpjpe_mm(decoded.keypoints, batch["keypoints"]).sum().item()
+            sums["heading_deg"] += heading_error_deg(decoded.poses[:, 0, :3], batch["poses"][:, 0, :3]).sum().item()
             if decoded.offsets is not None:
                 target = batch["offsets"][:, decoded.offset_frames]
                 sums["offsets_mm"] += offsets_l1_mm(decoded.offsets, target).sum().item()

@@ -1,4 +1,5 @@
-"""`h4d data show`: a window's points, naked and clothed meshes over evenly spaced frames."""
+"""A dataset window's points, naked and clothed meshes over evenly spaced frames (`h4d data
+show`). Takes the window's arrays; loading it is the caller's job (viz never reads a dataset)."""
 
 from __future__ import annotations
 
@@ -21,28 +22,22 @@ def facing_yaw(global_orient: np.ndarray) -> float:
     return -float(np.degrees(np.arctan2(forward[0], forward[2])))
 
 
-def show_window(root: Path, split: str, index: int, out: Path, n_frames: int = 6, dataset=None,
-                yaw_deg: float | None = None) -> Path:
-    """yaw_deg None: view the body from the front of its frame-0 heading."""
-    from h4d.data.dataset import Open4DDataset
-    from h4d.errors import InputError
-
-    ds = dataset or Open4DDataset(root, split)
-    if not 0 <= index < len(ds):
-        raise InputError(f"window {index} out of range: split '{split}' has {len(ds)} windows", root)
-    item = ds[index]
+def window_filmstrip(item: dict, faces: np.ndarray, out: Path, title: str = "", n_frames: int = 6,
+                     yaw_deg: float | None = None) -> Path:
+    """item: a window's `points` (T, N, 3), `vertices_naked` / `vertices_clothed` / `offsets`
+    (T, V, 3) and `poses` (T, 72), as tensors or arrays; faces (F, 3). yaw_deg None: view the
+    body from the front of its frame-0 heading."""
+    item = {k: np.asarray(item[k]) for k in ("points", "vertices_naked", "vertices_clothed", "offsets", "poses")}
     frames = np.linspace(0, item["points"].shape[0] - 1, n_frames).round().astype(int)
-    faces = ds.body.faces.numpy()
+    faces = np.asarray(faces)
     rows = [
-        [("points", item["points"][t].numpy()) for t in frames],
-        [("mesh", item["vertices_naked"][t].numpy(), faces) for t in frames],
-        [("mesh", item["vertices_clothed"][t].numpy(), faces, cloth_colors(item["offsets"][t].numpy(), faces))
-         for t in frames],
+        [("points", item["points"][t]) for t in frames],
+        [("mesh", item["vertices_naked"][t], faces) for t in frames],
+        [("mesh", item["vertices_clothed"][t], faces, cloth_colors(item["offsets"][t], faces)) for t in frames],
     ]
-    title = f"{split} #{index}: {item['clip_name']}@{item['start']}, {item['identity_name']}"
     cols = [f"t={t}" for t in frames]
-    cols[0] = f"{title}\nt={frames[0]}"
-    yaw = facing_yaw(item["poses"][0, :3].numpy()) if yaw_deg is None else float(yaw_deg)
+    cols[0] = f"{title}\nt={frames[0]}" if title else cols[0]
+    yaw = facing_yaw(item["poses"][0, :3]) if yaw_deg is None else float(yaw_deg)
     return filmstrip(rows, out, row_titles=["points", "naked", "clothed"], col_titles=cols, yaw_deg=yaw)
 
 

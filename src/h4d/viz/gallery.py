@@ -1,11 +1,8 @@
-"""Render dressed identities in a few poses to PNGs (docs/identities/).
-
-    python -m h4d.clothing.gallery --out docs/identities [--data-root ../shared/data] [--n 6]
-"""
+"""Render dressed identities in a few poses to PNGs (docs/identities/); the command is
+`python scripts/render_identities.py --out docs/identities`."""
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import numpy as np
@@ -92,33 +89,3 @@ def render_pose_term(identity, body, path: str | Path, poses=("stride", "sit / r
     render_grid(path, panels, yaw_deg=yaw_deg, size=3.2,
                 suptitle=f"{identity.id}: pose term, 0-{scale * 100:g} cm")
     return Path(path)
-
-
-def main(argv: list[str] | None = None) -> None:
-    from h4d.body.model import BodyModel
-    from h4d.clothing.identities import make_identities
-
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="docs/identities")
-    ap.add_argument("--data-root", default="../shared/data", help="folder with makehuman/; 'none' for procedural")
-    ap.add_argument("--n", type=int, default=40, help="identities to build (seed 0); renders --show of them")
-    ap.add_argument("--show", default="3,0,1,2,32,33", help="indices of identities to render (first two: pose term too)")
-    args = ap.parse_args(argv)
-    body = BodyModel.load("open-smpl")
-    data_root = None if args.data_root.lower() == "none" else args.data_root
-    ids = make_identities(seed=0, n=args.n, n_train=min(32, args.n), data_root=data_root, body=body)
-    show = [ids[int(i)] for i in args.show.split(",") if int(i) < len(ids)]
-    for p in render_identities(show, body, args.out):
-        print(p)
-    for ident in show[:2]:
-        print(render_pose_term(ident, body, Path(args.out) / f"pose_term_{ident.id}.png"))
-    if data_root is not None:  # the built-in fallback too, for comparison
-        proc = make_identities(seed=0, n=2, n_train=1, data_root=None, body=body, progress=False)
-        for ident in proc:
-            ident.id = f"procedural_{ident.id}"
-        for p in render_identities(proc, body, args.out):
-            print(p)
-
-
-if __name__ == "__main__":
-    main()

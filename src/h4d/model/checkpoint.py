@@ -1,4 +1,5 @@
-"""Training checkpoints: model, optimizer, step, config, the LMM, the body fingerprint and
+"""Checkpoints of a trained H4D (written by `h4d train`, read by evaluation and the
+applications, so they live beside the model): model, optimizer, step, config, the LMM, the body fingerprint and
 RNG states, written atomically and loaded with `torch.load(weights_only=True)`.
 
 The body's arrays are not stored (only its name and fingerprint: the body is a shipped
@@ -15,7 +16,7 @@ import numpy as np
 import torch
 
 from h4d.config import diff_configs
-from h4d.errors import CheckpointError
+from h4d.errors import CheckpointError, InputError
 from h4d.io import atomic_path
 from h4d.model.h4d import H4D
 from h4d.model.lmm import PCA, LinearMotionModel
@@ -53,11 +54,8 @@ def lmm_from_state(state: dict | None, path: str | Path | None = None) -> Linear
             )
             for part in ("rot", "body")
         }
-        return LinearMotionModel(
-            parts["rot"], parts["body"], int(meta["window_length"]), float(meta["fps"]), str(meta["body_fingerprint"]),
-            float(meta["threshold_rot"]), float(meta["threshold_body"]), int(meta["num_windows"]),
-        )
-    except (KeyError, TypeError, ValueError, json.JSONDecodeError) as exc:
+        return LinearMotionModel.from_parts(parts["rot"], parts["body"], meta, path)
+    except (KeyError, TypeError, ValueError, json.JSONDecodeError, InputError) as exc:
         raise CheckpointError(f"{path}: the stored linear motion model is malformed ({exc})") from None
 
 
@@ -141,6 +139,16 @@ def check_config(payload: dict, config: dict, section: str | None = None) -> Non
         raise CheckpointError(f"{payload['path']}: checkpoint config differs from the current config in: {shown}")
 
 
+def restore_matching(payload: dict, model: H4D) -> tuple[int, list[str]]:
+    """Copy every stored weight whose name and shape match the model's; returns the number
+    copied and the names of the model's tensors that were not (a warm start across configs)."""
+    state = payload["model"]
+    own = model_state(model)
+    matching = {k: v for k, v in state.items() if k in own and tuple(v.shape) == tuple(own[k].shape)}
+    model.load_state_dict(matching, strict=False)
+    return len(matching), sorted(k for k in own if k not in matching)
+
+
 def restore_model(payload: dict, model: H4D) -> None:
     state = payload["model"]
     expected = set(model_state(model))
@@ -165,6 +173,26 @@ def restore_rng(payload: dict) -> None:
 def _numpy_rng_state() -> list:
     kind, keys, pos, has_gauss, gauss = np.random.get_state()
     return [kind, keys.tolist(), int(pos), int(has_gauss), float(gauss)]
+
+
+def load_trained_model(checkpoint: str | Path, device: str = "cpu") -> tuple[H4D, int, dict]:
+    """(H4D in eval mode, its stage, the checkpoint payload) from a training checkpoint: the
+    network is rebuilt from the stored model config, body name and LMM."""
+    from h4d.body.model import BodyModel
+    from h4d.config import from_dict
+    from h4d.model.config import H4DConfig
+
+    payload = load_checkpoint(checkpoint)
+    config = payload["config"]
+    if not isinstance(config, dict) or "model" not in config or "body" not in config:
+        raise CheckpointError(f"{payload['path']}: the stored config has no model or body section")
+    model_config = from_dict(H4DConfig, config["model"], source=checkpoint, prefix="model.")
+    body = BodyModel.load(config["body"])
+    check_body(payload, body)
+    model = H4D(model_config, body, lmm_from_state(payload["lmm"], payload["path"]),
+                hierarchy_cache=Path.home() / ".cache" / "h4d")
+    restore_model(payload, model)
+    return model.to(device).eval(), int(payload["stage"]), payload
 
 
 def export_model(source: str | Path, target: str | Path) -> dict:
