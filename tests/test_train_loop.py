@@ -177,7 +177,7 @@ def test_the_model_can_fit_a_batch(toy_dataset, toy_body, fixes):
     from h4d.model.h4d import H4D
     from h4d.train.lmm_fit import fit_lmm_from_dataset
     from h4d.eval.metrics import mpjpe_mm, pve_mm
-    from h4d.train.objective import decode_for_training, stage_parameters
+    from h4d.train.objective import stage_parameters
 
     overrides = ["model.encoder.spatial_hidden=32", "model.encoder.frame_hidden=32", "model.encoder.gru_hidden=64"]
     overrides += LEARNING_FIXES if fixes else []
@@ -194,7 +194,7 @@ def test_the_model_can_fit_a_batch(toy_dataset, toy_body, fixes):
 
     def errors() -> tuple[float, float]:
         with torch.no_grad():
-            decoded = decode_for_training(model, model.encode(batch["points"]), 1)
+            decoded = model.decode(model.encode(batch["points"]), 1, with_clothed=False)
         return (float(pve_mm(decoded.vertices_naked, batch["vertices_naked"]).mean()),
                 float(mpjpe_mm(decoded.keypoints, batch["keypoints"]).mean()))
 

@@ -15,7 +15,7 @@ from h4d.model.losses import Targets, h4d_loss
 from h4d.data.store import training_pose_windows
 from h4d.train.lmm_fit import fit_lmm_from_dataset
 from h4d.eval.metrics import mpjpe_mm, offsets_l1_mm, pve_mm
-from h4d.train.objective import TrainingObjective, decode_for_training, stage_parameters
+from h4d.train.objective import TrainingObjective, stage_parameters
 from h4d.train.validate import validation_frames
 from test_lmm import motion_windows
 from test_model_synthetic_body import synthetic_body
@@ -36,11 +36,17 @@ def codes_for(model: H4D, batch: int = 2, seed: int = 0) -> Codes:
 
 
 @pytest.mark.parametrize("stage", [1, 2])
-def test_decode_for_training_matches_h4d_decode(model, stage):
+def test_training_decode_matches_the_full_decode(model, stage):
+    """The training estimates (no clothed body, a frame subset of offsets, a vertex subset)
+    are slices of the full decode, not a second implementation drifting from it."""
     codes = codes_for(model)
     with torch.no_grad():
-        ours = decode_for_training(model, codes, stage)
+        ours = model.decode(codes, stage, with_clothed=False)
         ref = model.decode(codes, stage)
+        ids = torch.tensor([0, 7, 100, model.body.num_vertices - 1])
+        sub = model.decode(codes, stage, with_clothed=False, vertex_ids=ids)
+    torch.testing.assert_close(sub.vertices_naked, ref.vertices_naked[:, :, ids])
+    torch.testing.assert_close(sub.keypoints, ref.keypoints)
     torch.testing.assert_close(ours.vertices_naked, ref.vertices_naked)
     torch.testing.assert_close(ours.keypoints, ref.keypoints)
     torch.testing.assert_close(ours.poses, ref.poses)
@@ -48,7 +54,8 @@ def test_decode_for_training_matches_h4d_decode(model, stage):
         torch.testing.assert_close(ours.offsets, ref.offsets, atol=1e-6, rtol=1e-5)
         frames = torch.tensor([2, 11, 29])
         with torch.no_grad():
-            subset = decode_for_training(model, codes, 2, frames)
+            subset = model.decode(codes, 2, offset_frames=frames)
+        assert subset.vertices_clothed is None
         torch.testing.assert_close(subset.offsets, ref.offsets[:, frames], atol=1e-6, rtol=1e-5)
         assert torch.equal(subset.offset_frames, frames)
     else:
@@ -87,7 +94,7 @@ def test_stage1_trains_only_its_encoders(model):
 
 def test_bad_stage_and_weights(model):
     with pytest.raises(InputError, match="stage must be 1 or 2"):
-        decode_for_training(model, codes_for(model), 3)
+        model.decode(codes_for(model), 3)
     broken = H4D(H4DConfig.narrow(stage2_loss=H4DConfig().stage1_loss), model.body, model.lmm)
     with pytest.raises(InputError, match="lmm_vertices must be 0"):
         TrainingObjective(broken, 2)

@@ -53,6 +53,7 @@ class Decoded:
     vertices_lmm: torch.Tensor | None  # (B, T, V, 3) body with the LMM poses (stage 1: = naked)
     joints: torch.Tensor  # (B, T, 24, 3)
     keypoints: torch.Tensor  # (B, T, 45, 3)
+    offset_frames: torch.Tensor | None = None  # (F,) frames of `offsets` when decoded for a subset
 
 
 class H4D(nn.Module):
@@ -119,9 +120,21 @@ class H4D(nn.Module):
         self.encoder = None
 
     # ------------------------------------------------------------------ decoder
-    def decode(self, codes: Codes, stage: int = 2, with_clothed: bool = True, with_lmm_body: bool = False) -> Decoded:
+    def decode(
+        self,
+        codes: Codes,
+        stage: int = 2,
+        with_clothed: bool = True,
+        with_lmm_body: bool = False,
+        offset_frames: torch.Tensor | None = None,
+        vertex_ids: torch.Tensor | None = None,
+    ) -> Decoded:
         """Codes -> Decoded. Stage 1 is the LMM body only; stage 2 adds Motion-Comp and Shape-Comp.
-        `with_lmm_body` also skins the LMM poses in stage 2 (for the loss's lambda_r1 term)."""
+
+        `with_lmm_body` also skins the LMM poses in stage 2 (for the loss's lambda_r1 term).
+        For training's cheaper estimates: `offset_frames` (F,) runs Shape-Comp's graph decoder
+        on those frames only (its GRU still sees all; offsets are then (B, F, V, 3) and no
+        clothed body is skinned), and `vertex_ids` (K,) skins only those body vertices."""
         if stage not in (1, 2):
             raise InputError(f"stage must be 1 or 2, got {stage}")
         self._check_codes(codes)
@@ -135,19 +148,23 @@ class H4D(nn.Module):
             if self.motion_comp is not None:
                 poses = poses_lmm + self.motion_comp(codes.c_m, codes.c_a, poses_lmm)
             if self.shape_comp is not None:
-                offsets = self.shape_comp(codes.c_a, poses)
+                offsets = self.shape_comp(codes.c_a, poses, offset_frames)
+        else:
+            offset_frames = None
+        with_clothed = with_clothed and offsets is not None and offset_frames is None
         # one skinning pass gives the naked and the clothed body (same poses, same transforms)
-        both = self.body.forward_sequence(codes.c_s, poses, offsets if with_clothed else None)
+        both = self.body.forward_sequence(codes.c_s, poses, offsets if with_clothed else None, vertex_ids)
         naked = _Skinned(vertices=both.vertices, joints=both.joints[:, :, :24], keypoints=both.keypoints)
         clothed = both.vertices_clothed
         if stage == 1:
             vertices_lmm = naked.vertices
         else:
-            vertices_lmm = self._skin(codes.c_s, poses_lmm, None).vertices if with_lmm_body else None
+            vertices_lmm = self._skin(codes.c_s, poses_lmm, None, vertex_ids).vertices if with_lmm_body else None
         return Decoded(
             poses_lmm=poses_lmm, poses=poses, offsets=offsets,
             vertices_naked=naked.vertices, vertices_clothed=clothed, vertices_lmm=vertices_lmm,
             joints=naked.joints, keypoints=naked.keypoints,
+            offset_frames=offset_frames if offsets is not None else None,
         )
 
     def forward(self, points: torch.Tensor, stage: int = 2) -> tuple[Codes, Decoded]:

@@ -6,58 +6,20 @@ Optional direct terms (`LossWeights`, 0 in the paper config): rotation matrices 
 joint and of the root against the ground truth, c_m against `lmm.project` of the ground
 truth, and the rest-pose surface of c_s against that of beta*.
 
-`decode_for_training` is `H4D.decode` for the loss, except that Shape-Comp's graph decoder
-may run on a subset of the frames (its GRU always sees all of them): on a CPU the decoder
-is ~90 % of a stage-2 step, and the mean L1 over a random frame subset is an unbiased
-estimate of the full-window term.
+The loss decodes through `H4D.decode` with two unbiased cheaper estimates where the config
+asks: Shape-Comp's graph decoder on a random subset of frames (`offset_frames`; on a CPU the
+decoder is ~90 % of a stage-2 step) and the body L1 on a random subset of vertices.
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import torch
 from torch import nn
 
 from h4d.body.lbs import axis_angle_to_matrix
 from h4d.errors import InputError
-from h4d.model.h4d import H4D, Codes
+from h4d.model.h4d import H4D
 from h4d.model.losses import rest_surface_l1, rotation_l2, shape_l2, vertex_l1
-
-
-@dataclass
-class TrainingDecoded:
-    poses: torch.Tensor  # (B, T, 72) final poses of the stage
-    vertices_naked: torch.Tensor  # (B, T, V, 3) body with those poses (stage 1: the LMM body)
-    keypoints: torch.Tensor  # (B, T, 45, 3)
-    offsets: torch.Tensor | None  # (B, F, V, 3) canonical offsets of the frames `offset_frames`
-    offset_frames: torch.Tensor | None  # (F,) frame indices of `offsets`
-
-
-def decode_for_training(model: H4D, codes: Codes, stage: int, offset_frames: torch.Tensor | None = None,
-                        vertex_ids: torch.Tensor | None = None) -> TrainingDecoded:
-    """The naked body of all frames (only `vertex_ids` when given) and, in stage 2, the
-    offsets of `offset_frames` (all when None)."""
-    if stage not in (1, 2):
-        raise InputError(f"stage must be 1 or 2, got {stage}")
-    model._check_codes(codes)
-    frames = model.config.num_frames
-    if model.lmm is not None:
-        poses = model.lmm.decode(codes.c_p, codes.c_m)
-    else:
-        poses = codes.c_p[:, None].expand(-1, frames, -1)
-    offsets = None
-    if stage == 2:
-        if model.motion_comp is not None:
-            poses = poses + model.motion_comp(codes.c_m, codes.c_a, poses)
-        if model.shape_comp is not None:
-            if offset_frames is None:
-                offset_frames = torch.arange(frames, device=poses.device)
-            offsets = model.shape_comp(codes.c_a, poses, offset_frames)
-    else:
-        offset_frames = None
-    skinned = model._skin(codes.c_s, poses, None, vertex_ids)
-    return TrainingDecoded(poses, skinned.vertices, skinned.keypoints, offsets, offset_frames if offsets is not None else None)
 
 
 def stage_parameters(model: H4D, stage: int) -> list[tuple[str, nn.Parameter]]:
@@ -93,7 +55,8 @@ class TrainingObjective(nn.Module):
         vertex_ids: torch.Tensor | None = None,  # (K,) vertices whose L1 is supervised (all when None)
     ) -> dict[str, torch.Tensor]:
         codes = self.model.encode(points)
-        decoded = decode_for_training(self.model, codes, self.stage, offset_frames, vertex_ids)
+        decoded = self.model.decode(codes, self.stage, with_clothed=False, offset_frames=offset_frames,
+                                    vertex_ids=vertex_ids)
         if vertex_ids is not None:
             vertices = vertices[:, :, vertex_ids]
         w = self.weights
@@ -130,7 +93,8 @@ class TrainingObjective(nn.Module):
         if self.stage == 2 and w.offsets:
             if decoded.offsets is None or offsets is None:
                 raise InputError("the offset term needs Shape-Comp (use_shape_comp) and target offsets")
-            terms["offsets"] = vertex_l1(decoded.offsets, offsets[:, decoded.offset_frames])
+            target = offsets if decoded.offset_frames is None else offsets[:, decoded.offset_frames]
+            terms["offsets"] = vertex_l1(decoded.offsets, target)
         if not terms:
             raise InputError(f"every loss weight of stage {self.stage} is zero")
         total = sum(getattr(w, name) * value for name, value in terms.items())

@@ -5,10 +5,9 @@ from __future__ import annotations
 import torch
 from torch.utils.data import DataLoader, Dataset, Subset
 
-from h4d.model.h4d import H4D
 from h4d.data.dataset import collate
 from h4d.eval.metrics import heading_error_deg, mpjpe_mm, offsets_l1_mm, pve_mm
-from h4d.train.objective import decode_for_training
+from h4d.model.h4d import H4D
 
 
 def validation_frames(num_frames: int, count: int, device: torch.device | str = "cpu") -> torch.Tensor | None:
@@ -35,12 +34,12 @@ def validate(
     try:
         for batch in loader:
             batch = {k: v.to(device) for k, v in batch.items()}
-            decoded = decode_for_training(model, model.encode(batch["points"]), stage, frames)
+            decoded = model.decode(model.encode(batch["points"]), stage, with_clothed=False, offset_frames=frames)
             sums["pve_mm"] += pve_mm(decoded.vertices_naked, batch["vertices_naked"]).sum().item()
             sums["mpjpe_mm"] += mpjpe_mm(decoded.keypoints, batch["keypoints"]).sum().item()
             sums["heading_deg"] += heading_error_deg(decoded.poses[:, 0, :3], batch["poses"][:, 0, :3]).sum().item()
             if decoded.offsets is not None:
-                target = batch["offsets"][:, decoded.offset_frames]
+                target = batch["offsets"] if decoded.offset_frames is None else batch["offsets"][:, decoded.offset_frames]
                 sums["offsets_mm"] += offsets_l1_mm(decoded.offsets, target).sum().item()
     finally:
         model.train(was_training)
