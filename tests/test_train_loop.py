@@ -67,7 +67,16 @@ def test_validation_metrics_and_best_checkpoint(toy_dataset, toy_body, tmp_path)
     assert result.best_pve_mm == pytest.approx(min(pves))
     best = ckpt.load_checkpoint(result.best)
     assert best["step"] == steps[pves.index(min(pves))]
-    assert all(0 < row["mpjpe_mm"] < 5000 and row["windows"] == 4 for row in result.history["val"])
+    assert all(row["windows"] == 4 for row in result.history["val"])
+    # validation's numbers are the evaluation's numbers for the same network and windows
+    from h4d.eval.recovery import evaluate_model
+
+    val = Open4DDataset(toy_dataset[0], "val", 64, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets)
+    scored = evaluate_model(result.model.eval(), 1, val, windows=4)
+    last = result.history["val"][-1]
+    assert scored["pve_mm"] == pytest.approx(last["pve_mm"], rel=1e-4)
+    assert scored["mpjpe_mm"] == pytest.approx(last["mpjpe_mm"], rel=1e-4)
+    assert scored["heading_deg"] == pytest.approx(last["heading_deg"], rel=1e-4, abs=1e-3)
 
 
 def test_checkpoint_round_trip(toy_dataset, toy_body, tmp_path):

@@ -1,5 +1,3 @@
-import time
-
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
@@ -8,9 +6,9 @@ import trimesh
 from conftest import toy_pose_offsets
 from h4d.data.dataset import Open4DDataset
 from h4d.errors import InputError
+from h4d.data.dataset import window_item, window_title
 from h4d.viz.export import export_mesh, export_points
 from h4d.viz.filmstrip import filmstrip
-from h4d.data.dataset import window_item, window_title
 from h4d.viz.show import window_filmstrip
 
 
@@ -27,11 +25,19 @@ def test_filmstrip_draws_meshes_and_points(tmp_path):
     assert panel[60:80, 90:110].mean() > panel[140:160, 90:110].mean()
 
 
-def test_mesh_rendering_is_fast_for_7k_vertices(tmp_path):
+def test_a_large_mesh_fills_its_silhouette(tmp_path):
+    """A 10k-vertex sphere (the render speed is benchmarks/bench_viz.py's job) covers the disc
+    of its projected radius: no holes from dropped faces, nothing drawn outside it."""
     sphere = trimesh.creation.icosphere(subdivisions=5)  # 10k vertices, 20k faces
-    t0 = time.perf_counter()
-    filmstrip([[("mesh", sphere.vertices, sphere.faces)] * 3], tmp_path / "s.png")
-    assert time.perf_counter() - t0 < 10.0
+    out = filmstrip([[("mesh", sphere.vertices, sphere.faces)]], tmp_path / "s.png")
+    img = mpimg.imread(out)[..., :3].mean(-1)
+    ink = img < 0.95
+    rows, cols = np.nonzero(ink)
+    centre, radius = np.array([rows.mean(), cols.mean()]), (cols.max() - cols.min()) / 2
+    yy, xx = np.mgrid[: img.shape[0], : img.shape[1]]
+    inside = (yy - centre[0]) ** 2 + (xx - centre[1]) ** 2 < (0.9 * radius) ** 2
+    assert ink[inside].mean() > 0.99
+    assert abs(ink.sum() / (np.pi * radius**2) - 1.0) < 0.1
 
 
 def test_show_window(tmp_path, toy_dataset, toy_body):
