@@ -182,8 +182,8 @@ def test_gradients_and_float64():
     assert torch.isfinite(pose.grad).all()
 
 
-def test_smplh_file_takes_a_72d_pose(tmp_path):
-    """SMPL-H (52 joints): a 72-d pose drives the 22 shared joints, the fingers stay at rest."""
+def smplh_arrays() -> dict:
+    """A random 52-joint SMPL-H-layout body (the real file is licensed)."""
     rng = np.random.default_rng(5)
     num_vertices, num_joints = 6890, 52
     # fingers: five chains of three per hand (SMPL-H order: left 22..36 off joint 20, right 37..51 off 21)
@@ -206,6 +206,12 @@ def test_smplh_file_takes_a_72d_pose(tmp_path):
         "kintree_table": np.stack([np.array(parents), np.arange(num_joints)]),
         "f": rng.integers(0, num_vertices, (50, 3)),
     }
+    return d
+
+
+def test_smplh_file_takes_a_72d_pose(tmp_path):
+    """SMPL-H (52 joints): a 72-d pose drives the 22 shared joints, the fingers stay at rest."""
+    d = smplh_arrays()
     np.savez(tmp_path / "SMPLH.npz", **d)
     body = BodyModel.load(tmp_path / "SMPLH.npz")
     assert body.num_joints == 52 and body.num_betas == 16
@@ -216,6 +222,7 @@ def test_smplh_file_takes_a_72d_pose(tmp_path):
     assert torch.allclose(out.vertices, rest.vertices)
     pose[0, 3 * 20 + 2] = 0.5  # the left wrist moves the left fingers
     moved = body(torch.zeros(1, 10), pose)
+    part = d["weights"].argmax(1)
     left_fingers = torch.as_tensor(np.isin(part, range(22, 37)))
     assert (moved.vertices[0, left_fingers] - rest.vertices[0, left_fingers]).norm(dim=-1).min() > 0
     assert out.keypoints.shape == (1, 45, 3)
@@ -240,3 +247,21 @@ def test_forward_sequence_equals_forward_frame_by_frame():
     assert torch.allclose(subset.vertices_clothed, seq.vertices_clothed[:, :, ids])
     with pytest.raises(InputError):
         body.forward_sequence(betas, poses[:1])
+
+
+def test_smplh_through_the_dataset_path_equals_the_body(tmp_path):
+    """The dataset's posing (h4d.data.compose) and BodyModel agree on SMPL-H: same 22 shared
+    joints for a 72-d pose, same 24 keypoint joints (the index-finger roots for the hands)."""
+    from h4d.data.compose import pose_naked_and_clothed
+
+    np.savez(tmp_path / "SMPLH.npz", **smplh_arrays())
+    body = BodyModel.load(tmp_path / "SMPLH.npz")
+    torch.manual_seed(2)
+    betas, poses = torch.randn(16) * 0.5, torch.randn(5, 72) * 0.4
+    offsets = torch.randn(5, body.num_vertices, 3) * 0.01
+    naked, clothed, keypoints = pose_naked_and_clothed(body, betas, poses, offsets)
+    ref = body(betas[None].expand(5, -1), poses)
+    ref_clothed = body(betas[None].expand(5, -1), poses, offsets=offsets)
+    assert torch.allclose(naked, ref.vertices, atol=1e-5)
+    assert torch.allclose(clothed, ref_clothed.vertices, atol=1e-5)
+    assert torch.allclose(keypoints, ref.keypoints, atol=1e-5)

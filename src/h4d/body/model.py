@@ -120,12 +120,7 @@ class BodyModel(nn.Module):
             betas = betas.expand(batch, -1)
         v_naked = self.shaped(betas)
         joints_rest = torch.einsum("jv,bvc->bjc", self.J_regressor, v_naked)
-        if pose.shape[-1] < self.pose_dim:
-            # A 72-d SMPL pose on a larger skeleton (SMPL-H: 52 joints): SMPL's first 22
-            # joints are shared; SMPL's two hand joints have no SMPL-H counterpart (its
-            # joints 22+ are fingers), so the hands stay at rest.
-            shared = pose[:, : 3 * 22]
-            pose = torch.cat([shared, pose.new_zeros(batch, self.pose_dim - shared.shape[-1])], dim=-1)
+        pose = self.full_pose(pose)
         rot_mats = axis_angle_to_matrix(pose.reshape(batch, self.num_joints, 3))
         v_shaped = v_naked if offsets is None else v_naked + offsets
         pose_correction = 0.0
@@ -169,9 +164,7 @@ class BodyModel(nn.Module):
             raise InputError(f"offsets must be ({batch}, {frames}, {self.num_vertices}, 3), got {tuple(offsets.shape)}")
         flat = poses.reshape(batch * frames, -1)
         self._check_inputs(betas, flat[:batch] if frames else flat, None, None)
-        if flat.shape[-1] < self.pose_dim:  # a 72-d pose on SMPL-H: see forward
-            shared = flat[:, : 3 * 22]
-            flat = torch.cat([shared, flat.new_zeros(flat.shape[0], self.pose_dim - shared.shape[-1])], dim=-1)
+        flat = self.full_pose(flat)
         v_naked = self.shaped(betas)  # (B, V, 3), once per window
         joints_rest = torch.einsum("jv,bvc->bjc", self.J_regressor, v_naked)
         rot_mats = axis_angle_to_matrix(flat.reshape(batch * frames, self.num_joints, 3))
@@ -201,6 +194,16 @@ class BodyModel(nn.Module):
         unflat = lambda x: None if x is None else x.reshape(batch, frames, *x.shape[1:])  # noqa: E731
         return SequenceOutput(vertices=unflat(naked), vertices_clothed=unflat(clothed), joints=unflat(joints),
                               keypoints=unflat(keypoints), v_shaped=v_naked)
+
+    def full_pose(self, pose: torch.Tensor) -> torch.Tensor:
+        """(N, 72 or 3J) -> (N, 3J): a 72-d SMPL pose on a larger skeleton (SMPL-H: 52 joints)
+        drives the 22 joints SMPL shares with it; SMPL's two hand joints have no SMPL-H
+        counterpart (its joints 22+ are fingers), so those stay at rest. Every skinning path
+        (forward, forward_sequence, the dataset's compose) goes through this one rule."""
+        if pose.shape[-1] >= self.pose_dim:
+            return pose
+        shared = pose[:, : 3 * 22]
+        return torch.cat([shared, pose.new_zeros(pose.shape[0], self.pose_dim - shared.shape[-1])], dim=-1)
 
     def _check_inputs(self, betas, pose, transl, offsets) -> None:
         if pose.ndim != 2 or pose.shape[-1] not in (72, self.pose_dim):

@@ -33,6 +33,9 @@ class BodyLike(Protocol):
     posedirs: torch.Tensor         # (P, V*3)
     has_posedirs: bool
     keypoint_vertex_ids: torch.Tensor  # (21,)
+    keypoint_joint_ids: list[int]  # (24,) the joints among the 45 keypoints
+
+    def full_pose(self, pose: torch.Tensor) -> torch.Tensor: ...
 
     @property
     def num_vertices(self) -> int: ...
@@ -81,8 +84,7 @@ def pose_naked_and_clothed(
     T, J = poses.shape[0], body.num_joints
     v_rest = body.shaped(betas[None])  # (1, V, 3) naked canonical
     joints_rest = torch.einsum("jv,bvc->bjc", body.J_regressor, v_rest).expand(T, -1, -1)
-    if poses.shape[1] < 3 * J:  # a 72-d pose drives the first 24 joints of a larger skeleton
-        poses = torch.cat([poses, poses.new_zeros(T, 3 * J - poses.shape[1])], dim=1)
+    poses = body.full_pose(poses)  # the body's rule for a 72-d pose on a larger skeleton
     rot_mats = axis_angle_to_matrix(poses.reshape(T, J, 3))
     if body.has_posedirs:
         eye = torch.eye(3, dtype=poses.dtype, device=poses.device)
@@ -97,7 +99,7 @@ def pose_naked_and_clothed(
     naked = _apply(blended, rest, translate=True)
     clothed = _apply(blended, offsets_t.permute(2, 1, 0), translate=False).add_(naked)
     naked, clothed = naked.permute(2, 1, 0), clothed.permute(2, 1, 0)  # (T, V, 3) views of planes
-    keypoints = torch.cat([joints[:, :24], naked[:, body.keypoint_vertex_ids]], dim=1)
+    keypoints = torch.cat([joints[:, body.keypoint_joint_ids], naked[:, body.keypoint_vertex_ids]], dim=1)
     return naked, clothed, keypoints
 
 
