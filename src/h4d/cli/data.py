@@ -85,7 +85,7 @@ def _show(args: argparse.Namespace) -> int:
     from h4d.data.dataset import Open4DDataset, window_item, window_title
     from h4d.viz.show import window_filmstrip
 
-    dataset = Open4DDataset(args.root, args.split)
+    dataset = Open4DDataset(args.root, args.split, n_points=None)  # every stored point, whatever the build's --points
     item = window_item(dataset, args.window)
     window_filmstrip(item, dataset.body.faces.numpy(), args.out, window_title(item, args.split, args.window),
                      n_frames=args.frames, yaw_deg=args.yaw)

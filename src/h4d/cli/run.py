@@ -56,7 +56,7 @@ def _run(args: argparse.Namespace) -> int:
     stats = dataset_stats(dataset)
     save_json(dataset / "stats.json", stats)
     print(format_stats(stats))
-    test_set = Open4DDataset(dataset, "test")
+    test_set = Open4DDataset(dataset, "test", n_points=None)
     first = window_item(test_set, 0)
     preview = window_filmstrip(first, test_set.body.faces.numpy(), args.out / "preview.png",
                                window_title(first, "test", 0))

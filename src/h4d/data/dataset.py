@@ -66,7 +66,7 @@ class Open4DDataset(Dataset):
         self,
         root: str | Path,
         split: str,
-        n_points: int = 8192,
+        n_points: int | None = 8192,
         seed: int = 0,
         body: BodyLike | None = None,
         pose_offsets_fn: PoseOffsetsFn | None = None,
@@ -75,7 +75,10 @@ class Open4DDataset(Dataset):
             raise InputError(f"unknown split '{split}', expected one of {SPLITS}", root)
         self.root = Path(root)
         self.split = split
-        self.n_points = int(n_points)
+        # None: every stored point of an evaluation set (8192 sampled for train / val)
+        self.n_points = None if n_points is None else int(n_points)
+        if self.n_points is not None and self.n_points < 1:
+            raise InputError(f"n_points must be >= 1, got {n_points}", root)
         self.seed = int(seed)
         self.epoch = 0
         self.manifest = store.load_manifest(self.root)
@@ -97,11 +100,15 @@ class Open4DDataset(Dataset):
         if split not in windows:
             raise InputError(f"windows of split '{split}' are missing", self.root / "windows.npz")
         self.windows = windows[split].astype(np.int64)  # (N, 2) train, (N, 3) otherwise
+        if self.n_points is None and split not in EVAL_SETS:
+            self.n_points = 8192
         self._check_windows()
         self.train_identities = np.flatnonzero(self.identities.splits == "train")
         self.points = None
         if split in EVAL_SETS:
             self.points = store.load_points(self.root, split)
+            if self.n_points is None:
+                self.n_points = int(self.points.shape[2])
             if self.points.shape[:2] != (len(self.windows), WINDOW):
                 raise InputError(f"stored points {self.points.shape} do not match {len(self.windows)} windows",
                                  self.root / "points" / f"{split}.npy")

@@ -1,0 +1,50 @@
+"""The command line end to end on the embedded default with open-smpl-lite: `h4d data build`,
+`data stats`, `data show`, `train` (tiny), `eval recovery`, each on what the previous wrote."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from h4d.cli.main import main
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    root = tmp_path_factory.mktemp("cli") / "open4d"
+    assert main(["data", "build", "--embedded", "--body", "open-smpl-lite", "--points", "64", "--out", str(root)]) == 0
+    return root
+
+
+def test_data_build_stats_and_show(built, tmp_path, capsys):
+    manifest = json.loads((built / "manifest.json").read_text())
+    assert manifest["body"]["name"] == "open-smpl-lite"
+    assert main(["data", "stats", str(built)]) == 0
+    assert "training windows" in capsys.readouterr().out.lower() or (built / "stats.json").is_file()
+    stats = json.loads((built / "stats.json").read_text())
+    assert stats  # written by the command
+    png = tmp_path / "w.png"
+    assert main(["data", "show", str(built), "--split", "test", "--window", "1", "-o", str(png), "--frames", "3"]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["data", "show", str(built), "--split", "test", "--window", "100000", "-o", str(png)]) == 2
+    assert "out of range" in capsys.readouterr().err
+
+
+def test_train_then_eval(built, tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["train", "--config", "tiny", "--stage", "1", "--data", str(built), "--out", str(run), "--steps", "4",
+                 "--set", "train.val_every=4"]) == 0
+    out = tmp_path / "eval.json"
+    assert main(["eval", "recovery", str(run / "best.pt"), "--data", str(built), "--split", "test", "--windows", "3",
+                 "--mean-pose", "-o", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert result["split"] == "test"
+    model, baseline = result["results"][str(run / "best.pt")], result["results"]["mean-pose"]
+    for scores in (model, baseline):
+        assert scores["windows"] == 3
+        assert 0.0 < scores["pve_mm"] < 2000.0 and 0.0 < scores["mpjpe_mm"] < 2000.0
+        assert 0.0 <= scores["heading_deg"] <= 180.0
+    assert baseline["accel_mm"] == pytest.approx(0.0, abs=1e-6)  # a constant pose does not move
+    assert main(["eval", "recovery", str(run / "best.pt"), "--data", str(built), "--split", "nope"]) == 2
+    assert "unknown split" in capsys.readouterr().err
