@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 
+
 def register(subparsers) -> None:
     parser = subparsers.add_parser("data", help="build, inspect and render the CMU-Open4D dataset")
     sub = parser.add_subparsers(dest="data_command", metavar="DATA_COMMAND")
@@ -37,11 +38,9 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--out", type=Path, required=True)
     p.set_defaults(func=_show)
 
-    from h4d.motion.download import add_download_parser
-
     download = sub.add_parser("download", help="fetch raw motion capture (needs internet)")
     download.set_defaults(func=lambda args: download.print_help())
-    add_download_parser(download.add_subparsers(dest="download_source", metavar="SOURCE"))
+    _add_download_cmu(download.add_subparsers(dest="download_source", metavar="SOURCE"))
 
 
 def _build(args: argparse.Namespace) -> int:
@@ -90,4 +89,26 @@ def _show(args: argparse.Namespace) -> int:
     window_filmstrip(item, dataset.body.faces.numpy(), args.out, window_title(item, args.split, args.window),
                      n_frames=args.frames, yaw_deg=args.yaw)
     print(f"wrote {args.out}")
+    return 0
+
+
+def _add_download_cmu(subparsers) -> argparse.ArgumentParser:
+    """Add `cmu` to a `download` sub-command group (used by `h4d data download`)."""
+    parser = subparsers.add_parser("cmu", help="CMU mocap ASF/AMC trials from mocap.cs.cmu.edu")
+    parser.add_argument("--subjects", nargs="+", required=True, help="subject numbers, e.g. 01 02")
+    parser.add_argument("--trials", nargs="*", default=None, help="only these trial ids (e.g. 01_01)")
+    parser.add_argument("--dest", default="data", help="data folder (files go to <dest>/cmu/asfamc; default ./data)")
+    parser.add_argument("--base-url", default=None,
+                        help="server with <SS>/<SS>_<TT>.amc and <SS>/<SS>.asf (default: mocap.cs.cmu.edu)")
+    parser.add_argument("--timeout", type=float, default=30.0)
+    parser.add_argument("--overwrite", action="store_true")
+    parser.set_defaults(func=_download_cmu)
+    return parser
+
+
+def _download_cmu(args: argparse.Namespace) -> int:
+    from h4d.motion.download import DEFAULT_BASE_URL, download_cmu
+
+    paths = download_cmu(args.subjects, args.dest, args.trials, args.base_url or DEFAULT_BASE_URL, args.timeout, args.overwrite)
+    print(f"downloaded {len(paths)} files into {Path(args.dest) / 'cmu' / 'asfamc'}")
     return 0

@@ -1,13 +1,12 @@
 """Fetch CMU ASF/AMC trials from the CMU mocap site (or a mirror with the same layout).
 
 `<base>/<SS>/<SS>_<TT>.amc` and `<base>/<SS>/<SS>.asf`, written under
-`<dest>/cmu/asfamc/<SS>/` (the data/cmu layout). `add_download_parser(subparsers)` adds the
-`cmu` target to the `h4d data download` group.
+`<dest>/cmu/asfamc/<SS>/` (the data/cmu layout). The command line is `h4d data download cmu`
+(h4d.cli.data).
 """
 
 from __future__ import annotations
 
-import argparse
 import re
 import urllib.error
 import urllib.request
@@ -79,22 +78,3 @@ def download_cmu(
             write_bytes_atomic(amc, body)
             written.append(amc)
     return written
-
-
-def add_download_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add `cmu` to a `download` sub-command group (used by `h4d data download`)."""
-    parser = subparsers.add_parser("cmu", help="CMU mocap ASF/AMC trials from mocap.cs.cmu.edu")
-    parser.add_argument("--subjects", nargs="+", required=True, help="subject numbers, e.g. 01 02")
-    parser.add_argument("--trials", nargs="*", default=None, help="only these trial ids (e.g. 01_01)")
-    parser.add_argument("--dest", default="data", help="data folder (files go to <dest>/cmu/asfamc; default ./data)")
-    parser.add_argument("--base-url", default=DEFAULT_BASE_URL, help="server with <SS>/<SS>_<TT>.amc and <SS>/<SS>.asf")
-    parser.add_argument("--timeout", type=float, default=30.0)
-    parser.add_argument("--overwrite", action="store_true")
-    parser.set_defaults(func=_run)
-    return parser
-
-
-def _run(args: argparse.Namespace) -> int:
-    paths = download_cmu(args.subjects, args.dest, args.trials, args.base_url, args.timeout, args.overwrite)
-    print(f"downloaded {len(paths)} files into {Path(args.dest) / 'cmu' / 'asfamc'}")
-    return 0
