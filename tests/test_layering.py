@@ -10,7 +10,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "h4d"
 
 # Lowest first; packages in one tuple share a layer and may not import each other.
 LAYERS: list[tuple[str, ...]] = [
-    ("errors", "io", "config"),
+    ("errors", "io", "config", "paths"),
     ("body",),
     ("motion", "clothing", "geometry"),
     ("data", "viz"),

@@ -12,8 +12,9 @@ from pathlib import Path
 import numpy as np
 
 from h4d.errors import InputError
+from h4d.paths import packaged
 
-ASSETS = Path(__file__).parent / "assets"
+ASSETS = packaged("body", "assets")
 SHIPPED = {"open-smpl": ASSETS / "open-smpl.npz", "open-smpl-lite": ASSETS / "open-smpl-lite.npz"}
 
 REQUIRED_KEYS = ("v_template", "shapedirs", "posedirs", "J_regressor", "weights", "kintree_table", "f")

@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from h4d.paths import packaged
+
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser("body", help="build or inspect the open SMPL-format body model")
@@ -17,7 +19,7 @@ def register(subparsers) -> None:
         description="Samples adult anny phenotypes, poses them into SMPL's T-pose, and writes "
         "open-smpl.npz (6890 vertices), open-smpl-lite.npz and build_report.json.",
     )
-    build.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "body" / "assets",
+    build.add_argument("--out", type=Path, default=packaged("body", "assets"),
                        help="output folder (default: the package's assets folder)")
     build.add_argument("--samples", type=int, default=400, help="anny phenotypes for the shape PCA (default 400)")
     build.add_argument("--seed", type=int, default=0)

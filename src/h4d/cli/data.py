@@ -49,11 +49,11 @@ def _build(args: argparse.Namespace) -> int:
     import torch
 
     from h4d.data.build import BuildConfig, build_dataset
-    from h4d.data.paths import find_data_root
+    from h4d.paths import find_shared_data
     from h4d.data.sources import gather_inputs
     from h4d.errors import InputError
 
-    root = None if args.embedded else find_data_root(args.data)
+    root = None if args.embedded else find_shared_data(args.data)
     if root is None and args.data is not None and not args.embedded:
         raise InputError("raw data folder not found", args.data)
     if args.threads < 1:

@@ -12,8 +12,10 @@ import argparse
 import json
 from pathlib import Path
 
+from h4d.paths import shipped_checkpoint
 
-SHIPPED_CHECKPOINT = Path(__file__).resolve().parents[3] / "checkpoints" / "h4d-cpu.pt"
+
+SHIPPED_CHECKPOINT = shipped_checkpoint() or Path("checkpoints") / "h4d-cpu.pt"
 
 
 def register(subparsers) -> None:
@@ -34,7 +36,7 @@ def register(subparsers) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from h4d.data.build import BuildConfig, build_dataset
-    from h4d.data.paths import find_data_root
+    from h4d.paths import find_shared_data
     from h4d.data.sources import gather_inputs
     from h4d.data.stats import dataset_stats, format_stats
     from h4d.data.store import save_json
@@ -42,7 +44,7 @@ def _run(args: argparse.Namespace) -> int:
     from h4d.data.dataset import Open4DDataset, window_item, window_title
     from h4d.viz.show import window_filmstrip
 
-    data_root = None if args.embedded else find_data_root(args.data)
+    data_root = None if args.embedded else find_shared_data(args.data)
     if data_root is None and args.data is not None and not args.embedded:
         raise InputError("raw data folder not found", args.data)
     dataset = args.out / "open4d"

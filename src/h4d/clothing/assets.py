@@ -3,10 +3,10 @@ procedural outfits, with the train / held-out (test) split of PROTOCOL.md."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 from h4d.clothing.procedural import ProceduralGarment
+from h4d.paths import find_shared_data
 
 # PROTOCOL.md "Identities": test identities use only these; train identities never do.
 HELD_OUT_SUITS = ("male_casualsuit06", "female_casualsuit02")
@@ -53,18 +53,10 @@ DEFAULT_DATA_ROOT = "../shared/data"
 
 
 def resolve_data_root(data_root: str | Path | None = DEFAULT_DATA_ROOT) -> Path | None:
-    """The shared data folder holding `makehuman/`: `data_root` as given (relative to the
-    CWD), then `$H4D_SHARED_DATA`, then `data_root` relative to this checkout's root;
-    None when none exists or when `data_root` is None (procedural garments only)."""
+    """The shared data folder holding `makehuman/` by h4d.paths' rule: DEFAULT_DATA_ROOT
+    searches ($H4D_SHARED_DATA, then ../shared/data), any other path is the only candidate;
+    None when it is not there or when `data_root` is None (procedural garments only)."""
     if data_root is None:
         return None
-    p = Path(data_root)
-    candidates = [p]
-    if os.environ.get("H4D_SHARED_DATA"):
-        candidates.append(Path(os.environ["H4D_SHARED_DATA"]))
-    if not p.is_absolute():
-        candidates.append(Path(__file__).resolve().parents[3] / p)
-    for c in candidates:
-        if (c / "makehuman").is_dir():
-            return c.resolve()
-    return None
+    explicit = None if str(data_root) == DEFAULT_DATA_ROOT else data_root
+    return find_shared_data(explicit, require="makehuman")

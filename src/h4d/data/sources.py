@@ -14,8 +14,9 @@ from h4d.data.build import BuildInputs
 from h4d.data.pose_term import CLOTHING_POSE_TERM, ClothingPoseTerm, basis_extras
 from h4d.data.store import Clips, Identities
 from h4d.errors import InputError
+from h4d.paths import packaged
 
-EMBEDDED_MOTION = Path(__file__).parent / "assets" / "embedded_motion.npz"
+EMBEDDED_MOTION = packaged("data", "assets", "embedded_motion.npz")
 N_IDENTITIES, N_TRAIN_IDENTITIES, IDENTITY_SEED = 40, 32, 0
 
 

@@ -25,9 +25,8 @@ from h4d.motion.rotations import matrix_to_axis_angle, unwrap_axis_angle
 from h4d.motion.skeletons import JointMap, detect_joint_map, load_joint_map
 from h4d.motion.smpl_sources import read_amass, read_cape
 from h4d.motion.source import SourceMotion
+from h4d.paths import find_shared_data, shared_data_candidates
 
-DEFAULT_DATA_ROOT = Path("../shared/data")
-_REPO_ROOT = Path(__file__).resolve().parents[3]
 _TRIAL_ID = re.compile(r"^\d{2,3}_\d{2}$")
 
 
@@ -61,14 +60,13 @@ class CmuTrial:
 
 
 def resolve_data_root(data_root: str | Path | None = None) -> Path:
-    """The data folder: an absolute path as is; a relative one against the current
-    directory, then against the repository root (default ../shared/data)."""
-    root = Path(data_root) if data_root is not None else DEFAULT_DATA_ROOT
-    candidates = [root] if root.is_absolute() else [Path.cwd() / root, _REPO_ROOT / root]
-    for c in candidates:
-        if c.is_dir():
-            return c.resolve()
-    raise InputError("data folder not found (tried " + ", ".join(str(c) for c in candidates) + ")", root)
+    """The raw data folder by h4d.paths' rule (an explicit path, else $H4D_SHARED_DATA, else
+    ../shared/data); an InputError naming what was tried when it is not there."""
+    found = find_shared_data(data_root)
+    if found is None:
+        tried = shared_data_candidates(data_root)
+        raise InputError("data folder not found (tried " + ", ".join(str(c) for c in tried) + ")", tried[0])
+    return found
 
 
 def cmu_trials(data_root: str | Path | None = None) -> list[CmuTrial]:

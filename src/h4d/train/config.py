@@ -11,9 +11,10 @@ from pathlib import Path
 
 from h4d.config import load_config
 from h4d.errors import InputError
+from h4d.paths import packaged
 from h4d.model.config import H4DConfig
 
-CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
+CONFIG_DIR = packaged("configs")
 
 
 @dataclass
