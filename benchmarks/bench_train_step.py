@@ -54,15 +54,15 @@ def profile_stage(cfg, stage: int, dataset, lmm, reps: int) -> dict:
         if cfg.train.augment_yaw:
             batch = augment_yaw(batch, torch.linspace(-3, 3, stage_cfg.batch_size))
         t1 = tick()
-        codes = model.encode(batch["points"])
+        codes = model.encode(batch.points)
         t2 = tick()
         # decode + loss through the objective's own code path; the encoder is re-run inside,
         # so its time is subtracted
         ids = None
         if 0 < stage_cfg.supervised_vertices < dataset.body.num_vertices:
             ids = torch.randperm(dataset.body.num_vertices)[: stage_cfg.supervised_vertices].sort().values
-        losses = objective(batch["points"], batch["betas"], batch["vertices_naked"],
-                           batch["offsets"] if stage == 2 else None, frames, batch["poses"], ids)
+        losses = objective(batch.points, batch.betas, batch.vertices_naked,
+                           batch.offsets if stage == 2 else None, frames, batch.poses, ids)
         t3 = tick()
         optimizer.zero_grad(set_to_none=True)
         losses["total"].backward()
@@ -74,9 +74,9 @@ def profile_stage(cfg, stage: int, dataset, lmm, reps: int) -> dict:
             s0 = tick()
             model.decode(codes, stage=stage, with_clothed=False)
             s1 = tick()
-            poses = batch["poses"]
+            poses = batch.poses
             b, t = poses.shape[:2]
-            model.body(betas=batch["betas"][:, None].expand(-1, t, -1).reshape(b * t, -1), pose=poses.reshape(b * t, -1))
+            model.body(betas=batch.betas[:, None].expand(-1, t, -1).reshape(b * t, -1), pose=poses.reshape(b * t, -1))
             s2 = tick()
         if rep == 0:
             continue  # warm-up

@@ -40,24 +40,24 @@ def diagnose(model, stage: int, dataset, windows: int, batch_size: int = 10) -> 
     keep: dict[str, list[torch.Tensor]] = {}
     add = lambda k, v: keep.setdefault(k, []).append(v.detach().cpu())  # noqa: E731
     for batch in loader:
-        codes = model.encode(batch["points"])
-        gt_cp, gt_cm = lmm.project(batch["poses"])
+        codes = model.encode(batch.points)
+        gt_cp, gt_cm = lmm.project(batch.poses)
         add("c_m", codes.c_m)
         add("c_m_gt", gt_cm)
         add("heading0", heading_error_deg(codes.c_p[:, :3], gt_cp[:, :3]))
         poses_pred = lmm.decode(codes.c_p, codes.c_m)
         turn_pred = heading_error_deg(poses_pred[:, -1, :3], poses_pred[:, 0, :3])
-        turn_true = heading_error_deg(batch["poses"][:, -1, :3], batch["poses"][:, 0, :3])
+        turn_true = heading_error_deg(batch.poses[:, -1, :3], batch.poses[:, 0, :3])
         add("turn_pred", turn_pred)
         add("turn_true", turn_true)
-        gt_kp = batch["keypoints"]
+        gt_kp = batch.keypoints
         for name, c_p, c_m, betas in (
             ("predicted", codes.c_p, codes.c_m, codes.c_s),
             ("true_c_p", gt_cp, codes.c_m, codes.c_s),
             ("true_c_m", codes.c_p, gt_cm, codes.c_s),
             ("true_root", torch.cat([gt_cp[:, :3], codes.c_p[:, 3:]], -1), codes.c_m, codes.c_s),
             ("true_c_p_c_m", gt_cp, gt_cm, codes.c_s),
-            ("lmm_ceiling", gt_cp, gt_cm, batch["betas"]),
+            ("lmm_ceiling", gt_cp, gt_cm, batch.betas),
         ):
             add(f"mpjpe_{name}", mpjpe_mm(_keypoints(model, betas, lmm.decode(c_p, c_m)), gt_kp))
         if stage == 2:
@@ -66,10 +66,10 @@ def diagnose(model, stage: int, dataset, windows: int, batch_size: int = 10) -> 
         # shape: numbers and the rest-pose surface (m -> mm), against predicting zero
         shapedirs = model.body.shapedirs
         surface = lambda d: torch.einsum("vcs,bs->bvc", shapedirs, d).norm(dim=-1).mean(-1) * 1000.0  # noqa: E731
-        add("beta_err", codes.c_s - batch["betas"])
-        add("beta_true", batch["betas"])
-        add("shape_pve", surface(codes.c_s - batch["betas"]))
-        add("shape_pve_zero", surface(-batch["betas"]))
+        add("beta_err", codes.c_s - batch.betas)
+        add("beta_true", batch.betas)
+        add("shape_pve", surface(codes.c_s - batch.betas))
+        add("shape_pve_zero", surface(-batch.betas))
     cat = {k: torch.cat(v) for k, v in keep.items()}
     c_m, c_m_gt = cat["c_m"].double(), cat["c_m_gt"].double()
     first = min(10, c_m.shape[1])

@@ -4,6 +4,7 @@ import math
 
 import torch
 
+from h4d.data.dataset import Batch
 from h4d.train.augment import augment_yaw, yaw_matrices
 
 
@@ -19,14 +20,14 @@ def test_turned_batch_is_reproduced_by_the_body(toy_body):
     betas = torch.randn(b, toy_body.num_betas)
     poses = torch.randn(b, t, 72) * 0.3
     out = toy_body.forward_sequence(betas, poses)
-    batch = {"points": out.vertices[:, :, ::3].clone(), "vertices_naked": out.vertices, "keypoints": out.keypoints,
-             "poses": poses, "betas": betas}
+    batch = Batch(points=out.vertices[:, :, ::3].clone(), betas=betas, poses=poses, vertices_naked=out.vertices,
+                  offsets=torch.zeros_like(out.vertices), keypoints=out.keypoints)
     turned = augment_yaw(batch, torch.tensor([0.3, 2.5, -3.0]))
-    again = toy_body.forward_sequence(betas, turned["poses"])
-    assert (again.vertices - turned["vertices_naked"]).abs().max() < 1e-5
-    assert (again.keypoints - turned["keypoints"]).abs().max() < 1e-5
-    assert (turned["points"] - again.vertices[:, :, ::3]).abs().max() < 1e-5
-    # heights are kept, the body really turned, betas untouched
-    assert torch.allclose(turned["points"][..., 1], batch["points"][..., 1])
-    assert (turned["points"] - batch["points"]).abs().max() > 0.05
-    assert turned["betas"] is betas
+    again = toy_body.forward_sequence(betas, turned.poses)
+    assert (again.vertices - turned.vertices_naked).abs().max() < 1e-5
+    assert (again.keypoints - turned.keypoints).abs().max() < 1e-5
+    assert (turned.points - again.vertices[:, :, ::3]).abs().max() < 1e-5
+    # heights are kept, the body really turned, betas and canonical offsets untouched
+    assert torch.allclose(turned.points[..., 1], batch.points[..., 1])
+    assert (turned.points - batch.points).abs().max() > 0.05
+    assert turned.betas is betas and turned.offsets is batch.offsets

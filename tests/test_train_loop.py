@@ -31,7 +31,7 @@ def fixed_batch_loss(model, toy_dataset, toy_body, stage: int) -> dict[str, floa
     ds = Open4DDataset(toy_dataset[0], "train", 64, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets)
     batch = collate([ds[i] for i in range(8)])
     with torch.no_grad():
-        losses = TrainingObjective(model, stage)(batch["points"], batch["betas"], batch["vertices_naked"], batch["offsets"])
+        losses = TrainingObjective(model, stage)(batch.points, batch.betas, batch.vertices_naked, batch.offsets)
     return {k: float(v) for k, v in losses.items()}
 
 
@@ -203,14 +203,14 @@ def test_the_model_can_fit_a_batch(toy_dataset, toy_body, fixes):
 
     def errors() -> tuple[float, float]:
         with torch.no_grad():
-            decoded = model.decode(model.encode(batch["points"]), 1, with_clothed=False)
-        return (float(pve_mm(decoded.vertices_naked, batch["vertices_naked"]).mean()),
-                float(mpjpe_mm(decoded.keypoints, batch["keypoints"]).mean()))
+            decoded = model.decode(model.encode(batch.points), 1, with_clothed=False)
+        return (float(pve_mm(decoded.vertices_naked, batch.vertices_naked).mean()),
+                float(mpjpe_mm(decoded.keypoints, batch.keypoints).mean()))
 
     start = errors()
     try:
         for _ in range(100):
-            losses = objective(batch["points"], batch["betas"], batch["vertices_naked"], None, None, batch["poses"])
+            losses = objective(batch.points, batch.betas, batch.vertices_naked, None, None, batch.poses)
             optimizer.zero_grad()
             losses["total"].backward()
             optimizer.step()

@@ -16,6 +16,7 @@ core, so run it single-threaded and parallelise with DataLoader workers.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -30,13 +31,32 @@ from h4d.errors import InputError
 from h4d.data.fast_sampling import sample_points
 
 SPLITS = ("train", "val", *EVAL_SETS)
-# The item fields training and evaluation batch (the rest are names and ids).
-BATCH_FIELDS = ("points", "betas", "poses", "vertices_naked", "offsets", "keypoints")
 
 
-def collate(items: list[dict]) -> dict[str, torch.Tensor]:
-    """Dataset items -> a batch of the tensors in BATCH_FIELDS, stacked along a new dim 0."""
-    return {key: torch.stack([item[key] for item in items]) for key in BATCH_FIELDS}
+@dataclass
+class Batch:
+    """The tensors of B windows that training and evaluation use (translation removed)."""
+
+    points: torch.Tensor  # (B, T, N, 3) input point clouds
+    betas: torch.Tensor  # (B, 10) shape
+    poses: torch.Tensor  # (B, T, 72) axis-angle, frame 0 canonical
+    vertices_naked: torch.Tensor  # (B, T, V, 3)
+    offsets: torch.Tensor  # (B, T, V, 3) canonical clothing offsets, pose term included
+    keypoints: torch.Tensor  # (B, T, 45, 3)
+
+    def to(self, device, non_blocking: bool = False) -> "Batch":
+        return Batch(**{f.name: getattr(self, f.name).to(device, non_blocking=non_blocking) for f in fields(self)})
+
+    def replace(self, **changes: torch.Tensor) -> "Batch":
+        return replace(self, **changes)
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+
+def collate(items: list[dict]) -> Batch:
+    """Dataset items -> a Batch, each field stacked along a new dim 0."""
+    return Batch(**{f.name: torch.stack([item[f.name] for item in items]) for f in fields(Batch)})
 
 
 def stored_pose_term(name: str, identities: store.Identities, body: BodyLike) -> PoseOffsetsFn:

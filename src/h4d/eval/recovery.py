@@ -18,11 +18,11 @@ METRICS = ("pve_mm", "mpjpe_mm", "pa_mpjpe_mm", "accel_error_mm", "accel_mm", "h
 def _scores(naked: torch.Tensor, keypoints: torch.Tensor, batch: dict, root0: torch.Tensor) -> dict[str, torch.Tensor]:
     """root0 (B, 3): the predicted frame-0 root orientation (axis-angle), for the heading error."""
     return {
-        "heading_deg": heading_error_deg(root0, batch["poses"][:, 0, :3]),
-        "pve_mm": pve_mm(naked, batch["vertices_naked"]),
-        "mpjpe_mm": mpjpe_mm(keypoints, batch["keypoints"]),
-        "pa_mpjpe_mm": pa_mpjpe_mm(keypoints, batch["keypoints"]),
-        "accel_error_mm": acceleration_error_mm(keypoints, batch["keypoints"]),
+        "heading_deg": heading_error_deg(root0, batch.poses[:, 0, :3]),
+        "pve_mm": pve_mm(naked, batch.vertices_naked),
+        "mpjpe_mm": mpjpe_mm(keypoints, batch.keypoints),
+        "pa_mpjpe_mm": pa_mpjpe_mm(keypoints, batch.keypoints),
+        "accel_error_mm": acceleration_error_mm(keypoints, batch.keypoints),
         "accel_mm": acceleration_mm(keypoints),
     }
 
@@ -47,7 +47,7 @@ def evaluate_model(model, stage: int, dataset, windows: int = 0, batch_size: int
     loader, count = _loader(dataset, windows, batch_size)
     rows = []
     for batch in tqdm(loader, desc=f"evaluate stage {stage}", unit="batch"):
-        decoded = model.decode(model.encode(batch["points"]), stage=stage, with_clothed=False)
+        decoded = model.decode(model.encode(batch.points), stage=stage, with_clothed=False)
         rows.append(_scores(decoded.vertices_naked, decoded.keypoints, batch, decoded.poses[:, 0, :3]))
     return _mean(rows, count)
 
@@ -88,7 +88,7 @@ def evaluate_mean_pose(body, dataset, mean_pose: np.ndarray, windows: int = 0, b
     out = body(torch.zeros(1, body.num_betas), pose)
     rows = []
     for batch in loader:
-        b, t = batch["keypoints"].shape[:2]
+        b, t = batch.keypoints.shape[:2]
         naked = out.vertices[None].expand(b, t, -1, -1)
         keypoints = out.keypoints[None].expand(b, t, -1, -1)
         rows.append(_scores(naked, keypoints, batch, pose[:, :3].expand(b, -1)))

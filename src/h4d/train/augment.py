@@ -12,6 +12,7 @@ from __future__ import annotations
 import torch
 
 from h4d.body.lbs import axis_angle_to_matrix, matrix_to_axis_angle
+from h4d.data.dataset import Batch
 
 
 def yaw_matrices(yaw: torch.Tensor) -> torch.Tensor:
@@ -38,13 +39,15 @@ def turn_poses(poses: torch.Tensor, rotation: torch.Tensor) -> torch.Tensor:
     return torch.cat([turned, poses[..., 3:]], dim=-1)
 
 
-def augment_yaw(batch: dict[str, torch.Tensor], yaw: torch.Tensor) -> dict[str, torch.Tensor]:
-    """A copy of a training batch (points, vertices_naked, keypoints, poses; the rest kept)
-    turned by `yaw` (B,) radians about the vertical axis through each window's pelvis."""
-    rotation = yaw_matrices(yaw.to(batch["points"].dtype))
-    pivot = batch["keypoints"][:, 0, 0]  # (B, 3) the pelvis, the same in every frame
-    out = dict(batch)
-    for key in ("points", "vertices_naked", "keypoints"):
-        out[key] = turn_points(batch[key], rotation, pivot)
-    out["poses"] = turn_poses(batch["poses"], rotation)
-    return out
+def augment_yaw(batch: Batch, yaw: torch.Tensor) -> Batch:
+    """A copy of a training batch (points, vertices_naked, keypoints, poses turned; betas and
+    canonical offsets kept) turned by `yaw` (B,) radians about the vertical axis through
+    each window's pelvis."""
+    rotation = yaw_matrices(yaw.to(batch.points.dtype))
+    pivot = batch.keypoints[:, 0, 0]  # (B, 3) the pelvis, the same in every frame
+    return batch.replace(
+        points=turn_points(batch.points, rotation, pivot),
+        vertices_naked=turn_points(batch.vertices_naked, rotation, pivot),
+        keypoints=turn_points(batch.keypoints, rotation, pivot),
+        poses=turn_poses(batch.poses, rotation),
+    )

@@ -212,7 +212,7 @@ def _train(request: TrainRequest, cfg: RunConfig, stage: int, stage_cfg, device:
         batches = iterate_batches(train_set, plan, state.step // spb, cfg.train.num_workers)
         while not stop:
             batch_number, batch = next(batches)
-            batch = {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+            batch = batch.to(device, non_blocking=True)
             repeat = state.step - batch_number * spb  # > 0 only for the first batch after a resume
             for _ in range(repeat, spb):
                 for group in optimizer.param_groups:
@@ -221,12 +221,12 @@ def _train(request: TrainRequest, cfg: RunConfig, stage: int, stage_cfg, device:
                                                info.rank, device)
                 seen = batch
                 if cfg.train.augment_yaw:
-                    seen = augment_yaw(batch, _yaw_angles(batch["points"].shape[0], cfg.train.seed, state.step,
+                    seen = augment_yaw(batch, _yaw_angles(batch.points.shape[0], cfg.train.seed, state.step,
                                                           info.rank, device))
                 vertex_ids = _vertex_subset(stage_cfg.supervised_vertices, body.num_vertices, cfg.train.seed,
                                             state.step, info.rank, device)
-                losses = runner(seen["points"], seen["betas"], seen["vertices_naked"],
-                                seen["offsets"] if stage == 2 else None, offset_frames, seen["poses"], vertex_ids)
+                losses = runner(seen.points, seen.betas, seen.vertices_naked,
+                                seen.offsets if stage == 2 else None, offset_frames, seen.poses, vertex_ids)
                 if not torch.isfinite(losses["total"]):
                     raise H4DError(f"non-finite training loss at step {state.step}: "
                                    + ", ".join(f"{k}={v.item():.4g}" for k, v in losses.items()))
@@ -236,7 +236,7 @@ def _train(request: TrainRequest, cfg: RunConfig, stage: int, stage_cfg, device:
                     torch.nn.utils.clip_grad_norm_([p for _, p in named], cfg.train.grad_clip)
                 optimizer.step()
                 state.step += 1
-                window_count += batch["points"].shape[0] * info.world_size
+                window_count += batch.points.shape[0] * info.world_size
                 for key, value in losses.items():
                     running[key] = running.get(key, 0.0) + float(value.detach())
                 running["_n"] = running.get("_n", 0.0) + 1

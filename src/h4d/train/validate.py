@@ -33,13 +33,13 @@ def validate(
     sums = {"pve_mm": 0.0, "mpjpe_mm": 0.0, "heading_deg": 0.0, "offsets_mm": 0.0}
     try:
         for batch in loader:
-            batch = {k: v.to(device) for k, v in batch.items()}
-            decoded = model.decode(model.encode(batch["points"]), stage, with_clothed=False, offset_frames=frames)
-            sums["pve_mm"] += pve_mm(decoded.vertices_naked, batch["vertices_naked"]).sum().item()
-            sums["mpjpe_mm"] += mpjpe_mm(decoded.keypoints, batch["keypoints"]).sum().item()
-            sums["heading_deg"] += heading_error_deg(decoded.poses[:, 0, :3], batch["poses"][:, 0, :3]).sum().item()
+            batch = batch.to(device)
+            decoded = model.decode(model.encode(batch.points), stage, with_clothed=False, offset_frames=frames)
+            sums["pve_mm"] += pve_mm(decoded.vertices_naked, batch.vertices_naked).sum().item()
+            sums["mpjpe_mm"] += mpjpe_mm(decoded.keypoints, batch.keypoints).sum().item()
+            sums["heading_deg"] += heading_error_deg(decoded.poses[:, 0, :3], batch.poses[:, 0, :3]).sum().item()
             if decoded.offsets is not None:
-                target = batch["offsets"] if decoded.offset_frames is None else batch["offsets"][:, decoded.offset_frames]
+                target = batch.offsets if decoded.offset_frames is None else batch.offsets[:, decoded.offset_frames]
                 sums["offsets_mm"] += offsets_l1_mm(decoded.offsets, target).sum().item()
     finally:
         model.train(was_training)
