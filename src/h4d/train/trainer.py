@@ -65,218 +65,272 @@ class TrainResult:
 
 
 def train(request: TrainRequest) -> TrainResult:
-    cfg, stage = request.config, request.stage
-    stage_cfg = cfg.train.stage(stage)
+    """Train one stage as the request says (resume, init, budget); returns the result."""
+    cfg = request.config
     if cfg.train.threads:
         torch.set_num_threads(cfg.train.threads)
     device = pick_device(cfg.train.device, local_rank_from_env())
     info = init_distributed(device)
     try:
-        return _train(request, cfg, stage, stage_cfg, device, info)
+        trainer = Trainer(request, device, info)
+        trainer.setup()
+        trainer.resume()
+        return trainer.fit()
     finally:
         cleanup(info)
 
 
-def _train(request: TrainRequest, cfg: RunConfig, stage: int, stage_cfg, device: torch.device, info: DistInfo) -> TrainResult:
-    out = Path(request.out_dir)
-    config_dict = to_dict(cfg)
-    body = request.body
-    if body is None:
-        from h4d.body.model import BodyModel
+class Trainer:
+    """One stage of H4D training, organised as nerfstudio's trainer: `setup` (body, LMM,
+    network, optimizer, datasets, DDP, TensorBoard), `resume` (exact state of last.pt),
+    `train_step` (one optimizer step on a batch), `validate` (metrics, best.pt, curves),
+    `save` (a checkpoint), and `fit` (the loop under the stopping budget)."""
 
-        body = BodyModel.load(cfg.body)
+    def __init__(self, request: TrainRequest, device: torch.device, info: DistInfo):
+        self.request, self.device, self.info = request, device, info
+        self.cfg = request.config
+        self.stage = request.stage
+        self.stage_cfg = self.cfg.train.stage(self.stage)
+        self.out = Path(request.out_dir)
+        self.config_dict = to_dict(self.cfg)
+        self.state = _LoopState(step=0, history={"train": [], "val": []}, best_pve=math.inf, last_val_step=-1)
+        self.resume_payload: dict | None = None
+        self.writer = None
 
-    resume_payload = init_payload = None
-    if request.resume:
-        resume_payload = ckpt.load_checkpoint(out / "last.pt")
-        ckpt.check_body(resume_payload, body)
-        if resume_payload["stage"] != stage:
-            raise CheckpointError(f"{resume_payload['path']}: a stage-{resume_payload['stage']} checkpoint cannot resume stage {stage}")
-        ckpt.check_config(resume_payload, config_dict)
-    elif (out / "last.pt").exists():
-        raise InputError("the run folder already holds last.pt; pass --resume to continue it or choose a new --out", out)
-    if request.init is not None:
-        if stage != 2:
-            raise InputError("--init initialises stage 2 from a stage-1 checkpoint", request.init)
-        init_payload = ckpt.load_checkpoint(request.init)
-        ckpt.check_body(init_payload, body)
-        ckpt.check_config(init_payload, config_dict, section="model")
+    # ------------------------------------------------------------------ setup
+    def setup(self) -> None:
+        request, cfg, stage, info = self.request, self.cfg, self.stage, self.info
+        body = request.body
+        if body is None:
+            from h4d.body.model import BodyModel
 
-    _check_dataset_body(Path(request.data_root), body, cfg.body)
-    lmm = _motion_model(request, cfg, body, resume_payload or init_payload, out, info)
-    torch.manual_seed(cfg.train.seed)
-    cache = request.hierarchy_cache or Path.home() / ".cache" / "h4d"
-    model = H4D(cfg.model, body, lmm, hierarchy_cache=cache)
-    if init_payload is not None and resume_payload is None:
-        ckpt.restore_model(init_payload, model)
-    if request.warm_start is not None and resume_payload is None:
-        warm = ckpt.load_checkpoint(request.warm_start)
-        ckpt.check_body(warm, body)
-        copied, kept = ckpt.restore_matching(warm, model)
-        if info.is_main:
-            print(f"h4d train: warm start from {request.warm_start}: {copied} tensors copied, "
-                  f"{len(kept)} kept their initialisation" + (f" ({', '.join(kept[:6])}{' ...' if len(kept) > 6 else ''})" if kept else ""))
-    model.to(device)
-    named = stage_parameters(model, stage)
-    trainable = {id(p) for _, p in named}
-    for p in model.parameters():
-        p.requires_grad_(id(p) in trainable)
-    optimizer = torch.optim.Adam([p for _, p in named], lr=stage_cfg.lr_at(0))
+            body = BodyModel.load(cfg.body)
+        self.body = body
+        init_payload = None
+        if request.resume:
+            self.resume_payload = ckpt.load_checkpoint(self.out / "last.pt")
+            ckpt.check_body(self.resume_payload, body)
+            if self.resume_payload["stage"] != stage:
+                raise CheckpointError(f"{self.resume_payload['path']}: a stage-{self.resume_payload['stage']} "
+                                      f"checkpoint cannot resume stage {stage}")
+            ckpt.check_config(self.resume_payload, self.config_dict)
+        elif (self.out / "last.pt").exists():
+            raise InputError("the run folder already holds last.pt; pass --resume to continue it or choose a new --out",
+                             self.out)
+        if request.init is not None:
+            if stage != 2:
+                raise InputError("--init initialises stage 2 from a stage-1 checkpoint", request.init)
+            init_payload = ckpt.load_checkpoint(request.init)
+            ckpt.check_body(init_payload, body)
+            ckpt.check_config(init_payload, self.config_dict, section="model")
 
-    step, history, best_pve = 0, {"train": [], "val": []}, math.inf
-    if resume_payload is not None:
-        ckpt.restore_model(resume_payload, model)
-        try:
-            optimizer.load_state_dict(resume_payload["optimizer"])
-        except (ValueError, KeyError, RuntimeError) as exc:
-            raise CheckpointError(f"{resume_payload['path']}: optimizer state does not fit ({exc})") from None
-        ckpt.restore_rng(resume_payload)
-        step = int(resume_payload["step"])
-        extra = resume_payload["extra"]
-        history = extra.get("history", history)
-        best_pve = float(extra.get("best_pve_mm", math.inf))
-        if extra.get("world_size", 1) != info.world_size:
-            print(f"h4d train: warning: resuming a {extra.get('world_size')}-process run on {info.world_size} "
-                  "processes: the batch order changes")
+        _check_dataset_body(Path(request.data_root), body, cfg.body)
+        lmm = _motion_model(request, cfg, body, self.resume_payload or init_payload, self.out, info)
+        torch.manual_seed(cfg.train.seed)
+        cache = request.hierarchy_cache or Path.home() / ".cache" / "h4d"
+        model = H4D(cfg.model, body, lmm, hierarchy_cache=cache)
+        if init_payload is not None and self.resume_payload is None:
+            ckpt.restore_model(init_payload, model)
+        if request.warm_start is not None and self.resume_payload is None:
+            warm = ckpt.load_checkpoint(request.warm_start)
+            ckpt.check_body(warm, body)
+            copied, kept = ckpt.restore_matching(warm, model)
+            if info.is_main:
+                print(f"h4d train: warm start from {request.warm_start}: {copied} tensors copied, {len(kept)} kept "
+                      "their initialisation" + (f" ({', '.join(kept[:6])}{' ...' if len(kept) > 6 else ''})" if kept else ""))
+        model.to(self.device)
+        self.model = model
+        self.named = stage_parameters(model, stage)
+        trainable = {id(p) for _, p in self.named}
+        for p in model.parameters():
+            p.requires_grad_(id(p) in trainable)
+        self.optimizer = torch.optim.Adam([p for _, p in self.named], lr=self.stage_cfg.lr_at(0))
 
-    from h4d.data.dataset import Open4DDataset
+        from h4d.data.dataset import Open4DDataset
 
-    train_set = Open4DDataset(request.data_root, "train", cfg.data.n_points, cfg.data.seed, body=body,
-                              pose_offsets_fn=request.pose_offsets_fn)
-    val_set = Open4DDataset(request.data_root, "val", cfg.data.n_points, cfg.data.seed, body=body,
-                            pose_offsets_fn=request.pose_offsets_fn)
-    plan = BatchPlan(len(train_set), stage_cfg.batch_size, info.world_size, info.rank, cfg.data.seed)
+        self.train_set = Open4DDataset(request.data_root, "train", cfg.data.n_points, cfg.data.seed, body=body,
+                                       pose_offsets_fn=request.pose_offsets_fn)
+        self.val_set = Open4DDataset(request.data_root, "val", cfg.data.n_points, cfg.data.seed, body=body,
+                                     pose_offsets_fn=request.pose_offsets_fn)
+        self.plan = BatchPlan(len(self.train_set), self.stage_cfg.batch_size, info.world_size, info.rank, cfg.data.seed)
+        if cfg.train.augment_yaw and model.lmm is not None and not model.lmm.root_relative:
+            raise InputError("train.augment_yaw needs a root-relative LMM (lmm.root_relative=true): world axis-angle "
+                             "deltas are not the same motion after a turn")
+        objective = TrainingObjective(model, stage)
+        self.runner: torch.nn.Module = objective
+        if info.enabled:
+            self.runner = DistributedDataParallel(
+                objective, device_ids=[self.device.index] if self.device.type == "cuda" else None,
+                broadcast_buffers=False,
+            )
+        self.meta = {"stage": stage, "body_name": getattr(body, "name", cfg.body), "config": self.config_dict}
 
-    if cfg.train.augment_yaw and model.lmm is not None and not model.lmm.root_relative:
-        raise InputError("train.augment_yaw needs a root-relative LMM (lmm.root_relative=true): world axis-angle "
-                         "deltas are not the same motion after a turn")
-    objective = TrainingObjective(model, stage)
-    runner: torch.nn.Module = objective
-    if info.enabled:
-        runner = DistributedDataParallel(
-            objective, device_ids=[device.index] if device.type == "cuda" else None, broadcast_buffers=False,
-        )
+    def resume(self) -> None:
+        """Restore weights, optimizer, RNG, step and history from last.pt (when resuming)."""
+        payload, state = self.resume_payload, self.state
+        if payload is not None:
+            ckpt.restore_model(payload, self.model)
+            try:
+                self.optimizer.load_state_dict(payload["optimizer"])
+            except (ValueError, KeyError, RuntimeError, TypeError) as exc:
+                raise CheckpointError(f"{payload['path']}: optimizer state does not fit ({exc})") from None
+            ckpt.restore_rng(payload)
+            state.step = int(payload["step"])
+            extra = payload["extra"]
+            state.history = extra.get("history", state.history)
+            state.best_pve = float(extra.get("best_pve_mm", math.inf))
+            state.last_val_step = _last_val_step(state.history)
+            if extra.get("world_size", 1) != self.info.world_size:
+                print(f"h4d train: warning: resuming a {extra.get('world_size')}-process run on "
+                      f"{self.info.world_size} processes: the batch order changes")
+        if self.info.is_main:
+            self.out.mkdir(parents=True, exist_ok=True)
+            save_yaml(self.out / "config.yaml", self.cfg)
+            from torch.utils.tensorboard import SummaryWriter
 
-    # an explicit --steps / --minutes replaces the config's budget as a whole
-    max_steps, max_minutes = request.max_steps, request.max_minutes
-    if max_steps is None and max_minutes is None:
-        max_steps, max_minutes = stage_cfg.max_steps, stage_cfg.max_minutes
-    writer = None
-    if info.is_main:
-        out.mkdir(parents=True, exist_ok=True)
-        save_yaml(out / "config.yaml", cfg)
-        from torch.utils.tensorboard import SummaryWriter
+            self.writer = SummaryWriter(str(self.out / "tb"), purge_step=state.step if state.step else None)
+            if self.model.lmm is not None and not (self.out / "lmm.npz").exists():
+                self.model.lmm.save(self.out / "lmm.npz")  # every run folder holds the basis it was trained with
 
-        writer = SummaryWriter(str(out / "tb"), purge_step=step if step else None)
+    # ------------------------------------------------------------------ one step
+    def train_step(self, batch) -> dict[str, torch.Tensor]:
+        """One optimizer step on `batch` (a Batch on the device) at the current step number."""
+        cfg, state, info, device = self.cfg, self.state, self.info, self.device
+        for group in self.optimizer.param_groups:
+            group["lr"] = self.stage_cfg.lr_at(state.step)
+        offset_frames = _offset_frames(self.stage, self.stage_cfg.offset_frames, cfg.model.num_frames, cfg.train.seed,
+                                       state.step, info.rank, device)
+        seen = batch
+        if cfg.train.augment_yaw:
+            seen = augment_yaw(batch, _yaw_angles(len(batch), cfg.train.seed, state.step, info.rank, device))
+        vertex_ids = _vertex_subset(self.stage_cfg.supervised_vertices, self.body.num_vertices, cfg.train.seed,
+                                    state.step, info.rank, device)
+        losses = self.runner(seen.points, seen.betas, seen.vertices_naked,
+                             seen.offsets if self.stage == 2 else None, offset_frames, seen.poses, vertex_ids)
+        if not torch.isfinite(losses["total"]):
+            raise H4DError(f"non-finite training loss at step {state.step}: "
+                           + ", ".join(f"{k}={v.item():.4g}" for k, v in losses.items()))
+        self.optimizer.zero_grad(set_to_none=True)
+        losses["total"].backward()
+        if cfg.train.grad_clip:
+            torch.nn.utils.clip_grad_norm_([p for _, p in self.named], cfg.train.grad_clip)
+        self.optimizer.step()
+        state.step += 1
+        return losses
 
-    meta = {"stage": stage, "body_name": getattr(body, "name", cfg.body), "config": config_dict}
-    if info.is_main and model.lmm is not None and not (out / "lmm.npz").exists():
-        model.lmm.save(out / "lmm.npz")  # every run folder holds the basis it was trained with
-    state = _LoopState(step=step, history=history, best_pve=best_pve, last_val_step=_last_val_step(history))
+    # ------------------------------------------------------------------ validation and files
+    def save(self, name: str) -> None:
+        state = self.state
+        extra = {"history": state.history, "best_pve_mm": state.best_pve, "world_size": self.info.world_size,
+                 "dataset": {"root": str(self.request.data_root), "train_windows": len(self.train_set)}}
+        ckpt.save_checkpoint(self.out / name, self.model, self.optimizer, step=state.step, extra=extra, **self.meta)
 
-    def save(name: str) -> None:
-        extra = {"history": state.history, "best_pve_mm": state.best_pve, "world_size": info.world_size,
-                 "dataset": {"root": str(request.data_root), "train_windows": len(train_set)}}
-        ckpt.save_checkpoint(out / name, model, optimizer, step=state.step, extra=extra, **meta)
-
-    def run_validation() -> None:
-        metrics = validate(model, val_set, stage, cfg.train.val_windows, cfg.train.val_batch,
-                           stage_cfg.offset_frames, device)
+    def validate(self) -> dict[str, float]:
+        """Score the validation slice, keep best.pt / last.pt, history and curves (main process)."""
+        cfg, state = self.cfg, self.state
+        metrics = validate(self.model, self.val_set, self.stage, cfg.train.val_windows, cfg.train.val_batch,
+                           self.stage_cfg.offset_frames, self.device)
         state.history["val"].append({"step": state.step, **metrics})
         state.last_val_step = state.step
         for key, value in metrics.items():
-            writer.add_scalar(f"val/{key}", value, state.step)
+            self.writer.add_scalar(f"val/{key}", value, state.step)
         improved = metrics["pve_mm"] < state.best_pve
         if improved:
             state.best_pve = metrics["pve_mm"]
-            save("best.pt")
-        save("last.pt")
-        write_text_atomic(out / "history.json", _json(state.history))
+            self.save("best.pt")
+        self.save("last.pt")
+        write_text_atomic(self.out / "history.json", _json(state.history))
         from h4d.train.curves import plot_training_curves
 
-        plot_training_curves(state.history, out / "curves.png", f"H4D stage {stage} ({out.name})")
-        tqdm.write(f"step {state.step}: val PVE {metrics['pve_mm']:.1f} mm, MPJPE {metrics['mpjpe_mm']:.1f} mm, heading {metrics['heading_deg']:.1f} deg"
+        plot_training_curves(state.history, self.out / "curves.png", f"H4D stage {self.stage} ({self.out.name})")
+        tqdm.write(f"step {state.step}: val PVE {metrics['pve_mm']:.1f} mm, MPJPE {metrics['mpjpe_mm']:.1f} mm, "
+                   f"heading {metrics['heading_deg']:.1f} deg"
                    + (f", offsets {metrics['offsets_mm']:.2f} mm" if "offsets_mm" in metrics else "")
                    + (" (best)" if improved else ""))
+        return metrics
 
-    start_time = time.perf_counter()
-    bar = tqdm(total=max_steps, initial=step, desc=f"stage {stage}", unit="step",
-               disable=not (request.progress and info.is_main), dynamic_ncols=True)
-    running: dict[str, float] = {}
-    window_count, window_clock = 0, time.perf_counter()
-    spb = stage_cfg.steps_per_batch
-    frames = cfg.model.num_frames
-    model.train()
-    try:
-        stop = _should_stop(state.step, max_steps, start_time, max_minutes, info, device)
-        batches = iterate_batches(train_set, plan, state.step // spb, cfg.train.num_workers)
-        while not stop:
-            batch_number, batch = next(batches)
-            batch = batch.to(device, non_blocking=True)
-            repeat = state.step - batch_number * spb  # > 0 only for the first batch after a resume
-            for _ in range(repeat, spb):
-                for group in optimizer.param_groups:
-                    group["lr"] = stage_cfg.lr_at(state.step)
-                offset_frames = _offset_frames(stage, stage_cfg.offset_frames, frames, cfg.train.seed, state.step,
-                                               info.rank, device)
-                seen = batch
-                if cfg.train.augment_yaw:
-                    seen = augment_yaw(batch, _yaw_angles(batch.points.shape[0], cfg.train.seed, state.step,
-                                                          info.rank, device))
-                vertex_ids = _vertex_subset(stage_cfg.supervised_vertices, body.num_vertices, cfg.train.seed,
-                                            state.step, info.rank, device)
-                losses = runner(seen.points, seen.betas, seen.vertices_naked,
-                                seen.offsets if stage == 2 else None, offset_frames, seen.poses, vertex_ids)
-                if not torch.isfinite(losses["total"]):
-                    raise H4DError(f"non-finite training loss at step {state.step}: "
-                                   + ", ".join(f"{k}={v.item():.4g}" for k, v in losses.items()))
-                optimizer.zero_grad(set_to_none=True)
-                losses["total"].backward()
-                if cfg.train.grad_clip:
-                    torch.nn.utils.clip_grad_norm_([p for _, p in named], cfg.train.grad_clip)
-                optimizer.step()
-                state.step += 1
-                window_count += batch.points.shape[0] * info.world_size
-                for key, value in losses.items():
-                    running[key] = running.get(key, 0.0) + float(value.detach())
-                running["_n"] = running.get("_n", 0.0) + 1
-                bar.update(1)
-                if state.step % cfg.train.log_every == 0 and info.is_main:
-                    interval = max(time.perf_counter() - window_clock, 1e-9)
-                    rate = window_count / interval
-                    if max_steps is None and max_minutes is not None:
-                        # a time budget: project the steps it allows so tqdm shows an ETA
-                        left_s = _minutes_left(start_time, max_minutes) * 60.0
-                        bar.total = state.step + int(cfg.train.log_every / interval * left_s)
-                        bar.refresh()
-                    row = {"step": state.step, "lr": optimizer.param_groups[0]["lr"], "windows_per_s": rate,
-                           **{k: v / running["_n"] for k, v in running.items() if k != "_n"}}
-                    state.history["train"].append(row)
-                    for key, value in row.items():
-                        if key != "step":
-                            writer.add_scalar(f"train/{key}", value, state.step)
-                    bar.set_postfix(loss=f"{row['total']:.4g}", win_s=f"{rate:.2f}",
-                                    **({"left_min": f"{_minutes_left(start_time, max_minutes):.1f}"}
-                                       if max_minutes is not None else {}))
-                    running, window_count, window_clock = {}, 0, time.perf_counter()
-                if state.step % cfg.train.val_every == 0:
-                    if info.is_main:
-                        run_validation()
-                    barrier(info)
-                elif state.step % cfg.train.checkpoint_every == 0 and info.is_main:
-                    save("last.pt")
-                stop = _should_stop(state.step, max_steps, start_time, max_minutes, info, device)
-                if stop:
-                    break
-        if info.is_main and state.last_val_step != state.step:
-            run_validation()  # best.pt and last.pt always reflect the final step
-        barrier(info)
-    finally:
-        bar.close()
-        if writer is not None:
-            writer.close()
-    return TrainResult(step=state.step, best_pve_mm=state.best_pve, last=out / "last.pt", best=out / "best.pt",
-                       history=state.history, model=model)
+    # ------------------------------------------------------------------ the loop
+    def fit(self) -> TrainResult:
+        request, cfg, state, info, device = self.request, self.cfg, self.state, self.info, self.device
+        # an explicit --steps / --minutes replaces the config's budget as a whole
+        max_steps, max_minutes = request.max_steps, request.max_minutes
+        if max_steps is None and max_minutes is None:
+            max_steps, max_minutes = self.stage_cfg.max_steps, self.stage_cfg.max_minutes
+        start_time = time.perf_counter()
+        bar = tqdm(total=max_steps, initial=state.step, desc=f"stage {self.stage}", unit="step",
+                   disable=not (request.progress and info.is_main), dynamic_ncols=True)
+        log = _LossLog(cfg.train.log_every)
+        spb = self.stage_cfg.steps_per_batch
+        self.model.train()
+        try:
+            stop = _should_stop(state.step, max_steps, start_time, max_minutes, info, device)
+            batches = iterate_batches(self.train_set, self.plan, state.step // spb, cfg.train.num_workers)
+            while not stop:
+                batch_number, batch = next(batches)
+                batch = batch.to(device, non_blocking=True)
+                repeat = state.step - batch_number * spb  # > 0 only for the first batch after a resume
+                for _ in range(repeat, spb):
+                    losses = self.train_step(batch)
+                    log.add(losses, len(batch) * info.world_size)
+                    bar.update(1)
+                    if state.step % cfg.train.log_every == 0 and info.is_main:
+                        row = log.row(state.step, self.optimizer.param_groups[0]["lr"])
+                        if max_steps is None and max_minutes is not None:
+                            # a time budget: project the steps it allows so tqdm shows an ETA
+                            left_s = _minutes_left(start_time, max_minutes) * 60.0
+                            bar.total = state.step + int(cfg.train.log_every / row["_interval_s"] * left_s)
+                            bar.refresh()
+                        row.pop("_interval_s")
+                        state.history["train"].append(row)
+                        for key, value in row.items():
+                            if key != "step":
+                                self.writer.add_scalar(f"train/{key}", value, state.step)
+                        bar.set_postfix(loss=f"{row['total']:.4g}", win_s=f"{row['windows_per_s']:.2f}",
+                                        **({"left_min": f"{_minutes_left(start_time, max_minutes):.1f}"}
+                                           if max_minutes is not None else {}))
+                    if state.step % cfg.train.val_every == 0:
+                        if info.is_main:
+                            self.validate()
+                        barrier(info)
+                    elif state.step % cfg.train.checkpoint_every == 0 and info.is_main:
+                        self.save("last.pt")
+                    stop = _should_stop(state.step, max_steps, start_time, max_minutes, info, device)
+                    if stop:
+                        break
+            if info.is_main and state.last_val_step != state.step:
+                self.validate()  # best.pt and last.pt always reflect the final step
+            barrier(info)
+        finally:
+            bar.close()
+            if self.writer is not None:
+                self.writer.close()
+        return TrainResult(step=state.step, best_pve_mm=state.best_pve, last=self.out / "last.pt",
+                           best=self.out / "best.pt", history=state.history, model=self.model)
+
+
+class _LossLog:
+    """Running means of the loss terms and the windows/s rate over a logging interval."""
+
+    def __init__(self, every: int):
+        self.every = every
+        self._reset()
+
+    def _reset(self) -> None:
+        self.sums: dict[str, float] = {}
+        self.count, self.windows, self.clock = 0, 0, time.perf_counter()
+
+    def add(self, losses: dict[str, torch.Tensor], windows: int) -> None:
+        for key, value in losses.items():
+            self.sums[key] = self.sums.get(key, 0.0) + float(value.detach())
+        self.count += 1
+        self.windows += windows
+
+    def row(self, step: int, lr: float) -> dict[str, float]:
+        interval = max(time.perf_counter() - self.clock, 1e-9)
+        row = {"step": step, "lr": lr, "windows_per_s": self.windows / interval,
+               **{k: v / max(self.count, 1) for k, v in self.sums.items()}, "_interval_s": interval}
+        self._reset()
+        return row
 
 
 @dataclass
