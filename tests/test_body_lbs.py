@@ -61,3 +61,20 @@ def test_forward_kinematics_two_bone_chain():
     weights = torch.tensor([[0.0, 1.0, 0.0]], dtype=torch.float64)
     out = skin_vertices(verts, weights, transforms)
     assert torch.allclose(out[0, 0], torch.tensor([-1.0, -0.5, 0.0], dtype=torch.float64), atol=1e-12)
+
+
+def test_forward_kinematics_of_a_hand_computed_arm():
+    """Shoulder at (0, 1, 0) turned 90 deg about +Z, elbow 0.3 m along +X turned 90 deg about
+    +Z again, wrist 0.2 m along +X: the elbow goes to (0, 1.3, 0), the wrist to (-0.2, 1.3, 0)."""
+    from h4d.body.lbs import forward_kinematics
+
+    quarter = axis_angle_to_matrix(torch.tensor([0.0, 0.0, torch.pi / 2]))
+    rotations = torch.stack([quarter, quarter, torch.eye(3)])[None]
+    offsets = torch.tensor([[[0.0, 1.0, 0.0], [0.3, 0.0, 0.0], [0.2, 0.0, 0.0]]])
+    world_rot, world_pos = forward_kinematics(rotations, offsets, [-1, 0, 1], torch.tensor([[1.0, 0.0, 0.0]]))
+    expected = torch.tensor([[1.0, 1.0, 0.0], [1.0, 1.3, 0.0], [0.8, 1.3, 0.0]])
+    torch.testing.assert_close(world_pos[0], expected, atol=1e-6, rtol=0)
+    torch.testing.assert_close(world_rot[0, 2], quarter @ quarter, atol=1e-6, rtol=0)
+    # only the needed chain is computed; the rest stays zero
+    _, partial = forward_kinematics(rotations, offsets, [-1, 0, 1], needed=[1])
+    assert torch.count_nonzero(partial[0, 2]) == 0 and torch.allclose(partial[0, 1], expected[1] - torch.tensor([1.0, 0, 0]))

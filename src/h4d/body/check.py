@@ -15,7 +15,7 @@ import torch
 from h4d.body import anny_source as A
 from h4d.body.files import load_body_arrays
 from h4d.body.joints import SMPL_JOINT_NAMES, SMPL_PARENTS
-from h4d.body.lbs import axis_angle_to_matrix, batch_rigid_transform, skin_vertices
+from h4d.body.lbs import axis_angle_to_matrix, batch_rigid_transform, forward_kinematics, skin_vertices
 
 ANNY_TO_SMPL = torch.as_tensor(A.ANNY_TO_SMPL)
 # SMPL has one joint for anny's five toes (fingers); posing it would rotate all of them
@@ -46,10 +46,7 @@ def anny_joints(model, bone_poses: torch.Tensor) -> np.ndarray:
 def smpl_world_rotations(pose: torch.Tensor) -> torch.Tensor:
     """(B, 72) axis-angle -> (B, 24, 3, 3) world rotations of every joint."""
     local = axis_angle_to_matrix(pose.reshape(-1, 24, 3))
-    world = [local[:, 0]]
-    for j in range(1, 24):
-        world.append(world[SMPL_PARENTS[j]] @ local[:, j])
-    return torch.stack(world, 1)
+    return forward_kinematics(local, local.new_zeros(1, 24, 3), SMPL_PARENTS)[0]
 
 
 def random_poses(n: int, sigma: float = 0.35, seed: int = 0) -> torch.Tensor:

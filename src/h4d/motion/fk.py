@@ -1,10 +1,14 @@
-"""Forward kinematics for source skeletons and for SMPL-topology poses (numpy)."""
+"""Forward kinematics for source skeletons and SMPL-topology poses, on numpy arrays: a
+wrapper over the one implementation, h4d.body.lbs.forward_kinematics."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
 import numpy as np
+import torch
+
+from h4d.body.lbs import forward_kinematics as _forward_kinematics
 
 
 def forward_kinematics(
@@ -13,31 +17,15 @@ def forward_kinematics(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Local rotations (T, J, 3, 3), offsets (J, 3) -> world rotations (T, J, 3, 3), positions (T, J, 3).
 
-    `needed` limits the work to those joints and their ancestors (the others stay zero),
-    which matters for the 165-joint MakeHuman BVH skeletons.
-    """
-    t, j = rotations.shape[:2]
-    parents = list(parents)
-    keep = np.ones(j, dtype=bool)
-    if needed is not None:
-        keep[:] = False
-        for k in needed:
-            while k >= 0 and not keep[k]:
-                keep[k] = True
-                k = parents[k]
-    world_rot = np.zeros_like(rotations)
-    world_pos = np.zeros((t, j, 3), dtype=rotations.dtype)
-    for k in range(j):
-        if not keep[k]:
-            continue
-        p = parents[k]
-        if p < 0:
-            world_rot[:, k] = rotations[:, k]
-            world_pos[:, k] = offsets[k] if root_translation is None else root_translation + offsets[k]
-        else:
-            world_rot[:, k] = world_rot[:, p] @ rotations[:, k]
-            world_pos[:, k] = world_pos[:, p] + world_rot[:, p] @ offsets[k]
-    return world_rot, world_pos
+    `needed` limits the work to those joints and their ancestors (the others stay zero)."""
+    as_t = lambda a: torch.from_numpy(np.ascontiguousarray(a, dtype=np.float64))  # noqa: E731
+    world_rot, world_pos = _forward_kinematics(
+        as_t(rotations), as_t(offsets)[None], list(parents),
+        None if root_translation is None else as_t(root_translation).expand(rotations.shape[0], 3),
+        None if needed is None else list(needed),
+    )
+    dtype = rotations.dtype if np.issubdtype(rotations.dtype, np.floating) else np.float64
+    return world_rot.numpy().astype(dtype, copy=False), world_pos.numpy().astype(dtype, copy=False)
 
 
 def smpl_forward_kinematics(
