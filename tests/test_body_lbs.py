@@ -7,12 +7,8 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
-from h4d.body.lbs import (
-    axis_angle_to_matrix,
-    batch_rigid_transform,
-    matrix_to_axis_angle,
-    skin_vertices,
-)
+from h4d.body.lbs import batch_rigid_transform, skin_vertices
+from h4d.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])

@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-from h4d.body.lbs import axis_angle_to_matrix
+from h4d.body.rotations import axis_angle_to_matrix
 from h4d.eval.metrics import acceleration_error_mm, acceleration_mm, pa_mpjpe_mm, procrustes_align
 
 
@@ -55,7 +55,7 @@ def test_heading_error_of_known_turns():
 
 
 def test_rotation_6d_is_a_rotation_and_identity_at_its_default():
-    from h4d.body.lbs import rotation_6d_to_matrix
+    from h4d.body.rotations import rotation_6d_to_matrix
 
     m = rotation_6d_to_matrix(torch.randn(100, 6))
     assert torch.allclose(m @ m.transpose(-1, -2), torch.eye(3).expand(100, 3, 3), atol=1e-5)

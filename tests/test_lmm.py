@@ -161,7 +161,7 @@ def test_fit_pca_matches_the_covariance_eigendecomposition(num_samples):
 
 def _turn_windows(windows: np.ndarray, yaw: float) -> np.ndarray:
     """Every frame's root orientation pre-multiplied by a turn about +Y."""
-    from h4d.motion.rotations import axis_angle_to_matrix, matrix_to_axis_angle
+    from h4d.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 
     c, s = np.cos(yaw), np.sin(yaw)
     turn = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
@@ -178,7 +178,7 @@ def test_whitened_root_relative_codes(windows):
     full = lmm.project(torch.as_tensor(windows, dtype=torch.float32))[1]
     assert torch.allclose(full.std(0)[:5], torch.ones(5), atol=0.02)
     # decode(project(x)) = x as rotations at threshold 1
-    from h4d.body.lbs import axis_angle_to_matrix
+    from h4d.body.rotations import axis_angle_to_matrix
 
     back = lmm.decode(c_p, c_m)
     rot = lambda p: axis_angle_to_matrix(p.reshape(*p.shape[:2], 24, 3))  # noqa: E731

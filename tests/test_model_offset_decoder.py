@@ -7,7 +7,7 @@ from h4d.geometry.mesh_hierarchy import _to_torch_sparse, build_mesh_hierarchy, 
 from h4d.model.config import ShapeCompConfig
 from h4d.model.offset_decoder import OffsetDecoder, _norm, block_levels, group_norm_vertex_major
 from h4d.model.shape_comp import clothing_pose_features
-from h4d.body.lbs import axis_angle_to_matrix
+from h4d.body.rotations import axis_angle_to_matrix
 
 
 def test_block_levels_use_each_level_twice_coarse_to_fine():

@@ -13,7 +13,7 @@ from h4d.motion.fk import forward_kinematics, smpl_forward_kinematics
 from h4d.motion.glitches import find_glitches, repair_glitches
 from h4d.motion.resample import resample_rotations
 from h4d.motion.retarget import retarget
-from h4d.motion.rotations import axis_angle_to_matrix, axis_rotation, matrix_to_quaternion, rotation_angle, slerp
+from h4d.body.rotations import axis_angle_to_matrix, axis_rotation, matrix_to_quaternion, rotation_angle, slerp
 from h4d.motion.skeletons import JointMap
 from h4d.motion.source import SourceMotion
 
@@ -71,7 +71,7 @@ def test_slerp_takes_the_short_arc(angles):
     quats[1] = -quats[1] if np.dot(quats[0], quats[1]) > 0 else quats[1]  # force the long-way sign
     mid = slerp(quats[0], quats[1], np.array(0.5))
     short = abs((np.degrees(b - a) + 180.0) % 360.0 - 180.0)
-    from h4d.motion.rotations import quaternion_to_matrix
+    from h4d.body.rotations import quaternion_to_matrix
 
     m = quaternion_to_matrix(mid)
     assert rotation_angle(rots[0].T @ m) == pytest.approx(short / 2, abs=1e-6)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from h4d.motion.resample import resample, sample_times
-from h4d.motion.rotations import axis_rotation, rotation_angle
+from h4d.body.rotations import axis_rotation, rotation_angle
 
 
 def test_sample_times():

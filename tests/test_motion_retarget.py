@@ -11,7 +11,7 @@ from h4d.errors import InputError
 from h4d.motion.bvh import read_bvh
 from h4d.motion.fk import smpl_forward_kinematics
 from h4d.motion.retarget import retarget
-from h4d.motion.rotations import angle_between, axis_angle_to_matrix, euler_to_matrix
+from h4d.body.rotations import angle_between, axis_angle_to_matrix, euler_to_matrix
 from h4d.motion.skeletons import load_joint_map
 
 # A T-pose skeleton with SMPL's topology (metres, Y up, facing +Z, left at +X).

@@ -4,8 +4,8 @@ must not jump between representatives of the same rotation."""
 import numpy as np
 import torch
 
-from h4d.body.lbs import axis_angle_to_matrix, matrix_to_axis_angle
-from h4d.motion.rotations import canonical_window, unwrap_axis_angle
+from h4d.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
+from h4d.body.rotations import canonical_window, unwrap_axis_angle
 
 
 def spinning(turns: float = 3.0, frames: int = 90) -> tuple[np.ndarray, torch.Tensor]:

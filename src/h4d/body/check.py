@@ -15,7 +15,8 @@ import torch
 from h4d.body import anny_source as A
 from h4d.body.files import load_body_arrays
 from h4d.body.joints import SMPL_JOINT_NAMES, SMPL_PARENTS
-from h4d.body.lbs import axis_angle_to_matrix, batch_rigid_transform, forward_kinematics, skin_vertices
+from h4d.body.lbs import batch_rigid_transform, forward_kinematics, skin_vertices
+from h4d.body.rotations import axis_angle_to_matrix
 
 ANNY_TO_SMPL = torch.as_tensor(A.ANNY_TO_SMPL)
 # SMPL has one joint for anny's five toes (fingers); posing it would rotate all of them

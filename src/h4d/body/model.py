@@ -17,7 +17,8 @@ import torch
 from torch import nn
 
 from h4d.body.files import load_body_arrays
-from h4d.body.lbs import axis_angle_to_matrix, batch_rigid_transform, skin_vertices
+from h4d.body.lbs import batch_rigid_transform, skin_vertices
+from h4d.body.rotations import axis_angle_to_matrix
 from h4d.errors import InputError
 
 

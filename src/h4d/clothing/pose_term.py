@@ -30,7 +30,7 @@ import numpy as np
 import torch
 
 from h4d.body.joints import CLOTHING_JOINTS, NUM_JOINTS, SMPL_PARENTS
-from h4d.body.lbs import axis_angle_to_matrix
+from h4d.body.rotations import axis_angle_to_matrix
 from h4d.errors import InputError
 
 # flexing joint -> (child joint giving the bone axis, mirror joint on the other side)

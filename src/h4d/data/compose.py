@@ -14,7 +14,8 @@ from typing import Callable, Protocol
 import numpy as np
 import torch
 
-from h4d.body.lbs import axis_angle_to_matrix, batch_rigid_transform
+from h4d.body.lbs import batch_rigid_transform
+from h4d.body.rotations import axis_angle_to_matrix
 
 # (identity index, canonical offsets (V, 3), poses (T, 72)) -> per-frame canonical
 # offsets (T, V, 3) with the pose-dependent clothing term included

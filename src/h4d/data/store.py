@@ -45,8 +45,8 @@ class Clips:
 
     def window(self, clip: int, start: int, length: int) -> tuple[np.ndarray, np.ndarray]:
         """Poses (length, 72) with frame 0 canonical and the rest continuous from it
-        (h4d.motion.rotations.canonical_window), and translations (length, 3)."""
-        from h4d.motion.rotations import canonical_window
+        (h4d.body.rotations.canonical_window), and translations (length, 3)."""
+        from h4d.body.rotations import canonical_window
 
         first = int(self.frame_offsets[clip]) + start
         return canonical_window(self.poses[first : first + length]), self.trans[first : first + length]
@@ -208,7 +208,7 @@ def training_pose_windows(root: str | Path) -> tuple[np.ndarray, float, str]:
     """(W, 30, 72) float32 poses of the dataset's training windows (validation slice
     excluded), its fps and its body fingerprint."""
     from h4d.data.windows import WINDOW
-    from h4d.motion.rotations import canonical_window
+    from h4d.body.rotations import canonical_window
 
     root = Path(root)
     manifest = load_manifest(root)

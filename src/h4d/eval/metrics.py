@@ -34,7 +34,7 @@ def heading_error_deg(predicted_root: torch.Tensor, target_root: torch.Tensor) -
 
     predicted_root / target_root (..., 3) root axis-angle; the body faces +Z and Y is up,
     so the heading is the angle of R e_z in the XZ plane. Returns (...) degrees in [0, 180]."""
-    from h4d.body.lbs import axis_angle_to_matrix
+    from h4d.body.rotations import axis_angle_to_matrix
 
     if predicted_root.shape != target_root.shape or predicted_root.shape[-1] != 3:
         raise InputError(f"heading error: root rotations {tuple(predicted_root.shape)} and {tuple(target_root.shape)} "

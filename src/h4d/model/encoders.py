@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from h4d.body.lbs import matrix_to_axis_angle, rotation_6d_to_matrix
+from h4d.body.rotations import matrix_to_axis_angle, rotation_6d_to_matrix
 from h4d.errors import InputError
 from h4d.model.config import H4DConfig
 from h4d.model.gru_head import GRUHead

@@ -16,7 +16,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from h4d.body.lbs import matrix_to_axis_angle
+from h4d.body.rotations import matrix_to_axis_angle
 from h4d.errors import InputError
 from h4d.geometry.mesh_hierarchy import MeshHierarchy, build_mesh_hierarchy
 from h4d.model.config import H4DConfig

@@ -30,7 +30,7 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
-from h4d.body.lbs import axis_angle_to_matrix, matrix_to_axis_angle
+from h4d.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from h4d.errors import InputError
 from h4d.io import load_npz, save_npz_atomic
 
@@ -295,7 +295,7 @@ def _deltas_numpy(windows: np.ndarray, root_relative: bool) -> np.ndarray:
     """(W, T, 72) float64 poses -> (W, T-1, 72) LMM deltas (see the module docstring)."""
     deltas = windows[:, 1:] - windows[:, :1]
     if root_relative:
-        from h4d.motion.rotations import axis_angle_to_matrix as aa_to_m, matrix_to_axis_angle as m_to_aa
+        from h4d.body.rotations import axis_angle_to_matrix as aa_to_m, matrix_to_axis_angle as m_to_aa
 
         r0 = aa_to_m(windows[:, :1, :ROT_DIM])
         deltas[..., :ROT_DIM] = m_to_aa(np.swapaxes(r0, -1, -2) @ aa_to_m(windows[:, 1:, :ROT_DIM]))

@@ -11,7 +11,7 @@ import torch
 from torch import nn
 
 from h4d.body.joints import CLOTHING_JOINTS
-from h4d.body.lbs import axis_angle_to_matrix
+from h4d.body.rotations import axis_angle_to_matrix
 from h4d.geometry.mesh_hierarchy import MeshHierarchy
 from h4d.model.config import ShapeCompConfig
 from h4d.model.gru_head import GRUHead

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from h4d.errors import InputError
-from h4d.motion.rotations import euler_to_matrix
+from h4d.body.rotations import euler_to_matrix
 from h4d.motion.source import SourceMotion
 
 AMC_DEFAULT_FPS = 120.0  # AMC stores no rate; CMU captured at 120 fps (see framerates.py)

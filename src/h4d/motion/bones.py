@@ -23,7 +23,7 @@ import numpy as np
 from h4d.body.joints import SMPL_JOINT_NAMES, SMPL_PARENTS
 from h4d.motion.fk import forward_kinematics, smpl_forward_kinematics
 from h4d.motion.retarget import Retargeted, retarget
-from h4d.motion.rotations import angle_between
+from h4d.body.rotations import angle_between
 from h4d.motion.skeletons import JointMap
 from h4d.motion.source import SourceMotion
 

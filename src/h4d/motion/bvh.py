@@ -8,7 +8,7 @@ import numpy as np
 
 from h4d.errors import InputError
 from h4d.motion.fk import forward_kinematics
-from h4d.motion.rotations import euler_to_matrix
+from h4d.body.rotations import euler_to_matrix
 from h4d.motion.source import SourceMotion
 from h4d.motion.units import detect_length_scale
 

@@ -20,7 +20,7 @@ from h4d.motion.contact import contact_metrics
 from h4d.motion.fk import smpl_forward_kinematics
 from h4d.motion.resample import resample
 from h4d.motion.retarget import FOOT_JOINTS, default_foot_heights, lowest_sole
-from h4d.motion.rotations import rotation_angle
+from h4d.body.rotations import rotation_angle
 from h4d.motion.skeletons import detect_joint_map
 
 CONTACT_M = 0.03  # a foot is in contact when its sole is within 3 cm of the clip's ground
@@ -132,7 +132,7 @@ def check_trial(entry, data_root, rest_joints: np.ndarray, fps_out: float = 30.0
 
 
 def _rotvec(mats: np.ndarray) -> np.ndarray:
-    from h4d.motion.rotations import matrix_to_axis_angle
+    from h4d.body.rotations import matrix_to_axis_angle
 
     return matrix_to_axis_angle(mats)
 

@@ -21,7 +21,7 @@ from h4d.motion.framerates import decided_fps
 from h4d.motion.glitches import driving_joints, repair_glitches
 from h4d.motion.resample import resample
 from h4d.motion.retarget import Retargeted, retarget
-from h4d.motion.rotations import matrix_to_axis_angle, unwrap_axis_angle
+from h4d.body.rotations import matrix_to_axis_angle, unwrap_axis_angle
 from h4d.motion.skeletons import JointMap, detect_joint_map, load_joint_map
 from h4d.motion.smpl_sources import read_amass, read_cape
 from h4d.motion.source import SourceMotion

@@ -19,7 +19,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from h4d.motion.rotations import matrix_to_quaternion, quaternion_to_matrix, rotation_angle, slerp
+from h4d.body.rotations import matrix_to_quaternion, quaternion_to_matrix, rotation_angle, slerp
 from h4d.motion.source import SourceMotion
 
 # 90 deg per 1/30 s: the output-frame jump the check flags. Real CMU motion peaks near

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from h4d.errors import InputError
-from h4d.motion.rotations import matrix_to_quaternion, quaternion_to_matrix, slerp
+from h4d.body.rotations import matrix_to_quaternion, quaternion_to_matrix, slerp
 
 
 def sample_times(num_frames: int, fps_in: float, fps_out: float) -> np.ndarray:

@@ -20,7 +20,7 @@ from h4d.body.joints import SMPL_JOINT_NAMES, SMPL_PARENTS
 from h4d.errors import InputError
 from h4d.motion.contact import anchor_shift, source_contacts
 from h4d.motion.fk import forward_kinematics, smpl_forward_kinematics
-from h4d.motion.rotations import axis_rotation, kabsch, matrix_to_axis_angle, rotation_between
+from h4d.body.rotations import axis_rotation, kabsch, matrix_to_axis_angle, rotation_between
 from h4d.motion.skeletons import JointMap, detect_joint_map
 from h4d.motion.source import SourceMotion
 

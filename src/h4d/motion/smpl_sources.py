@@ -14,7 +14,7 @@ import numpy as np
 
 from h4d.body.joints import SMPL_JOINT_NAMES, SMPL_PARENTS
 from h4d.errors import InputError
-from h4d.motion.rotations import axis_angle_to_matrix, axis_rotation
+from h4d.body.rotations import axis_angle_to_matrix, axis_rotation
 from h4d.motion.source import SourceMotion
 
 CAPE_DEFAULT_FPS = 60.0

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import torch
 
-from h4d.body.lbs import axis_angle_to_matrix, matrix_to_axis_angle
+from h4d.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from h4d.data.dataset import Batch
 
 

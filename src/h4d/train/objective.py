@@ -16,7 +16,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from h4d.body.lbs import axis_angle_to_matrix
+from h4d.body.rotations import axis_angle_to_matrix
 from h4d.errors import InputError
 from h4d.model.h4d import H4D
 from h4d.model.losses import rest_surface_l1, rotation_l2, shape_l2, vertex_l1

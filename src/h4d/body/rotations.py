@@ -1,16 +1,129 @@
-"""Batched rotation helpers in numpy for motion import (float64 throughout).
+"""Every rotation helper of h4d, in one module.
 
-Axis-angle conversion for the final 72-d poses goes through `h4d.body.lbs`, the shared
-helper; this module holds what the body model has no use for: Euler angles, aligning
-bone directions, and quaternion slerp.
+Conversions between axis-angle, rotation matrices, quaternions (w, x, y, z) and the 6D
+representation are written once, in torch (batched over leading dimensions, float32 or
+float64, differentiable); called with numpy arrays they compute in float64 and return
+numpy. The rest (Euler angles, aligning directions, Kabsch, slerp, unwrapping axis-angle
+over time) is numpy, for motion import.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 _AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
+
+
+def _numpy_or_torch(function, value):
+    """Run a torch rotation function on a tensor, or on an array in float64 (array back)."""
+    if isinstance(value, torch.Tensor):
+        return function(value)
+    return function(torch.from_numpy(np.ascontiguousarray(value, dtype=np.float64))).numpy()
+
+
+def axis_angle_to_matrix(axis_angle):
+    """(..., 3) axis-angle -> (..., 3, 3) rotation matrices (Rodrigues), tensor or array."""
+    return _numpy_or_torch(_axis_angle_to_matrix, axis_angle)
+
+
+def matrix_to_axis_angle(matrix):
+    """(..., 3, 3) -> (..., 3) axis-angle with angle in [0, pi], tensor or array."""
+    return _numpy_or_torch(_matrix_to_axis_angle, matrix)
+
+
+def matrix_to_quaternion(matrix):
+    """(..., 3, 3) -> (..., 4) unit quaternions (w, x, y, z) with w >= 0, tensor or array."""
+    return _numpy_or_torch(_matrix_to_quaternion, matrix)
+
+
+def _axis_angle_to_matrix(axis_angle: torch.Tensor) -> torch.Tensor:
+    """Rodrigues' formula: (..., 3) axis-angle -> (..., 3, 3) rotation matrices.
+
+    Uses a Taylor expansion near zero so the gradient at the identity is exact (SMPL's
+    own code adds 1e-8 to the angle, which biases small rotations).
+    """
+    theta2 = (axis_angle * axis_angle).sum(-1, keepdim=True)  # (..., 1)
+    small = theta2 < 1e-12
+    theta2_safe = torch.where(small, torch.ones_like(theta2), theta2)
+    theta = theta2_safe.sqrt()
+    # sin(t)/t and (1-cos(t))/t^2, with series near 0.
+    a = torch.where(small, 1.0 - theta2 / 6.0, torch.sin(theta) / theta)
+    b = torch.where(small, 0.5 - theta2 / 24.0, (1.0 - torch.cos(theta)) / theta2_safe)
+    x, y, z = axis_angle.unbind(-1)
+    zero = torch.zeros_like(x)
+    skew = torch.stack([zero, -z, y, z, zero, -x, -y, x, zero], dim=-1).reshape(*axis_angle.shape[:-1], 3, 3)
+    eye = torch.eye(3, dtype=axis_angle.dtype, device=axis_angle.device)
+    return eye + a[..., None] * skew + b[..., None] * (skew @ skew)
+
+
+def rotation_6d_to_matrix(rot6d: torch.Tensor) -> torch.Tensor:
+    """(..., 6) -> (..., 3, 3): Zhou et al.'s continuous representation (CVPR 2019).
+
+    The two 3-vectors are the first two columns before Gram-Schmidt; the third is their
+    cross product. Every rotation has a neighbourhood of 6D values, unlike axis-angle at pi.
+    """
+    a1, a2 = rot6d[..., :3], rot6d[..., 3:]
+    b1 = F.normalize(a1, dim=-1)
+    b2 = F.normalize(a2 - (b1 * a2).sum(-1, keepdim=True) * b1, dim=-1)
+    b3 = torch.cross(b1, b2, dim=-1)
+    return torch.stack([b1, b2, b3], dim=-1)
+
+
+def _matrix_to_axis_angle(matrix: torch.Tensor) -> torch.Tensor:
+    """(..., 3, 3) rotation matrices -> (..., 3) axis-angle with angle in [0, pi].
+
+    Goes through unit quaternions, which is stable for every angle including pi.
+    """
+    return quaternion_to_axis_angle(_matrix_to_quaternion(matrix))
+
+
+def _matrix_to_quaternion(matrix: torch.Tensor) -> torch.Tensor:
+    """(..., 3, 3) -> (..., 4) unit quaternions (w, x, y, z) with w >= 0."""
+    m = matrix
+    m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
+    # Four candidate solutions; pick per element the one with the largest denominator.
+    q_abs = torch.sqrt(
+        torch.clamp(
+            torch.stack(
+                [1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], dim=-1
+            ),
+            min=1e-12,  # not 0: sqrt's gradient at 0 is infinite (NaN through the unused candidates)
+        )
+    )
+    r21_12 = m[..., 2, 1] - m[..., 1, 2]
+    r02_20 = m[..., 0, 2] - m[..., 2, 0]
+    r10_01 = m[..., 1, 0] - m[..., 0, 1]
+    r10p01 = m[..., 1, 0] + m[..., 0, 1]
+    r02p20 = m[..., 0, 2] + m[..., 2, 0]
+    r21p12 = m[..., 2, 1] + m[..., 1, 2]
+    candidates = torch.stack(
+        [
+            torch.stack([q_abs[..., 0] ** 2, r21_12, r02_20, r10_01], dim=-1),
+            torch.stack([r21_12, q_abs[..., 1] ** 2, r10p01, r02p20], dim=-1),
+            torch.stack([r02_20, r10p01, q_abs[..., 2] ** 2, r21p12], dim=-1),
+            torch.stack([r10_01, r02p20, r21p12, q_abs[..., 3] ** 2], dim=-1),
+        ],
+        dim=-2,
+    )
+    candidates = candidates / (2.0 * q_abs.clamp(min=0.1)[..., None])
+    best = q_abs.argmax(dim=-1)
+    quat = torch.gather(candidates, -2, best[..., None, None].expand(*best.shape, 1, 4)).squeeze(-2)
+    quat = F.normalize(quat, dim=-1)
+    return torch.where(quat[..., :1] < 0, -quat, quat)
+
+
+def quaternion_to_axis_angle(quat: torch.Tensor) -> torch.Tensor:
+    """(..., 4) quaternions (w, x, y, z) -> (..., 3) axis-angle."""
+    quat = torch.where(quat[..., :1] < 0, -quat, quat)
+    xyz = quat[..., 1:]
+    sin_half = xyz.norm(dim=-1, keepdim=True)
+    half = torch.atan2(sin_half, quat[..., :1])
+    small = sin_half < 1e-6
+    # angle/sin(angle/2) -> 2 as the angle -> 0
+    scale = torch.where(small, 2.0 + (half * half) / 3.0, 2.0 * half / torch.where(small, torch.ones_like(sin_half), sin_half))
+    return xyz * scale
 
 
 def axis_rotation(axis: str, angles_rad: np.ndarray) -> np.ndarray:
@@ -84,27 +197,6 @@ def rotation_angle(matrix: np.ndarray) -> np.ndarray:
     """Rotation angle in degrees of (..., 3, 3) matrices."""
     trace = np.trace(matrix, axis1=-2, axis2=-1)
     return np.degrees(np.arccos(np.clip((trace - 1.0) / 2.0, -1.0, 1.0)))
-
-
-def matrix_to_axis_angle(matrix: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) -> (..., 3) axis-angle through the shared body helper."""
-    from h4d.body.lbs import matrix_to_axis_angle as _to_aa
-
-    return _to_aa(torch.from_numpy(np.ascontiguousarray(matrix, dtype=np.float64))).numpy()
-
-
-def axis_angle_to_matrix(axis_angle: np.ndarray) -> np.ndarray:
-    """(..., 3) -> (..., 3, 3) through the shared body helper."""
-    from h4d.body.lbs import axis_angle_to_matrix as _to_m
-
-    return _to_m(torch.from_numpy(np.ascontiguousarray(axis_angle, dtype=np.float64))).numpy()
-
-
-def matrix_to_quaternion(matrix: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) -> (..., 4) unit quaternions (w, x, y, z)."""
-    from h4d.body.lbs import matrix_to_quaternion as _to_q
-
-    return _to_q(torch.from_numpy(np.ascontiguousarray(matrix, dtype=np.float64))).numpy()
 
 
 def quaternion_to_matrix(quat: np.ndarray) -> np.ndarray:
