@@ -65,3 +65,15 @@ def test_layers_only_point_down():
 def test_the_check_catches_an_upward_import(tmp_path):
     tree = ast.parse("def f():\n    from h4d.train.trainer import train\n")
     assert h4d_imports(tree) == [(2, "h4d.train.trainer")]
+
+
+def test_npz_files_are_read_through_the_one_reader():
+    """np.load appears only in h4d.io (and the stored points' memory map in data.store)."""
+    allowed = {"io.py": None, "data/store.py": "mmap_mode"}
+    offenders = []
+    for path in sorted(SRC.rglob("*.py")):
+        rel = str(path.relative_to(SRC))
+        for number, line in enumerate(path.read_text().splitlines(), 1):
+            if "np.load(" in line and not (rel in allowed and (allowed[rel] is None or allowed[rel] in line)):
+                offenders.append(f"src/h4d/{rel}:{number}")
+    assert offenders == []

@@ -47,16 +47,27 @@ def save_npz_atomic(path: str | Path, compressed: bool = True, **arrays: np.ndar
     write_bytes_atomic(path, buf.getvalue())
 
 
-def load_npz(path: str | Path, what: str) -> dict[str, np.ndarray]:
-    """All arrays of an .npz (no pickles); a missing, truncated or corrupt file raises
-    InputError naming `what` and the file."""
+def load_npz(path: str | Path, what: str, keys: tuple[str, ...] = (), allow_pickle: bool = False,
+             missing_hint: str = "") -> dict[str, np.ndarray]:
+    """All arrays of an .npz: the one reader every h4d file goes through. A missing,
+    truncated or corrupt file, a required key absent (`keys`) or a pickled object (unless
+    `allow_pickle`, for a caller that says it trusts the file) raises InputError naming
+    `what` and the file; `missing_hint` is added when the file does not exist."""
     from h4d.errors import InputError
 
     path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{what} is missing (file not found" + (f"; {missing_hint})" if missing_hint else ")"), path)
     try:
-        with np.load(path, allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
-    except FileNotFoundError:
-        raise InputError(f"{what} file not found", path) from None
-    except Exception as exc:  # zip/npy decoding errors of truncated or corrupt files
+        with np.load(path, allow_pickle=allow_pickle) as data:
+            arrays = {k: data[k] for k in data.files}
+    except ValueError as exc:
+        if "allow_pickle" in str(exc):
+            raise InputError(f"{what} holds pickled objects, which h4d does not load (save plain arrays)", path) from None
         raise InputError(f"cannot read {what} ({exc})", path) from None
+    except Exception as exc:  # zip / zlib / npy decoding errors of truncated or corrupt files
+        raise InputError(f"cannot read {what} ({type(exc).__name__}: {exc})", path) from None
+    missing = [k for k in keys if k not in arrays]
+    if missing:
+        raise InputError(f"{what} is missing keys {missing}", path)
+    return arrays

@@ -6,12 +6,12 @@ The same code path serves the shipped open-smpl builds and a user's SMPL / SMPL-
 from __future__ import annotations
 
 import pickle
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from h4d.errors import InputError
+from h4d.io import load_npz
 from h4d.paths import packaged
 
 ASSETS = packaged("body", "assets")
@@ -42,11 +42,9 @@ def resolve_body_path(name_or_path: str | Path) -> tuple[Path, str]:
 
 def _read_raw(path: Path) -> dict:
     if path.suffix == ".npz":
-        try:
-            with np.load(path, allow_pickle=True) as data:
-                return {k: data[k] for k in data.files}
-        except (zipfile.BadZipFile, EOFError, ValueError, OSError) as exc:
-            raise InputError(f"not a readable .npz file ({exc})", path) from exc
+        # allow_pickle: SMPL .npz conversions may store J_regressor as a scipy sparse object
+        # (issue 9 turns this into a clear error instead)
+        return load_npz(path, "body model .npz", allow_pickle=True)
     if path.suffix == ".pkl":
         try:
             with open(path, "rb") as f:

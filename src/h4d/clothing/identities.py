@@ -15,7 +15,6 @@ gender as read from beta (h4d.clothing.gender).
 
 from __future__ import annotations
 
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
@@ -32,6 +31,7 @@ from h4d.clothing.offsets import GarmentMesh, garment_offsets
 from h4d.clothing.pose_term import PoseTermBasis, build_pose_basis, pose_offsets
 from h4d.clothing.procedural import ProceduralGarment, procedural_offsets
 from h4d.errors import InputError
+from h4d.io import load_npz
 from h4d.io import save_npz_atomic
 
 FORMAT_VERSION = 1
@@ -204,15 +204,8 @@ def save_identities(path: str | Path, identities: Sequence[Identity], body) -> N
 
 def load_identities(path: str | Path, body) -> list[Identity]:
     path = Path(path)
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
-        raise InputError(f"cannot read identities file ({e})", path) from None
     keys = ("format_version", "body_fingerprint", "ids", "splits", "sources", "outfits", "betas", "offsets", "covered")
-    missing = [k for k in keys if k not in data]
-    if missing:
-        raise InputError(f"identities file is missing key(s) {', '.join(missing)}", path)
+    data = load_npz(path, "identities file", keys)
     if int(data["format_version"]) != FORMAT_VERSION:
         raise InputError(f"identities format {int(data['format_version'])}, expected {FORMAT_VERSION}", path)
     if str(data["body_fingerprint"]) != body.fingerprint:

@@ -14,6 +14,7 @@ from h4d.data.build import BuildInputs
 from h4d.data.pose_term import CLOTHING_POSE_TERM, ClothingPoseTerm, basis_extras
 from h4d.data.store import Clips, Identities
 from h4d.errors import InputError
+from h4d.io import load_npz
 from h4d.paths import packaged
 
 EMBEDDED_MOTION = packaged("data", "assets", "embedded_motion.npz")
@@ -45,12 +46,11 @@ def cmu_clips(data_root: Path, fps: float, rest_joints: np.ndarray) -> tuple[Cli
 
 def embedded_clips(fps: float, path: Path = EMBEDDED_MOTION) -> Clips:
     """The CMU clips shipped in h4d (scripts/make_embedded_motion.py)."""
-    from h4d.data.store import _load_npz
 
     if not Path(path).is_file():
         raise InputError("the embedded motion asset is missing; regenerate it with scripts/make_embedded_motion.py",
                          path)
-    z = _load_npz(Path(path), ("names", "subjects", "splits", "frame_offsets", "poses", "trans", "fps"))
+    z = load_npz(path, "embedded motion", ("names", "subjects", "splits", "frame_offsets", "poses", "trans", "fps"))
     if float(z["fps"]) != fps:
         raise InputError(f"the embedded motion is stored at {float(z['fps']):g} fps, {fps:g} requested", path)
     o, n = z["frame_offsets"], len(z["names"])
@@ -108,8 +108,8 @@ def gather_inputs(data_root: Path | None, fps: float, body_name: str) -> BuildIn
                   "input_hash": {"cmu": hash_files(files), "makehuman": hash_files(mh)}}
     else:
         clips = embedded_clips(fps)
-        with np.load(EMBEDDED_MOTION) as z:
-            retargeted_to = str(z["body"]) if "body" in z.files else "unknown"
+        embedded = load_npz(EMBEDDED_MOTION, "embedded motion")
+        retargeted_to = str(embedded["body"]) if "body" in embedded else "unknown"
         source = {"kind": "embedded default (CMU clips shipped in h4d + procedural garments)",
                   "motion_retargeted_to": retargeted_to,
                   "input_hash": {"embedded_motion": hash_files([EMBEDDED_MOTION])}}

@@ -14,13 +14,13 @@
 from __future__ import annotations
 
 import json
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from h4d.errors import InputError
+from h4d.io import load_npz
 from h4d.io import atomic_path, save_npz_atomic, write_text_atomic
 
 FORMAT_VERSION = 1
@@ -108,18 +108,8 @@ def save_json(path: Path, obj: dict) -> None:
 
 # ---------------------------------------------------------------------------- reading
 def _load_npz(path: Path, keys: tuple[str, ...]) -> dict[str, np.ndarray]:
-    if not path.is_file():
-        raise InputError("file is missing (is this a dataset folder built by `h4d data build`?)", path)
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            missing = [k for k in keys if k not in z.files]
-            if missing:
-                raise InputError(f"missing keys {missing}", path)
-            return {k: z[k] for k in z.files}
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
-        if isinstance(exc, InputError):
-            raise
-        raise InputError(f"unreadable or truncated npz ({exc})", path) from exc
+    return load_npz(path, f"dataset file {path.name}", keys,
+                    missing_hint="is this a dataset folder built by `h4d data build`?")
 
 
 def _check_finite(path: Path, **arrays: np.ndarray) -> None:

@@ -7,13 +7,13 @@ which SMPL-H replaces by fingers, are set to identity.
 
 from __future__ import annotations
 
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from h4d.body.joints import SMPL_JOINT_NAMES, SMPL_PARENTS
 from h4d.errors import InputError
+from h4d.io import load_npz
 from h4d.body.rotations import axis_angle_to_matrix, axis_rotation
 from h4d.motion.source import SourceMotion
 
@@ -23,11 +23,7 @@ Z_UP_TO_Y_UP = axis_rotation("x", np.array(-np.pi / 2))
 
 
 def _load_npz(path: Path) -> dict[str, np.ndarray]:
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise InputError(f"cannot read .npz: {exc}", path) from None
+    return load_npz(path, "motion .npz")
 
 
 def _smpl_pose_matrices(poses: np.ndarray, path: Path) -> np.ndarray:
