@@ -8,8 +8,7 @@ import torch
 
 from h4d.body.model import BodyModel
 from h4d.clothing import assets as A
-from h4d.clothing.identities import (choose_outfit, load_identities, make_identities, save_identities,
-                                     split_catalogue)
+from h4d.clothing.identities import choose_outfit, make_identities, split_catalogue
 from h4d.errors import InputError
 
 
@@ -74,45 +73,6 @@ def test_split_assets_are_respected(source):
         assert all(s.startswith("female_") for s in suits)
 
 
-def test_save_load_round_trip(tmp_path, body, procedural_ids):
-    path = tmp_path / "identities.npz"
-    save_identities(path, procedural_ids, body)
-    loaded = load_identities(path, body)
-    pose = torch.randn(5, 72, generator=torch.Generator().manual_seed(1)) * 0.3
-    for a, b in zip(procedural_ids, loaded):
-        assert (a.id, a.split, a.outfit, a.source) == (b.id, b.split, b.outfit, b.source)
-        assert np.array_equal(a.offsets, b.offsets) and np.array_equal(a.covered, b.covered)
-        assert torch.equal(a.offsets_for(pose), b.offsets_for(pose))
-
-
-def test_bad_identity_files(tmp_path, body, procedural_ids):
-    path = tmp_path / "identities.npz"
-    save_identities(path, procedural_ids, body)
-    truncated = tmp_path / "truncated.npz"
-    truncated.write_bytes(path.read_bytes()[:200])
-    with pytest.raises(InputError, match="truncated.npz"):
-        load_identities(truncated, body)
-    with np.load(path) as z:
-        data = dict(z)
-    missing = tmp_path / "missing.npz"
-    np.savez(missing, **{k: v for k, v in data.items() if k != "offsets"})
-    with pytest.raises(InputError, match="offsets"):
-        load_identities(missing, body)
-    nan = tmp_path / "nan.npz"
-    data_nan = dict(data)
-    data_nan["offsets"] = data["offsets"].copy()
-    data_nan["offsets"][0, 0, 0] = np.nan
-    np.savez(nan, **data_nan)
-    with pytest.raises(InputError, match="NaN"):
-        load_identities(nan, body)
-    lite = BodyModel.load("open-smpl-lite")
-    with pytest.raises(InputError, match="built for body"):
-        load_identities(path, lite)
-    with pytest.raises(InputError, match="n_train"):
-        make_identities(n=3, n_train=4, data_root=None, body=body)
-
-
-@pytest.mark.shared_data
 def test_makehuman_identities(shared_data_root, body):
     ids = make_identities(seed=0, n=3, n_train=2, data_root=shared_data_root, body=body, progress=False)
     assert all(x.source == "makehuman" for x in ids)

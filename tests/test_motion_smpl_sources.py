@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from h4d.body.rotations import axis_angle_to_matrix
 from h4d.errors import InputError
 from h4d.motion.retarget import retarget
-from h4d.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from h4d.motion.smpl_sources import read_amass, read_cape
 
 REST = np.zeros((24, 3))

@@ -1,7 +1,6 @@
 """Clothed identities (PROTOCOL.md "Identities"): body shape beta + outfit -> canonical offsets.
 
     ids = make_identities(seed=0, n=40, n_train=32, data_root="../shared/data", body=body)
-    save_identities("identities.npz", ids); ids = load_identities("identities.npz", body)
     offsets_t = identity.offsets_for(pose (T,72))  # (T, V, 3), pose-dependent term included
 
 With the MakeHuman assets (`<data_root>/makehuman`), each identity wears one suit, one hair
@@ -9,7 +8,8 @@ style and optionally shoes and a hat, fitted to the hm08 companion mesh shaped b
 (h4d.body.makehuman) and turned into offsets on the body (h4d.clothing.offsets). Without
 them (data_root None or absent) the outfits are the built-in procedural ones
 (h4d.clothing.procedural) with jittered thickness and looseness. Test identities use only
-held-out assets, train identities never use them. Suits and hair follow the body's
+held-out assets, train identities never use them. They are stored in a dataset folder's
+identities.npz by h4d.data.store (the one format of that file). Suits and hair follow the body's
 gender as read from beta (h4d.clothing.gender).
 """
 
@@ -17,7 +17,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import torch
@@ -31,10 +30,7 @@ from h4d.clothing.offsets import GarmentMesh, garment_offsets
 from h4d.clothing.pose_term import PoseTermBasis, build_pose_basis, pose_offsets
 from h4d.clothing.procedural import ProceduralGarment, procedural_offsets
 from h4d.errors import InputError
-from h4d.io import load_npz
-from h4d.io import save_npz_atomic
 
-FORMAT_VERSION = 1
 SHOES_PROB = 0.6
 HAT_PROB = 0.2
 
@@ -184,50 +180,3 @@ def build_identity(ident: str, split: str, betas: np.ndarray, outfit: OutfitChoi
 
 
 # ---------------------------------------------------------------------- files
-def save_identities(path: str | Path, identities: Sequence[Identity], body) -> None:
-    """All identities in one `.npz` (atomic). The pose basis is rebuilt from the body on load."""
-    if not identities:
-        raise InputError("no identities to save", path)
-    save_npz_atomic(
-        path,
-        format_version=np.array(FORMAT_VERSION),
-        body_fingerprint=np.array(body.fingerprint),
-        ids=np.array([x.id for x in identities]),
-        splits=np.array([x.split for x in identities]),
-        sources=np.array([x.source for x in identities]),
-        outfits=np.array([[x.suit, x.hair, x.shoes or "", x.hat or ""] for x in identities]),
-        betas=np.stack([x.betas for x in identities]).astype(np.float32),
-        offsets=np.stack([x.offsets for x in identities]).astype(np.float32),
-        covered=np.stack([x.covered for x in identities]),
-    )
-
-
-def load_identities(path: str | Path, body) -> list[Identity]:
-    path = Path(path)
-    keys = ("format_version", "body_fingerprint", "ids", "splits", "sources", "outfits", "betas", "offsets", "covered")
-    data = load_npz(path, "identities file", keys)
-    if int(data["format_version"]) != FORMAT_VERSION:
-        raise InputError(f"identities format {int(data['format_version'])}, expected {FORMAT_VERSION}", path)
-    if str(data["body_fingerprint"]) != body.fingerprint:
-        raise InputError(f"identities were built for body {data['body_fingerprint']}, not {body.fingerprint}", path)
-    n = len(data["ids"])
-    shapes = {"betas": (n, NUM_BETAS), "offsets": (n, body.num_vertices, 3), "covered": (n, body.num_vertices),
-              "outfits": (n, 4), "splits": (n,), "sources": (n,)}
-    for k, shape in shapes.items():
-        if data[k].shape != shape:
-            raise InputError(f"'{k}' has shape {data[k].shape}, expected {shape}", path)
-    if not (np.isfinite(data["betas"]).all() and np.isfinite(data["offsets"]).all()):
-        raise InputError("identities file has NaN or infinite betas/offsets", path)
-    faces_seg_w = body.segmentation.numpy(), body.weights.numpy()
-    out = []
-    for i in range(n):
-        betas_t = torch.as_tensor(data["betas"][i])[None]
-        with torch.no_grad():
-            v_shaped = body.shaped(betas_t)[0].double().numpy()
-            joints = body.rest_joints(betas_t)[0].double().numpy()
-        basis = build_pose_basis(data["offsets"][i], v_shaped, joints, *faces_seg_w)
-        suit, hair, shoes, hat = (str(s) for s in data["outfits"][i])
-        out.append(Identity(str(data["ids"][i]), str(data["splits"][i]), data["betas"][i].copy(), suit, hair,
-                            shoes or None, hat or None, str(data["sources"][i]), data["offsets"][i].copy(),
-                            data["covered"][i].astype(bool), basis))
-    return out

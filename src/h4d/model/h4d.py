@@ -138,7 +138,7 @@ class H4D(nn.Module):
         if stage not in (1, 2):
             raise InputError(f"stage must be 1 or 2, got {stage}")
         self._check_codes(codes)
-        batch, frames = codes.c_p.shape[0], self.config.num_frames
+        frames = self.config.num_frames
         if self.lmm is not None:
             poses_lmm = self.lmm.decode(codes.c_p, codes.c_m)
         else:  # "-LMM": no linear motion, every frame starts from the initial pose

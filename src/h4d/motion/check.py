@@ -7,7 +7,6 @@ numbers go to docs/motion.md (`h4d motion check --report docs/motion.md`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
