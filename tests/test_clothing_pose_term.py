@@ -122,3 +122,13 @@ def test_wrinkle_joints_are_clothing_joints():
     from h4d.body.joints import CLOTHING_JOINTS
 
     assert set(WRINKLE_JOINTS) <= set(CLOTHING_JOINTS)
+
+
+def test_the_manifest_name_resolves_to_the_function():
+    """The name a dataset manifest records is the dotted path of the function that made it."""
+    import importlib
+
+    from h4d.clothing.pose_term import POSE_TERM_NAME, pose_offsets
+
+    module, name = POSE_TERM_NAME.rsplit(".", 1)
+    assert getattr(importlib.import_module(module), name) is pose_offsets

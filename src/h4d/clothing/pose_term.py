@@ -157,3 +157,8 @@ def pose_offsets(offsets_cano: torch.Tensor, pose: torch.Tensor, basis: PoseTerm
     sag_dir = torch.matmul(b["sag_weights"], gravity_change)  # (T, Ns, 3)
     out.index_add_(1, b["sag_ids"], b["sag"][None, :, None] * sag_dir)
     return out
+
+
+# The name a dataset manifest records for the pose term its offsets were built with: the
+# dotted path of `pose_offsets` itself (tests/test_clothing_pose_term.py resolves it).
+POSE_TERM_NAME = f"{__name__}.{pose_offsets.__name__}"

@@ -17,7 +17,8 @@ from tqdm import tqdm
 
 import h4d
 from h4d.data import store
-from h4d.data.compose import BodyLike, PoseOffsetsFn, pose_window, seed_for
+from h4d.data.compose import BodyLike, pose_window, seed_for
+from h4d.data.pose_term import PoseOffsetsFn
 from h4d.data.windows import EVAL_SETS, FIRST_START, NOISE_SIGMAS_MM, WINDOW, EvalSet, draw_eval_set, enumerate_windows, split_validation
 from h4d.errors import InputError
 from h4d.geometry.sampling import sample_surface

@@ -9,17 +9,15 @@ equals `body(betas, pose)` and `body(betas, pose, offsets=...)` (tests/test_data
 
 from __future__ import annotations
 
-from typing import Callable, Protocol
+from typing import Protocol
 
 import numpy as np
 import torch
 
 from h4d.body.lbs import batch_rigid_transform
 from h4d.body.rotations import axis_angle_to_matrix
+from h4d.data.pose_term import PoseOffsetsFn
 
-# (identity index, canonical offsets (V, 3), poses (T, 72)) -> per-frame canonical
-# offsets (T, V, 3) with the pose-dependent clothing term included
-PoseOffsetsFn = Callable[[int, torch.Tensor, torch.Tensor], torch.Tensor]
 
 
 class BodyLike(Protocol):

@@ -24,8 +24,8 @@ import torch
 from torch.utils.data import Dataset
 
 from h4d.data import store
-from h4d.data.compose import BodyLike, PoseOffsetsFn, pose_window, seed_for
-from h4d.data.pose_term import CLOTHING_POSE_TERM
+from h4d.data.compose import BodyLike, pose_window, seed_for
+from h4d.data.pose_term import PoseOffsetsFn, stored_pose_term
 from h4d.data.windows import EVAL_SETS, WINDOW
 from h4d.errors import InputError
 from h4d.data.fast_sampling import sample_points
@@ -57,16 +57,6 @@ class Batch:
 def collate(items: list[dict]) -> Batch:
     """Dataset items -> a Batch, each field stacked along a new dim 0."""
     return Batch(**{f.name: torch.stack([item[f.name] for item in items]) for f in fields(Batch)})
-
-
-def stored_pose_term(name: str, identities: store.Identities, body: BodyLike) -> PoseOffsetsFn:
-    """The pose-dependent clothing term the dataset was built with, from its stored
-    per-identity basis."""
-    if name != CLOTHING_POSE_TERM:
-        raise InputError(f"the dataset was built with pose term '{name}'; pass pose_offsets_fn to read it")
-    from h4d.data.pose_term import ClothingPoseTerm
-
-    return ClothingPoseTerm(identities, body)
 
 
 def window_item(dataset: "Open4DDataset", index: int) -> dict:

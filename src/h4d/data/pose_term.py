@@ -1,18 +1,23 @@
-"""Adapter: the clothing's pose-dependent term (h4d.clothing.pose_term) driven by the
-per-identity basis stored in identities.npz: every field F of `PoseTermBasis` is the
-ragged extra `pose_basis.F` (concatenated rows + per-identity row offsets)."""
+"""The dataset's binding of the clothing's pose-dependent term (the math is
+h4d.clothing.pose_term, and only there): the callable type posing takes, the per-identity
+basis stored in identities.npz (every field F of `PoseTermBasis` is the ragged extra
+`pose_basis.F`), and the lookup of the term a dataset was built with by its manifest name."""
 
 from __future__ import annotations
 
 import dataclasses
+from typing import Callable
 
 import numpy as np
 import torch
 
+from h4d.clothing.pose_term import POSE_TERM_NAME as CLOTHING_POSE_TERM  # the name manifests record
 from h4d.data.store import Identities
 from h4d.errors import InputError
 
-CLOTHING_POSE_TERM = "h4d.clothing.pose_term.pose_offsets"
+# (identity index, canonical offsets (V, 3), poses (T, 72)) -> per-frame canonical
+# offsets (T, V, 3) with the pose-dependent clothing term included
+PoseOffsetsFn = Callable[[int, torch.Tensor, torch.Tensor], torch.Tensor]
 
 
 PREFIX = "pose_basis."
@@ -44,3 +49,11 @@ class ClothingPoseTerm:
 def _plain(a):
     """0-d arrays back to Python scalars (e.g. num_vertices)."""
     return a.item() if isinstance(a, np.generic) or (isinstance(a, np.ndarray) and a.ndim == 0) else a
+
+
+def stored_pose_term(name: str, identities: Identities, body=None) -> PoseOffsetsFn:
+    """The pose-dependent clothing term a dataset was built with (its manifest's name),
+    driven by the identities' stored basis."""
+    if name != CLOTHING_POSE_TERM:
+        raise InputError(f"the dataset was built with pose term '{name}'; pass pose_offsets_fn to read it")
+    return ClothingPoseTerm(identities, body)
