@@ -74,14 +74,41 @@ def batch_rigid_transform(
     return posed_joints, skinning
 
 
-def skin_vertices(vertices: torch.Tensor, weights: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
-    """Linear blend skinning.
+def blend_transforms(weights: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
+    """weights (V, J), transforms (N, J, 4, 4) -> per-vertex blended [R | t] as coordinate
+    planes (V, 3, 4, N): one 2-D matmul for all N poses."""
+    count, num_joints = transforms.shape[:2]
+    per_joint = transforms[:, :, :3, :].permute(1, 2, 3, 0).reshape(num_joints, 12 * count)
+    return (weights @ per_joint).view(weights.shape[0], 3, 4, count)
 
-    vertices: (B, V, 3) rest pose; weights: (V, J); transforms: (B, J, 4, 4) from
-    `batch_rigid_transform`. Returns (B, V, 3).
-    """
+
+def apply_blended(blended: torch.Tensor, planes: torch.Tensor, translate: bool = True) -> torch.Tensor:
+    """blended (V, 3, 4, N), points as coordinate planes (3, V, N or 1) -> R p (+ t) as (3, V, N).
+
+    Coordinate by coordinate on (V, N) planes, written in place: far cheaper on a CPU than
+    V * N tiny 3x3 matmuls, and (3, V, N) is the layout the dataset's surface sampler
+    gathers from. No autograd (in-place); `skin_vertices` takes the differentiable path."""
+    out = torch.empty(3, blended.shape[0], blended.shape[-1], dtype=blended.dtype, device=blended.device)
+    for i in range(3):
+        row = blended[:, i]  # (V, 4, N)
+        plane = torch.mul(row[:, 0], planes[0], out=out[i])
+        plane.addcmul_(row[:, 1], planes[1]).addcmul_(row[:, 2], planes[2])
+        if translate:
+            plane.add_(row[:, 3])
+    return out
+
+
+def skin_vertices(vertices: torch.Tensor, weights: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
+    """Linear blend skinning, the one kernel (BodyModel, the dataset's posing, the body check).
+
+    vertices: (B, V, 3) rest pose, or (1, V, 3) shared by every transform set; weights:
+    (V, J); transforms: (B, J, 4, 4) from `batch_rigid_transform`. Returns (B, V, 3).
+    Without autograd it runs on coordinate planes (`apply_blended`, a strided view comes
+    back); with autograd batch-major, whose backward is several times cheaper."""
     batch, num_joints = transforms.shape[:2]
+    if not (torch.is_grad_enabled() and (vertices.requires_grad or transforms.requires_grad or weights.requires_grad)):
+        return apply_blended(blend_transforms(weights, transforms), vertices.permute(2, 1, 0)).permute(2, 1, 0)
     # Blend the 3x4 part only: (B, V, 12) = (V, J) @ (B, J, 12)
     blended = torch.matmul(weights, transforms[..., :3, :].reshape(batch, num_joints, 12)).reshape(batch, -1, 3, 4)
     # einsum rather than a batched (B*V) 3x3 @ 3x1 matmul: ~25 % faster on this CPU
-    return torch.einsum("bvij,bvj->bvi", blended[..., :3], vertices) + blended[..., 3]
+    return torch.einsum("bvij,bvj->bvi", blended[..., :3], vertices.expand(batch, -1, -1)) + blended[..., 3]

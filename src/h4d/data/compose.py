@@ -14,7 +14,7 @@ from typing import Protocol
 import numpy as np
 import torch
 
-from h4d.body.lbs import batch_rigid_transform
+from h4d.body.lbs import apply_blended, batch_rigid_transform, blend_transforms
 from h4d.body.rotations import axis_angle_to_matrix
 from h4d.data.pose_term import PoseOffsetsFn
 
@@ -89,26 +89,12 @@ def pose_naked_and_clothed(
         eye = torch.eye(3, dtype=poses.dtype, device=poses.device)
         v_rest = v_rest + ((rot_mats[:, 1:] - eye).reshape(T, -1) @ body.posedirs).reshape(T, -1, 3)
     joints, transforms = batch_rigid_transform(rot_mats, joints_rest, body.parents)
-    # per-vertex blended [R | t] as (V, 12, T) from one 2-D matmul, applied coordinate by
-    # coordinate on (V, T) planes: far cheaper on CPU than V*T tiny 3x3 matmuls, and the
-    # (3, V, T) result is the layout the surface sampler gathers from
-    per_joint = transforms[:, :, :3, :].permute(1, 2, 3, 0).reshape(J, 12 * T)
-    blended = (body.weights @ per_joint).view(-1, 3, 4, T)
+    # the body's skinning kernel on coordinate planes (h4d.body.lbs.apply_blended): the
+    # clothed mesh is the naked one plus the blended rotations applied to the offsets
+    blended = blend_transforms(body.weights, transforms)  # (V, 3, 4, T)
     rest = v_rest.permute(2, 1, 0)  # (3, V, 1) or (3, V, T) with pose blend shapes
-    naked = _apply(blended, rest, translate=True)
-    clothed = _apply(blended, offsets_t.permute(2, 1, 0), translate=False).add_(naked)
+    naked = apply_blended(blended, rest, translate=True)
+    clothed = apply_blended(blended, offsets_t.permute(2, 1, 0), translate=False).add_(naked)
     naked, clothed = naked.permute(2, 1, 0), clothed.permute(2, 1, 0)  # (T, V, 3) views of planes
     keypoints = torch.cat([joints[:, body.keypoint_joint_ids], naked[:, body.keypoint_vertex_ids]], dim=1)
     return naked, clothed, keypoints
-
-
-def _apply(blended: torch.Tensor, vectors: torch.Tensor, translate: bool) -> torch.Tensor:
-    """blended (V, 3, 4, T), vectors (3, V, T or 1) -> R v (+ t) as (3, V, T) planes."""
-    out = torch.empty(3, blended.shape[0], blended.shape[-1], dtype=blended.dtype, device=blended.device)
-    for i in range(3):
-        row = blended[:, i]  # (V, 4, T)
-        plane = torch.mul(row[:, 0], vectors[0], out=out[i])
-        plane.addcmul_(row[:, 1], vectors[1]).addcmul_(row[:, 2], vectors[2])
-        if translate:
-            plane.add_(row[:, 3])
-    return out
