@@ -48,3 +48,20 @@ def test_train_then_eval(built, tmp_path, capsys):
     assert baseline["accel_mm"] == pytest.approx(0.0, abs=1e-6)  # a constant pose does not move
     assert main(["eval", "recovery", str(run / "best.pt"), "--data", str(built), "--split", "nope"]) == 2
     assert "unknown split" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_run_main_job_on_the_embedded_default(tmp_path, capsys):
+    """`h4d run`: builds the embedded dataset, previews it, reconstructs a test window with
+    the shipped model (meshes and picture); a second call reuses the dataset."""
+    out = tmp_path / "out"
+    assert main(["run", "--embedded", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "reconstructed test window 0" in text
+    for name in ("preview.png", "reconstruction.png", "open4d/stats.json", "open4d/manifest.json"):
+        assert (out / name).is_file(), name
+    assert len(list((out / "reconstruction").glob("clothed_*.obj"))) == 30
+    assert len(list((out / "reconstruction").glob("points_*.ply"))) == 30
+    assert main(["run", "--embedded", "--out", str(out), "--checkpoint", str(tmp_path / "none.pt")]) == 0
+    text = capsys.readouterr().out
+    assert "reusing" in text and "skipping the reconstruction" in text
