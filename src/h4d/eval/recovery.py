@@ -10,7 +10,8 @@ import torch
 from torch.utils.data import DataLoader, Subset
 from tqdm import tqdm
 
-from h4d.eval.metrics import acceleration_error_mm, acceleration_mm, heading_error_deg, mpjpe_mm, pa_mpjpe_mm, pve_mm
+from h4d.eval.metrics import (acceleration_error_mm, acceleration_mm, heading_error_deg, mpjpe_mm, offsets_l1_mm,
+                              pa_mpjpe_mm, pve_mm)
 
 METRICS = ("pve_mm", "mpjpe_mm", "pa_mpjpe_mm", "accel_error_mm", "accel_mm", "heading_deg")
 
@@ -29,6 +30,8 @@ def _scores(naked: torch.Tensor, keypoints: torch.Tensor, batch: dict, root0: to
 
 def _mean(rows: list[dict[str, torch.Tensor]], count: int) -> dict[str, float]:
     out = {k: float(torch.cat([r[k] for r in rows]).mean()) for k in METRICS}
+    if rows and "offsets_mm" in rows[0]:
+        out["offsets_mm"] = float(torch.cat([r["offsets_mm"] for r in rows]).mean())
     out["heading_deg_median"] = float(torch.cat([r["heading_deg"] for r in rows]).median())
     out["windows"] = count
     return out
@@ -42,13 +45,22 @@ def _loader(dataset, windows: int, batch_size: int):
 
 
 @torch.no_grad()
-def evaluate_model(model, stage: int, dataset, windows: int = 0, batch_size: int = 4) -> dict[str, float]:
-    """Feed-forward recovery: encode the window's points, decode the naked body."""
+def evaluate_model(model, stage: int, dataset, windows: int = 0, batch_size: int = 4,
+                   offset_frames: torch.Tensor | None = None, device: torch.device | str = "cpu",
+                   progress: bool = True) -> dict[str, float]:
+    """Feed-forward recovery: encode each window's points, decode the naked body, score it
+    (METRICS, the median heading error) and, when Shape-Comp decodes, the canonical-offset L1
+    (on `offset_frames`, all frames when None). Training's validation is this function."""
     loader, count = _loader(dataset, windows, batch_size)
     rows = []
-    for batch in tqdm(loader, desc=f"evaluate stage {stage}", unit="batch"):
-        decoded = model.decode(model.encode(batch.points), stage=stage, with_clothed=False)
-        rows.append(_scores(decoded.vertices_naked, decoded.keypoints, batch, decoded.poses[:, 0, :3]))
+    for batch in tqdm(loader, desc=f"evaluate stage {stage}", unit="batch", disable=not progress, leave=False):
+        batch = batch.to(device)
+        decoded = model.decode(model.encode(batch.points), stage=stage, with_clothed=False, offset_frames=offset_frames)
+        row = _scores(decoded.vertices_naked, decoded.keypoints, batch, decoded.poses[:, 0, :3])
+        if decoded.offsets is not None:
+            target = batch.offsets if decoded.offset_frames is None else batch.offsets[:, decoded.offset_frames]
+            row["offsets_mm"] = offsets_l1_mm(decoded.offsets, target)
+        rows.append({k: v.cpu() for k, v in row.items()})
     return _mean(rows, count)
 
 

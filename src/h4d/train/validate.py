@@ -1,12 +1,12 @@
-"""Validation on the dataset's fixed validation slice: PVE, MPJPE (mm) and the stage's loss."""
+"""Validation on the dataset's fixed validation slice: the evaluation's own scoring
+(h4d.eval.recovery.evaluate_model) of the stage's decode, with the offsets on fixed frames."""
 
 from __future__ import annotations
 
 import torch
-from torch.utils.data import DataLoader, Dataset, Subset
+from torch.utils.data import Dataset
 
-from h4d.data.dataset import collate
-from h4d.eval.metrics import heading_error_deg, mpjpe_mm, offsets_l1_mm, pve_mm
+from h4d.eval.recovery import evaluate_model
 from h4d.model.h4d import H4D
 
 
@@ -22,29 +22,14 @@ def validate(
     model: H4D, dataset: Dataset, stage: int, windows: int, batch_size: int,
     offset_frames: int, device: torch.device | str = "cpu",
 ) -> dict[str, float]:
-    """Mean over the first `windows` validation windows (all when 0) of PVE and MPJPE of
-    the stage's naked body, the frame-0 heading error (degrees), and in stage 2 the offset
-    L1 on `offset_frames` frames."""
-    count = len(dataset) if windows <= 0 else min(windows, len(dataset))
-    loader = DataLoader(Subset(dataset, range(count)), batch_size=batch_size, shuffle=False, collate_fn=collate)
+    """PVE, MPJPE, PA-MPJPE, acceleration, heading error and (stage 2) offset L1 over the
+    first `windows` validation windows (all when 0); the network's train/eval mode is kept."""
     frames = validation_frames(model.config.num_frames, offset_frames, device)
     was_training = model.training
     model.eval()
-    sums = {"pve_mm": 0.0, "mpjpe_mm": 0.0, "heading_deg": 0.0, "offsets_mm": 0.0}
     try:
-        for batch in loader:
-            batch = batch.to(device)
-            decoded = model.decode(model.encode(batch.points), stage, with_clothed=False, offset_frames=frames)
-            sums["pve_mm"] += pve_mm(decoded.vertices_naked, batch.vertices_naked).sum().item()
-            sums["mpjpe_mm"] += mpjpe_mm(decoded.keypoints, batch.keypoints).sum().item()
-            sums["heading_deg"] += heading_error_deg(decoded.poses[:, 0, :3], batch.poses[:, 0, :3]).sum().item()
-            if decoded.offsets is not None:
-                target = batch.offsets if decoded.offset_frames is None else batch.offsets[:, decoded.offset_frames]
-                sums["offsets_mm"] += offsets_l1_mm(decoded.offsets, target).sum().item()
+        result = evaluate_model(model, stage, dataset, windows, batch_size, frames, device, progress=False)
     finally:
         model.train(was_training)
-    result = {key: value / max(count, 1) for key, value in sums.items()}
-    if stage == 1:
-        del result["offsets_mm"]
-    result["windows"] = float(count)
+    result["windows"] = float(result["windows"])
     return result
