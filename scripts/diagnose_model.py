@@ -21,7 +21,7 @@ from torch.utils.data import DataLoader, Subset
 
 from h4d.data.dataset import Open4DDataset
 from h4d.model.checkpoint import load_trained_model
-from h4d.io import write_text_atomic
+from h4d.io import write_json_atomic
 from h4d.data.dataset import collate
 from h4d.eval.metrics import heading_error_deg, mpjpe_mm
 
@@ -113,8 +113,7 @@ def main() -> int:
         result[split] = diagnose(model, stage, ds, args.windows)
         print(split, json.dumps(result[split], indent=1))
     if args.output is not None:
-        args.output.parent.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(args.output, json.dumps(result, indent=1))
+        write_json_atomic(args.output, result)
     return 0
 
 

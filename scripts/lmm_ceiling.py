@@ -17,7 +17,7 @@ import torch
 from tqdm import tqdm
 
 from h4d.data.dataset import Open4DDataset
-from h4d.io import write_text_atomic
+from h4d.io import write_json_atomic
 from h4d.model.lmm import LinearMotionModel
 from h4d.data.store import training_pose_windows
 from h4d.eval.metrics import mpjpe_mm, pve_mm
@@ -61,8 +61,7 @@ def main() -> int:
             rows.append(row)
             print(json.dumps(row))
     if args.output is not None:
-        args.output.parent.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(args.output, json.dumps(rows, indent=1))
+        write_json_atomic(args.output, rows)
     return 0
 
 

@@ -41,6 +41,14 @@ def write_text_atomic(path: str | Path, text: str) -> None:
     write_bytes_atomic(path, text.encode("utf-8"))
 
 
+def write_json_atomic(path: str | Path, obj) -> None:
+    """`obj` as indented JSON, atomically, creating the parent folder."""
+    import json
+
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(path, json.dumps(obj, indent=2) + "\n")
+
+
 def save_npz_atomic(path: str | Path, compressed: bool = True, **arrays: np.ndarray) -> None:
     buf = io.BytesIO()
     (np.savez_compressed if compressed else np.savez)(buf, **arrays)

@@ -20,8 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from h4d.errors import InputError
-from h4d.io import load_npz
-from h4d.io import atomic_path, save_npz_atomic, write_text_atomic
+from h4d.io import atomic_path, load_npz, save_npz_atomic, write_json_atomic
 
 FORMAT_VERSION = 1
 
@@ -103,7 +102,7 @@ def save_points(path: Path, points: np.ndarray) -> None:
 
 
 def save_json(path: Path, obj: dict) -> None:
-    write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
+    write_json_atomic(path, obj)
 
 
 # ---------------------------------------------------------------------------- reading
