@@ -218,3 +218,25 @@ def test_the_model_can_fit_a_batch(toy_dataset, toy_body, fixes):
         torch.set_num_threads(threads)
     end = errors()
     assert end[0] < 0.5 * start[0] and end[1] < 0.5 * start[1], (start, end)
+
+
+def test_shipped_pair_resumes_bitwise(toy_dataset, toy_body, tmp_path):
+    """A run exported as release + resume files and joined again continues exactly like
+    the uninterrupted run (the path a later session takes from the shipped model)."""
+    from h4d.model.checkpoint import join_release, split_for_release
+
+    full = run(toy_dataset, toy_body, tmp_path / "full", steps=8)
+    run(toy_dataset, toy_body, tmp_path / "half", steps=4)
+    split_for_release(tmp_path / "half" / "last.pt", tmp_path / "release.pt", tmp_path / "resume.pt")
+    assert ckpt.load_checkpoint(tmp_path / "release.pt")["optimizer"] is None
+    (tmp_path / "again").mkdir()
+    join_release(tmp_path / "release.pt", tmp_path / "resume.pt", tmp_path / "again" / "last.pt")
+    for name in ("config.yaml", "lmm.npz"):
+        (tmp_path / "again" / name).write_bytes((tmp_path / "half" / name).read_bytes())
+    resumed = run(toy_dataset, toy_body, tmp_path / "again", steps=8, resume=True)
+    for name, value in ckpt.model_state(full.model).items():
+        assert torch.equal(value, ckpt.model_state(resumed.model)[name]), name
+    with pytest.raises(CheckpointError, match="does not belong"):
+        other = run(toy_dataset, toy_body, tmp_path / "other", steps=2)
+        split_for_release(other.last, tmp_path / "r2.pt", tmp_path / "s2.pt")
+        join_release(tmp_path / "release.pt", tmp_path / "s2.pt", tmp_path / "x.pt")

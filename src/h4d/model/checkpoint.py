@@ -195,6 +195,46 @@ def load_trained_model(checkpoint: str | Path, device: str = "cpu") -> tuple[H4D
     return model.to(device).eval(), int(payload["stage"]), payload
 
 
+RESUME_KIND = "h4d-train-resume"
+
+
+def split_for_release(source: str | Path, release: str | Path, resume: str | Path) -> dict:
+    """A training checkpoint as two files: `release` (no optimizer state: what evaluation and
+    the applications load) and `resume` (the optimizer, RNG and step that `join_release`
+    puts back, so a later session continues the run bitwise exactly from the shipped model)."""
+    payload = load_checkpoint(source)
+    info = export_model(source, release)
+    part = {"format": CHECKPOINT_FORMAT, "kind": RESUME_KIND, "stage": payload["stage"], "step": payload["step"],
+            "optimizer": payload["optimizer"], "rng": payload["rng"]}
+    with atomic_path(resume) as tmp:
+        torch.save(part, tmp)
+    return {**info, "resume": str(resume), "resume_bytes": Path(resume).stat().st_size}
+
+
+def join_release(release: str | Path, resume: str | Path, target: str | Path) -> dict:
+    """The full training checkpoint (`last.pt` of a run folder) from `split_for_release`'s two files."""
+    payload = load_checkpoint(release)
+    resume = Path(resume)
+    try:
+        part = torch.load(resume, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise CheckpointError(f"{resume}: cannot read the resume state ({type(exc).__name__}: {exc})") from None
+    if not isinstance(part, dict) or part.get("kind") != RESUME_KIND:
+        raise CheckpointError(f"{resume}: not an h4d resume-state file")
+    if (part.get("stage"), part.get("step")) != (payload["stage"], payload["step"]):
+        raise CheckpointError(f"{resume}: resume state of stage {part.get('stage')} step {part.get('step')} does not "
+                              f"belong to {release} (stage {payload['stage']} step {payload['step']})")
+    payload.pop("path")
+    payload["optimizer"], payload["rng"] = part["optimizer"], part["rng"]
+    payload["config"] = json.dumps(payload["config"])
+    extra = dict(payload["extra"])
+    extra.pop("exported_from", None)
+    payload["extra"] = json.dumps(extra)
+    with atomic_path(target) as tmp:
+        torch.save(payload, tmp)
+    return {"target": str(target), "stage": payload["stage"], "step": payload["step"]}
+
+
 def export_model(source: str | Path, target: str | Path) -> dict:
     """Write a release copy of a checkpoint without the optimizer state (a third of the size;
     it evaluates and initialises like the original but cannot `--resume` bitwise)."""
