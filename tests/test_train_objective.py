@@ -16,7 +16,7 @@ from h4d.data.store import training_pose_windows
 from h4d.train.lmm_fit import fit_lmm_from_dataset
 from h4d.eval.metrics import mpjpe_mm, offsets_l1_mm, pve_mm
 from h4d.train.objective import TrainingObjective, stage_parameters
-from h4d.train.validate import validation_frames
+from h4d.eval.recovery import evenly_spaced_frames
 from test_lmm import motion_windows
 from test_model_synthetic_body import synthetic_body
 
@@ -115,9 +115,9 @@ def test_metrics_in_millimetres():
         pve_mm(target, target[:, :2])
 
 
-def test_validation_frames_are_evenly_spaced():
-    assert validation_frames(30, 4).tolist() == [0, 10, 19, 29]
-    assert validation_frames(30, 0) is None and validation_frames(30, 30) is None
+def test_offset_frames_are_evenly_spaced():
+    assert evenly_spaced_frames(30, 4).tolist() == [0, 10, 19, 29]
+    assert evenly_spaced_frames(30, 0) is None and evenly_spaced_frames(30, 30) is None
 
 
 def test_lmm_fit_from_dataset(toy_dataset):

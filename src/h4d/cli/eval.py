@@ -25,6 +25,9 @@ def register(subparsers) -> None:
                    help="decode each checkpoint as these stages (1 = LMM poses only; at most the "
                    "checkpoint's own stage; default: its own)")
     p.add_argument("--points", type=int, default=None, help="input points per frame (default: the checkpoint's config)")
+    p.add_argument("--offset-frames", type=int, default=4,
+                   help="frames per window whose clothing offsets are decoded and scored in stage 2 (default 4, "
+                   "evenly spaced; 0 = all 30, several times slower); the naked-body metrics use every frame")
     p.add_argument("-o", "--out", type=Path, default=None, help="write the results as JSON")
     p.set_defaults(func=_recovery)
 
@@ -34,7 +37,7 @@ def _recovery(args: argparse.Namespace) -> int:
 
     from h4d.data.dataset import Open4DDataset
     from h4d.errors import InputError
-    from h4d.eval.recovery import evaluate_mean_pose, evaluate_model, mean_training_pose
+    from h4d.eval.recovery import evaluate_mean_pose, evaluate_model, evenly_spaced_frames, mean_training_pose
     from h4d.model.checkpoint import load_trained_model
     from h4d.io import write_text_atomic
 
@@ -52,7 +55,8 @@ def _recovery(args: argparse.Namespace) -> int:
                 raise InputError(f"a stage-{stage} checkpoint cannot decode as stage {decode_stage}", path)
             key = str(path) if args.decode_stages is None else f"{path} (decoded as stage {decode_stage})"
             results[key] = {"stage": stage, "decode_stage": decode_stage, "step": int(payload["step"]),
-                            **evaluate_model(model, decode_stage, dataset, args.windows)}
+                            **evaluate_model(model, decode_stage, dataset, args.windows,
+                                             offset_frames=evenly_spaced_frames(model.config.num_frames, args.offset_frames))}
         body = model.body
     if args.mean_pose:
         from h4d.body.model import BodyModel

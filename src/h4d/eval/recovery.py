@@ -44,6 +44,14 @@ def _loader(dataset, windows: int, batch_size: int):
     return DataLoader(Subset(dataset, range(count)), batch_size=batch_size, shuffle=False, collate_fn=collate), count
 
 
+def evenly_spaced_frames(num_frames: int, count: int, device: torch.device | str = "cpu") -> torch.Tensor | None:
+    """`count` evenly spaced frame indices (None = all frames): where the clothing offsets are
+    scored, the same at every validation and evaluation (the graph decoder is the cost)."""
+    if count <= 0 or count >= num_frames:
+        return None
+    return torch.linspace(0, num_frames - 1, count, device=device).round().long()
+
+
 @torch.no_grad()
 def evaluate_model(model, stage: int, dataset, windows: int = 0, batch_size: int = 4,
                    offset_frames: torch.Tensor | None = None, device: torch.device | str = "cpu",

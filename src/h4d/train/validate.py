@@ -6,15 +6,8 @@ from __future__ import annotations
 import torch
 from torch.utils.data import Dataset
 
-from h4d.eval.recovery import evaluate_model
+from h4d.eval.recovery import evaluate_model, evenly_spaced_frames
 from h4d.model.h4d import H4D
-
-
-def validation_frames(num_frames: int, count: int, device: torch.device | str = "cpu") -> torch.Tensor | None:
-    """Evenly spaced frames whose offsets are scored (None = all), the same at every validation."""
-    if count <= 0 or count >= num_frames:
-        return None
-    return torch.linspace(0, num_frames - 1, count, device=device).round().long()
 
 
 @torch.no_grad()
@@ -24,7 +17,7 @@ def validate(
 ) -> dict[str, float]:
     """PVE, MPJPE, PA-MPJPE, acceleration, heading error and (stage 2) offset L1 over the
     first `windows` validation windows (all when 0); the network's train/eval mode is kept."""
-    frames = validation_frames(model.config.num_frames, offset_frames, device)
+    frames = evenly_spaced_frames(model.config.num_frames, offset_frames, device)
     was_training = model.training
     model.eval()
     try:
