@@ -72,3 +72,12 @@ def test_cape_folder(tmp_path):
     np.savez(tmp_path / "seq.000009.npz", pose=np.zeros(72))
     with pytest.raises(InputError, match="transl"):
         read_cape(tmp_path)
+
+
+@pytest.mark.parametrize("poses", [np.zeros((10, 69)), np.zeros((10, 75)), np.zeros(10), np.array("abc")],
+                         ids=["69", "75", "1-d", "string"])
+def test_amass_pose_widths_other_than_smpl_families_are_refused(tmp_path, poses):
+    path = tmp_path / "bad.npz"
+    np.savez(path, poses=poses, trans=np.zeros((10, 3)), mocap_framerate=np.array(60.0))
+    with pytest.raises(InputError, match="'poses' must"):
+        read_amass(path)

@@ -26,9 +26,16 @@ def _load_npz(path: Path) -> dict[str, np.ndarray]:
     return load_npz(path, "motion .npz")
 
 
+# SMPL (24 joints), SMPL-H (52) and SMPL-X (55) axis-angle widths; the first 22 joints are shared
+POSE_WIDTHS = (72, 156, 165)
+
+
 def _smpl_pose_matrices(poses: np.ndarray, path: Path) -> np.ndarray:
-    if poses.ndim != 2 or poses.shape[1] < 66 or poses.shape[1] % 3:
-        raise InputError(f"'poses' must be (T, 72) SMPL or (T, 156) SMPL-H axis-angle, got {poses.shape}", path)
+    if not isinstance(poses, np.ndarray) or poses.ndim != 2 or poses.shape[1] not in POSE_WIDTHS \
+            or not np.issubdtype(poses.dtype, np.number):
+        shape = getattr(poses, "shape", type(poses).__name__)
+        raise InputError(f"'poses' must be (T, 72) SMPL, (T, 156) SMPL-H or (T, 165) SMPL-X axis-angle numbers, "
+                         f"got {shape}", path)
     if poses.shape[0] == 0:
         raise InputError("no frames", path)
     body = np.zeros((poses.shape[0], 24, 3))
@@ -56,6 +63,9 @@ def read_amass(path: str | Path, pelvis: np.ndarray | None = None, fps: float | 
     for key in ("poses", "trans"):
         if key not in data:
             raise InputError(f"missing key {key!r} (AMASS needs poses, trans, mocap_framerate)", path)
+    for key in ("poses", "trans"):
+        if not np.issubdtype(data[key].dtype, np.number):
+            raise InputError(f"'{key}' must hold numbers, got {data[key].dtype} of shape {data[key].shape}", path)
     poses = np.asarray(data["poses"], dtype=np.float64)
     trans = np.asarray(data["trans"], dtype=np.float64)
     if fps is None:
