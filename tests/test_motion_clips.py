@@ -51,3 +51,12 @@ def test_import_command(tmp_path):
     data = np.load(out)
     assert data["poses"].shape == (86, 72) and data["trans"].shape == (86, 3) and float(data["fps"]) == 30.0
     assert main(["motion", "import", str(tmp_path / "missing.bvh"), "-o", str(out)]) == 2
+
+
+@pytest.mark.parametrize("fps", [0.0, -30.0, float("nan"), float("inf"), 1e9])
+def test_bad_source_fps_is_refused(fps, tmp_path):
+    from h4d.errors import InputError
+    from h4d.motion.clips import import_motion
+
+    with pytest.raises(InputError, match="source frame rate"):
+        import_motion(tmp_path / "clip.bvh", source_fps=fps)

@@ -163,6 +163,9 @@ def import_motion(
     repair: slerp across short rotation spikes of the source joints that drive SMPL
     (`h4d.motion.glitches`); the returned source then holds the repaired rotations, with
     the originals in `unrepaired` and the runs in `glitches`."""
+    if source_fps is not None and not (np.isfinite(source_fps) and 0 < source_fps <= 10_000):
+        raise InputError(f"the source frame rate must be a positive number of frames per second (at most 10000), "
+                         f"got {source_fps}", path_or_trial)
     trial = subject = None
     text = str(path_or_trial)
     asf = None
