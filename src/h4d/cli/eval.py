@@ -12,7 +12,7 @@ def register(subparsers) -> None:
     sub = parser.add_subparsers(dest="eval_command", metavar="TASK", required=True)
     p = sub.add_parser(
         "recovery",
-        help="feed-forward shape & motion recovery: PVE, MPJPE, PA-MPJPE, acceleration (mm)",
+        help="feed-forward shape & motion recovery: PVE, MPJPE, PA-MPJPE, acceleration (mm), heading error (deg)",
         description="Encodes each window's points and scores the decoded naked body. Give one or more "
         "checkpoints and/or --mean-pose for the trivial baseline.",
     )
