@@ -157,3 +157,29 @@ def test_ragged_identity_extras_roundtrip(tmp_path, toy_body):
     for k in range(len(ids)):
         assert np.array_equal(back.extras["rows"][k], ids.extras["rows"][k])
         assert int(back.extras["count"][k]) == 7 + k
+
+
+def test_build_is_atomic(toy_body, tmp_path):
+    """Bad arguments touch nothing; a failure half-way leaves the previous build intact and
+    no staging folder behind."""
+    from conftest import make_toy_inputs
+    from h4d.data.build import BuildConfig, build_dataset
+
+    inputs = make_toy_inputs(toy_body)
+    out = tmp_path / "open4d"
+    config = BuildConfig(n_points=64, n_val=5, eval_counts={"test": 4, "test_id": 4, "novel": None})
+    build_dataset(inputs, out, config)
+    before = {p.name: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
+    with pytest.raises(InputError, match="positive integer"):
+        build_dataset(inputs, out, BuildConfig(n_points=-1))
+    broken = make_toy_inputs(toy_body)
+
+    def fail(*args, **kwargs):
+        raise RuntimeError("interrupted")
+
+    broken.pose_offsets_fn = fail  # fails while rendering the stored points, after the first files
+    with pytest.raises(RuntimeError, match="interrupted"):
+        build_dataset(broken, out, config)
+    after = {p.name: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
+    assert after == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["open4d"]

@@ -6,7 +6,9 @@ manifest); `h4d.data.sources` gathers its inputs from the real data or the embed
 
 from __future__ import annotations
 
+import os
 import platform
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,10 +47,48 @@ class BuildConfig:
 
 
 def build_dataset(inputs: BuildInputs, out: Path, config: BuildConfig = BuildConfig()) -> dict:
-    """Write the dataset folder `out`; returns the manifest."""
+    """Write the dataset folder `out`; returns the manifest.
+
+    Atomic: every argument is checked before the disk is touched, the folder is built in a
+    hidden sibling and swapped in whole at the end, so an interrupt or a late failure leaves
+    the previous build (or nothing) in place, never a folder mixing two builds."""
     out = Path(out)
-    clips, ids = inputs.clips, inputs.identities
     _validate(inputs)
+    _validate_config(config)
+    staging = out.parent / f".{out.name}.building-{os.getpid()}"
+    shutil.rmtree(staging, ignore_errors=True)
+    try:
+        manifest = _build_into(inputs, staging, config)
+        _swap_in(staging, out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return manifest
+
+
+def _validate_config(config: BuildConfig) -> None:
+    if not isinstance(config.n_points, int) or config.n_points < 1:
+        raise InputError(f"points per frame must be a positive integer, got {config.n_points}", "--points")
+    if config.n_val < 1:
+        raise InputError(f"validation windows must be >= 1, got {config.n_val}", "BuildConfig.n_val")
+    for name, count in config.eval_counts.items():
+        if count is not None and count < 1:
+            raise InputError(f"evaluation set '{name}' must have >= 1 windows or None (all), got {count}",
+                             "BuildConfig.eval_counts")
+
+
+def _swap_in(staging: Path, out: Path) -> None:
+    """Replace `out` by the finished `staging` folder (two renames; the old build is removed last)."""
+    old = out.parent / f".{out.name}.previous-{os.getpid()}"
+    if out.exists():
+        if not out.is_dir():
+            raise InputError("exists and is not a folder", out)
+        os.replace(out, old)
+    os.replace(staging, out)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _build_into(inputs: BuildInputs, out: Path, config: BuildConfig) -> dict:
+    clips, ids = inputs.clips, inputs.identities
     t0 = time.time()
     rng = np.random.default_rng(config.window_seed)
     lengths = clips.lengths()
