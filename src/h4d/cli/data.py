@@ -48,11 +48,17 @@ def _build(args: argparse.Namespace) -> int:
 
     import torch
 
-    from h4d.data.build import BuildConfig, build_dataset
-    from h4d.paths import find_shared_data
+    from h4d.data.build import BuildConfig, build_dataset, check_build_config
     from h4d.data.sources import gather_inputs
     from h4d.errors import InputError
+    from h4d.paths import find_shared_data
 
+    config = BuildConfig(n_points=args.points)
+    check_build_config(config)  # before the minutes of retargeting and garment fitting
+    if args.fps is not None and not (0 < args.fps <= 1000):
+        raise InputError(f"--fps must be in (0, 1000], got {args.fps}")
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError("--out exists and is not a folder", args.out)
     root = None if args.embedded else find_shared_data(args.data)
     if root is None and args.data is not None and not args.embedded:
         raise InputError("raw data folder not found", args.data)
@@ -62,7 +68,7 @@ def _build(args: argparse.Namespace) -> int:
     print(f"h4d data build: using {'shared data at ' + str(root) if root else 'the embedded default (no shared data)'}")
     t0 = time.time()
     inputs = gather_inputs(root, args.fps, args.body)
-    manifest = build_dataset(inputs, args.out, BuildConfig(n_points=args.points))
+    manifest = build_dataset(inputs, args.out, config)
     c = manifest["counts"]
     size = sum(p.stat().st_size for p in Path(args.out).rglob("*") if p.is_file()) / 2**20
     print(f"wrote {args.out} in {time.time() - t0:.0f} s ({size:.0f} MB): clips {c['clips']}, windows {c['windows']}, "

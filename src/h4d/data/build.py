@@ -54,7 +54,7 @@ def build_dataset(inputs: BuildInputs, out: Path, config: BuildConfig = BuildCon
     the previous build (or nothing) in place, never a folder mixing two builds."""
     out = Path(out)
     _validate(inputs)
-    _validate_config(config)
+    check_build_config(config)
     staging = out.parent / f".{out.name}.building-{os.getpid()}"
     shutil.rmtree(staging, ignore_errors=True)
     try:
@@ -65,7 +65,8 @@ def build_dataset(inputs: BuildInputs, out: Path, config: BuildConfig = BuildCon
     return manifest
 
 
-def _validate_config(config: BuildConfig) -> None:
+def check_build_config(config: BuildConfig) -> None:
+    """Refuse a build configuration that cannot work, before any data is read or written."""
     if not isinstance(config.n_points, int) or config.n_points < 1:
         raise InputError(f"points per frame must be a positive integer, got {config.n_points}", "--points")
     if config.n_val < 1:
