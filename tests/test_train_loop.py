@@ -240,3 +240,15 @@ def test_shipped_pair_resumes_bitwise(toy_dataset, toy_body, tmp_path):
         other = run(toy_dataset, toy_body, tmp_path / "other", steps=2)
         split_for_release(other.last, tmp_path / "r2.pt", tmp_path / "s2.pt")
         join_release(tmp_path / "release.pt", tmp_path / "s2.pt", tmp_path / "x.pt")
+
+
+def test_damaged_weights_are_detected(toy_dataset, toy_body, tmp_path):
+    """A checkpoint whose weights changed after it was written (one value here) is refused."""
+    result = run(toy_dataset, toy_body, tmp_path / "r", steps=2)
+    payload = torch.load(result.last, weights_only=True)
+    name = next(iter(payload["model"]))
+    payload["model"][name].view(-1)[0] += 1.0
+    torch.save(payload, tmp_path / "damaged.pt")
+    with pytest.raises(CheckpointError, match="checksum"):
+        ckpt.load_checkpoint(tmp_path / "damaged.pt")
+    assert ckpt.load_checkpoint(result.last)["weights_sha256"]

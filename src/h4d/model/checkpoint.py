@@ -8,6 +8,7 @@ asset), nor the LMM's buffers inside the model state (the LMM is stored once, wh
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 from typing import Any
@@ -64,6 +65,17 @@ def model_state(model: H4D) -> dict[str, torch.Tensor]:
     return {k: v for k, v in model.state_dict().items() if not k.startswith(_NOT_STORED)}
 
 
+def weights_checksum(state: dict[str, torch.Tensor]) -> str:
+    """sha256 over every stored tensor's name, dtype, shape and bytes: a flipped bit in the
+    weights (a damaged download, a bad disk) is caught at load instead of evaluating silently."""
+    digest = hashlib.sha256()
+    for name in sorted(state):
+        tensor = state[name].detach().cpu().contiguous()
+        digest.update(f"{name}|{tensor.dtype}|{tuple(tensor.shape)}|".encode())
+        digest.update(tensor.view(torch.uint8).numpy().tobytes() if tensor.numel() else b"")
+    return digest.hexdigest()
+
+
 def save_checkpoint(
     path: str | Path,
     model: H4D,
@@ -82,6 +94,7 @@ def save_checkpoint(
         "stage": int(stage),
         "step": int(step),
         "model": model_state(model),
+        "weights_sha256": weights_checksum(model_state(model)),
         "optimizer": None if optimizer is None else optimizer.state_dict(),
         "config": json.dumps(config),
         "lmm": lmm_state(model.lmm),
@@ -114,6 +127,9 @@ def load_checkpoint(path: str | Path) -> dict:
         payload["extra"] = json.loads(payload["extra"])
     except (TypeError, json.JSONDecodeError) as exc:
         raise CheckpointError(f"{path}: malformed checkpoint metadata ({exc})") from None
+    stored = payload.get("weights_sha256")  # absent in checkpoints written before it existed
+    if stored is not None and weights_checksum(payload["model"]) != stored:
+        raise CheckpointError(f"{path}: the weights do not match their checksum (the file is damaged)")
     payload["path"] = path
     return payload
 
