@@ -252,3 +252,20 @@ def test_damaged_weights_are_detected(toy_dataset, toy_body, tmp_path):
     with pytest.raises(CheckpointError, match="checksum"):
         ckpt.load_checkpoint(tmp_path / "damaged.pt")
     assert ckpt.load_checkpoint(result.last)["weights_sha256"]
+
+
+def test_resume_on_another_dataset_is_refused(toy_dataset, toy_body, tmp_path):
+    """--resume with a different --data would reuse the old LMM on new windows: refused."""
+    from conftest import make_toy_inputs
+    from h4d.data.build import BuildConfig, build_dataset
+
+    out = tmp_path / "r"
+    run(toy_dataset, toy_body, out, steps=2)
+    other = tmp_path / "other"
+    build_dataset(make_toy_inputs(toy_body, lengths=(90, 100, 60, 90, 70, 110)), other,
+                  BuildConfig(n_points=64, n_val=5, eval_counts={"test": 4, "test_id": 4, "novel": None}))
+    config = load_run_config("tiny")
+    with pytest.raises(CheckpointError, match="another dataset"):
+        train(TrainRequest(config, 1, other, out, resume=True, max_steps=4, body=toy_body,
+                           pose_offsets_fn=toy_pose_offsets, progress=False))
+    assert run(toy_dataset, toy_body, out, steps=3, resume=True).step == 3  # the same data still resumes

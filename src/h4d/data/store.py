@@ -193,6 +193,17 @@ def load_manifest(root: Path) -> dict:
     return manifest
 
 
+def dataset_fingerprint(root: str | Path) -> str:
+    """What makes two builds the same dataset: sources (input hashes), body, seeds, frame rate,
+    window rules and counts from the manifest (not the folder's path or build time)."""
+    import hashlib
+
+    manifest = load_manifest(Path(root))
+    keys = ("format_version", "source", "body", "pose_offsets", "fps", "window", "seeds", "points", "counts")
+    identity = {k: manifest.get(k) for k in keys}
+    return hashlib.sha256(json.dumps(identity, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
 def training_pose_windows(root: str | Path) -> tuple[np.ndarray, float, str]:
     """(W, 30, 72) float32 poses of the dataset's training windows (validation slice
     excluded), its fps and its body fingerprint."""

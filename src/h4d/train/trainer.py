@@ -21,6 +21,7 @@ from tqdm import tqdm
 
 from h4d.config import save_yaml, to_dict
 from h4d.data.compose import seed_for
+from h4d.data.store import dataset_fingerprint
 from h4d.errors import CheckpointError, H4DError, InputError
 from h4d.io import write_text_atomic
 from h4d.model.h4d import H4D
@@ -114,6 +115,12 @@ class Trainer:
                 raise CheckpointError(f"{self.resume_payload['path']}: a stage-{self.resume_payload['stage']} "
                                       f"checkpoint cannot resume stage {stage}")
             ckpt.check_config(self.resume_payload, self.config_dict)
+            stored = self.resume_payload["extra"].get("dataset", {}).get("fingerprint")
+            current = dataset_fingerprint(request.data_root)
+            if stored is not None and stored != current:
+                raise CheckpointError(
+                    f"{self.resume_payload['path']}: the run was trained on another dataset (fingerprint {stored}, "
+                    f"{self.resume_payload['extra']['dataset'].get('root')}); --data {request.data_root} is {current}")
         elif (self.out / "last.pt").exists():
             raise InputError("the run folder already holds last.pt; pass --resume to continue it or choose a new --out",
                              self.out)
@@ -222,7 +229,8 @@ class Trainer:
     def save(self, name: str) -> None:
         state = self.state
         extra = {"history": state.history, "best_pve_mm": state.best_pve, "world_size": self.info.world_size,
-                 "dataset": {"root": str(self.request.data_root), "train_windows": len(self.train_set)}}
+                 "dataset": {"root": str(self.request.data_root), "train_windows": len(self.train_set),
+                             "fingerprint": dataset_fingerprint(self.request.data_root)}}
         ckpt.save_checkpoint(self.out / name, self.model, self.optimizer, step=state.step, extra=extra, **self.meta)
 
     def validate(self) -> dict[str, float]:
