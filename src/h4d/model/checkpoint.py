@@ -257,6 +257,7 @@ def export_model(source: str | Path, target: str | Path) -> dict:
     payload = load_checkpoint(source)
     payload.pop("path")
     payload["optimizer"] = None
+    payload["weights_sha256"] = weights_checksum(payload["model"])  # also for checkpoints written before it
     payload["config"] = json.dumps(payload["config"])
     payload["extra"] = json.dumps({**payload["extra"], "exported_from": str(source)})
     with atomic_path(target) as tmp:
