@@ -195,3 +195,10 @@ def test_state_dict_round_trip_with_the_saved_hierarchy(body, lmm, tmp_path):
     with torch.no_grad():
         torch.testing.assert_close(restored.decode(codes).vertices_clothed, model.decode(codes).vertices_clothed)
     assert not any("laplacian" in k or "upsample" in k for k in model.state_dict())  # sparse graphs stay out
+
+
+def test_points_far_outside_a_body_are_a_clear_error(body, lmm):
+    model = H4D(H4DConfig.narrow(use_shape_comp=False), body, lmm)
+    for scale in (1e20, 1000.0):  # nonsense, and millimetres
+        with pytest.raises(InputError, match="far outside a body's range"):
+            model.encode(torch.full((1, 30, 16, 3), scale))

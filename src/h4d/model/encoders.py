@@ -17,6 +17,9 @@ from h4d.model.gru_head import GRUHead
 from h4d.model.pointnet import ResnetPointNet, ShallowPointNet
 
 
+MAX_COORDINATE_M = 100.0  # no body point is this far from its root once translation is removed
+
+
 def check_points(points: torch.Tensor, num_frames: int) -> None:
     if not isinstance(points, torch.Tensor) or points.ndim != 4 or points.shape[-1] != 3:
         shape = tuple(points.shape) if isinstance(points, torch.Tensor) else type(points).__name__
@@ -27,6 +30,10 @@ def check_points(points: torch.Tensor, num_frames: int) -> None:
         raise InputError(f"points must have {num_frames} frames, got {points.shape[1]}")
     if not torch.isfinite(points).all():
         raise InputError("points contain NaN or infinite values")
+    largest = float(points.detach().abs().max())
+    if largest > MAX_COORDINATE_M:
+        raise InputError(f"points reach |coordinate| {largest:.3g}, far outside a body's range: H4D expects metres "
+                         f"with the global translation removed (millimetres? divide by 1000)")
 
 
 class GRUTemporalEncoder(nn.Module):

@@ -108,6 +108,8 @@ class H4D(nn.Module):
             rotations = self.frame_rotations()  # (B, T, J, 3, 3)
             frame_poses = matrix_to_axis_angle(rotations).reshape(*rotations.shape[:2], -1)
             codes.c_m = codes.c_m + self.lmm.project(_continuous_in_time(frame_poses))[1]
+        if not all(torch.isfinite(t).all() for t in codes.tensors()):
+            raise InputError("the encoder produced non-finite codes (are the network weights damaged?)")
         return codes
 
     def frame_rotations(self) -> torch.Tensor | None:
