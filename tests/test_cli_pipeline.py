@@ -65,3 +65,14 @@ def test_run_main_job_on_the_embedded_default(tmp_path, capsys):
     assert main(["run", "--embedded", "--out", str(out), "--checkpoint", str(tmp_path / "none.pt")]) == 0
     text = capsys.readouterr().out
     assert "reusing" in text and "skipping the reconstruction" in text
+
+
+def test_bad_arguments_are_clear_errors(built, tmp_path, capsys):
+    show = ["data", "show", str(built), "--split", "test", "-o"]
+    for extra, message in ((["--frames", "0"], "--frames"), (["--yaw", "nan"], "--yaw")):
+        assert main(show + [str(tmp_path / "w.png")] + extra) == 2
+        assert message in capsys.readouterr().err
+    assert main(show + [str(tmp_path)]) == 2
+    assert "names a folder" in capsys.readouterr().err
+    assert main(["eval", "recovery", "--mean-pose", "--data", str(built), "--points", "0"]) == 2
+    assert "--points must be >= 1" in capsys.readouterr().err

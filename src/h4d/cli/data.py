@@ -87,8 +87,18 @@ def _stats(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
+    import math
+
     from h4d.data.dataset import Open4DDataset, window_item, window_title
+    from h4d.errors import InputError
     from h4d.viz.show import window_filmstrip
+
+    if not 1 <= args.frames <= 30:
+        raise InputError(f"--frames must be between 1 and 30, got {args.frames}")
+    if args.yaw is not None and not math.isfinite(args.yaw):
+        raise InputError(f"--yaw must be a finite angle in degrees, got {args.yaw}")
+    if args.out.is_dir():
+        raise InputError("-o names a folder; give the PNG file to write", args.out)
 
     dataset = Open4DDataset(args.root, args.split, n_points=None)  # every stored point, whatever the build's --points
     item = window_item(dataset, args.window)

@@ -43,6 +43,12 @@ def _recovery(args: argparse.Namespace) -> int:
 
     if not args.checkpoints and not args.mean_pose:
         raise InputError("give at least one checkpoint or --mean-pose")
+    if args.points is not None and args.points < 1:
+        raise InputError(f"--points must be >= 1, got {args.points}")
+    if args.windows < 0 or args.offset_frames < 0:
+        raise InputError("--windows and --offset-frames must be >= 0")
+    if args.out is not None and args.out.is_dir():
+        raise InputError("-o names a folder; give the JSON file to write", args.out)
     torch.set_num_threads(1)  # faster than 2 on a shared 2-core machine (BENCHMARKS.md)
     results = {}
     body = None
