@@ -6,7 +6,8 @@ model:
   aux_dim: 128
   motion_dim_without_lmm: 90
   encoder: {spatial_hidden: 32, spatial_blocks: 5, frame_hidden: 32, frame_layers: 3,
-    frame_feature: 64, gru_hidden: 128, gru_layers: 2}
+    frame_feature: 64, gru_hidden: 128, gru_layers: 2, pose_head: rot6d, frame_pose_head: true,
+    motion_from_frames: true}
   motion_comp: {gru_hidden: 128, gru_layers: 2}
   shape_comp:
     gru_hidden: 128
@@ -20,27 +21,30 @@ model:
     output_order: 2
     num_levels: 4
     norm_groups: 8
-  stage1_loss: {shape: 1.0, lmm_vertices: 1.0, motion_vertices: 0.0, offsets: 0.0}
-  stage2_loss: {shape: 1.0, lmm_vertices: 0.0, motion_vertices: 1.0, offsets: 30.0}
+  stage1_loss: {shape: 0.1, lmm_vertices: 1.0, motion_vertices: 0.0, offsets: 0.0,
+    rotations: 0.5, root_rotation: 0.5, motion_code: 0.1, rest_vertices: 10.0, frame_rotations: 0.5}
+  stage2_loss: {shape: 0.1, lmm_vertices: 0.0, motion_vertices: 1.0, offsets: 30.0,
+    rotations: 0.5, root_rotation: 0.5, motion_code: 0.1, rest_vertices: 10.0, frame_rotations: 0.5}
   use_lmm: true
   use_motion_comp: true
   temporal_encoder: gru
   use_shape_comp: true
   shape_comp_gru: true
 data: {n_points: 1024, seed: 0}
-lmm: {variance_rot: 0.9, variance_body: 0.9}
+lmm: {variance_rot: 0.95, variance_body: 0.95, whiten: true, root_relative: true}
 train:
-  stage1: {batch_size: 8, lr: 0.001, lr_decayed: 0.0003, lr_decay_step: 800, steps_per_batch: 5,
-    offset_frames: 0, max_steps: null, max_minutes: 15.0}
-  stage2: {batch_size: 2, lr: 0.0003, lr_decayed: 0.0001, lr_decay_step: 1500, steps_per_batch: 5,
-    offset_frames: 4, max_steps: null, max_minutes: 30.0}
-  val_every: 200
-  val_windows: 24
-  val_batch: 4
+  stage1: {batch_size: 8, lr: 0.001, lr_decayed: 0.0003, lr_decay_step: 4000, steps_per_batch: 1,
+    offset_frames: 0, supervised_vertices: 1024, max_steps: null, max_minutes: 60.0}
+  stage2: {batch_size: 4, lr: 0.0003, lr_decayed: 0.0001, lr_decay_step: 4000, steps_per_batch: 1,
+    offset_frames: 4, supervised_vertices: 1024, max_steps: null, max_minutes: 40.0}
+  val_every: 250
+  val_windows: 100
+  val_batch: 10
   checkpoint_every: 50
   log_every: 10
-  num_workers: 0
+  num_workers: 1
   threads: 1
   grad_clip: 0.0
+  augment_yaw: true
   seed: 0
   device: cpu
