@@ -233,8 +233,8 @@ def _skew(v: np.ndarray) -> np.ndarray:
     return np.stack([zero, -z, y, z, zero, -x, -y, x, zero], axis=-1).reshape(*v.shape[:-1], 3, 3)
 
 
-def unwrap_axis_angle(axis_angle: np.ndarray) -> np.ndarray:
-    """Make axis-angle sequences (T, ..., 3) continuous over time.
+def unwrap_axis_angle(axis_angle):
+    """Make axis-angle sequences (T, ..., 3) continuous over time, tensor or array.
 
     matrix_to_axis_angle returns angles in [0, pi], so a joint turning through pi jumps
     to the antipodal vector (e.g. a subject turning around). The same rotation is also
@@ -242,29 +242,39 @@ def unwrap_axis_angle(axis_angle: np.ndarray) -> np.ndarray:
     to the previous frame. The LMM adds poses in axis-angle space, so its training
     deltas must not contain those jumps.
     """
-    out = np.array(axis_angle, dtype=np.float64, copy=True)
-    for t in range(1, len(out)):
-        current, previous = out[t], out[t - 1]
-        angle = np.linalg.norm(current, axis=-1, keepdims=True)
-        prev_angle = np.linalg.norm(previous, axis=-1, keepdims=True)
+    return _numpy_or_torch(_unwrap_axis_angle, axis_angle)
+
+
+def _unwrap_axis_angle(axis_angle: torch.Tensor) -> torch.Tensor:
+    out = [axis_angle[0]]
+    for t in range(1, axis_angle.shape[0]):
+        current, previous = axis_angle[t], out[-1]
+        angle = current.norm(dim=-1, keepdim=True)
+        prev_angle = previous.norm(dim=-1, keepdim=True)
         # a (near-)identity rotation has no axis of its own: continue along the previous one
-        prev_axis = np.divide(previous, prev_angle, out=np.zeros_like(previous), where=prev_angle > 1e-8)
-        axis = np.where(angle > 1e-8, current / np.maximum(angle, 1e-12), prev_axis)
+        prev_axis = torch.where(prev_angle > 1e-8, previous / prev_angle.clamp_min(1e-12), torch.zeros_like(previous))
+        axis = torch.where(angle > 1e-8, current / angle.clamp_min(1e-12), prev_axis)
         # the k minimising |a + 2 pi k axis - previous| is the rounding of the projection
-        k = np.round(((previous - current) * axis).sum(-1, keepdims=True) / (2 * np.pi))
-        out[t] = current + 2 * np.pi * k * axis
-    return out
+        k = torch.round(((previous - current) * axis).sum(-1, keepdim=True).detach() / (2 * torch.pi))
+        out.append(current + 2 * torch.pi * k * axis)
+    return torch.stack(out)
 
 
-def canonical_window(axis_angle: np.ndarray) -> np.ndarray:
+def canonical_window(axis_angle):
     """Poses of a window (..., T, 72) with frame 0 in the canonical range (angles <= pi)
     and later frames continuous from it: the form the LMM's deltas `pose_t - pose_0`
-    and the initial-pose code c_p (a regression target near the canonical range) assume."""
+    and the initial-pose code c_p (a regression target near the canonical range) assume.
+    Tensor or array (an array keeps its dtype)."""
+    if isinstance(axis_angle, torch.Tensor):
+        return _canonical_window(axis_angle)
+    return _numpy_or_torch(_canonical_window, axis_angle).astype(np.asarray(axis_angle).dtype)
+
+
+def _canonical_window(axis_angle: torch.Tensor) -> torch.Tensor:
     shape = axis_angle.shape
-    aa = np.asarray(axis_angle, dtype=np.float64).reshape(*shape[:-1], -1, 3)
-    angle = np.linalg.norm(aa, axis=-1, keepdims=True)
-    axis = np.divide(aa, angle, out=np.zeros_like(aa), where=angle > 1e-8)
-    wrapped = np.remainder(angle + np.pi, 2 * np.pi) - np.pi  # same rotation, angle in [-pi, pi)
-    canonical = axis * wrapped
-    time_first = np.moveaxis(canonical, -3, 0)  # (T, ..., J, 3)
-    return np.moveaxis(unwrap_axis_angle(time_first), 0, -3).reshape(shape).astype(axis_angle.dtype)
+    aa = axis_angle.reshape(*shape[:-1], -1, 3)
+    angle = aa.norm(dim=-1, keepdim=True)
+    axis = torch.where(angle > 1e-8, aa / angle.clamp_min(1e-12), torch.zeros_like(aa))
+    wrapped = torch.remainder(angle + torch.pi, 2 * torch.pi) - torch.pi  # same rotation, angle in [-pi, pi)
+    time_first = torch.movedim(axis * wrapped, -3, 0)  # (T, ..., J, 3)
+    return torch.movedim(_unwrap_axis_angle(time_first), 0, -3).reshape(shape)

@@ -7,6 +7,8 @@ step. No correspondences between frames are needed, and N may be any number of p
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import torch
 from torch import nn
 
@@ -18,6 +20,15 @@ from h4d.model.pointnet import ResnetPointNet, ShallowPointNet
 
 
 MAX_COORDINATE_M = 100.0  # no body point is this far from its root once translation is removed
+
+
+def rest_pose_readout(layer: nn.Linear) -> nn.Linear:
+    """Make a Linear that outputs 6D rotations start at the rest pose: identity 6D bias and
+    small weights, so a fresh network predicts a T-pose rather than random twists."""
+    with torch.no_grad():
+        layer.weight.mul_(0.1)
+        layer.bias.copy_(torch.tensor([1.0, 0, 0, 0, 1.0, 0]).repeat(layer.out_features // 6))
+    return layer
 
 
 def check_points(points: torch.Tensor, num_frames: int) -> None:
@@ -48,28 +59,23 @@ class GRUTemporalEncoder(nn.Module):
         self.frame_pose = None
         motion_in = enc.frame_feature
         if enc.frame_pose_head:
-            self.frame_pose = nn.Linear(enc.frame_feature, 6 * self.num_joints)
-            with torch.no_grad():  # start at the rest pose
-                self.frame_pose.weight.mul_(0.1)
-                self.frame_pose.bias.copy_(torch.tensor([1.0, 0, 0, 0, 1.0, 0]).repeat(self.num_joints))
+            self.frame_pose = rest_pose_readout(nn.Linear(enc.frame_feature, 6 * self.num_joints))
             motion_in += 9 * self.num_joints
         self.motion_gru = GRUHead(motion_in, motion_dim, enc.gru_hidden, enc.gru_layers, relu=True)
         self.aux_gru = GRUHead(enc.frame_feature, config.aux_dim, enc.gru_hidden, enc.gru_layers, relu=True)
-        self.last_frame_rotations: torch.Tensor | None = None  # (B, T, J, 3, 3) of the latest forward
 
-    def forward(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        """points (B, T, N, 3) -> c_m (B, K), c_a (B, A), per-frame rotations (B, T, J, 3, 3) or None."""
         batch, frames, num_points, _ = points.shape
         frame_features = self.frame_pointnet(points.reshape(batch * frames, num_points, 3))
         frame_features = frame_features.reshape(batch, frames, -1)  # (B, T, F)
-        motion_in = frame_features
-        self.last_frame_rotations = None
+        motion_in, rotations = frame_features, None
         if self.frame_pose is not None:
             rot6d = self.frame_pose(frame_features).reshape(batch, frames, self.num_joints, 6)
             rotations = rotation_6d_to_matrix(rot6d)  # (B, T, J, 3, 3)
-            self.last_frame_rotations = rotations
             motion_in = torch.cat([frame_features, rotations.reshape(batch, frames, -1)], dim=-1)
         # The code is read at the last step, after the GRU has seen the whole window.
-        return self.motion_gru(motion_in)[:, -1], self.aux_gru(frame_features)[:, -1]
+        return self.motion_gru(motion_in)[:, -1], self.aux_gru(frame_features)[:, -1], rotations
 
 
 class PointNetTemporalEncoder(nn.Module):
@@ -86,22 +92,18 @@ class PointNetTemporalEncoder(nn.Module):
     def forward(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         batch, frames, num_points, _ = points.shape
         stacked = points.permute(0, 2, 1, 3).reshape(batch, num_points, frames * 3)
-        return self.motion_net(stacked), self.aux_net(stacked)
+        return self.motion_net(stacked), self.aux_net(stacked), None
 
 
 class Rot6dPoseHead(nn.Module):
-    """ResNet-PointNet -> 24 continuous 6D rotations -> axis-angle c_p (B, 72).
-
-    The read-out starts at the rest pose (identity 6D bias, small weights), so a fresh
-    network predicts a T-pose rather than random twists."""
+    """ResNet-PointNet -> 24 continuous 6D rotations -> axis-angle c_p (B, 72), starting at
+    the rest pose (`rest_pose_readout`)."""
 
     def __init__(self, pose_dim: int, hidden: int, blocks: int):
         super().__init__()
         self.num_joints = pose_dim // 3
         self.net = ResnetPointNet(6 * self.num_joints, 3, hidden, blocks)
-        with torch.no_grad():
-            self.net.fc_c.weight.mul_(0.1)
-            self.net.fc_c.bias.copy_(torch.tensor([1.0, 0, 0, 0, 1.0, 0]).repeat(self.num_joints))
+        rest_pose_readout(self.net.fc_c)
 
     def forward(self, points: torch.Tensor) -> torch.Tensor:
         rot6d = self.net(points).reshape(points.shape[0], self.num_joints, 6)
@@ -121,9 +123,18 @@ class CompositionalEncoder(nn.Module):
         temporal = GRUTemporalEncoder if config.temporal_encoder == "gru" else PointNetTemporalEncoder
         self.temporal = temporal(config, motion_dim)
 
-    def forward(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        """points (B, T, N, 3) -> c_s (B, 10), c_p (B, 72), c_m (B, K), c_a (B, 128)."""
+    def forward(self, points: torch.Tensor) -> Encoded:
+        """points (B, T, N, 3) -> c_s (B, 10), c_p (B, 72), c_m (B, K), c_a (B, 128) and, with a
+        per-frame pose head, the per-frame rotations (B, T, J, 3, 3)."""
         check_points(points, self.num_frames)
         first = points[:, 0]  # shape and initial pose need only frame 0
-        c_m, c_a = self.temporal(points)
-        return self.shape_encoder(first), self.pose_encoder(first), c_m, c_a
+        c_m, c_a, rotations = self.temporal(points)
+        return Encoded(self.shape_encoder(first), self.pose_encoder(first), c_m, c_a, rotations)
+
+
+class Encoded(NamedTuple):
+    c_s: torch.Tensor
+    c_p: torch.Tensor
+    c_m: torch.Tensor
+    c_a: torch.Tensor
+    frame_rotations: torch.Tensor | None  # (B, T, J, 3, 3), with encoder.frame_pose_head

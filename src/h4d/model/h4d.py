@@ -16,7 +16,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from h4d.body.rotations import matrix_to_axis_angle
+from h4d.body.rotations import canonical_window, matrix_to_axis_angle
 from h4d.errors import InputError
 from h4d.geometry.mesh_hierarchy import MeshHierarchy, build_mesh_hierarchy
 from h4d.model.config import H4DConfig
@@ -101,22 +101,22 @@ class H4D(nn.Module):
     # ------------------------------------------------------------------ encoder
     def encode(self, points: torch.Tensor) -> Codes:
         """points (B, T, N, 3), global translation removed -> Codes."""
+        return self.encode_with_frames(points)[0]
+
+    def encode_with_frames(self, points: torch.Tensor) -> tuple[Codes, torch.Tensor | None]:
+        """`encode`, plus the per-frame rotations (B, T, J, 3, 3) of the encoder's per-frame
+        pose head (config.encoder.frame_pose_head; None without one): a training signal."""
         if self.encoder is None:
             raise InputError("this H4D model has no encoder (dropped for auto-decoding)")
-        codes = Codes(*self.encoder(points))
+        encoded = self.encoder(points)
+        codes = Codes(encoded.c_s, encoded.c_p, encoded.c_m, encoded.c_a)
+        rotations = encoded.frame_rotations
         if self.config.encoder.motion_from_frames:
-            rotations = self.frame_rotations()  # (B, T, J, 3, 3)
             frame_poses = matrix_to_axis_angle(rotations).reshape(*rotations.shape[:2], -1)
-            codes.c_m = codes.c_m + self.lmm.project(_continuous_in_time(frame_poses))[1]
+            codes.c_m = codes.c_m + self.lmm.project(canonical_window(frame_poses))[1]
         if not all(torch.isfinite(t).all() for t in codes.tensors()):
             raise InputError("the encoder produced non-finite codes (are the network weights damaged?)")
-        return codes
-
-    def frame_rotations(self) -> torch.Tensor | None:
-        """(B, T, J, 3, 3) per-frame rotations of the latest `encode` when the encoder has
-        a per-frame pose head (config.encoder.frame_pose_head), else None: a training signal."""
-        temporal = getattr(self.encoder, "temporal", None) if self.encoder is not None else None
-        return getattr(temporal, "last_frame_rotations", None)
+        return codes, rotations
 
     def drop_encoder(self) -> None:
         self.encoder = None
@@ -202,21 +202,6 @@ class H4D(nn.Module):
                 raise InputError(f"{name} must be {shape}, got {tuple(value.shape)}")
             if not torch.isfinite(value).all():
                 raise InputError(f"{name} contains NaN or infinite values")
-
-
-def _continuous_in_time(poses: torch.Tensor) -> torch.Tensor:
-    """(B, T, 72) axis-angle (angles in [0, pi]) -> the same rotations with each joint's
-    axis-angle continuous over time (v or v - 2 pi v/|v|, whichever is nearer the previous
-    frame), as the LMM's additive deltas assume: the training windows are unwrapped so."""
-    aa = poses.reshape(*poses.shape[:2], -1, 3)
-    out = [aa[:, 0]]
-    for t in range(1, aa.shape[1]):
-        v = aa[:, t]
-        angle = v.norm(dim=-1, keepdim=True)
-        alternative = v - 2 * torch.pi * v / angle.clamp_min(1e-8)
-        closer = (alternative - out[-1]).norm(dim=-1, keepdim=True) < (v - out[-1]).norm(dim=-1, keepdim=True)
-        out.append(torch.where(closer & (angle > 1e-8), alternative, v))
-    return torch.stack(out, dim=1).reshape(poses.shape)
 
 
 @dataclass

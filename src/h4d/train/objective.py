@@ -54,7 +54,7 @@ class TrainingObjective(nn.Module):
         poses: torch.Tensor | None = None,  # (B, T, 72) GT poses (the direct rotation / motion-code terms)
         vertex_ids: torch.Tensor | None = None,  # (K,) vertices whose L1 is supervised (all when None)
     ) -> dict[str, torch.Tensor]:
-        codes = self.model.encode(points)
+        codes, per_frame = self.model.encode_with_frames(points)
         decoded = self.model.decode(codes, self.stage, with_clothed=False, offset_frames=offset_frames,
                                     vertex_ids=vertex_ids)
         if vertex_ids is not None:
@@ -65,19 +65,17 @@ class TrainingObjective(nn.Module):
             terms["shape"] = shape_l2(codes.c_s, betas)
         if w.rest_vertices:
             terms["rest_vertices"] = rest_surface_l1(self.model.body.shapedirs, codes.c_s, betas)
+        if w.frame_rotations or w.rotations or w.root_rotation or w.motion_code:
+            if poses is None:
+                raise InputError("the rotation, frame-rotation and motion-code terms need the ground-truth poses")
+            target = axis_angle_to_matrix(poses.reshape(*poses.shape[:2], -1, 3))  # (B, T, 24, 3, 3)
         if w.frame_rotations:
-            per_frame = self.model.frame_rotations()
-            if per_frame is None or poses is None:
-                raise InputError("the frame-rotation term needs model.encoder.frame_pose_head and the ground-truth poses")
-            target = axis_angle_to_matrix(poses.reshape(*poses.shape[:2], -1, 3))
+            if per_frame is None:
+                raise InputError("the frame-rotation term needs model.encoder.frame_pose_head")
             # the root counts as much as all other joints together: it is the heading
             terms["frame_rotations"] = rotation_l2(per_frame, target) + rotation_l2(per_frame[:, :, :1], target[:, :, :1])
         if w.rotations or w.root_rotation or w.motion_code:
-            if poses is None:
-                raise InputError("the rotation and motion-code terms need the ground-truth poses")
-            frames = poses.shape[1]
             predicted = axis_angle_to_matrix(decoded.poses.reshape(*decoded.poses.shape[:2], -1, 3))
-            target = axis_angle_to_matrix(poses.reshape(*poses.shape[:2], -1, 3))
             if w.rotations:
                 terms["rotations"] = rotation_l2(predicted, target)
             if w.root_rotation:
@@ -85,7 +83,7 @@ class TrainingObjective(nn.Module):
             if w.motion_code:
                 if self.model.lmm is None:
                     raise InputError("the motion-code term needs the LMM (use_lmm)")
-                _, target_code = self.model.lmm.project(poses[:, :frames])
+                _, target_code = self.model.lmm.project(poses)
                 terms["motion_code"] = ((codes.c_m - target_code) ** 2).mean()
         body_weight = w.lmm_vertices if self.stage == 1 else w.motion_vertices
         if body_weight:
