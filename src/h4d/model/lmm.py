@@ -175,8 +175,8 @@ class LinearMotionModel(nn.Module):
         def chunks(part: slice):
             def generate():
                 for start in range(0, num_windows, _CHUNK):
-                    w = windows[start : start + _CHUNK].astype(np.float64)
-                    deltas = _deltas_numpy(w, root_relative)  # (w, T-1, 72)
+                    w = torch.from_numpy(windows[start : start + _CHUNK].astype(np.float64))
+                    deltas = pose_deltas(w, root_relative).numpy()  # (w, T-1, 72)
                     yield deltas[..., part].reshape(w.shape[0], -1)
 
             return generate
@@ -210,11 +210,7 @@ class LinearMotionModel(nn.Module):
         if poses.ndim != 3 or poses.shape[1:] != (self.window_length, POSE_DIM):
             raise InputError(f"poses must be (B, {self.window_length}, 72), got {tuple(poses.shape)}")
         batch = poses.shape[0]
-        deltas = poses[:, 1:] - poses[:, :1]
-        if self.root_relative:
-            r0 = axis_angle_to_matrix(poses[:, :1, :ROT_DIM])
-            root = matrix_to_axis_angle(r0.transpose(-1, -2) @ axis_angle_to_matrix(poses[:, 1:, :ROT_DIM]))
-            deltas = torch.cat([root, deltas[..., ROT_DIM:]], dim=-1)
+        deltas = pose_deltas(poses, self.root_relative)
         rot = deltas[..., :ROT_DIM].reshape(batch, -1) - self.mean_rot
         body = deltas[..., ROT_DIM:].reshape(batch, -1) - self.mean_body
         c_m = torch.cat([(rot @ self.components_rot.T) / self.scale_rot, (body @ self.components_body.T) / self.scale_body], dim=1)
@@ -291,15 +287,16 @@ class LinearMotionModel(nn.Module):
         return model
 
 
-def _deltas_numpy(windows: np.ndarray, root_relative: bool) -> np.ndarray:
-    """(W, T, 72) float64 poses -> (W, T-1, 72) LMM deltas (see the module docstring)."""
-    deltas = windows[:, 1:] - windows[:, :1]
-    if root_relative:
-        from h4d.body.rotations import axis_angle_to_matrix as aa_to_m, matrix_to_axis_angle as m_to_aa
-
-        r0 = aa_to_m(windows[:, :1, :ROT_DIM])
-        deltas[..., :ROT_DIM] = m_to_aa(np.swapaxes(r0, -1, -2) @ aa_to_m(windows[:, 1:, :ROT_DIM]))
-    return deltas
+def pose_deltas(poses: torch.Tensor, root_relative: bool) -> torch.Tensor:
+    """(B, T, 72) poses -> (B, T-1, 72) LMM deltas from frame 0: axis-angle differences, the
+    root's as log(R_0^T R_t) when `root_relative` (the module docstring). Fit and project
+    both go through this."""
+    deltas = poses[:, 1:] - poses[:, :1]
+    if not root_relative:
+        return deltas
+    r0 = axis_angle_to_matrix(poses[:, :1, :ROT_DIM])
+    root = matrix_to_axis_angle(r0.transpose(-1, -2) @ axis_angle_to_matrix(poses[:, 1:, :ROT_DIM]))
+    return torch.cat([root, deltas[..., ROT_DIM:]], dim=-1)
 
 
 def _check_pca(pca: PCA, path: Path, name: str) -> None:
