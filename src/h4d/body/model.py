@@ -32,7 +32,7 @@ class BodyOutput:
 
 @dataclass
 class SequenceOutput:
-    vertices: torch.Tensor  # (B, T, K, 3) naked posed vertices (K = V, or the asked subset)
+    vertices: torch.Tensor | None  # (B, T, K, 3) naked posed vertices (K = V, or the asked subset)
     vertices_clothed: torch.Tensor | None  # (B, T, K, 3) with the canonical offsets, when given
     joints: torch.Tensor  # (B, T, J, 3)
     keypoints: torch.Tensor  # (B, T, 45, 3) from the naked body
@@ -119,30 +119,14 @@ class BodyModel(nn.Module):
         batch = pose.shape[0]
         if betas.shape[0] == 1 and batch > 1:
             betas = betas.expand(batch, -1)
-        v_naked = self.shaped(betas)
-        joints_rest = torch.einsum("jv,bvc->bjc", self.J_regressor, v_naked)
-        pose = self.full_pose(pose)
-        rot_mats = axis_angle_to_matrix(pose.reshape(batch, self.num_joints, 3))
-        v_shaped = v_naked if offsets is None else v_naked + offsets
-        pose_correction = 0.0
-        if self.has_posedirs:
-            eye = torch.eye(3, dtype=pose.dtype, device=pose.device)
-            pose_feature = (rot_mats[:, 1:] - eye).reshape(batch, -1)
-            pose_correction = (pose_feature @ self.posedirs).reshape(batch, -1, 3)
-        joints, transforms = batch_rigid_transform(rot_mats, joints_rest, self.parents)
-        vertices = skin_vertices(v_shaped + pose_correction, self.weights, transforms)
-        ids = self.keypoint_vertex_ids
-        if offsets is not None:  # vertex keypoints come from the naked body: clothing must not move them
-            naked = v_naked[:, ids] + (pose_correction[:, ids] if self.has_posedirs else 0.0)
-            vertex_kp = skin_vertices(naked, self.weights[ids], transforms)
+        # one frame per "window": the same kernel as every other caller
+        out = self.forward_sequence(betas, pose[:, None], None if offsets is None else offsets[:, None],
+                                    with_naked=offsets is None)
+        vertices = (out.vertices if offsets is None else out.vertices_clothed)[:, 0]
+        joints, keypoints = out.joints[:, 0], out.keypoints[:, 0]
         if transl is not None:
-            vertices = vertices + transl[:, None]
-            joints = joints + transl[:, None]
-            if offsets is not None:
-                vertex_kp = vertex_kp + transl[:, None]
-        if offsets is None:
-            vertex_kp = vertices[:, ids]
-        keypoints = torch.cat([joints[:, self.keypoint_joint_ids], vertex_kp], dim=1)
+            vertices, joints, keypoints = (x + transl[:, None] for x in (vertices, joints, keypoints))
+        v_shaped = out.v_shaped if offsets is None else out.v_shaped + offsets
         return BodyOutput(vertices=vertices, joints=joints, keypoints=keypoints, v_shaped=v_shaped)
 
     def forward_sequence(
@@ -151,13 +135,16 @@ class BodyModel(nn.Module):
         poses: torch.Tensor,
         offsets: torch.Tensor | None = None,
         vertex_ids: torch.Tensor | None = None,
+        with_naked: bool = True,
     ) -> "SequenceOutput":
         """Windows of frames sharing one shape: betas (B, S), poses (B, T, 72 or 3J),
         offsets (B, T, V, 3) or None, vertex_ids (K,) to skin only those vertices (all when None).
 
         Equals `forward` frame by frame (no translation), but the shape-dependent work
         (blend shapes, joint regression) runs once per window, and only the asked vertices
-        are skinned: a training loss on a vertex subset costs a fraction of the full mesh."""
+        are skinned: a training loss on a vertex subset costs a fraction of the full mesh.
+        `with_naked=False` (with offsets) skips the naked vertices (`vertices` is then None);
+        joints and keypoints always come from the naked body."""
         if betas.ndim != 2 or poses.ndim != 3 or poses.shape[0] != betas.shape[0]:
             raise InputError(f"betas must be (B, S) and poses (B, T, P), got {tuple(betas.shape)} and {tuple(poses.shape)}")
         batch, frames = poses.shape[:2]
@@ -186,7 +173,7 @@ class BodyModel(nn.Module):
             return skin_vertices(rest, weights, transforms)
 
         pick = lambda v: v if ids is None else v[:, ids]  # noqa: E731
-        naked = skin(expand(pick(v_naked)), ids)
+        naked = skin(expand(pick(v_naked)), ids) if with_naked or offsets is None else None
         clothed = None
         if offsets is not None:
             clothed = skin(expand(pick(v_naked)) + pick(offsets.reshape(batch * frames, self.num_vertices, 3)), ids)
