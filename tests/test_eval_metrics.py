@@ -61,3 +61,37 @@ def test_rotation_6d_is_a_rotation_and_identity_at_its_default():
     assert torch.allclose(m @ m.transpose(-1, -2), torch.eye(3).expand(100, 3, 3), atol=1e-5)
     assert torch.allclose(torch.linalg.det(m), torch.ones(100), atol=1e-5)
     assert torch.allclose(rotation_6d_to_matrix(torch.tensor([1.0, 0, 0, 0, 1, 0])), torch.eye(3))
+
+
+def test_iou_of_two_offset_cubes_is_the_known_fraction():
+    import numpy as np
+    import trimesh
+
+    from h4d.eval.metrics import volumetric_iou
+
+    a = trimesh.creation.box(extents=(1, 1, 1))
+    b = trimesh.creation.box(extents=(1, 1, 1))
+    b.apply_translation((0.5, 0, 0))  # overlap 0.5, union 1.5
+    iou = volumetric_iou(np.asarray(b.vertices), b.faces, np.asarray(a.vertices), a.faces, n_points=100_000)
+    assert iou == pytest.approx(1 / 3, abs=0.01)
+    assert volumetric_iou(np.asarray(a.vertices), a.faces, np.asarray(a.vertices), a.faces) == pytest.approx(1.0)
+
+
+def test_surface_scores_of_nested_spheres():
+    import numpy as np
+    import trimesh
+
+    from h4d.eval.metrics import surface_scores
+
+    sphere = trimesh.creation.icosphere(subdivisions=5)
+    big = np.asarray(sphere.vertices) * 1.01  # 10 mm further out everywhere (radius 1 m)
+    v = np.asarray(sphere.vertices)
+    s = surface_scores(big, sphere.faces, v, sphere.faces, n_points=20_000)
+    # two independent samplings of one surface are apart by the sampling spacing alone; the
+    # 10 mm shift adds to it in quadrature (the neighbour is mostly radial + in-plane)
+    same = surface_scores(v, sphere.faces, v, sphere.faces, n_points=20_000, with_iou=False)
+    assert 5.0 < same["chamfer_l1_mm"] < 20.0  # ~ half the 25 mm spacing of 20k points on 12.6 m²
+    for key in ("accuracy_mm", "completeness_mm"):
+        assert s[key] == pytest.approx(np.hypot(10.0, same[key]), rel=0.1)
+    assert s["chamfer_l2_cm2"] == pytest.approx(1.0 + same["chamfer_l2_cm2"], rel=0.15)  # (1 cm)^2 more
+    assert s["iou"] == pytest.approx(1 / 1.01**3, abs=0.01)

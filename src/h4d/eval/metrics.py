@@ -1,12 +1,15 @@
-"""Evaluation metrics in millimetres and degrees (REFERENCE.md "Evaluation conventions"):
-PVE, MPJPE (pelvis-aligned), PA-MPJPE (per-frame similarity Procrustes), acceleration and
-its error, the canonical-offset L1, and the frame-0 heading error. One module for training's
-validation and for evaluation; every function takes (B, T, K, 3) tensors and returns (B,),
-frames averaged per window.
+"""Evaluation metrics in millimetres and degrees (REFERENCE.md "Evaluation conventions").
+
+Body metrics take (B, T, K, 3) tensors and return (B,), frames averaged per window: PVE,
+MPJPE (pelvis-aligned), PA-MPJPE (per-frame similarity Procrustes), acceleration and its
+error, the canonical-offset L1, and the frame-0 heading error. Surface metrics take one
+pair of meshes (numpy): volumetric IoU and Chamfer-L1 / -L2 from 100k points each
+(`surface_scores`). One module for training's validation and for evaluation.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from h4d.errors import InputError
@@ -90,3 +93,58 @@ def acceleration_error_mm(predicted: torch.Tensor, target: torch.Tensor) -> torc
     _check(predicted, target, "acceleration error")
     diff = predicted - target
     return acceleration_mm(diff)
+
+
+# ---------------------------------------------------------------------------- surfaces
+SURFACE_POINTS = 100_000  # per surface, REFERENCE.md (Occupancy Networks / Flow)
+BOX_PADDING = 0.1  # IoU points fill the union of both bounding boxes, widened by 10 % per side
+
+
+def volumetric_iou(predicted_vertices: np.ndarray, predicted_faces: np.ndarray, target_vertices: np.ndarray,
+                   target_faces: np.ndarray, n_points: int = SURFACE_POINTS, seed: int = 0) -> float:
+    """IoU of two closed meshes' volumes from `n_points` uniform points in the padded union of
+    their bounding boxes (inside = generalised winding number > 0.5, robust where a posed
+    body overlaps itself). Returns a fraction in [0, 1]."""
+    from h4d.geometry.inside import inside_mesh
+
+    low = np.minimum(predicted_vertices.min(0), target_vertices.min(0))
+    high = np.maximum(predicted_vertices.max(0), target_vertices.max(0))
+    pad = BOX_PADDING * (high - low)
+    rng = np.random.default_rng(seed)
+    queries = rng.uniform(low - pad, high + pad, size=(n_points, 3))
+    inside_pred = inside_mesh(predicted_vertices, predicted_faces, queries)
+    inside_true = inside_mesh(target_vertices, target_faces, queries)
+    union = np.logical_or(inside_pred, inside_true).sum()
+    if union == 0:
+        raise InputError("IoU: neither mesh encloses any of the sampled points (are the meshes closed?)")
+    return float(np.logical_and(inside_pred, inside_true).sum() / union)
+
+
+def surface_points(vertices: np.ndarray, faces: np.ndarray, n_points: int = SURFACE_POINTS, seed: int = 0) -> np.ndarray:
+    """(n_points, 3) area-weighted samples of one mesh, seeded."""
+    from h4d.geometry.sampling import sample_surface
+
+    generator = torch.Generator().manual_seed(seed)
+    v = torch.as_tensor(np.asarray(vertices, dtype=np.float64))[None]
+    return sample_surface(v, torch.as_tensor(np.asarray(faces)).long(), n_points, generator)[0].numpy()
+
+
+def surface_scores(predicted_vertices: np.ndarray, predicted_faces: np.ndarray, target_vertices: np.ndarray,
+                   target_faces: np.ndarray, n_points: int = SURFACE_POINTS, seed: int = 0,
+                   with_iou: bool = True) -> dict[str, float]:
+    """One predicted mesh against the true one (metres in): iou, chamfer_l1_mm (mean of
+    accuracy and completeness), chamfer_l2_cm2 (mean of the squared ones, in cm²),
+    accuracy_mm (prediction -> truth) and completeness_mm (truth -> prediction)."""
+    from h4d.geometry.chamfer import chamfer_scores
+
+    scores = chamfer_scores(surface_points(predicted_vertices, predicted_faces, n_points, seed),
+                            surface_points(target_vertices, target_faces, n_points, seed + 1))
+    out = {
+        "chamfer_l1_mm": scores["chamfer_l1"] * 1000.0,
+        "chamfer_l2_cm2": scores["chamfer_l2"] * 1e4,
+        "accuracy_mm": scores["accuracy"] * 1000.0,
+        "completeness_mm": scores["completeness"] * 1000.0,
+    }
+    if with_iou:
+        out["iou"] = volumetric_iou(predicted_vertices, predicted_faces, target_vertices, target_faces, n_points, seed + 2)
+    return out

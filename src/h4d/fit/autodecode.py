@@ -1,0 +1,174 @@
+"""Auto-decoding: the codes (c_s, c_p, c_m, c_a) optimised against observed points with the
+decoder frozen (the paper's "backward fitting"; REFERENCE.md "Backward fitting").
+
+    result = fit_codes(model, observations, FitConfig())            # the reference protocol
+    result = fit_codes(model, observations, FitConfig.fast(), init=model.encode(points))
+
+Every iteration samples `surface_points` on the predicted clothed mesh of the observed
+frames and scores them with a squared Chamfer distance (both directions; only observed ->
+surface for partial input), plus mean(c_s²) and the Gaussian pose prior on every frame's
+body joints. The reference weights change with the iteration it: data × (1 + it), shape
+prior / (1 + it), pose prior 0.1 / (1 + it); Adam 3e-2, ×0.8 every 100 steps, 500 steps,
+codes from N(0, 0.01). Frames outside `observations.observed` contribute nothing but are
+decoded all the same: that is temporal completion and future prediction.
+
+Shape-Comp's graph decoder costs most of an iteration (~1.5 s fwd+bwd for 30 frames on one
+core), so `clothed_frames` decodes the clothing of that many random observed frames per
+iteration only (an unbiased estimate of the all-frame data term).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from h4d.errors import InputError
+from h4d.fit.observations import Observations
+from h4d.fit.prior import GaussianPosePrior
+from h4d.geometry.chamfer import chamfer_loss
+from h4d.geometry.knn import KDTrees
+from h4d.geometry.sampling import sample_surface
+from h4d.model.h4d import H4D, Codes
+
+
+@dataclass
+class FitConfig:
+    iterations: int = 500
+    lr: float = 3e-2
+    lr_decay: float = 0.8  # multiply the learning rate by this ...
+    lr_decay_every: int = 100  # ... every this many iterations
+    init_std: float = 0.01  # random initialisation N(0, init_std²) when no init codes are given
+    stage: int = 2  # 1: fit the LMM body (no Motion-/Shape-Comp): cheap, clothing ignored
+    surface_points: int = 8192  # sampled on each predicted mesh every iteration
+    observed_points: int | None = None  # at most this many observed points per frame (None: all)
+    clothed_frames: int = 0  # frames whose clothing is decoded per iteration (0: every observed frame)
+    data_weight: float = 1.0
+    shape_prior_weight: float = 1.0
+    pose_prior_weight: float = 0.1
+    schedule: bool = True  # the reference's iteration-dependent weights (data up, priors down)
+    patience: int = 0  # stop when the data term has not improved by `min_improvement` (relative) for this many iterations
+    min_improvement: float = 1e-3
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.iterations < 0 or self.surface_points < 1 or self.clothed_frames < 0 or self.lr_decay_every < 1:
+            raise InputError(f"invalid fit configuration: {self}")
+        if self.stage not in (1, 2):
+            raise InputError(f"fit stage must be 1 or 2, got {self.stage}")
+
+    @classmethod
+    def fast(cls, **changes) -> "FitConfig":
+        """The fast variant (BENCHMARKS.md "fitting"): start from the encoder's codes, a
+        coarse pass on the LMM body, then the full decoder on 4 random frames per step, fewer
+        points, early stopping. Used with `init=` the feed-forward codes."""
+        values = dict(iterations=60, lr=1e-2, surface_points=2048, observed_points=2048, clothed_frames=4,
+                      schedule=False, patience=15)
+        values.update(changes)
+        return cls(**values)
+
+
+@dataclass
+class FitResult:
+    codes: Codes
+    history: list[dict] = field(default_factory=list)  # per iteration: total, data, shape_prior, pose_prior
+    seconds: float = 0.0
+    iterations: int = 0
+    config: dict = field(default_factory=dict)
+
+
+def random_codes(model: H4D, batch: int, std: float, generator: torch.Generator) -> Codes:
+    """N(0, std²) codes of the model's sizes (the reference's initialisation)."""
+    cfg = model.config
+    sizes = (cfg.shape_dim, cfg.pose_dim, model.motion_dim, cfg.aux_dim)
+    return Codes(*(torch.randn(batch, n, generator=generator) * std for n in sizes))
+
+
+def fit_codes(model: H4D, observations: Observations, config: FitConfig = FitConfig(),
+              init: Codes | None = None, prior: GaussianPosePrior | None = None,
+              progress: bool = True, coarse_iterations: int = 0) -> FitResult:
+    """Optimise one window's codes against `observations` (model.config.num_frames frames).
+
+    `init` starts from given codes (e.g. the encoder's); `coarse_iterations` first runs that
+    many stage-1 iterations (the LMM body against the points: cheap, no clothing)."""
+    frames = model.config.num_frames
+    if observations.num_frames != frames:
+        raise InputError(f"a fit takes {frames} frames, got {observations.num_frames} (longer sequences: "
+                         "h4d.apps.sequences splits them into overlapping windows)")
+    if config.stage == 2 and model.shape_comp is None and model.motion_comp is None:
+        config = FitConfig(**{**asdict(config), "stage": 1})
+    prior = prior or GaussianPosePrior.packaged()
+    generator = torch.Generator().manual_seed(config.seed)
+    start = time.perf_counter()
+    for p in model.parameters():
+        p.requires_grad_(False)
+    codes = (init.detach() if init is not None else random_codes(model, 1, config.init_std, generator)).to(torch.float32)
+    codes = Codes(*(t.clone().requires_grad_(True) for t in codes.tensors()))
+    obs = observations.subsampled(config.observed_points, config.seed)
+    trees = KDTrees([obs.frames[t] for t in obs.observed_frames])
+    tree_of = {t: i for i, t in enumerate(obs.observed_frames)}
+    history: list[dict] = []
+    passes = [(1, coarse_iterations)] if coarse_iterations > 0 else []
+    passes.append((config.stage, config.iterations))
+    total = sum(n for _, n in passes)
+    bar = tqdm(total=total, desc="fit", unit="it", disable=not progress, leave=False)
+    it_global = 0
+    for stage, iterations in passes:
+        optimizer = torch.optim.Adam(codes.tensors(), lr=config.lr)
+        scheduler = torch.optim.lr_scheduler.StepLR(optimizer, config.lr_decay_every, config.lr_decay)
+        best, stale = float("inf"), 0
+        for it in range(iterations):
+            optimizer.zero_grad(set_to_none=True)
+            terms = _objective(model, codes, obs, trees, tree_of, stage, config, prior, generator, it)
+            terms["total"].backward()
+            optimizer.step()
+            scheduler.step()
+            row = {k: float(v) for k, v in terms.items()}
+            row["stage"] = stage
+            history.append(row)
+            it_global += 1
+            bar.update(1)
+            bar.set_postfix(data=f"{row['data']:.2e}")
+            if config.patience:
+                if row["data"] < best * (1 - config.min_improvement):
+                    best, stale = row["data"], 0
+                else:
+                    stale += 1
+                    if stale >= config.patience:
+                        break
+    bar.close()
+    return FitResult(codes.detach(), history, time.perf_counter() - start, it_global, asdict(config))
+
+
+def _objective(model: H4D, codes: Codes, obs: Observations, trees: KDTrees, tree_of: dict[int, int], stage: int,
+               config: FitConfig, prior: GaussianPosePrior, generator: torch.Generator, it: int) -> dict[str, torch.Tensor]:
+    observed = obs.observed_frames
+    chosen = observed
+    if stage == 2 and config.clothed_frames and config.clothed_frames < len(observed):
+        pick = torch.randperm(len(observed), generator=generator)[: config.clothed_frames]
+        chosen = sorted(observed[int(i)] for i in pick)
+    vertices, poses = decode_frames(model, codes, stage, chosen)
+    samples = sample_surface(vertices, model.body.faces, config.surface_points, generator)
+    data = chamfer_loss(samples, trees, [tree_of[t] for t in chosen],
+                        predicted_to_observed=not obs.partial, observed_to_predicted=True).mean()
+    shape_prior = codes.c_s.square().mean()
+    pose_prior = prior.penalty(poses).mean()
+    scale = float(1 + it) if config.schedule else 1.0
+    total = (config.data_weight * scale * data + config.shape_prior_weight / scale * shape_prior
+             + config.pose_prior_weight / scale * pose_prior)
+    return {"total": total, "data": data.detach(), "shape_prior": shape_prior.detach(), "pose_prior": pose_prior.detach()}
+
+
+def decode_frames(model: H4D, codes: Codes, stage: int, frames: list[int]) -> tuple[torch.Tensor, torch.Tensor]:
+    """The predicted surface of `frames` (F, V, 3) (clothed in stage 2 when the model has
+    Shape-Comp, else the naked body) and every frame's final poses (T, 72)."""
+    index = torch.as_tensor(frames, dtype=torch.long)
+    if stage == 1 or model.shape_comp is None:
+        decoded = model.decode(codes, stage=stage, with_clothed=False)
+        return decoded.vertices_naked[0, index], decoded.poses[0]
+    decoded = model.decode(codes, stage=2, with_clothed=False, offset_frames=index)
+    clothed = model.body.forward_sequence(codes.c_s, decoded.poses[:, index], decoded.offsets, with_naked=False)
+    return clothed.vertices_clothed[0], decoded.poses[0]

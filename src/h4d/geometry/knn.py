@@ -1,0 +1,56 @@
+"""Nearest neighbours on the CPU: KD-trees (pykdtree, float32), never an N x M distance matrix.
+
+    dist, idx = nearest(query (N, 3), reference (M, 3))       # one cloud
+    trees = KDTrees(observed_frames)                            # build once, query every iteration
+    dist, idx = trees.query(t, predicted_points[t])
+
+Building a tree over 8192 points and answering 8192 queries takes ~4-6 ms on one core of this
+machine, 2x faster than scipy's cKDTree when the query cloud is far from the tree's (a poor
+initial fit); the dense 8192 x 8192 matrix it replaces takes ~0.3 s and 256 MB
+(BENCHMARKS.md "nearest neighbours"). float32 coordinates: 0.1 um steps at 2 m.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pykdtree.kdtree import KDTree
+
+from h4d.errors import InputError
+
+
+def _as_points(points, name: str) -> np.ndarray:
+    array = np.ascontiguousarray(points.detach().cpu().numpy() if hasattr(points, "detach") else points, dtype=np.float32)
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise InputError(f"{name} must be (N, 3), got {array.shape}")
+    if len(array) == 0:
+        raise InputError(f"{name} is empty")
+    if not np.isfinite(array).all():
+        raise InputError(f"{name} contains NaN or infinite values")
+    return array
+
+
+def nearest(query, reference) -> tuple[np.ndarray, np.ndarray]:
+    """For each query point, the distance to and index of its nearest reference point:
+    (N, 3), (M, 3) arrays or tensors -> (N,) float32 distances, (N,) int64 indices."""
+    tree = KDTree(_as_points(reference, "reference points"), leafsize=16)
+    return _query(tree, _as_points(query, "query points"))
+
+
+def _query(tree: KDTree, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    dist, idx = tree.query(query, k=1)
+    return dist, idx.astype(np.int64)
+
+
+class KDTrees:
+    """One KD-tree per frame of a fixed point sequence (observations do not move while a fit
+    runs, so their trees are built once)."""
+
+    def __init__(self, frames):
+        self.points = [_as_points(f, f"frame {i} points") for i, f in enumerate(frames)]
+        self.trees = [KDTree(p, leafsize=16) for p in self.points]
+
+    def __len__(self) -> int:
+        return len(self.trees)
+
+    def query(self, frame: int, query) -> tuple[np.ndarray, np.ndarray]:
+        return _query(self.trees[frame], _as_points(query, "query points"))
