@@ -152,3 +152,19 @@ def toy_dataset(tmp_path_factory, toy_body):
     config = BuildConfig(n_points=256, n_val=5, eval_counts={"test": 6, "test_id": 4, "novel": None})
     build_dataset(inputs, root, config)
     return root, inputs, config
+
+
+@pytest.fixture(scope="module")
+def toy_model(toy_dataset, toy_body):
+    """An untrained narrow H4D on the toy body, with the LMM fitted on the toy training windows."""
+    import torch
+
+    from h4d.data.store import training_pose_windows
+    from h4d.model.config import H4DConfig
+    from h4d.model.h4d import H4D
+    from h4d.model.lmm import LinearMotionModel
+
+    root, _, _ = toy_dataset
+    poses, fps, fingerprint = training_pose_windows(root)
+    torch.manual_seed(0)
+    return H4D(H4DConfig.narrow(), toy_body, LinearMotionModel.fit(poses, fps, fingerprint)).eval()

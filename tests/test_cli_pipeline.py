@@ -36,7 +36,7 @@ def test_train_then_eval(built, tmp_path, capsys):
     assert main(["train", "--config", "tiny", "--stage", "1", "--data", str(built), "--out", str(run), "--steps", "4",
                  "--set", "train.val_every=4"]) == 0
     out = tmp_path / "eval.json"
-    assert main(["eval", "recovery", str(run / "best.pt"), "--data", str(built), "--split", "test", "--windows", "3",
+    assert main(["eval", str(run / "best.pt"), "--data", str(built), "--split", "test", "--windows", "3",
                  "--mean-pose", "-o", str(out)]) == 0
     result = json.loads(out.read_text())
     assert result["split"] == "test"
@@ -46,7 +46,7 @@ def test_train_then_eval(built, tmp_path, capsys):
         assert 0.0 < scores["pve_mm"] < 2000.0 and 0.0 < scores["mpjpe_mm"] < 2000.0
         assert 0.0 <= scores["heading_deg"] <= 180.0
     assert baseline["accel_mm"] == pytest.approx(0.0, abs=1e-6)  # a constant pose does not move
-    assert main(["eval", "recovery", str(run / "best.pt"), "--data", str(built), "--split", "nope"]) == 2
+    assert main(["eval", str(run / "best.pt"), "--data", str(built), "--split", "nope"]) == 2
     assert "unknown split" in capsys.readouterr().err
 
 
@@ -74,5 +74,5 @@ def test_bad_arguments_are_clear_errors(built, tmp_path, capsys):
         assert message in capsys.readouterr().err
     assert main(show + [str(tmp_path)]) == 2
     assert "names a folder" in capsys.readouterr().err
-    assert main(["eval", "recovery", "--mean-pose", "--data", str(built), "--points", "0"]) == 2
+    assert main(["eval", "--mean-pose", "--data", str(built), "--points", "0"]) == 2
     assert "--points must be >= 1" in capsys.readouterr().err

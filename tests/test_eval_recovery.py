@@ -20,14 +20,6 @@ from h4d.model.lmm import LinearMotionModel
 from conftest import toy_pose_offsets
 
 
-@pytest.fixture(scope="module")
-def toy_model(toy_dataset, toy_body):
-    root, _, _ = toy_dataset
-    poses, fps, fingerprint = training_pose_windows(root)
-    torch.manual_seed(0)
-    return H4D(H4DConfig.narrow(), toy_body, LinearMotionModel.fit(poses, fps, fingerprint)).eval()
-
-
 @pytest.mark.parametrize("stage", [1, 2])
 def test_evaluate_model_matches_hand_computed_metrics(toy_dataset, toy_body, toy_model, stage):
     root, _, _ = toy_dataset

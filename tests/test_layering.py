@@ -15,6 +15,8 @@ LAYERS: list[tuple[str, ...]] = [
     ("motion", "clothing", "geometry"),
     ("data", "viz"),
     ("model",),
+    ("fit",),
+    ("apps",),
     ("eval",),
     ("train",),
     ("cli",),

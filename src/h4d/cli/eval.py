@@ -1,4 +1,9 @@
-"""`h4d eval ...`: score trained models on the CMU-Open4D evaluation sets."""
+"""`h4d eval`: score trained models on the CMU-Open4D evaluation sets (PROTOCOL.md).
+
+    h4d eval CKPT --data D                               # feed-forward recovery on val
+    h4d eval CKPT --data D --tasks all -o results/       # every task, tables + JSON + noise PNG
+    h4d eval CKPT --data D --tasks all --quick -o q/     # a few windows per task (minutes; CI)
+"""
 
 from __future__ import annotations
 
@@ -6,56 +11,130 @@ import argparse
 import json
 from pathlib import Path
 
+# --quick: enough to catch a broken model or pipeline in CI (a few minutes on one core)
+QUICK = {"windows": 2, "surface_frames": 2, "surface_points": 20_000, "per_frame_iterations": 40,
+         "runtime_windows": 4, "runtime_fit_windows": 1}
+QUICK_FIT = {"iterations": 20, "patience": 10}  # on top of FitConfig.fast(), after 20 coarse iterations
+
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("eval", help="evaluate trained models (shape & motion recovery)")
-    sub = parser.add_subparsers(dest="eval_command", metavar="TASK", required=True)
-    p = sub.add_parser(
-        "recovery",
-        help="feed-forward shape & motion recovery: PVE, MPJPE, PA-MPJPE, acceleration (mm), heading error (deg)",
-        description="Encodes each window's points and scores the decoded naked body. Give one or more "
-        "checkpoints and/or --mean-pose for the trivial baseline.",
+    from h4d.eval.benchmark import TASKS
+
+    parser = subparsers.add_parser(
+        "eval", help="evaluate trained models: recovery, reconstruction, retargeting, completion, prediction, ...",
+        description="Scores checkpoints on a dataset folder built by `h4d data build`. The default task, "
+        "recovery (feed-forward shape & motion: PVE, MPJPE, PA-MPJPE, acceleration in mm, heading error in "
+        "degrees), takes several checkpoints and --mean-pose and prints JSON. Any other task list runs the "
+        f"benchmark of PROTOCOL.md on one checkpoint ({', '.join(TASKS)}; 'all' = every one) and writes "
+        "benchmark.json, benchmark.md (the paper's tables) and noise.png into the -o folder.",
     )
-    p.add_argument("checkpoints", nargs="*", type=Path, help="training checkpoints (.pt)")
-    p.add_argument("--data", type=Path, required=True, help="dataset folder written by `h4d data build`")
-    p.add_argument("--split", default="val", help="val, test, test_id or novel (default val)")
-    p.add_argument("--windows", type=int, default=0, help="first N windows of the split (default all)")
-    p.add_argument("--mean-pose", action="store_true", help="also score the mean-training-pose baseline")
-    p.add_argument("--decode-stages", type=int, nargs="+", default=None,
-                   help="decode each checkpoint as these stages (1 = LMM poses only; at most the "
-                   "checkpoint's own stage; default: its own)")
-    p.add_argument("--points", type=int, default=None, help="input points per frame (default: the checkpoint's config)")
-    p.add_argument("--offset-frames", type=int, default=4,
-                   help="frames per window whose clothing offsets are decoded and scored in stage 2 (default 4, "
-                   "evenly spaced; 0 = all 30, several times slower); the naked-body metrics use every frame")
-    p.add_argument("-o", "--out", type=Path, default=None, help="write the results as JSON")
-    p.set_defaults(func=_recovery)
+    parser.add_argument("checkpoints", nargs="*", type=Path, help="training checkpoints (.pt)")
+    parser.add_argument("--data", type=Path, required=True, help="dataset folder written by `h4d data build`")
+    parser.add_argument("--tasks", default="recovery", help="comma-separated tasks or 'all' (default recovery)")
+    parser.add_argument("--split", default=None, help="recovery: val, test, test_id or novel (default val); "
+                        "benchmark: comma-separated splits (default test,test_id,novel)")
+    parser.add_argument("--windows", type=int, default=0, help="first N windows of each task (default: the protocol's)")
+    parser.add_argument("--fit", choices=("reference", "fast"), default="reference",
+                        help="auto-decoding protocol of the fitting tasks: the reference (500 iterations from random "
+                        "codes; ~30 min per window on one CPU core) or the fast variant (encoder init, coarse-to-fine)")
+    parser.add_argument("--quick", action="store_true",
+                        help=f"a reduced benchmark: {QUICK['windows']} windows per task, the fast fit, fewer points")
+    parser.add_argument("--mean-pose", action="store_true", help="recovery: also score the mean-training-pose baseline")
+    parser.add_argument("--decode-stages", type=int, nargs="+", default=None,
+                        help="recovery: decode each checkpoint as these stages (1 = LMM poses only; at most the "
+                        "checkpoint's own stage; default: its own)")
+    parser.add_argument("--points", type=int, default=None, help="input points per frame (default: the checkpoint's config)")
+    parser.add_argument("--offset-frames", type=int, default=4,
+                        help="recovery: frames per window whose clothing offsets are decoded and scored in stage 2 "
+                        "(default 4, evenly spaced; 0 = all 30, several times slower); body metrics use every frame")
+    parser.add_argument("-o", "--out", type=Path, default=None,
+                        help="recovery: the JSON file to write; benchmark: the folder for its tables and JSON")
+    parser.set_defaults(func=_eval)
 
 
-def _recovery(args: argparse.Namespace) -> int:
+def _eval(args: argparse.Namespace) -> int:
     import torch
 
-    from h4d.data.dataset import Open4DDataset
     from h4d.errors import InputError
-    from h4d.eval.recovery import evaluate_mean_pose, evaluate_model, evenly_spaced_frames, mean_training_pose
-    from h4d.model.checkpoint import load_trained_model
-    from h4d.io import write_text_atomic
 
-    if not args.checkpoints and not args.mean_pose:
-        raise InputError("give at least one checkpoint or --mean-pose")
+    torch.set_num_threads(1)  # faster than 2 on a shared 2-core machine (BENCHMARKS.md)
     if args.points is not None and args.points < 1:
         raise InputError(f"--points must be >= 1, got {args.points}")
     if args.windows < 0 or args.offset_frames < 0:
         raise InputError("--windows and --offset-frames must be >= 0")
+    tasks = _tasks(args.tasks)
+    if tasks == ("recovery",) and not args.quick:
+        return _recovery(args)
+    return _benchmark(args, tasks)
+
+
+def _tasks(text: str) -> tuple[str, ...]:
+    from h4d.errors import InputError
+    from h4d.eval.benchmark import TASKS
+
+    names = TASKS if text.strip() == "all" else tuple(t.strip() for t in text.split(",") if t.strip())
+    unknown = sorted(set(names) - set(TASKS))
+    if unknown or not names:
+        raise InputError(f"unknown tasks {unknown or text!r}; choose from {', '.join(TASKS)} or 'all'")
+    return names
+
+
+def _benchmark(args: argparse.Namespace, tasks: tuple[str, ...]) -> int:
+    from h4d.errors import InputError
+    from h4d.eval.benchmark import run_benchmark
+    from h4d.eval.report import markdown, write_report
+    from h4d.eval.tasks import TaskOptions
+    from h4d.fit.autodecode import FitConfig
+    from h4d.model.checkpoint import load_trained_model
+
+    if len(args.checkpoints) != 1 or args.mean_pose or args.decode_stages:
+        raise InputError("the benchmark scores one checkpoint (--mean-pose / --decode-stages belong to recovery; "
+                         "the benchmark has its own baselines)")
+    if args.out is None or args.out.suffix == ".json" or (args.out.exists() and not args.out.is_dir()):
+        raise InputError("the benchmark writes a folder of tables: give -o FOLDER", args.out)
+    splits = tuple(s.strip() for s in (args.split or "test,test_id,novel").split(",") if s.strip())
+    model, stage, payload = load_trained_model(args.checkpoints[0])
+    model.eval()
+    fast = args.fit == "fast" or args.quick
+    options = TaskOptions(
+        fit=FitConfig.fast(**(QUICK_FIT if args.quick else {})) if fast else FitConfig(),
+        init="encoder" if fast else "random",
+        coarse_iterations=(20 if args.quick else 40) if fast else 0,
+        n_points=args.points or int(payload["config"]["data"]["n_points"]),
+    )
+    if args.quick:
+        for key, value in QUICK.items():
+            setattr(options, key, value)
+    if args.windows:
+        options.windows = args.windows
+    noise = (20,) if args.quick else None
+    results = run_benchmark(model, stage, args.data, tasks, splits, options,
+                            **({"noise_levels": noise} if noise else {}), checkpoint=str(args.checkpoints[0]))
+    results["quick"] = bool(args.quick)
+    written = write_report(results, args.out)
+    print(markdown(results))
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def _recovery(args: argparse.Namespace) -> int:
+    from h4d.data.dataset import Open4DDataset
+    from h4d.errors import InputError
+    from h4d.eval.recovery import evaluate_mean_pose, evaluate_model, evenly_spaced_frames, mean_training_pose
+    from h4d.io import write_text_atomic
+    from h4d.model.checkpoint import load_trained_model
+
+    split = args.split or "val"
+    if not args.checkpoints and not args.mean_pose:
+        raise InputError("give at least one checkpoint or --mean-pose")
     if args.out is not None and args.out.is_dir():
         raise InputError("-o names a folder; give the JSON file to write", args.out)
-    torch.set_num_threads(1)  # faster than 2 on a shared 2-core machine (BENCHMARKS.md)
     results = {}
     body = None
     for path in args.checkpoints:
         model, stage, payload = load_trained_model(path)
         points = args.points or int(payload["config"]["data"]["n_points"])
-        dataset = Open4DDataset(args.data, args.split, n_points=points, body=model.body)
+        dataset = Open4DDataset(args.data, split, n_points=points, body=model.body)
         for decode_stage in args.decode_stages or [stage]:
             if decode_stage > stage:
                 raise InputError(f"a stage-{stage} checkpoint cannot decode as stage {decode_stage}", path)
@@ -68,9 +147,9 @@ def _recovery(args: argparse.Namespace) -> int:
         from h4d.body.model import BodyModel
 
         body = body or BodyModel.load("open-smpl")
-        dataset = Open4DDataset(args.data, args.split, n_points=64, body=body)
+        dataset = Open4DDataset(args.data, split, n_points=64, body=body)
         results["mean-pose"] = evaluate_mean_pose(body, dataset, mean_training_pose(args.data), args.windows)
-    text = json.dumps({"split": args.split, "results": results}, indent=2)
+    text = json.dumps({"split": split, "results": results}, indent=2)
     print(text)
     if args.out:
         write_text_atomic(args.out, text + "\n")

@@ -126,7 +126,7 @@ def fit_codes(model: H4D, observations: Observations, config: FitConfig = FitCon
             terms["total"].backward()
             optimizer.step()
             scheduler.step()
-            row = {k: float(v) for k, v in terms.items()}
+            row = {k: float(v.detach()) for k, v in terms.items()}
             row["stage"] = stage
             history.append(row)
             it_global += 1

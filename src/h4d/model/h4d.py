@@ -130,9 +130,12 @@ class H4D(nn.Module):
         with_lmm_body: bool = False,
         offset_frames: torch.Tensor | None = None,
         vertex_ids: torch.Tensor | None = None,
+        shape_aux: torch.Tensor | None = None,
     ) -> Decoded:
         """Codes -> Decoded. Stage 1 is the LMM body only; stage 2 adds Motion-Comp and Shape-Comp.
 
+        `shape_aux` (B, aux) is the auxiliary code Shape-Comp reads (default codes.c_a):
+        motion retargeting gives the identity's c_a to Shape-Comp and the motion's to Motion-Comp.
         `with_lmm_body` also skins the LMM poses in stage 2 (for the loss's lambda_r1 term).
         For training's cheaper estimates: `offset_frames` (F,) runs Shape-Comp's graph decoder
         on those frames only (its GRU still sees all; offsets are then (B, F, V, 3) and no
@@ -150,7 +153,9 @@ class H4D(nn.Module):
             if self.motion_comp is not None:
                 poses = poses_lmm + self.motion_comp(codes.c_m, codes.c_a, poses_lmm)
             if self.shape_comp is not None:
-                offsets = self.shape_comp(codes.c_a, poses, offset_frames)
+                if shape_aux is not None and tuple(shape_aux.shape) != tuple(codes.c_a.shape):
+                    raise InputError(f"shape_aux must be {tuple(codes.c_a.shape)}, got {tuple(shape_aux.shape)}")
+                offsets = self.shape_comp(codes.c_a if shape_aux is None else shape_aux, poses, offset_frames)
         else:
             offset_frames = None
         with_clothed = with_clothed and offsets is not None and offset_frames is None

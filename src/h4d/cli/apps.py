@@ -1,0 +1,261 @@
+"""The applications on a user's folder of per-frame point clouds or meshes
+(h4d.data.user_frames): `h4d reconstruct`, `retarget`, `fit`, `complete`, `predict`.
+
+Each writes into its -o folder: result.npz (world-space clothed / naked vertices, keypoints,
+poses, betas, translation, faces, the observation mask and every window's codes),
+meshes/clothed_TTTT.obj and naked_TTTT.obj per frame, filmstrip.png and summary.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+from pathlib import Path
+
+from h4d.paths import shipped_checkpoint
+
+DEFAULT_CHECKPOINT = shipped_checkpoint() or Path("checkpoints") / "h4d-cpu.pt"
+
+
+def _common(p: argparse.ArgumentParser, folder_help: str = "folder of per-frame .ply/.obj/.npy/.npz files") -> None:
+    p.add_argument("folder", type=Path, help=folder_help)
+    p.add_argument("-o", "--out", type=Path, required=True, help="output folder")
+    p.add_argument("--checkpoint", type=Path, default=DEFAULT_CHECKPOINT,
+                   help="trained model (default: the shipped checkpoints/h4d-cpu.pt)")
+    p.add_argument("--points-per-mesh", type=int, default=8192, help="points sampled on each input mesh (default 8192)")
+    p.add_argument("--overlap", type=int, default=10,
+                   help="frames shared by consecutive 30-frame windows of a longer sequence (default 10)")
+    p.add_argument("--no-meshes", action="store_true", help="do not write per-frame OBJ meshes")
+    p.add_argument("--seed", type=int, default=0)
+
+
+def _fitting(p: argparse.ArgumentParser, default: str) -> None:
+    p.add_argument("--protocol", choices=("reference", "fast"), default=default,
+                   help="auto-decoding: the reference (500 iterations, Adam 3e-2, random N(0, 0.01) codes unless "
+                   "--init encoder; ~30 min per window on one CPU core) or the fast variant (encoder init, 40 coarse "
+                   f"LMM-body iterations, then the full decoder on 4 frames per step, early stopping; default {default})")
+    p.add_argument("--init", choices=("encoder", "random"), default=None,
+                   help="initial codes (default: random for the reference protocol, encoder for fast)")
+    p.add_argument("--iterations", type=int, default=None, help="override the protocol's iteration count")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("reconstruct", help="point-cloud sequence -> clothed and naked mesh sequences (feed-forward)",
+                              description="Feed-forward H4D on any number of frames (overlapping 30-frame windows "
+                              "cross-faded at the seams) and points per frame; each frame is centred by the mean of its "
+                              "points and the translation recovered by matching the decoded surface's centroid. "
+                              "--refine adds auto-decoding.")
+    _common(p)
+    p.add_argument("--refine", choices=("none", "fast", "reference"), default="none",
+                   help="refine the feed-forward codes by fitting (default none)")
+    p.set_defaults(func=_reconstruct)
+
+    p = subparsers.add_parser("retarget", help="identity sequence + motion sequence -> the identity moving with the motion",
+                              description="Codes swapped as in the paper: the identity's c_s and c_a (Shape-Comp), the "
+                              "motion's c_p, c_m and c_a (LMM, Motion-Comp). The identity's first 30 frames are used; "
+                              "the motion may have any length.")
+    _common(p, "identity: folder of per-frame files")
+    p.add_argument("motion", type=Path, help="motion: folder of per-frame files")
+    p.set_defaults(func=_retarget)
+
+    p = subparsers.add_parser("fit", help="auto-decoding: the codes optimised against the frames, decoder frozen",
+                              description="Bidirectional Chamfer between points sampled on the decoded clothed mesh and "
+                              "each observed frame, shape prior and Gaussian pose prior with the reference schedule.")
+    _common(p)
+    _fitting(p, "reference")
+    p.add_argument("--observed", default=None,
+                   help="frames to fit, e.g. '0-9,15,20-29' (default all; the others are decoded, not looked at)")
+    p.set_defaults(func=_fit)
+
+    p = subparsers.add_parser("complete", help="temporal completion: fill the frames missing from a numbered sequence",
+                              description="File names carry the frame index (the last number in the name: "
+                              "scan_0007.ply is frame 7); frames with no file are completed by fitting.")
+    _common(p)
+    _fitting(p, "fast")
+    p.add_argument("--frames", type=int, default=None, help="sequence length (default: the largest index + 1)")
+    p.set_defaults(func=_complete)
+
+    p = subparsers.add_parser("predict", help="future prediction: the frames after the given ones",
+                              description="Fits the observed frames (at most 29) and decodes the following ones of the "
+                              "same 30-frame window.")
+    _common(p)
+    _fitting(p, "fast")
+    p.add_argument("--future", type=int, default=10, help="frames to predict after the last given one (default 10)")
+    p.set_defaults(func=_predict)
+
+
+# ---------------------------------------------------------------------------- handlers
+def _load(args):
+    import torch
+
+    from h4d.errors import InputError
+    from h4d.model.checkpoint import load_trained_model
+
+    torch.set_num_threads(1)
+    if args.points_per_mesh < 1:
+        raise InputError(f"--points-per-mesh must be >= 1, got {args.points_per_mesh}")
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError("-o must be a folder", args.out)
+    model, stage, payload = load_trained_model(args.checkpoint)
+    model.eval()
+    return model, stage, int(payload["config"]["data"]["n_points"])
+
+
+def _frames(folder: Path, args):
+    from h4d.data.user_frames import load_frames
+
+    return load_frames(folder, args.points_per_mesh, args.seed)
+
+
+def _fit_config(args):
+    from h4d.fit.autodecode import FitConfig
+
+    config = FitConfig.fast() if args.protocol == "fast" else FitConfig()
+    if args.iterations is not None:
+        config = FitConfig(**{**config.__dict__, "iterations": args.iterations})
+    init = args.init or ("encoder" if args.protocol == "fast" else "random")
+    return config, init, (40 if args.protocol == "fast" else 0)
+
+
+def _write(args, rec, frames, names, command: str, extra: dict | None = None) -> int:
+    import numpy as np
+
+    from h4d.io import write_json_atomic
+    from h4d.viz.export import export_mesh
+    from h4d.viz.sequence import sequence_filmstrip
+
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    rec.save(out / "result.npz")
+    if not args.no_meshes:
+        for t in range(rec.num_frames):
+            export_mesh(out / "meshes" / f"clothed_{t:04d}.obj", rec.vertices_clothed[t], rec.faces)
+            export_mesh(out / "meshes" / f"naked_{t:04d}.obj", rec.vertices_naked[t], rec.faces)
+    png = sequence_filmstrip(frames, rec.vertices_clothed, rec.vertices_naked, rec.faces, rec.poses[0, :3],
+                             out / "filmstrip.png", title=f"h4d {command}: {args.folder.name}")
+    fits = [w.fit for w in rec.windows if w.fit is not None]
+    summary = {
+        "command": command, "input": str(args.folder), "checkpoint": str(args.checkpoint), "frames": rec.num_frames,
+        "observed_frames": int(rec.observed.sum()), "windows": [w.start for w in rec.windows],
+        "files": names, "translation_first_m": np.round(rec.translation[0], 4).tolist(),
+        "fit_seconds": round(sum(f.seconds for f in fits), 1), "fit_iterations": [f.iterations for f in fits],
+        **(extra or {}),
+    }
+    write_json_atomic(out / "summary.json", summary)
+    print(f"h4d {command}: {rec.num_frames} frames ({int(rec.observed.sum())} observed, {len(rec.windows)} window(s)) "
+          f"-> {out / 'result.npz'}, {png}" + ("" if args.no_meshes else f", meshes in {out / 'meshes'}"))
+    return 0
+
+
+def _reconstruct(args: argparse.Namespace) -> int:
+    from h4d.apps.reconstruct import reconstruct
+    from h4d.fit.autodecode import FitConfig
+
+    model, stage, n_points = _load(args)
+    frames, names = _frames(args.folder, args)
+    refine = {"none": None, "fast": FitConfig.fast(), "reference": FitConfig()}[args.refine]
+    rec = reconstruct(model, frames, stage=stage, refine=refine, overlap=args.overlap, n_points=n_points, seed=args.seed,
+                      coarse_iterations=40 if args.refine == "fast" else 0)
+    return _write(args, rec, frames, names, "reconstruct")
+
+
+def _retarget(args: argparse.Namespace) -> int:
+    from h4d.apps.retarget import retarget
+
+    model, stage, n_points = _load(args)
+    identity, _ = _frames(args.folder, args)
+    motion, names = _frames(args.motion, args)
+    rec = retarget(model, identity, motion, overlap=args.overlap, n_points=n_points, seed=args.seed)
+    return _write(args, rec, motion, names, "retarget", {"motion": str(args.motion)})
+
+
+def parse_frames(text: str, count: int) -> list[int]:
+    """'0-9,15' -> [0, ..., 9, 15], each in [0, count)."""
+    from h4d.errors import InputError
+
+    chosen = set()
+    for part in text.split(","):
+        part = part.strip()
+        match = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
+        if not match:
+            raise InputError(f"--observed: cannot read '{part}' (use e.g. 0-9,15)")
+        first, last = int(match.group(1)), int(match.group(2) or match.group(1))
+        if first > last or last >= count:
+            raise InputError(f"--observed: '{part}' is outside frames 0..{count - 1}")
+        chosen.update(range(first, last + 1))
+    return sorted(chosen)
+
+
+def _fit(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from h4d.apps.reconstruct import reconstruct
+
+    model, stage, n_points = _load(args)
+    frames, names = _frames(args.folder, args)
+    observed = np.ones(len(frames), bool)
+    if args.observed:
+        observed[:] = False
+        observed[parse_frames(args.observed, len(frames))] = True
+    config, init, coarse = _fit_config(args)
+    rec = reconstruct(model, frames, observed=observed, stage=stage, refine=config, overlap=args.overlap,
+                      n_points=n_points, seed=args.seed, coarse_iterations=coarse, init=init)
+    return _write(args, rec, [f if o else None for f, o in zip(frames, observed)], names, "fit")
+
+
+def frame_indices(names: list[str]) -> list[int]:
+    """The last number in each file name: its frame index."""
+    from h4d.errors import InputError
+
+    indices = []
+    for name in names:
+        numbers = re.findall(r"\d+", Path(name).stem)
+        if not numbers:
+            raise InputError(f"'{name}' has no frame number in its name (e.g. scan_0007.ply)")
+        indices.append(int(numbers[-1]))
+    if len(set(indices)) != len(indices):
+        raise InputError(f"two files share a frame number: {sorted(indices)}")
+    return indices
+
+
+def _numbered(args, length: int | None):
+    from h4d.errors import InputError
+
+    frames, names = _frames(args.folder, args)
+    indices = frame_indices(names)
+    first = min(indices)
+    length = length if length is not None else max(indices) - first + 1
+    if max(indices) - first >= length:
+        raise InputError(f"frame numbers span {max(indices) - first + 1} frames, more than --frames {length}")
+    sequence = [None] * length
+    for index, points in zip(indices, frames):
+        sequence[index - first] = points
+    return sequence, names
+
+
+def _complete(args: argparse.Namespace) -> int:
+    from h4d.apps.reconstruct import reconstruct
+
+    model, stage, n_points = _load(args)
+    sequence, names = _numbered(args, args.frames)
+    config, init, coarse = _fit_config(args)
+    rec = reconstruct(model, sequence, stage=stage, refine=config, overlap=args.overlap, n_points=n_points,
+                      seed=args.seed, coarse_iterations=coarse, init=init)
+    return _write(args, rec, sequence, names, "complete")
+
+
+def _predict(args: argparse.Namespace) -> int:
+    from h4d.apps.reconstruct import reconstruct
+    from h4d.errors import InputError
+
+    model, stage, n_points = _load(args)
+    sequence, names = _numbered(args, None)
+    window = model.config.num_frames
+    if args.future < 1 or len(sequence) + args.future > window:
+        raise InputError(f"{len(sequence)} given + {args.future} future frames must fit one {window}-frame window")
+    sequence = sequence + [None] * args.future
+    config, init, coarse = _fit_config(args)
+    rec = reconstruct(model, sequence, stage=stage, refine=config, n_points=n_points, seed=args.seed,
+                      coarse_iterations=coarse, init=init)
+    return _write(args, rec, sequence, names, "predict")

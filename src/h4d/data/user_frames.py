@@ -1,0 +1,99 @@
+"""A user's sequence on disk: one file per frame in a folder, read into point clouds.
+
+    frames, names = load_frames("scan_folder/", points_per_mesh=8192)
+
+Files are taken in natural order of their names (frame2 before frame10). Formats:
+- `.npy`: an (N, 3) array of points;
+- `.npz`: a `points` (N, 3) array, or `vertices` (V, 3) with optional `faces` (F, 3);
+- `.ply`, `.obj`, `.off`, `.stl`, `.glb`: through trimesh; a file with faces is a mesh.
+Meshes are sampled area-weighted (`points_per_mesh`, seeded per frame); point clouds are
+used as they are, so frames may hold different numbers of points. Units are metres, Y up.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from h4d.errors import InputError
+
+POINT_FILES = (".npy", ".npz", ".ply", ".obj", ".off", ".stl", ".glb")
+
+
+def _natural_key(path: Path) -> list:
+    return [int(part) if part.isdigit() else part.lower() for part in re.split(r"(\d+)", path.name)]
+
+
+def frame_files(folder: str | Path) -> list[Path]:
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError("not a folder of per-frame files", folder)
+    files = sorted((p for p in folder.iterdir() if p.suffix.lower() in POINT_FILES and p.is_file()), key=_natural_key)
+    if not files:
+        raise InputError(f"no frame files ({', '.join(POINT_FILES)}) in the folder", folder)
+    return files
+
+
+def load_frame(path: str | Path, points_per_mesh: int = 8192, seed: int = 0) -> np.ndarray:
+    """One file -> (N, 3) float32 points (a mesh's surface sampled, a cloud as it is)."""
+    path = Path(path)
+    vertices, faces = _read(path)
+    vertices = np.asarray(vertices, dtype=np.float64)
+    if vertices.ndim != 2 or vertices.shape[1] != 3:
+        raise InputError(f"points must be (N, 3), got {vertices.shape}", path)
+    if len(vertices) == 0:
+        raise InputError("the frame has no points", path)
+    if not np.isfinite(vertices).all():
+        raise InputError("the frame's points contain NaN or infinite values", path)
+    if faces is not None and len(faces):
+        faces = np.asarray(faces)
+        if faces.ndim != 2 or faces.shape[1] != 3 or faces.min() < 0 or faces.max() >= len(vertices):
+            raise InputError(f"faces must be (F, 3) indices below {len(vertices)}", path)
+        import torch
+
+        from h4d.geometry.sampling import sample_surface
+
+        generator = torch.Generator().manual_seed(seed)
+        try:
+            points = sample_surface(torch.as_tensor(vertices)[None], torch.as_tensor(faces).long(), points_per_mesh, generator)[0]
+        except InputError as exc:
+            raise InputError(f"cannot sample the mesh: {exc}", path) from None
+        return points.numpy().astype(np.float32)
+    return vertices.astype(np.float32)
+
+
+def _read(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".npy":
+            from h4d.io import load_npy
+
+            return load_npy(path, "frame file"), None
+        if suffix == ".npz":
+            from h4d.io import load_npz
+
+            arrays = load_npz(path, "frame file")
+            if "points" in arrays:
+                return arrays["points"], None
+            if "vertices" in arrays:
+                return arrays["vertices"], arrays.get("faces")
+            raise InputError(f"a frame .npz needs 'points' or 'vertices' (has {sorted(arrays)})", path)
+        import trimesh
+
+        loaded = trimesh.load(path, process=False)
+        if isinstance(loaded, trimesh.Scene):
+            loaded = loaded.to_geometry() if hasattr(loaded, "to_geometry") else loaded.dump(concatenate=True)
+        faces = getattr(loaded, "faces", None)
+        return np.asarray(loaded.vertices), (None if faces is None or len(faces) == 0 else np.asarray(faces))
+    except InputError:
+        raise
+    except Exception as exc:  # a truncated or corrupt file: name it, whatever the reader raised
+        raise InputError(f"cannot read the frame ({type(exc).__name__}: {exc})", path) from None
+
+
+def load_frames(folder: str | Path, points_per_mesh: int = 8192, seed: int = 0) -> tuple[list[np.ndarray], list[str]]:
+    """Every frame file of `folder` -> (points per frame, file names)."""
+    files = frame_files(folder)
+    return [load_frame(p, points_per_mesh, seed + i) for i, p in enumerate(files)], [p.name for p in files]

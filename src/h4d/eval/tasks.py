@@ -1,0 +1,221 @@
+"""The tasks of PROTOCOL.md on a built CMU-Open4D folder, each a function of (model,
+dataset, options) -> {method: mean scores}. `h4d.eval.benchmark` runs them and writes the
+tables; every window index, mask and pair comes from the dataset's stored evaluation sets.
+
+Fitting tasks take a `FitConfig` (the reference protocol, or the fast variant) and the
+same per-window seed for every method, so methods differ only in what they are.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from h4d.apps.reconstruct import reconstruct_window
+from h4d.apps.retarget import swap_codes
+from h4d.data.compose import pose_window
+from h4d.data.store import load_windows
+from h4d.eval.metrics import surface_scores
+from h4d.eval.recovery import evenly_spaced_frames
+from h4d.eval.scoring import body_scores, mean_scores
+from h4d.fit.autodecode import FitConfig
+from h4d.fit.baselines import extrapolate_poses, fit_per_frame, interpolate_poses
+from h4d.fit.observations import Observations
+
+
+@dataclass
+class TaskOptions:
+    windows: int = 0  # first N windows of the task's range (0: the protocol's count)
+    fit: FitConfig | None = None  # the auto-decoding protocol (default: the reference)
+    init: str = "random"  # "random": the reference N(0, 0.01); "encoder": start from the feed-forward codes
+    coarse_iterations: int = 0  # stage-1 iterations before the full decoder (fast variant)
+    surface_frames: int = 4  # frames per window scored with IoU / Chamfer (evenly spaced; 0 = all 30)
+    surface_points: int = 100_000
+    per_frame_iterations: int = 200
+    n_points: int = 1024  # points per frame the encoder sees
+    runtime_windows: int = 20  # PROTOCOL.md: medians over 20 windows
+    runtime_fit_windows: int = 3  # fitting is timed on fewer (the reference takes ~30 min per window here)
+    progress: bool = True
+
+
+def _range(dataset, task: str, options: TaskOptions) -> range:
+    tasks = dataset_tasks(dataset)
+    first, last = tasks.get(task, [0, len(dataset)])
+    if options.windows:
+        last = min(last, first + options.windows)
+    return range(first, last)
+
+
+def dataset_tasks(dataset) -> dict[str, list[int]]:
+    tasks = dataset.manifest.get("eval_sets", {}).get(dataset.split, {}).get("tasks")
+    if tasks:
+        return tasks
+    n, small = len(dataset), min(len(dataset), 100)
+    return {"reconstruction": [0, n], "recovery": [0, n], "temporal_completion": [0, small],
+            "future_prediction": [0, small], "spatial_completion": [0, small], "noise_robustness": [0, min(n, 50)]}
+
+
+def _body(model, betas: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    with torch.no_grad():
+        out = model.body(torch.as_tensor(betas, dtype=torch.float32), torch.as_tensor(poses, dtype=torch.float32))
+    return out.vertices.numpy(), out.keypoints.numpy()
+
+
+def _bar(iterable, desc: str, options: TaskOptions):
+    return tqdm(iterable, desc=desc, unit="window", disable=not options.progress, leave=False)
+
+
+# ---------------------------------------------------------------------------- feed-forward
+def reconstruction(model, stage: int, dataset, options: TaskOptions) -> dict:
+    """4D reconstruction: the decoded clothed mesh against the true one (IoU, Chamfer) on
+    `surface_frames` evenly spaced frames per window; and the naked body's recovery scores
+    with the true translation removed (the network's input frame) and with it estimated."""
+    faces = model.body.faces.numpy()
+    frames = evenly_spaced_frames(30, options.surface_frames)
+    frames = range(30) if frames is None else frames.tolist()
+    surface, known, estimated, transl = [], [], [], []
+    for index in _bar(_range(dataset, "reconstruction", options), "reconstruction", options):
+        item = dataset[index]
+        points = item["points"].numpy()
+        trans = item["trans"].numpy()
+        observed = np.ones(30, bool)
+        true_c = reconstruct_window(model, list(points), observed, stage, n_points=options.n_points, seed=index,
+                                    known_translation=np.zeros((30, 3)))
+        rows = [surface_scores(true_c.vertices_clothed[t], faces, item["vertices_clothed"][t].numpy(), faces,
+                               options.surface_points, seed=index * 31 + t) for t in frames]
+        surface.append({k: float(np.mean([r[k] for r in rows])) for k in rows[0]})
+        known.append(body_scores(true_c.vertices_naked, true_c.keypoints, item["vertices_naked"], item["keypoints"]))
+        world = [p + t for p, t in zip(points, trans)]
+        est = reconstruct_window(model, world, observed, stage, n_points=options.n_points, seed=index)
+        true_world = item["vertices_naked"].numpy() + trans[:, None]
+        estimated.append(body_scores(est.vertices_naked + est.translation[:, None], est.keypoints + est.translation[:, None],
+                                     true_world, item["keypoints"].numpy() + trans[:, None]))
+        transl.append(float(np.linalg.norm(est.translation - trans, axis=-1).mean() * 1000.0))
+    est_scores = mean_scores(estimated)
+    est_scores["translation_error_mm"] = float(np.mean(transl)) if transl else float("nan")
+    return {"surface": mean_scores(surface), "body_true_centring": mean_scores(known), "body_estimated_centring": est_scores}
+
+
+def retargeting(model, stage: int, dataset, options: TaskOptions) -> dict:
+    """Pairs (A, B): A's body and outfit moving with B's poses. Truth: A's shape and clothing
+    (its pose-dependent term included) posed with B's poses. Naked-body scores and the
+    clothed-vertex error (same topology, no alignment)."""
+    pairs = load_windows(dataset.root)[f"{dataset.split}.retarget_pairs"]
+    if options.windows:
+        pairs = pairs[: options.windows]
+    rows = []
+    for a, b in _bar(pairs, "retargeting", options):
+        item_a, item_b = dataset[int(a)], dataset[int(b)]
+        with torch.no_grad():
+            codes_a = model.encode(_points(item_a, options))
+            codes_b = model.encode(_points(item_b, options))
+            codes, shape_aux = swap_codes(codes_a, codes_b)
+            d = model.decode(codes, stage=stage, shape_aux=shape_aux)
+        identity = item_a["identity"]
+        ids = dataset.identities
+        truth = pose_window(model.body, dataset.pose_offsets_fn, identity, torch.as_tensor(ids.betas[identity]),
+                            torch.as_tensor(ids.offsets[identity]), item_b["poses"])
+        row = body_scores(d.vertices_naked[0], d.keypoints[0], truth["vertices_naked"], truth["keypoints"])
+        clothed = d.vertices_clothed if d.vertices_clothed is not None else d.vertices_naked
+        row["clothed_vertex_error_mm"] = float((clothed[0] - truth["vertices_clothed"]).norm(dim=-1).mean() * 1000.0)
+        rows.append(row)
+    return {"H4D (code swap)": mean_scores(rows)}
+
+
+def _points(item: dict, options: TaskOptions) -> torch.Tensor:
+    rng = np.random.default_rng(0)
+    points = item["points"]
+    idx = rng.choice(points.shape[1], options.n_points, replace=points.shape[1] < options.n_points)
+    return points[None, :, torch.as_tensor(idx)]
+
+
+# ---------------------------------------------------------------------------- fitting
+def _fit_window(model, stage: int, item: dict, observed: np.ndarray, options: TaskOptions, seed: int,
+                noise_mm: float = 0.0) -> tuple[dict, np.ndarray]:
+    """H4D auto-decoding of one window with the mask; returns the window result and the
+    (possibly noisy) points it saw."""
+    points = item["points"].numpy().astype(np.float64)
+    if noise_mm:
+        points = points + np.random.default_rng(seed).normal(scale=noise_mm / 1000.0, size=points.shape)
+    fit = options.fit or FitConfig()
+    result = reconstruct_window(model, list(points), observed, stage, refine=fit, n_points=options.n_points, seed=seed,
+                                known_translation=np.zeros((30, 3)), coarse_iterations=options.coarse_iterations,
+                                init=options.init)
+    return result, points
+
+
+def _per_frame(model, points: np.ndarray, observed: np.ndarray, options: TaskOptions, seed: int):
+    return fit_per_frame(model.body, Observations(list(points), observed), iterations=options.per_frame_iterations,
+                         choose_after=min(40, options.per_frame_iterations // 2), seed=seed)
+
+
+def temporal_completion(model, stage: int, dataset, options: TaskOptions, noise_mm: float = 0.0,
+                        with_baselines: bool = True) -> dict:
+    """15 stored random frames of 30 observed; scored on the 15 others. H4D fitting with the
+    frame mask, the feed-forward encoder (nearest observed frame in each gap), and the
+    per-frame fit slerped between observed frames."""
+    masks = load_windows(dataset.root)[f"{dataset.split}.completion_observed"]
+    task = "noise_robustness" if noise_mm else "temporal_completion"
+    rows: dict[str, list] = {"H4D fitting": [], "H4D feed-forward": [], "per-frame fit + slerp": []}
+    for index in _bar(_range(dataset, task, options), f"completion σ={noise_mm:g}mm", options):
+        item, observed = dataset[index], masks[index].astype(bool)
+        hidden = np.flatnonzero(~observed)
+        truth = (item["vertices_naked"], item["keypoints"])
+        result, points = _fit_window(model, stage, item, observed, options, index, noise_mm)
+        rows["H4D fitting"].append(body_scores(result.vertices_naked, result.keypoints, *truth, hidden))
+        if not with_baselines:
+            continue
+        ff = reconstruct_window(model, list(points), observed, stage, n_points=options.n_points, seed=index,
+                                known_translation=np.zeros((30, 3)))
+        rows["H4D feed-forward"].append(body_scores(ff.vertices_naked, ff.keypoints, *truth, hidden))
+        per_frame = _per_frame(model, points, observed, options, index)
+        poses = interpolate_poses(per_frame.poses, observed)
+        betas = np.repeat(np.nanmean(per_frame.betas, 0, keepdims=True), 30, 0)
+        rows["per-frame fit + slerp"].append(body_scores(*_body(model, betas, poses), *truth, hidden))
+    return {k: mean_scores(v) for k, v in rows.items() if v}
+
+
+def future_prediction(model, stage: int, dataset, options: TaskOptions) -> dict:
+    """Frames 0-19 observed, 20-29 scored (plus the prediction's own acceleration). H4D
+    fitting, and constant-velocity extrapolation of the per-frame fit."""
+    observed = np.arange(30) < 20
+    future = np.flatnonzero(~observed)
+    rows: dict[str, list] = {"H4D fitting": [], "per-frame fit + constant velocity": []}
+    from h4d.eval.metrics import acceleration_mm
+
+    for index in _bar(_range(dataset, "future_prediction", options), "prediction", options):
+        item = dataset[index]
+        truth = (item["vertices_naked"], item["keypoints"])
+        result, points = _fit_window(model, stage, item, observed, options, index)
+        row = body_scores(result.vertices_naked, result.keypoints, *truth, future)
+        row["accel_mm"] = float(acceleration_mm(torch.as_tensor(result.keypoints[None, 18:])))
+        rows["H4D fitting"].append(row)
+        per_frame = _per_frame(model, points, observed, options, index)
+        poses = extrapolate_poses(per_frame.poses, 19, 30)
+        betas = np.repeat(np.nanmean(per_frame.betas, 0, keepdims=True), 30, 0)
+        naked, keypoints = _body(model, betas, poses)
+        row = body_scores(naked, keypoints, *truth, future)
+        row["accel_mm"] = float(acceleration_mm(torch.as_tensor(keypoints[None, 18:])))
+        rows["per-frame fit + constant velocity"].append(row)
+    return {k: mean_scores(v) for k, v in rows.items()}
+
+
+def novel_fitting(model, stage: int, dataset, options: TaskOptions) -> dict:
+    """Every window of the set, all frames observed, auto-decoding; scored as recovery,
+    beside the feed-forward encoder and the per-frame fit."""
+    rows: dict[str, list] = {"H4D fitting": [], "H4D feed-forward": [], "per-frame fit": []}
+    observed = np.ones(30, bool)
+    for index in _bar(_range(dataset, "novel_motions", options), "fitting", options):
+        item = dataset[index]
+        truth = (item["vertices_naked"], item["keypoints"])
+        result, points = _fit_window(model, stage, item, observed, options, index)
+        rows["H4D fitting"].append(body_scores(result.vertices_naked, result.keypoints, *truth))
+        ff = reconstruct_window(model, list(points), observed, stage, n_points=options.n_points, seed=index,
+                                known_translation=np.zeros((30, 3)))
+        rows["H4D feed-forward"].append(body_scores(ff.vertices_naked, ff.keypoints, *truth))
+        per_frame = _per_frame(model, points, observed, options, index)
+        rows["per-frame fit"].append(body_scores(*_body(model, per_frame.betas, per_frame.poses), *truth))
+    return {k: mean_scores(v) for k, v in rows.items()}

@@ -1,0 +1,79 @@
+"""Reconstruction of a user's sequence: translation recovered by centring, long
+sequences in cross-faded windows, and the retargeting code swap."""
+
+import numpy as np
+import torch
+
+from h4d.apps.reconstruct import reconstruct
+from h4d.apps.retarget import retarget, swap_codes
+from h4d.apps.translation import surface_centroids
+from h4d.model.h4d import Codes
+
+
+def _frames(dataset_item, shift=np.zeros(3)):
+    return [p + t + shift for p, t in zip(dataset_item["points"].numpy(), dataset_item["trans"].numpy())]
+
+
+def test_a_moved_sequence_moves_the_reconstruction_with_it(toy_dataset, toy_body, toy_model):
+    from h4d.data.dataset import Open4DDataset
+    from conftest import toy_pose_offsets
+
+    root, _, _ = toy_dataset
+    item = Open4DDataset(root, "test", n_points=None, body=toy_body, pose_offsets_fn=toy_pose_offsets)[0]
+    a = reconstruct(toy_model, _frames(item), progress=False)
+    shift = np.array([3.0, -1.0, 7.0])
+    b = reconstruct(toy_model, _frames(item, shift), progress=False)
+    np.testing.assert_allclose(b.vertices_clothed, a.vertices_clothed + shift, atol=2e-4)
+    np.testing.assert_allclose(b.translation, a.translation + shift, atol=2e-4)
+    # the translation puts the decoded surface's centroid on the points' mean
+    centroid = surface_centroids(torch.as_tensor(a.vertices_clothed), toy_body.faces).numpy()
+    means = np.stack([f.mean(0) for f in _frames(item)])
+    np.testing.assert_allclose(centroid, means, atol=1e-3)
+
+
+def test_long_and_short_sequences(toy_dataset, toy_body, toy_model):
+    from h4d.data.dataset import Open4DDataset
+    from conftest import toy_pose_offsets
+
+    root, _, _ = toy_dataset
+    ds = Open4DDataset(root, "test", n_points=None, body=toy_body, pose_offsets_fn=toy_pose_offsets)
+    frames = _frames(ds[0]) + _frames(ds[1])[:20]  # 50 frames, of different point counts
+    frames[7] = frames[7][:100]
+    long = reconstruct(toy_model, frames, overlap=10, progress=False)
+    assert [w.start for w in long.windows] == [0, 20] and long.vertices_naked.shape[0] == 50
+    short = reconstruct(toy_model, frames[:12], progress=False)
+    assert short.vertices_clothed.shape[0] == 12 and len(short.windows) == 1
+    # frame 5 lies in the first window only: the long and short reconstructions agree there
+    # only if the windows see the same points, which they do not (the first is 30 frames)
+    assert np.isfinite(long.vertices_clothed).all() and np.isfinite(short.vertices_clothed).all()
+    missing = list(frames[:30])
+    missing[10:15] = [None] * 5
+    gaps = reconstruct(toy_model, missing, progress=False)
+    assert not gaps.observed[10:15].any() and gaps.observed[:10].all()
+
+
+def test_retargeting_swaps_the_codes_as_the_paper(toy_dataset, toy_body, toy_model):
+    g = torch.Generator().manual_seed(0)
+    make = lambda: Codes(*(torch.randn(1, n, generator=g) for n in (10, 72, toy_model.motion_dim, 128)))  # noqa: E731
+    identity, motion = make(), make()
+    codes, shape_aux = swap_codes(identity, motion)
+    assert codes.c_s is identity.c_s and shape_aux is identity.c_a
+    assert codes.c_p is motion.c_p and codes.c_m is motion.c_m and codes.c_a is motion.c_a
+    with torch.no_grad():
+        swapped = toy_model.decode(codes, 2, shape_aux=shape_aux)
+        offsets = toy_model.shape_comp(identity.c_a, swapped.poses)  # Shape-Comp reads the identity's c_a
+        poses = toy_model.decode(Codes(identity.c_s, motion.c_p, motion.c_m, motion.c_a), 2).poses
+    torch.testing.assert_close(swapped.offsets, offsets)
+    torch.testing.assert_close(swapped.poses, poses)  # Motion-Comp reads the motion's
+
+
+def test_retarget_end_to_end(toy_dataset, toy_body, toy_model):
+    from h4d.data.dataset import Open4DDataset
+    from conftest import toy_pose_offsets
+
+    root, _, _ = toy_dataset
+    ds = Open4DDataset(root, "test", n_points=None, body=toy_body, pose_offsets_fn=toy_pose_offsets)
+    out = retarget(toy_model, _frames(ds[0]), _frames(ds[1]) + _frames(ds[2])[:10], progress=False)
+    assert out.vertices_clothed.shape[0] == 40
+    np.testing.assert_allclose(out.translation, reconstruct(toy_model, _frames(ds[1]) + _frames(ds[2])[:10],
+                                                            progress=False).translation, atol=1e-5)

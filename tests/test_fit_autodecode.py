@@ -1,0 +1,70 @@
+"""Auto-decoding on the toy model: it lowers the data term, it never looks at unobserved
+frames, and partial input uses only the observed -> surface direction."""
+
+import numpy as np
+import pytest
+import torch
+
+from h4d.errors import InputError
+from h4d.fit.autodecode import FitConfig, decode_frames, fit_codes, random_codes
+from h4d.fit.observations import Observations
+
+
+def _target(model, seed=1):
+    g = torch.Generator().manual_seed(seed)
+    codes = random_codes(model, 1, 0.5, g)
+    with torch.no_grad():
+        vertices, _ = decode_frames(model, codes, 2, list(range(model.config.num_frames)))
+    return codes, vertices.numpy()
+
+
+def test_fitting_lowers_the_data_term_and_approaches_the_target(toy_model):
+    true_codes, vertices = _target(toy_model)
+    obs = Observations.full(vertices)  # the decoded vertices as the observed points
+    config = FitConfig(iterations=60, surface_points=256, clothed_frames=3, lr=3e-2)
+    result = fit_codes(toy_model, obs, config, progress=False)
+    data = [row["data"] for row in result.history]
+    assert result.iterations == 60 and np.mean(data[-5:]) < 0.5 * np.mean(data[:5])
+    with torch.no_grad():
+        fitted, _ = decode_frames(toy_model, result.codes, 2, list(range(30)))
+    start, _ = decode_frames(toy_model, random_codes(toy_model, 1, 0.01, torch.Generator().manual_seed(0)), 2, list(range(30)))
+    from h4d.geometry.chamfer import chamfer_scores
+
+    # the fitted surface is closer to the target than the initial one (Chamfer: the fit has no correspondences)
+    after = np.mean([chamfer_scores(f, v)["chamfer_l1"] for f, v in zip(fitted.numpy(), vertices)])
+    before = np.mean([chamfer_scores(f, v)["chamfer_l1"] for f, v in zip(start.detach().numpy(), vertices)])
+    assert after < 0.8 * before  # (an untrained toy decoder cannot reach every target)
+
+
+def test_unobserved_frames_are_never_looked_at(toy_model):
+    _, vertices = _target(toy_model)
+    observed = np.arange(30) % 3 == 0
+    config = FitConfig(iterations=5, surface_points=128)
+    a = fit_codes(toy_model, Observations(list(vertices), observed), config, progress=False)
+    garbage = [v if o else v + 10.0 for v, o in zip(vertices, observed)]  # change only the hidden frames
+    b = fit_codes(toy_model, Observations(garbage, observed), config, progress=False)
+    for x, y in zip(a.codes.tensors(), b.codes.tensors()):
+        torch.testing.assert_close(x, y)
+    c = fit_codes(toy_model, Observations(list(vertices + 0.01), observed), config, progress=False)
+    assert not torch.equal(a.codes.c_p, c.codes.c_p)  # the observed ones do matter
+
+
+def test_partial_input_ignores_surface_far_from_the_data(toy_model):
+    _, vertices = _target(toy_model)
+    half = [v[v[:, 2] > np.median(v[:, 2])] for v in vertices]  # one side of the body only
+    obs = Observations(half, np.ones(30, bool), partial=True)
+    result = fit_codes(toy_model, obs, FitConfig(iterations=3, surface_points=128), progress=False)
+    assert np.isfinite(result.history[-1]["data"])
+    with pytest.raises(InputError, match="no frame is observed"):
+        Observations(half, np.zeros(30, bool))
+    with pytest.raises(InputError, match="frames"):
+        fit_codes(toy_model, Observations(half[:10], np.ones(10, bool)), FitConfig(iterations=1), progress=False)
+
+
+def test_early_stopping_and_coarse_pass(toy_model):
+    _, vertices = _target(toy_model)
+    obs = Observations.full(vertices)
+    result = fit_codes(toy_model, obs, FitConfig(iterations=200, surface_points=128, patience=3, min_improvement=0.5),
+                       progress=False, coarse_iterations=4)
+    assert [row["stage"] for row in result.history[:4]] == [1] * 4
+    assert result.iterations < 204  # stopped early: a 50 % improvement every 3 steps cannot last
