@@ -68,3 +68,20 @@ def test_early_stopping_and_coarse_pass(toy_model):
                        progress=False, coarse_iterations=4)
     assert [row["stage"] for row in result.history[:4]] == [1] * 4
     assert result.iterations < 204  # stopped early: a 50 % improvement every 3 steps cannot last
+
+
+def test_a_per_frame_translation_is_recovered(toy_model):
+    codes, vertices = _target(toy_model)
+    shift = np.zeros((30, 3))
+    shift[:, 0] = np.linspace(0.0, 0.1, 30)  # a 10 cm drift over the window
+    obs = Observations.full(vertices + shift[:, None])
+    config = FitConfig(iterations=80, surface_points=512, lr=5e-3, schedule=False, fit_translation=True, seed=3,
+                       shape_prior_weight=0.0, pose_prior_weight=0.0)  # the random target is far from the priors
+    moved = fit_codes(toy_model, obs, config, init=codes, progress=False)
+    fixed = fit_codes(toy_model, obs, FitConfig(**{**config.__dict__, "fit_translation": False}), init=codes, progress=False)
+    assert fixed.translation is None and moved.translation.shape == (30, 3)
+    # the drift is recovered up to a constant (the untrained toy decoder can also slide its
+    # surface through the codes), and explains the data better than the codes alone
+    found = moved.translation.numpy()
+    assert np.abs((found - found.mean(0)) - (shift - shift.mean(0))).max() < 0.03
+    assert np.mean([h["data"] for h in moved.history[-10:]]) < np.mean([h["data"] for h in fixed.history[-10:]])

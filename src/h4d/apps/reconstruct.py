@@ -129,7 +129,9 @@ def reconstruct_window(model: H4D, frames: list[np.ndarray], observed: np.ndarra
         result = fit_codes(model, obs, refine, init=codes if init == "encoder" else None, progress=progress,
                            coarse_iterations=coarse_iterations)
         codes = result.codes
-        if known_translation is None:
+        if result.translation is not None:  # the fit moved every frame: keep its offset
+            translation = translation + result.translation.double().numpy()
+        elif known_translation is None and not partial:  # (a partial view's mean is not the surface's centroid)
             clothed = _decode(model, codes, stage)[0]
             translation = centres - surface_centroids(clothed, faces).double().numpy()
     clothed, naked, keypoints, poses = (x.numpy() for x in _decode(model, codes, stage))

@@ -66,6 +66,9 @@ def register(subparsers) -> None:
     _fitting(p, "reference")
     p.add_argument("--observed", default=None,
                    help="frames to fit, e.g. '0-9,15,20-29' (default all; the others are decoded, not looked at)")
+    p.add_argument("--depth", action="store_true",
+                   help="FOLDER holds depth images (.npy, metres) and cameras.json: back-projected, fitted with the "
+                   "one-directional observed-point-to-surface term (spatial completion)")
     p.set_defaults(func=_fit)
 
     p = subparsers.add_parser("complete", help="temporal completion: fill the frames missing from a numbered sequence",
@@ -112,8 +115,9 @@ def _fit_config(args):
     from h4d.fit.autodecode import FitConfig
 
     config = FitConfig.fast() if args.protocol == "fast" else FitConfig()
-    if args.iterations is not None:
-        config = FitConfig(**{**config.__dict__, "iterations": args.iterations})
+    # a user's frames have no known centring: the fit also moves each frame (REFERENCE's fit has no translation)
+    changes = {"fit_translation": True, **({"iterations": args.iterations} if args.iterations is not None else {})}
+    config = FitConfig(**{**config.__dict__, **changes})
     init = args.init or ("encoder" if args.protocol == "fast" else "random")
     return config, init, (40 if args.protocol == "fast" else 0)
 
@@ -154,7 +158,8 @@ def _reconstruct(args: argparse.Namespace) -> int:
 
     model, stage, n_points = _load(args)
     frames, names = _frames(args.folder, args)
-    refine = {"none": None, "fast": FitConfig.fast(), "reference": FitConfig()}[args.refine]
+    refine = {"none": None, "fast": FitConfig.fast(fit_translation=True),
+              "reference": FitConfig(fit_translation=True)}[args.refine]
     rec = reconstruct(model, frames, stage=stage, refine=refine, overlap=args.overlap, n_points=n_points, seed=args.seed,
                       coarse_iterations=40 if args.refine == "fast" else 0)
     return _write(args, rec, frames, names, "reconstruct")
@@ -193,15 +198,21 @@ def _fit(args: argparse.Namespace) -> int:
     from h4d.apps.reconstruct import reconstruct
 
     model, stage, n_points = _load(args)
-    frames, names = _frames(args.folder, args)
+    if args.depth:
+        from h4d.data.user_frames import load_depth_frames
+
+        frames, names = load_depth_frames(args.folder)
+    else:
+        frames, names = _frames(args.folder, args)
     observed = np.ones(len(frames), bool)
     if args.observed:
         observed[:] = False
         observed[parse_frames(args.observed, len(frames))] = True
     config, init, coarse = _fit_config(args)
-    rec = reconstruct(model, frames, observed=observed, stage=stage, refine=config, overlap=args.overlap,
-                      n_points=n_points, seed=args.seed, coarse_iterations=coarse, init=init)
-    return _write(args, rec, [f if o else None for f, o in zip(frames, observed)], names, "fit")
+    rec = reconstruct(model, frames, observed=observed, stage=stage, refine=config, partial=args.depth,
+                      overlap=args.overlap, n_points=n_points, seed=args.seed, coarse_iterations=coarse, init=init)
+    return _write(args, rec, [f if o else None for f, o in zip(frames, observed)], names, "fit",
+                  {"input_kind": "depth" if args.depth else "points"})
 
 
 def frame_indices(names: list[str]) -> list[int]:

@@ -12,7 +12,7 @@ import json
 from pathlib import Path
 
 # --quick: enough to catch a broken model or pipeline in CI (a few minutes on one core)
-QUICK = {"windows": 2, "surface_frames": 2, "surface_points": 20_000, "per_frame_iterations": 40,
+QUICK = {"windows": 2, "recovery_windows": 20, "surface_frames": 2, "depth_size": 128, "surface_points": 20_000, "per_frame_iterations": 40,
          "runtime_windows": 4, "runtime_fit_windows": 1}
 QUICK_FIT = {"iterations": 20, "patience": 10}  # on top of FitConfig.fast(), after 20 coarse iterations
 
@@ -106,7 +106,7 @@ def _benchmark(args: argparse.Namespace, tasks: tuple[str, ...]) -> int:
         for key, value in QUICK.items():
             setattr(options, key, value)
     if args.windows:
-        options.windows = args.windows
+        options.windows = options.recovery_windows = args.windows
     noise = (20,) if args.quick else None
     results = run_benchmark(model, stage, args.data, tasks, splits, options,
                             **({"noise_levels": noise} if noise else {}), checkpoint=str(args.checkpoints[0]))

@@ -97,3 +97,58 @@ def load_frames(folder: str | Path, points_per_mesh: int = 8192, seed: int = 0) 
     """Every frame file of `folder` -> (points per frame, file names)."""
     files = frame_files(folder)
     return [load_frame(p, points_per_mesh, seed + i) for i, p in enumerate(files)], [p.name for p in files]
+
+
+DEPTH_FILES = (".npy", ".npz")
+
+
+def load_depth_frames(folder: str | Path) -> tuple[list[np.ndarray], list[str]]:
+    """A folder of depth images and their cameras -> back-projected points per frame.
+
+    Depth: one `.npy` (H, W) array per frame (or `.npz` with a `depth` array), metres along
+    the camera's viewing axis, 0 or NaN where nothing was measured. Cameras: `cameras.json`,
+    a list with one camera per frame or a single camera for all, each
+    {"position": [x, y, z], "target": [x, y, z] (or "rotation": 3x3 camera-to-world, the camera
+    looking along its -z), "fov_deg": vertical field of view, "width": W, "height": H}."""
+    import json
+
+    from h4d.geometry.depth import Camera, back_project
+
+    folder = Path(folder)
+    camera_file = folder / "cameras.json"
+    if not camera_file.is_file():
+        raise InputError("a depth folder needs cameras.json (one camera per frame, or one for all)", folder)
+    try:
+        spec = json.loads(camera_file.read_text())
+    except (OSError, ValueError) as exc:
+        raise InputError(f"cannot read the cameras ({exc})", camera_file) from None
+    files = [p for p in frame_files(folder) if p.suffix.lower() in DEPTH_FILES]
+    if not files:
+        raise InputError("no depth images (.npy / .npz) in the folder", folder)
+    specs = spec if isinstance(spec, list) else [spec] * len(files)
+    if len(specs) != len(files):
+        raise InputError(f"{len(specs)} cameras for {len(files)} depth images", camera_file)
+    frames = []
+    for path, camera_spec in zip(files, specs):
+        if path.suffix.lower() == ".npy":
+            from h4d.io import load_npy
+
+            depth = load_npy(path, "depth image")
+        else:
+            from h4d.io import load_npz
+
+            depth = load_npz(path, "depth image", ("depth",))["depth"]
+        try:
+            camera = Camera.from_dict(camera_spec)
+        except InputError as exc:
+            raise InputError(str(exc), camera_file) from None
+        if depth.ndim != 2:
+            raise InputError(f"a depth image must be (H, W), got {depth.shape}", path)
+        try:
+            points = back_project(depth, camera)
+        except InputError as exc:
+            raise InputError(str(exc), path) from None
+        if len(points) == 0:
+            raise InputError("the depth image has no valid pixel", path)
+        frames.append(points.astype(np.float32))
+    return frames, [p.name for p in files]

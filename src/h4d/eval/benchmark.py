@@ -21,7 +21,7 @@ from h4d.errors import InputError
 from h4d.eval import tasks as T
 from h4d.eval.recovery import evaluate_mean_pose, evaluate_model, evenly_spaced_frames, mean_training_pose
 
-TASKS = ("recovery", "reconstruction", "retargeting", "completion", "prediction", "noise", "novel", "runtime")
+TASKS = ("recovery", "reconstruction", "retargeting", "completion", "prediction", "spatial", "noise", "novel", "runtime")
 # which tasks PROTOCOL.md runs on which evaluation set: the novel-motion set is scored by
 # feed-forward recovery and by auto-decoding ("novel"); the run times are measured once
 SPLIT_TASKS = {"test": tuple(t for t in TASKS if t != "novel"), "test_id": tuple(t for t in TASKS if t not in ("novel", "runtime")),
@@ -55,7 +55,7 @@ def run_benchmark(model, stage: int, data: str | Path, tasks: tuple[str, ...] = 
 
 def _run_task(task, model, stage, dataset, options, noise_levels, data) -> dict:
     if task == "recovery":
-        subset = options.windows or 0
+        subset = options.recovery_windows or options.windows or 0
         frames = evenly_spaced_frames(30, 4)
         ff = Open4DDataset(dataset.root, dataset.split, n_points=options.n_points, body=model.body)
         rows = {f"H4D stage {stage}": evaluate_model(model, stage, ff, subset, offset_frames=frames, progress=options.progress)}
@@ -71,6 +71,8 @@ def _run_task(task, model, stage, dataset, options, noise_levels, data) -> dict:
         return T.temporal_completion(model, stage, dataset, options)
     if task == "prediction":
         return T.future_prediction(model, stage, dataset, options)
+    if task == "spatial":
+        return T.spatial_completion(model, stage, dataset, options)
     if task == "noise":
         return {f"{sigma:g}": T.temporal_completion(model, stage, dataset, options, noise_mm=float(sigma), with_baselines=True)
                 for sigma in noise_levels}

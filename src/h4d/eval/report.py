@@ -62,6 +62,10 @@ def markdown(results: dict) -> str:
         if rows:
             parts += ["### III. Temporal completion (unobserved frames) and future prediction (frames 20-29)", "",
                       _table(rows, BODY + [("Accel", "accel_mm")]), ""]
+        if "spatial" in tasks:
+            parts += ["### Spatial completion (one orbiting depth image per frame; full clothed mesh and naked body)", "",
+                      _table({k: v for k, v in tasks["spatial"].items() if isinstance(v, dict)},
+                             [("IoU", "iou"), ("Chamfer-L1", "chamfer_l1_mm")] + BODY), ""]
         if "noise" in tasks:
             noise = {k: v for k, v in tasks["noise"].items() if isinstance(v, dict)}
             methods = sorted({m for v in noise.values() for m in v})

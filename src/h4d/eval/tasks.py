@@ -29,6 +29,7 @@ from h4d.fit.observations import Observations
 @dataclass
 class TaskOptions:
     windows: int = 0  # first N windows of the task's range (0: the protocol's count)
+    recovery_windows: int = 0  # feed-forward recovery's own cap (cheap: --quick scores more windows there)
     fit: FitConfig | None = None  # the auto-decoding protocol (default: the reference)
     init: str = "random"  # "random": the reference N(0, 0.01); "encoder": start from the feed-forward codes
     coarse_iterations: int = 0  # stage-1 iterations before the full decoder (fast variant)
@@ -36,6 +37,7 @@ class TaskOptions:
     surface_points: int = 100_000
     per_frame_iterations: int = 200
     n_points: int = 1024  # points per frame the encoder sees
+    depth_size: int = 512  # spatial completion's depth images (PROTOCOL.md: 512 x 512)
     runtime_windows: int = 20  # PROTOCOL.md: medians over 20 windows
     runtime_fit_windows: int = 3  # fitting is timed on fewer (the reference takes ~30 min per window here)
     progress: bool = True
@@ -219,3 +221,43 @@ def novel_fitting(model, stage: int, dataset, options: TaskOptions) -> dict:
         per_frame = _per_frame(model, points, observed, options, index)
         rows["per-frame fit"].append(body_scores(*_body(model, per_frame.betas, per_frame.poses), *truth))
     return {k: mean_scores(v) for k, v in rows.items()}
+
+
+def depth_points(vertices: np.ndarray, faces: np.ndarray, size: int = 512) -> list[np.ndarray]:
+    """PROTOCOL.md's spatial-completion input: one depth image per frame of (T, V, 3)
+    meshes from the orbiting camera, back-projected to points."""
+    from h4d.geometry.depth import back_project, orbit_cameras, render_depth
+
+    cameras = orbit_cameras(vertices, size=size)
+    return [back_project(render_depth(v, faces, c), c) for v, c in zip(vertices, cameras)]
+
+
+def spatial_completion(model, stage: int, dataset, options: TaskOptions) -> dict:
+    """One depth image per frame (512², 60°, 2.5 m, one orbit over the window), back-projected;
+    the full clothed mesh recovered by fitting with the one-directional observed -> surface
+    term, and by the feed-forward encoder on the partial points. Scored: IoU / Chamfer of the
+    clothed mesh (surface_frames per window) and the naked body."""
+    faces = model.body.faces.numpy()
+    frames = evenly_spaced_frames(30, options.surface_frames)
+    frames = range(30) if frames is None else frames.tolist()
+    rows: dict[str, dict[str, list]] = {"H4D fitting (depth)": {"surface": [], "body": []},
+                                        "H4D feed-forward (depth)": {"surface": [], "body": []}}
+    observed = np.ones(30, bool)
+    for index in _bar(_range(dataset, "spatial_completion", options), "spatial completion", options):
+        item = dataset[index]
+        true_clothed = item["vertices_clothed"].numpy()
+        points = depth_points(true_clothed, faces, options.depth_size)
+        fit = options.fit or FitConfig()
+        fitted = reconstruct_window(model, points, observed, stage, refine=fit, partial=True, n_points=options.n_points,
+                                    seed=index, known_translation=np.zeros((30, 3)),
+                                    coarse_iterations=options.coarse_iterations, init=options.init)
+        ff = reconstruct_window(model, points, observed, stage, n_points=options.n_points, seed=index,
+                                known_translation=np.zeros((30, 3)))
+        for name, result in (("H4D fitting (depth)", fitted), ("H4D feed-forward (depth)", ff)):
+            scores = [surface_scores(result.vertices_clothed[t], faces, true_clothed[t], faces, options.surface_points,
+                                     seed=index * 31 + t) for t in frames]
+            rows[name]["surface"].append({k: float(np.mean([s[k] for s in scores])) for k in scores[0]})
+            rows[name]["body"].append(body_scores(result.vertices_naked, result.keypoints, item["vertices_naked"],
+                                                  item["keypoints"]))
+    return {name: {**mean_scores(r["body"]), **{k: v for k, v in mean_scores(r["surface"]).items() if k != "windows"}}
+            for name, r in rows.items()}

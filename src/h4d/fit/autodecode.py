@@ -50,6 +50,7 @@ class FitConfig:
     shape_prior_weight: float = 1.0
     pose_prior_weight: float = 0.1
     schedule: bool = True  # the reference's iteration-dependent weights (data up, priors down)
+    fit_translation: bool = False  # also optimise a per-frame translation offset (user data: unknown centring)
     patience: int = 0  # stop when the data term has not improved by `min_improvement` (relative) for this many iterations
     min_improvement: float = 1e-3
     seed: int = 0
@@ -75,6 +76,7 @@ class FitConfig:
 class FitResult:
     codes: Codes
     history: list[dict] = field(default_factory=list)  # per iteration: total, data, shape_prior, pose_prior
+    translation: torch.Tensor | None = None  # (T, 3) fitted offset added to every decoded frame (fit_translation)
     seconds: float = 0.0
     iterations: int = 0
     config: dict = field(default_factory=dict)
@@ -107,6 +109,8 @@ def fit_codes(model: H4D, observations: Observations, config: FitConfig = FitCon
         p.requires_grad_(False)
     codes = (init.detach() if init is not None else random_codes(model, 1, config.init_std, generator)).to(torch.float32)
     codes = Codes(*(t.clone().requires_grad_(True) for t in codes.tensors()))
+    translation = torch.zeros(frames, 3, requires_grad=config.fit_translation)
+    variables = codes.tensors() + ([translation] if config.fit_translation else [])
     obs = observations.subsampled(config.observed_points, config.seed)
     trees = KDTrees([obs.frames[t] for t in obs.observed_frames])
     tree_of = {t: i for i, t in enumerate(obs.observed_frames)}
@@ -117,12 +121,12 @@ def fit_codes(model: H4D, observations: Observations, config: FitConfig = FitCon
     bar = tqdm(total=total, desc="fit", unit="it", disable=not progress, leave=False)
     it_global = 0
     for stage, iterations in passes:
-        optimizer = torch.optim.Adam(codes.tensors(), lr=config.lr)
+        optimizer = torch.optim.Adam(variables, lr=config.lr)
         scheduler = torch.optim.lr_scheduler.StepLR(optimizer, config.lr_decay_every, config.lr_decay)
         best, stale = float("inf"), 0
         for it in range(iterations):
             optimizer.zero_grad(set_to_none=True)
-            terms = _objective(model, codes, obs, trees, tree_of, stage, config, prior, generator, it)
+            terms = _objective(model, codes, translation, obs, trees, tree_of, stage, config, prior, generator, it)
             terms["total"].backward()
             optimizer.step()
             scheduler.step()
@@ -140,10 +144,11 @@ def fit_codes(model: H4D, observations: Observations, config: FitConfig = FitCon
                     if stale >= config.patience:
                         break
     bar.close()
-    return FitResult(codes.detach(), history, time.perf_counter() - start, it_global, asdict(config))
+    return FitResult(codes.detach(), history, translation.detach() if config.fit_translation else None,
+                     time.perf_counter() - start, it_global, asdict(config))
 
 
-def _objective(model: H4D, codes: Codes, obs: Observations, trees: KDTrees, tree_of: dict[int, int], stage: int,
+def _objective(model: H4D, codes: Codes, translation: torch.Tensor, obs: Observations, trees: KDTrees, tree_of: dict[int, int], stage: int,
                config: FitConfig, prior: GaussianPosePrior, generator: torch.Generator, it: int) -> dict[str, torch.Tensor]:
     observed = obs.observed_frames
     chosen = observed
@@ -151,6 +156,7 @@ def _objective(model: H4D, codes: Codes, obs: Observations, trees: KDTrees, tree
         pick = torch.randperm(len(observed), generator=generator)[: config.clothed_frames]
         chosen = sorted(observed[int(i)] for i in pick)
     vertices, poses = decode_frames(model, codes, stage, chosen)
+    vertices = vertices + translation[chosen][:, None]
     samples = sample_surface(vertices, model.body.faces, config.surface_points, generator)
     data = chamfer_loss(samples, trees, [tree_of[t] for t in chosen],
                         predicted_to_observed=not obs.partial, observed_to_predicted=True).mean()

@@ -1,0 +1,83 @@
+"""`h4d reconstruct / retarget / fit / complete / predict` on a user folder, with the shipped
+model: outputs written, shapes right, masks from file numbers, clear errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from h4d.cli.main import main
+from h4d.paths import shipped_checkpoint
+
+CHECKPOINT = shipped_checkpoint()
+pytestmark = pytest.mark.skipif(CHECKPOINT is None, reason="no shipped checkpoint")
+
+
+@pytest.fixture(scope="module")
+def scans(tmp_path_factory):
+    """12 frames of a walking body as per-frame files: clouds of varying size and meshes."""
+    import torch
+
+    from h4d.body.model import BodyModel
+    from h4d.viz.export import export_mesh
+
+    body = BodyModel.load("open-smpl")
+    poses = torch.zeros(12, 72)
+    poses[:, 3 * 1] = 0.4 * torch.sin(torch.arange(12) / 3.0)  # a hip swinging
+    poses[:, 3 * 2] = -poses[:, 3 * 1]
+    with torch.no_grad():
+        out = body(torch.zeros(12, 10), poses, transl=torch.tensor([[2.0, 0.9, -1.0]]).expand(12, 3) + 0.0)
+    folder = tmp_path_factory.mktemp("scans")
+    rng = np.random.default_rng(0)
+    for t in range(12):
+        vertices = out.vertices[t].numpy()
+        if t % 3 == 0:
+            export_mesh(folder / f"scan_{t:03d}.obj", vertices, body.faces.numpy())
+        else:
+            np.save(folder / f"scan_{t:03d}.npy", vertices[rng.choice(len(vertices), 3000 + 100 * t)])
+    return folder
+
+
+def test_reconstruct_writes_meshes_arrays_and_a_picture(scans, tmp_path, capsys):
+    out = tmp_path / "rec"
+    assert main(["reconstruct", str(scans), "-o", str(out)]) == 0
+    with np.load(out / "result.npz") as r:
+        assert r["vertices_clothed"].shape == (12, 6890, 3) and r["translation"].shape == (12, 3)
+        # the body was placed at (2, 0.9, -1): the recovered translation is near it
+        assert np.abs(r["translation"].mean(0) - [2.0, 0.9, -1.0]).max() < 0.3
+    assert len(list((out / "meshes").glob("clothed_*.obj"))) == 12
+    assert (out / "filmstrip.png").read_bytes()[:4] == b"\x89PNG"
+    assert json.loads((out / "summary.json").read_text())["frames"] == 12
+
+
+def test_complete_and_predict_take_masks_from_file_numbers(scans, tmp_path):
+    holes = tmp_path / "holes"
+    holes.mkdir()
+    for f in sorted(scans.iterdir()):
+        if f.stem not in ("scan_004", "scan_005"):
+            (holes / f.name).write_bytes(f.read_bytes())
+    out = tmp_path / "complete"
+    assert main(["complete", str(holes), "-o", str(out), "--iterations", "2", "--no-meshes"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["frames"] == 12 and summary["observed_frames"] == 10
+    out = tmp_path / "predict"
+    assert main(["predict", str(scans), "-o", str(out), "--future", "5", "--iterations", "2", "--no-meshes"]) == 0
+    with np.load(out / "result.npz") as r:
+        assert r["vertices_naked"].shape[0] == 17 and r["observed"].sum() == 12
+    out = tmp_path / "fit"
+    assert main(["fit", str(scans), "-o", str(out), "--protocol", "fast", "--iterations", "2", "--observed", "0-5",
+                 "--no-meshes"]) == 0
+    assert json.loads((out / "summary.json").read_text())["observed_frames"] == 6
+
+
+def test_retarget_and_errors(scans, tmp_path, capsys):
+    out = tmp_path / "ret"
+    assert main(["retarget", str(scans), str(scans), "-o", str(out), "--no-meshes"]) == 0
+    assert main(["predict", str(scans), "-o", str(tmp_path / "p"), "--future", "25"]) == 2
+    assert "must fit one" in capsys.readouterr().err
+    assert main(["fit", str(scans), "-o", str(tmp_path / "f"), "--observed", "3-99"]) == 2
+    assert "outside frames" in capsys.readouterr().err
+    assert main(["reconstruct", str(tmp_path / "missing"), "-o", str(tmp_path / "x")]) == 2
+    assert "not a folder" in capsys.readouterr().err

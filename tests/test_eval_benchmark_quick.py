@@ -1,0 +1,54 @@
+"""`h4d eval --tasks all --quick` with the shipped model on the embedded default (built with
+the full open-smpl body): every task runs, the tables and the noise curve are written, and
+the ranges hold that a broken model or pipeline would miss."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from h4d.cli.main import main
+from h4d.paths import shipped_checkpoint
+
+CHECKPOINT = shipped_checkpoint()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(CHECKPOINT is None, reason="no shipped checkpoint")
+def test_quick_benchmark(tmp_path):
+    data = tmp_path / "open4d"
+    assert main(["data", "build", "--embedded", "--points", "1024", "--out", str(data)]) == 0
+    out = tmp_path / "bench"
+    assert main(["eval", str(CHECKPOINT), "--data", str(data), "--tasks", "all", "--quick", "--split", "test,novel",
+                 "-o", str(out)]) == 0
+    results = json.loads((out / "benchmark.json").read_text())
+    test, novel = results["splits"]["test"], results["splits"]["novel"]
+    assert set(test) == {"recovery", "reconstruction", "retargeting", "completion", "prediction", "spatial", "noise", "runtime"}
+    assert set(novel) == {"recovery", "novel"}
+
+    recovery = test["recovery"]
+    model = recovery["H4D stage 2"]
+    assert model["windows"] == 20
+    assert model["pve_mm"] < 0.85 * recovery["mean pose"]["pve_mm"]  # the trained model beats a constant body
+    surface = test["reconstruction"]["surface"]
+    assert 0.3 < surface["iou"] <= 1.0 and 5.0 < surface["chamfer_l1_mm"] < 60.0
+    assert test["retargeting"]["H4D (code swap)"]["pve_mm"] < 250.0
+    completion = test["completion"]
+    slerp = completion["per-frame fit + slerp"]
+    for method in ("H4D fitting", "H4D feed-forward"):
+        assert completion[method]["pve_mm"] < 250.0
+        assert completion[method]["accel_error_mm"] < slerp["accel_error_mm"]  # the temporal model is smooth
+    prediction = test["prediction"]
+    assert prediction["H4D fitting"]["pve_mm"] < prediction["per-frame fit + constant velocity"]["pve_mm"]
+    assert test["noise"]["20"]["H4D fitting"]["pve_mm"] < 300.0
+    depth = test["spatial"]["H4D fitting (depth)"]
+    assert depth["windows"] == 2 and 0.2 < depth["iou"] <= 1.0 and depth["pve_mm"] < 300.0
+    assert novel["novel"]["H4D fitting"]["windows"] == 2
+    assert 0.0 < test["runtime"]["forward_s"] < 30.0
+
+    text = (out / "benchmark.md").read_text()
+    for heading in ("I. 4D reconstruction", "II. Shape & motion recovery", "III. Temporal completion", "Noise robustness",
+                    "Novel motions", "Run time"):
+        assert heading in text
+    assert (out / "noise.png").read_bytes()[:4] == b"\x89PNG"
