@@ -24,7 +24,8 @@ def test_quick_benchmark(tmp_path):
                  "-o", str(out)]) == 0
     results = json.loads((out / "benchmark.json").read_text())
     test, novel = results["splits"]["test"], results["splits"]["novel"]
-    assert set(test) == {"recovery", "reconstruction", "retargeting", "completion", "prediction", "spatial", "noise", "runtime"}
+    assert set(test) == {"recovery", "reconstruction", "retargeting", "completion", "prediction", "spatial", "noise", "sequences",
+                         "runtime"}
     assert set(novel) == {"recovery", "novel"}
 
     recovery = test["recovery"]
@@ -45,10 +46,13 @@ def test_quick_benchmark(tmp_path):
     depth = test["spatial"]["H4D fitting (depth)"]
     assert depth["windows"] == 2 and 0.2 < depth["iou"] <= 1.0 and depth["pve_mm"] < 300.0
     assert novel["novel"]["H4D fitting"]["windows"] == 2
+    seams = test["sequences"]
+    if seams["overlap 10"]["windows"]:  # the embedded clips may be too short for 90-frame sequences
+        assert seams["overlap 10"]["pve_mm"] < 250.0
     assert 0.0 < test["runtime"]["forward_s"] < 30.0
 
     text = (out / "benchmark.md").read_text()
     for heading in ("I. 4D reconstruction", "II. Shape & motion recovery", "III. Temporal completion", "Noise robustness",
-                    "Novel motions", "Run time"):
+                    "Novel motions", "Run time", "Sequences longer"):
         assert heading in text
     assert (out / "noise.png").read_bytes()[:4] == b"\x89PNG"

@@ -21,10 +21,12 @@ from h4d.errors import InputError
 from h4d.eval import tasks as T
 from h4d.eval.recovery import evaluate_mean_pose, evaluate_model, evenly_spaced_frames, mean_training_pose
 
-TASKS = ("recovery", "reconstruction", "retargeting", "completion", "prediction", "spatial", "noise", "novel", "runtime")
+TASKS = ("recovery", "reconstruction", "retargeting", "completion", "prediction", "spatial", "noise", "sequences", "novel",
+         "runtime")
 # which tasks PROTOCOL.md runs on which evaluation set: the novel-motion set is scored by
 # feed-forward recovery and by auto-decoding ("novel"); the run times are measured once
-SPLIT_TASKS = {"test": tuple(t for t in TASKS if t != "novel"), "test_id": tuple(t for t in TASKS if t not in ("novel", "runtime")),
+SPLIT_TASKS = {"test": tuple(t for t in TASKS if t != "novel"),
+               "test_id": tuple(t for t in TASKS if t not in ("novel", "runtime", "sequences")),
                "novel": ("recovery", "novel")}
 
 
@@ -76,6 +78,8 @@ def _run_task(task, model, stage, dataset, options, noise_levels, data) -> dict:
     if task == "noise":
         return {f"{sigma:g}": T.temporal_completion(model, stage, dataset, options, noise_mm=float(sigma), with_baselines=True)
                 for sigma in noise_levels}
+    if task == "sequences":
+        return T.long_sequences(model, stage, dataset, options)
     if task == "novel":
         return T.novel_fitting(model, stage, dataset, options)
     if task == "runtime":

@@ -74,6 +74,11 @@ def markdown(results: dict) -> str:
                 lines.append(f"| {sigma} | " + " | ".join(_fmt(by_method.get(m, {}).get("pve_mm")) for m in methods) + " |")
             parts += ["### Noise robustness (completion input + Gaussian noise; PVE on unobserved frames)", "",
                       "\n".join(lines), ""]
+        if "sequences" in tasks:
+            parts += ["### Sequences longer than a window (90 frames; windows cross-faded over the overlap, or cut)", "",
+                      _table({k: v for k, v in tasks["sequences"].items() if isinstance(v, dict)},
+                             BODY + [("Accel err at seams", "seam_accel_error_mm"), ("elsewhere", "other_accel_error_mm")]),
+                      ""]
         if "novel" in tasks:
             parts += ["### Novel motions: auto-decoding against feed-forward and the per-frame fit", "",
                       _table({k: v for k, v in tasks["novel"].items() if isinstance(v, dict)}, BODY), ""]

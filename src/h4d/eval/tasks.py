@@ -261,3 +261,54 @@ def spatial_completion(model, stage: int, dataset, options: TaskOptions) -> dict
                                                   item["keypoints"]))
     return {name: {**mean_scores(r["body"]), **{k: v for k, v in mean_scores(r["surface"]).items() if k != "windows"}}
             for name, r in rows.items()}
+
+
+def long_sequences(model, stage: int, dataset, options: TaskOptions, length: int = 90, overlaps=(10, 0)) -> dict:
+    """Sequences longer than a window: `length` frames from the clips of the set's windows
+    (each window's clip from its start frame, where the clip is long enough; its identity),
+    8192 points per frame, reconstructed by overlapping windows (h4d.apps.sequences) with
+    each overlap in `overlaps` (0 = windows cut end to end). Scored over all frames, plus the
+    seam error: the acceleration error on the frames within 1 of a window boundary (where
+    two windows meet) against the other frames."""
+    from h4d.apps.reconstruct import reconstruct
+    from h4d.apps.sequences import plan_windows
+    from h4d.data.fast_sampling import sample_points
+    from h4d.eval.metrics import acceleration_error_mm
+
+    lengths = np.diff(dataset.clips.frame_offsets)
+    count = options.windows or 10
+    picked, seen = [], set()
+    for clip, start, identity in dataset.windows:
+        if lengths[clip] >= start + length and clip not in seen:
+            picked.append((int(clip), int(start), int(identity)))
+            seen.add(int(clip))
+        if len(picked) == count:
+            break
+    rows: dict[str, list] = {f"overlap {o}": [] for o in overlaps}
+    for clip, start, identity in _bar(picked, "long sequences", options):
+        poses, _ = dataset.clips.window(clip, start, length)
+        poses = torch.from_numpy(np.ascontiguousarray(poses, dtype=np.float32))
+        betas = torch.as_tensor(dataset.identities.betas[identity])
+        meshes = pose_window(model.body, dataset.pose_offsets_fn, identity, betas,
+                             torch.as_tensor(dataset.identities.offsets[identity]), poses)
+        points = sample_points(meshes["vertices_clothed"], model.body.faces, 8192, torch.Generator().manual_seed(clip))
+        for overlap in overlaps:
+            rec = reconstruct(model, list(points.numpy()), stage=stage, overlap=overlap, n_points=options.n_points,
+                              seed=clip, known_translation=np.zeros((length, 3)), progress=False)
+            row = body_scores(rec.vertices_naked, rec.keypoints, meshes["vertices_naked"], meshes["keypoints"])
+            accel = acceleration_error_mm  # per frame: (1, T-2) via the window mean of single frames
+            starts = plan_windows(length, model.config.num_frames, overlap)
+            boundaries = sorted({s for s in starts[1:]} | {s + model.config.num_frames - 1 for s in starts[:-1]})
+            centre = np.arange(1, length - 1)  # second differences exist for frames 1 .. T-2
+            near = np.zeros(len(centre), bool)
+            for b in boundaries:
+                near |= np.abs(centre - b) <= 1
+            pred = torch.as_tensor(rec.keypoints, dtype=torch.float64)[None]
+            true = meshes["keypoints"].double()[None]
+            diff = pred - true
+            per_frame = (diff[:, 2:] - 2 * diff[:, 1:-1] + diff[:, :-2]).norm(dim=-1).mean(-1)[0] * 1000.0
+            row["seam_accel_error_mm"] = float(per_frame[torch.as_tensor(near)].mean())
+            row["other_accel_error_mm"] = float(per_frame[torch.as_tensor(~near)].mean())
+            assert abs(float(accel(pred, true)) - float(per_frame.mean())) < 1e-6
+            rows[f"overlap {overlap}"].append(row)
+    return {k: mean_scores(v) for k, v in rows.items()}
