@@ -102,7 +102,12 @@ def reconstruct_window(model: H4D, frames: list[np.ndarray], observed: np.ndarra
     """One window of model.config.num_frames frames (world points; observed (W,) bool).
 
     `known_translation` (W, 3) skips the estimate (the benchmark's "true centring").
-    `init="random"` fits from N(0, 0.01) codes (the reference protocol) instead of the encoder's."""
+    `init`: the codes a fit starts from: "encoder" (the feed-forward codes), "random"
+    (N(0, 0.01), the reference protocol) or "per-frame" (the per-frame body fit of
+    h4d.fit.baselines, slerped over unobserved frames and projected onto the LMM: c_s its
+    mean β, c_p its frame 0, c_m the LMM coefficients; c_a the encoder's)."""
+    if init not in ("encoder", "random", "per-frame"):
+        raise InputError(f"unknown fit initialisation '{init}' (encoder, random or per-frame)")
     rng = np.random.default_rng(seed)
     frames = fill_missing(frames, observed)
     faces = model.body.faces
@@ -115,7 +120,7 @@ def reconstruct_window(model: H4D, frames: list[np.ndarray], observed: np.ndarra
         translation, passes = centres - rest, ENCODE_PASSES
     sampled = [resample_points(np.asarray(f, np.float32), n_points, rng) for f in frames]
     codes = None
-    for _ in range(passes if init == "encoder" or refine is None else 0):
+    for _ in range(passes if init != "random" or refine is None else 0):
         points = torch.from_numpy(np.stack([p - t for p, t in zip(sampled, translation)]).astype(np.float32))
         with torch.no_grad():
             codes = model.encode(points[None])
@@ -126,7 +131,9 @@ def reconstruct_window(model: H4D, frames: list[np.ndarray], observed: np.ndarra
     if refine is not None:
         local = [np.asarray(f, np.float64) - t for f, t in zip(frames, translation)]
         obs = Observations(local, observed, partial)
-        result = fit_codes(model, obs, refine, init=codes if init == "encoder" else None, progress=progress,
+        if init == "per-frame":
+            codes = per_frame_codes(model, obs, codes, seed)
+        result = fit_codes(model, obs, refine, init=None if init == "random" else codes, progress=progress,
                            coarse_iterations=coarse_iterations)
         codes = result.codes
         if result.translation is not None:  # the fit moved every frame: keep its offset
@@ -136,6 +143,22 @@ def reconstruct_window(model: H4D, frames: list[np.ndarray], observed: np.ndarra
             translation = centres - surface_centroids(clothed, faces).double().numpy()
     clothed, naked, keypoints, poses = (x.numpy() for x in _decode(model, codes, stage))
     return WindowResult(0, codes, translation.astype(np.float32), clothed, naked, keypoints, poses, result)
+
+
+def per_frame_codes(model: H4D, observations: Observations, encoded: Codes, seed: int = 0,
+                    iterations: int = 200) -> Codes:
+    """Codes from the per-frame body fit (see `reconstruct_window`'s init="per-frame")."""
+    from h4d.body.rotations import canonical_window
+    from h4d.fit.baselines import fit_per_frame, interpolate_poses
+
+    fit = fit_per_frame(model.body, observations, iterations=iterations, seed=seed)
+    poses = canonical_window(interpolate_poses(fit.poses, observations.observed))
+    betas = np.nanmean(fit.betas, 0)
+    if model.lmm is None:
+        c_p, c_m = torch.as_tensor(poses[:1]), encoded.c_m
+    else:
+        c_p, c_m = model.lmm.project(torch.as_tensor(poses, dtype=torch.float32)[None])
+    return Codes(torch.as_tensor(betas, dtype=torch.float32)[None], c_p.float(), c_m.float(), encoded.c_a)
 
 
 def reconstruct(model: H4D, frames: list, observed: np.ndarray | None = None, stage: int | None = None,
