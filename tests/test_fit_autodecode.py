@@ -64,8 +64,8 @@ def test_partial_input_ignores_surface_far_from_the_data(toy_model):
 def test_early_stopping_and_coarse_pass(toy_model):
     _, vertices = _target(toy_model)
     obs = Observations.full(vertices)
-    result = fit_codes(toy_model, obs, FitConfig(iterations=200, surface_points=128, patience=3, min_improvement=0.5),
-                       progress=False, coarse_iterations=4)
+    result = fit_codes(toy_model, obs, FitConfig(iterations=200, surface_points=128, patience=3, min_improvement=0.5,
+                                                 coarse_iterations=4), progress=False)
     assert [row["stage"] for row in result.history[:4]] == [1] * 4
     assert result.iterations < 204  # stopped early: a 50 % improvement every 3 steps cannot last
 

@@ -98,7 +98,7 @@ def _decode(model: H4D, codes: Codes, stage: int) -> tuple[torch.Tensor, ...]:
 def reconstruct_window(model: H4D, frames: list[np.ndarray], observed: np.ndarray, stage: int,
                        refine: FitConfig | None = None, partial: bool = False, n_points: int = 1024,
                        seed: int = 0, known_translation: np.ndarray | None = None,
-                       coarse_iterations: int = 0, init: str = "encoder", progress: bool = False) -> WindowResult:
+                       init: str = "encoder", progress: bool = False) -> WindowResult:
     """One window of model.config.num_frames frames (world points; observed (W,) bool).
 
     `known_translation` (W, 3) skips the estimate (the benchmark's "true centring").
@@ -133,8 +133,7 @@ def reconstruct_window(model: H4D, frames: list[np.ndarray], observed: np.ndarra
         obs = Observations(local, observed, partial)
         if init == "per-frame":
             codes = per_frame_codes(model, obs, codes, seed)
-        result = fit_codes(model, obs, refine, init=None if init == "random" else codes, progress=progress,
-                           coarse_iterations=coarse_iterations)
+        result = fit_codes(model, obs, refine, init=None if init == "random" else codes, progress=progress)
         codes = result.codes
         if result.translation is not None:  # the fit moved every frame: keep its offset
             translation = translation + result.translation.double().numpy()
@@ -163,8 +162,8 @@ def per_frame_codes(model: H4D, observations: Observations, encoded: Codes, seed
 
 def reconstruct(model: H4D, frames: list, observed: np.ndarray | None = None, stage: int | None = None,
                 refine: FitConfig | None = None, partial: bool = False, overlap: int = 10, n_points: int | None = None,
-                seed: int = 0, known_translation: np.ndarray | None = None, coarse_iterations: int = 0,
-                init: str = "encoder", progress: bool = True) -> Reconstruction:
+                seed: int = 0, known_translation: np.ndarray | None = None, init: str = "encoder",
+                progress: bool = True) -> Reconstruction:
     """A whole sequence (T frames of world points, None where missing): windows planned by
     h4d.apps.sequences, each reconstructed, the per-frame outputs cross-faded at the seams."""
     from tqdm import tqdm
@@ -194,7 +193,7 @@ def reconstruct(model: H4D, frames: list, observed: np.ndarray | None = None, st
             known, _ = window_frames(list(np.asarray(known_translation)), start, window)
             known = np.stack(known)
         result = reconstruct_window(model, chosen, seen, stage, refine, partial, n_points, seed + start, known,
-                                    coarse_iterations, init, progress=progress)
+                                    init, progress=progress)
         result.start = start
         results.append(result)
     pick = blend_weights(starts, num_frames, window).argmax(0)  # the window owning each frame's pose

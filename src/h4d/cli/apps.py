@@ -34,10 +34,14 @@ def _fitting(p: argparse.ArgumentParser, default: str) -> None:
     p.add_argument("--protocol", choices=("reference", "fast"), default=default,
                    help="auto-decoding: the reference (500 iterations, Adam 3e-2, random N(0, 0.01) codes unless "
                    "--init encoder; ~30 min per window on one CPU core) or the fast variant (encoder init, 40 coarse "
-                   f"LMM-body iterations, then the full decoder on 4 frames per step, early stopping; default {default})")
+                   f"LMM-body iterations, then 10 of the full decoder on 4 frames per step; ~10 s; default {default})")
     p.add_argument("--init", choices=("encoder", "random"), default=None,
                    help="initial codes (default: random for the reference protocol, encoder for fast)")
-    p.add_argument("--iterations", type=int, default=None, help="override the protocol's iteration count")
+    p.add_argument("--iterations", type=int, default=None,
+                   help="override the protocol's iteration count (the fast variant's 40 coarse ones stay)")
+    p.add_argument("--init-per-frame", action="store_true",
+                   help="start from the per-frame body fit projected onto the LMM instead (slower; better when the "
+                   "encoder's pose is far off, worse when the per-frame fit flips a frame)")
 
 
 def register(subparsers) -> None:
@@ -118,8 +122,8 @@ def _fit_config(args):
     # a user's frames have no known centring: the fit also moves each frame (REFERENCE's fit has no translation)
     changes = {"fit_translation": True, **({"iterations": args.iterations} if args.iterations is not None else {})}
     config = FitConfig(**{**config.__dict__, **changes})
-    init = args.init or ("encoder" if args.protocol == "fast" else "random")
-    return config, init, (40 if args.protocol == "fast" else 0)
+    init = "per-frame" if args.init_per_frame else args.init or ("encoder" if args.protocol == "fast" else "random")
+    return config, init
 
 
 def _write(args, rec, frames, names, command: str, extra: dict | None = None) -> int:
@@ -160,8 +164,7 @@ def _reconstruct(args: argparse.Namespace) -> int:
     frames, names = _frames(args.folder, args)
     refine = {"none": None, "fast": FitConfig.fast(fit_translation=True),
               "reference": FitConfig(fit_translation=True)}[args.refine]
-    rec = reconstruct(model, frames, stage=stage, refine=refine, overlap=args.overlap, n_points=n_points, seed=args.seed,
-                      coarse_iterations=40 if args.refine == "fast" else 0)
+    rec = reconstruct(model, frames, stage=stage, refine=refine, overlap=args.overlap, n_points=n_points, seed=args.seed)
     return _write(args, rec, frames, names, "reconstruct")
 
 
@@ -208,9 +211,9 @@ def _fit(args: argparse.Namespace) -> int:
     if args.observed:
         observed[:] = False
         observed[parse_frames(args.observed, len(frames))] = True
-    config, init, coarse = _fit_config(args)
+    config, init = _fit_config(args)
     rec = reconstruct(model, frames, observed=observed, stage=stage, refine=config, partial=args.depth,
-                      overlap=args.overlap, n_points=n_points, seed=args.seed, coarse_iterations=coarse, init=init)
+                      overlap=args.overlap, n_points=n_points, seed=args.seed, init=init)
     return _write(args, rec, [f if o else None for f, o in zip(frames, observed)], names, "fit",
                   {"input_kind": "depth" if args.depth else "points"})
 
@@ -250,9 +253,9 @@ def _complete(args: argparse.Namespace) -> int:
 
     model, stage, n_points = _load(args)
     sequence, names = _numbered(args, args.frames)
-    config, init, coarse = _fit_config(args)
+    config, init = _fit_config(args)
     rec = reconstruct(model, sequence, stage=stage, refine=config, overlap=args.overlap, n_points=n_points,
-                      seed=args.seed, coarse_iterations=coarse, init=init)
+                      seed=args.seed, init=init)
     return _write(args, rec, sequence, names, "complete")
 
 
@@ -266,7 +269,6 @@ def _predict(args: argparse.Namespace) -> int:
     if args.future < 1 or len(sequence) + args.future > window:
         raise InputError(f"{len(sequence)} given + {args.future} future frames must fit one {window}-frame window")
     sequence = sequence + [None] * args.future
-    config, init, coarse = _fit_config(args)
-    rec = reconstruct(model, sequence, stage=stage, refine=config, n_points=n_points, seed=args.seed,
-                      coarse_iterations=coarse, init=init)
+    config, init = _fit_config(args)
+    rec = reconstruct(model, sequence, stage=stage, refine=config, n_points=n_points, seed=args.seed, init=init)
     return _write(args, rec, sequence, names, "predict")

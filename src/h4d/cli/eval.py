@@ -14,7 +14,7 @@ from pathlib import Path
 # --quick: enough to catch a broken model or pipeline in CI (a few minutes on one core)
 QUICK = {"windows": 2, "recovery_windows": 20, "surface_frames": 2, "depth_size": 128, "surface_points": 20_000, "per_frame_iterations": 40,
          "runtime_windows": 4, "runtime_fit_windows": 1}
-QUICK_FIT = {"iterations": 20, "patience": 10}  # on top of FitConfig.fast(), after 20 coarse iterations
+QUICK_FIT = {"coarse_iterations": 20, "iterations": 5}  # on top of FitConfig.fast()
 
 
 def register(subparsers) -> None:
@@ -99,7 +99,6 @@ def _benchmark(args: argparse.Namespace, tasks: tuple[str, ...]) -> int:
     options = TaskOptions(
         fit=FitConfig.fast(**(QUICK_FIT if args.quick else {})) if fast else FitConfig(),
         init="encoder" if fast else "random",
-        coarse_iterations=(20 if args.quick else 40) if fast else 0,
         n_points=args.points or int(payload["config"]["data"]["n_points"]),
     )
     if args.quick:

@@ -106,8 +106,7 @@ def runtime(model, stage: int, dataset, options: T.TaskOptions) -> dict:
         item = dataset[index]
         start = time.perf_counter()
         reconstruct_window(model, list(item["points"].numpy()), np.ones(30, bool), stage, refine=options.fit,
-                           n_points=options.n_points, known_translation=np.zeros((30, 3)),
-                           coarse_iterations=options.coarse_iterations, init=options.init)
+                           n_points=options.n_points, known_translation=np.zeros((30, 3)), init=options.init)
         fitting.append(time.perf_counter() - start)
     return {"forward_s": float(np.median(forward)), "forward_windows": count,
             "fitting_s": float(np.median(fitting)), "fitting_windows": len(fitting)}

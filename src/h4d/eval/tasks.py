@@ -32,7 +32,6 @@ class TaskOptions:
     recovery_windows: int = 0  # feed-forward recovery's own cap (cheap: --quick scores more windows there)
     fit: FitConfig | None = None  # the auto-decoding protocol (default: the reference)
     init: str = "random"  # "random": the reference N(0, 0.01); "encoder": start from the feed-forward codes
-    coarse_iterations: int = 0  # stage-1 iterations before the full decoder (fast variant)
     surface_frames: int = 4  # frames per window scored with IoU / Chamfer (evenly spaced; 0 = all 30)
     surface_points: int = 100_000
     per_frame_iterations: int = 200
@@ -144,8 +143,7 @@ def _fit_window(model, stage: int, item: dict, observed: np.ndarray, options: Ta
         points = points + np.random.default_rng(seed).normal(scale=noise_mm / 1000.0, size=points.shape)
     fit = options.fit or FitConfig()
     result = reconstruct_window(model, list(points), observed, stage, refine=fit, n_points=options.n_points, seed=seed,
-                                known_translation=np.zeros((30, 3)), coarse_iterations=options.coarse_iterations,
-                                init=options.init)
+                                known_translation=np.zeros((30, 3)), init=options.init)
     return result, points
 
 
@@ -249,8 +247,7 @@ def spatial_completion(model, stage: int, dataset, options: TaskOptions) -> dict
         points = depth_points(true_clothed, faces, options.depth_size)
         fit = options.fit or FitConfig()
         fitted = reconstruct_window(model, points, observed, stage, refine=fit, partial=True, n_points=options.n_points,
-                                    seed=index, known_translation=np.zeros((30, 3)),
-                                    coarse_iterations=options.coarse_iterations, init=options.init)
+                                    seed=index, known_translation=np.zeros((30, 3)), init=options.init)
         ff = reconstruct_window(model, points, observed, stage, n_points=options.n_points, seed=index,
                                 known_translation=np.zeros((30, 3)))
         for name, result in (("H4D fitting (depth)", fitted), ("H4D feed-forward (depth)", ff)):

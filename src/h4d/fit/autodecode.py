@@ -43,6 +43,7 @@ class FitConfig:
     lr_decay_every: int = 100  # ... every this many iterations
     init_std: float = 0.01  # random initialisation N(0, init_std²) when no init codes are given
     stage: int = 2  # 1: fit the LMM body (no Motion-/Shape-Comp): cheap, clothing ignored
+    coarse_iterations: int = 0  # stage-1 iterations (the LMM body, no clothing) before `iterations` of `stage`
     surface_points: int = 8192  # sampled on each predicted mesh every iteration
     observed_points: int | None = None  # at most this many observed points per frame (None: all)
     clothed_frames: int = 0  # frames whose clothing is decoded per iteration (0: every observed frame)
@@ -56,18 +57,18 @@ class FitConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.iterations < 0 or self.surface_points < 1 or self.clothed_frames < 0 or self.lr_decay_every < 1:
+        if self.iterations < 0 or self.coarse_iterations < 0 or self.surface_points < 1 or self.clothed_frames < 0 or self.lr_decay_every < 1:
             raise InputError(f"invalid fit configuration: {self}")
         if self.stage not in (1, 2):
             raise InputError(f"fit stage must be 1 or 2, got {self.stage}")
 
     @classmethod
     def fast(cls, **changes) -> "FitConfig":
-        """The fast variant (BENCHMARKS.md "fitting"): start from the encoder's codes, a
-        coarse pass on the LMM body, then the full decoder on 4 random frames per step, fewer
-        points, early stopping. Used with `init=` the feed-forward codes."""
-        values = dict(iterations=60, lr=1e-2, surface_points=2048, observed_points=2048, clothed_frames=4,
-                      schedule=False, patience=15)
+        """The fast variant (BENCHMARKS.md "fitting"): from the encoder's codes (pass them as
+        `init=`), 40 coarse iterations on the LMM body, then 10 of the full decoder on 4 random
+        frames per step (the clothing code), 2048 points, constant weights, early stopping."""
+        values = dict(coarse_iterations=40, iterations=10, lr=1e-2, surface_points=2048, observed_points=2048,
+                      clothed_frames=4, schedule=False, patience=10)
         values.update(changes)
         return cls(**values)
 
@@ -91,11 +92,11 @@ def random_codes(model: H4D, batch: int, std: float, generator: torch.Generator)
 
 def fit_codes(model: H4D, observations: Observations, config: FitConfig = FitConfig(),
               init: Codes | None = None, prior: GaussianPosePrior | None = None,
-              progress: bool = True, coarse_iterations: int = 0) -> FitResult:
+              progress: bool = True) -> FitResult:
     """Optimise one window's codes against `observations` (model.config.num_frames frames).
 
-    `init` starts from given codes (e.g. the encoder's); `coarse_iterations` first runs that
-    many stage-1 iterations (the LMM body against the points: cheap, no clothing)."""
+    `init` starts from given codes (e.g. the encoder's); `config.coarse_iterations` first runs
+    that many stage-1 iterations (the LMM body against the points: cheap, no clothing)."""
     frames = model.config.num_frames
     if observations.num_frames != frames:
         raise InputError(f"a fit takes {frames} frames, got {observations.num_frames} (longer sequences: "
@@ -115,7 +116,7 @@ def fit_codes(model: H4D, observations: Observations, config: FitConfig = FitCon
     trees = KDTrees([obs.frames[t] for t in obs.observed_frames])
     tree_of = {t: i for i, t in enumerate(obs.observed_frames)}
     history: list[dict] = []
-    passes = [(1, coarse_iterations)] if coarse_iterations > 0 else []
+    passes = [(1, config.coarse_iterations)] if config.coarse_iterations > 0 else []
     passes.append((config.stage, config.iterations))
     total = sum(n for _, n in passes)
     bar = tqdm(total=total, desc="fit", unit="it", disable=not progress, leave=False)
