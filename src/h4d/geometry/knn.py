@@ -4,10 +4,10 @@
     trees = KDTrees(observed_frames)                            # build once, query every iteration
     dist, idx = trees.query(t, predicted_points[t])
 
-Building a tree over 8192 points and answering 8192 queries takes ~4-6 ms on one core of this
-machine, 2x faster than scipy's cKDTree when the query cloud is far from the tree's (a poor
-initial fit); the dense 8192 x 8192 matrix it replaces takes ~0.3 s and 256 MB
-(BENCHMARKS.md "nearest neighbours"). float32 coordinates: 0.1 um steps at 2 m.
+Building a tree over 8192 points and answering 8192 queries takes ~7 ms on one core of this
+machine (as fast as scipy's cKDTree; 1.4-1.7x faster at 100k x 100k, ~0.1 s), against ~0.55 s
+and 256 MB for the dense 8192 x 8192 distance matrix it replaces (BENCHMARKS.md "Nearest
+neighbours"). float32 coordinates: 0.1 um steps at 2 m.
 """
 
 from __future__ import annotations
