@@ -56,3 +56,20 @@ def test_quick_benchmark(tmp_path):
                     "Novel motions", "Run time", "Sequences longer"):
         assert heading in text
     assert (out / "noise.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_task_caps_parse_and_apply():
+    from h4d.cli.eval import _task_windows, _tasks
+    from h4d.errors import InputError
+    from h4d.eval.benchmark import TASKS
+    from h4d.eval.tasks import TaskOptions
+
+    assert _tasks("all") == TASKS and _tasks("recovery, noise") == ("recovery", "noise")
+    with pytest.raises(InputError, match="unknown tasks"):
+        _tasks("recovery,dance")
+    caps = _task_windows("reconstruction=30, noise=5")
+    assert caps == {"reconstruction": 30, "noise": 5}
+    options = TaskOptions(windows=7, task_windows=caps)
+    assert options.cap("noise_robustness") == 5 and options.cap("reconstruction") == 30 and options.cap("prediction") == 7
+    with pytest.raises(InputError, match="TASK=N"):
+        _task_windows("noise=lots")

@@ -34,6 +34,8 @@ def register(subparsers) -> None:
     parser.add_argument("--split", default=None, help="recovery: val, test, test_id or novel (default val); "
                         "benchmark: comma-separated splits (default test,test_id,novel)")
     parser.add_argument("--windows", type=int, default=0, help="first N windows of each task (default: the protocol's)")
+    parser.add_argument("--task-windows", default="",
+                        help="per-task caps over --windows, e.g. 'reconstruction=50,noise=10,sequences=5'")
     parser.add_argument("--fit", choices=("reference", "fast"), default="reference",
                         help="auto-decoding protocol of the fitting tasks: the reference (500 iterations from random "
                         "codes; ~30 min per window on one CPU core) or the fast variant (encoder init, coarse-to-fine)")
@@ -106,6 +108,7 @@ def _benchmark(args: argparse.Namespace, tasks: tuple[str, ...]) -> int:
             setattr(options, key, value)
     if args.windows:
         options.windows = options.recovery_windows = args.windows
+    options.task_windows = _task_windows(args.task_windows)
     noise = (20,) if args.quick else None
     results = run_benchmark(model, stage, args.data, tasks, splits, options,
                             **({"noise_levels": noise} if noise else {}), checkpoint=str(args.checkpoints[0]))
@@ -114,6 +117,19 @@ def _benchmark(args: argparse.Namespace, tasks: tuple[str, ...]) -> int:
     print(markdown(results))
     print("wrote " + ", ".join(str(p) for p in written))
     return 0
+
+
+def _task_windows(text: str) -> dict[str, int]:
+    from h4d.errors import InputError
+    from h4d.eval.benchmark import TASKS
+
+    caps = {}
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        name, _, value = part.partition("=")
+        if name not in TASKS or not value.isdigit():
+            raise InputError(f"--task-windows: '{part}' is not TASK=N with TASK one of {', '.join(TASKS)}")
+        caps[name] = int(value)
+    return caps
 
 
 def _recovery(args: argparse.Namespace) -> int:

@@ -57,7 +57,7 @@ def run_benchmark(model, stage: int, data: str | Path, tasks: tuple[str, ...] = 
 
 def _run_task(task, model, stage, dataset, options, noise_levels, data) -> dict:
     if task == "recovery":
-        subset = options.recovery_windows or options.windows or 0
+        subset = options.task_windows.get("recovery", options.recovery_windows or options.windows or 0)
         frames = evenly_spaced_frames(30, 4)
         ff = Open4DDataset(dataset.root, dataset.split, n_points=options.n_points, body=model.body)
         rows = {f"H4D stage {stage}": evaluate_model(model, stage, ff, subset, offset_frames=frames, progress=options.progress)}

@@ -8,7 +8,7 @@ same per-window seed for every method, so methods differ only in what they are.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -29,6 +29,7 @@ from h4d.fit.observations import Observations
 @dataclass
 class TaskOptions:
     windows: int = 0  # first N windows of the task's range (0: the protocol's count)
+    task_windows: dict = field(default_factory=dict)  # per-task caps (task name -> N), over `windows`
     recovery_windows: int = 0  # feed-forward recovery's own cap (cheap: --quick scores more windows there)
     fit: FitConfig | None = None  # the auto-decoding protocol (default: the reference)
     init: str = "random"  # "random": the reference N(0, 0.01); "encoder": start from the feed-forward codes
@@ -41,12 +42,21 @@ class TaskOptions:
     runtime_fit_windows: int = 3  # fitting is timed on fewer (the reference takes ~30 min per window here)
     progress: bool = True
 
+    def cap(self, task: str) -> int:
+        """The window cap of a task (0 = the protocol's count). Task names are the benchmark's
+        (recovery, reconstruction, retargeting, completion, prediction, spatial, noise,
+        sequences, novel) or the dataset's (temporal_completion, ...)."""
+        aliases = {"temporal_completion": "completion", "future_prediction": "prediction",
+                   "spatial_completion": "spatial", "noise_robustness": "noise", "novel_motions": "novel"}
+        return int(self.task_windows.get(aliases.get(task, task), self.windows))
+
 
 def _range(dataset, task: str, options: TaskOptions) -> range:
     tasks = dataset_tasks(dataset)
     first, last = tasks.get(task, [0, len(dataset)])
-    if options.windows:
-        last = min(last, first + options.windows)
+    cap = options.cap(task)
+    if cap:
+        last = min(last, first + cap)
     return range(first, last)
 
 
@@ -105,8 +115,8 @@ def retargeting(model, stage: int, dataset, options: TaskOptions) -> dict:
     (its pose-dependent term included) posed with B's poses. Naked-body scores and the
     clothed-vertex error (same topology, no alignment)."""
     pairs = load_windows(dataset.root)[f"{dataset.split}.retarget_pairs"]
-    if options.windows:
-        pairs = pairs[: options.windows]
+    if options.cap("retargeting"):
+        pairs = pairs[: options.cap("retargeting")]
     rows = []
     for a, b in _bar(pairs, "retargeting", options):
         item_a, item_b = dataset[int(a)], dataset[int(b)]
@@ -273,7 +283,7 @@ def long_sequences(model, stage: int, dataset, options: TaskOptions, length: int
     from h4d.eval.metrics import acceleration_error_mm
 
     lengths = np.diff(dataset.clips.frame_offsets)
-    count = options.windows or 10
+    count = options.cap("sequences") or 10
     picked, seen = [], set()
     for clip, start, identity in dataset.windows:
         if lengths[clip] >= start + length and clip not in seen:
