@@ -38,6 +38,50 @@ def synthetic_smpl(num_vertices=6890, seed=0):
     }
 
 
+def save_body(path, **arrays):
+    """np.savez with scipy-sparse matrices split into KEY.data/.indices/.indptr/.shape/.format
+    (h4d reads .npz files without unpickling)."""
+    plain = {}
+    for key, value in arrays.items():
+        if scipy.sparse.issparse(value):
+            value = value.tocsr()
+            plain.update({f"{key}.data": value.data, f"{key}.indices": value.indices, f"{key}.indptr": value.indptr,
+                          f"{key}.shape": np.array(value.shape), f"{key}.format": np.array("csr")})
+        else:
+            plain[key] = value
+    np.savez(path, **plain)
+
+
+def test_a_pickled_npz_is_refused_and_runs_nothing(tmp_path):
+    marker = tmp_path / "pwned"
+
+    class Payload:
+        def __reduce__(self):
+            return (open, (str(marker), "w"))
+
+    d = synthetic_smpl()
+    d["J_regressor"] = np.array(Payload(), dtype=object)  # np.savez pickles object arrays
+    np.savez(tmp_path / "evil.npz", **d)
+    with pytest.raises(InputError, match="pickled") as err:
+        BodyModel.load(tmp_path / "evil.npz")
+    assert "evil.npz" in str(err.value) and not marker.exists()
+
+
+@pytest.mark.parametrize("change,match", [
+    (lambda d: d.update(f=np.zeros((0, 3), np.int64)), "no faces"),
+    (lambda d: d.update(f=d["f"] + 0.5), "integer"),
+    (lambda d: d.update(weights=d["weights"] * 1.3), "sum to 1"),
+    (lambda d: d.update(keypoint_vertex_ids=np.array([0, 99999])), "keypoint_vertex_ids"),
+    (lambda d: d["kintree_table"].__setitem__((0, 5), 30), "parents"),
+])
+def test_inconsistent_body_files_are_refused(tmp_path, change, match):
+    d = synthetic_smpl()
+    change(d)
+    save_body(tmp_path / "bad.npz", **d)
+    with pytest.raises(InputError, match=match):
+        BodyModel.load(tmp_path / "bad.npz")
+
+
 def reference_lbs(d, betas, pose):
     """SMPL's equations written out in numpy, independently of h4d.body."""
     from scipy.spatial.transform import Rotation
@@ -64,7 +108,7 @@ def reference_lbs(d, betas, pose):
 def test_synthetic_smpl_file_roundtrip(tmp_path):
     d = synthetic_smpl()
     path = tmp_path / "SMPL_TEST.npz"
-    np.savez(path, **d)
+    save_body(path, **d)
     body = BodyModel.load(path, dtype=torch.float64)
     rng = np.random.default_rng(3)
     betas, pose = rng.normal(0, 1, 10), rng.normal(0, 0.4, 72)
@@ -79,7 +123,7 @@ def test_synthetic_smpl_file_roundtrip(tmp_path):
 
 def test_pickle_path_is_the_same_code_path(tmp_path):
     d = synthetic_smpl(seed=1)
-    np.savez(tmp_path / "a.npz", **d)
+    save_body(tmp_path / "a.npz", **d)
     with open(tmp_path / "a.pkl", "wb") as f:
         pickle.dump(d, f)
     a, b = BodyModel.load(tmp_path / "a.npz"), BodyModel.load(tmp_path / "a.pkl")
@@ -94,7 +138,7 @@ def test_missing_key_is_named(tmp_path, key):
     d = synthetic_smpl(num_vertices=500)
     d.pop(key)
     path = tmp_path / "broken.npz"
-    np.savez(path, **d)
+    save_body(path, **d)
     with pytest.raises(InputError, match=key) as info:
         BodyModel.load(path)
     assert "broken.npz" in str(info.value)
@@ -102,13 +146,13 @@ def test_missing_key_is_named(tmp_path, key):
 
 def test_corrupt_and_nan_files(tmp_path):
     truncated = tmp_path / "trunc.npz"
-    np.savez(tmp_path / "ok.npz", **synthetic_smpl(num_vertices=500))
+    save_body(tmp_path / "ok.npz", **synthetic_smpl(num_vertices=500))
     truncated.write_bytes((tmp_path / "ok.npz").read_bytes()[:2000])
     with pytest.raises(InputError, match="trunc.npz"):
         BodyModel.load(truncated)
     d = synthetic_smpl(num_vertices=500)
     d["v_template"][3, 1] = np.nan
-    np.savez(tmp_path / "nan.npz", **d)
+    save_body(tmp_path / "nan.npz", **d)
     with pytest.raises(InputError, match="v_template contains NaN"):
         BodyModel.load(tmp_path / "nan.npz")
 
@@ -212,7 +256,7 @@ def smplh_arrays() -> dict:
 def test_smplh_file_takes_a_72d_pose(tmp_path):
     """SMPL-H (52 joints): a 72-d pose drives the 22 shared joints, the fingers stay at rest."""
     d = smplh_arrays()
-    np.savez(tmp_path / "SMPLH.npz", **d)
+    save_body(tmp_path / "SMPLH.npz", **d)
     body = BodyModel.load(tmp_path / "SMPLH.npz")
     assert body.num_joints == 52 and body.num_betas == 16
     pose = torch.zeros(1, 72)
@@ -254,7 +298,7 @@ def test_smplh_through_the_dataset_path_equals_the_body(tmp_path):
     joints for a 72-d pose, same 24 keypoint joints (the index-finger roots for the hands)."""
     from h4d.data.compose import pose_naked_and_clothed
 
-    np.savez(tmp_path / "SMPLH.npz", **smplh_arrays())
+    save_body(tmp_path / "SMPLH.npz", **smplh_arrays())
     body = BodyModel.load(tmp_path / "SMPLH.npz")
     torch.manual_seed(2)
     betas, poses = torch.randn(16) * 0.5, torch.randn(5, 72) * 0.4

@@ -1,6 +1,11 @@
 """Reading SMPL-format body files (`.npz`, or chumpy-free `.pkl`) into plain arrays.
 
 The same code path serves the shipped open-smpl builds and a user's SMPL / SMPL-H file.
+`.npz` files are read without unpickling (a crafted file cannot run code): a sparse matrix
+(e.g. SMPL's J_regressor) is stored as its parts, `KEY.data`, `KEY.indices`, `KEY.indptr`,
+`KEY.shape` and `KEY.format` ("csr" or "csc", scipy's own `save_npz` layout), or dense.
+A `.pkl` is unpickled only because the user named it: pickles can run code, so h4d says so
+and loads only a file the user trusts (official SMPL `.pkl`s need chumpy; convert them).
 """
 
 from __future__ import annotations
@@ -42,10 +47,20 @@ def resolve_body_path(name_or_path: str | Path) -> tuple[Path, str]:
 
 def _read_raw(path: Path) -> dict:
     if path.suffix == ".npz":
-        # allow_pickle: SMPL .npz conversions may store J_regressor as a scipy sparse object
-        # (issue 9 turns this into a clear error instead)
-        return load_npz(path, "body model .npz", allow_pickle=True)
+        try:
+            arrays = load_npz(path, "body model .npz")
+        except InputError as exc:
+            if "pickled" in str(exc):
+                raise InputError("body model .npz holds pickled objects (often a scipy-sparse J_regressor), which h4d "
+                                 "does not load: save it dense, or as J_regressor.data / .indices / .indptr / .shape / "
+                                 ".format arrays", path) from None
+            raise
+        return _join_sparse(arrays, path)
     if path.suffix == ".pkl":
+        import warnings
+
+        warnings.warn(f"{path}: unpickling a .pkl body file can run code; load only files you trust "
+                      "(a plain-array .npz cannot)", stacklevel=3)
         try:
             with open(path, "rb") as f:
                 return dict(pickle.load(f, encoding="latin1"))
@@ -58,6 +73,23 @@ def _read_raw(path: Path) -> dict:
         except (pickle.UnpicklingError, EOFError, ValueError, TypeError) as exc:
             raise InputError(f"not a readable pickle ({exc})", path) from exc
     raise InputError("unsupported body model file type (expected .npz or .pkl)", path)
+
+
+def _join_sparse(arrays: dict[str, np.ndarray], path: Path) -> dict[str, np.ndarray]:
+    """Sparse matrices stored as KEY.data/.indices/.indptr/.shape/.format -> dense KEY."""
+    import scipy.sparse
+
+    out = {k: v for k, v in arrays.items() if "." not in k}
+    for key in {k.split(".")[0] for k in arrays if k.endswith(".indptr")}:
+        try:
+            parts = {p: arrays[f"{key}.{p}"] for p in ("data", "indices", "indptr", "shape")}
+            kind = str(arrays.get(f"{key}.format", np.array("csr")))
+            cls = {"csr": scipy.sparse.csr_matrix, "csc": scipy.sparse.csc_matrix}[kind]
+            matrix = cls((parts["data"], parts["indices"], parts["indptr"]), shape=tuple(int(s) for s in parts["shape"]))
+            out[key] = matrix.toarray()
+        except (KeyError, ValueError, TypeError, IndexError) as exc:
+            raise InputError(f"sparse {key} is incomplete or inconsistent ({type(exc).__name__}: {exc})", path) from None
+    return out
 
 
 def _dense(value) -> np.ndarray:
@@ -119,8 +151,22 @@ def _validate(a: dict[str, np.ndarray], path: Path) -> None:
         if not np.isfinite(a[key]).all():
             raise InputError(f"{key} contains NaN or infinite values", path)
     faces = a["f"]
+    if len(faces) == 0:
+        raise InputError("f has no faces", path)
+    if not np.issubdtype(faces.dtype, np.integer):
+        if not (np.isfinite(faces).all() and np.equal(np.mod(faces, 1), 0).all()):
+            raise InputError(f"f must hold integer vertex indices, got {faces.dtype} values", path)
+        a["f"] = faces = faces.astype(np.int64)
     if faces.min() < 0 or faces.max() >= num_vertices:
         raise InputError(f"f refers to vertex indices outside 0..{num_vertices - 1}", path)
-    parents = a["kintree_table"][0][1:]
-    if (parents >= np.arange(1, num_joints)).any():
-        raise InputError("kintree_table parents must precede their children", path)
+    parents = a["kintree_table"][0][1:].astype(np.int64)
+    if (parents < 0).any() or (parents >= np.arange(1, num_joints)).any():
+        raise InputError("kintree_table parents must be existing joints that precede their children", path)
+    sums = w.sum(1)
+    if (w < -1e-6).any() or np.abs(sums - 1).max() > 1e-3:
+        raise InputError(f"skinning weights must be >= 0 and sum to 1 per vertex (sums {sums.min():.4f}..{sums.max():.4f})",
+                         path)
+    if "keypoint_vertex_ids" in a:
+        ids = np.asarray(a["keypoint_vertex_ids"])
+        if not np.issubdtype(ids.dtype, np.integer) or len(ids) == 0 or ids.min() < 0 or ids.max() >= num_vertices:
+            raise InputError(f"keypoint_vertex_ids must be vertex indices in 0..{num_vertices - 1}", path)
