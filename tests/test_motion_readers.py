@@ -152,3 +152,21 @@ def test_malformed_amc(tmp_path):
     (tmp_path / "empty.amc").write_text(":FULLY-SPECIFIED\n:DEGREES\n")
     with pytest.raises(InputError, match="no frames"):
         read_amc(tmp_path / "empty.amc", asf)
+
+
+@pytest.mark.shared_data
+def test_amc_duplicated_joint_and_asf_cycles(tmp_path):
+    asf = SHARED / "asfamc/02/02.asf"
+    lines = (SHARED / "asfamc/02/02_01.amc").read_text().splitlines()[:200]
+    first = next(i for i, l in enumerate(lines) if l.startswith("rtibia"))
+    doubled = lines[: first + 1] + [lines[first]] + lines[first + 1:]
+    (tmp_path / "twice.amc").write_text("\n".join(doubled) + "\n")
+    with pytest.raises(InputError, match="appears twice") as info:
+        read_amc(tmp_path / "twice.amc", asf)
+    assert info.value.line == first + 2
+    text = asf.read_text()
+    head, _, tail = text.partition(":hierarchy")
+    # lfemur under ltibia: a cycle lfemur -> ltibia -> lfemur (and lfemur's parent twice)
+    (tmp_path / "cycle.asf").write_text(head + ":hierarchy" + tail.replace("ltibia lfoot", "ltibia lfoot lfemur", 1))
+    with pytest.raises(InputError, match="two parents|cycle"):
+        read_asf(tmp_path / "cycle.asf")

@@ -126,6 +126,7 @@ def read_asf(path: str | Path) -> AsfSkeleton:
         for name in [parent, *kids]:
             if name != "root" and name not in bones:
                 raise InputError(f"hierarchy names unknown bone {name!r}", path)
+    _check_tree(children, path)
     scale = 0.0254 / length_unit  # CMU: lengths are in (1/length) inches
     angle_scale = 1.0 if angle.startswith("deg") else 180.0 / np.pi
     return AsfSkeleton(
@@ -133,6 +134,25 @@ def read_asf(path: str | Path) -> AsfSkeleton:
         root_axis=_axis_matrix(root_orientation * angle_scale, root_axis_order),
         root_position=root_position * scale, bones=bones, children=children,
     )
+
+
+def _check_tree(children: dict[str, list[str]], path: Path) -> None:
+    """The hierarchy must be a tree under root: every bone with one parent, no cycle."""
+    parent_of: dict[str, str] = {}
+    for parent, kids in children.items():
+        for kid in kids:
+            if kid == "root" or kid in parent_of:
+                raise InputError(f"hierarchy gives bone {kid!r} two parents ({parent_of.get(kid, '-')!r} and {parent!r})",
+                                 path)
+            parent_of[kid] = parent
+    seen, stack = set(), ["root"]
+    while stack:
+        bone = stack.pop()
+        seen.add(bone)
+        stack.extend(children.get(bone, []))
+    loose = sorted(set(parent_of) - seen)
+    if loose:
+        raise InputError(f"hierarchy has a cycle or bones not under root: {', '.join(loose)}", path)
 
 
 def _make_bone(d: dict, path: Path, angle: str) -> AsfBone:
@@ -253,6 +273,8 @@ def _parse_amc(path: Path, asf: AsfSkeleton) -> list[dict[str, list[float]]]:
             raise InputError(f"joint {name!r} is not a bone with dofs in {asf.path.name}", path, i + 1)
         if len(tokens) - 1 != expected[name]:
             raise InputError(f"joint {name!r} has {len(tokens) - 1} values, the ASF declares {expected[name]}", path, i + 1)
+        if name in current:
+            raise InputError(f"joint {name!r} appears twice in frame {len(frames) + 1}", path, i + 1)
         try:
             values = [float(v) for v in tokens[1:]]
         except ValueError:
