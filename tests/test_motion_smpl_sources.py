@@ -81,3 +81,12 @@ def test_amass_pose_widths_other_than_smpl_families_are_refused(tmp_path, poses)
     np.savez(path, poses=poses, trans=np.zeros((10, 3)), mocap_framerate=np.array(60.0))
     with pytest.raises(InputError, match="'poses' must"):
         read_amass(path)
+
+
+@pytest.mark.parametrize("rate,match", [(np.array("fast"), "one number"), (np.zeros(0), "one number"),
+                                        (np.array(-30.0), "positive"), (np.array(np.nan), "positive")])
+def test_amass_frame_rates_that_are_not_a_rate(tmp_path, rate, match):
+    np.savez(tmp_path / "r.npz", poses=np.zeros((2, 72)), trans=np.zeros((2, 3)), mocap_framerate=rate)
+    with pytest.raises(InputError, match=match) as err:
+        read_amass(tmp_path / "r.npz")
+    assert "r.npz" in str(err.value)

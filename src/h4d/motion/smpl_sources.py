@@ -71,7 +71,12 @@ def read_amass(path: str | Path, pelvis: np.ndarray | None = None, fps: float | 
     if fps is None:
         if "mocap_framerate" not in data:
             raise InputError("missing key 'mocap_framerate' (pass fps to override)", path)
-        fps = float(np.asarray(data["mocap_framerate"]).reshape(-1)[0])
+        rate = np.asarray(data["mocap_framerate"])
+        if rate.size != 1 or not np.issubdtype(rate.dtype, np.number):
+            raise InputError(f"'mocap_framerate' must be one number, got {rate.dtype} of shape {rate.shape}", path)
+        fps = float(rate.reshape(-1)[0])
+    if not (np.isfinite(fps) and fps > 0):
+        raise InputError(f"frame rate must be a positive number, got {fps}", path)
     if not np.all(np.isfinite(poses)) or not np.all(np.isfinite(trans)):
         raise InputError("poses or trans contain NaN or infinite values", path)
     if trans.shape != (poses.shape[0], 3):
