@@ -60,3 +60,11 @@ def test_bad_source_fps_is_refused(fps, tmp_path):
 
     with pytest.raises(InputError, match="source frame rate"):
         import_motion(tmp_path / "clip.bvh", source_fps=fps)
+
+
+def test_trial_ids_from_file_names_any_padding():
+    from h4d.motion.clips import trial_and_subject
+
+    assert trial_and_subject("002_01") == ("02_01", "02")
+    assert trial_and_subject("86_04") == ("86_04", "86")
+    assert trial_and_subject("143_1") == ("143_01", "143")

@@ -69,6 +69,15 @@ def resolve_data_root(data_root: str | Path | None = None) -> Path:
     return found
 
 
+def trial_and_subject(stem: str) -> tuple[str, str]:
+    """A CMU-style file stem 'SS_TT' (any zero padding) -> (trial, subject) as the manifest
+    writes them: '002_01' -> ('02_01', '02'), '86_04' -> ('86_04', '86')."""
+    subject, _, number = stem.partition("_")
+    subject = f"{int(subject):02d}" if subject.isdigit() else subject
+    number = f"{int(number):02d}" if number.isdigit() else number
+    return f"{subject}_{number}", subject
+
+
 def cmu_trials(data_root: str | Path | None = None) -> list[CmuTrial]:
     """Every trial of data/cmu/MANIFEST.tsv with its split from SPLIT.tsv, in manifest order."""
     cmu = resolve_data_root(data_root) / "cmu"
@@ -215,5 +224,5 @@ def load_clip(
     notes = [*motion.notes, f"joint map {result.joint_map}", f"translation scale {result.scale:.4f}",
              f"resampled {result.fps:g} -> {fps:g} fps"]
     if trial is None and _TRIAL_ID.match(Path(path_or_trial).stem):
-        subject = Path(path_or_trial).stem.split("_")[0]
+        trial, subject = trial_and_subject(Path(path_or_trial).stem)
     return Clip(poses.astype(np.float32), trans.astype(np.float32), float(fps), trial, subject, motion.path, notes)
