@@ -73,6 +73,8 @@ def test_tiny_bvh_analytic(tmp_path):
         (lambda s: s.split("MOTION")[0], "no MOTION"),
         (lambda s: s.replace("Frames: 2", "Frames: two"), "bad frame count"),
         (lambda s: s.replace("HIERARCHY", "HIERARCHX"), "not a BVH"),
+        (lambda s: s.replace("Frame Time: 0.04", "Frame Time: 1e-300"), "plausible"),
+        (lambda s: s.replace("Frame Time: 0.04", "Frame Time: 1e300"), "plausible"),
     ],
 )
 def test_malformed_bvh(tmp_path, mutate, message):
@@ -170,3 +172,9 @@ def test_amc_duplicated_joint_and_asf_cycles(tmp_path):
     (tmp_path / "cycle.asf").write_text(head + ":hierarchy" + tail.replace("ltibia lfoot", "ltibia lfoot lfemur", 1))
     with pytest.raises(InputError, match="two parents|cycle"):
         read_asf(tmp_path / "cycle.asf")
+
+
+def test_an_implausible_frame_time_is_fine_with_an_explicit_rate(tmp_path):
+    p = tmp_path / "fast.bvh"
+    p.write_text(TINY_BVH.replace("Frame Time: 0.04", "Frame Time: 1e-300"))
+    assert read_bvh(p, tpose_frame=False, fps=30.0).fps == 30.0

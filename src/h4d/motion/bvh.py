@@ -43,6 +43,10 @@ def read_bvh(
     joints, motion_line = _parse_hierarchy(lines, path)
     num_channels = sum(len(j.channels) for j in joints)
     frames, frame_time, first_data = _parse_motion_header(lines, motion_line, path)
+    if fps is None and not MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME:
+        raise InputError(f"Frame Time {frame_time:g} s ({1 / frame_time:.3g} fps) is outside the plausible "
+                         f"{1 / MAX_FRAME_TIME:g}-{1 / MIN_FRAME_TIME:g} fps; give the real rate with --source-fps",
+                         path, motion_line + 3)
     values = _parse_frames(lines, first_data, frames, num_channels, path)
 
     names = [j.name for j in joints]
@@ -199,6 +203,9 @@ def _parse_hierarchy(lines: list[str], path: Path) -> tuple[list[_Joint], int]:
         else:
             raise InputError(f"unexpected {tokens[0]!r} in the hierarchy", path, lineno)
     raise InputError("file ends inside the hierarchy (no MOTION section)", path, len(lines))
+
+
+MIN_FRAME_TIME, MAX_FRAME_TIME = 1e-4, 1.0  # 10000 fps .. 1 fps: anything else is a broken header
 
 
 def _parse_motion_header(lines: list[str], motion_line: int, path: Path) -> tuple[int, float, int]:
