@@ -65,6 +65,15 @@ def test_run_main_job_on_the_embedded_default(tmp_path, capsys):
     assert main(["run", "--embedded", "--out", str(out), "--checkpoint", str(tmp_path / "none.pt")]) == 0
     text = capsys.readouterr().out
     assert "reusing" in text and "skipping the reconstruction" in text
+    # a folder whose manifest no longer matches its inputs is rebuilt, not reused
+    import json as _json
+
+    manifest = out / "open4d" / "manifest.json"
+    data = _json.loads(manifest.read_text())
+    data["source"]["input_hash"] = {"embedded_motion": "0" * 16}
+    manifest.write_text(_json.dumps(data))
+    assert main(["run", "--embedded", "--out", str(out), "--checkpoint", str(tmp_path / "none.pt")]) == 0
+    assert "building" in capsys.readouterr().out
 
 
 def test_bad_arguments_are_clear_errors(built, tmp_path, capsys):

@@ -90,8 +90,18 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _same_source(manifest: Path, data_root: Path | None) -> bool:
+    """Reuse a built folder only when its manifest says it was built by this h4d, for the
+    shipped body, from exactly these input files (content hashes, h4d.data.sources)."""
+    from h4d.body.model import BodyModel
+    from h4d.data.build import BuildConfig
+    from h4d.data.sources import source_description
+    from h4d.data.store import FORMAT_VERSION
+
     try:
-        source = json.loads(manifest.read_text())["source"]
-    except (OSError, ValueError, KeyError):
+        built = json.loads(manifest.read_text())
+        same_body = built["body"]["fingerprint"] == BodyModel.load("open-smpl").fingerprint
+        same_points = built["points"]["per_frame"] == BuildConfig().n_points  # `h4d run` builds the default
+        return (same_body and same_points and built.get("format_version") == FORMAT_VERSION
+                and built["source"] == source_description(data_root))
+    except (OSError, ValueError, KeyError, TypeError):
         return False
-    return (source.get("data_root") == (str(data_root) if data_root else None))

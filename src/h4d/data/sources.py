@@ -39,9 +39,29 @@ def cmu_clips(data_root: Path, fps: float, rest_joints: np.ndarray) -> tuple[Cli
         names.append(t.trial), subjects.append(t.subject), splits.append(t.split)
         sources.append(f"cmu/{t.path.relative_to(Path(data_root) / 'cmu')}")
         poses.append(clip.poses), trans.append(clip.trans)
+    return _pack(names, subjects, splits, sources, poses, trans, fps), cmu_files(data_root)
+
+
+def cmu_files(data_root: Path) -> list[Path]:
+    """The files a CMU-Open4D build reads from data/cmu (the manifests and every trial)."""
+    from h4d.motion import cmu_trials
+
+    trials = cmu_trials(data_root)
     files = [Path(data_root) / "cmu" / n for n in ("MANIFEST.tsv", "SPLIT.tsv")]
-    files += [t.path for t in trials] + [t.asf for t in trials if t.asf is not None]
-    return _pack(names, subjects, splits, sources, poses, trans, fps), files
+    return files + [t.path for t in trials] + [t.asf for t in trials if t.asf is not None]
+
+
+def source_description(data_root: Path | None) -> dict:
+    """What a build is made from, with content hashes of every input file: the manifest's
+    `source`, computable without building (so `h4d run` can tell whether a folder is current)."""
+    if data_root is not None:
+        mh = sorted(p for p in (Path(data_root) / "makehuman").rglob("*") if p.is_file())
+        return {"kind": "shared data (CMU mocap + MakeHuman garments)", "data_root": str(data_root),
+                "input_hash": {"cmu": hash_files(cmu_files(data_root)), "makehuman": hash_files(mh)}}
+    embedded = load_npz(EMBEDDED_MOTION, "embedded motion")
+    retargeted_to = str(embedded["body"]) if "body" in embedded else "unknown"
+    return {"kind": "embedded default (CMU clips shipped in h4d + procedural garments)",
+            "motion_retargeted_to": retargeted_to, "input_hash": {"embedded_motion": hash_files([EMBEDDED_MOTION])}}
 
 
 def embedded_clips(fps: float, path: Path = EMBEDDED_MOTION) -> Clips:
@@ -101,17 +121,7 @@ def gather_inputs(data_root: Path | None, fps: float, body_name: str) -> BuildIn
     body = BodyModel.load(body_name)
     with torch.no_grad():
         rest = body.rest_joints().numpy()[0].astype(np.float64)
-    if data_root is not None:
-        clips, files = cmu_clips(data_root, fps, rest)
-        mh = sorted(p for p in (Path(data_root) / "makehuman").rglob("*") if p.is_file())
-        source = {"kind": "shared data (CMU mocap + MakeHuman garments)", "data_root": str(data_root),
-                  "input_hash": {"cmu": hash_files(files), "makehuman": hash_files(mh)}}
-    else:
-        clips = embedded_clips(fps)
-        embedded = load_npz(EMBEDDED_MOTION, "embedded motion")
-        retargeted_to = str(embedded["body"]) if "body" in embedded else "unknown"
-        source = {"kind": "embedded default (CMU clips shipped in h4d + procedural garments)",
-                  "motion_retargeted_to": retargeted_to,
-                  "input_hash": {"embedded_motion": hash_files([EMBEDDED_MOTION])}}
+    clips = cmu_clips(data_root, fps, rest)[0] if data_root is not None else embedded_clips(fps)
+    source = source_description(data_root)
     identities = make_identity_table(body, data_root)
     return BuildInputs(clips, identities, body, body_name, ClothingPoseTerm(identities, body), CLOTHING_POSE_TERM, source)
