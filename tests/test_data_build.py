@@ -183,3 +183,27 @@ def test_build_is_atomic(toy_body, tmp_path):
     after = {p.name: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
     assert after == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["open4d"]
+
+
+def test_a_folder_that_no_longer_matches_its_manifest_is_refused(toy_dataset, toy_body, tmp_path):
+    import shutil
+
+    from h4d.data.dataset import Open4DDataset
+    from h4d.errors import InputError
+    from conftest import toy_pose_offsets
+
+    root, _, _ = toy_dataset
+    copy = tmp_path / "copy"
+    shutil.copytree(root, copy)
+    Open4DDataset(copy, "test", n_points=None, body=toy_body, pose_offsets_fn=toy_pose_offsets)  # intact: fine
+    windows = copy / "windows.npz"
+    data = dict(np.load(windows))
+    data["val"] = data["val"][:-1]  # another build's windows
+    np.savez(windows, **data)
+    with pytest.raises(InputError, match="windows.npz"):
+        Open4DDataset(copy, "test", n_points=None, body=toy_body, pose_offsets_fn=toy_pose_offsets)
+    shutil.copytree(root, tmp_path / "cut")
+    points = tmp_path / "cut" / "points" / "test.npy"
+    points.write_bytes(points.read_bytes()[:-100])  # truncated
+    with pytest.raises(InputError, match="bytes"):
+        Open4DDataset(tmp_path / "cut", "test", n_points=None, body=toy_body, pose_offsets_fn=toy_pose_offsets)

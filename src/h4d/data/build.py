@@ -130,6 +130,7 @@ def _build_into(inputs: BuildInputs, out: Path, config: BuildConfig) -> dict:
         store.save_points(out / "points" / f"{name}.npy", points)
 
     manifest = {
+        "files": store.file_records(out),
         "format_version": store.FORMAT_VERSION,
         "h4d_version": h4d.__version__,
         "versions": {"python": platform.python_version(), "numpy": np.__version__, "torch": torch.__version__},

@@ -190,7 +190,47 @@ def load_manifest(root: Path) -> dict:
             raise InputError(f"missing key '{key}'", path)
     if manifest["format_version"] != FORMAT_VERSION:
         raise InputError(f"format_version {manifest['format_version']}, this h4d reads {FORMAT_VERSION}", path)
+    if "files" in manifest:  # builds before the file records have none to check
+        verify_files(root, manifest["files"])
     return manifest
+
+
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()[:16]
+
+
+HASHED_SUFFIXES = (".npz",)  # small files are hashed; the stored points (hundreds of MB) are sized
+
+
+def file_records(root: Path) -> dict[str, dict]:
+    """{relative path: {"bytes": size, "sha256": prefix (npz only)}} of every data file of a build."""
+    records = {}
+    for path in sorted(p for p in root.rglob("*") if p.is_file() and p.name != "manifest.json" and p.suffix in (".npz", ".npy")):
+        entry = {"bytes": path.stat().st_size}
+        if path.suffix in HASHED_SUFFIXES:
+            entry["sha256"] = _sha256(path)
+        records[str(path.relative_to(root))] = entry
+    return records
+
+
+def verify_files(root: Path, records: dict[str, dict]) -> None:
+    """Refuse a folder whose data files are not the ones its manifest was written with (a
+    file replaced, truncated or missing: a mixed or damaged build)."""
+    for name, entry in records.items():
+        path = root / name
+        if not path.is_file():
+            raise InputError(f"{name} is missing: the folder does not match its manifest (rebuild it)", root / "manifest.json")
+        if path.stat().st_size != entry.get("bytes"):
+            raise InputError(f"{name} has {path.stat().st_size} bytes, the manifest says {entry.get('bytes')}: the "
+                             "folder does not match its manifest (rebuild it)", path)
+        if "sha256" in entry and _sha256(path) != entry["sha256"]:
+            raise InputError(f"{name} differs from the file the manifest was written with (rebuild the folder)", path)
 
 
 def dataset_fingerprint(root: str | Path) -> str:
