@@ -202,3 +202,23 @@ def test_points_far_outside_a_body_are_a_clear_error(body, lmm):
     for scale in (1e20, 1000.0):  # nonsense, and millimetres
         with pytest.raises(InputError, match="far outside a body's range"):
             model.encode(torch.full((1, 30, 16, 3), scale))
+
+
+def test_rotation_smoothing_keeps_rotations_and_removes_jitter():
+    from h4d.body.rotations import axis_angle_to_matrix
+    from h4d.model.h4d import smooth_rotations
+
+    g = torch.Generator().manual_seed(0)
+    steady = torch.zeros(1, 30, 2, 3)
+    steady[..., 1] = torch.linspace(0, 1.0, 30)[None, :, None]  # a steady turn
+    noisy = steady + 0.05 * torch.randn(steady.shape, generator=g)
+    rot_steady, rot_noisy = axis_angle_to_matrix(steady), axis_angle_to_matrix(noisy)
+    assert smooth_rotations(rot_noisy, 0.0) is rot_noisy
+    out = smooth_rotations(rot_noisy, 2.0)
+    eye = torch.eye(3).expand_as(out)
+    torch.testing.assert_close(out @ out.transpose(-1, -2), eye, atol=1e-5, rtol=0)
+    assert torch.linalg.det(out).min() > 0.999
+    error = lambda r: (r - rot_steady)[:, 3:-3].norm(dim=(-1, -2)).mean()  # noqa: E731 (edges excluded)
+    assert error(out) < 0.5 * error(rot_noisy)
+    same = smooth_rotations(axis_angle_to_matrix(torch.full((1, 30, 1, 3), 0.3)), 2.0)
+    torch.testing.assert_close(same, axis_angle_to_matrix(torch.full((1, 30, 1, 3), 0.3)), atol=1e-5, rtol=0)

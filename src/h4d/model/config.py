@@ -30,6 +30,10 @@ class EncoderConfig:
     # per-frame poses from the first step on, instead of a GRU regressing it from scratch
     # (which collapsed to a constant on CPU budgets: RESULTS.md).
     motion_from_frames: bool = False
+    # Gaussian smoothing (sigma in frames; 0 = none) of the per-frame rotations before the LMM
+    # projection: the per-frame root is noisy frame to frame and the projection passes that
+    # noise into the high orientation components (RESULTS.md "jitter").
+    frame_smoothing: float = 0.0
 
 
 @dataclass

@@ -112,7 +112,8 @@ class H4D(nn.Module):
         codes = Codes(encoded.c_s, encoded.c_p, encoded.c_m, encoded.c_a)
         rotations = encoded.frame_rotations
         if self.config.encoder.motion_from_frames:
-            frame_poses = matrix_to_axis_angle(rotations).reshape(*rotations.shape[:2], -1)
+            smoothed = smooth_rotations(rotations, self.config.encoder.frame_smoothing)
+            frame_poses = matrix_to_axis_angle(smoothed).reshape(*rotations.shape[:2], -1)
             codes.c_m = codes.c_m + self.lmm.project(canonical_window(frame_poses))[1]
         if not all(torch.isfinite(t).all() for t in codes.tensors()):
             raise InputError("the encoder produced non-finite codes (are the network weights damaged?)")
@@ -207,6 +208,26 @@ class H4D(nn.Module):
                 raise InputError(f"{name} must be {shape}, got {tuple(value.shape)}")
             if not torch.isfinite(value).all():
                 raise InputError(f"{name} contains NaN or infinite values")
+
+
+def smooth_rotations(rotations: torch.Tensor, sigma: float) -> torch.Tensor:
+    """(B, T, J, 3, 3) rotations -> the same, each joint's matrices averaged over time with a
+    Gaussian of `sigma` frames (edges reflected) and projected back onto SO(3) (SVD).
+    sigma <= 0 returns the input."""
+    if sigma <= 0:
+        return rotations
+    frames = rotations.shape[1]
+    radius = min(int(3 * sigma + 0.5), frames - 1)
+    offsets = torch.arange(-radius, radius + 1, device=rotations.device)
+    kernel = torch.exp(-0.5 * (offsets / sigma) ** 2).to(rotations.dtype)
+    kernel = kernel / kernel.sum()
+    index = (torch.arange(frames, device=rotations.device)[:, None] + offsets[None]).abs()
+    index = torch.where(index >= frames, 2 * (frames - 1) - index, index)  # reflect at both ends
+    mean = (rotations[:, index] * kernel[None, None, :, None, None, None]).sum(2)  # (B, T, J, 3, 3)
+    u, _, vh = torch.linalg.svd(mean)
+    fix = torch.ones_like(mean[..., 0])
+    fix[..., -1] = torch.sign(torch.linalg.det(u @ vh))
+    return u @ torch.diag_embed(fix) @ vh
 
 
 @dataclass
