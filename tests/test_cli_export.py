@@ -1,0 +1,62 @@
+"""`h4d export`: per-frame meshes, and the AMASS-style npz round trip (export -> import ->
+the same poses)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from h4d.body.rotations import axis_angle_to_matrix
+from h4d.cli.main import main
+
+
+@pytest.fixture()
+def result(tmp_path):
+    rng = np.random.default_rng(0)
+    frames = 6
+    # smooth motion (the importer repairs frame-to-frame jumps no body makes)
+    t = np.arange(frames)[:, None] / 30.0
+    poses = (0.5 * np.sin(2 * np.pi * rng.uniform(0.3, 1.0, (1, 72)) * t + rng.uniform(0, 6, (1, 72)))).astype(np.float32)
+    poses[:, 66:] = 0  # SMPL's hand joints: AMASS's SMPL-H layout has fingers there instead
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    path = tmp_path / "result.npz"
+    np.savez(path, vertices_clothed=rng.normal(size=(frames, 4, 3)), vertices_naked=rng.normal(size=(frames, 4, 3)),
+             faces=faces, poses=poses, betas=np.repeat(rng.normal(0, 1, (1, 10)), frames, 0),
+             translation=rng.normal(0, 1, (frames, 3)), observed=np.ones(frames, bool))
+    return path
+
+
+def test_meshes(result, tmp_path):
+    out = tmp_path / "meshes"
+    assert main(["export", str(result), "--format", "ply", "-o", str(out)]) == 0
+    mesh = trimesh.load(out / "clothed_0003.ply", process=False)
+    with np.load(result) as r:
+        np.testing.assert_allclose(mesh.vertices, r["vertices_clothed"][3], atol=1e-6)
+    assert len(list(out.glob("naked_*.ply"))) == 6
+
+
+def test_amass_npz_round_trip(result, tmp_path):
+    from h4d.body.model import BodyModel
+    from h4d.motion.smpl_sources import read_amass
+
+    out = tmp_path / "motion.npz"
+    assert main(["export", str(result), "--format", "npz", "-o", str(out), "--fps", "30"]) == 0
+    with np.load(out) as a, np.load(result) as r:
+        assert a["poses"].shape == (6, 156) and a["betas"].shape == (16,) and float(a["mocap_framerate"]) == 30.0
+        poses, trans, betas = r["poses"], r["translation"], r["betas"][0]
+    body = BodyModel.load("open-smpl")
+    with torch.no_grad():
+        pelvis = body.rest_joints(torch.as_tensor(betas, dtype=torch.float32)[None])[0, 0].numpy()
+    motion = read_amass(out, pelvis=pelvis)  # Z up back to Y up about the same pelvis
+    true = axis_angle_to_matrix(torch.as_tensor(poses, dtype=torch.float64).reshape(6, 24, 3)).numpy()
+    np.testing.assert_allclose(motion.rotations[:, :22], true[:, :22], atol=1e-6)
+    np.testing.assert_allclose(motion.root_translation, trans, atol=1e-5)
+    # and through the user-facing importer: the same 72-d poses (SMPL-native source, 30 fps)
+    imported = tmp_path / "imported.npz"
+    assert main(["motion", "import", str(out), "-o", str(imported)]) == 0
+    with np.load(imported) as clip:
+        back = axis_angle_to_matrix(torch.as_tensor(clip["poses"], dtype=torch.float64).reshape(-1, 24, 3)).numpy()
+    assert back.shape[0] == 6
+    np.testing.assert_allclose(back[:, :22], true[:, :22], atol=1e-4)
