@@ -38,6 +38,15 @@ def register(subparsers) -> None:
     info.add_argument("body", nargs="?", default="open-smpl", help="open-smpl, open-smpl-lite, or a .npz/.pkl path")
     info.set_defaults(func=_info)
 
+    export = sub.add_parser("export", help="write a body for other SMPL tools (smplx, aitviewer, ...)",
+                            description="--format smplx writes OUT/smpl/SMPL_NEUTRAL.pkl: plain numpy arrays (no "
+                            "chumpy) in SMPL's keys, loadable with smplx.create(OUT, model_type='smpl') or "
+                            "smplx.SMPL(model_path=OUT/smpl), so SMPL code runs on open-smpl with no licence.")
+    export.add_argument("body", nargs="?", default="open-smpl", help="open-smpl, open-smpl-lite, or a .npz/.pkl path")
+    export.add_argument("--format", choices=("smplx",), default="smplx")
+    export.add_argument("-o", "--out", type=Path, required=True, help="output folder")
+    export.set_defaults(func=_export)
+
 
 def _build(args: argparse.Namespace) -> int:
     from h4d.body.build import build_all
@@ -51,6 +60,29 @@ def _check(args: argparse.Namespace) -> int:
     from h4d.body.check import compare_with_anny
 
     print(json.dumps(compare_with_anny(args.body, n=args.bodies), indent=2))
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    import pickle
+
+    import numpy as np
+
+    from h4d.body.files import REQUIRED_KEYS, load_body_arrays
+    from h4d.errors import InputError
+    from h4d.io import write_bytes_atomic
+
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError("-o must be a folder", args.out)
+    arrays, name = load_body_arrays(args.body)
+    # SMPL's own key set and dtypes (smplx reads these and nothing else)
+    payload = {key: arrays[key] for key in REQUIRED_KEYS}
+    payload["kintree_table"] = payload["kintree_table"].astype(np.int64)
+    payload["f"] = payload["f"].astype(np.uint32)
+    target = args.out / "smpl" / "SMPL_NEUTRAL.pkl"
+    target.parent.mkdir(parents=True, exist_ok=True)
+    write_bytes_atomic(target, pickle.dumps(payload, protocol=2))
+    print(f"h4d body export: {name} as {target} (smplx.create('{args.out}', model_type='smpl'))")
     return 0
 
 
