@@ -60,3 +60,19 @@ def test_amass_npz_round_trip(result, tmp_path):
         back = axis_angle_to_matrix(torch.as_tensor(clip["poses"], dtype=torch.float64).reshape(-1, 24, 3)).numpy()
     assert back.shape[0] == 6
     np.testing.assert_allclose(back[:, :22], true[:, :22], atol=1e-4)
+
+
+def test_glb_sequence_reloads_exactly(result, tmp_path):
+    from h4d.viz.gltf import read_glb_sequence
+
+    out = tmp_path / "glb"
+    assert main(["export", str(result), "--format", "glb", "-o", str(out), "--fps", "25"]) == 0
+    vertices, faces, fps = read_glb_sequence(out / "clothed.glb")
+    with np.load(result) as r:
+        np.testing.assert_allclose(vertices, r["vertices_clothed"], atol=1e-4)
+        np.testing.assert_array_equal(faces, r["faces"])
+    assert fps == pytest.approx(25.0)
+    scene = trimesh.load(out / "naked.glb")  # a second library opens it (the base mesh)
+    geometry = list(scene.geometry.values())[0] if hasattr(scene, "geometry") else scene
+    with np.load(result) as r:
+        np.testing.assert_allclose(np.sort(geometry.vertices, axis=0), np.sort(r["vertices_naked"][0], axis=0), atol=1e-4)

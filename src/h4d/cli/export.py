@@ -1,6 +1,7 @@
-"""`h4d export RESULT --format obj|ply|npz`: a result of `h4d reconstruct / retarget / fit /
-complete / predict` (its result.npz) for other tools: per-frame meshes, or the SMPL-format
-parameters as an AMASS-style .npz (h4d.viz.amass; Z up, as AMASS)."""
+"""`h4d export RESULT --format obj|ply|glb|npz`: a result of `h4d reconstruct / retarget / fit /
+complete / predict` (its result.npz) for other tools: per-frame meshes, one animated glTF per
+layer (morph targets, h4d.viz.gltf), or the SMPL-format parameters as an AMASS-style .npz
+(h4d.viz.amass; Z up, as AMASS)."""
 
 from __future__ import annotations
 
@@ -13,9 +14,10 @@ def register(subparsers) -> None:
                               description="RESULT is a result.npz (or the folder holding it) written by the "
                               "applications. obj / ply: clothed_TTTT and naked_TTTT meshes per frame into -o; npz: "
                               "poses (T, 156 SMPL-H layout), trans, betas (16), mocap_framerate, gender as AMASS names "
-                              "them, Z up, into the -o file.")
+                              "them, Z up, into the -o file; glb: clothed.glb and naked.glb, each one animated glTF 2.0 (morph targets, "
+                              "exact vertices) into -o.")
     p.add_argument("result", type=Path, help="result.npz, or the output folder of an application")
-    p.add_argument("--format", choices=("obj", "ply", "npz"), required=True)
+    p.add_argument("--format", choices=("obj", "ply", "glb", "npz"), required=True)
     p.add_argument("-o", "--out", type=Path, required=True, help="folder (obj, ply) or .npz file (npz)")
     p.add_argument("--fps", type=float, default=30.0, help="frame rate written as mocap_framerate (default 30)")
     p.add_argument("--body", default="open-smpl", help="the body the result was decoded with (its rest pelvis turns "
@@ -48,6 +50,15 @@ def _export(args: argparse.Namespace) -> int:
         return 0
     from h4d.viz.export import export_mesh
 
+    if args.format == "glb":
+        from h4d.viz.gltf import write_glb_sequence
+
+        if args.out.exists() and not args.out.is_dir():
+            raise InputError("--format glb writes clothed.glb and naked.glb into a folder: -o must be a folder", args.out)
+        for layer in ("clothed", "naked"):
+            write_glb_sequence(args.out / f"{layer}.glb", result[f"vertices_{layer}"], result["faces"], args.fps)
+        print(f"h4d export: {len(result['vertices_clothed'])} frames as animated glTF -> {args.out}/clothed.glb, naked.glb")
+        return 0
     if args.out.exists() and not args.out.is_dir():
         raise InputError(f"--format {args.format} writes a folder of meshes: -o must be a folder", args.out)
     faces = result["faces"]
