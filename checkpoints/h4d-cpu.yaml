@@ -35,8 +35,8 @@ lmm: {variance_rot: 0.95, variance_body: 0.95, whiten: true, root_relative: true
 train:
   stage1: {batch_size: 8, lr: 0.001, lr_decayed: 0.0003, lr_decay_step: 4000, steps_per_batch: 1,
     offset_frames: 0, supervised_vertices: 1024, max_steps: null, max_minutes: 60.0}
-  stage2: {batch_size: 4, lr: 0.0003, lr_decayed: 0.0001, lr_decay_step: 4000, steps_per_batch: 1,
-    offset_frames: 4, supervised_vertices: 1024, max_steps: null, max_minutes: 40.0}
+  stage2: {batch_size: 4, lr: 0.0002, lr_decayed: 0.0001, lr_decay_step: 4000, steps_per_batch: 1,
+    offset_frames: 4, supervised_vertices: 1024, max_steps: null, max_minutes: 22.0}
   val_every: 250
   val_windows: 100
   val_batch: 10
