@@ -2,7 +2,8 @@
 PA-MPJPE (where recorded) and frame-0 heading error against windows seen and training hours.
 
     python scripts/learning_curve.py RUN_DIR[:WINDOWS_BEFORE:HOURS_BEFORE] ... \
-        -o docs/results/learning_curve.png --json docs/results/learning_curve.json
+        -o docs/results/learning_curve.png --json docs/results/learning_curve.json \
+        [--previous docs/results/learning_curve.json]
 
 Each RUN_DIR is an `h4d train` run folder (history.json, config.yaml). A run that continues
 another (a warm start, stage 2 from stage 1) is given the windows and hours seen before it,
@@ -51,8 +52,10 @@ def main() -> int:
     parser.add_argument("runs", nargs="+")
     parser.add_argument("-o", "--output", type=Path, required=True)
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--previous", type=Path, default=None,
+                        help="points of earlier sessions (a --json this script wrote) whose run folders are gone")
     args = parser.parse_args()
-    points = []
+    points = json.loads(args.previous.read_text()) if args.previous else []
     for spec in args.runs:
         path, *offsets = spec.split(":")
         windows_before, hours_before = (float(offsets[0]), float(offsets[1])) if offsets else (0.0, 0.0)
