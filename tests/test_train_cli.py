@@ -51,3 +51,23 @@ def test_resume_without_config_reads_the_run_folder(tmp_path):
     assert to_dict(resolve_config(args)) == to_dict(config)
     args = argparse.Namespace(config=None, set=[], out=run, resume=False)
     assert to_dict(resolve_config(args)) == to_dict(load_run_config("paper"))
+
+
+def test_a_checkpoint_from_before_a_new_config_field_still_resumes():
+    from h4d.config import to_dict
+    from h4d.errors import CheckpointError
+    from h4d.model import checkpoint as ckpt
+    from h4d.train.config import RunConfig
+    from h4d.train.trainer import _with_defaults
+
+    current = to_dict(RunConfig())
+    old = to_dict(RunConfig())
+    del old["model"]["encoder"]["frame_smoothing"]  # written before the field existed
+    payload = {"config": old, "path": "old.pt"}
+    with pytest.raises(CheckpointError, match="frame_smoothing"):
+        ckpt.check_config(payload, current)
+    ckpt.check_config(_with_defaults(payload), current)  # the default keeps the old behaviour
+    changed = to_dict(RunConfig())
+    changed["model"]["encoder"]["gru_hidden"] = 7
+    with pytest.raises(CheckpointError, match="gru_hidden"):
+        ckpt.check_config(_with_defaults({"config": changed, "path": "x.pt"}), current)

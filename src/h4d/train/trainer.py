@@ -19,7 +19,7 @@ import torch
 from torch.nn.parallel import DistributedDataParallel
 from tqdm import tqdm
 
-from h4d.config import save_yaml, to_dict
+from h4d.config import from_dict, save_yaml, to_dict
 from h4d.data.compose import seed_for
 from h4d.data.store import dataset_fingerprint
 from h4d.errors import CheckpointError, H4DError, InputError
@@ -114,7 +114,7 @@ class Trainer:
             if self.resume_payload["stage"] != stage:
                 raise CheckpointError(f"{self.resume_payload['path']}: a stage-{self.resume_payload['stage']} "
                                       f"checkpoint cannot resume stage {stage}")
-            ckpt.check_config(self.resume_payload, self.config_dict)
+            ckpt.check_config(_with_defaults(self.resume_payload), self.config_dict)
             stored = self.resume_payload["extra"].get("dataset", {}).get("fingerprint")
             current = dataset_fingerprint(request.data_root)
             if stored is not None and stored != current:
@@ -129,7 +129,7 @@ class Trainer:
                 raise InputError("--init initialises stage 2 from a stage-1 checkpoint", request.init)
             init_payload = ckpt.load_checkpoint(request.init)
             ckpt.check_body(init_payload, body)
-            ckpt.check_config(init_payload, self.config_dict, section="model")
+            ckpt.check_config(_with_defaults(init_payload), self.config_dict, section="model")
 
         _check_dataset_body(Path(request.data_root), body, cfg.body)
         lmm = _motion_model(request, cfg, body, self.resume_payload or init_payload, self.out, info)
@@ -426,3 +426,14 @@ def _json(data) -> str:
     import json
 
     return json.dumps(data, indent=1)
+
+
+def _with_defaults(payload: dict) -> dict:
+    """The payload with its stored config read through today's RunConfig: a field added to
+    the config since the checkpoint was written takes its default (which keeps the old
+    behaviour) instead of counting as a difference."""
+    try:
+        config = to_dict(from_dict(RunConfig, payload["config"]))
+    except H4DError:
+        return payload  # an unreadable stored config: check_config reports the difference
+    return {**payload, "config": config}
