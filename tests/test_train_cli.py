@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from h4d.cli.main import main
 from h4d.model.lmm import LinearMotionModel
