@@ -76,7 +76,8 @@ def _run_task(task, model, stage, dataset, options, noise_levels, data) -> dict:
     if task == "spatial":
         return T.spatial_completion(model, stage, dataset, options)
     if task == "noise":
-        return {f"{sigma:g}": T.temporal_completion(model, stage, dataset, options, noise_mm=float(sigma), with_baselines=True)
+        return {f"{sigma:g}": T.temporal_completion(model, stage, dataset, options, noise_mm=float(sigma),
+                                                     task="noise_robustness")
                 for sigma in noise_levels}
     if task == "sequences":
         return T.long_sequences(model, stage, dataset, options)

@@ -163,14 +163,14 @@ def _per_frame(model, points: np.ndarray, observed: np.ndarray, options: TaskOpt
 
 
 def temporal_completion(model, stage: int, dataset, options: TaskOptions, noise_mm: float = 0.0,
-                        with_baselines: bool = True) -> dict:
+                        with_baselines: bool = True, task: str = "temporal_completion") -> dict:
     """15 stored random frames of 30 observed; scored on the 15 others. H4D fitting with the
     frame mask, the feed-forward encoder (nearest observed frame in each gap), and the
     per-frame fit slerped between observed frames."""
     masks = load_windows(dataset.root)[f"{dataset.split}.completion_observed"]
-    task = "noise_robustness" if noise_mm else "temporal_completion"
     rows: dict[str, list] = {"H4D fitting": [], "H4D feed-forward": [], "per-frame fit + slerp": []}
-    for index in _bar(_range(dataset, task, options), f"completion σ={noise_mm:g}mm", options):
+    label = "completion" if task == "temporal_completion" else f"noise σ={noise_mm:g}mm"
+    for index in _bar(_range(dataset, task, options), label, options):
         item, observed = dataset[index], masks[index].astype(bool)
         hidden = np.flatnonzero(~observed)
         truth = (item["vertices_naked"], item["keypoints"])
