@@ -88,11 +88,17 @@ def acceleration_mm(keypoints: torch.Tensor) -> torch.Tensor:
     return accel.norm(dim=-1).mean(dim=(1, 2)) * 1000.0
 
 
-def acceleration_error_mm(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """(B, T, K, 3) pair -> (B,) mean error of the second finite differences."""
+def acceleration_error_per_frame_mm(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """(B, T, K, 3) pair -> (B, T-2) error of the second finite differences at frames 1..T-2,
+    keypoints averaged (where in a window the motion goes wrong, e.g. at a seam)."""
     _check(predicted, target, "acceleration error")
     diff = predicted - target
-    return acceleration_mm(diff)
+    return (diff[:, 2:] - 2 * diff[:, 1:-1] + diff[:, :-2]).norm(dim=-1).mean(-1) * 1000.0
+
+
+def acceleration_error_mm(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """(B, T, K, 3) pair -> (B,) mean error of the second finite differences."""
+    return acceleration_error_per_frame_mm(predicted, target).mean(-1)
 
 
 # ---------------------------------------------------------------------------- surfaces

@@ -137,10 +137,12 @@ def retargeting(model, stage: int, dataset, options: TaskOptions) -> dict:
 
 
 def _points(item: dict, options: TaskOptions) -> torch.Tensor:
+    """The encoder's input: `n_points` of each frame's stored points, as reconstruct_window draws them."""
+    from h4d.apps.reconstruct import resample_points
+
     rng = np.random.default_rng(0)
-    points = item["points"]
-    idx = rng.choice(points.shape[1], options.n_points, replace=points.shape[1] < options.n_points)
-    return points[None, :, torch.as_tensor(idx)]
+    frames = [resample_points(f, options.n_points, rng) for f in item["points"].numpy()]
+    return torch.from_numpy(np.stack(frames))[None]
 
 
 # ---------------------------------------------------------------------------- fitting
@@ -280,7 +282,7 @@ def long_sequences(model, stage: int, dataset, options: TaskOptions, length: int
     from h4d.apps.reconstruct import reconstruct
     from h4d.apps.sequences import plan_windows
     from h4d.data.fast_sampling import sample_points
-    from h4d.eval.metrics import acceleration_error_mm
+    from h4d.eval.metrics import acceleration_error_per_frame_mm
 
     lengths = np.diff(dataset.clips.frame_offsets)
     count = options.cap("sequences") or 10
@@ -303,19 +305,15 @@ def long_sequences(model, stage: int, dataset, options: TaskOptions, length: int
             rec = reconstruct(model, list(points.numpy()), stage=stage, overlap=overlap, n_points=options.n_points,
                               seed=clip, known_translation=np.zeros((length, 3)), progress=False)
             row = body_scores(rec.vertices_naked, rec.keypoints, meshes["vertices_naked"], meshes["keypoints"])
-            accel = acceleration_error_mm  # per frame: (1, T-2) via the window mean of single frames
             starts = plan_windows(length, model.config.num_frames, overlap)
             boundaries = sorted({s for s in starts[1:]} | {s + model.config.num_frames - 1 for s in starts[:-1]})
             centre = np.arange(1, length - 1)  # second differences exist for frames 1 .. T-2
             near = np.zeros(len(centre), bool)
             for b in boundaries:
                 near |= np.abs(centre - b) <= 1
-            pred = torch.as_tensor(rec.keypoints, dtype=torch.float64)[None]
-            true = meshes["keypoints"].double()[None]
-            diff = pred - true
-            per_frame = (diff[:, 2:] - 2 * diff[:, 1:-1] + diff[:, :-2]).norm(dim=-1).mean(-1)[0] * 1000.0
+            per_frame = acceleration_error_per_frame_mm(torch.as_tensor(rec.keypoints, dtype=torch.float64)[None],
+                                                        meshes["keypoints"].double()[None])[0]
             row["seam_accel_error_mm"] = float(per_frame[torch.as_tensor(near)].mean())
             row["other_accel_error_mm"] = float(per_frame[torch.as_tensor(~near)].mean())
-            assert abs(float(accel(pred, true)) - float(per_frame.mean())) < 1e-6
             rows[f"overlap {overlap}"].append(row)
     return {k: mean_scores(v) for k, v in rows.items()}

@@ -42,6 +42,8 @@ def fit_per_frame(body, observations: Observations, iterations: int = 200, point
     A zero pose faces +Z; a frame facing away would stay in that local minimum, so each frame
     starts from `headings` turns about the vertical axis and keeps the best after
     `choose_after` iterations (a standard multi-start; the learned model needs none)."""
+    if headings > 1 and iterations < choose_after:
+        raise InputError(f"per-frame fit: {iterations} iterations, fewer than choose_after={choose_after}")
     prior = prior or GaussianPosePrior.packaged()
     start = time.perf_counter()
     obs = observations.subsampled(points, seed)
@@ -72,8 +74,6 @@ def fit_per_frame(body, observations: Observations, iterations: int = 200, point
             betas = betas.detach()[keep].requires_grad_(True)
             tree_ids = list(range(n_frames))
             optimizer = torch.optim.Adam([poses, betas], lr=lr)
-    if headings > 1 and iterations < choose_after:
-        raise InputError(f"per-frame fit: {iterations} iterations, fewer than choose_after={choose_after}")
     all_betas = np.full((obs.num_frames, body.num_betas), np.nan, np.float32)
     all_poses = np.full((obs.num_frames, 72), np.nan, np.float32)
     all_betas[frames], all_poses[frames] = betas.detach().numpy(), poses.detach().numpy()
