@@ -156,13 +156,36 @@ def check_config(payload: dict, config: dict, section: str | None = None) -> Non
 
 
 def restore_matching(payload: dict, model: H4D) -> tuple[int, list[str]]:
-    """Copy every stored weight whose name and shape match the model's; returns the number
-    copied and the names of the model's tensors that were not (a warm start across configs)."""
+    """Copy every stored weight whose name and shape match the model's, and widen those the
+    model's encoder grew (wider per-frame PointNet: h4d.model.widen, the stored function is
+    kept exactly); returns the number restored and the names of the model's tensors that
+    kept their initialisation (a warm start across configs)."""
     state = payload["model"]
     own = model_state(model)
     matching = {k: v for k, v in state.items() if k in own and tuple(v.shape) == tuple(own[k].shape)}
-    model.load_state_dict(matching, strict=False)
-    return len(matching), sorted(k for k in own if k not in matching)
+    restored = {**matching, **_widened(payload, model, state, own)}
+    model.load_state_dict(restored, strict=False)
+    return len(restored), sorted(k for k in own if k not in restored)
+
+
+def _widened(payload: dict, model: H4D, state: dict, own: dict) -> dict[str, torch.Tensor]:
+    from h4d.config import from_dict
+    from h4d.model.config import EncoderConfig
+    from h4d.model.widen import widen_state
+
+    temporal = getattr(model.encoder, "temporal", None)
+    config = payload.get("config")
+    if not hasattr(temporal, "widening_segments") or not isinstance(config, dict):
+        return {}
+    stored_encoder = from_dict(EncoderConfig, config.get("model", {}).get("encoder", {}), source=payload["path"],
+                               prefix="model.encoder.")
+    prefix = "encoder.temporal."
+    segments = {prefix + k: v for k, v in temporal.widening_segments(stored_encoder).items()}
+    candidates = {k: v for k, v in state.items() if k in segments}
+    try:
+        return widen_state(candidates, own, segments)
+    except ValueError as exc:
+        raise CheckpointError(f"{payload['path']}: cannot widen the stored encoder into this one ({exc})") from None
 
 
 def restore_model(payload: dict, model: H4D) -> None:

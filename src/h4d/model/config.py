@@ -15,6 +15,9 @@ class EncoderConfig:
     frame_hidden: int = 128  # h of the shallow per-frame PointNet
     frame_layers: int = 3
     frame_feature: int = 128  # per-frame feature fed to the temporal GRUs
+    # Width of the per-frame PointNet's last per-point layer, i.e. of the max-pooled
+    # descriptor of a frame (0 = frame_hidden, the paper's shallow PointNet).
+    frame_pool_width: int = 0
     gru_hidden: int = 512
     gru_layers: int = 2
     # Output of the initial-pose encoder: "axis_angle" (the paper: 72 numbers regressed

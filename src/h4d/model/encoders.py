@@ -14,9 +14,10 @@ from torch import nn
 
 from h4d.body.rotations import matrix_to_axis_angle, rotation_6d_to_matrix
 from h4d.errors import InputError
-from h4d.model.config import H4DConfig
+from h4d.model.config import EncoderConfig, H4DConfig
 from h4d.model.gru_head import GRUHead
 from h4d.model.pointnet import ResnetPointNet, ShallowPointNet
+from h4d.model.widen import Segments
 
 
 MAX_COORDINATE_M = 100.0  # no body point is this far from its root once translation is removed
@@ -53,8 +54,9 @@ class GRUTemporalEncoder(nn.Module):
 
     def __init__(self, config: H4DConfig, motion_dim: int):
         super().__init__()
-        enc = config.encoder
-        self.frame_pointnet = ShallowPointNet(enc.frame_feature, hidden=enc.frame_hidden, num_layers=enc.frame_layers)
+        enc = self.encoder_config = config.encoder
+        self.frame_pointnet = ShallowPointNet(enc.frame_feature, hidden=enc.frame_hidden, num_layers=enc.frame_layers,
+                                              pool_width=enc.frame_pool_width or None)
         self.num_joints = config.pose_dim // 3
         self.frame_pose = None
         motion_in = enc.frame_feature
@@ -76,6 +78,31 @@ class GRUTemporalEncoder(nn.Module):
             motion_in = torch.cat([frame_features, rotations.reshape(batch, frames, -1)], dim=-1)
         # The code is read at the last step, after the GRU has seen the whole window.
         return self.motion_gru(motion_in)[:, -1], self.aux_gru(frame_features)[:, -1], rotations
+
+    def widening_segments(self, stored: EncoderConfig) -> dict[str, Segments | None]:
+        """The parameters (names relative to this module) that grow when frame_hidden,
+        frame_pool_width or frame_feature grow from `stored`'s, each with the layout of its
+        input (h4d.model.widen); empty when the two networks differ in anything else."""
+        new = self.encoder_config
+        if (stored.frame_layers, stored.frame_pose_head) != (new.frame_layers, new.frame_pose_head):
+            return {}
+        h0, h1 = stored.frame_hidden, new.frame_hidden
+        p0, p1 = stored.frame_pool_width or h0, new.frame_pool_width or h1
+        f0, f1 = stored.frame_feature, new.frame_feature
+        net = "frame_pointnet."
+        segments: dict[str, Segments | None] = {net + "fc_pos.weight": None, net + "fc_pos.bias": None,
+                                                net + "fc_c.weight": [(p0, p1)], net + "fc_c.bias": None}
+        for i in range(new.frame_layers):
+            segments[f"{net}layers.{i}.bias"] = None
+            # layer 0 reads fc_pos; the others read [features, max-pool of the features]
+            segments[f"{net}layers.{i}.weight"] = None if i == 0 else [(h0, h1), (h0, h1)]
+        segments["aux_gru.gru.weight_ih_l0"] = [(f0, f1)]
+        if self.frame_pose is None:
+            segments["motion_gru.gru.weight_ih_l0"] = [(f0, f1)]
+        else:
+            segments["frame_pose.weight"] = [(f0, f1)]
+            segments["motion_gru.gru.weight_ih_l0"] = [(f0, f1), (9 * self.num_joints, 9 * self.num_joints)]
+        return segments
 
 
 class PointNetTemporalEncoder(nn.Module):

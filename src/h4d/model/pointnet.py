@@ -73,13 +73,20 @@ class ResnetPointNet(nn.Module):
 
 class ShallowPointNet(nn.Module):
     """fc_pos 3 -> 2h, `num_layers` FC layers (2h -> h) with pool-concat between them,
-    a max-pool and fc_c h -> code: the per-frame feature of the temporal encoders."""
+    a max-pool and fc_c -> code: the per-frame feature of the temporal encoders.
 
-    def __init__(self, code_dim: int = 128, in_dim: int = 3, hidden: int = 128, num_layers: int = 3):
+    `pool_width` (default h) widens only the last per-point layer, i.e. the max-pooled
+    descriptor a frame is summarised by: a wide final layer before the max is PointNet's
+    own design, and it is cheap here because the pooled half of every layer is per cloud."""
+
+    def __init__(self, code_dim: int = 128, in_dim: int = 3, hidden: int = 128, num_layers: int = 3,
+                 pool_width: int | None = None):
         super().__init__()
+        pool_width = pool_width or hidden
         self.fc_pos = nn.Linear(in_dim, 2 * hidden)
-        self.layers = nn.ModuleList([nn.Linear(2 * hidden, hidden) for _ in range(num_layers)])
-        self.fc_c = nn.Linear(hidden, code_dim)
+        widths = [hidden] * (num_layers - 1) + [pool_width]
+        self.layers = nn.ModuleList([nn.Linear(2 * hidden, width) for width in widths])
+        self.fc_c = nn.Linear(pool_width, code_dim)
         self.act = nn.ReLU()
 
     def forward(self, points: torch.Tensor) -> torch.Tensor:
