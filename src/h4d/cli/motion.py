@@ -16,6 +16,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     imp.add_argument("--joint-map", default=None, help="YAML/JSON map SMPL joint -> source joint (unknown skeletons)")
     imp.add_argument("--data", default=None, help="data folder for trial ids (default ../shared/data)")
     imp.add_argument("--body", default="open-smpl", help="target body whose T-pose joints are used")
+    imp.add_argument("--reference-frame", type=int, default=None, metavar="N",
+                     help="frame N of the source is its T-pose (kept in the clip)")
+    imp.add_argument("--tpose", default=None, metavar="FILE",
+                     help="a file of the same skeleton whose first frame is its T-pose")
+    imp.add_argument("--reference", choices=("auto", "pose", "infer"), default="auto",
+                     help="rest alignment: 'pose' from the source's T-pose / rest pose, 'infer' from the skeleton "
+                          "and the motion (knee and elbow hinges), 'auto' (default) uses the T-pose when there is "
+                          "one or the rest pose looks like one, and infers otherwise")
     imp.set_defaults(func=_import)
     chk = sub.add_parser("check", help="import every data/cmu trial and report retargeting quality")
     chk.add_argument("--data", default=None, help="data folder (default ../shared/data)")
@@ -39,7 +47,8 @@ def _import(args: argparse.Namespace) -> int:
     from h4d.motion.clips import load_clip
 
     clip = load_clip(args.path, args.data, fps=args.fps, rest_joints=_rest_joints(args.body),
-                     joint_map=args.joint_map, source_fps=args.source_fps)
+                     joint_map=args.joint_map, source_fps=args.source_fps, reference_frame=args.reference_frame,
+                     tpose=args.tpose, reference=args.reference)
     save_npz_atomic(
         args.output, poses=clip.poses, trans=clip.trans, fps=np.float32(clip.fps),
         trial=np.str_(clip.trial or ""), subject=np.str_(clip.subject or ""), notes=np.str_("\n".join(clip.notes)),

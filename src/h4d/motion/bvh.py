@@ -100,7 +100,7 @@ def read_bvh(
     return SourceMotion(
         joint_names=names, parents=parents, offsets=offsets_root * scale, rotations=rotations,
         root_translation=root_translation * trans_scale, fps=float(fps or declared_fps), path=path,
-        reference=reference, kind="bvh", notes=notes,
+        reference=reference, reference_kind="tpose" if tpose_frame else "rest", kind="bvh", notes=notes,
     )
 
 
@@ -270,3 +270,50 @@ def _floats(tokens: list[str], n: int, path: Path, line: int, what: str) -> list
     if not all(np.isfinite(values)):
         raise InputError(f"{what} has NaN or infinite values", path, line)
     return values
+
+
+def write_bvh(motion: SourceMotion, path: str | Path, reference_frame: bool = False, units_per_m: float = 100.0) -> Path:
+    """Write a `SourceMotion` as BVH (ZYX rotation channels, the root with position
+    channels, joints named "<parent>_end" with no children as End Sites), atomically.
+
+    reference_frame: prepend the reference pose as frame 0 (cgspeed's convention for an
+    added T-pose). read_bvh reads the file back to the same motion."""
+    from scipy.spatial.transform import Rotation
+
+    from h4d.io import atomic_path
+
+    path = Path(path)
+    children = {j: [c for c, p in enumerate(motion.parents) if p == j] for j in range(len(motion.joint_names))}
+    ends = {j for j, name in enumerate(motion.joint_names)
+            if name.endswith("_end") and not children[j] and motion.parents[j] >= 0}
+    lines = ["HIERARCHY"]
+
+    def emit(j: int, depth: int) -> None:
+        pad = "  " * depth
+        offset = " ".join(f"{v * units_per_m:.6f}" for v in motion.offsets[j])
+        if j in ends:
+            lines.extend([f"{pad}End Site", pad + "{", f"{pad}  OFFSET {offset}", pad + "}"])
+            return
+        lines.append(f"{pad}{'ROOT' if depth == 0 else 'JOINT'} {motion.joint_names[j]}")
+        lines.extend([pad + "{", f"{pad}  OFFSET {offset}"])
+        position = "Xposition Yposition Zposition " if depth == 0 else ""
+        lines.append(f"{pad}  CHANNELS {6 if depth == 0 else 3} {position}Zrotation Yrotation Xrotation")
+        for c in children[j]:
+            emit(c, depth + 1)
+        lines.append(pad + "}")
+
+    emit(0, 0)
+    rotations, trans = motion.rotations, motion.root_translation
+    if reference_frame:
+        rotations = np.concatenate([motion.reference[None], rotations])
+        trans = np.concatenate([trans[:1], trans])
+    animated = [j for j in range(len(motion.joint_names)) if j not in ends]
+    # euler_to_matrix's "zyx" is R = Rz Ry Rx, scipy's intrinsic "ZYX"
+    angles = Rotation.from_matrix(rotations[:, animated].reshape(-1, 3, 3)).as_euler("ZYX", degrees=True)
+    angles = angles.reshape(len(rotations), -1)
+    values = np.concatenate([trans * units_per_m, angles], axis=1)
+    lines.extend(["MOTION", f"Frames: {len(values)}", f"Frame Time: {1.0 / motion.fps:.8f}"])
+    lines.extend(" ".join(f"{v:.6f}" for v in row) for row in values)
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path

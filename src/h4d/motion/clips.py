@@ -25,6 +25,7 @@ from h4d.body.rotations import matrix_to_axis_angle, unwrap_axis_angle
 from h4d.motion.skeletons import JointMap, detect_joint_map, load_joint_map
 from h4d.motion.smpl_sources import read_amass, read_cape
 from h4d.motion.source import SourceMotion
+from h4d.motion.tpose import with_reference
 from h4d.paths import find_shared_data, shared_data_candidates
 
 _TRIAL_ID = re.compile(r"^\d{2,3}_\d{2}$")
@@ -121,9 +122,10 @@ def _read_tsv(path: Path, required: tuple[str, ...]) -> list[dict[str, str]]:
 
 def read_motion(
     path: str | Path, asf: str | Path | None = None, fps: float | None = None, pelvis: np.ndarray | None = None,
-    length_scale: float | None = None,
+    length_scale: float | None = None, tpose_frame: bool | None = None,
 ) -> SourceMotion:
-    """Any supported file -> SourceMotion: .bvh, .amc (+ its .asf), AMASS .npz, CAPE folder."""
+    """Any supported file -> SourceMotion: .bvh, .amc (+ its .asf), AMASS .npz, CAPE folder.
+    tpose_frame: BVH only, see `read_bvh` (None: recognise cgspeed's added T-pose frame)."""
     path = Path(path)
     if not path.exists():
         raise InputError("no such file or folder", path)
@@ -131,7 +133,7 @@ def read_motion(
         return read_cape(path, **({"fps": fps} if fps else {}))
     suffix = path.suffix.lower()
     if suffix == ".bvh":
-        return read_bvh(path, length_scale=length_scale, fps=fps)
+        return read_bvh(path, length_scale=length_scale, fps=fps, tpose_frame=tpose_frame)
     if suffix == ".amc":
         asf_path = Path(asf) if asf else _find_asf(path)
         return read_amc(path, asf_path, **({"fps": fps} if fps else {}))
@@ -166,12 +168,15 @@ def default_rest_joints() -> np.ndarray:
 def import_motion(
     path_or_trial: str | Path, data_root: str | Path | None = None, rest_joints: np.ndarray | None = None,
     joint_map: JointMap | str | Path | None = None, source_fps: float | None = None, repair: bool = True,
+    reference_frame: int | None = None, tpose: str | Path | None = None, reference: str = "auto",
 ) -> tuple[SourceMotion, Retargeted, str | None, str | None]:
     """Read and retarget at the source rate: (source, retargeted, trial, subject).
 
     repair: slerp across short rotation spikes of the source joints that drive SMPL
     (`h4d.motion.glitches`); the returned source then holds the repaired rotations, with
-    the originals in `unrepaired` and the runs in `glitches`."""
+    the originals in `unrepaired` and the runs in `glitches`.
+    reference_frame / tpose: the source's T-pose is that frame / the first frame of that
+    file (`h4d.motion.tpose`); reference: "auto", "pose" or "infer" (`retarget`)."""
     if source_fps is not None and not (np.isfinite(source_fps) and 0 < source_fps <= 10_000):
         raise InputError(f"the source frame rate must be a positive number of frames per second (at most 10000), "
                          f"got {source_fps}", path_or_trial)
@@ -189,24 +194,27 @@ def import_motion(
     else:
         path = Path(path_or_trial)
     rest = default_rest_joints() if rest_joints is None else np.asarray(rest_joints, dtype=np.float64)
-    motion = read_motion(path, asf=asf, fps=source_fps, pelvis=rest[0])
+    # a frame or file the user names is the reference: no frame is taken out as an added T-pose
+    named = reference_frame is not None or tpose is not None
+    motion = read_motion(path, asf=asf, fps=source_fps, pelvis=rest[0], tpose_frame=False if named else None)
     if trial is not None:
         motion.notes.append(decided_fps(trial, motion.fps)[1])
     jm = load_joint_map(joint_map) if isinstance(joint_map, (str, Path)) else joint_map
+    used = None if motion.smpl_native else jm or detect_joint_map(motion.joint_names, motion.path)
+    motion = with_reference(motion, used, reference_frame, tpose)
     if repair:
-        if motion.smpl_native:
-            driving = None
-        else:
-            used = jm or detect_joint_map(motion.joint_names, motion.path)
-            driving = driving_joints(motion, [*used.joints.values(), *used.aim.values()])
+        driving = None if used is None else driving_joints(motion, [*used.joints.values(), *used.aim.values()])
         motion, _ = repair_glitches(motion, driving)
-    return motion, retarget(motion, rest, jm), trial, subject
+    result = retarget(motion, rest, jm, reference=reference)
+    motion.notes.extend(result.notes)
+    return motion, result, trial, subject
 
 
 def load_clip(
     path_or_trial: str | Path, data_root: str | Path | None = None, fps: float = 30.0,
     rest_joints: np.ndarray | None = None, joint_map: JointMap | str | Path | None = None,
-    source_fps: float | None = None,
+    source_fps: float | None = None, reference_frame: int | None = None, tpose: str | Path | None = None,
+    reference: str = "auto",
 ) -> Clip:
     """Import a motion (file path or CMU trial id like "01_01") as an SMPL clip at `fps`.
 
@@ -215,7 +223,8 @@ def load_clip(
     source_fps overrides the source's frame rate (default: framerates.py for CMU trials,
     else the file's).
     """
-    motion, result, trial, subject = import_motion(path_or_trial, data_root, rest_joints, joint_map, source_fps)
+    motion, result, trial, subject = import_motion(path_or_trial, data_root, rest_joints, joint_map, source_fps,
+                                                   reference_frame=reference_frame, tpose=tpose, reference=reference)
     rotations, trans = resample(result.rotations, result.trans, result.fps, fps)
     # continuous over time (no jumps at pi), which the LMM's axis-angle deltas need
     poses = unwrap_axis_angle(matrix_to_axis_angle(rotations)).reshape(-1, 72)

@@ -1,13 +1,14 @@
 """Retarget a `SourceMotion` onto SMPL's 24-joint skeleton.
 
-Method (NOTES.md, extended): for each SMPL joint, take the world-rotation change of its
-source joint since the source's reference (T-pose-like) pose, apply it on top of a fixed
-rest alignment A_j that turns the SMPL T-pose bone onto the source's reference bone,
-then swing the SMPL bone onto where the source bone points in this frame. Bone
-directions thus follow the source exactly (through chains of several source joints too),
-while twist comes from the source joint's rotation. Joints with several children (pelvis,
-spine3) are aligned at rest on a left-right and an up direction (Kabsch) and move rigidly
-with their source joint.
+Method (NOTES.md, extended): each SMPL joint j takes the world rotation of its source
+joint s composed with a constant rest alignment, G_j(t) = W_s(t) C_j
+(`h4d.motion.rest_alignment`: from the source's T-pose when it has one, else inferred from
+the skeleton and the motion, so the result does not depend on how a rig chooses its local
+joint frames), then the SMPL bone is swung onto where the source bone points in this
+frame. Bone directions thus follow the source exactly (through chains of several source
+joints too), while twist comes from the source joint's rotation. Joints with several
+children (pelvis, spine3) are aligned on a left-right and an up direction (Kabsch) and
+move rigidly with their source joint.
 """
 
 from __future__ import annotations
@@ -18,16 +19,15 @@ import numpy as np
 
 from h4d.body.joints import SMPL_JOINT_NAMES, SMPL_PARENTS
 from h4d.errors import InputError
+from h4d.motion import rest_alignment
 from h4d.motion.contact import anchor_shift, source_contacts
 from h4d.motion.fk import forward_kinematics, smpl_forward_kinematics
-from h4d.body.rotations import axis_rotation, kabsch, matrix_to_axis_angle, rotation_between
+from h4d.body.rotations import axis_rotation, matrix_to_axis_angle, rotation_angle, rotation_between
 from h4d.motion.skeletons import JointMap, detect_joint_map
 from h4d.motion.source import SourceMotion
 
-_SMPL = {n: i for i, n in enumerate(SMPL_JOINT_NAMES)}
-_CHILDREN = {i: [c for c, p in enumerate(SMPL_PARENTS) if p == i] for i in range(len(SMPL_PARENTS))}
-# Multi-child SMPL joints: the left-right pair and the joint their "up" points to.
-_MULTI = {"pelvis": (("right_hip", "left_hip"), "neck"), "spine3": (("right_shoulder", "left_shoulder"), "neck")}
+_SMPL = rest_alignment.SMPL_INDEX
+REFERENCE_MODES = ("auto", "pose", "infer")
 
 
 @dataclass
@@ -55,11 +55,13 @@ class Retargeted:
     source_joints: dict[str, int] = field(default_factory=dict)  # SMPL joint name -> source joint index
     aim_joints: dict[str, int] = field(default_factory=dict)  # SMPL joint name -> source joint its bone aims at
     root_shift: np.ndarray | None = None  # (T, 3) horizontal root correction added by foot anchoring
+    reference: str = "pose"  # how the rest alignment was found: "pose" (the source's T-pose) or "infer"
+    notes: list[str] = field(default_factory=list)
 
 
 def retarget(
     motion: SourceMotion, rest_joints: np.ndarray, joint_map: JointMap | None = None,
-    foot_heights: np.ndarray | None = None, ground: bool = True, anchor_feet: bool = True,
+    foot_heights: np.ndarray | None = None, ground: bool = True, anchor_feet: bool = True, reference: str = "auto",
 ) -> Retargeted:
     """SourceMotion -> SMPL poses (T, 72) and translation (T, 3) for a target with T-pose
     joints `rest_joints` (24, 3) (Y up, facing +Z).
@@ -71,7 +73,14 @@ def retarget(
     floating or sunk by the difference in ankle heights.
     anchor_feet: shift the root horizontally so the target's ankles/toes stay where the
     scaled source's are while the source foot is planted (`h4d.motion.contact`).
+    reference: "pose" aligns on the source's reference pose (motion.reference), "infer"
+    infers the alignment from the skeleton and the motion (`rest_alignment.inferred`),
+    "auto" uses the reference pose when it is an explicit T-pose (motion.reference_kind
+    "tpose") or looks like one and its twist agrees with how the knees and elbows bend,
+    and infers otherwise (said in `notes`).
     """
+    if reference not in REFERENCE_MODES:
+        raise InputError(f"reference must be one of {', '.join(REFERENCE_MODES)}, got {reference!r}", motion.path)
     rest_joints = np.asarray(rest_joints, dtype=np.float64)
     if rest_joints.shape != (24, 3) or not np.all(np.isfinite(rest_joints)):
         raise InputError(f"rest_joints must be finite (24, 3), got {rest_joints.shape}")
@@ -87,8 +96,19 @@ def retarget(
         motion.rotations, motion.offsets, motion.parents, motion.root_translation, needed=needed
     )
     ref_rot, ref_pos = ref_rot[0], ref_pos[0]
-    facing = _facing_correction(ref_pos, src, motion)
-    ref_rot, ref_pos = facing @ ref_rot, ref_pos @ facing.T
+    used, notes = _choose_reference(reference, motion, ref_rot, ref_pos, world_rot, world_pos, src, aim, rest_joints)
+    alignment, more = rest_alignment.inferred(world_rot, world_pos, src, aim, rest_joints, motion.path)
+    notes += more
+    if used == "pose":
+        # The reference sets every joint but the knees' and elbows' limbs, whose twist is
+        # their hinge's in both cases (SMPL's knees and elbows bend about fixed rest axes; a
+        # rig's T-pose arms are often turned 30 deg or more from that: docs/motion.md).
+        hinged = set(rest_alignment.hinged_bones(world_rot, world_pos, src))
+        posed = _from_reference(ref_rot, ref_pos, src, aim, rest_joints, motion)
+        alignment = {j: alignment[j] if SMPL_JOINT_NAMES[j] in hinged else c for j, c in posed.items()}
+    # The alignments are in each joint's own frame; the output's heading is the first frame's,
+    # the same in both modes and for any rig.
+    facing = _facing_correction(world_pos[0], src, motion)
     world_rot, world_pos = facing @ world_rot, world_pos @ facing.T
 
     t = motion.num_frames
@@ -99,23 +119,10 @@ def retarget(
         if name not in src:
             smpl_world[:, j] = np.eye(3) if parent < 0 else smpl_world[:, parent]
             continue
-        s = src[name]
-        change = world_rot[:, s] @ ref_rot[s].T  # (T, 3, 3) world rotation since the reference
-        joint_pairs = _pairs_for(name, src, aim)
-        if not joint_pairs:
-            smpl_world[:, j] = change
-            continue
-        smpl_dirs, ref_dirs = [], []
+        world = world_rot[:, src[name]] @ alignment[j]
+        joint_pairs = rest_alignment.pairs_for(name, src, aim)
         for label, a, b, sa, sb in joint_pairs:
-            d_ref = ref_pos[sb] - ref_pos[sa]
-            if np.linalg.norm(d_ref) < 1e-6:
-                raise InputError(f"source joints {motion.joint_names[sa]!r} and {motion.joint_names[sb]!r} coincide; "
-                                 f"cannot aim SMPL {label}", motion.path)
-            smpl_dirs.append(rest_joints[b] - rest_joints[a])
-            ref_dirs.append(d_ref)
             pairs.append(BonePair(label, a, b, world_pos[:, sb] - world_pos[:, sa]))
-        align = kabsch(np.array(smpl_dirs), np.array(ref_dirs))
-        world = change @ align
         if len(joint_pairs) == 1:
             _, a, b, sa, sb = joint_pairs[0]
             current = (world @ (rest_joints[b] - rest_joints[a]))
@@ -127,7 +134,7 @@ def retarget(
     for j in range(1, 24):
         local[:, j] = np.swapaxes(smpl_world[:, SMPL_PARENTS[j]], -1, -2) @ smpl_world[:, j]
 
-    scale = _leg_scale(ref_pos, src, rest_joints, motion)
+    scale = _leg_scale(world_pos[0], src, rest_joints, motion)
     pelvis_world = world_pos[:, src["pelvis"]] * scale
     trans = pelvis_world - rest_joints[0]
     feet_names = ("left_ankle", "right_ankle", "left_foot", "right_foot")
@@ -150,7 +157,7 @@ def retarget(
     return Retargeted(
         rotations=local, poses=matrix_to_axis_angle(local).reshape(t, 72), trans=trans, fps=motion.fps,
         pairs=pairs, source_feet=feet, scale=scale, joint_map=jm.name, ground_shift=shift,
-        facing=facing, source_joints=src, aim_joints=aim, root_shift=root_shift,
+        facing=facing, source_joints=src, aim_joints=aim, root_shift=root_shift, reference=used, notes=notes,
     )
 
 
@@ -170,31 +177,43 @@ def lowest_sole(joints: np.ndarray, foot_heights: np.ndarray) -> np.ndarray:
     return np.min(joints[:, FOOT_JOINTS, 1] - foot_heights, axis=1)
 
 
-def _pairs_for(name: str, src: dict[str, int], aim: dict[str, int]) -> list[tuple[str, int, int, int, int]]:
-    """(label, smpl_from, smpl_to, source_from, source_to) direction pairs for one SMPL joint."""
-    j = _SMPL[name]
-    if name in _MULTI:
-        (right, left), up = _MULTI[name]
-        out = []
-        if right in src and left in src:
-            out.append((f"{name} left-right", _SMPL[right], _SMPL[left], src[right], src[left]))
-        far = aim.get(name, src.get(up))
-        if far is not None and far != src[name]:
-            out.append((f"{name} up", j, _SMPL[up], src[name], far))
-        return out
-    kids = _CHILDREN[j]
-    if len(kids) != 1:
-        return []
-    child = SMPL_JOINT_NAMES[kids[0]]
-    far = aim.get(name, src.get(child))
-    if far is None or far == src[name]:
-        return []
-    return [(f"{name}->{child}", j, kids[0], src[name], far)]
+# "auto" keeps a T-pose-looking rest pose only when its twist agrees with the limbs' hinges
+# within this (a rig whose zero pose is a T-pose by position can still be twisted; CMU's
+# T-pose arms are 30-37 deg off their elbow hinge, its legs 1-2 deg).
+MAX_HINGE_DISAGREEMENT_DEG = 60.0
+
+
+def _choose_reference(mode, motion, ref_rot, ref_pos, world_rot, world_pos, src, aim, rest_joints) -> tuple[str, list[str]]:
+    if mode != "auto":
+        return mode, [f"rest alignment: {'the reference pose' if mode == 'pose' else 'inferred'} (asked)"]
+    if motion.reference_kind == "tpose":
+        return "pose", ["rest alignment: the source's T-pose"]
+    is_tpose, worst = rest_alignment.looks_like_tpose(ref_pos, src)
+    if not is_tpose:
+        return "infer", [f"the source's reference pose is not a T-pose ({worst}): rest alignment inferred from the "
+                         "skeleton and the motion (give a T-pose with --reference-frame or --tpose if it has one)"]
+    posed = _from_reference(ref_rot, ref_pos, src, aim, rest_joints, motion)
+    guessed, _ = rest_alignment.inferred(world_rot, world_pos, src, aim, rest_joints, motion.path)
+    hinged = [_SMPL[n] for n in rest_alignment.hinged_bones(world_rot, world_pos, src)]
+    disagreement = {SMPL_JOINT_NAMES[j]: float(rotation_angle(posed[j].T @ guessed[j])) for j in hinged}
+    worst_limb = max(disagreement, key=disagreement.get, default=None)
+    if worst_limb is not None and disagreement[worst_limb] > MAX_HINGE_DISAGREEMENT_DEG:
+        return "infer", [f"the source's rest pose looks like a T-pose but its {worst_limb} is twisted "
+                         f"{disagreement[worst_limb]:.0f} deg against how the limb bends: rest alignment inferred"]
+    return "pose", ["rest alignment: the source's rest pose (a T-pose)"]
+
+
+def _from_reference(ref_rot, ref_pos, src, aim, rest_joints, motion) -> dict[int, np.ndarray]:
+    """rest_alignment.from_reference with the reference turned to face +Z like SMPL's rest:
+    the Kabsch alignment of the bones is only twist-neutral between poses that face alike."""
+    turn = _facing_correction(ref_pos, src, motion)
+    return rest_alignment.from_reference(turn @ ref_rot, ref_pos @ turn.T, src, aim, rest_joints, motion.joint_names,
+                                         motion.path)
 
 
 def _facing_correction(ref_pos: np.ndarray, src: dict[str, int], motion: SourceMotion) -> np.ndarray:
-    """Rotation about Y that turns the reference pose's left-right axis onto +X (SMPL: left
-    side at +X, facing +Z)."""
+    """Rotation about Y that turns a pose's left-right axis onto +X (SMPL: left side at +X,
+    facing +Z)."""
     for right, left in (("right_hip", "left_hip"), ("right_shoulder", "left_shoulder")):
         if right in src and left in src:
             lateral = ref_pos[src[left]] - ref_pos[src[right]]

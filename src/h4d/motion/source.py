@@ -21,7 +21,9 @@ class SourceMotion:
     p_j = p_parent + G_parent @ offset_j. root_translation: (T, 3) world position of the root.
     reference: (J, 3, 3) local rotations of the skeleton's T-pose-like reference pose
     (identity where the rest offsets already are that pose), the pose retargeting measures
-    motion against.
+    motion against. reference_kind: "tpose" when the reference is known to be a T-pose
+    (an added T-pose frame, one the user named), "rest" when it is just the skeleton's
+    zero-rotation pose (retargeting then checks it and infers the alignment if need be).
     smpl_native: the skeleton is SMPL's own 24 joints and `rotations` are SMPL poses
     (AMASS, CAPE): retargeting passes them through.
     """
@@ -34,6 +36,7 @@ class SourceMotion:
     fps: float
     path: Path | None
     reference: np.ndarray | None = None
+    reference_kind: str = "rest"
     smpl_native: bool = False
     kind: str = "unknown"
     notes: list[str] = field(default_factory=list)

@@ -1,0 +1,230 @@
+"""How each SMPL joint sits in its source joint's frame: the rest alignment of retargeting.
+
+Retargeting gives SMPL joint j the world rotation G_j(t) = W_s(t) C_j, where W_s is the
+world rotation of its source joint s and C_j a constant rotation (SMPL's T-pose frame of
+j, expressed in s's own frame); a swing then puts the bone exactly on the source's. C_j is
+found in one of two ways:
+
+- from a reference pose that is a T-pose (an ASF rest, cgspeed's added T-pose frame,
+  `--reference-frame`, `--tpose`): C_j = W_ref,sᵀ A_j, where A_j turns the SMPL rest bones
+  onto the reference's bones (Kabsch);
+- inferred from the skeleton and the motion, when no T-pose is known (a rig whose
+  zero-rotation pose is contorted, bones along their own axes): each bone's direction is
+  the aimed joint seen from the bone's own frame; its twist comes from the hinge of the
+  knee or elbow (the axis the shin or forearm turns about, from how the limb bends) or,
+  elsewhere, from the parent's alignment carried over by the mean relative rotation of the
+  two joints over the clip (a motion's mean posture has no twist to speak of).
+
+Both use only world positions and vectors expressed in each joint's own frame, so a rig
+that re-expresses its joints in other local frames gets the same SMPL poses.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from h4d.body.joints import SMPL_JOINT_NAMES, SMPL_PARENTS
+from h4d.body.rotations import angle_between, kabsch, rotation_between
+from h4d.errors import InputError
+
+SMPL_INDEX = {n: i for i, n in enumerate(SMPL_JOINT_NAMES)}
+SMPL_CHILDREN = {i: [c for c, p in enumerate(SMPL_PARENTS) if p == i] for i in range(len(SMPL_PARENTS))}
+# Multi-child SMPL joints: the left-right pair and the joint their "up" points to.
+MULTI_CHILD = {"pelvis": (("right_hip", "left_hip"), "neck"), "spine3": (("right_shoulder", "left_shoulder"), "neck")}
+
+# Hinged limbs: (upper joint, hinge joint, end joint) and the hinge axis in SMPL's T-pose
+# (Y up, facing +Z, the body's left at +X): the knee bends the shin backwards, so
+# thigh x shin points along +X; the elbow bends the forearm forwards, so upper arm x
+# forearm is -Y on the left arm (along +X) and +Y on the right (along -X).
+HINGES = {
+    "left_knee": (("left_hip", "left_knee", "left_ankle"), np.array([1.0, 0.0, 0.0])),
+    "right_knee": (("right_hip", "right_knee", "right_ankle"), np.array([1.0, 0.0, 0.0])),
+    "left_elbow": (("left_shoulder", "left_elbow", "left_wrist"), np.array([0.0, -1.0, 0.0])),
+    "right_elbow": (("right_shoulder", "right_elbow", "right_wrist"), np.array([0.0, 1.0, 0.0])),
+}
+# The joints whose twist a hinge sets: both bones of the limb.
+HINGED_BONES = {upper: hinge for hinge, ((upper, _, _), _) in HINGES.items()} | {h: h for h in HINGES}
+# Bones whose twist comes from a hinge they do not bend about when no T-pose is known: the
+# ankle turns about an axis close to the knee's, so the foot's left-right axis follows it.
+HINGE_CARRIED = {"left_ankle": "left_knee", "right_ankle": "right_knee"}
+# A hinge is only trusted when the limb bends: mean |sin(bend)| over the clip.
+MIN_MEAN_BEND_SIN = np.sin(np.radians(8.0))
+
+Pair = tuple[str, int, int, int, int]  # (label, smpl_from, smpl_to, source_from, source_to)
+
+
+def pairs_for(name: str, src: dict[str, int], aim: dict[str, int]) -> list[Pair]:
+    """The directions SMPL joint `name` is aligned on: (label, smpl_from, smpl_to,
+    source_from, source_to), one per bone (two, left-right and up, for the pelvis and spine3)."""
+    j = SMPL_INDEX[name]
+    if name in MULTI_CHILD:
+        (right, left), up = MULTI_CHILD[name]
+        out = []
+        if right in src and left in src:
+            out.append((f"{name} left-right", SMPL_INDEX[right], SMPL_INDEX[left], src[right], src[left]))
+        far = aim.get(name, src.get(up))
+        if far is not None and far != src[name]:
+            out.append((f"{name} up", j, SMPL_INDEX[up], src[name], far))
+        return out
+    kids = SMPL_CHILDREN[j]
+    if len(kids) != 1:
+        return []
+    child = SMPL_JOINT_NAMES[kids[0]]
+    far = aim.get(name, src.get(child))
+    if far is None or far == src[name]:
+        return []
+    return [(f"{name}->{child}", j, kids[0], src[name], far)]
+
+
+def from_reference(ref_rot: np.ndarray, ref_pos: np.ndarray, src: dict[str, int], aim: dict[str, int],
+                   rest_joints: np.ndarray, names: list[str], path=None) -> dict[int, np.ndarray]:
+    """C_j for every mapped SMPL joint from a T-pose reference: world rotations (J, 3, 3)
+    and positions (J, 3) of the source in that pose."""
+    out = {}
+    for name, s in src.items():
+        dirs = _direction_pairs(name, src, aim, ref_pos, rest_joints, names, path)
+        align = np.eye(3) if not dirs else kabsch(np.array([d for d, _ in dirs]), np.array([r for _, r in dirs]))
+        out[SMPL_INDEX[name]] = ref_rot[s].T @ align
+    return out
+
+
+def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], aim: dict[str, int],
+             rest_joints: np.ndarray, path=None) -> tuple[dict[int, np.ndarray], list[str]]:
+    """C_j for every mapped SMPL joint without a reference pose, from the clip itself:
+    world rotations (T, J, 3, 3) and positions (T, J, 3). Also returns notes on what could
+    not be inferred as designed (a limb that never bends)."""
+    hinges, notes = hinge_axes(world_rot, world_pos, src)
+    out: dict[int, np.ndarray] = {}
+    for j, name in enumerate(SMPL_JOINT_NAMES):  # parents first
+        if name not in src:
+            continue
+        s = src[name]
+        local = lambda v: np.einsum("tji,tj->ti", world_rot[:, s], v)  # noqa: E731  world (T, 3) -> s's frame
+        pairs = pairs_for(name, src, aim)
+        carried = _carried_from_parent(j, s, world_rot, src, out)
+        if len(pairs) >= 2:
+            smpl_dirs = [rest_joints[b] - rest_joints[a] for _, a, b, _, _ in pairs]
+            own_dirs = [local(world_pos[:, sb] - world_pos[:, sa]).mean(0) for _, _, _, sa, sb in pairs]
+            out[j] = kabsch(np.array(smpl_dirs), np.array(own_dirs))
+        elif pairs:
+            _, a, b, sa, sb = pairs[0]
+            bone_smpl = _unit(rest_joints[b] - rest_joints[a])
+            bone_own = _unit(local(world_pos[:, sb] - world_pos[:, sa]).mean(0))
+            hinge = hinges.get(HINGED_BONES.get(name, HINGE_CARRIED.get(name, "")))
+            if hinge is not None:
+                axis_world, axis_smpl = hinge
+                out[j] = _frame_alignment(bone_smpl, axis_smpl, bone_own, _unit(local(axis_world).mean(0)))
+            elif carried is not None:
+                out[j] = rotation_between(carried @ bone_smpl, bone_own) @ carried
+            else:
+                raise InputError(f"cannot infer the rest alignment of SMPL {name}: it needs two directions "
+                                 "(map both hips or both shoulders)", path)
+        else:
+            out[j] = np.eye(3) if carried is None else carried
+    return out, notes
+
+
+def tpose_deviation(pos: np.ndarray, src: dict[str, int]) -> dict[str, float]:
+    """How far a pose (J, 3 world positions, Y up) is from a T-pose, per limb, in degrees:
+    legs against straight down, upper arms and forearms against the body's left-right axis
+    (outwards), the trunk against up. Limbs that are not mapped are left out."""
+    out = {}
+    lateral = None
+    for right, left in (("right_hip", "left_hip"), ("right_shoulder", "left_shoulder")):
+        if right in src and left in src:
+            lateral = pos[src[left]] - pos[src[right]]
+            lateral = _unit(lateral - lateral[1] * np.array([0.0, 1.0, 0.0]))
+            break
+    down, up = np.array([0.0, -1.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        for a, b, target in ((f"{side}_hip", f"{side}_knee", down), (f"{side}_knee", f"{side}_ankle", down),
+                             (f"{side}_shoulder", f"{side}_elbow", None), (f"{side}_elbow", f"{side}_wrist", None)):
+            if a in src and b in src and (target is not None or lateral is not None):
+                target = sign * lateral if target is None else target
+                out[f"{a}->{b}"] = float(angle_between(pos[src[b]] - pos[src[a]], target))
+    if "pelvis" in src and "neck" in src:
+        out["pelvis->neck"] = float(angle_between(pos[src["neck"]] - pos[src["pelvis"]], up))
+    return out
+
+
+# A reference pose is taken as a T-pose when every leg bone is within this of vertical, the
+# trunk within this of up, and every arm bone within ARM_LIMIT of horizontal (A-poses too).
+LEG_LIMIT_DEG, ARM_LIMIT_DEG = 30.0, 55.0
+
+
+def looks_like_tpose(pos: np.ndarray, src: dict[str, int]) -> tuple[bool, str]:
+    """(whether the pose is a T- or A-pose, the worst limb as words)."""
+    deviation = tpose_deviation(pos, src)
+    if not deviation:
+        return False, "no limbs mapped"
+    limit = {k: ARM_LIMIT_DEG if ("shoulder" in k or "elbow" in k) else LEG_LIMIT_DEG for k in deviation}
+    worst = max(deviation, key=lambda k: deviation[k] / limit[k])
+    return deviation[worst] <= limit[worst], f"{worst} {deviation[worst]:.0f} deg off (limit {limit[worst]:.0f})"
+
+
+def hinge_axes(world_rot, world_pos, src) -> tuple[dict[str, tuple[np.ndarray, np.ndarray]], list[str]]:
+    """Per hinge joint name: (the hinge axis in world coordinates per frame (T, 3), SMPL's)."""
+    out, notes = {}, []
+    for hinge, ((upper, mid, end), axis_smpl) in HINGES.items():
+        if not all(n in src for n in (upper, mid, end)):
+            continue
+        first = world_pos[:, src[mid]] - world_pos[:, src[upper]]
+        second = world_pos[:, src[end]] - world_pos[:, src[mid]]
+        cross = np.cross(_unit(first), _unit(second))  # along the hinge, |.| = sin(bend)
+        if np.linalg.norm(cross, axis=-1).mean() < MIN_MEAN_BEND_SIN:
+            notes.append(f"{hinge} hardly bends in this clip: its limb's twist is carried over from the parent")
+            continue
+        # Sum in the upper bone's frame (weighting by the bend), back to world per frame: the
+        # hinge is fixed there, while the lower bone's frame also turns about its own axis
+        # (the forearm's pronation).
+        rot = world_rot[:, src[upper]]
+        axis_own = _unit(np.einsum("tji,tj->i", rot, cross))
+        out[hinge] = (np.einsum("tij,j->ti", rot, axis_own), axis_smpl)
+    return out, notes
+
+
+def hinged_bones(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int]) -> list[str]:
+    """The SMPL joints whose twist this clip's hinges set (limbs that bend enough)."""
+    found, _ = hinge_axes(world_rot, world_pos, src)
+    return [name for name, hinge in HINGED_BONES.items() if name in src and hinge in found]
+
+
+def _carried_from_parent(j: int, s: int, world_rot: np.ndarray, src: dict[str, int],
+                         done: dict[int, np.ndarray]) -> np.ndarray | None:
+    """The parent's alignment carried into s's frame by their mean relative rotation."""
+    parent = SMPL_PARENTS[j]
+    while parent >= 0 and SMPL_JOINT_NAMES[parent] not in src:
+        parent = SMPL_PARENTS[parent]
+    if parent < 0:
+        return None
+    sp = src[SMPL_JOINT_NAMES[parent]]
+    relative = mean_rotation(np.swapaxes(world_rot[:, s], -1, -2) @ world_rot[:, sp])
+    return relative @ done[parent]
+
+
+def mean_rotation(rotations: np.ndarray) -> np.ndarray:
+    """Chordal mean of rotations (T, 3, 3): the rotation nearest their average."""
+    u, _, vt = np.linalg.svd(rotations.mean(0))
+    return u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))]) @ vt
+
+
+def _frame_alignment(a_smpl, b_smpl, a_own, b_own) -> np.ndarray:
+    """The rotation taking a_smpl exactly onto a_own and b_smpl as near b_own as that allows."""
+    def frame(a, b):
+        b = _unit(b - np.dot(b, a) * a)
+        return np.stack([a, b, np.cross(a, b)], axis=1)
+    return frame(a_own, b_own) @ frame(a_smpl, b_smpl).T
+
+
+def _direction_pairs(name, src, aim, ref_pos, rest_joints, names, path) -> list[tuple[np.ndarray, np.ndarray]]:
+    out = []
+    for label, a, b, sa, sb in pairs_for(name, src, aim):
+        d_ref = ref_pos[sb] - ref_pos[sa]
+        if np.linalg.norm(d_ref) < 1e-6:
+            raise InputError(f"source joints {names[sa]!r} and {names[sb]!r} coincide; cannot aim SMPL {label}", path)
+        out.append((rest_joints[b] - rest_joints[a], d_ref))
+    return out
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)

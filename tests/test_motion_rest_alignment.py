@@ -1,0 +1,171 @@
+"""Retargeting does not depend on how a rig chooses its local joint frames (issue 9).
+
+Real CMU clips are re-expressed with random local joint frames (h4d.motion.reframe: the same
+world motion, a contorted zero-rotation pose) and imported again; the SMPL poses must not
+change, with the T-pose frame kept (exactly) and without any T-pose (inferred from the
+skeleton and the motion, within the bounds measured in docs/motion.md).
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from h4d.body.joints import SMPL_JOINT_NAMES
+from h4d.body.rotations import axis_rotation, rotation_angle
+from h4d.errors import InputError
+from h4d.motion.bvh import read_bvh, write_bvh
+from h4d.motion.clips import default_rest_joints, import_motion, read_motion
+from h4d.motion.reframe import random_frames, reframe
+from h4d.motion.retarget import retarget
+
+pytestmark = pytest.mark.shared_data
+
+BVH_TRIALS = ("60/60_01.bvh", "05/05_01.bvh")
+# Joints whose alignment the skeleton and the knee / elbow hinges determine; the others
+# (collars, wrists, hands, head) have no such cue and are carried over from their parent
+# by the clip's mean posture (docs/motion.md has the measured differences).
+DETERMINED = ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle", "spine1",
+              "spine2", "spine3", "neck", "left_elbow", "right_elbow")
+
+
+def pose_differences(a, b) -> np.ndarray:
+    """Per-frame, per-joint angle (deg) between two imports' SMPL local rotations (T, 24)."""
+    assert a.rotations.shape == b.rotations.shape
+    return rotation_angle(np.swapaxes(a.rotations, -1, -2) @ b.rotations)
+
+
+def assert_same_poses(a, b, median_deg, p95_deg, joints=SMPL_JOINT_NAMES):
+    diff = pose_differences(a, b)
+    for name in joints:
+        j = SMPL_JOINT_NAMES.index(name)
+        med, p95 = np.median(diff[:, j]), np.percentile(diff[:, j], 95)
+        assert med <= median_deg and p95 <= p95_deg, f"{name}: median {med:.2f} p95 {p95:.2f} deg"
+
+
+@pytest.fixture(scope="module")
+def rest():
+    return default_rest_joints()
+
+
+def test_bvh_writes_and_reads_back_the_same_motion(shared_data_root, tmp_path):
+    motion = read_bvh(shared_data_root / "cmu/bvh" / BVH_TRIALS[0])
+    assert motion.reference_kind == "tpose"
+    back = read_bvh(write_bvh(motion, tmp_path / "copy.bvh", reference_frame=True))
+    assert back.joint_names == motion.joint_names and back.reference_kind == "tpose"
+    np.testing.assert_allclose(back.offsets, motion.offsets, atol=1e-6)
+    np.testing.assert_allclose(back.rotations, motion.rotations, atol=1e-5)
+    np.testing.assert_allclose(back.reference, motion.reference, atol=1e-5)
+    np.testing.assert_allclose(back.root_translation, motion.root_translation, atol=1e-6)
+
+
+@pytest.mark.parametrize("trial", BVH_TRIALS)
+def test_a_reframed_bvh_with_its_tpose_frame_imports_the_same_poses(shared_data_root, tmp_path, trial, rest):
+    original = shared_data_root / "cmu/bvh" / trial
+    motion = read_bvh(original)
+    frames = random_frames(len(motion.joint_names), seed=3)
+    moved = write_bvh(reframe(motion, frames, keep_reference=True), tmp_path / "reframed.bvh", reference_frame=True)
+    # the added frame no longer has a zero root rotation: found by its geometry
+    assert read_bvh(moved).reference_kind == "rest"
+    source, base, _, _ = import_motion(original, rest_joints=rest, repair=False)
+    reframed_source, other, _, _ = import_motion(moved, rest_joints=rest, repair=False)
+    assert reframed_source.reference_kind == "tpose" and other.reference == "pose"
+    assert reframed_source.num_frames == source.num_frames
+    assert_same_poses(base, other, median_deg=1.0, p95_deg=2.0)
+    np.testing.assert_allclose(other.trans, base.trans, atol=2e-3)
+
+
+def test_a_reframed_asf_rig_imports_the_same_poses(shared_data_root, rest):
+    motion = read_motion(shared_data_root / "cmu/asfamc/01/01_01.amc")
+    reframed = reframe(motion, random_frames(len(motion.joint_names), seed=4), keep_reference=True)
+    assert_same_poses(retarget(motion, rest), retarget(reframed, rest), median_deg=1.0, p95_deg=2.0)
+
+
+@pytest.mark.parametrize("trial", BVH_TRIALS)
+def test_a_rig_without_any_tpose_gets_its_alignment_inferred(shared_data_root, tmp_path, trial, rest):
+    original = shared_data_root / "cmu/bvh" / trial
+    motion = read_bvh(original)
+    contorted = reframe(motion, random_frames(len(motion.joint_names), seed=5), keep_reference=False)
+    path = write_bvh(contorted, tmp_path / "no_tpose.bvh", reference_frame=False)
+    source, inferred, _, _ = import_motion(path, rest_joints=rest, repair=False)
+    assert inferred.reference == "infer"
+    assert any("not a T-pose" in note for note in source.notes)
+    # exactly the alignment the original rig gets when it is inferred too: nothing depends on the frames
+    assert_same_poses(retarget(motion, rest, reference="infer"), inferred, median_deg=0.05, p95_deg=0.05)
+    # and against the T-pose import: the determined joints agree closely, the rest within the mean posture
+    _, base, _, _ = import_motion(original, rest_joints=rest, repair=False)
+    assert_same_poses(base, inferred, median_deg=8.0, p95_deg=10.0, joints=DETERMINED)
+    assert_same_poses(base, inferred, median_deg=45.0, p95_deg=50.0)
+
+
+def insert_twist_bone(motion, joint: str, turns_deg: np.ndarray):
+    """The same world motion with a twist bone halfway along the bone into `joint` that
+    turns by `turns_deg` (T,) about the bone; `joint` then rotates against the twist bone."""
+    j = motion.joint_names.index(joint)
+    p = int(motion.parents[j])
+    axis = motion.offsets[j] / np.linalg.norm(motion.offsets[j])
+    # rotation about `axis` by the given angles (Rodrigues)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    ang = np.radians(turns_deg)[:, None, None]
+    twist = np.eye(3) + np.sin(ang) * k + (1 - np.cos(ang)) * (k @ k)  # (T, 3, 3)
+    names = motion.joint_names[:j] + [f"{joint}_twist"] + motion.joint_names[j:]
+    parents = [q if q < j else q + 1 for q in motion.parents[:j]] + [p] + [
+        (q if q < j else q + 1) if i != j else j for i, q in enumerate(motion.parents[j:], start=j)]
+    offsets = np.concatenate([motion.offsets[:j], motion.offsets[j:j + 1] / 2, motion.offsets[j:]])
+    offsets[j + 1] = motion.offsets[j] / 2  # along the twist axis: the same in the twist bone's frame
+    rotations = np.concatenate([motion.rotations[:, :j], twist[:, None], motion.rotations[:, j:]], axis=1)
+    rotations[:, j + 1] = np.swapaxes(twist, -1, -2) @ motion.rotations[:, j]
+    reference = np.concatenate([motion.reference[:j], np.eye(3)[None], motion.reference[j:]])
+    return dataclasses.replace(motion, joint_names=names, parents=np.array(parents), offsets=offsets,
+                               rotations=rotations, reference=reference, unrepaired=None, glitches=[])
+
+
+def test_extra_twist_bones_between_the_mapped_joints_change_nothing(shared_data_root, rest):
+    motion = read_bvh(shared_data_root / "cmu/bvh" / BVH_TRIALS[0])
+    turns = 40 * np.sin(np.linspace(0, 6, motion.num_frames))
+    twisted = insert_twist_bone(insert_twist_bone(motion, "lForeArm", turns), "rShin", -turns)
+    assert_same_poses(retarget(motion, rest), retarget(twisted, rest), median_deg=0.5, p95_deg=1.0)
+    contorted = reframe(twisted, random_frames(len(twisted.joint_names), seed=6), keep_reference=False)
+    assert_same_poses(retarget(motion, rest, reference="infer"), retarget(contorted, rest), median_deg=0.5,
+                      p95_deg=1.0)
+
+
+def test_a_rest_pose_twisted_about_the_bones_is_not_trusted(shared_data_root, rest):
+    """Frames that only turn bones about themselves keep the rest pose's geometry (it still
+    looks like a T-pose) but not its twist: the hinges catch it."""
+    motion = read_bvh(shared_data_root / "cmu/bvh" / BVH_TRIALS[0])
+    base = retarget(motion, rest)
+    frames = np.broadcast_to(np.eye(3), (len(motion.joint_names), 3, 3)).copy()
+    for name in ("lShldr", "rShldr", "lThigh"):
+        j = motion.joint_names.index(name)
+        child = int(np.nonzero(motion.parents == j)[0][0])
+        axis = motion.offsets[child] / np.linalg.norm(motion.offsets[child])
+        # a half turn about the bone (a rotation that maps the child's offset onto itself)
+        frames[j] = 2 * np.outer(axis, axis) - np.eye(3)
+    twisted = retarget(reframe(motion, frames, keep_reference=False), rest)
+    assert twisted.reference == "infer"
+    assert_same_poses(base, twisted, median_deg=8.0, p95_deg=10.0, joints=DETERMINED)
+
+
+def test_reference_frame_and_tpose_options(shared_data_root, tmp_path, rest):
+    original = shared_data_root / "cmu/bvh" / BVH_TRIALS[0]
+    motion = read_bvh(original)
+    # the T-pose as a separate one-frame file, and the motion without it
+    tpose = write_bvh(dataclasses.replace(motion, rotations=motion.reference[None],
+                                          root_translation=motion.root_translation[:1]), tmp_path / "tpose.bvh")
+    bare = write_bvh(motion, tmp_path / "bare.bvh")
+    _, base, _, _ = import_motion(original, rest_joints=rest, repair=False)
+    source, with_file, _, _ = import_motion(bare, rest_joints=rest, repair=False, tpose=tpose)
+    assert source.reference_kind == "tpose"
+    assert_same_poses(base, with_file, median_deg=0.01, p95_deg=0.01)
+    framed = write_bvh(motion, tmp_path / "framed.bvh", reference_frame=True)
+    source, chosen, _, _ = import_motion(framed, rest_joints=rest, repair=False, reference_frame=0)
+    assert chosen.rotations.shape[0] == base.rotations.shape[0] + 1  # a named frame stays in the clip
+    with pytest.raises(InputError, match="outside the clip"):
+        import_motion(framed, rest_joints=rest, reference_frame=10**6)
+    with pytest.raises(InputError, match="not both"):
+        import_motion(framed, rest_joints=rest, reference_frame=0, tpose=tpose)
+    with pytest.raises(InputError, match="another skeleton"):
+        import_motion(bare, rest_joints=rest, tpose=shared_data_root / "cmu/bvh/131/131_01.bvh")
+    with pytest.raises(InputError, match="reference must be one of"):
+        retarget(motion, rest, reference="guess")
