@@ -68,3 +68,38 @@ def test_trial_ids_from_file_names_any_padding():
     assert trial_and_subject("002_01") == ("02_01", "02")
     assert trial_and_subject("86_04") == ("86_04", "86")
     assert trial_and_subject("143_1") == ("143_01", "143")
+
+
+def test_compare_command_sees_a_reframed_rig_as_the_same_motion(tmp_path, capsys):
+    import json
+
+    from h4d.motion.bvh import read_bvh, write_bvh
+    from h4d.motion.reframe import random_frames, reframe
+
+    original = SHARED / "cmu/bvh/60/60_01.bvh"
+    motion = read_bvh(original)
+    other = write_bvh(reframe(motion, random_frames(len(motion.joint_names), 9)), tmp_path / "other.bvh",
+                      reference_frame=True)
+    table = tmp_path / "cmp.json"
+    assert main(["motion", "compare", str(original), str(other), "--json", str(table)]) == 0
+    rows = json.loads(table.read_text())
+    assert "pelvis" in rows and len(rows) == 24
+    assert max(r["median_deg"] for r in rows.values()) < 0.5
+    # against another motion the table shows it
+    assert main(["motion", "compare", str(original), str(SHARED / "cmu/bvh/60/60_02.bvh"), "--json", str(table)]) == 0
+    assert max(r["median_deg"] for r in json.loads(table.read_text()).values()) > 10
+    assert main(["motion", "compare", str(original), str(other), "--offset", "-1"]) == 2
+
+
+def test_show_command_renders_an_imported_clip(tmp_path):
+    clip = tmp_path / "m.npz"
+    assert main(["motion", "import", "02_01", "-o", str(clip), "--data", str(SHARED)]) == 0
+    png = tmp_path / "strip.png"
+    assert main(["motion", "show", str(clip), "-o", str(png), "--frames", "3"]) == 0
+    import matplotlib.image as mpimg
+
+    image = mpimg.imread(png)
+    assert image.shape[0] > 100 and image.shape[1] > 300
+    assert image[..., :3].std() > 0.05  # bodies drawn, not a blank canvas
+    np.savez(tmp_path / "bad.npz", poses=np.zeros((5, 69)), trans=np.zeros((5, 3)))
+    assert main(["motion", "show", str(tmp_path / "bad.npz"), "-o", str(png)]) == 2

@@ -202,3 +202,16 @@ def test_joint_map_file_errors(tmp_path):
     j.write_text('{"left_hip": "a"}')
     with pytest.raises(InputError, match="pelvis"):
         load_joint_map(j)
+
+
+def test_joint_maps_must_map_the_legs_and_say_what_they_freeze(tmp_path):
+    from h4d.motion.skeletons import frozen_joints
+
+    p = tmp_path / "legs.yaml"
+    p.write_text(yaml.safe_dump({"pelvis": "hip", "left_hip": "lh", "right_hip": "rh"}))
+    with pytest.raises(InputError, match="'left_knee', 'right_knee', 'left_ankle', 'right_ankle'"):
+        load_joint_map(p)
+    partial = {n: f"src_{n}" for n in SMPL_JOINT_NAMES if n not in ("left_wrist", "left_hand", "head")}
+    p.write_text(yaml.safe_dump(partial))
+    # the left hand is not "frozen" on its own: its parent (the wrist) is unmapped too
+    assert frozen_joints(load_joint_map(p)) == ["head", "left_wrist"]

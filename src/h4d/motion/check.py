@@ -17,8 +17,10 @@ from h4d.motion.bones import bone_errors, bone_specs
 from h4d.motion.clips import cmu_trials, default_rest_joints, import_motion
 from h4d.motion.contact import contact_metrics
 from h4d.motion.fk import smpl_forward_kinematics
+from h4d.motion.limbs import BACKWARDS_DEG as HYPEREXTEND_DEG, limb_problems, limb_report
 from h4d.motion.resample import resample
-from h4d.motion.retarget import FOOT_JOINTS, default_foot_heights, lowest_sole
+from h4d.motion.reframe import random_frames, reframe
+from h4d.motion.retarget import FOOT_JOINTS, default_foot_heights, lowest_sole, retarget
 from h4d.body.rotations import rotation_angle
 from h4d.motion.skeletons import detect_joint_map
 
@@ -26,7 +28,6 @@ CONTACT_M = 0.03  # a foot is in contact when its sole is within 3 cm of the cli
 FLOAT_M = 0.10  # both feet this far above the ground: airborne or floating
 SINK_M = -0.03
 JUMP_DEG = 90.0
-HYPEREXTEND_DEG = 15.0
 BODY_JOINTS = list(range(1, 22))
 # Bounds the check holds trials to (docs/motion.md states them).
 SLIDE_EXTRA_MPS = 0.02  # target's planted landmarks may move this much faster than the source's
@@ -62,6 +63,12 @@ class TrialCheck:
     ground_shift: float = np.nan
     slide_target: float = np.nan
     slide_source: float = np.nan
+    limbs: dict[str, dict[str, float]] = field(default_factory=dict)  # h4d.motion.limbs.limb_report
+    reference: str = ""  # rest alignment used: "pose" (the source's T-pose) or "infer"
+    # Rig invariance: per SMPL joint (median, p95) degrees between this import and the import of
+    # the same motion re-expressed in random local joint frames, with its T-pose ("kept") and
+    # with none ("none": the alignment inferred), h4d.motion.reframe.
+    invariance: dict[str, np.ndarray] = field(default_factory=dict)
     knee_back_frac: float = np.nan
     elbow_back_frac: float = np.nan
     jumps: int = 0
@@ -84,6 +91,7 @@ def check_trial(entry, data_root, rest_joints: np.ndarray, fps_out: float = 30.0
         return out
     out.joint_map, out.frames_in, out.fps_in = result.joint_map, motion.num_frames, motion.fps
     out.ground_shift = result.ground_shift
+    out.reference = result.reference
     _, joints = smpl_forward_kinematics(result.rotations, rest_joints, SMPL_PARENTS, result.trans)
     if result.source_joints:
         jm = detect_joint_map(motion.joint_names, motion.path)
@@ -95,6 +103,8 @@ def check_trial(entry, data_root, rest_joints: np.ndarray, fps_out: float = 30.0
             out.bone_raw_mean[label] = float((raw[label] if raw is not None else err).mean())
             out.bone_kind[label] = kinds[label]
     out.aimed = {p.label for p in result.pairs}
+    if result.source_joints:
+        out.invariance = rig_invariance(motion, result, rest_joints, seed=len(out.trial))
     out.repaired_frames = sum(g.stop - g.start for g in motion.glitches if g.repaired)
     out.sustained = [g.describe(motion.fps) for g in motion.glitches if not g.repaired]
 
@@ -111,12 +121,10 @@ def check_trial(entry, data_root, rest_joints: np.ndarray, fps_out: float = 30.0
         c = contact_metrics(joints[:, FOOT_JOINTS], result.source_feet, result.fps, default_foot_heights(rest_joints))
         out.contact_frac, out.slide_target, out.slide_source = c["contact_frac"], c["slide_target"], c["slide_source"]
         out.slide_p95, out.height_p95 = c["slide_target_p95"], c["height_p95"]
-    # Knees bend about +X (shin swings back); elbows about -Y (left) / +Y (right).
-    knee = _rotvec(rot[:, [4, 5]])
-    out.knee_back_frac = float(np.mean(knee[..., 0] < -np.radians(HYPEREXTEND_DEG)))
-    elbow = _rotvec(rot[:, [18, 19]])
-    out.elbow_back_frac = float(np.mean(np.concatenate([elbow[:, 0, 1] > np.radians(HYPEREXTEND_DEG),
-                                                         elbow[:, 1, 1] < -np.radians(HYPEREXTEND_DEG)])))
+    # Knees bend about +X (shin swings back); elbows about -Y (left) / +Y (right): h4d.motion.limbs.
+    out.limbs = limb_report(rot)
+    out.knee_back_frac = float(np.mean([out.limbs[f"{s}_knee"]["backwards_fraction"] for s in ("left", "right")]))
+    out.elbow_back_frac = float(np.mean([out.limbs[f"{s}_elbow"]["backwards_fraction"] for s in ("left", "right")]))
     step = rotation_angle(np.swapaxes(rot[:-1], -1, -2) @ rot[1:])  # (T-1, 24)
     out.jumps = int(np.sum(step > JUMP_DEG))
     out.jump_list = [f"{SMPL_JOINT_NAMES[j]} at {f / fps_out:.2f} s ({step[f, j]:.0f} deg)" for f, j in zip(*np.nonzero(step > JUMP_DEG))]
@@ -130,10 +138,17 @@ def check_trial(entry, data_root, rest_joints: np.ndarray, fps_out: float = 30.0
     return out
 
 
-def _rotvec(mats: np.ndarray) -> np.ndarray:
-    from h4d.body.rotations import matrix_to_axis_angle
-
-    return matrix_to_axis_angle(mats)
+def rig_invariance(motion, result, rest_joints: np.ndarray, seed: int = 0) -> dict[str, np.ndarray]:
+    """(24, 2) median and p95 degrees per SMPL joint between `result` and the imports of
+    `motion` re-expressed in random local joint frames, with its T-pose kept and without."""
+    out = {}
+    jm = detect_joint_map(motion.joint_names, motion.path)
+    for key, keep in (("kept", True), ("none", False)):
+        frames = random_frames(len(motion.joint_names), seed=seed + keep)
+        other = retarget(reframe(motion, frames, keep_reference=keep), rest_joints, jm)
+        diff = rotation_angle(np.swapaxes(result.rotations, -1, -2) @ other.rotations)
+        out[key] = np.stack([np.median(diff, 0), np.percentile(diff, 95, 0)], axis=1)
+    return out
 
 
 def cadence(joints: np.ndarray, fps: float) -> float:
@@ -190,6 +205,9 @@ def _judge(c: TrialCheck) -> None:
         shown = ", ".join(c.jump_list[:4]) + (", ..." if len(c.jump_list) > 4 else "")
         c.problems.append(f"{c.jumps} joint rotations jump > {JUMP_DEG:g} deg between frames, in the source "
                           f"and not a short spike ({shown})")
+    # twist (hinge axis, foot against knee); bending backwards is judged below, more strictly
+    if c.limbs:
+        c.problems.extend(p for p in limb_problems(c.limbs) if "backwards" not in p)
     if c.knee_back_frac > 0.01:
         c.problems.append(f"knee bends backwards > {HYPEREXTEND_DEG:g} deg in {100 * c.knee_back_frac:.1f}% of frames")
     if c.elbow_back_frac > 0.01:

@@ -19,10 +19,11 @@ from h4d.motion.asfamc import read_amc
 from h4d.motion.bvh import read_bvh
 from h4d.motion.framerates import decided_fps
 from h4d.motion.glitches import driving_joints, repair_glitches
+from h4d.motion.limbs import limb_problems, limb_report
 from h4d.motion.resample import resample
 from h4d.motion.retarget import Retargeted, retarget
 from h4d.body.rotations import matrix_to_axis_angle, unwrap_axis_angle
-from h4d.motion.skeletons import JointMap, detect_joint_map, load_joint_map
+from h4d.motion.skeletons import JointMap, detect_joint_map, frozen_joints, load_joint_map
 from h4d.motion.smpl_sources import read_amass, read_cape
 from h4d.motion.source import SourceMotion
 from h4d.motion.tpose import with_reference
@@ -207,6 +208,12 @@ def import_motion(
         motion, _ = repair_glitches(motion, driving)
     result = retarget(motion, rest, jm, reference=reference)
     motion.notes.extend(result.notes)
+    if not motion.smpl_native:
+        motion.notes.extend(f"warning: {p}" for p in limb_problems(limb_report(result.rotations)))
+        frozen = frozen_joints(used)
+        if frozen:
+            motion.notes.append(f"warning: joint map {used.name} leaves {', '.join(frozen)} unmapped: they keep their "
+                                "rest pose against their parent")
     return motion, result, trial, subject
 
 

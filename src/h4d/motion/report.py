@@ -6,8 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
+from h4d.body.joints import SMPL_JOINT_NAMES
 from h4d.io import write_text_atomic
-from h4d.motion import contact, glitches
+from h4d.motion import contact, glitches, limbs
 from h4d.motion.check import (FLOAT_M, HEIGHT_P95_M, HYPEREXTEND_DEG, JUMP_DEG, SINK_M, SLIDE_EXTRA_MPS, TrialCheck,
                               bone_distribution)
 from h4d.motion.framerates import FPS_DECISIONS
@@ -117,6 +118,41 @@ def render(results: list[TrialCheck], fps_out: float) -> str:
             f"{100 * r.knee_back_frac:.1f}% | {100 * r.elbow_back_frac:.1f}% | {r.repaired_frames} | {r.jumps} | {'yes' if r.nan else 'no'} | "
             f"{_fmt(r.cadence)} | {acc} | {'; '.join(r.problems) or 'ok'} |"
         )
+
+    parts.append("\n## Limb twist\n")
+    parts.append(f"Bone directions cannot show a limb turned about its own axis; these can (`h4d.motion.limbs`):\n"
+                 f"hinge = median angle (deg) between the knee's / elbow's rotation axis and SMPL's hinge (+X for\n"
+                 f"knees, -Y / +Y for the left / right elbow) over frames bent > {limbs.BENT_DEG:g} deg; foot = median\n"
+                 f"horizontal angle between where the foot points and where the knee faces (toe-out). Bounds: hinge\n"
+                 f"<= {limbs.MAX_HINGE_AXIS_DEG:g}, foot <= {limbs.MAX_FOOT_KNEE_DEG:g}. Alignment: `pose` = from the source's T-pose\n"
+                 f"(knee and elbow limbs from their hinges), `infer` = from the skeleton and the motion\n"
+                 f"(`h4d.motion.rest_alignment`).\n")
+    parts.append("| trial | alignment | knee hinge L/R | elbow hinge L/R | foot vs knee L/R |\n|---|---|---|---|---|")
+    for r in ok:
+        if not r.limbs:
+            continue
+        pair = lambda key, field: "/".join(_fmt(r.limbs[f"{s}_{key}"][field], 0) for s in ("left", "right"))  # noqa: E731
+        parts.append(f"| {r.trial} | {r.reference} | {pair('knee', 'hinge_axis_deg')} | {pair('elbow', 'hinge_axis_deg')} | "
+                     f"{pair('ankle', 'foot_knee_deg')} |")
+
+    parts.append("\n## Rig invariance\n")
+    with_inv = [r for r in ok if r.invariance]
+    parts.append(f"Every trial re-expressed in random local joint frames (`h4d.motion.reframe`: the same world\n"
+                 f"motion, a contorted zero-rotation pose, as a character tool's rig would give) and imported again;\n"
+                 f"degrees between the SMPL local rotations of the two imports, per joint: the median over the\n"
+                 f"{len(with_inv)} trials of each trial's median and 95th percentile, and the worst trial's median.\n"
+                 f"*kept*: the T-pose is re-expressed too (a kept T-pose frame); *none*: no T-pose anywhere, the\n"
+                 f"alignment is inferred from the skeleton and the motion and compared with the T-pose import.\n"
+                 f"Joints without a cue of their own (collars, wrists, hands, head) are carried from their parent by\n"
+                 f"the clip's mean posture, which is where *none* differs most.\n")
+    parts.append("| SMPL joint | kept: median | kept: p95 | none: median | none: p95 | none: worst trial |\n"
+                 "|---|---|---|---|---|---|")
+    if with_inv:
+        kept = np.stack([r.invariance["kept"] for r in with_inv])  # (trials, 24, 2)
+        none = np.stack([r.invariance["none"] for r in with_inv])
+        for j, name in enumerate(SMPL_JOINT_NAMES):
+            parts.append(f"| {name} | {np.median(kept[:, j, 0]):.2f} | {np.median(kept[:, j, 1]):.2f} | "
+                         f"{np.median(none[:, j, 0]):.1f} | {np.median(none[:, j, 1]):.1f} | {none[:, j, 0].max():.1f} |")
 
     parts.append("\n## Frame rates\n")
     parts.append("Decisions used by the importer (`h4d.motion.framerates.FPS_DECISIONS`); the evidence was\n"

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from h4d.body.joints import SMPL_JOINT_NAMES, SMPL_PARENTS
-from h4d.body.rotations import angle_between, kabsch, rotation_between
+from h4d.body.rotations import angle_between, kabsch, rotation_angle, rotation_between
 from h4d.errors import InputError
 
 SMPL_INDEX = {n: i for i, n in enumerate(SMPL_JOINT_NAMES)}
@@ -113,7 +113,7 @@ def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], 
             hinge = hinges.get(HINGED_BONES.get(name, HINGE_CARRIED.get(name, "")))
             if hinge is not None:
                 axis_world, axis_smpl = hinge
-                out[j] = _frame_alignment(bone_smpl, axis_smpl, bone_own, _unit(local(axis_world).mean(0)))
+                out[j] = _frame_alignment(bone_smpl, axis_smpl, bone_own, mean_direction(local(axis_world)))
             elif carried is not None:
                 out[j] = rotation_between(carried @ bone_smpl, bone_own) @ carried
             else:
@@ -203,9 +203,31 @@ def _carried_from_parent(j: int, s: int, world_rot: np.ndarray, src: dict[str, i
 
 
 def mean_rotation(rotations: np.ndarray) -> np.ndarray:
-    """Chordal mean of rotations (T, 3, 3): the rotation nearest their average."""
-    u, _, vt = np.linalg.svd(rotations.mean(0))
-    return u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))]) @ vt
+    """Robust chordal mean of rotations (T, 3, 3): the rotation nearest their average, then
+    again over the frames within TRIM_DEG of it (source glitches flip joints by 180 deg)."""
+    def chordal(r):
+        u, _, vt = np.linalg.svd(r.mean(0))
+        return u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))]) @ vt
+    mean = chordal(rotations)
+    for _ in range(2):
+        near = rotation_angle(np.swapaxes(rotations, -1, -2) @ mean) <= TRIM_DEG
+        if near.sum() >= max(1, len(rotations) // 5):
+            mean = chordal(rotations[near])
+    return mean
+
+
+def mean_direction(vectors: np.ndarray) -> np.ndarray:
+    """Robust mean direction of vectors (T, 3), trimmed like `mean_rotation`."""
+    units = _unit(vectors)
+    mean = _unit(units.mean(0))
+    for _ in range(2):
+        near = angle_between(units, mean[None]) <= TRIM_DEG
+        if near.sum() >= max(1, len(units) // 5):
+            mean = _unit(units[near].mean(0))
+    return mean
+
+
+TRIM_DEG = 60.0
 
 
 def _frame_alignment(a_smpl, b_smpl, a_own, b_own) -> np.ndarray:

@@ -108,6 +108,18 @@ def detect_joint_map(joint_names: list[str], path: str | Path | None = None) -> 
     )
 
 
+REQUIRED_JOINTS = ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle")
+
+
+def frozen_joints(joint_map: JointMap) -> list[str]:
+    """SMPL joints the map leaves out although their parent is mapped: they keep their rest
+    pose against the parent (a frozen wrist, a stiff neck). The importer says so."""
+    from h4d.body.joints import SMPL_PARENTS
+
+    return [name for j, name in enumerate(SMPL_JOINT_NAMES)
+            if name not in joint_map.joints and j > 0 and SMPL_JOINT_NAMES[SMPL_PARENTS[j]] in joint_map.joints]
+
+
 def load_joint_map(path: str | Path) -> JointMap:
     """Read a joint map: a mapping SMPL joint name -> source joint name, optionally with
     an `aim:` mapping (SMPL joint -> source joint its bone points to)."""
@@ -131,6 +143,8 @@ def load_joint_map(path: str | Path) -> JointMap:
                 raise InputError(f"{key!r} is not an SMPL joint name ({', '.join(SMPL_JOINT_NAMES)})", path)
             if not isinstance(value, str) or not value:
                 raise InputError(f"source joint for {key!r} must be a name", path)
-    if "pelvis" not in data:
-        raise InputError("joint map must map 'pelvis' (the root)", path)
+    missing = [n for n in REQUIRED_JOINTS if n not in data]
+    if missing:
+        raise InputError(f"joint map must map {', '.join(repr(n) for n in missing)} (required: "
+                         f"{', '.join(REQUIRED_JOINTS)}: the root, and the legs that set the facing and the scale)", path)
     return JointMap(f"file:{path.name}", {str(k): str(v) for k, v in data.items()}, {str(k): str(v) for k, v in aim.items()})
