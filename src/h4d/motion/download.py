@@ -62,7 +62,7 @@ def download_cmu(
             body = _fetch(f"{base}/{subject}/{subject}.asf", timeout)
             if body is None:
                 raise DownloadError(f"{base}/{subject}/{subject}.asf: no such subject on the server")
-            write_bytes_atomic(asf, body)
+            _keep_if_valid(asf, body, f"{base}/{subject}/{subject}.asf")
             written.append(asf)
         wanted = [t for t in trials if t.split("_")[0] == subject] if trials else None
         numbers = [t.split("_")[1] for t in wanted] if wanted else [f"{n:02d}" for n in range(1, MAX_TRIAL + 1)]
@@ -75,6 +75,24 @@ def download_cmu(
                 if wanted:
                     raise DownloadError(f"{base}/{subject}/{subject}_{number}.amc: no such trial on the server")
                 break  # end of this subject's trials
-            write_bytes_atomic(amc, body)
+            _keep_if_valid(amc, body, f"{base}/{subject}/{subject}_{number}.amc", skeleton=asf)
             written.append(amc)
     return written
+
+
+def _keep_if_valid(path: Path, body: bytes, url: str, skeleton: Path | None = None) -> None:
+    """Write `body` to `path` only if it parses as what it should be (an ASF skeleton, or an
+    AMC of `skeleton`): a server's error page or a cut-off transfer is never kept."""
+    from h4d.motion.asfamc import read_amc, read_asf
+
+    probe = path.with_name(f".{path.name}.download")
+    try:
+        probe.parent.mkdir(parents=True, exist_ok=True)
+        probe.write_bytes(body)
+        read_asf(probe) if skeleton is None else read_amc(probe, skeleton)
+    except InputError as exc:
+        raise DownloadError(f"{url}: the download is not a valid {'AMC' if skeleton else 'ASF'} file, not kept "
+                            f"({exc})") from None
+    finally:
+        probe.unlink(missing_ok=True)
+    write_bytes_atomic(path, body)
