@@ -3,5 +3,6 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh build,test
+bash scripts/browser.sh
 . .venv/bin/activate
 python -m pytest -q -ra "$@"

@@ -12,7 +12,7 @@ import importlib
 import sys
 
 # Module names under h4d.cli, in the order they appear in `h4d --help`.
-COMMAND_MODULES = ["run", "apps", "export", "body", "data", "motion", "lmm", "train", "eval"]
+COMMAND_MODULES = ["run", "apps", "view", "export", "body", "data", "motion", "lmm", "train", "eval"]
 
 
 def build_parser() -> argparse.ArgumentParser:
