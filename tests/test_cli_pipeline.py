@@ -52,16 +52,30 @@ def test_train_then_eval(built, tmp_path, capsys):
 
 @pytest.mark.slow
 def test_run_main_job_on_the_embedded_default(tmp_path, capsys):
-    """`h4d run`: builds the embedded dataset, previews it, reconstructs a test window with
-    the shipped model (meshes and picture); a second call reuses the dataset."""
+    """`h4d run`: builds the embedded dataset, previews it, runs every application with the
+    shipped model and writes a self-contained report (pictures, viewer pages, meshes); a
+    second call reuses the dataset."""
+    import re
+
+    from h4d.viz.gltf import read_glb_sequence
+
     out = tmp_path / "out"
     assert main(["run", "--embedded", "--out", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "reconstructed test window 0" in text
-    for name in ("preview.png", "reconstruction.png", "open4d/stats.json", "open4d/manifest.json"):
+    assert "h4d run: report ->" in text
+    for name in ("preview.png", "open4d/stats.json", "open4d/manifest.json", "report/index.html"):
         assert (out / name).is_file(), name
-    assert len(list((out / "reconstruction").glob("clothed_*.obj"))) == 30
-    assert len(list((out / "reconstruction").glob("points_*.ply"))) == 30
+    page = (out / "report" / "index.html").read_text()
+    for heading in ("4D reconstruction (test)", "Motion retargeting", "Temporal completion", "Future prediction"):
+        assert heading in page, heading
+    targets = re.findall(r"(?:src|href)='([^'#]+)'", page)
+    assert len([t for t in targets if t.endswith(".png")]) >= 8 and any(t.endswith(".html") for t in targets)
+    for target in targets:
+        assert (out / "report" / target).is_file(), target  # every picture, viewer page and mesh is there
+    for html in [page] + [p.read_text() for p in (out / "report" / "viewer").glob("*.html")]:
+        assert "http://" not in html and "https://" not in html  # opens offline: no CDN, no network
+    vertices, faces, fps = read_glb_sequence(out / "report" / "meshes" / "reconstruction_test_clothed.glb")
+    assert vertices.shape[0] == 30 and faces.shape[1] == 3
     assert main(["run", "--embedded", "--out", str(out), "--checkpoint", str(tmp_path / "none.pt")]) == 0
     text = capsys.readouterr().out
     assert "reusing" in text and "skipping the reconstruction" in text

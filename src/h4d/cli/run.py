@@ -1,9 +1,10 @@
 """`h4d run`: the main job, end to end on whatever data is at hand.
 
 Build the CMU-Open4D dataset (from ../shared/data when present, else the embedded
-default), print its statistics, render a preview filmstrip, and reconstruct a test window
-with the shipped trained model (checkpoints/h4d-cpu.pt): a filmstrip of input, ground
-truth and the decoded clothed / naked bodies, plus per-frame OBJ / PLY exports.
+default), print its statistics, render a preview filmstrip, and run the shipped trained
+model (checkpoints/h4d-cpu.pt) on the first evaluation window of each application
+(reconstruction, retargeting, temporal completion, future prediction): OUT/report/index.html
+with the scores against ground truth, filmstrips, error plots, viewer pages and meshes.
 """
 
 from __future__ import annotations
@@ -21,9 +22,12 @@ SHIPPED_CHECKPOINT = shipped_checkpoint() or Path("checkpoints") / "h4d-cpu.pt"
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "run",
-        help="main job: build the dataset (shared data or embedded default), preview it, reconstruct with the shipped model",
+        help="main job: build the dataset (shared data or embedded default), run every application with the shipped "
+             "model, write a report",
         description="Builds the CMU-Open4D dataset folder into OUT/open4d (reused when its manifest "
-        "already matches), writes OUT/open4d/stats.json and renders OUT/preview.png.",
+        "already matches), writes OUT/open4d/stats.json, renders OUT/preview.png, and writes OUT/report/index.html: "
+        "reconstruction, retargeting, temporal completion and future prediction on evaluation windows, scored, "
+        "with pictures, 3D viewer pages and meshes (opens offline).",
     )
     p.add_argument("--data", default=None, help="raw data folder (default ../shared/data; the embedded default if absent)")
     p.add_argument("--out", type=Path, default=Path("out"), help="output folder (default ./out)")
@@ -66,26 +70,26 @@ def _run(args: argparse.Namespace) -> int:
     if not args.checkpoint.is_file():
         print(f"h4d run: no trained model at {args.checkpoint}; skipping the reconstruction")
         return 0
+    import time
+
     import torch
 
-    from h4d.eval.recovery import reconstruct_window
+    from h4d.eval.showcase import showcase
     from h4d.model.checkpoint import load_trained_model
-    from h4d.viz.export import export_mesh, export_points
-    from h4d.viz.reconstruction import reconstruction_filmstrip
+    from h4d.viz.html_report import write_html_report
 
     torch.set_num_threads(1)
+    started = time.perf_counter()
     model, stage, payload = load_trained_model(args.checkpoint)
-    test = Open4DDataset(dataset, "test", n_points=int(payload["config"]["data"]["n_points"]), body=model.body)
-    result = reconstruct_window(model, stage, test, 0)
-    faces = model.body.faces.numpy()
-    title = f"{window_title(result['item'], 'test', 0)}: PVE {result['pve_mm']:.0f} mm, MPJPE {result['mpjpe_mm']:.0f} mm"
-    png = reconstruction_filmstrip(result["item"], result, faces, args.out / "reconstruction.png", title)
-    meshes = args.out / "reconstruction"
-    for t in range(result["vertices_clothed"].shape[0]):
-        export_mesh(meshes / f"clothed_{t:02d}.obj", result["vertices_clothed"][t], faces)
-        export_points(meshes / f"points_{t:02d}.ply", result["item"]["points"][t].numpy())
-    print(f"h4d run: reconstructed test window 0 with {args.checkpoint.name} (PVE {result['pve_mm']:.0f} mm, "
-          f"MPJPE {result['mpjpe_mm']:.0f} mm) -> {png}, meshes in {meshes}")
+    report = args.out / "report"
+    sections = showcase(model, stage, dataset, report, n_points=int(payload["config"]["data"]["n_points"]))
+    intro = (f"H4D ({args.checkpoint.name}, stage {stage}, step {payload['step']}) on the first evaluation window of each "
+             f"task of {dataset} (built from {kind}), scored against the ground truth. Each sequence opens in the "
+             f"3D viewer (viewer/, works offline); meshes are in meshes/. Full benchmark: h4d eval --tasks all.")
+    page = write_html_report(report, "h4d run: H4D on real motion", intro, sections,
+                             footer=f"written by h4d run in {time.perf_counter() - started:.0f} s of model time")
+    headline = "; ".join(f"{s.title}: PVE {next(iter(s.metrics.values()))['pve_mm']:.0f} mm" for s in sections)
+    print(f"h4d run: report -> {page} ({headline})")
     return 0
 
 

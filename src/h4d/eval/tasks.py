@@ -117,23 +117,27 @@ def retargeting(model, stage: int, dataset, options: TaskOptions) -> dict:
     pairs = load_windows(dataset.root)[f"{dataset.split}.retarget_pairs"]
     if options.cap("retargeting"):
         pairs = pairs[: options.cap("retargeting")]
-    rows = []
-    for a, b in _bar(pairs, "retargeting", options):
-        item_a, item_b = dataset[int(a)], dataset[int(b)]
-        with torch.no_grad():
-            codes_a = model.encode(_points(item_a, options))
-            codes_b = model.encode(_points(item_b, options))
-            codes, shape_aux = swap_codes(codes_a, codes_b)
-            d = model.decode(codes, stage=stage, shape_aux=shape_aux)
-        identity = item_a["identity"]
-        ids = dataset.identities
-        truth = pose_window(model.body, dataset.pose_offsets_fn, identity, torch.as_tensor(ids.betas[identity]),
-                            torch.as_tensor(ids.offsets[identity]), item_b["poses"])
-        row = body_scores(d.vertices_naked[0], d.keypoints[0], truth["vertices_naked"], truth["keypoints"])
-        clothed = d.vertices_clothed if d.vertices_clothed is not None else d.vertices_naked
-        row["clothed_vertex_error_mm"] = float((clothed[0] - truth["vertices_clothed"]).norm(dim=-1).mean() * 1000.0)
-        rows.append(row)
+    rows = [retarget_pair(model, stage, dataset, int(a), int(b), options.n_points)[0]
+            for a, b in _bar(pairs, "retargeting", options)]
     return {"H4D (code swap)": mean_scores(rows)}
+
+
+def retarget_pair(model, stage: int, dataset, a: int, b: int, n_points: int = 1024):
+    """One pair: (scores, decoded clothed (T, V, 3), naked (T, V, 3), keypoints (T, 45, 3),
+    the truth window {vertices_naked, vertices_clothed, keypoints})."""
+    item_a, item_b = dataset[a], dataset[b]
+    options = TaskOptions(n_points=n_points)
+    with torch.no_grad():
+        codes, shape_aux = swap_codes(model.encode(_points(item_a, options)), model.encode(_points(item_b, options)))
+        d = model.decode(codes, stage=stage, shape_aux=shape_aux)
+    identity = item_a["identity"]
+    ids = dataset.identities
+    truth = pose_window(model.body, dataset.pose_offsets_fn, identity, torch.as_tensor(ids.betas[identity]),
+                        torch.as_tensor(ids.offsets[identity]), item_b["poses"])
+    row = body_scores(d.vertices_naked[0], d.keypoints[0], truth["vertices_naked"], truth["keypoints"])
+    clothed = d.vertices_clothed if d.vertices_clothed is not None else d.vertices_naked
+    row["clothed_vertex_error_mm"] = float((clothed[0] - truth["vertices_clothed"]).norm(dim=-1).mean() * 1000.0)
+    return row, clothed[0].numpy(), d.vertices_naked[0].numpy(), d.keypoints[0].numpy(), truth
 
 
 def _points(item: dict, options: TaskOptions) -> torch.Tensor:
