@@ -1,7 +1,8 @@
 """`h4d export RESULT --format obj|ply|glb|npz`: a result of `h4d reconstruct / retarget / fit /
 complete / predict` (its result.npz) for other tools: per-frame meshes, one animated glTF per
 layer (morph targets, h4d.viz.gltf), or the SMPL-format parameters as an AMASS-style .npz
-(h4d.viz.amass; Z up, as AMASS)."""
+(h4d.viz.amass; Z up, as AMASS); --skinned glb: an armature with per-frame joint rotations
+(h4d.viz.gltf_skinned)."""
 
 from __future__ import annotations
 
@@ -20,6 +21,9 @@ def register(subparsers) -> None:
     p.add_argument("--format", choices=("obj", "ply", "glb", "npz"), required=True)
     p.add_argument("-o", "--out", type=Path, required=True, help="folder (obj, ply) or .npz file (npz)")
     p.add_argument("--fps", type=float, default=30.0, help="frame rate written as mocap_framerate (default 30)")
+    p.add_argument("--skinned", action="store_true",
+                   help="glb: a skinned mesh on the 24-joint skeleton with per-frame joint rotations (an armature "
+                   "Blender plays), clothing as per-frame morph targets, instead of per-frame vertex morph targets")
     p.add_argument("--body", default="open-smpl", help="the body the result was decoded with (its rest pelvis turns "
                    "the translation into AMASS's Z-up frame; default open-smpl)")
     p.set_defaults(func=_export)
@@ -55,6 +59,9 @@ def _export(args: argparse.Namespace) -> int:
 
         if args.out.exists() and not args.out.is_dir():
             raise InputError("--format glb writes clothed.glb and naked.glb into a folder: -o must be a folder", args.out)
+        if args.skinned:
+            _write_skinned(args, result)
+            return 0
         for layer in ("clothed", "naked"):
             write_glb_sequence(args.out / f"{layer}.glb", result[f"vertices_{layer}"], result["faces"], args.fps)
         print(f"h4d export: {len(result['vertices_clothed'])} frames as animated glTF -> {args.out}/clothed.glb, naked.glb")
@@ -68,3 +75,37 @@ def _export(args: argparse.Namespace) -> int:
             export_mesh(args.out / f"{layer}_{t:04d}.{args.format}", result[f"vertices_{layer}"][t], faces)
     print(f"h4d export: {frames} frames x (clothed, naked) {args.format} meshes -> {args.out}")
     return 0
+
+
+def _write_skinned(args, result) -> None:
+    import numpy as np
+    import torch
+
+    from h4d.body.joints import SMPL_JOINT_NAMES
+    from h4d.body.lbs import batch_rigid_transform
+    from h4d.body.model import BodyModel
+    from h4d.body.rotations import axis_angle_to_matrix
+    from h4d.errors import InputError
+    from h4d.viz.gltf_skinned import rest_space_offsets, write_glb_skinned
+
+    body = BodyModel.load(args.body)
+    if np.asarray(result["faces"]).shape != tuple(body.faces.shape):
+        raise InputError(f"the result's faces do not match body {args.body!r}: give the body it was decoded with (--body)")
+    betas = torch.as_tensor(np.asarray(result["betas"], np.float64).mean(0), dtype=torch.float32)[None]
+    poses = torch.as_tensor(np.asarray(result["poses"]), dtype=torch.float32)
+    with torch.no_grad():
+        rest = body.shaped(betas)[0].numpy()
+        joints = body.rest_joints(betas)
+        rotations = axis_angle_to_matrix(body.full_pose(poses).reshape(len(poses), body.num_joints, 3))
+        _, transforms = batch_rigid_transform(rotations, joints.expand(len(poses), -1, -1), body.parents)
+    weights = body.weights.numpy()
+    offsets = rest_space_offsets(np.asarray(result["vertices_clothed"], np.float64)
+                                 - np.asarray(result["vertices_naked"], np.float64), weights, transforms.numpy())
+    names = list(SMPL_JOINT_NAMES) if body.num_joints == 24 else None
+    common = dict(rest_vertices=rest, faces=result["faces"], weights=weights, parents=list(body.parents),
+                  rest_joints=joints[0].numpy(), rotations=rotations.numpy(), trans=result["translation"], fps=args.fps,
+                  joint_names=names)
+    write_glb_skinned(args.out / "naked_skinned.glb", **common)
+    write_glb_skinned(args.out / "clothed_skinned.glb", rest_offsets=offsets, **common)
+    print(f"h4d export: {len(poses)} frames as skinned glTF ({body.num_joints} joints) -> "
+          f"{args.out}/naked_skinned.glb, clothed_skinned.glb")
