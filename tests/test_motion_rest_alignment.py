@@ -169,3 +169,19 @@ def test_reference_frame_and_tpose_options(shared_data_root, tmp_path, rest):
         import_motion(bare, rest_joints=rest, tpose=shared_data_root / "cmu/bvh/131/131_01.bvh")
     with pytest.raises(InputError, match="reference must be one of"):
         retarget(motion, rest, reference="guess")
+
+
+def test_a_rig_that_names_its_sides_the_other_way_round_imports_the_same(shared_data_root, rest):
+    """Joint names mirrored (every 'l' joint called 'r' and back): the feet show which side is
+    which, so the import is the same body, not a mirrored or backwards one."""
+    motion = read_bvh(shared_data_root / "cmu/bvh" / BVH_TRIALS[0])
+    swap = {}
+    for name in motion.joint_names:
+        if name[:1] in "lr" and name[1:2].isupper():
+            swap[name] = ("r" if name[0] == "l" else "l") + name[1:]
+    renamed = [swap.get(n, n) for n in motion.joint_names]
+    assert len(swap) > 20 and len(set(renamed)) == len(renamed)
+    mirrored = dataclasses.replace(motion, joint_names=renamed, unrepaired=None, glitches=[])
+    base, other = retarget(motion, rest), retarget(mirrored, rest)
+    assert any("other way round" in n for n in other.notes) and not any("other way round" in n for n in base.notes)
+    assert_same_poses(base, other, median_deg=0.01, p95_deg=0.01)

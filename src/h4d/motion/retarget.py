@@ -90,6 +90,9 @@ def retarget(
     src = {smpl: motion.index(name) for smpl, name in jm.joints.items()}
     aim = {smpl: motion.index(name) for smpl, name in jm.aim.items()}
     needed = sorted(set(src.values()) | set(aim.values()))
+    mirrored = _sides_swapped(motion, src, needed)
+    if mirrored:
+        src, aim = _swap_sides(src), _swap_sides(aim)
 
     ref_rot, ref_pos = forward_kinematics(motion.reference[None], motion.offsets, motion.parents, needed=needed)
     world_rot, world_pos = forward_kinematics(
@@ -97,6 +100,9 @@ def retarget(
     )
     ref_rot, ref_pos = ref_rot[0], ref_pos[0]
     used, notes = _choose_reference(reference, motion, ref_rot, ref_pos, world_rot, world_pos, src, aim, rest_joints)
+    if mirrored:
+        notes.insert(0, "the source's left and right joint names are the other way round (its toes point backwards "
+                        "from the left-right axis they give): sides swapped")
     alignment, more = rest_alignment.inferred(world_rot, world_pos, src, aim, rest_joints, motion.path)
     notes += more
     if used == "pose":
@@ -201,6 +207,31 @@ def _choose_reference(mode, motion, ref_rot, ref_pos, world_rot, world_pos, src,
         return "infer", [f"the source's rest pose looks like a T-pose but its {worst_limb} is twisted "
                          f"{disagreement[worst_limb]:.0f} deg against how the limb bends: rest alignment inferred"]
     return "pose", ["rest alignment: the source's rest pose (a T-pose)"]
+
+
+def _sides_swapped(motion: SourceMotion, src: dict[str, int], needed: list[int]) -> bool:
+    """Whether the rig names its left side "right": then the body's forward direction from
+    its left-right axis and up (cross(left - right, up)) points against where the feet point,
+    in most frames, for both feet."""
+    names = ("left_hip", "right_hip", "left_ankle", "right_ankle", "left_foot", "right_foot")
+    if not all(n in src for n in names):
+        return False
+    _, pos = forward_kinematics(motion.rotations, motion.offsets, motion.parents, needed=needed)
+    forward = np.cross(pos[:, src["left_hip"]] - pos[:, src["right_hip"]], [0.0, 1.0, 0.0])
+    against = []
+    for side in ("left", "right"):
+        toes = pos[:, src[f"{side}_foot"]] - pos[:, src[f"{side}_ankle"]]
+        against.append(np.mean(np.sum(forward * toes * np.array([1.0, 0.0, 1.0]), axis=-1) < 0) > 0.5)
+    return all(against)
+
+
+def _swap_sides(mapping: dict[str, int]) -> dict[str, int]:
+    def other(name: str) -> str:
+        for a, b in (("left_", "right_"), ("right_", "left_")):
+            if name.startswith(a):
+                return b + name[len(a):]
+        return name
+    return {other(k): v for k, v in mapping.items()}
 
 
 def _from_reference(ref_rot, ref_pos, src, aim, rest_joints, motion) -> dict[int, np.ndarray]:
