@@ -185,3 +185,11 @@ def test_a_rig_that_names_its_sides_the_other_way_round_imports_the_same(shared_
     base, other = retarget(motion, rest), retarget(mirrored, rest)
     assert any("other way round" in n for n in other.notes) and not any("other way round" in n for n in base.notes)
     assert_same_poses(base, other, median_deg=0.01, p95_deg=0.01)
+
+
+def test_an_asf_motion_written_as_bvh_imports_the_same(shared_data_root, rest):
+    from h4d.motion.check import asf_against_bvh
+
+    motion = read_motion(shared_data_root / "cmu/asfamc/02/02_01.amc")
+    table = asf_against_bvh(motion, retarget(motion, rest), rest)
+    assert table.shape == (24, 2) and table.max() < 0.01

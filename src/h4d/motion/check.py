@@ -69,6 +69,9 @@ class TrialCheck:
     # the same motion re-expressed in random local joint frames, with its T-pose ("kept") and
     # with none ("none": the alignment inferred), h4d.motion.reframe.
     invariance: dict[str, np.ndarray] = field(default_factory=dict)
+    # ASF/AMC trials: per SMPL joint (median, p95) degrees between the ASF import and the import
+    # of the same motion written as BVH (h4d.motion.bvh.write_bvh) and read back by the BVH reader.
+    as_bvh: np.ndarray | None = None
     knee_back_frac: float = np.nan
     elbow_back_frac: float = np.nan
     jumps: int = 0
@@ -105,6 +108,8 @@ def check_trial(entry, data_root, rest_joints: np.ndarray, fps_out: float = 30.0
     out.aimed = {p.label for p in result.pairs}
     if result.source_joints:
         out.invariance = rig_invariance(motion, result, rest_joints, seed=len(out.trial))
+    if entry.format == "asf/amc":
+        out.as_bvh = asf_against_bvh(motion, result, rest_joints)
     out.repaired_frames = sum(g.stop - g.start for g in motion.glitches if g.repaired)
     out.sustained = [g.describe(motion.fps) for g in motion.glitches if not g.repaired]
 
@@ -149,6 +154,22 @@ def rig_invariance(motion, result, rest_joints: np.ndarray, seed: int = 0) -> di
         diff = rotation_angle(np.swapaxes(result.rotations, -1, -2) @ other.rotations)
         out[key] = np.stack([np.median(diff, 0), np.percentile(diff, 95, 0)], axis=1)
     return out
+
+
+def asf_against_bvh(motion, result, rest_joints: np.ndarray) -> np.ndarray:
+    """(24, 2) median and p95 degrees per SMPL joint between an ASF/AMC import and the import
+    of the same motion written as a BVH file and read back (the other reader, its units, Euler
+    angles and rest-pose handling)."""
+    import tempfile
+    from pathlib import Path
+
+    from h4d.motion.bvh import read_bvh, write_bvh
+
+    with tempfile.TemporaryDirectory() as tmp:
+        other = read_bvh(write_bvh(motion, Path(tmp) / "motion.bvh"), fps=motion.fps)
+    converted = retarget(other, rest_joints, detect_joint_map(other.joint_names, other.path))
+    diff = rotation_angle(np.swapaxes(result.rotations, -1, -2) @ converted.rotations)
+    return np.stack([np.median(diff, 0), np.percentile(diff, 95, 0)], axis=1)
 
 
 def cadence(joints: np.ndarray, fps: float) -> float:

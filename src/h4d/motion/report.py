@@ -154,6 +154,19 @@ def render(results: list[TrialCheck], fps_out: float) -> str:
             parts.append(f"| {name} | {np.median(kept[:, j, 0]):.2f} | {np.median(kept[:, j, 1]):.2f} | "
                          f"{np.median(none[:, j, 0]):.1f} | {np.median(none[:, j, 1]):.1f} | {none[:, j, 0].max():.1f} |")
 
+    as_bvh = [r for r in ok if r.as_bvh is not None]
+    parts.append("\n## ASF/AMC against BVH\n")
+    parts.append(f"Each of the {len(as_bvh)} ASF/AMC trials written as a BVH file (`h4d.motion.bvh.write_bvh`: ZYX\n"
+                 f"Euler channels, centimetres) and imported again through the BVH reader: degrees between the two\n"
+                 f"imports' SMPL local rotations per joint, the median over trials of each trial's median and 95th\n"
+                 f"percentile, and the worst trial's p95 (`h4d motion compare A B` does the same for any two files).\n")
+    parts.append("| SMPL joint | median | p95 | worst trial p95 |\n|---|---|---|---|")
+    if as_bvh:
+        table = np.stack([r.as_bvh for r in as_bvh])
+        for j, name in enumerate(SMPL_JOINT_NAMES):
+            parts.append(f"| {name} | {np.median(table[:, j, 0]):.3f} | {np.median(table[:, j, 1]):.3f} | "
+                         f"{table[:, j, 1].max():.3f} |")
+
     parts.append("\n## Frame rates\n")
     parts.append("Decisions used by the importer (`h4d.motion.framerates.FPS_DECISIONS`); the evidence was\n"
                  "measured with the functions in `h4d.motion.check` (cadence, flight_accelerations).\n")
