@@ -99,3 +99,12 @@ def test_bad_arguments_are_clear_errors(built, tmp_path, capsys):
     assert "names a folder" in capsys.readouterr().err
     assert main(["eval", "--mean-pose", "--data", str(built), "--points", "0"]) == 2
     assert "--points must be >= 1" in capsys.readouterr().err
+
+
+def test_view_a_dataset_window(built, tmp_path, capsys):
+    page = tmp_path / "view" / "window.html"
+    assert main(["view", str(built), "--split", "test", "--window", "1", "-o", str(page), "--no-open"]) == 0
+    data = (tmp_path / "view" / "window.data.js").read_text()
+    assert '"name":"points"' in data and '"name":"clothed"' in data and '"name":"naked"' in data
+    assert main(["view", str(built), "--split", "test", "--window", "100000", "-o", str(page), "--no-open"]) == 2
+    assert "outside the" in capsys.readouterr().err

@@ -1,6 +1,7 @@
 """`h4d view INPUT...`: one or more sequences in the browser (h4d.viz.viewer): an application's
 result (result.npz or its folder), a folder of per-frame scans (.ply/.obj/.off/.stl/.glb/.npy/
-.npz), or an imported motion clip (.npz from `h4d motion import`) on the body."""
+.npz), an imported motion clip (.npz from `h4d motion import`) on the body, or a window of a
+dataset folder (`h4d data build`)."""
 
 from __future__ import annotations
 
@@ -13,13 +14,15 @@ def register(subparsers) -> None:
         "view", help="look at results, scans or motion clips in 3D (a static page, opens offline)",
         description="Writes a viewer page (three.js, bundled: no network) for the inputs side by side and opens it "
         "in the default browser. Each INPUT is an application's result.npz (or its folder), a folder of per-frame "
-        "scans, or a motion clip .npz from `h4d motion import`. Over SSH: --no-open, then copy the folder or serve "
+        "scans, a motion clip .npz from `h4d motion import`, or a dataset folder (--split, --window). Over SSH: --no-open, then copy the folder or serve "
         "it (python -m http.server) through a forwarded port.")
     p.add_argument("inputs", nargs="+", type=Path, help="result.npz / result folder / scan folder / clip .npz")
     p.add_argument("-o", "--out", type=Path, default=Path("out/view/view.html"), help="page to write (default out/view/view.html)")
     p.add_argument("--no-open", action="store_true", help="only write the page")
     p.add_argument("--body", default="open-smpl", help="body a motion clip is shown on (default open-smpl, mean shape)")
     p.add_argument("--fps", type=float, default=30.0, help="playback rate of scan folders (default 30)")
+    p.add_argument("--split", default="test", help="for a dataset folder (`h4d data build`): its split (default test)")
+    p.add_argument("--window", type=int, default=0, help="for a dataset folder: the window (default 0)")
     p.set_defaults(func=_view)
 
 
@@ -45,6 +48,18 @@ def _sequence(path: Path, args):
 
     if path.is_dir() and (path / "result.npz").is_file():
         path = path / "result.npz"
+    if path.is_dir() and (path / "manifest.json").is_file():
+        from h4d.data.dataset import Open4DDataset, window_item, window_title
+
+        dataset = Open4DDataset(path, args.split, n_points=None)
+        if not 0 <= args.window < len(dataset):
+            raise InputError(f"--window {args.window} is outside the {len(dataset)} windows of split {args.split!r}", path)
+        item = window_item(dataset, args.window)
+        faces = dataset.body.faces.numpy()
+        layers = [Layer("points", "points", list(item["points"].numpy())),
+                  Layer("clothed", "mesh", item["vertices_clothed"].numpy(), faces),
+                  Layer("naked", "mesh", item["vertices_naked"].numpy(), faces)]
+        return Sequence(window_title(item, args.split, args.window), layers)
     if path.is_dir():
         from h4d.data.user_frames import load_frames
 
