@@ -103,3 +103,17 @@ def test_show_command_renders_an_imported_clip(tmp_path):
     assert image[..., :3].std() > 0.05  # bodies drawn, not a blank canvas
     np.savez(tmp_path / "bad.npz", poses=np.zeros((5, 69)), trans=np.zeros((5, 3)))
     assert main(["motion", "show", str(tmp_path / "bad.npz"), "-o", str(png)]) == 2
+
+
+def test_import_command_reference_options(tmp_path, capsys):
+    bvh = SHARED / "cmu/bvh/60/60_01.bvh"
+    out = tmp_path / "m.npz"
+    assert main(["motion", "import", str(bvh), "-o", str(out), "--reference", "infer"]) == 0
+    inferred = np.load(out)["poses"]
+    assert main(["motion", "import", str(bvh), "-o", str(out), "--reference-frame", "0"]) == 0
+    assert "frame 0 is the T-pose (asked)" in str(np.load(out)["notes"])
+    assert main(["motion", "import", str(bvh), "-o", str(out)]) == 0
+    assert np.load(out)["poses"].shape[0] < inferred.shape[0] + 1
+    assert main(["motion", "import", str(bvh), "-o", str(out), "--tpose", str(tmp_path / "none.bvh")]) == 2
+    with pytest.raises(SystemExit):  # argparse refuses a choice it does not know
+        main(["motion", "import", str(bvh), "-o", str(out), "--reference", "guess"])
