@@ -149,15 +149,17 @@ def test_bone_directions_follow_source_on_a_different_body(tmp_path, joint_map):
     assert out.scale == pytest.approx(legs(target) / legs(REST), rel=1e-6)
 
 
-def test_facing_is_corrected(tmp_path, joint_map):
+def test_a_turned_world_gives_the_same_motion_turned(tmp_path, joint_map):
+    """The whole file (skeleton and motion) turned 180 deg about Y: the same body poses, and the
+    root and its path turned by exactly that (the output keeps the source world's heading)."""
     frames, root = _motion()
-    motion = read_bvh(write_bvh(tmp_path / "s.bvh", REST, frames, root, yaw_deg=180.0))
-    out = retarget(motion, REST, joint_map, ground=False)
-    aa = out.poses.reshape(-1, 24, 3)
-    # The source faced -Z; after correction the pose is the one of the unturned file.
-    np.testing.assert_allclose(aa[-1, 0], [0, np.pi / 2, 0], atol=1e-5)
-    np.testing.assert_allclose(aa[-1, 4], [np.pi / 6, 0, 0], atol=1e-5)
-    np.testing.assert_allclose(out.trans + REST[0], root + REST[0], atol=1e-5)
+    plain = retarget(read_bvh(write_bvh(tmp_path / "a.bvh", REST, frames, root)), REST, joint_map, ground=False)
+    turned = retarget(read_bvh(write_bvh(tmp_path / "b.bvh", REST, frames, root, yaw_deg=180.0)), REST, joint_map,
+                      ground=False)
+    np.testing.assert_allclose(turned.rotations[:, 1:], plain.rotations[:, 1:], atol=1e-6)
+    half_turn = euler_to_matrix(np.array([0.0, 180.0, 0.0]), "xyz")
+    np.testing.assert_allclose(turned.rotations[:, 0], half_turn @ plain.rotations[:, 0], atol=1e-6)
+    np.testing.assert_allclose(turned.trans + REST[0], (plain.trans + REST[0]) @ half_turn.T, atol=1e-5)
 
 
 def test_ground_puts_soles_on_the_floor(tmp_path, joint_map):

@@ -112,10 +112,10 @@ def retarget(
         hinged = set(rest_alignment.hinged_bones(world_rot, world_pos, src))
         posed = _from_reference(ref_rot, ref_pos, src, aim, rest_joints, motion)
         alignment = {j: alignment[j] if SMPL_JOINT_NAMES[j] in hinged else c for j, c in posed.items()}
-    # The alignments are in each joint's own frame; the output's heading is the first frame's,
-    # the same in both modes and for any rig.
-    facing = _facing_correction(world_pos[0], src, motion)
-    world_rot, world_pos = facing @ world_rot, world_pos @ facing.T
+    # The alignments are in each joint's own frame, so the output keeps the source world's
+    # heading (Y up): the same in both modes and for any rig, and a clip's capture heading is
+    # kept (turning every clip to face +Z at its first frame would make headings uniform).
+    facing = np.eye(3)
 
     t = motion.num_frames
     smpl_world = np.zeros((t, 24, 3, 3))
