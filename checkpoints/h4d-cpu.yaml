@@ -6,8 +6,8 @@ model:
   aux_dim: 128
   motion_dim_without_lmm: 90
   encoder: {spatial_hidden: 32, spatial_blocks: 5, frame_hidden: 32, frame_layers: 3,
-    frame_feature: 64, gru_hidden: 128, gru_layers: 2, pose_head: rot6d, frame_pose_head: true,
-    motion_from_frames: true}
+    frame_feature: 128, frame_pool_width: 256, gru_hidden: 128, gru_layers: 2, pose_head: rot6d,
+    frame_pose_head: true, motion_from_frames: true, frame_smoothing: 0.0}
   motion_comp: {gru_hidden: 128, gru_layers: 2}
   shape_comp:
     gru_hidden: 128
@@ -36,7 +36,7 @@ train:
   stage1: {batch_size: 8, lr: 0.001, lr_decayed: 0.0003, lr_decay_step: 4000, steps_per_batch: 1,
     offset_frames: 0, supervised_vertices: 1024, max_steps: null, max_minutes: 60.0}
   stage2: {batch_size: 4, lr: 0.0002, lr_decayed: 0.0001, lr_decay_step: 4000, steps_per_batch: 1,
-    offset_frames: 4, supervised_vertices: 1024, max_steps: null, max_minutes: 22.0}
+    offset_frames: 4, supervised_vertices: 1024, max_steps: null, max_minutes: 25.0}
   val_every: 250
   val_windows: 100
   val_batch: 10

@@ -16,6 +16,7 @@ parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.R
 parser.add_argument("paths", nargs="+", help="SOURCE TARGET, or with --join: RELEASE RESUME TARGET")
 parser.add_argument("--resume", default=None, help="also write the optimizer / RNG / step state here")
 parser.add_argument("--join", action="store_true", help="rebuild a full training checkpoint from the two files")
+parser.add_argument("--half", action="store_true", help="store the release weights as float16 (where accuracy is unchanged)")
 args = parser.parse_args()
 if args.join:
     if len(args.paths) != 3:
@@ -24,6 +25,6 @@ if args.join:
 elif len(args.paths) != 2:
     parser.error("give SOURCE TARGET")
 elif args.resume:
-    print(json.dumps(split_for_release(args.paths[0], args.paths[1], args.resume), indent=2))
+    print(json.dumps(split_for_release(args.paths[0], args.paths[1], args.resume, half=args.half), indent=2))
 else:
-    print(json.dumps(export_model(*args.paths), indent=2))
+    print(json.dumps(export_model(*args.paths, half=args.half), indent=2))

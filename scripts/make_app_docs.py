@@ -127,7 +127,7 @@ def main() -> None:
         picture = docs / f"{name}.png"
         shutil.copyfile(out / "filmstrip.png", picture)
         s = summary(out)
-        notes = notes + [f"summary: {', '.join(f'{k} {v}' for k, v in s.items() if isinstance(v, (int, float, str)))}"]
+        notes = notes + [f"summary: {', '.join(f'{k} {v}' for k, v in s.items() if isinstance(v, (int, float, str)) and k != 'checkpoint')}"]
         write_text_atomic(docs / f"{name}.md", page(name, heading, what, commands, picture, notes))
         index.append(f"- [{heading}]({name}.md)")
     run(["view", str(apps / "reconstruct"), str(scans / "test0"), "-o", str(apps / "view" / "view.html"), "--no-open"])

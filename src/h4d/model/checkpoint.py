@@ -237,12 +237,12 @@ def load_trained_model(checkpoint: str | Path, device: str = "cpu") -> tuple[H4D
 RESUME_KIND = "h4d-train-resume"
 
 
-def split_for_release(source: str | Path, release: str | Path, resume: str | Path) -> dict:
+def split_for_release(source: str | Path, release: str | Path, resume: str | Path, half: bool = False) -> dict:
     """A training checkpoint as two files: `release` (no optimizer state: what evaluation and
     the applications load) and `resume` (the optimizer, RNG and step that `join_release`
     puts back, so a later session continues the run bitwise exactly from the shipped model)."""
     payload = load_checkpoint(source)
-    info = export_model(source, release)
+    info = export_model(source, release, half=half)
     part = {"format": CHECKPOINT_FORMAT, "kind": RESUME_KIND, "stage": payload["stage"], "step": payload["step"],
             "optimizer": payload["optimizer"], "rng": payload["rng"]}
     with atomic_path(resume) as tmp:
@@ -274,12 +274,16 @@ def join_release(release: str | Path, resume: str | Path, target: str | Path) ->
     return {"target": str(target), "stage": payload["stage"], "step": payload["step"]}
 
 
-def export_model(source: str | Path, target: str | Path) -> dict:
+def export_model(source: str | Path, target: str | Path, half: bool = False) -> dict:
     """Write a release copy of a checkpoint without the optimizer state (a third of the size;
-    it evaluates and initialises like the original but cannot `--resume` bitwise)."""
+    it evaluates and initialises like the original but cannot `--resume` bitwise). half:
+    floating-point weights stored as float16 (half again; loading casts them back to the
+    model's float32 — use it only where the evaluation is unchanged, RESULTS.md)."""
     payload = load_checkpoint(source)
     payload.pop("path")
     payload["optimizer"] = None
+    if half:
+        payload["model"] = {k: v.half() if v.is_floating_point() else v for k, v in payload["model"].items()}
     payload["weights_sha256"] = weights_checksum(payload["model"])  # also for checkpoints written before it
     payload["config"] = json.dumps(payload["config"])
     payload["extra"] = json.dumps({**payload["extra"], "exported_from": str(source)})
