@@ -70,16 +70,12 @@ def _sequence(path: Path, args):
         layers = [Layer(name, "mesh", data[f"vertices_{name}"], data["faces"]) for name in ("clothed", "naked")]
         return Sequence(path.parent.name if path.name == "result.npz" else path.stem, layers)
     if "poses" in data and "trans" in data:
-        import torch
-
         from h4d.body.model import BodyModel
-        from h4d.viz.clip import load_clip_arrays
+        from h4d.viz.clip import load_clip_arrays, pose_clip
 
         poses, trans, fps = load_clip_arrays(path)
         body = BodyModel.load(args.body)
-        with torch.no_grad():
-            vertices = body(torch.zeros(len(poses), body.num_betas), torch.as_tensor(poses, dtype=torch.float32),
-                            torch.as_tensor(trans, dtype=torch.float32)).vertices.numpy()
+        vertices = pose_clip(body, poses, trans)
         return Sequence(path.stem, [Layer("body", "mesh", vertices, body.faces.numpy())], fps)
     raise InputError(f"not something h4d view shows (keys {', '.join(sorted(data)[:8])}): expected an application "
                      "result (vertices_clothed, faces) or a motion clip (poses, trans)", path)

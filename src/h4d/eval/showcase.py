@@ -23,7 +23,7 @@ from h4d.data.dataset import Open4DDataset, window_title
 from h4d.data.store import load_windows
 from h4d.eval.metrics import mpjpe_mm, pve_mm, surface_scores
 from h4d.eval.scoring import body_scores
-from h4d.eval.tasks import dataset_tasks, retarget_pair
+from h4d.eval.tasks import TaskOptions, dataset_tasks, fit_window, retarget_pair
 from h4d.fit.autodecode import FitConfig
 from h4d.viz.export import export_mesh
 from h4d.viz.filmstrip import filmstrip
@@ -152,10 +152,11 @@ def _retargeting(model, stage: int, dataset, out_dir: Path, n_points: int) -> Se
 
 
 def _fitted(model, stage: int, dataset, index: int, observed: np.ndarray, fit: FitConfig, n_points: int):
+    """The benchmark's fit of one window (encoder start), timed."""
     item = dataset[index]
     started = time.perf_counter()
-    result = reconstruct_window(model, list(item["points"].numpy()), observed, stage, refine=fit, n_points=n_points,
-                                seed=index, known_translation=np.zeros((30, 3)), init="encoder")
+    options = TaskOptions(fit=fit, init="encoder", n_points=n_points)
+    result, _ = fit_window(model, stage, item, observed, options, index)
     return item, result, time.perf_counter() - started
 
 

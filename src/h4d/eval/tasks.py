@@ -150,7 +150,7 @@ def _points(item: dict, options: TaskOptions) -> torch.Tensor:
 
 
 # ---------------------------------------------------------------------------- fitting
-def _fit_window(model, stage: int, item: dict, observed: np.ndarray, options: TaskOptions, seed: int,
+def fit_window(model, stage: int, item: dict, observed: np.ndarray, options: TaskOptions, seed: int,
                 noise_mm: float = 0.0) -> tuple[dict, np.ndarray]:
     """H4D auto-decoding of one window with the mask; returns the window result and the
     (possibly noisy) points it saw."""
@@ -180,7 +180,7 @@ def temporal_completion(model, stage: int, dataset, options: TaskOptions, noise_
         item, observed = dataset[index], masks[index].astype(bool)
         hidden = np.flatnonzero(~observed)
         truth = (item["vertices_naked"], item["keypoints"])
-        result, points = _fit_window(model, stage, item, observed, options, index, noise_mm)
+        result, points = fit_window(model, stage, item, observed, options, index, noise_mm)
         rows["H4D fitting"].append(body_scores(result.vertices_naked, result.keypoints, *truth, hidden))
         if not with_baselines:
             continue
@@ -205,7 +205,7 @@ def future_prediction(model, stage: int, dataset, options: TaskOptions) -> dict:
     for index in _bar(_range(dataset, "future_prediction", options), "prediction", options):
         item = dataset[index]
         truth = (item["vertices_naked"], item["keypoints"])
-        result, points = _fit_window(model, stage, item, observed, options, index)
+        result, points = fit_window(model, stage, item, observed, options, index)
         row = body_scores(result.vertices_naked, result.keypoints, *truth, future)
         row["accel_mm"] = float(acceleration_mm(torch.as_tensor(result.keypoints[None, 18:])))
         rows["H4D fitting"].append(row)
@@ -227,7 +227,7 @@ def novel_fitting(model, stage: int, dataset, options: TaskOptions) -> dict:
     for index in _bar(_range(dataset, "novel_motions", options), "fitting", options):
         item = dataset[index]
         truth = (item["vertices_naked"], item["keypoints"])
-        result, points = _fit_window(model, stage, item, observed, options, index)
+        result, points = fit_window(model, stage, item, observed, options, index)
         rows["H4D fitting"].append(body_scores(result.vertices_naked, result.keypoints, *truth))
         ff = reconstruct_window(model, list(points), observed, stage, n_points=options.n_points, seed=index,
                                 known_translation=np.zeros((30, 3)))

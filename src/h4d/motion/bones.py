@@ -2,7 +2,7 @@
 
 Both sides come from forward kinematics: the SMPL side from the output local rotations
 on the target's rest skeleton (what the body model will pose), the source side from the
-source's rotations and offsets, turned by the retarget's facing correction. Every SMPL
+source's rotations and offsets, in the same world (the retarget keeps its heading). Every SMPL
 bone (parent -> child joint) is measured, not only the ones the retarget aims:
 
 - mapped: both ends map to distinct source joints (hips, collars, neck, limbs);
@@ -81,7 +81,6 @@ def bone_errors(motion: SourceMotion, result: Retargeted, rest_joints: np.ndarra
     specs = bone_specs(motion, result)
     needed = sorted({s.source_from for s in specs} | {s.source_to for s in specs})
     _, src_pos = forward_kinematics(source_rot, motion.offsets, motion.parents, motion.root_translation, needed=needed)
-    src_pos = src_pos @ result.facing.T
     smpl_rot, smpl_pos = smpl_forward_kinematics(result.rotations, rest_joints, SMPL_PARENTS, result.trans)
     ends = [s for s in specs if s.kind == "end"]
     ref_rest = {}
@@ -89,11 +88,12 @@ def bone_errors(motion: SourceMotion, result: Retargeted, rest_joints: np.ndarra
         # The leaf's world rotation at the source's reference pose: the end bone's SMPL
         # direction in the leaf's frame is fixed there.
         ref_motion = SourceMotion(motion.joint_names, motion.parents, motion.offsets, motion.reference[None],
-                                  np.zeros((1, 3)), motion.fps, motion.path, motion.reference, kind=motion.kind)
-        ref_result = retarget(ref_motion, rest_joints, joint_map, ground=False)
+                                  np.zeros((1, 3)), motion.fps, motion.path, motion.reference,
+                                  reference_kind=motion.reference_kind, kind=motion.kind)
+        ref_result = retarget(ref_motion, rest_joints, joint_map, ground=False, reference=result.reference)
         ref_smpl_rot, _ = smpl_forward_kinematics(ref_result.rotations, rest_joints, SMPL_PARENTS, ref_result.trans)
         _, ref_src = forward_kinematics(motion.reference[None], motion.offsets, motion.parents)
-        ref_src = ref_src[0] @ result.facing.T
+        ref_src = ref_src[0]
         for s in ends:
             ref_rest[s.label] = ref_smpl_rot[0, s.smpl_from].T @ (ref_src[s.source_to] - ref_src[s.source_from])
     out = {}

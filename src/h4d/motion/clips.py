@@ -206,7 +206,7 @@ def import_motion(
     if repair:
         driving = None if used is None else driving_joints(motion, [*used.joints.values(), *used.aim.values()])
         motion, _ = repair_glitches(motion, driving)
-    result = retarget(motion, rest, jm, reference=reference)
+    result = retarget(motion, rest, used, reference=reference)
     motion.notes.extend(result.notes)
     if not motion.smpl_native:
         motion.notes.extend(f"warning: {p}" for p in limb_problems(limb_report(result.rotations)))

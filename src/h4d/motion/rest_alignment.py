@@ -89,11 +89,9 @@ def from_reference(ref_rot: np.ndarray, ref_pos: np.ndarray, src: dict[str, int]
 
 
 def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], aim: dict[str, int],
-             rest_joints: np.ndarray, path=None) -> tuple[dict[int, np.ndarray], list[str]]:
+             rest_joints: np.ndarray, hinges: dict, path=None) -> dict[int, np.ndarray]:
     """C_j for every mapped SMPL joint without a reference pose, from the clip itself:
-    world rotations (T, J, 3, 3) and positions (T, J, 3). Also returns notes on what could
-    not be inferred as designed (a limb that never bends)."""
-    hinges, notes = hinge_axes(world_rot, world_pos, src)
+    world rotations (T, J, 3, 3) and positions (T, J, 3), and the clip's `hinge_axes`."""
     out: dict[int, np.ndarray] = {}
     for j, name in enumerate(SMPL_JOINT_NAMES):  # parents first
         if name not in src:
@@ -101,7 +99,9 @@ def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], 
         s = src[name]
         local = lambda v: np.einsum("tji,tj->ti", world_rot[:, s], v)  # noqa: E731  world (T, 3) -> s's frame
         pairs = pairs_for(name, src, aim)
-        carried = _carried_from_parent(j, s, world_rot, src, out)
+        hinge = hinges.get(HINGED_BONES.get(name, HINGE_CARRIED.get(name, "")))
+        carried = None if len(pairs) >= 2 or (pairs and hinge is not None) else \
+            _carried_from_parent(j, s, world_rot, src, out)
         if len(pairs) >= 2:
             smpl_dirs = [rest_joints[b] - rest_joints[a] for _, a, b, _, _ in pairs]
             own_dirs = [local(world_pos[:, sb] - world_pos[:, sa]).mean(0) for _, _, _, sa, sb in pairs]
@@ -110,7 +110,6 @@ def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], 
             _, a, b, sa, sb = pairs[0]
             bone_smpl = _unit(rest_joints[b] - rest_joints[a])
             bone_own = _unit(local(world_pos[:, sb] - world_pos[:, sa]).mean(0))
-            hinge = hinges.get(HINGED_BONES.get(name, HINGE_CARRIED.get(name, "")))
             if hinge is not None:
                 axis_world, axis_smpl = hinge
                 out[j] = _frame_alignment(bone_smpl, axis_smpl, bone_own, mean_direction(local(axis_world)))
@@ -121,7 +120,7 @@ def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], 
                                  "(map both hips or both shoulders)", path)
         else:
             out[j] = np.eye(3) if carried is None else carried
-    return out, notes
+    return out
 
 
 def tpose_deviation(pos: np.ndarray, src: dict[str, int]) -> dict[str, float]:
@@ -183,10 +182,9 @@ def hinge_axes(world_rot, world_pos, src) -> tuple[dict[str, tuple[np.ndarray, n
     return out, notes
 
 
-def hinged_bones(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int]) -> list[str]:
-    """The SMPL joints whose twist this clip's hinges set (limbs that bend enough)."""
-    found, _ = hinge_axes(world_rot, world_pos, src)
-    return [name for name, hinge in HINGED_BONES.items() if name in src and hinge in found]
+def hinged_bones(hinges: dict, src: dict[str, int]) -> list[str]:
+    """The SMPL joints whose twist the clip's hinges (`hinge_axes`) set."""
+    return [name for name, hinge in HINGED_BONES.items() if name in src and hinge in hinges]
 
 
 def _carried_from_parent(j: int, s: int, world_rot: np.ndarray, src: dict[str, int],

@@ -37,7 +37,7 @@ class BonePair:
     label: str
     smpl_from: int
     smpl_to: int
-    source_dirs: np.ndarray  # (T, 3) world, facing-corrected, per source frame
+    source_dirs: np.ndarray  # (T, 3) world, per source frame
 
 
 @dataclass
@@ -51,7 +51,6 @@ class Retargeted:
     scale: float
     joint_map: str
     ground_shift: float = 0.0  # metres subtracted from trans[:, 1] to put the soles on y = 0
-    facing: np.ndarray = field(default_factory=lambda: np.eye(3))  # (3, 3) about Y, source world -> SMPL facing
     source_joints: dict[str, int] = field(default_factory=dict)  # SMPL joint name -> source joint index
     aim_joints: dict[str, int] = field(default_factory=dict)  # SMPL joint name -> source joint its bone aims at
     root_shift: np.ndarray | None = None  # (T, 3) horizontal root correction added by foot anchoring
@@ -90,32 +89,31 @@ def retarget(
     src = {smpl: motion.index(name) for smpl, name in jm.joints.items()}
     aim = {smpl: motion.index(name) for smpl, name in jm.aim.items()}
     needed = sorted(set(src.values()) | set(aim.values()))
-    mirrored = _sides_swapped(motion, src, needed)
-    if mirrored:
-        src, aim = _swap_sides(src), _swap_sides(aim)
-
     ref_rot, ref_pos = forward_kinematics(motion.reference[None], motion.offsets, motion.parents, needed=needed)
     world_rot, world_pos = forward_kinematics(
         motion.rotations, motion.offsets, motion.parents, motion.root_translation, needed=needed
     )
     ref_rot, ref_pos = ref_rot[0], ref_pos[0]
-    used, notes = _choose_reference(reference, motion, ref_rot, ref_pos, world_rot, world_pos, src, aim, rest_joints)
+    mirrored = _sides_swapped(world_pos, src)
+    if mirrored:
+        src, aim = _swap_sides(src), _swap_sides(aim)
+    hinges, hinge_notes = rest_alignment.hinge_axes(world_rot, world_pos, src)
+    alignment = rest_alignment.inferred(world_rot, world_pos, src, aim, rest_joints, hinges, motion.path)
+    hinged = rest_alignment.hinged_bones(hinges, src)
+    used, notes, posed = _choose_reference(reference, motion, ref_rot, ref_pos, src, aim, rest_joints, alignment, hinged)
+    notes += hinge_notes
     if mirrored:
         notes.insert(0, "the source's left and right joint names are the other way round (its toes point backwards "
                         "from the left-right axis they give): sides swapped")
-    alignment, more = rest_alignment.inferred(world_rot, world_pos, src, aim, rest_joints, motion.path)
-    notes += more
     if used == "pose":
         # The reference sets every joint but the knees' and elbows' limbs, whose twist is
         # their hinge's in both cases (SMPL's knees and elbows bend about fixed rest axes; a
         # rig's T-pose arms are often turned 30 deg or more from that: docs/motion.md).
-        hinged = set(rest_alignment.hinged_bones(world_rot, world_pos, src))
-        posed = _from_reference(ref_rot, ref_pos, src, aim, rest_joints, motion)
+        posed = posed if posed is not None else _from_reference(ref_rot, ref_pos, src, aim, rest_joints, motion)
         alignment = {j: alignment[j] if SMPL_JOINT_NAMES[j] in hinged else c for j, c in posed.items()}
     # The alignments are in each joint's own frame, so the output keeps the source world's
     # heading (Y up): the same in both modes and for any rig, and a clip's capture heading is
     # kept (turning every clip to face +Z at its first frame would make headings uniform).
-    facing = np.eye(3)
 
     t = motion.num_frames
     smpl_world = np.zeros((t, 24, 3, 3))
@@ -163,7 +161,7 @@ def retarget(
     return Retargeted(
         rotations=local, poses=matrix_to_axis_angle(local).reshape(t, 72), trans=trans, fps=motion.fps,
         pairs=pairs, source_feet=feet, scale=scale, joint_map=jm.name, ground_shift=shift,
-        facing=facing, source_joints=src, aim_joints=aim, root_shift=root_shift, reference=used, notes=notes,
+        source_joints=src, aim_joints=aim, root_shift=root_shift, reference=used, notes=notes,
     )
 
 
@@ -185,38 +183,36 @@ def lowest_sole(joints: np.ndarray, foot_heights: np.ndarray) -> np.ndarray:
 
 # "auto" keeps a T-pose-looking rest pose only when its twist agrees with the limbs' hinges
 # within this (a rig whose zero pose is a T-pose by position can still be twisted; CMU's
-# T-pose arms are 30-37 deg off their elbow hinge, its legs 1-2 deg).
+# T-pose arms are 29-37 deg off their elbow hinge, its legs 1-2 deg).
 MAX_HINGE_DISAGREEMENT_DEG = 60.0
 
 
-def _choose_reference(mode, motion, ref_rot, ref_pos, world_rot, world_pos, src, aim, rest_joints) -> tuple[str, list[str]]:
+def _choose_reference(mode, motion, ref_rot, ref_pos, src, aim, rest_joints, inferred, hinged):
+    """(the mode used, notes saying why, the reference alignment when it was computed here)."""
     if mode != "auto":
-        return mode, [f"rest alignment: {'the reference pose' if mode == 'pose' else 'inferred'} (asked)"]
+        return mode, [f"rest alignment: {'the reference pose' if mode == 'pose' else 'inferred'} (asked)"], None
     if motion.reference_kind == "tpose":
-        return "pose", ["rest alignment: the source's T-pose"]
+        return "pose", ["rest alignment: the source's T-pose"], None
     is_tpose, worst = rest_alignment.looks_like_tpose(ref_pos, src)
     if not is_tpose:
         return "infer", [f"the source's reference pose is not a T-pose ({worst}): rest alignment inferred from the "
-                         "skeleton and the motion (give a T-pose with --reference-frame or --tpose if it has one)"]
+                         "skeleton and the motion (give a T-pose with --reference-frame or --tpose if it has one)"], None
     posed = _from_reference(ref_rot, ref_pos, src, aim, rest_joints, motion)
-    guessed, _ = rest_alignment.inferred(world_rot, world_pos, src, aim, rest_joints, motion.path)
-    hinged = [_SMPL[n] for n in rest_alignment.hinged_bones(world_rot, world_pos, src)]
-    disagreement = {SMPL_JOINT_NAMES[j]: float(rotation_angle(posed[j].T @ guessed[j])) for j in hinged}
+    disagreement = {name: float(rotation_angle(posed[_SMPL[name]].T @ inferred[_SMPL[name]])) for name in hinged}
     worst_limb = max(disagreement, key=disagreement.get, default=None)
     if worst_limb is not None and disagreement[worst_limb] > MAX_HINGE_DISAGREEMENT_DEG:
         return "infer", [f"the source's rest pose looks like a T-pose but its {worst_limb} is twisted "
-                         f"{disagreement[worst_limb]:.0f} deg against how the limb bends: rest alignment inferred"]
-    return "pose", ["rest alignment: the source's rest pose (a T-pose)"]
+                         f"{disagreement[worst_limb]:.0f} deg against how the limb bends: rest alignment inferred"], None
+    return "pose", ["rest alignment: the source's rest pose (a T-pose)"], posed
 
 
-def _sides_swapped(motion: SourceMotion, src: dict[str, int], needed: list[int]) -> bool:
-    """Whether the rig names its left side "right": then the body's forward direction from
-    its left-right axis and up (cross(left - right, up)) points against where the feet point,
-    in most frames, for both feet."""
+def _sides_swapped(pos: np.ndarray, src: dict[str, int]) -> bool:
+    """Whether the rig names its left side "right", from world positions (T, J, 3): then the
+    body's forward direction from its left-right axis and up (cross(left - right, up)) points
+    against where the feet point, in most frames, for both feet."""
     names = ("left_hip", "right_hip", "left_ankle", "right_ankle", "left_foot", "right_foot")
     if not all(n in src for n in names):
         return False
-    _, pos = forward_kinematics(motion.rotations, motion.offsets, motion.parents, needed=needed)
     forward = np.cross(pos[:, src["left_hip"]] - pos[:, src["right_hip"]], [0.0, 1.0, 0.0])
     against = []
     for side in ("left", "right"):

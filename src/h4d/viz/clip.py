@@ -28,16 +28,20 @@ def load_clip_arrays(path: str | Path) -> tuple[np.ndarray, np.ndarray, float]:
     return poses, trans, fps
 
 
+def pose_clip(body, poses: np.ndarray, trans: np.ndarray) -> np.ndarray:
+    """`body` at mean shape posed with poses (T, 72) and translation (T, 3) -> vertices (T, V, 3)."""
+    with torch.no_grad():
+        return body(torch.zeros(len(poses), body.num_betas), torch.as_tensor(poses, dtype=torch.float32),
+                    torch.as_tensor(trans, dtype=torch.float32)).vertices.numpy()
+
+
 def clip_filmstrip(path: str | Path, out: str | Path, body, n_frames: int = 8) -> Path:
     """Pose `body` (mean shape) with the clip at `path` and render `n_frames` of it."""
     if n_frames < 1:
         raise InputError(f"--frames must be at least 1, got {n_frames}")
     poses, trans, fps = load_clip_arrays(path)
     frames = np.unique(np.linspace(0, len(poses) - 1, n_frames).round().astype(int))
-    with torch.no_grad():
-        output = body(betas=torch.zeros(len(frames), body.num_betas), pose=torch.as_tensor(poses[frames], dtype=torch.float32),
-                      transl=torch.as_tensor(trans[frames], dtype=torch.float32))
-    vertices = output.vertices.numpy()
+    vertices = pose_clip(body, poses[frames], trans[frames])
     # follow the body: take out each frame's horizontal root position, keep heights
     vertices = vertices - (trans[frames] * np.array([1.0, 0.0, 1.0]))[:, None, :]
     faces = body.faces.numpy() if isinstance(body.faces, torch.Tensor) else np.asarray(body.faces)

@@ -19,8 +19,46 @@ import numpy as np
 from h4d.errors import InputError
 from h4d.io import write_bytes_atomic
 
-FLOAT, UINT32 = 5126, 5125
+FLOAT, UINT16, UINT32 = 5126, 5123, 5125
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
+
+
+class GlbBuffer:
+    """The binary chunk of a .glb being built: each `add` appends an array (4-byte aligned)
+    with its bufferView and accessor and returns the accessor's index."""
+
+    def __init__(self):
+        self.blobs, self.views, self.accessors = [], [], []
+
+    def add(self, array: np.ndarray, component: int, kind: str, target: int | None = None, bounds: bool = False) -> int:
+        array = np.ascontiguousarray(array)
+        data = array.tobytes()
+        offset = sum(len(b) for b in self.blobs)
+        self.blobs.append(data + b"\x00" * (-len(data) % 4))
+        view = {"buffer": 0, "byteOffset": offset, "byteLength": len(data)}
+        if target is not None:
+            view["target"] = target
+        self.views.append(view)
+        accessor = {"bufferView": len(self.views) - 1, "componentType": component, "count": int(array.shape[0]),
+                    "type": kind}
+        if bounds:
+            flat = array.reshape(array.shape[0], -1)
+            accessor["min"], accessor["max"] = flat.min(0).astype(float).tolist(), flat.max(0).astype(float).tolist()
+        self.accessors.append(accessor)
+        return len(self.accessors) - 1
+
+
+def write_glb(path: str | Path, gltf: dict, buffer: GlbBuffer) -> Path:
+    """The glTF JSON and its buffer as one .glb file, written atomically."""
+    binary = b"".join(buffer.blobs)
+    gltf = {**gltf, "buffers": [{"byteLength": len(binary)}], "bufferViews": buffer.views,
+            "accessors": buffer.accessors}
+    text = json.dumps(gltf, separators=(",", ":")).encode()
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<II", len(text), 0x4E4F534A) + text + struct.pack("<II", len(binary), 0x004E4942) + binary
+    path = Path(path)
+    write_bytes_atomic(path, struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body)
+    return path
 
 
 def write_glb_sequence(path: str | Path, vertices: np.ndarray, faces: np.ndarray, fps: float = 30.0) -> Path:
@@ -33,27 +71,10 @@ def write_glb_sequence(path: str | Path, vertices: np.ndarray, faces: np.ndarray
     if not np.isfinite(vertices).all() or not fps > 0:
         raise InputError("vertices must be finite and fps positive")
     frames = len(vertices)
-    blobs, views, accessors = [], [], []
-
-    def add(array: np.ndarray, component: int, kind: str, target: int | None = None, bounds: bool = False) -> int:
-        data = np.ascontiguousarray(array).tobytes()
-        offset = sum(len(b) for b in blobs)
-        blobs.append(data + b"\x00" * (-len(data) % 4))
-        view = {"buffer": 0, "byteOffset": offset, "byteLength": len(data)}
-        if target is not None:
-            view["target"] = target
-        views.append(view)
-        count = array.shape[0]
-        accessor = {"bufferView": len(views) - 1, "componentType": component, "count": int(count), "type": kind}
-        if bounds:
-            accessor["min"] = np.asarray(array).min(0).astype(float).tolist()
-            accessor["max"] = np.asarray(array).max(0).astype(float).tolist()
-        accessors.append(accessor)
-        return len(accessors) - 1
-
-    base = add(vertices[0], FLOAT, "VEC3", ARRAY_BUFFER, bounds=True)
-    indices = add(faces.astype(np.uint32).reshape(-1), UINT32, "SCALAR", ELEMENT_ARRAY_BUFFER)
-    targets = [{"POSITION": add(vertices[t] - vertices[0], FLOAT, "VEC3", ARRAY_BUFFER, bounds=True)}
+    buf = GlbBuffer()
+    base = buf.add(vertices[0], FLOAT, "VEC3", ARRAY_BUFFER, bounds=True)
+    indices = buf.add(faces.astype(np.uint32).reshape(-1), UINT32, "SCALAR", ELEMENT_ARRAY_BUFFER)
+    targets = [{"POSITION": buf.add(vertices[t] - vertices[0], FLOAT, "VEC3", ARRAY_BUFFER, bounds=True)}
                for t in range(1, frames)]
     primitive = {"attributes": {"POSITION": base}, "indices": indices, "mode": 4}
     mesh = {"primitives": [primitive], "name": "h4d sequence"}
@@ -62,21 +83,14 @@ def write_glb_sequence(path: str | Path, vertices: np.ndarray, faces: np.ndarray
     if targets:
         primitive["targets"] = targets
         mesh["weights"] = [0.0] * len(targets)
-        times = add((np.arange(frames, dtype=np.float32) / fps), FLOAT, "SCALAR", bounds=False)
-        accessors[times]["min"], accessors[times]["max"] = [0.0], [float((frames - 1) / fps)]
+        times = buf.add((np.arange(frames, dtype=np.float32) / fps), FLOAT, "SCALAR")
+        buf.accessors[times]["min"], buf.accessors[times]["max"] = [0.0], [float((frames - 1) / fps)]
         weights = np.zeros((frames, len(targets)), np.float32)
         weights[np.arange(1, frames), np.arange(frames - 1)] = 1.0  # frame t shows target t - 1
-        output = add(weights.reshape(-1), FLOAT, "SCALAR")
+        output = buf.add(weights.reshape(-1), FLOAT, "SCALAR")
         gltf["animations"] = [{"name": "sequence", "samplers": [{"input": times, "output": output, "interpolation": "STEP"}],
                                "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}]}]
-    binary = b"".join(blobs)
-    gltf.update(buffers=[{"byteLength": len(binary)}], bufferViews=views, accessors=accessors)
-    text = json.dumps(gltf, separators=(",", ":")).encode()
-    text += b" " * (-len(text) % 4)
-    body = struct.pack("<II", len(text), 0x4E4F534A) + text + struct.pack("<II", len(binary), 0x004E4942) + binary
-    path = Path(path)
-    write_bytes_atomic(path, struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body)
-    return path
+    return write_glb(path, gltf, buf)
 
 
 def read_glb_sequence(path: str | Path) -> tuple[np.ndarray, np.ndarray, float]:

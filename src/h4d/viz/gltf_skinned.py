@@ -14,40 +14,14 @@ transform; with up to 8 influences per vertex (JOINTS_0/1, WEIGHTS_0/1: open-smp
 
 from __future__ import annotations
 
-import json
-import struct
 from pathlib import Path
 
 import numpy as np
 
 from h4d.errors import InputError
-from h4d.io import write_bytes_atomic
+from h4d.viz.gltf import ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, FLOAT, UINT16, UINT32, GlbBuffer, write_glb
 
-FLOAT, UINT16, UINT32 = 5126, 5123, 5125
-ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 INFLUENCES_PER_SET = 4
-
-
-class _Buffer:
-    def __init__(self):
-        self.blobs, self.views, self.accessors = [], [], []
-
-    def add(self, array: np.ndarray, component: int, kind: str, target: int | None = None, bounds: bool = False) -> int:
-        array = np.ascontiguousarray(array)
-        data = array.tobytes()
-        offset = sum(len(b) for b in self.blobs)
-        self.blobs.append(data + b"\x00" * (-len(data) % 4))
-        view = {"buffer": 0, "byteOffset": offset, "byteLength": len(data)}
-        if target is not None:
-            view["target"] = target
-        self.views.append(view)
-        accessor = {"bufferView": len(self.views) - 1, "componentType": component, "count": int(array.shape[0]),
-                    "type": kind}
-        if bounds:
-            flat = array.reshape(array.shape[0], -1)
-            accessor["min"], accessor["max"] = flat.min(0).astype(float).tolist(), flat.max(0).astype(float).tolist()
-        self.accessors.append(accessor)
-        return len(self.accessors) - 1
 
 
 def write_glb_skinned(path: str | Path, rest_vertices: np.ndarray, faces: np.ndarray, weights: np.ndarray,
@@ -78,7 +52,7 @@ def write_glb_skinned(path: str | Path, rest_vertices: np.ndarray, faces: np.nda
     if problems:
         raise InputError("; ".join(problems), path)
 
-    buf = _Buffer()
+    buf = GlbBuffer()
     base = rest_vertices if rest_offsets is None else rest_vertices + rest_offsets[0]
     attributes = {"POSITION": buf.add(base.astype(np.float32), FLOAT, "VEC3", ARRAY_BUFFER, bounds=True)}
     order = np.argsort(-weights, axis=1)  # strongest influences first
@@ -134,14 +108,7 @@ def write_glb_skinned(path: str | Path, rest_vertices: np.ndarray, faces: np.nda
             "nodes": [{"mesh": 0, "skin": 0, "name": "body"}] + joint_nodes, "meshes": [mesh],
             "skins": [{"joints": list(range(1, j + 1)), "inverseBindMatrices": ibm, "skeleton": 1}],
             "animations": [{"name": "motion", "samplers": samplers, "channels": channels}]}
-    binary = b"".join(buf.blobs)
-    gltf.update(buffers=[{"byteLength": len(binary)}], bufferViews=buf.views, accessors=buf.accessors)
-    text = json.dumps(gltf, separators=(",", ":")).encode()
-    text += b" " * (-len(text) % 4)
-    body = struct.pack("<II", len(text), 0x4E4F534A) + text + struct.pack("<II", len(binary), 0x004E4942) + binary
-    path = Path(path)
-    write_bytes_atomic(path, struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body)
-    return path
+    return write_glb(path, gltf, buf)
 
 
 def rest_space_offsets(posed_offsets_world: np.ndarray, weights: np.ndarray, transforms: np.ndarray) -> np.ndarray:

@@ -69,16 +69,21 @@ def write_viewer(path: str | Path, sequences: list[Sequence], title: str = "h4d 
     return path
 
 
+_THREE_HEAD, _THREE_TAIL = "(function () {\nvar exports = {};\n", "\nwindow.THREE = exports;\n})();\n"
+
+
 def _write_three(target: Path) -> None:
+    """three's CommonJS build, run as a classic script: its `exports` become window.THREE.
+    Written once per folder (every page beside it shares it)."""
     source = resources.files("h4d.viz") / "assets" / "three.cjs"
-    if target.exists() and target.stat().st_size > 1_000_000:
-        return
-    with atomic_path(target) as tmp, resources.as_file(source) as src, open(tmp, "w", encoding="utf-8") as out:
-        # three's CommonJS build, run as a classic script: its `exports` become window.THREE
-        out.write("(function () {\nvar exports = {};\n")
-        with open(src, encoding="utf-8") as f:
+    with resources.as_file(source) as src:
+        size = Path(src).stat().st_size + len(_THREE_HEAD) + len(_THREE_TAIL)
+        if target.is_file() and target.stat().st_size == size:
+            return
+        with atomic_path(target) as tmp, open(tmp, "w", encoding="utf-8") as out, open(src, encoding="utf-8") as f:
+            out.write(_THREE_HEAD)
             shutil.copyfileobj(f, out)
-        out.write("\nwindow.THREE = exports;\n})();\n")
+            out.write(_THREE_TAIL)
 
 
 def _encode_sequence(seq: Sequence) -> dict:
