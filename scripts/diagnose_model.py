@@ -23,7 +23,8 @@ from h4d.data.dataset import Open4DDataset
 from h4d.model.checkpoint import load_trained_model
 from h4d.io import write_json_atomic
 from h4d.data.dataset import collate
-from h4d.eval.metrics import heading_error_deg, mpjpe_mm
+from h4d.body.rotations import matrix_to_axis_angle
+from h4d.eval.metrics import heading_error_deg, mpjpe_mm, pa_mpjpe_mm
 
 
 def _keypoints(model, betas: torch.Tensor, poses: torch.Tensor) -> torch.Tensor:
@@ -40,7 +41,7 @@ def diagnose(model, stage: int, dataset, windows: int, batch_size: int = 10) -> 
     keep: dict[str, list[torch.Tensor]] = {}
     add = lambda k, v: keep.setdefault(k, []).append(v.detach().cpu())  # noqa: E731
     for batch in loader:
-        codes = model.encode(batch.points)
+        codes, frame_rotations = model.encode_with_frames(batch.points)
         gt_cp, gt_cm = lmm.project(batch.poses)
         add("c_m", codes.c_m)
         add("c_m_gt", gt_cm)
@@ -60,6 +61,15 @@ def diagnose(model, stage: int, dataset, windows: int, batch_size: int = 10) -> 
             ("lmm_ceiling", gt_cp, gt_cm, batch.betas),
         ):
             add(f"mpjpe_{name}", mpjpe_mm(_keypoints(model, betas, lmm.decode(c_p, c_m)), gt_kp))
+        if frame_rotations is not None:
+            # the per-frame pose head alone, read as a pose sequence (no LMM): what the
+            # per-frame PointNet knows about articulation before the motion GRU summarises it
+            b, t = frame_rotations.shape[:2]
+            frame_poses = matrix_to_axis_angle(frame_rotations).reshape(b, t, -1)
+            frame_keypoints = _keypoints(model, codes.c_s, frame_poses)
+            add("mpjpe_frame_head", mpjpe_mm(frame_keypoints, gt_kp))
+            add("pa_mpjpe_frame_head", pa_mpjpe_mm(frame_keypoints, gt_kp))
+        add("pa_mpjpe_predicted", pa_mpjpe_mm(_keypoints(model, codes.c_s, poses_pred), gt_kp))
         if stage == 2:
             decoded = model.decode(codes, stage=2, with_clothed=False)
             add("mpjpe_stage2", mpjpe_mm(decoded.keypoints, gt_kp))
@@ -87,7 +97,7 @@ def diagnose(model, stage: int, dataset, windows: int, batch_size: int = 10) -> 
         "heading_error_deg_median": float(cat["heading0"].median()),
         "heading_change_deg_predicted": float(cat["turn_pred"].mean()),
         "heading_change_deg_true": float(cat["turn_true"].mean()),
-        **{k: float(v.mean()) for k, v in cat.items() if k.startswith("mpjpe_")},
+        **{k: float(v.mean()) for k, v in cat.items() if k.startswith(("mpjpe_", "pa_mpjpe_"))},
         "beta_rms_error": float(cat["beta_err"].pow(2).mean().sqrt()),
         "beta_rms_true": float(cat["beta_true"].pow(2).mean().sqrt()),
         "shape_pve_mm": float(cat["shape_pve"].mean()),

@@ -65,6 +65,7 @@ def test_task_caps_parse_and_apply():
     from h4d.eval.tasks import TaskOptions
 
     assert _tasks("all") == TASKS and _tasks("recovery, noise") == ("recovery", "noise")
+    assert _tasks("ablations,noise") == ("ablations", "noise")
     with pytest.raises(InputError, match="unknown tasks"):
         _tasks("recovery,dance")
     caps = _task_windows("reconstruction=30, noise=5")

@@ -59,7 +59,25 @@ def test_stage1_is_the_lmm_body(model, lmm, body):
     torch.testing.assert_close(out.keypoints[1, 17], ref.keypoints[0])
 
 
-def test_stage2_adds_residual_poses_and_canonical_offsets(model, body):
+def trained_read_out(model: H4D) -> H4D:
+    """Motion-Comp starts with a zero read-out (stage 2 begins at stage 1's body); give it the
+    small weights one optimizer step would, so its residual and gradients are non-zero."""
+    with torch.no_grad():
+        model.motion_comp.gru.out.weight.normal_(0.0, 0.01, generator=torch.Generator().manual_seed(3))
+    return model
+
+
+def test_a_fresh_motion_comp_starts_at_the_lmm_body(body, lmm):
+    model = make_model(body, lmm)
+    codes = random_codes(model, seed=1)
+    out = model.decode(codes, stage=2)
+    assert torch.equal(out.poses, out.poses_lmm)  # stage 2's first step starts from stage 1's body
+    out.vertices_naked.sum().backward()
+    assert model.motion_comp.gru.out.weight.grad.abs().sum() > 0  # ... and the residual can learn
+
+
+def test_stage2_adds_residual_poses_and_canonical_offsets(body, lmm):
+    model = trained_read_out(make_model(body, lmm))
     codes = random_codes(model, seed=1)
     out = model.decode(codes, stage=2, with_lmm_body=True)
     assert out.offsets.shape == (2, 30, body.num_vertices, 3)
@@ -78,7 +96,7 @@ def test_stage2_adds_residual_poses_and_canonical_offsets(model, body):
 
 @pytest.mark.parametrize("num_points", [7, 64])
 def test_gradients_reach_every_parameter(body, lmm, num_points):
-    model = make_model(body, lmm)
+    model = trained_read_out(make_model(body, lmm))
     points = torch.randn(2, 30, num_points, 3) * 0.3
     codes, out = model(points, stage=2)
     v = body.num_vertices
@@ -115,7 +133,7 @@ def test_codes_only_decoding_without_the_encoder(body, lmm):
 
 def test_ablation_switches(body, lmm):
     codes_src = make_model(body, lmm)
-    no_lmm = make_model(body, lmm, use_lmm=False)
+    no_lmm = trained_read_out(make_model(body, lmm, use_lmm=False))
     assert no_lmm.lmm is None and no_lmm.motion_dim == 90
     codes = random_codes(no_lmm)
     out = no_lmm.decode(codes, stage=2)

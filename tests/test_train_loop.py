@@ -269,3 +269,33 @@ def test_resume_on_another_dataset_is_refused(toy_dataset, toy_body, tmp_path):
         train(TrainRequest(config, 1, other, out, resume=True, max_steps=4, body=toy_body,
                            pose_offsets_fn=toy_pose_offsets, progress=False))
     assert run(toy_dataset, toy_body, out, steps=3, resume=True).step == 3  # the same data still resumes
+
+
+def test_stage2_encoder_learning_rate_scale(toy_dataset, toy_body, tmp_path):
+    """Adam's first step moves every parameter by about its lr (m / sqrt(v) = ±1): with
+    encoder_lr_scale the trained encoder moves by a quarter of what the decoders do."""
+    lr = ["train.stage2.lr=1e-3", "train.stage2.lr_decayed=1e-3", "train.stage2.encoder_lr_scale=0.25"]
+    s1 = run(toy_dataset, toy_body, tmp_path / "s1", steps=1)
+    s2 = run(toy_dataset, toy_body, tmp_path / "s2", stage=2, steps=1, overrides=lr, init=s1.last)
+    before, after = ckpt.model_state(s1.model), ckpt.model_state(s2.model)
+    step = {name: float((after[name] - before[name]).abs().max()) for name in after}
+    encoder = max(v for n, v in step.items() if n.startswith("encoder.") and ".aux_" not in n)
+    decoders = max(v for n, v in step.items() if n.startswith(("shape_comp.", "motion_comp.")) or ".aux_" in n)
+    assert encoder == pytest.approx(0.25e-3, rel=0.02) and decoders == pytest.approx(1e-3, rel=0.02)
+    with pytest.raises(InputError, match="encoder_lr_scale"):
+        load_run_config("tiny", ["train.stage2.encoder_lr_scale=0"])
+
+
+def test_stage2_from_stage1_starts_the_untrained_networks_fresh(toy_dataset, toy_body, tmp_path):
+    s1 = run(toy_dataset, toy_body, tmp_path / "s1", steps=2)
+    stored = torch.load(s1.last, weights_only=False)
+    stored["model"]["motion_comp.gru.out.weight"] = torch.ones_like(stored["model"]["motion_comp.gru.out.weight"])
+    stored["weights_sha256"] = ckpt.weights_checksum(stored["model"])
+    torch.save(stored, tmp_path / "edited.pt")  # a stage-1 file whose untrained Motion-Comp is not the fresh one
+    for how in ("init", "warm_start"):
+        s2 = run(toy_dataset, toy_body, tmp_path / f"s2_{how}", stage=2, steps=0, **{how: tmp_path / "edited.pt"})
+        state = ckpt.model_state(s2.model)
+        assert torch.count_nonzero(state["motion_comp.gru.out.weight"]) == 0, how  # the fresh zero read-out
+        for name, value in ckpt.model_state(s1.model).items():  # what stage 1 trained is restored
+            if name.startswith("encoder.") and ".aux_" not in name:
+                assert torch.equal(state[name], value), (how, name)

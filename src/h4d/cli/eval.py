@@ -3,6 +3,7 @@
     h4d eval CKPT --data D                               # feed-forward recovery on val
     h4d eval CKPT --data D --tasks all -o results/       # every task, tables + JSON + noise PNG
     h4d eval CKPT --data D --tasks all --quick -o q/     # a few windows per task (minutes; CI)
+    h4d eval FULL ABL1 ABL2 --data D --tasks ablations -o a/   # the ablation table
 """
 
 from __future__ import annotations
@@ -26,7 +27,11 @@ def register(subparsers) -> None:
         "recovery (feed-forward shape & motion: PVE, MPJPE, PA-MPJPE, acceleration in mm, heading error in "
         "degrees), takes several checkpoints and --mean-pose and prints JSON. Any other task list runs the "
         f"benchmark of PROTOCOL.md on one checkpoint ({', '.join(TASKS)}; 'all' = every one) and writes "
-        "benchmark.json, benchmark.md (the paper's tables) and noise.png into the -o folder.",
+        "benchmark.json, benchmark.md (the paper's tables) and noise.png into the -o folder. The task 'ablations' "
+        "takes several checkpoints (the full model first, then models trained with one switch off: -LMM, "
+        "-Motion c_a, -GRU Enc., -Shape c_a, the per-frame offset decoder) and scores each on the first split: "
+        "recovery, the clothed surface and, with the noise task, noise robustness; 'all' with several checkpoints "
+        "includes it.",
     )
     parser.add_argument("checkpoints", nargs="*", type=Path, help="training checkpoints (.pt)")
     parser.add_argument("--data", type=Path, required=True, help="dataset folder written by `h4d data build`")
@@ -65,6 +70,8 @@ def _eval(args: argparse.Namespace) -> int:
     if args.windows < 0 or args.offset_frames < 0:
         raise InputError("--windows and --offset-frames must be >= 0")
     tasks = _tasks(args.tasks)
+    if args.tasks.strip() == "all" and len(args.checkpoints) > 1:
+        tasks = tasks + ("ablations",)
     if tasks == ("recovery",) and not args.quick:
         return _recovery(args)
     return _benchmark(args, tasks)
@@ -75,9 +82,9 @@ def _tasks(text: str) -> tuple[str, ...]:
     from h4d.eval.benchmark import TASKS
 
     names = TASKS if text.strip() == "all" else tuple(t.strip() for t in text.split(",") if t.strip())
-    unknown = sorted(set(names) - set(TASKS))
+    unknown = sorted(set(names) - set(TASKS) - {"ablations"})
     if unknown or not names:
-        raise InputError(f"unknown tasks {unknown or text!r}; choose from {', '.join(TASKS)} or 'all'")
+        raise InputError(f"unknown tasks {unknown or text!r}; choose from {', '.join(TASKS)}, ablations or 'all'")
     return names
 
 
@@ -89,13 +96,18 @@ def _benchmark(args: argparse.Namespace, tasks: tuple[str, ...]) -> int:
     from h4d.fit.autodecode import FitConfig
     from h4d.model.checkpoint import load_trained_model
 
-    if len(args.checkpoints) != 1 or args.mean_pose or args.decode_stages:
-        raise InputError("the benchmark scores one checkpoint (--mean-pose / --decode-stages belong to recovery; "
-                         "the benchmark has its own baselines)")
+    if args.mean_pose or args.decode_stages:
+        raise InputError("--mean-pose / --decode-stages belong to recovery; the benchmark has its own baselines")
+    ablations = "ablations" in tasks
+    tasks = tuple(t for t in tasks if t != "ablations")
+    if len(args.checkpoints) != 1 and not ablations or not args.checkpoints:
+        raise InputError("the benchmark scores one checkpoint; the ablation table (--tasks ablations or 'all') "
+                         "takes several, the full model first")
     if args.out is None or args.out.suffix == ".json" or (args.out.exists() and not args.out.is_dir()):
         raise InputError("the benchmark writes a folder of tables: give -o FOLDER", args.out)
     splits = tuple(s.strip() for s in (args.split or "test,test_id,novel").split(",") if s.strip())
-    model, stage, payload = load_trained_model(args.checkpoints[0])
+    loaded = {str(path): load_trained_model(path) for path in args.checkpoints}
+    model, stage, payload = loaded[str(args.checkpoints[0])]
     model.eval()
     fast = args.fit == "fast" or args.quick
     options = TaskOptions(
@@ -112,6 +124,13 @@ def _benchmark(args: argparse.Namespace, tasks: tuple[str, ...]) -> int:
     noise = (20,) if args.quick else None
     results = run_benchmark(model, stage, args.data, tasks, splits, options,
                             **({"noise_levels": noise} if noise else {}), checkpoint=str(args.checkpoints[0]))
+    if ablations:
+        from h4d.data.windows import NOISE_SIGMAS_MM
+        from h4d.eval.ablations import ablation_study
+
+        levels = (noise or NOISE_SIGMAS_MM) if "noise" in tasks else ()  # the noise study only when asked
+        results["ablations"] = ablation_study({p: (m, s) for p, (m, s, _) in loaded.items()}, args.data, splits[0],
+                                              options, noise_levels=levels)
     results["quick"] = bool(args.quick)
     written = write_report(results, args.out)
     print(markdown(results))

@@ -47,7 +47,7 @@ train:
   stage1: {batch_size: 8, lr: 1.0e-3, lr_decayed: 3.0e-4, lr_decay_step: 4000, steps_per_batch: 1, max_minutes: 60,
            supervised_vertices: 1024}
   stage2: {batch_size: 4, lr: 3.0e-4, lr_decayed: 1.0e-4, lr_decay_step: 4000, steps_per_batch: 1,
-           offset_frames: 4, supervised_vertices: 1024, max_minutes: 40}
+           offset_frames: 4, supervised_vertices: 1024, max_minutes: 40, encoder_lr_scale: 0.5}
   augment_yaw: true
   val_every: 250
   val_windows: 100

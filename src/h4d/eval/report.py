@@ -28,6 +28,28 @@ def _fmt(value) -> str:
     return str(value)
 
 
+def ablation_markdown(study: dict) -> str:
+    """The ablation table: one row per checkpoint (body recovery, clothed surface, noise)."""
+    rows = study["rows"]
+    sigmas = sorted({s for r in rows.values() for s in r.get("noise", {})}, key=float)
+    head = ["model", "checkpoint", "PVE", "MPJPE", "PA-MPJPE", "Accel err", "offsets L1", "IoU", "Chamfer-L1",
+            "clothed v. err"] + [f"PVE σ={s}" for s in sigmas]
+    lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    for path, r in rows.items():
+        rec, surf = r["recovery"], r["surface"]
+        cells = [r["name"], f"`{path}`"] + [_fmt(rec.get(k)) for k in ("pve_mm", "mpjpe_mm", "pa_mpjpe_mm",
+                                                                          "accel_error_mm", "offsets_mm")]
+        cells += [_fmt(surf.get(k)) for k in ("iou", "chamfer_l1_mm", "clothed_vertex_error_mm")]
+        cells += [_fmt(r.get("noise", {}).get(s, {}).get("pve_mm")) for s in sigmas]
+        lines.append("| " + " | ".join(cells) + " |")
+    first = next(iter(rows.values()), {})
+    counts = (f"recovery on {first.get('recovery', {}).get('windows', 0)} windows, the surface on "
+              f"{first.get('surface', {}).get('windows', 0)}")
+    if sigmas:
+        counts += f", noise (auto-decoding the completion input) on {first['noise'][sigmas[0]].get('windows', 0)} per σ"
+    return "\n".join([f"### Ablations (split `{study['split']}`; {counts})", "", *lines, ""])
+
+
 def markdown(results: dict) -> str:
     m = results["machine"]
     parts = [f"# CMU-Open4D benchmark: `{results['checkpoint']}` (stage {results['stage']})", "",
@@ -36,6 +58,8 @@ def markdown(results: dict) -> str:
              "Chamfer-L1 in mm, Chamfer-L2 in cm² (both halved sums, REFERENCE.md).", "",
              f"Options: `{json.dumps(results['options'])}`", ""]
     for split, tasks in results["splits"].items():
+        if not tasks:
+            continue
         parts += [f"## Split `{split}`", ""]
         if "reconstruction" in tasks:
             r = tasks["reconstruction"]
@@ -89,6 +113,8 @@ def markdown(results: dict) -> str:
                       f"(median of {r['fitting_windows']}) |", ""]
         seconds = {t: v.get("seconds") for t, v in tasks.items() if isinstance(v, dict)}
         parts += [f"Task wall times (s): `{json.dumps(seconds)}`", ""]
+    if "ablations" in results:
+        parts += [ablation_markdown(results["ablations"])]
     return "\n".join(parts)
 
 
@@ -106,6 +132,12 @@ def noise_plot(results: dict, path: Path) -> Path | None:
         for method in methods:
             sigmas = [float(s) for s in noise if method in noise[s]]
             series.append((f"{method} ({split})", sigmas, [noise[f"{s:g}"][method]["pve_mm"] for s in sigmas]))
+    study = results.get("ablations", {})
+    for path, row in study.get("rows", {}).items():
+        if row.get("noise"):
+            sigmas = sorted(row["noise"], key=float)
+            series.append((f"{row['name']} ({study['split']})", [float(s) for s in sigmas],
+                           [row["noise"][s]["pve_mm"] for s in sigmas]))
     if not series:
         return None
     fig, ax = plt.subplots(figsize=(5, 3.5), dpi=120)

@@ -35,6 +35,10 @@ class StageConfig:
     # (the paper trains until stopped). Not compared when a run is resumed.
     max_steps: int | None = None  # total optimizer steps of the stage
     max_minutes: float | None = None  # wall-clock minutes of one invocation
+    # Stage 2: the trained encoder's learning rate as a fraction of `lr` (the shape, pose and
+    # motion encoders; the auxiliary encoder and the decoders get `lr`), so stage 2 fine-tunes
+    # what stage 1 learnt while the new networks learn at full speed. 1 = the paper's.
+    encoder_lr_scale: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("batch_size", "steps_per_batch", "lr_decay_step"):
@@ -44,6 +48,8 @@ class StageConfig:
             raise InputError("offset_frames, max_steps and max_minutes must be >= 0")
         if not (self.lr > 0 and self.lr_decayed > 0):
             raise InputError("learning rates must be positive")
+        if not self.encoder_lr_scale > 0:
+            raise InputError(f"encoder_lr_scale must be > 0, got {self.encoder_lr_scale}")
 
     def lr_at(self, step: int) -> float:
         return self.lr if step < self.lr_decay_step else self.lr_decayed

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -137,11 +138,13 @@ class Trainer:
         cache = request.hierarchy_cache or Path.home() / ".cache" / "h4d"
         model = H4D(cfg.model, body, lmm, hierarchy_cache=cache)
         if init_payload is not None and self.resume_payload is None:
-            ckpt.restore_model(init_payload, model)
+            with _untrained_kept(model, init_payload):
+                ckpt.restore_model(init_payload, model)
         if request.warm_start is not None and self.resume_payload is None:
             warm = ckpt.load_checkpoint(request.warm_start)
             ckpt.check_body(warm, body)
-            copied, kept = ckpt.restore_matching(warm, model)
+            with _untrained_kept(model, warm):
+                copied, kept = ckpt.restore_matching(warm, model)
             if info.is_main:
                 print(f"h4d train: warm start from {request.warm_start}: {copied} tensors copied, {len(kept)} kept "
                       "their initialisation" + (f" ({', '.join(kept[:6])}{' ...' if len(kept) > 6 else ''})" if kept else ""))
@@ -151,7 +154,8 @@ class Trainer:
         trainable = {id(p) for _, p in self.named}
         for p in model.parameters():
             p.requires_grad_(id(p) in trainable)
-        self.optimizer = torch.optim.Adam([p for _, p in self.named], lr=self.stage_cfg.lr_at(0))
+        self.optimizer = torch.optim.Adam(_param_groups(self.named, self.stage_cfg.encoder_lr_scale if stage == 2 else 1.0),
+                                          lr=self.stage_cfg.lr_at(0))
 
         from h4d.data.dataset import Open4DDataset
 
@@ -204,7 +208,7 @@ class Trainer:
         """One optimizer step on `batch` (a Batch on the device) at the current step number."""
         cfg, state, info, device = self.cfg, self.state, self.info, self.device
         for group in self.optimizer.param_groups:
-            group["lr"] = self.stage_cfg.lr_at(state.step)
+            group["lr"] = self.stage_cfg.lr_at(state.step) * group.get("lr_scale", 1.0)
         offset_frames = _offset_frames(self.stage, self.stage_cfg.offset_frames, cfg.model.num_frames, cfg.train.seed,
                                        state.step, info.rank, device)
         seen = batch
@@ -382,6 +386,32 @@ def _check_dataset_body(root: Path, body, body_name: str) -> None:
             f"the config's body '{body_name}' has fingerprint {body.fingerprint[:12]}; set body={built.get('name')} "
             "or rebuild the dataset", root / "manifest.json",
         )
+
+
+@contextmanager
+def _untrained_kept(model: H4D, payload: dict):
+    """Restoring from a stage-1 checkpoint: the networks stage 1 never updated (auxiliary
+    encoder, Motion-Comp, Shape-Comp) keep this model's initialisation rather than the stored
+    one's (e.g. Motion-Comp's zero read-out, so stage 2 starts at stage 1's body)."""
+    trained = {n for n, _ in stage_parameters(model, 1)}
+    fresh = {n: p.detach().clone() for n, p in model.named_parameters() if n not in trained}
+    yield
+    if payload.get("stage") == 1:
+        model.load_state_dict(fresh, strict=False)
+        print(f"h4d train: {payload['path']} is a stage-1 checkpoint: the {len(fresh)} tensors of the networks stage 1 "
+              "does not train keep their initialisation")
+
+
+def _param_groups(named: list[tuple[str, torch.nn.Parameter]], encoder_lr_scale: float) -> list[dict]:
+    """Adam's parameter groups: one, or with a scale other than 1 the decoders and the
+    auxiliary encoder first (full lr; the group the logs report) and the trained encoder
+    second (lr x scale, `lr_scale`)."""
+    if encoder_lr_scale == 1.0:
+        return [{"params": [p for _, p in named]}]
+    trained = [p for n, p in named if n.startswith("encoder.") and ".aux_" not in n]
+    others = [p for n, p in named if not (n.startswith("encoder.") and ".aux_" not in n)]
+    return [g for g in ({"params": others, "lr_scale": 1.0}, {"params": trained, "lr_scale": encoder_lr_scale})
+            if g["params"]]
 
 
 def _offset_frames(stage: int, count: int, frames: int, seed: int, step: int, rank: int,
