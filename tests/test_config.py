@@ -8,7 +8,7 @@ import pytest
 
 from h4d.config import apply_overrides, diff_configs, dump_yaml, from_dict, load_config, parse_override, read_yaml, to_dict
 from h4d.errors import InputError
-from h4d.train.config import CONFIG_DIR, RunConfig, load_run_config
+from h4d.train.config import CONFIG_DIR, RunConfig, StageConfig, load_run_config
 
 
 @dataclass
@@ -122,6 +122,10 @@ def test_shipped_configs_load_and_paper_is_the_reference():
     assert differing == ["train.num_workers"]  # everything else is REFERENCE.md's default
     assert paper.data.n_points == 8192 and paper.train.stage1.batch_size == 16 and paper.train.stage2.batch_size == 4
     assert paper.train.stage1.lr_at(199_999) == 1e-4 and paper.train.stage1.lr_at(200_000) == 1e-5
+    warm = StageConfig(lr=1e-3, lr_decayed=1e-4, lr_decay_step=10, warmup_steps=4)
+    assert [warm.lr_at(s) for s in (0, 1, 3, 9, 10)] == pytest.approx([2.5e-4, 5e-4, 1e-3, 1e-3, 1e-4])
+    with pytest.raises(InputError, match="warmup_steps"):
+        StageConfig(warmup_steps=-1)
     assert paper.model.encoder.gru_hidden == 512 and paper.model.stage2_loss.offsets == 30.0
     cpu = load_run_config("cpu")
     assert cpu.body == "open-smpl"  # the benchmark's full body, whatever else shrinks

@@ -116,8 +116,8 @@ def test_mismatched_checkpoints_are_refused(toy_dataset, toy_body, tmp_path):
     other_body = BodyModel(make_toy_body_arrays(half=0.05), name="toy-wide")
     with pytest.raises(CheckpointError, match="fingerprint"):
         run(toy_dataset, toy_body, out, steps=4, resume=True, body=other_body)
-    with pytest.raises(CheckpointError, match=r"differs from the current config in: train\.stage1\.lr"):
-        run(toy_dataset, toy_body, out, steps=4, resume=True, overrides=["train.stage1.lr=5e-3"])
+    with pytest.raises(CheckpointError, match=r"differs from the current config in: train\.stage1\.batch_size"):
+        run(toy_dataset, toy_body, out, steps=4, resume=True, overrides=["train.stage1.batch_size=3"])
     with pytest.raises(CheckpointError, match="stage-1 checkpoint cannot resume stage 2"):
         run(toy_dataset, toy_body, out, stage=2, steps=4, resume=True)
     with pytest.raises(CheckpointError, match=r"model\.encoder\.gru_hidden"):
@@ -125,6 +125,20 @@ def test_mismatched_checkpoints_are_refused(toy_dataset, toy_body, tmp_path):
             overrides=["model.encoder.gru_hidden=32"])
     # the step budget may change on resume
     assert run(toy_dataset, toy_body, out, steps=3, resume=True).step == 3
+
+
+def test_resume_with_a_changed_schedule(toy_dataset, toy_body, tmp_path, capsys):
+    """The learning-rate schedule may change on resume (decaying earlier than planned), it is
+    said, and the new schedule is the one used."""
+    out = tmp_path / "r"
+    tiny = load_run_config("tiny", [])
+    run(toy_dataset, toy_body, out, steps=2)
+    capsys.readouterr()
+    resumed = run(toy_dataset, toy_body, out, steps=3, resume=True, overrides=["train.stage1.lr_decay_step=1"])
+    assert "changed learning-rate schedule (train.stage1.lr_decay_step)" in capsys.readouterr().out
+    assert resumed.step == 3
+    last = torch.load(out / "last.pt", weights_only=False)  # the lr the last step ran with
+    assert last["optimizer"]["param_groups"][0]["lr"] == pytest.approx(tiny.train.stage1.lr_decayed)
 
 
 def test_corrupt_checkpoints(tmp_path):

@@ -27,6 +27,10 @@ CHECKPOINT_KIND = "h4d-train"
 _NOT_STORED = ("body.", "lmm.")  # prefixes of model state that the checkpoint keeps elsewhere
 # Stopping budgets may change between a run and its resumption.
 RESUMABLE_KEYS = ("train.stage1.max_steps", "train.stage1.max_minutes", "train.stage2.max_steps", "train.stage2.max_minutes")
+# The learning-rate schedule may change when a run is resumed (e.g. decaying earlier than
+# planned); `check_config` returns those differences so the caller can say so.
+SCHEDULE_KEYS = tuple(f"train.stage{s}.{k}" for s in (1, 2)
+                      for k in ("lr", "lr_decayed", "lr_decay_step", "encoder_lr_scale", "warmup_steps"))
 
 
 # ------------------------------------------------------------------ LMM <-> tensors
@@ -144,15 +148,19 @@ def check_body(payload: dict, body: torch.nn.Module) -> None:
         )
 
 
-def check_config(payload: dict, config: dict, section: str | None = None) -> None:
-    """The stored config (or one `section` of it) must equal `config`'s, stopping budgets aside."""
+def check_config(payload: dict, config: dict, section: str | None = None, schedule_may_change: bool = False) -> list[str]:
+    """The stored config (or one `section` of it) must equal `config`'s, stopping budgets
+    aside (and, with `schedule_may_change`, the learning-rate schedule: the keys that differ
+    there are returned)."""
     stored = payload["config"]
     if section is not None:
         stored, config = {section: stored.get(section, {})}, {section: config.get(section, {})}
-    differing = [k for k in diff_configs(stored, config) if k not in RESUMABLE_KEYS]
+    allowed = RESUMABLE_KEYS + (SCHEDULE_KEYS if schedule_may_change else ())
+    differing = [k for k in diff_configs(stored, config) if k not in allowed]
     if differing:
         shown = ", ".join(differing[:8]) + (" ..." if len(differing) > 8 else "")
         raise CheckpointError(f"{payload['path']}: checkpoint config differs from the current config in: {shown}")
+    return [k for k in diff_configs(stored, config) if k in SCHEDULE_KEYS]
 
 
 def restore_matching(payload: dict, model: H4D) -> tuple[int, list[str]]:

@@ -39,6 +39,10 @@ class StageConfig:
     # motion encoders; the auxiliary encoder and the decoders get `lr`), so stage 2 fine-tunes
     # what stage 1 learnt while the new networks learn at full speed. 1 = the paper's.
     encoder_lr_scale: float = 1.0
+    # Linear learning-rate warm-up over the stage's first steps: a fresh Adam's first updates
+    # are ~lr on every weight (m / sqrt(v) = ±1), which knocks a trained network off its
+    # optimum (stage 2, warm starts); 0 = none, the paper's.
+    warmup_steps: int = 0
 
     def __post_init__(self) -> None:
         for name in ("batch_size", "steps_per_batch", "lr_decay_step"):
@@ -48,11 +52,14 @@ class StageConfig:
             raise InputError("offset_frames, max_steps and max_minutes must be >= 0")
         if not (self.lr > 0 and self.lr_decayed > 0):
             raise InputError("learning rates must be positive")
+        if self.warmup_steps < 0:
+            raise InputError(f"warmup_steps must be >= 0, got {self.warmup_steps}")
         if not self.encoder_lr_scale > 0:
             raise InputError(f"encoder_lr_scale must be > 0, got {self.encoder_lr_scale}")
 
     def lr_at(self, step: int) -> float:
-        return self.lr if step < self.lr_decay_step else self.lr_decayed
+        lr = self.lr if step < self.lr_decay_step else self.lr_decayed
+        return lr * min(1.0, (step + 1) / self.warmup_steps) if self.warmup_steps else lr
 
 
 @dataclass

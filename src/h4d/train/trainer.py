@@ -115,7 +115,9 @@ class Trainer:
             if self.resume_payload["stage"] != stage:
                 raise CheckpointError(f"{self.resume_payload['path']}: a stage-{self.resume_payload['stage']} "
                                       f"checkpoint cannot resume stage {stage}")
-            ckpt.check_config(_with_defaults(self.resume_payload), self.config_dict)
+            changed = ckpt.check_config(_with_defaults(self.resume_payload), self.config_dict, schedule_may_change=True)
+            if changed and info.is_main:
+                print(f"h4d train: resuming with a changed learning-rate schedule ({', '.join(changed)})")
             stored = self.resume_payload["extra"].get("dataset", {}).get("fingerprint")
             current = dataset_fingerprint(request.data_root)
             if stored is not None and stored != current:
