@@ -30,8 +30,8 @@ def register(subparsers) -> None:
         "benchmark.json, benchmark.md (the paper's tables) and noise.png into the -o folder. The task 'ablations' "
         "takes several checkpoints (the full model first, then models trained with one switch off: -LMM, "
         "-Motion c_a, -GRU Enc., -Shape c_a, the per-frame offset decoder) and scores each on the first split: "
-        "recovery, the clothed surface and, with the noise task, noise robustness; 'all' with several checkpoints "
-        "includes it.",
+        "recovery, the clothed surface and noise robustness (capped like the tasks: --task-windows "
+        "reconstruction=N,noise=N); 'all' with several checkpoints includes it.",
     )
     parser.add_argument("checkpoints", nargs="*", type=Path, help="training checkpoints (.pt)")
     parser.add_argument("--data", type=Path, required=True, help="dataset folder written by `h4d data build`")
@@ -128,7 +128,7 @@ def _benchmark(args: argparse.Namespace, tasks: tuple[str, ...]) -> int:
         from h4d.data.windows import NOISE_SIGMAS_MM
         from h4d.eval.ablations import ablation_study
 
-        levels = (noise or NOISE_SIGMAS_MM) if "noise" in tasks else ()  # the noise study only when asked
+        levels = noise or NOISE_SIGMAS_MM  # Fig. 6's noise study is part of the ablation table
         results["ablations"] = ablation_study({p: (m, s) for p, (m, s, _) in loaded.items()}, args.data, splits[0],
                                               options, noise_levels=levels)
     results["quick"] = bool(args.quick)
