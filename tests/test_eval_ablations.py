@@ -32,7 +32,7 @@ def test_ablation_names(switch, name):
     assert ablation_name(H4DConfig(**switch)) == name
 
 
-def test_ablation_study_scores_each_model(toy_dataset, toy_body, toy_model):
+def test_ablation_study_scores_each_model(toy_dataset, toy_body, toy_model, tmp_path):
     from h4d.apps.reconstruct import reconstruct_window
     from h4d.data.dataset import Open4DDataset
     from h4d.model.h4d import H4D
@@ -67,6 +67,20 @@ def test_ablation_study_scores_each_model(toy_dataset, toy_body, toy_model):
     assert 0.0 <= full["surface"]["iou"] <= 1.0 and full["surface"]["chamfer_l1_mm"] > 0
     assert set(full["noise"]) == {"0", "20"} and full["noise"]["20"]["windows"] >= 1
     assert torch.isfinite(torch.tensor(full["noise"]["20"]["pve_mm"]))
+
+    # the report writes its own files and never touches the checkpoints it names
+    from h4d.eval.benchmark import machine
+    from h4d.eval.report import write_report
+
+    for name in ("full.pt", "no_shape.pt"):
+        (tmp_path / name).write_bytes(b"weights")
+    named = {"split": "test", "rows": {str(tmp_path / k): v for k, v in study["rows"].items()}}
+    results = {"checkpoint": str(tmp_path / "full.pt"), "stage": 2, "machine": machine(), "options": {},
+               "splits": {"test": {}}, "ablations": named}
+    written = write_report(results, tmp_path / "report")
+    assert sorted(p.name for p in written) == ["benchmark.json", "benchmark.md", "noise.png"]
+    assert (tmp_path / "report" / "noise.png").read_bytes()[:4] == b"\x89PNG"
+    assert all((tmp_path / n).read_bytes() == b"weights" for n in ("full.pt", "no_shape.pt"))
 
     text = ablation_markdown(study)
     assert "| H4D (full) | `full.pt` |" in text and "| −Shape c_a | `no_shape.pt` |" in text

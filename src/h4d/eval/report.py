@@ -133,7 +133,7 @@ def noise_plot(results: dict, path: Path) -> Path | None:
             sigmas = [float(s) for s in noise if method in noise[s]]
             series.append((f"{method} ({split})", sigmas, [noise[f"{s:g}"][method]["pve_mm"] for s in sigmas]))
     study = results.get("ablations", {})
-    for path, row in study.get("rows", {}).items():
+    for row in study.get("rows", {}).values():
         if row.get("noise"):
             sigmas = sorted(row["noise"], key=float)
             series.append((f"{row['name']} ({study['split']})", [float(s) for s in sigmas],
