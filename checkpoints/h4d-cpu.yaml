@@ -5,7 +5,7 @@ model:
   pose_dim: 72
   aux_dim: 128
   motion_dim_without_lmm: 90
-  encoder: {spatial_hidden: 32, spatial_blocks: 5, frame_hidden: 32, frame_layers: 3,
+  encoder: {spatial_hidden: 32, spatial_blocks: 5, frame_hidden: 64, frame_layers: 3,
     frame_feature: 128, frame_pool_width: 256, gru_hidden: 128, gru_layers: 2, pose_head: rot6d,
     frame_pose_head: true, motion_from_frames: true, frame_smoothing: 0.0}
   motion_comp: {gru_hidden: 128, gru_layers: 2}
@@ -34,9 +34,11 @@ data: {n_points: 1024, seed: 0}
 lmm: {variance_rot: 0.95, variance_body: 0.95, whiten: true, root_relative: true}
 train:
   stage1: {batch_size: 8, lr: 0.001, lr_decayed: 0.0003, lr_decay_step: 4000, steps_per_batch: 1,
-    offset_frames: 0, supervised_vertices: 1024, max_steps: null, max_minutes: 60.0}
+    offset_frames: 0, supervised_vertices: 1024, max_steps: null, max_minutes: 60.0,
+    encoder_lr_scale: 1.0, warmup_steps: 0}
   stage2: {batch_size: 4, lr: 0.0002, lr_decayed: 0.0001, lr_decay_step: 4000, steps_per_batch: 1,
-    offset_frames: 4, supervised_vertices: 1024, max_steps: null, max_minutes: 25.0}
+    offset_frames: 4, supervised_vertices: 1024, max_steps: null, max_minutes: 25.0,
+    encoder_lr_scale: 0.5, warmup_steps: 0}
   val_every: 250
   val_windows: 100
   val_batch: 10

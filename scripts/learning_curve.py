@@ -55,26 +55,31 @@ def main() -> int:
     parser.add_argument("--previous", type=Path, default=None,
                         help="points of earlier sessions (a --json this script wrote) whose run folders are gone")
     args = parser.parse_args()
-    points = json.loads(args.previous.read_text()) if args.previous else []
+    fresh = []
     for spec in args.runs:
         path, *offsets = spec.split(":")
         windows_before, hours_before = (float(offsets[0]), float(offsets[1])) if offsets else (0.0, 0.0)
-        points += run_points(Path(path), windows_before, hours_before)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for run in dict.fromkeys(p["run"] for p in points):
+        fresh += run_points(Path(path), windows_before, hours_before)
+    # a run given again replaces its stored points (re-running the command does not duplicate them)
+    again = {p["run"] for p in fresh}
+    points = [p for p in (json.loads(args.previous.read_text()) if args.previous else []) if p["run"] not in again]
+    points += fresh
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+    for i, run in enumerate(dict.fromkeys(p["run"] for p in points)):
         mine = [p for p in points if p["run"] == run]
-        hours = [p["hours"] for p in mine]
-        axes[0].plot(hours, [p["mpjpe_mm"] for p in mine], marker=".", label=f"{run} MPJPE")
-        axes[0].plot(hours, [p["pve_mm"] for p in mine], ls="--", label=f"{run} PVE")
+        hours, colour = [p["hours"] for p in mine], f"C{i % 10}"
+        axes[0].plot(hours, [p["mpjpe_mm"] for p in mine], marker=".", color=colour, label=run)
+        axes[0].plot(hours, [p["pve_mm"] for p in mine], ls="--", color=colour)
         if any("pa_mpjpe_mm" in p for p in mine):
             axes[0].plot([p["hours"] for p in mine if "pa_mpjpe_mm" in p],
-                         [p["pa_mpjpe_mm"] for p in mine if "pa_mpjpe_mm" in p], ls=":", label=f"{run} PA-MPJPE")
-        axes[1].plot(hours, [p["heading_deg"] for p in mine], marker=".", label=run)
-    axes[0].set(xlabel="training hours (one core)", ylabel="validation error (mm)", title="body error")
+                         [p["pa_mpjpe_mm"] for p in mine if "pa_mpjpe_mm" in p], ls=":", color=colour)
+        axes[1].plot(hours, [p["heading_deg"] for p in mine], marker=".", color=colour, label=run)
+    axes[0].set(xlabel="training hours (one core)", ylabel="validation error (mm)",
+                title="body error: MPJPE (solid), PVE (dashed), PA-MPJPE (dotted)")
     axes[1].set(xlabel="training hours (one core)", ylabel="degrees", title="frame-0 heading error (mean)")
     for ax in axes:
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+    axes[1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="run", title_fontsize=7)
     fig.tight_layout()
     args.output.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.output, dpi=110)
