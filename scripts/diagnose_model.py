@@ -60,7 +60,10 @@ def diagnose(model, stage: int, dataset, windows: int, batch_size: int = 10) -> 
             ("true_c_p_c_m", gt_cp, gt_cm, codes.c_s),
             ("lmm_ceiling", gt_cp, gt_cm, batch.betas),
         ):
-            add(f"mpjpe_{name}", mpjpe_mm(_keypoints(model, betas, lmm.decode(c_p, c_m)), gt_kp))
+            keypoints = _keypoints(model, betas, lmm.decode(c_p, c_m))
+            add(f"mpjpe_{name}", mpjpe_mm(keypoints, gt_kp))
+            if name == "predicted":
+                add("pa_mpjpe_predicted", pa_mpjpe_mm(keypoints, gt_kp))
         if frame_rotations is not None:
             # the per-frame pose head alone, read as a pose sequence (no LMM): what the
             # per-frame PointNet knows about articulation before the motion GRU summarises it
@@ -69,7 +72,6 @@ def diagnose(model, stage: int, dataset, windows: int, batch_size: int = 10) -> 
             frame_keypoints = _keypoints(model, codes.c_s, frame_poses)
             add("mpjpe_frame_head", mpjpe_mm(frame_keypoints, gt_kp))
             add("pa_mpjpe_frame_head", pa_mpjpe_mm(frame_keypoints, gt_kp))
-        add("pa_mpjpe_predicted", pa_mpjpe_mm(_keypoints(model, codes.c_s, poses_pred), gt_kp))
         if stage == 2:
             decoded = model.decode(codes, stage=2, with_clothed=False)
             add("mpjpe_stage2", mpjpe_mm(decoded.keypoints, gt_kp))

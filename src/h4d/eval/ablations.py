@@ -3,8 +3,8 @@ the full model in one switch of the model config, each scored the same way on on
 
 Per checkpoint: feed-forward recovery of the naked body (every window of the split, as
 `h4d eval recovery`), the clothed surface of the feed-forward reconstruction (IoU, Chamfer
-and the clothed-vertex error; the reconstruction windows) and, where asked, noise robustness
-by auto-decoding (the noise windows with Gaussian noise on the points: Fig. 6's study).
+and the clothed-vertex error; the reconstruction windows) and, with `noise_levels`, noise
+robustness by auto-decoding (the noise windows with Gaussian noise on the points: Fig. 6's study).
 
     table = ablation_study({"runs/full/best.pt": model_a, ...}, data, "test", options)
 """
@@ -13,13 +13,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-import torch
-
-from h4d.apps.reconstruct import reconstruct_window
 from h4d.data.dataset import Open4DDataset
+from h4d.errors import InputError
 from h4d.eval import tasks as T
-from h4d.eval.metrics import surface_scores
 from h4d.eval.recovery import evaluate_model, evenly_spaced_frames
 from h4d.eval.scoring import mean_scores
 
@@ -38,42 +34,29 @@ def ablation_name(config) -> str:
 
 
 def clothed_surface(model, stage: int, dataset, options: T.TaskOptions) -> dict:
-    """Feed-forward clothed mesh against the true one on the reconstruction windows (true
-    translation removed): IoU and Chamfer on `options.surface_frames` frames per window, the
-    clothed-vertex error (same topology) on all frames. Without Shape-Comp the clothed mesh
-    is the naked body."""
-    faces = model.body.faces.numpy()
-    frames = evenly_spaced_frames(30, options.surface_frames)
-    frames = range(30) if frames is None else frames.tolist()
-    rows = []
-    for index in T._bar(T._range(dataset, "reconstruction", options), "surface", options):
-        item = dataset[index]
-        result = reconstruct_window(model, list(item["points"].numpy()), np.ones(30, bool), stage,
-                                    n_points=options.n_points, seed=index, known_translation=np.zeros((30, 3)))
-        truth = item["vertices_clothed"].numpy()
-        scores = [surface_scores(result.vertices_clothed[t], faces, truth[t], faces, options.surface_points,
-                                 seed=index * 31 + t) for t in frames]
-        row = {k: float(np.mean([s[k] for s in scores])) for k in scores[0]}
-        row["clothed_vertex_error_mm"] = float(np.linalg.norm(result.vertices_clothed - truth, axis=-1).mean() * 1000.0)
-        rows.append(row)
-    return mean_scores(rows)
+    """The feed-forward clothed surface on the reconstruction windows, as the benchmark's
+    reconstruction task scores it (`h4d.eval.tasks.true_centring_surface`)."""
+    return mean_scores([T.true_centring_surface(model, stage, dataset[index], index, options)[1]
+                        for index in T._bar(T._range(dataset, "reconstruction", options), "surface", options)])
 
 
 def ablation_study(models: dict[str, tuple], data: str | Path, split: str, options: T.TaskOptions,
                    noise_levels: tuple[float, ...] = (), pose_offsets_fn=None) -> dict:
-    """models: checkpoint path -> (model, stage); `pose_offsets_fn` reads a dataset built with
-    a clothing pose term other than h4d's (Open4DDataset). Returns {"split", "rows": {checkpoint:
-    {"name", "stage", "recovery", "surface", "noise": {σ: scores}}}}."""
+    """models: checkpoint path -> (model, stage), all on one body; `pose_offsets_fn` reads a
+    dataset built with a clothing pose term other than h4d's (Open4DDataset). Returns
+    {"split", "rows": {checkpoint: {"name", "stage", "recovery", "surface", "noise": {σ: scores}}}}."""
+    bodies = {model.body.fingerprint for model, _ in models.values()}
+    if len(bodies) > 1:
+        raise InputError(f"the ablation table compares models of one body; these have {len(bodies)}")
+    body = next(iter(models.values()))[0].body
+    # read once for every row: the split's windows at the encoder's point count, and the stored clouds
+    recovery_set = Open4DDataset(data, split, n_points=options.n_points, body=body, pose_offsets_fn=pose_offsets_fn)
+    stored = Open4DDataset(data, split, n_points=None, body=body, pose_offsets_fn=pose_offsets_fn)
     rows = {}
     for path, (model, stage) in models.items():
         model.eval()
-        n_points = options.n_points
-        recovery_set = Open4DDataset(data, split, n_points=n_points, body=model.body, pose_offsets_fn=pose_offsets_fn)
-        stored = Open4DDataset(data, split, n_points=None, body=model.body, pose_offsets_fn=pose_offsets_fn)
-        cap = options.task_windows.get("recovery", options.recovery_windows or options.windows or 0)
-        with torch.no_grad():
-            recovery = evaluate_model(model, stage, recovery_set, cap, offset_frames=evenly_spaced_frames(30, 4),
-                                      progress=options.progress)
+        recovery = evaluate_model(model, stage, recovery_set, options.recovery_cap(),
+                                  offset_frames=evenly_spaced_frames(30, 4), progress=options.progress)
         row = {"name": ablation_name(model.config), "stage": stage, "recovery": recovery,
                "surface": clothed_surface(model, stage, stored, options)}
         if noise_levels:

@@ -40,11 +40,12 @@ def run_benchmark(model, stage: int, data: str | Path, tasks: tuple[str, ...] = 
     results: dict = {"checkpoint": checkpoint, "stage": stage, "machine": machine(), "options": _options(options),
                      "splits": {}}
     for split in splits:
-        dataset = Open4DDataset(data, split, n_points=None, body=model.body)
         own = SPLIT_TASKS.get(split, TASKS)
         if split != "test" and "runtime" in tasks and "test" not in splits and not any("runtime" in v for v in results["splits"].values()):
             own = own + ("runtime",)  # run times once, on the first split when test is not asked
         out: dict = {}
+        # the stored points are read only for a split that has a task to run
+        dataset = Open4DDataset(data, split, n_points=None, body=model.body) if set(tasks) & set(own) else None
         for task in tasks:
             if task not in own:
                 continue
@@ -57,7 +58,7 @@ def run_benchmark(model, stage: int, data: str | Path, tasks: tuple[str, ...] = 
 
 def _run_task(task, model, stage, dataset, options, noise_levels, data) -> dict:
     if task == "recovery":
-        subset = options.task_windows.get("recovery", options.recovery_windows or options.windows or 0)
+        subset = options.recovery_cap()
         frames = evenly_spaced_frames(30, 4)
         ff = Open4DDataset(dataset.root, dataset.split, n_points=options.n_points, body=model.body)
         rows = {f"H4D stage {stage}": evaluate_model(model, stage, ff, subset, offset_frames=frames, progress=options.progress)}

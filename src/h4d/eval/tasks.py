@@ -50,6 +50,10 @@ class TaskOptions:
                    "spatial_completion": "spatial", "noise_robustness": "noise", "novel_motions": "novel"}
         return int(self.task_windows.get(aliases.get(task, task), self.windows))
 
+    def recovery_cap(self) -> int:
+        """Feed-forward recovery's window cap: its task cap, else its own, else `windows`."""
+        return int(self.task_windows.get("recovery", self.recovery_windows or self.windows or 0))
+
 
 def _range(dataset, task: str, options: TaskOptions) -> range:
     tasks = dataset_tasks(dataset)
@@ -80,27 +84,42 @@ def _bar(iterable, desc: str, options: TaskOptions):
 
 
 # ---------------------------------------------------------------------------- feed-forward
+def surface_frames(options: TaskOptions) -> list[int]:
+    """The frames of a window scored with IoU / Chamfer (`options.surface_frames`, evenly spaced)."""
+    frames = evenly_spaced_frames(30, options.surface_frames)
+    return list(range(30)) if frames is None else frames.tolist()
+
+
+def true_centring_surface(model, stage: int, item: dict, index: int, options: TaskOptions):
+    """One window reconstructed feed-forward with the true translation removed (the network's
+    input frame) and its clothed surface against the truth: (result, row) with IoU and
+    Chamfer on `surface_frames` and the clothed-vertex error (same topology) on every frame.
+    Without Shape-Comp the clothed mesh is the naked body."""
+    faces = model.body.faces.numpy()
+    result = reconstruct_window(model, list(item["points"].numpy()), np.ones(30, bool), stage,
+                                n_points=options.n_points, seed=index, known_translation=np.zeros((30, 3)))
+    truth = item["vertices_clothed"].numpy()
+    scores = [surface_scores(result.vertices_clothed[t], faces, truth[t], faces, options.surface_points,
+                             seed=index * 31 + t) for t in surface_frames(options)]
+    row = {k: float(np.mean([s[k] for s in scores])) for k in scores[0]}
+    row["clothed_vertex_error_mm"] = float(np.linalg.norm(result.vertices_clothed - truth, axis=-1).mean() * 1000.0)
+    return result, row
+
+
 def reconstruction(model, stage: int, dataset, options: TaskOptions) -> dict:
     """4D reconstruction: the decoded clothed mesh against the true one (IoU, Chamfer) on
     `surface_frames` evenly spaced frames per window; and the naked body's recovery scores
     with the true translation removed (the network's input frame) and with it estimated."""
-    faces = model.body.faces.numpy()
-    frames = evenly_spaced_frames(30, options.surface_frames)
-    frames = range(30) if frames is None else frames.tolist()
     surface, known, estimated, transl = [], [], [], []
     for index in _bar(_range(dataset, "reconstruction", options), "reconstruction", options):
         item = dataset[index]
         points = item["points"].numpy()
         trans = item["trans"].numpy()
-        observed = np.ones(30, bool)
-        true_c = reconstruct_window(model, list(points), observed, stage, n_points=options.n_points, seed=index,
-                                    known_translation=np.zeros((30, 3)))
-        rows = [surface_scores(true_c.vertices_clothed[t], faces, item["vertices_clothed"][t].numpy(), faces,
-                               options.surface_points, seed=index * 31 + t) for t in frames]
-        surface.append({k: float(np.mean([r[k] for r in rows])) for k in rows[0]})
+        true_c, row = true_centring_surface(model, stage, item, index, options)
+        surface.append(row)
         known.append(body_scores(true_c.vertices_naked, true_c.keypoints, item["vertices_naked"], item["keypoints"]))
         world = [p + t for p, t in zip(points, trans)]
-        est = reconstruct_window(model, world, observed, stage, n_points=options.n_points, seed=index)
+        est = reconstruct_window(model, world, np.ones(30, bool), stage, n_points=options.n_points, seed=index)
         true_world = item["vertices_naked"].numpy() + trans[:, None]
         estimated.append(body_scores(est.vertices_naked + est.translation[:, None], est.keypoints + est.translation[:, None],
                                      true_world, item["keypoints"].numpy() + trans[:, None]))
@@ -252,8 +271,7 @@ def spatial_completion(model, stage: int, dataset, options: TaskOptions) -> dict
     term, and by the feed-forward encoder on the partial points. Scored: IoU / Chamfer of the
     clothed mesh (surface_frames per window) and the naked body."""
     faces = model.body.faces.numpy()
-    frames = evenly_spaced_frames(30, options.surface_frames)
-    frames = range(30) if frames is None else frames.tolist()
+    frames = surface_frames(options)
     rows: dict[str, dict[str, list]] = {"H4D fitting (depth)": {"surface": [], "body": []},
                                         "H4D feed-forward (depth)": {"surface": [], "body": []}}
     observed = np.ones(30, bool)

@@ -156,11 +156,12 @@ def check_config(payload: dict, config: dict, section: str | None = None, schedu
     if section is not None:
         stored, config = {section: stored.get(section, {})}, {section: config.get(section, {})}
     allowed = RESUMABLE_KEYS + (SCHEDULE_KEYS if schedule_may_change else ())
-    differing = [k for k in diff_configs(stored, config) if k not in allowed]
+    differences = diff_configs(stored, config)
+    differing = [k for k in differences if k not in allowed]
     if differing:
         shown = ", ".join(differing[:8]) + (" ..." if len(differing) > 8 else "")
         raise CheckpointError(f"{payload['path']}: checkpoint config differs from the current config in: {shown}")
-    return [k for k in diff_configs(stored, config) if k in SCHEDULE_KEYS]
+    return [k for k in differences if k in SCHEDULE_KEYS]
 
 
 def restore_matching(payload: dict, model: H4D) -> tuple[int, list[str]]:

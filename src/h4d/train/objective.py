@@ -22,13 +22,16 @@ from h4d.model.h4d import H4D
 from h4d.model.losses import rest_surface_l1, rotation_l2, shape_l2, vertex_l1
 
 
+def trained_in_stage1(name: str) -> bool:
+    """Whether stage 1 trains the parameter `name`: the shape, pose and motion encoders (the
+    LMM is fixed; the auxiliary encoder, Motion-Comp and Shape-Comp have no loss term yet)."""
+    return name.startswith("encoder.") and ".aux_" not in name
+
+
 def stage_parameters(model: H4D, stage: int) -> list[tuple[str, nn.Parameter]]:
-    """Stage 1 trains the shape, pose and motion encoders (the LMM is fixed; the auxiliary
-    encoder, Motion-Comp and Shape-Comp have no loss term yet); stage 2 trains everything."""
+    """Stage 1 trains the parameters `trained_in_stage1` names; stage 2 trains everything."""
     named = [(n, p) for n, p in model.named_parameters()]
-    if stage == 2:
-        return named
-    return [(n, p) for n, p in named if n.startswith("encoder.") and ".aux_" not in n]
+    return named if stage == 2 else [(n, p) for n, p in named if trained_in_stage1(n)]
 
 
 class TrainingObjective(nn.Module):

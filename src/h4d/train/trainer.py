@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 import time
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,7 +31,7 @@ from h4d.train.augment import augment_yaw
 from h4d.train.batches import BatchPlan, iterate_batches
 from h4d.train.config import RunConfig
 from h4d.train.distributed import DistInfo, any_true, barrier, cleanup, init_distributed, local_rank_from_env, pick_device
-from h4d.train.objective import TrainingObjective, stage_parameters
+from h4d.train.objective import TrainingObjective, stage_parameters, trained_in_stage1
 from h4d.train.validate import validate
 
 
@@ -140,16 +139,20 @@ class Trainer:
         cache = request.hierarchy_cache or Path.home() / ".cache" / "h4d"
         model = H4D(cfg.model, body, lmm, hierarchy_cache=cache)
         if init_payload is not None and self.resume_payload is None:
-            with _untrained_kept(model, init_payload):
-                ckpt.restore_model(init_payload, model)
+            fresh = _restore_trained(model, init_payload, lambda: ckpt.restore_model(init_payload, model))
+            if fresh and info.is_main:
+                print(f"h4d train: {request.init} is a stage-1 checkpoint: the {len(fresh)} tensors of the networks "
+                      "stage 1 does not train keep their initialisation")
         if request.warm_start is not None and self.resume_payload is None:
             warm = ckpt.load_checkpoint(request.warm_start)
             ckpt.check_body(warm, body)
-            with _untrained_kept(model, warm):
-                copied, kept = ckpt.restore_matching(warm, model)
+            restored: list = []
+            fresh = _restore_trained(model, warm, lambda: restored.extend(ckpt.restore_matching(warm, model)))
+            copied, kept = restored[0] - len(fresh), sorted(set(restored[1]) | set(fresh))
             if info.is_main:
                 print(f"h4d train: warm start from {request.warm_start}: {copied} tensors copied, {len(kept)} kept "
-                      "their initialisation" + (f" ({', '.join(kept[:6])}{' ...' if len(kept) > 6 else ''})" if kept else ""))
+                      "their initialisation" + (f" ({', '.join(kept[:6])}{' ...' if len(kept) > 6 else ''})" if kept else "")
+                      + (" (a stage-1 checkpoint: the networks stage 1 does not train are not copied)" if fresh else ""))
         model.to(self.device)
         self.model = model
         self.named = stage_parameters(model, stage)
@@ -390,30 +393,29 @@ def _check_dataset_body(root: Path, body, body_name: str) -> None:
         )
 
 
-@contextmanager
-def _untrained_kept(model: H4D, payload: dict):
-    """Restoring from a stage-1 checkpoint: the networks stage 1 never updated (auxiliary
-    encoder, Motion-Comp, Shape-Comp) keep this model's initialisation rather than the stored
-    one's (e.g. Motion-Comp's zero read-out, so stage 2 starts at stage 1's body)."""
-    trained = {n for n, _ in stage_parameters(model, 1)}
-    fresh = {n: p.detach().clone() for n, p in model.named_parameters() if n not in trained}
-    yield
-    if payload.get("stage") == 1:
-        model.load_state_dict(fresh, strict=False)
-        print(f"h4d train: {payload['path']} is a stage-1 checkpoint: the {len(fresh)} tensors of the networks stage 1 "
-              "does not train keep their initialisation")
+def _restore_trained(model: H4D, payload: dict, restore) -> list[str]:
+    """Run `restore()` (which copies `payload`'s weights into `model`); from a stage-1
+    checkpoint, the networks stage 1 never updated (auxiliary encoder, Motion-Comp,
+    Shape-Comp) then keep this model's initialisation instead of the stored one's (e.g.
+    Motion-Comp's zero read-out, so stage 2 starts at stage 1's body). Returns their names."""
+    if payload.get("stage") != 1:
+        restore()
+        return []
+    fresh = {n: p.detach().clone() for n, p in model.named_parameters() if not trained_in_stage1(n)}
+    restore()
+    model.load_state_dict(fresh, strict=False)
+    return sorted(fresh)
 
 
 def _param_groups(named: list[tuple[str, torch.nn.Parameter]], encoder_lr_scale: float) -> list[dict]:
     """Adam's parameter groups: one, or with a scale other than 1 the decoders and the
-    auxiliary encoder first (full lr; the group the logs report) and the trained encoder
+    auxiliary encoder first (full lr; the group the logs report) and what stage 1 trained
     second (lr x scale, `lr_scale`)."""
     if encoder_lr_scale == 1.0:
         return [{"params": [p for _, p in named]}]
-    trained = [p for n, p in named if n.startswith("encoder.") and ".aux_" not in n]
-    others = [p for n, p in named if not (n.startswith("encoder.") and ".aux_" not in n)]
-    return [g for g in ({"params": others, "lr_scale": 1.0}, {"params": trained, "lr_scale": encoder_lr_scale})
-            if g["params"]]
+    groups = ({"params": [p for n, p in named if not trained_in_stage1(n)], "lr_scale": 1.0},
+              {"params": [p for n, p in named if trained_in_stage1(n)], "lr_scale": encoder_lr_scale})
+    return [g for g in groups if g["params"]]
 
 
 def _offset_frames(stage: int, count: int, frames: int, seed: int, step: int, rank: int,
