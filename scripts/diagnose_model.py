@@ -41,7 +41,8 @@ def diagnose(model, stage: int, dataset, windows: int, batch_size: int = 10) -> 
     keep: dict[str, list[torch.Tensor]] = {}
     add = lambda k, v: keep.setdefault(k, []).append(v.detach().cpu())  # noqa: E731
     for batch in loader:
-        codes, frame_rotations = model.encode_with_frames(batch.points)
+        codes, encoded = model.encode_with_frames(batch.points)
+        frame_rotations = encoded.frame_rotations
         gt_cp, gt_cm = lmm.project(batch.poses)
         add("c_m", codes.c_m)
         add("c_m_gt", gt_cm)

@@ -91,3 +91,23 @@ def test_rejects_wrong_body_and_split(toy_dataset):
         _ds(root, BodyModel(make_toy_body_arrays(), name="toy"), "training")
     with pytest.raises(InputError, match="manifest.json"):
         _ds(root / "nope", BodyModel(make_toy_body_arrays(), name="toy"), "train")
+
+
+def test_sampled_points_carry_their_parts_and_template_positions(toy_dataset, toy_body):
+    from h4d.data.dataset import collate
+
+    root, _, _ = toy_dataset
+    ds = _ds(root, toy_body, "train", n_points=128)
+    item = ds[0]
+    parts, canonical = item["point_parts"], item["point_canonical"]
+    assert parts.shape == (30, 128) and parts.dtype == torch.long and canonical.shape == (30, 128, 3)
+    # a toy part is a rigid cube around its joint and the clothing offsets are millimetres:
+    # each point lies within its part's cube, posed, and its canonical position in the template's
+    centres = toy_body.v_template.reshape(24, 8, 3).mean(1)
+    assert ((canonical - centres[parts]).abs().max(-1).values <= 0.04 + 1e-5).all()
+    posed = item["vertices_naked"].reshape(30, 24, 8, 3).mean(2)  # (T, 24, 3) cube centres
+    assert (item["points"] - posed.gather(1, parts[..., None].expand(-1, -1, 3))).norm(dim=-1).max() < 0.12
+    batch = collate([ds[0], ds[1]])
+    assert batch.point_parts.shape == (2, 30, 128) and batch.point_canonical.shape == (2, 30, 128, 3)
+    stored = collate([_ds(root, toy_body, "test", n_points=256)[i] for i in range(2)])
+    assert stored.point_parts is None and stored.point_canonical is None

@@ -55,3 +55,17 @@ def test_warp_sampler_is_seeded_and_falls_back():
     assert v.grad is not None and v.grad.abs().sum() > 0
     with pytest.raises(RuntimeError):
         sample_points(v, faces, 100, backend="warp")
+
+
+@pytest.mark.parametrize("backend", ["warp", "torch"])
+def test_each_point_is_the_barycentric_blend_of_its_reported_face(backend):
+    from h4d.data.fast_sampling import sample_points_full
+
+    verts, faces = _frames()
+    samples = sample_points_full(verts, faces, 500, torch.Generator().manual_seed(1), backend=backend)
+    assert samples.face_ids.shape == (3, 500) and samples.barycentrics.shape == (3, 500, 3)
+    corners = torch.stack([verts[b, faces[samples.face_ids[b]]] for b in range(3)])  # (3, n, 3 corners, 3)
+    blended = (corners * samples.barycentrics[..., None]).sum(-2)
+    torch.testing.assert_close(blended, samples.points, atol=1e-5, rtol=0)
+    assert (samples.barycentrics >= -1e-6).all()
+    torch.testing.assert_close(samples.barycentrics.sum(-1), torch.ones(3, 500))

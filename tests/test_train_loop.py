@@ -28,7 +28,9 @@ def run(toy_dataset, toy_body, out: Path, stage: int = 1, steps: int = 6, overri
 
 
 def fixed_batch_loss(model, toy_dataset, toy_body, stage: int) -> dict[str, float]:
-    ds = Open4DDataset(toy_dataset[0], "train", 64, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets)
+    # the part fit needs >= 8 points on a part (of 24 toy cubes)
+    points = 256 if fixes == "parts" else 64
+    ds = Open4DDataset(toy_dataset[0], "train", points, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets)
     batch = collate([ds[i] for i in range(8)])
     with torch.no_grad():
         losses = TrainingObjective(model, stage)(batch.points, batch.betas, batch.vertices_naked, batch.offsets)
@@ -192,7 +194,13 @@ LEARNING_FIXES = [
 ]
 
 
-@pytest.mark.parametrize("fixes", [False, True], ids=["paper-losses", "cpu-learning-fixes"])
+PART_HEAD = LEARNING_FIXES + [
+    "model.encoder.part_head=true", "model.encoder.pose_from_frames=true",
+    "model.stage1_loss.point_parts=0.5", "model.stage1_loss.point_canonical=5.0",
+]
+
+
+@pytest.mark.parametrize("fixes", ["paper", "fixes", "parts"], ids=["paper-losses", "cpu-learning-fixes", "part-head"])
 def test_the_model_can_fit_a_batch(toy_dataset, toy_body, fixes):
     """A model that cannot learn (a broken rotation head, an LMM that does not decode what it
     projects, a loss that points the wrong way) keeps its starting error on windows it is
@@ -203,14 +211,16 @@ def test_the_model_can_fit_a_batch(toy_dataset, toy_body, fixes):
     from h4d.train.objective import stage_parameters
 
     overrides = ["model.encoder.spatial_hidden=32", "model.encoder.frame_hidden=32", "model.encoder.gru_hidden=64"]
-    overrides += LEARNING_FIXES if fixes else []
+    overrides += {"paper": [], "fixes": LEARNING_FIXES, "parts": PART_HEAD}[fixes]
     config = load_run_config("tiny", overrides)
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # many small ops: extra threads only contend (cpu.yaml)
     lmm = fit_lmm_from_dataset(toy_dataset[0], 0.9, 0.9, config.lmm.whiten, config.lmm.root_relative)
     torch.manual_seed(0)
     model = H4D(config.model, toy_body, lmm)
-    ds = Open4DDataset(toy_dataset[0], "train", 64, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets)
+    # the part fit needs >= 8 points on a part (of 24 toy cubes)
+    points = 256 if fixes == "parts" else 64
+    ds = Open4DDataset(toy_dataset[0], "train", points, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets)
     batch = collate([ds[i] for i in range(0, len(ds), max(len(ds) // 8, 1))][:8])
     objective = TrainingObjective(model, 1)
     optimizer = torch.optim.Adam([p for _, p in stage_parameters(model, 1)], lr=3e-3)
@@ -221,10 +231,12 @@ def test_the_model_can_fit_a_batch(toy_dataset, toy_body, fixes):
         return (float(pve_mm(decoded.vertices_naked, batch.vertices_naked).mean()),
                 float(mpjpe_mm(decoded.keypoints, batch.keypoints).mean()))
 
-    start = errors()
+    start, history = errors(), []
     try:
         for _ in range(100):
-            losses = objective(batch.points, batch.betas, batch.vertices_naked, None, None, batch.poses)
+            losses = objective(batch.points, batch.betas, batch.vertices_naked, None, None, batch.poses, None,
+                               batch.point_parts, batch.point_canonical)
+            history.append({k: float(v) for k, v in losses.items()})
             optimizer.zero_grad()
             losses["total"].backward()
             optimizer.step()
@@ -232,6 +244,10 @@ def test_the_model_can_fit_a_batch(toy_dataset, toy_body, fixes):
         torch.set_num_threads(threads)
     end = errors()
     assert end[0] < 0.5 * start[0] and end[1] < 0.5 * start[1], (start, end)
+    if fixes == "parts":  # the per-point head learns the parts and the template positions
+        # (the part classifier learns slowest: 3.2 -> 2.2 here in 100 steps)
+        assert history[-1]["point_parts"] < 0.8 * history[0]["point_parts"], (history[0], history[-1])
+        assert history[-1]["point_canonical"] < 0.5 * history[0]["point_canonical"], (history[0], history[-1])
 
 
 def test_shipped_pair_resumes_bitwise(toy_dataset, toy_body, tmp_path):

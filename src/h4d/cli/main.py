@@ -9,7 +9,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+
+# PyTorch's CPU allocator asks for transparent huge pages for large tensors when this is
+# set (read once, before the first allocation). Training tensors are hundreds of MB; with
+# 4 KiB pages their page faults took ~40 % of a CPU step here (BENCHMARKS.md).
+os.environ.setdefault("THP_MEM_ALLOC_ENABLE", "1")
 
 # Module names under h4d.cli, in the order they appear in `h4d --help`.
 COMMAND_MODULES = ["run", "apps", "view", "export", "body", "data", "motion", "lmm", "train", "eval"]

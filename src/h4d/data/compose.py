@@ -33,6 +33,8 @@ class BodyLike(Protocol):
     has_posedirs: bool
     keypoint_vertex_ids: torch.Tensor  # (21,)
     keypoint_joint_ids: list[int]  # (24,) the joints among the 45 keypoints
+    segmentation: torch.Tensor     # (V,) part (joint) of each vertex
+    v_template: torch.Tensor       # (V, 3)
 
     def full_pose(self, pose: torch.Tensor) -> torch.Tensor: ...
 

@@ -28,7 +28,8 @@ from h4d.data.compose import BodyLike, pose_window, seed_for
 from h4d.data.pose_term import PoseOffsetsFn, stored_pose_term
 from h4d.data.windows import EVAL_SETS, WINDOW
 from h4d.errors import InputError
-from h4d.data.fast_sampling import sample_points
+from h4d.data.correspondences import point_correspondences, pose_part_ids
+from h4d.data.fast_sampling import sample_points_full
 
 SPLITS = ("train", "val", *EVAL_SETS)
 
@@ -43,9 +44,13 @@ class Batch:
     vertices_naked: torch.Tensor  # (B, T, V, 3)
     offsets: torch.Tensor  # (B, T, V, 3) canonical clothing offsets, pose term included
     keypoints: torch.Tensor  # (B, T, 45, 3)
+    # Per-point targets of points sampled on the fly (training), None for stored points:
+    point_parts: torch.Tensor | None = None  # (B, T, N) long, the body part of each point
+    point_canonical: torch.Tensor | None = None  # (B, T, N, 3) its position on the template body
 
     def to(self, device, non_blocking: bool = False) -> "Batch":
-        return Batch(**{f.name: getattr(self, f.name).to(device, non_blocking=non_blocking) for f in fields(self)})
+        return Batch(**{f.name: None if getattr(self, f.name) is None
+                        else getattr(self, f.name).to(device, non_blocking=non_blocking) for f in fields(self)})
 
     def replace(self, **changes: torch.Tensor) -> "Batch":
         return replace(self, **changes)
@@ -55,8 +60,13 @@ class Batch:
 
 
 def collate(items: list[dict]) -> Batch:
-    """Dataset items -> a Batch, each field stacked along a new dim 0."""
-    return Batch(**{f.name: torch.stack([item[f.name] for item in items]) for f in fields(Batch)})
+    """Dataset items -> a Batch, each field stacked along a new dim 0 (an optional field is
+    None unless every item has it)."""
+    def stacked(name: str) -> torch.Tensor | None:
+        values = [item.get(name) for item in items]
+        return None if any(v is None for v in values) else torch.stack(values)
+
+    return Batch(**{f.name: stacked(f.name) for f in fields(Batch)})
 
 
 def window_item(dataset: "Open4DDataset", index: int) -> dict:
@@ -103,6 +113,7 @@ class Open4DDataset(Dataset):
                 self.root / "manifest.json",
             )
         self.body = body
+        self.part_ids = pose_part_ids(body.segmentation, body.parents, body.keypoint_joint_ids)  # (V,) of 24 parts
         self.clips = store.load_clips(self.root)
         self.identities = store.load_identities(self.root, body.num_vertices)
         self.pose_offsets_fn = pose_offsets_fn or stored_pose_term(self.manifest["pose_offsets"], self.identities, body)
@@ -161,13 +172,18 @@ class Open4DDataset(Dataset):
         betas = torch.from_numpy(np.ascontiguousarray(self.identities.betas[identity], dtype=np.float32))
         offsets = torch.from_numpy(np.ascontiguousarray(self.identities.offsets[identity], dtype=np.float32))
         meshes = pose_window(self.body, self.pose_offsets_fn, identity, betas, offsets, poses_t)
+        targets = {}  # per-point targets exist only for points sampled here
         if self.points is not None:
             stored = np.asarray(self.points[index, :, : self.n_points], dtype=np.float32)
             points = torch.from_numpy(stored)
         else:
-            points = sample_points(meshes["vertices_clothed"], self.body.faces, self.n_points, generator)
+            samples = sample_points_full(meshes["vertices_clothed"], self.body.faces, self.n_points, generator)
+            points = samples.points
+            parts, canonical = point_correspondences(samples, self.body.faces, self.part_ids, self.body.v_template)
+            targets = {"point_parts": parts, "point_canonical": canonical}
         return {
             "points": points,
+            **targets,
             "betas": betas,
             "poses": poses_t,
             "trans": torch.from_numpy(np.ascontiguousarray(trans, dtype=np.float32)),

@@ -14,7 +14,7 @@ import functools
 
 import torch
 
-from h4d.geometry.sampling import MIN_ACCEPTANCE, _check, alias_table, sample_surface
+from h4d.geometry.sampling import MIN_ACCEPTANCE, SurfaceSamples, _check, alias_table, sample_surface_full
 
 
 @functools.lru_cache(maxsize=1)
@@ -39,6 +39,8 @@ def _warp():
         seed: int,
         n: int,
         points: wp.array3d(dtype=wp.float32),    # (B, n, 3) out
+        face_ids: wp.array2d(dtype=wp.int32),    # (B, n) out: the face of each point
+        bary: wp.array3d(dtype=wp.float32),      # (B, n, 3) out: its barycentric coordinates
     ):
         b = wp.tid()
         state = wp.rand_init(seed, b)
@@ -59,6 +61,10 @@ def _warp():
                 c2 = faces[f, 2]
                 for d in range(3):
                     points[b, i, d] = w0 * planes[d, c0, b] + w1 * planes[d, c1, b] + w2 * planes[d, c2, b]
+                face_ids[b, i] = f
+                bary[b, i, 0] = w0
+                bary[b, i, 1] = w1
+                bary[b, i, 2] = w2
                 i += 1
 
     @wp.kernel
@@ -96,11 +102,19 @@ def sample_points(
     """Area-weighted iid points, vertices (B, V, 3) constant meshes -> (B, n, 3) float32.
     backend: "auto" (warp when installed and the input is a float32 CPU tensor without
     grad, else torch), "warp" or "torch"."""
+    return sample_points_full(vertices, faces, n, generator, backend).points
+
+
+def sample_points_full(
+    vertices: torch.Tensor, faces: torch.Tensor, n: int, generator: torch.Generator | None = None,
+    backend: str = "auto",
+) -> SurfaceSamples:
+    """`sample_points` with each point's face (B, n) and barycentric coordinates (B, n, 3)."""
     if backend not in ("auto", "warp", "torch"):
         raise ValueError(f"unknown backend {backend!r}")
     usable = (vertices.device.type == "cpu" and vertices.dtype == torch.float32 and not vertices.requires_grad)
     if backend == "torch" or (backend == "auto" and not (usable and warp_available())):
-        return sample_surface(vertices, faces, n, generator)
+        return sample_surface_full(vertices, faces, n, generator)
     if not usable or not warp_available():
         raise RuntimeError("the warp sampler needs warp-lang and a float32 CPU tensor without grad")
     faces = faces.to(dtype=torch.long)
@@ -119,12 +133,15 @@ def sample_points(
                   inputs=[faces32, planes, wp.from_torch(areas), wp.from_torch(proposal)])
         rate = (areas.sum(0, dtype=torch.float64) / proposal.sum(dtype=torch.float64)).min().item()
         if not rate >= MIN_ACCEPTANCE:  # unrelated meshes, or a zero-area frame (the reference raises)
-            return sample_surface(vertices, faces, n, generator)
+            return sample_surface_full(vertices, faces, n, generator)
         keep, alias = alias_table(proposal)
         keep32, alias32 = keep.float(), alias.int()
         seed = int(torch.randint(0, 2**31 - 1, (1,), generator=generator))
         points = torch.empty(B, n, 3, dtype=torch.float32)
+        face_ids = torch.empty(B, n, dtype=torch.int32)
+        bary = torch.empty(B, n, 3, dtype=torch.float32)
         wp.launch(sample_frames, dim=B, device="cpu", inputs=[
             wp.from_torch(keep32), wp.from_torch(alias32), wp.from_torch(areas),
-            wp.from_torch(proposal), faces32, planes, seed, n, wp.from_torch(points)])
-    return points
+            wp.from_torch(proposal), faces32, planes, seed, n, wp.from_torch(points),
+            wp.from_torch(face_ids), wp.from_torch(bary)])
+    return SurfaceSamples(points=points, face_ids=face_ids.long(), barycentrics=bary)

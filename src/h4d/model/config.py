@@ -37,6 +37,14 @@ class EncoderConfig:
     # projection: the per-frame root is noisy frame to frame and the projection passes that
     # noise into the high orientation components (RESULTS.md "jitter").
     frame_smoothing: float = 0.0
+    # Beyond the paper (PTF-style per-point supervision): a per-point head on the per-frame
+    # PointNet predicts each point's body part and its position on the canonical body; the
+    # per-frame rotations are then a part-wise Kabsch fit of those (h4d.model.part_rotations)
+    # refined by a learned residual rotation (starting at the identity). Needs frame_pose_head.
+    part_head: bool = False
+    part_head_hidden: int = 64  # hidden width of the per-point head
+    # c_p = the per-frame rotations of frame 0 (no separate initial-pose PointNet).
+    pose_from_frames: bool = False
 
 
 @dataclass
@@ -75,6 +83,8 @@ class LossWeights:
     motion_code: float = 0.0  # mean (c_m - lmm.project(GT))^2 (unit scale with a whitened LMM)
     rest_vertices: float = 0.0  # L1 of the rest-pose shaped body: shape error as the surface sees it
     frame_rotations: float = 0.0  # mean ||R - R*||_F^2 of the encoder's per-frame pose head (frame_pose_head)
+    point_parts: float = 0.0  # cross-entropy of the per-point body-part head (encoder.part_head)
+    point_canonical: float = 0.0  # mean distance (m) of its canonical positions to the template's
 
     @classmethod
     def stage(cls, stage: int) -> "LossWeights":
@@ -109,6 +119,10 @@ class H4DConfig:
             raise InputError(f"encoder.pose_head must be 'axis_angle' or 'rot6d', got {self.encoder.pose_head!r}")
         if self.encoder.motion_from_frames and not (self.encoder.frame_pose_head and self.use_lmm):
             raise InputError("encoder.motion_from_frames needs encoder.frame_pose_head and use_lmm")
+        if (self.encoder.part_head or self.encoder.pose_from_frames) and not self.encoder.frame_pose_head:
+            raise InputError("encoder.part_head and encoder.pose_from_frames need encoder.frame_pose_head")
+        if (self.encoder.part_head or self.encoder.pose_from_frames) and self.temporal_encoder != "gru":
+            raise InputError("encoder.part_head and encoder.pose_from_frames need the GRU temporal encoder")
         if self.temporal_encoder not in ("gru", "pointnet"):
             raise InputError(f"temporal_encoder must be 'gru' or 'pointnet', got {self.temporal_encoder!r}")
         if len(self.shape_comp.block_widths) < self.shape_comp.num_levels:

@@ -16,6 +16,7 @@ from h4d.body.rotations import matrix_to_axis_angle, rotation_6d_to_matrix
 from h4d.errors import InputError
 from h4d.model.config import EncoderConfig, H4DConfig
 from h4d.model.gru_head import GRUHead
+from h4d.model.part_rotations import part_rotations
 from h4d.model.pointnet import ResnetPointNet, ShallowPointNet
 from h4d.model.widen import Segments
 
@@ -48,43 +49,96 @@ def check_points(points: torch.Tensor, num_frames: int) -> None:
                          f"with the global translation removed (millimetres? divide by 1000)")
 
 
+class PointEstimates(NamedTuple):
+    """The per-point head's output for every input point (encoder.part_head)."""
+
+    part_logits: torch.Tensor  # (B, T, N, J)
+    canonical: torch.Tensor  # (B, T, N, 3) position on the canonical (template) body
+
+
+class PointPartHead(nn.Module):
+    """Per point: [its last PointNet features, its coordinates] -> body-part logits (J) and
+    canonical position (3), by a two-layer MLP shared over points."""
+
+    def __init__(self, in_features: int, hidden: int, num_parts: int):
+        super().__init__()
+        # the first layer on cat([features, xyz]) as two matmuls: the (M, N, C + 3) copy is
+        # as large as the features themselves
+        self.hidden = nn.Linear(in_features, hidden)
+        self.from_points = nn.Linear(3, hidden, bias=False)
+        self.out = nn.Linear(hidden, num_parts + 3)
+        self.num_parts = num_parts
+
+    def forward(self, features: torch.Tensor, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """features (M, N, C), points (M, N, 3) -> logits (M, N, J), canonical (M, N, 3)."""
+        out = self.out(torch.relu(self.hidden(features).add_(self.from_points(points))))
+        return out[..., : self.num_parts], out[..., self.num_parts:]
+
+
 class GRUTemporalEncoder(nn.Module):
     """Per-frame PointNet features, then one GRU per code (motion, auxiliary); optionally a
-    per-frame pose read-out whose rotations also feed the motion GRU."""
+    per-frame pose read-out whose rotations also feed the motion GRU, and a per-point
+    part / canonical-position head those rotations are fitted from (encoder.part_head)."""
 
-    def __init__(self, config: H4DConfig, motion_dim: int):
+    def __init__(self, config: H4DConfig, motion_dim: int, parents: tuple[int, ...] | None = None):
         super().__init__()
         enc = self.encoder_config = config.encoder
         self.frame_pointnet = ShallowPointNet(enc.frame_feature, hidden=enc.frame_hidden, num_layers=enc.frame_layers,
                                               pool_width=enc.frame_pool_width or None)
         self.num_joints = config.pose_dim // 3
-        self.frame_pose = None
+        self.frame_pose = self.frame_pose_residual = self.part_head = None
         motion_in = enc.frame_feature
-        if enc.frame_pose_head:
+        if enc.part_head:
+            if parents is None or len(parents) != self.num_joints:
+                raise InputError(f"encoder.part_head needs the body's {self.num_joints}-joint kinematic tree")
+            self.parents = tuple(int(p) for p in parents)
+            self.part_head = PointPartHead(enc.frame_pool_width or enc.frame_hidden, enc.part_head_hidden,
+                                           self.num_joints)
+            # a residual rotation per joint on top of the fit, exactly the identity at first
+            self.frame_pose_residual = nn.Linear(enc.frame_feature, 6 * self.num_joints)
+            with torch.no_grad():
+                self.frame_pose_residual.weight.zero_()
+                self.frame_pose_residual.bias.copy_(torch.tensor([1.0, 0, 0, 0, 1.0, 0]).repeat(self.num_joints))
+            motion_in += 9 * self.num_joints
+        elif enc.frame_pose_head:
             self.frame_pose = rest_pose_readout(nn.Linear(enc.frame_feature, 6 * self.num_joints))
             motion_in += 9 * self.num_joints
         self.motion_gru = GRUHead(motion_in, motion_dim, enc.gru_hidden, enc.gru_layers, relu=True)
         self.aux_gru = GRUHead(enc.frame_feature, config.aux_dim, enc.gru_hidden, enc.gru_layers, relu=True)
 
-    def forward(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
-        """points (B, T, N, 3) -> c_m (B, K), c_a (B, A), per-frame rotations (B, T, J, 3, 3) or None."""
+    def forward(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None,
+                                                     PointEstimates | None]:
+        """points (B, T, N, 3) -> c_m (B, K), c_a (B, A), per-frame rotations (B, T, J, 3, 3)
+        or None, per-point estimates or None."""
         batch, frames, num_points, _ = points.shape
-        frame_features = self.frame_pointnet(points.reshape(batch * frames, num_points, 3))
+        flat = points.reshape(batch * frames, num_points, 3)
+        frame_features, per_point = self.frame_pointnet.forward_with_points(flat)
         frame_features = frame_features.reshape(batch, frames, -1)  # (B, T, F)
-        motion_in, rotations = frame_features, None
-        if self.frame_pose is not None:
+        motion_in, rotations, estimates = frame_features, None, None
+        if self.part_head is not None:
+            logits, canonical = self.part_head(per_point, flat)  # (BT, N, J), (BT, N, 3)
+            # hard assignments: a soft one lets every point leak a little weight into every
+            # part, and far-away points then dominate a small part's covariance
+            assigned = nn.functional.one_hot(logits.detach().argmax(-1), self.num_joints).to(flat.dtype)
+            fitted = part_rotations(flat.detach(), canonical.detach(), assigned, self.parents)  # (BT, J, 3, 3)
+            residual = rotation_6d_to_matrix(self.frame_pose_residual(frame_features).reshape(-1, self.num_joints, 6))
+            rotations = (fitted @ residual).reshape(batch, frames, self.num_joints, 3, 3)
+            estimates = PointEstimates(logits.reshape(batch, frames, num_points, -1),
+                                       canonical.reshape(batch, frames, num_points, 3))
+        elif self.frame_pose is not None:
             rot6d = self.frame_pose(frame_features).reshape(batch, frames, self.num_joints, 6)
             rotations = rotation_6d_to_matrix(rot6d)  # (B, T, J, 3, 3)
+        if rotations is not None:
             motion_in = torch.cat([frame_features, rotations.reshape(batch, frames, -1)], dim=-1)
         # The code is read at the last step, after the GRU has seen the whole window.
-        return self.motion_gru(motion_in)[:, -1], self.aux_gru(frame_features)[:, -1], rotations
+        return self.motion_gru(motion_in)[:, -1], self.aux_gru(frame_features)[:, -1], rotations, estimates
 
     def widening_segments(self, stored: EncoderConfig) -> dict[str, Segments | None]:
         """The parameters (names relative to this module) that grow when frame_hidden,
         frame_pool_width or frame_feature grow from `stored`'s, each with the layout of its
         input (h4d.model.widen); empty when the two networks differ in anything else."""
         new = self.encoder_config
-        if (stored.frame_layers, stored.frame_pose_head) != (new.frame_layers, new.frame_pose_head):
+        if (stored.frame_layers, stored.frame_pose_head) != (new.frame_layers, new.frame_pose_head) or new.part_head:
             return {}
         h0, h1 = stored.frame_hidden, new.frame_hidden
         p0, p1 = stored.frame_pool_width or h0, new.frame_pool_width or h1
@@ -119,7 +173,7 @@ class PointNetTemporalEncoder(nn.Module):
     def forward(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         batch, frames, num_points, _ = points.shape
         stacked = points.permute(0, 2, 1, 3).reshape(batch, num_points, frames * 3)
-        return self.motion_net(stacked), self.aux_net(stacked), None
+        return self.motion_net(stacked), self.aux_net(stacked), None, None
 
 
 class Rot6dPoseHead(nn.Module):
@@ -138,25 +192,34 @@ class Rot6dPoseHead(nn.Module):
 
 
 class CompositionalEncoder(nn.Module):
-    def __init__(self, config: H4DConfig, motion_dim: int):
+    def __init__(self, config: H4DConfig, motion_dim: int, parents: tuple[int, ...] | None = None):
+        """`parents`: the kinematic tree of the pose's joints (encoder.part_head needs it)."""
         super().__init__()
         enc = config.encoder
         self.num_frames = config.num_frames
         self.shape_encoder = ResnetPointNet(config.shape_dim, 3, enc.spatial_hidden, enc.spatial_blocks)
-        if enc.pose_head == "rot6d":
+        if enc.pose_from_frames:
+            self.pose_encoder = None  # c_p is frame 0 of the per-frame rotations
+        elif enc.pose_head == "rot6d":
             self.pose_encoder = Rot6dPoseHead(config.pose_dim, enc.spatial_hidden, enc.spatial_blocks)
         else:
             self.pose_encoder = ResnetPointNet(config.pose_dim, 3, enc.spatial_hidden, enc.spatial_blocks)
-        temporal = GRUTemporalEncoder if config.temporal_encoder == "gru" else PointNetTemporalEncoder
-        self.temporal = temporal(config, motion_dim)
+        if config.temporal_encoder == "gru":
+            self.temporal = GRUTemporalEncoder(config, motion_dim, parents)
+        else:
+            self.temporal = PointNetTemporalEncoder(config, motion_dim)
 
     def forward(self, points: torch.Tensor) -> Encoded:
         """points (B, T, N, 3) -> c_s (B, 10), c_p (B, 72), c_m (B, K), c_a (B, 128) and, with a
         per-frame pose head, the per-frame rotations (B, T, J, 3, 3)."""
         check_points(points, self.num_frames)
         first = points[:, 0]  # shape and initial pose need only frame 0
-        c_m, c_a, rotations = self.temporal(points)
-        return Encoded(self.shape_encoder(first), self.pose_encoder(first), c_m, c_a, rotations)
+        c_m, c_a, rotations, estimates = self.temporal(points)
+        if self.pose_encoder is None:
+            c_p = matrix_to_axis_angle(rotations[:, 0]).reshape(points.shape[0], -1)
+        else:
+            c_p = self.pose_encoder(first)
+        return Encoded(self.shape_encoder(first), c_p, c_m, c_a, rotations, estimates)
 
 
 class Encoded(NamedTuple):
@@ -165,3 +228,4 @@ class Encoded(NamedTuple):
     c_m: torch.Tensor
     c_a: torch.Tensor
     frame_rotations: torch.Tensor | None  # (B, T, J, 3, 3), with encoder.frame_pose_head
+    point_estimates: PointEstimates | None = None  # with encoder.part_head

@@ -16,11 +16,12 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from h4d.body.joints import SMPL_PARENTS
 from h4d.body.rotations import canonical_window, matrix_to_axis_angle
 from h4d.errors import InputError
 from h4d.geometry.mesh_hierarchy import MeshHierarchy, build_mesh_hierarchy
 from h4d.model.config import H4DConfig
-from h4d.model.encoders import CompositionalEncoder
+from h4d.model.encoders import CompositionalEncoder, Encoded
 from h4d.model.lmm import LinearMotionModel
 from h4d.model.motion_comp import MotionComp
 from h4d.model.shape_comp import ShapeComp
@@ -77,7 +78,9 @@ class H4D(nn.Module):
         self.lmm = lmm if config.use_lmm else None
         self.motion_dim = lmm.code_dim if config.use_lmm else config.motion_dim_without_lmm
         self.body = body
-        self.encoder: CompositionalEncoder | None = CompositionalEncoder(config, self.motion_dim)
+        # a 72-d pose is SMPL's 24 joints on any body (BodyModel.full_pose maps it onto larger skeletons)
+        self.encoder: CompositionalEncoder | None = CompositionalEncoder(
+            config, self.motion_dim, SMPL_PARENTS if config.pose_dim == 72 else None)
         mc = config.motion_comp
         self.motion_comp = (
             MotionComp(self.motion_dim, config.aux_dim, config.pose_dim, mc.gru_hidden, mc.gru_layers)
@@ -103,9 +106,10 @@ class H4D(nn.Module):
         """points (B, T, N, 3), global translation removed -> Codes."""
         return self.encode_with_frames(points)[0]
 
-    def encode_with_frames(self, points: torch.Tensor) -> tuple[Codes, torch.Tensor | None]:
-        """`encode`, plus the per-frame rotations (B, T, J, 3, 3) of the encoder's per-frame
-        pose head (config.encoder.frame_pose_head; None without one): a training signal."""
+    def encode_with_frames(self, points: torch.Tensor) -> tuple[Codes, Encoded]:
+        """`encode`, plus what the encoder read on the way, training signals: the per-frame
+        rotations (B, T, J, 3, 3) of its per-frame pose head (config.encoder.frame_pose_head,
+        else None) and the per-point part / canonical estimates (encoder.part_head, else None)."""
         if self.encoder is None:
             raise InputError("this H4D model has no encoder (dropped for auto-decoding)")
         encoded = self.encoder(points)
@@ -117,7 +121,7 @@ class H4D(nn.Module):
             codes.c_m = codes.c_m + self.lmm.project(canonical_window(frame_poses))[1]
         if not all(torch.isfinite(t).all() for t in codes.tensors()):
             raise InputError("the encoder produced non-finite codes (are the network weights damaged?)")
-        return codes, rotations
+        return codes, encoded
 
     def drop_encoder(self) -> None:
         self.encoder = None

@@ -91,8 +91,14 @@ class ShallowPointNet(nn.Module):
 
     def forward(self, points: torch.Tensor) -> torch.Tensor:
         """points: (B, N, in_dim) -> (B, code_dim)."""
+        return self.forward_with_points(points)[0]
+
+    def forward_with_points(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """points: (B, N, in_dim) -> code (B, code_dim), and the per-point features of the
+        last layer (B, N, pool_width), after the ReLU, that the code max-pools."""
         features = self.layers[0](self.act(self.fc_pos(points)))  # (B, N, h)
         for layer in self.layers[1:]:
             features = self.act(features)
             features = linear_on_pool_concat(layer, features, max_pool(features))
-        return self.fc_c(self.act(features.max(dim=1).values))
+        per_point = self.act(features)
+        return self.fc_c(per_point.max(dim=1).values), per_point

@@ -56,8 +56,11 @@ class TrainingObjective(nn.Module):
         offset_frames: torch.Tensor | None = None,  # (F,) frames whose offsets are supervised
         poses: torch.Tensor | None = None,  # (B, T, 72) GT poses (the direct rotation / motion-code terms)
         vertex_ids: torch.Tensor | None = None,  # (K,) vertices whose L1 is supervised (all when None)
+        point_parts: torch.Tensor | None = None,  # (B, T, N) long, GT body part of each point
+        point_canonical: torch.Tensor | None = None,  # (B, T, N, 3) its GT template position
     ) -> dict[str, torch.Tensor]:
-        codes, per_frame = self.model.encode_with_frames(points)
+        codes, encoded = self.model.encode_with_frames(points)
+        per_frame = encoded.frame_rotations
         decoded = self.model.decode(codes, self.stage, with_clothed=False, offset_frames=offset_frames,
                                     vertex_ids=vertex_ids)
         if vertex_ids is not None:
@@ -77,6 +80,18 @@ class TrainingObjective(nn.Module):
                 raise InputError("the frame-rotation term needs model.encoder.frame_pose_head")
             # the root counts as much as all other joints together: it is the heading
             terms["frame_rotations"] = rotation_l2(per_frame, target) + rotation_l2(per_frame[:, :, :1], target[:, :, :1])
+        if w.point_parts or w.point_canonical:
+            estimates = encoded.point_estimates
+            if estimates is None:
+                raise InputError("the per-point terms need model.encoder.part_head")
+            if point_parts is None or point_canonical is None:
+                raise InputError("the per-point terms need points sampled with their correspondences (training windows)")
+            if w.point_parts:
+                logits = estimates.part_logits
+                terms["point_parts"] = nn.functional.cross_entropy(logits.reshape(-1, logits.shape[-1]),
+                                                                   point_parts.reshape(-1))
+            if w.point_canonical:
+                terms["point_canonical"] = (estimates.canonical - point_canonical).norm(dim=-1).mean()
         if w.rotations or w.root_rotation or w.motion_code:
             predicted = axis_angle_to_matrix(decoded.poses.reshape(*decoded.poses.shape[:2], -1, 3))
             if w.rotations:

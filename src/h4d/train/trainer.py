@@ -222,7 +222,8 @@ class Trainer:
         vertex_ids = _vertex_subset(self.stage_cfg.supervised_vertices, self.body.num_vertices, cfg.train.seed,
                                     state.step, info.rank, device)
         losses = self.runner(seen.points, seen.betas, seen.vertices_naked,
-                             seen.offsets if self.stage == 2 else None, offset_frames, seen.poses, vertex_ids)
+                             seen.offsets if self.stage == 2 else None, offset_frames, seen.poses, vertex_ids,
+                             seen.point_parts, seen.point_canonical)
         if not torch.isfinite(losses["total"]):
             raise H4DError(f"non-finite training loss at step {state.step}: "
                            + ", ".join(f"{k}={v.item():.4g}" for k, v in losses.items()))
