@@ -145,3 +145,16 @@ def test_model_section_checks_run_on_override():
         load_run_config("tiny", ["model.temporal_encoder=lstm"])
     with pytest.raises(InputError, match="batch_size must be >= 1"):
         load_run_config("tiny", ["train.stage1.batch_size=0"])
+
+
+def test_cpu_parts_is_cpu_with_the_part_based_encoder():
+    cpu, parts = load_run_config("cpu"), load_run_config("cpu-parts")
+    differing = set(diff_configs(to_dict(cpu), to_dict(parts)))
+    # the shipped model's per-frame PointNet widths, the part head and its two loss terms
+    assert differing == {
+        "model.encoder.frame_hidden", "model.encoder.frame_feature", "model.encoder.frame_pool_width",
+        "model.encoder.part_head", "model.encoder.pose_from_frames",
+        "model.stage1_loss.point_parts", "model.stage1_loss.point_canonical",
+        "model.stage2_loss.point_parts", "model.stage2_loss.point_canonical",
+    }, differing
+    assert parts.model.encoder.part_head and parts.model.stage1_loss.point_parts > 0

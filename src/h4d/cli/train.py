@@ -13,7 +13,7 @@ def register(subparsers) -> None:
                     "Multi-process: torchrun --nproc_per_node K -m h4d.cli.main train ...",
     )
     p.add_argument("--config", default=None,
-                   help="shipped config (paper, cpu, tiny) or a YAML path; default: paper, or the run's own on --resume")
+                   help="shipped config (paper, cpu, cpu-parts, tiny) or a YAML path; default: paper, or the run's own on --resume")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                    help="config overrides, e.g. train.stage1.lr=3e-4 model.encoder.gru_hidden=256")
     p.add_argument("--stage", type=int, choices=(1, 2), required=True)

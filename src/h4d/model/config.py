@@ -43,6 +43,10 @@ class EncoderConfig:
     # refined by a learned residual rotation (starting at the identity). Needs frame_pose_head.
     part_head: bool = False
     part_head_hidden: int = 64  # hidden width of the per-point head
+    # Which part a point counts for in the fit: "classifier" (the head's 24-way argmax) or
+    # "canonical" (the part of the template where its predicted position lands,
+    # h4d.model.part_lookup: the positions learn much faster than the classes).
+    part_assignment: str = "classifier"
     # c_p = the per-frame rotations of frame 0 (no separate initial-pose PointNet).
     pose_from_frames: bool = False
 
@@ -121,6 +125,8 @@ class H4DConfig:
             raise InputError("encoder.motion_from_frames needs encoder.frame_pose_head and use_lmm")
         if (self.encoder.part_head or self.encoder.pose_from_frames) and not self.encoder.frame_pose_head:
             raise InputError("encoder.part_head and encoder.pose_from_frames need encoder.frame_pose_head")
+        if self.encoder.part_assignment not in ("classifier", "canonical"):
+            raise InputError(f"encoder.part_assignment must be 'classifier' or 'canonical', got {self.encoder.part_assignment!r}")
         if (self.encoder.part_head or self.encoder.pose_from_frames) and self.temporal_encoder != "gru":
             raise InputError("encoder.part_head and encoder.pose_from_frames need the GRU temporal encoder")
         if self.temporal_encoder not in ("gru", "pointnet"):

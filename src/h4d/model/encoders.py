@@ -16,6 +16,7 @@ from h4d.body.rotations import matrix_to_axis_angle, rotation_6d_to_matrix
 from h4d.errors import InputError
 from h4d.model.config import EncoderConfig, H4DConfig
 from h4d.model.gru_head import GRUHead
+from h4d.model.part_lookup import TemplatePartGrid
 from h4d.model.part_rotations import part_rotations
 from h4d.model.pointnet import ResnetPointNet, ShallowPointNet
 from h4d.model.widen import Segments
@@ -80,7 +81,8 @@ class GRUTemporalEncoder(nn.Module):
     per-frame pose read-out whose rotations also feed the motion GRU, and a per-point
     part / canonical-position head those rotations are fitted from (encoder.part_head)."""
 
-    def __init__(self, config: H4DConfig, motion_dim: int, parents: tuple[int, ...] | None = None):
+    def __init__(self, config: H4DConfig, motion_dim: int, parents: tuple[int, ...] | None = None,
+                 part_template: tuple[torch.Tensor, torch.Tensor] | None = None):
         super().__init__()
         enc = self.encoder_config = config.encoder
         self.frame_pointnet = ShallowPointNet(enc.frame_feature, hidden=enc.frame_hidden, num_layers=enc.frame_layers,
@@ -92,6 +94,11 @@ class GRUTemporalEncoder(nn.Module):
             if parents is None or len(parents) != self.num_joints:
                 raise InputError(f"encoder.part_head needs the body's {self.num_joints}-joint kinematic tree")
             self.parents = tuple(int(p) for p in parents)
+            self.part_grid = None
+            if enc.part_assignment == "canonical":
+                if part_template is None:
+                    raise InputError("encoder.part_assignment=canonical needs the template body and its parts")
+                self.part_grid = TemplatePartGrid(*part_template)
             self.part_head = PointPartHead(enc.frame_pool_width or enc.frame_hidden, enc.part_head_hidden,
                                            self.num_joints)
             # a residual rotation per joint on top of the fit, exactly the identity at first
@@ -119,7 +126,8 @@ class GRUTemporalEncoder(nn.Module):
             logits, canonical = self.part_head(per_point, flat)  # (BT, N, J), (BT, N, 3)
             # hard assignments: a soft one lets every point leak a little weight into every
             # part, and far-away points then dominate a small part's covariance
-            assigned = nn.functional.one_hot(logits.detach().argmax(-1), self.num_joints).to(flat.dtype)
+            labels = logits.detach().argmax(-1) if self.part_grid is None else self.part_grid(canonical)
+            assigned = nn.functional.one_hot(labels, self.num_joints).to(flat.dtype)
             fitted = part_rotations(flat.detach(), canonical.detach(), assigned, self.parents)  # (BT, J, 3, 3)
             residual = rotation_6d_to_matrix(self.frame_pose_residual(frame_features).reshape(-1, self.num_joints, 6))
             rotations = (fitted @ residual).reshape(batch, frames, self.num_joints, 3, 3)
@@ -192,8 +200,11 @@ class Rot6dPoseHead(nn.Module):
 
 
 class CompositionalEncoder(nn.Module):
-    def __init__(self, config: H4DConfig, motion_dim: int, parents: tuple[int, ...] | None = None):
-        """`parents`: the kinematic tree of the pose's joints (encoder.part_head needs it)."""
+    def __init__(self, config: H4DConfig, motion_dim: int, parents: tuple[int, ...] | None = None,
+                 part_template: tuple[torch.Tensor, torch.Tensor] | None = None):
+        """`parents`: the kinematic tree of the pose's joints (encoder.part_head needs it);
+        `part_template`: the template vertices (V, 3) and their parts among the pose's
+        joints (V,) (encoder.part_assignment=canonical needs them)."""
         super().__init__()
         enc = config.encoder
         self.num_frames = config.num_frames
@@ -205,7 +216,7 @@ class CompositionalEncoder(nn.Module):
         else:
             self.pose_encoder = ResnetPointNet(config.pose_dim, 3, enc.spatial_hidden, enc.spatial_blocks)
         if config.temporal_encoder == "gru":
-            self.temporal = GRUTemporalEncoder(config, motion_dim, parents)
+            self.temporal = GRUTemporalEncoder(config, motion_dim, parents, part_template)
         else:
             self.temporal = PointNetTemporalEncoder(config, motion_dim)
 

@@ -18,6 +18,7 @@ from torch import nn
 
 from h4d.body.joints import SMPL_PARENTS
 from h4d.body.rotations import canonical_window, matrix_to_axis_angle
+from h4d.data.correspondences import pose_part_ids
 from h4d.errors import InputError
 from h4d.geometry.mesh_hierarchy import MeshHierarchy, build_mesh_hierarchy
 from h4d.model.config import H4DConfig
@@ -79,8 +80,12 @@ class H4D(nn.Module):
         self.motion_dim = lmm.code_dim if config.use_lmm else config.motion_dim_without_lmm
         self.body = body
         # a 72-d pose is SMPL's 24 joints on any body (BodyModel.full_pose maps it onto larger skeletons)
+        part_template = None
+        if config.encoder.part_head and config.encoder.part_assignment == "canonical":
+            parts = pose_part_ids(body.segmentation, body.parents, body.keypoint_joint_ids)
+            part_template = (body.v_template, parts)
         self.encoder: CompositionalEncoder | None = CompositionalEncoder(
-            config, self.motion_dim, SMPL_PARENTS if config.pose_dim == 72 else None)
+            config, self.motion_dim, SMPL_PARENTS if config.pose_dim == 72 else None, part_template)
         mc = config.motion_comp
         self.motion_comp = (
             MotionComp(self.motion_dim, config.aux_dim, config.pose_dim, mc.gru_hidden, mc.gru_layers)
