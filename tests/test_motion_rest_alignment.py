@@ -96,6 +96,27 @@ def test_a_rig_without_any_tpose_gets_its_alignment_inferred(shared_data_root, t
     _, base, _, _ = import_motion(original, rest_joints=rest, repair=False)
     assert_same_poses(base, inferred, median_deg=8.0, p95_deg=10.0, joints=DETERMINED)
     assert_same_poses(base, inferred, median_deg=45.0, p95_deg=50.0)
+    # the pelvis's "up" from the first spine segment (a straight T-pose chain), not the clip's
+    # mean trunk flexion (5 deg before)
+    assert_same_poses(base, inferred, median_deg=2.5, p95_deg=3.0, joints=("pelvis", "left_hip", "right_hip"))
+
+
+def test_skeleton_cues_see_through_any_local_frames():
+    from h4d.motion.rest_alignment import Skeleton
+
+    # root -> a (zero length) -> b -> c; b has one child, c an end site and a thumb
+    names = ["root", "a", "b", "c", "c_end", "thumb"]
+    parents = [-1, 0, 1, 2, 3, 3]
+    offsets = np.array([[0, 0, 0], [0, 0, 0], [0, 0.3, 0], [0, 0.2, 0.05], [0.1, 0, 0], [0, 0, 0.04]], float)
+    skeleton = Skeleton(names, parents, offsets)
+    assert skeleton.first_segment(0, 3) is None  # its first segment (root -> a) has no length
+    np.testing.assert_allclose(skeleton.first_segment(1, 3), [0, 0.3, 0])
+    assert skeleton.first_segment(2, 3) is None  # a direct child: the bone itself, not a chain
+    np.testing.assert_allclose(skeleton.only_child(3), [0.1, 0, 0])  # the thumb does not count
+    np.testing.assert_allclose(skeleton.thumb(3), [0, 0, 0.04])
+    assert skeleton.only_child(0) is None  # its one child has no length: no direction
+    np.testing.assert_allclose(skeleton.only_child(1), [0, 0.3, 0])
+    assert skeleton.thumb(1) is None
 
 
 def insert_twist_bone(motion, joint: str, turns_deg: np.ndarray):

@@ -177,7 +177,7 @@ class Trainer:
         if info.enabled:
             self.runner = DistributedDataParallel(
                 objective, device_ids=[self.device.index] if self.device.type == "cuda" else None,
-                broadcast_buffers=False,
+                forward_sync_buffers=False,  # the buffers (body, LMM) never change
             )
         self.meta = {"stage": stage, "body_name": getattr(body, "name", cfg.body), "config": self.config_dict}
 
