@@ -67,7 +67,7 @@ def main() -> int:
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
     for i, run in enumerate(dict.fromkeys(p["run"] for p in points)):
         mine = [p for p in points if p["run"] == run]
-        hours, colour = [p["hours"] for p in mine], f"C{i % 10}"
+        hours, colour = [p["hours"] for p in mine], plt.get_cmap("tab20")(i % 20)  # one colour per run
         axes[0].plot(hours, [p["mpjpe_mm"] for p in mine], marker=".", color=colour, label=run)
         axes[0].plot(hours, [p["pve_mm"] for p in mine], ls="--", color=colour)
         if any("pa_mpjpe_mm" in p for p in mine):

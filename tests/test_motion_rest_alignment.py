@@ -104,19 +104,19 @@ def test_a_rig_without_any_tpose_gets_its_alignment_inferred(shared_data_root, t
 def test_skeleton_cues_see_through_any_local_frames():
     from h4d.motion.rest_alignment import Skeleton
 
-    # root -> a (zero length) -> b -> c; b has one child, c an end site and a thumb
-    names = ["root", "a", "b", "c", "c_end", "thumb"]
-    parents = [-1, 0, 1, 2, 3, 3]
-    offsets = np.array([[0, 0, 0], [0, 0, 0], [0, 0.3, 0], [0, 0.2, 0.05], [0.1, 0, 0], [0, 0, 0.04]], float)
+    # root -> a (zero length) -> b -> c -> c_end; b also has two eyes
+    names = ["root", "a", "b", "c", "c_end", "eye_l", "eye_r"]
+    parents = [-1, 0, 1, 2, 3, 2, 2]
+    offsets = np.array([[0, 0, 0], [0, 0, 0], [0, 0.3, 0], [0, 0.2, 0.05], [0.1, 0, 0],
+                        [0.03, 0.05, 0.08], [-0.03, 0.05, 0.08]], float)
     skeleton = Skeleton(names, parents, offsets)
     assert skeleton.first_segment(0, 3) is None  # its first segment (root -> a) has no length
     np.testing.assert_allclose(skeleton.first_segment(1, 3), [0, 0.3, 0])
     assert skeleton.first_segment(2, 3) is None  # a direct child: the bone itself, not a chain
-    np.testing.assert_allclose(skeleton.only_child(3), [0.1, 0, 0])  # the thumb does not count
-    np.testing.assert_allclose(skeleton.thumb(3), [0, 0, 0.04])
+    np.testing.assert_allclose(skeleton.only_child(3), [0.1, 0, 0])
+    assert skeleton.only_child(2) is None  # three children: no single direction
     assert skeleton.only_child(0) is None  # its one child has no length: no direction
     np.testing.assert_allclose(skeleton.only_child(1), [0, 0.3, 0])
-    assert skeleton.thumb(1) is None
 
 
 def insert_twist_bone(motion, joint: str, turns_deg: np.ndarray):

@@ -17,9 +17,8 @@ found in one of two ways:
   skeleton's own offsets add what a T-pose would show (`Skeleton`): a bone reaching a
   mapped joint through unmapped ones (the spine) points along its first segment, as a
   straight T-pose chain does; SMPL's end joints (head, hands, toes) point along their
-  source joint's only child (an end site); a thumb sets the hand's twist (forward, palms down),
-  and the wrist then takes its twist from the hand rather than from the forearm, whose
-  mean pronation is far from a T-pose's.
+  source joint's only child (an end site). Their twist, and the collars' and wrists', still
+  comes from the mean posture (docs/motion.md has what that costs).
 
 Both use only world positions and vectors expressed in each joint's own frame, so a rig
 that re-expresses its joints in other local frames gets the same SMPL poses.
@@ -60,12 +59,10 @@ Pair = tuple[str, int, int, int, int]  # (label, smpl_from, smpl_to, source_from
 
 # SMPL's end joints (no child joint) and the direction their segment points in SMPL's
 # T-pose (Y up, facing +Z, the body's left at +X): the head up, the hands out, the toes
-# forward; with palms down a thumb points forward.
+# forward.
 LEAF_AXES = {"head": np.array([0.0, 1.0, 0.0]), "left_hand": np.array([1.0, 0.0, 0.0]),
              "right_hand": np.array([-1.0, 0.0, 0.0]), "left_foot": np.array([0.0, 0.0, 1.0]),
              "right_foot": np.array([0.0, 0.0, 1.0])}
-THUMB_AXIS = np.array([0.0, 0.0, 1.0])
-WRIST_OF = {"left_hand": "left_wrist", "right_hand": "right_wrist"}
 MIN_SEGMENT = 0.2  # a first segment shorter than this fraction of its chain gives no direction
 MAX_LEAF_TURN = 45.0  # degrees an end joint's child may turn from the bone into it (mean posture)
 
@@ -93,16 +90,11 @@ class Skeleton:
         return first if np.linalg.norm(first) >= MIN_SEGMENT * (length + np.linalg.norm(first)) else None
 
     def only_child(self, joint: int) -> np.ndarray | None:
-        """The offset of `joint`'s one child (an end site, or the next bone), thumbs aside;
-        None when it has several (a head's eyes and jaw do not say where the head points)."""
-        kids = [c for c in self.children[joint] if np.linalg.norm(self.offsets[c]) > 1e-6
-                and "thumb" not in self.names[c].lower()]
+        """The offset of `joint`'s one child (an end site, or the next bone); None when it has
+        several (a head's eyes and jaw do not say where the head points)."""
+        kids = [c for c in self.children[joint] if np.linalg.norm(self.offsets[c]) > 1e-6]
         return self.offsets[kids[0]] if len(kids) == 1 else None
 
-    def thumb(self, joint: int) -> np.ndarray | None:
-        kids = [c for c in self.children[joint] if "thumb" in self.names[c].lower()
-                and np.linalg.norm(self.offsets[c]) > 1e-6]
-        return self.offsets[kids[0]] if kids else None
 
 
 def pairs_for(name: str, src: dict[str, int], aim: dict[str, int]) -> list[Pair]:
@@ -144,18 +136,13 @@ def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], 
              rest_joints: np.ndarray, hinges: dict, path=None, skeleton: Skeleton | None = None) -> dict[int, np.ndarray]:
     """C_j for every mapped SMPL joint without a reference pose, from the clip itself:
     world rotations (T, J, 3, 3) and positions (T, J, 3), the clip's `hinge_axes` and, when
-    given, the rig's `Skeleton` (its offsets: the straight-chain, end-joint and thumb cues)."""
+    given, the rig's `Skeleton` (its offsets: the straight-chain and end-joint cues)."""
     out: dict[int, np.ndarray] = {}
-    thumbed: set[str] = set()
     for j, name in enumerate(SMPL_JOINT_NAMES):  # parents first
         if name not in src:
             continue
         s = src[name]
         local = lambda v: np.einsum("tji,tj->ti", world_rot[:, s], v)  # noqa: E731  world (T, 3) -> s's frame
-
-        def own_direction(sa: int, sb: int) -> np.ndarray:
-            first = None if skeleton is None else skeleton.first_segment(sa, sb)
-            return _unit(first) if first is not None else _unit(local(world_pos[:, sb] - world_pos[:, sa]).mean(0))
 
         pairs = pairs_for(name, src, aim)
         hinge = hinges.get(HINGED_BONES.get(name, HINGE_CARRIED.get(name, "")))
@@ -165,16 +152,13 @@ def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], 
             _carried_from_parent(j, s, world_rot, src, out)
         if len(pairs) >= 2:
             smpl_dirs = [rest_joints[b] - rest_joints[a] for _, a, b, _, _ in pairs]
-            own_dirs = [own_direction(sa, sb) for _, _, _, sa, sb in pairs]
+            own_dirs = [_own_direction(skeleton, local, world_pos, sa, sb) for _, _, _, sa, sb in pairs]
             out[j] = kabsch(np.array(smpl_dirs), np.array(own_dirs))
-        elif len(leaf) == 2:  # a hand with a thumb
-            (a_smpl, a_own), (b_smpl, b_own) = leaf
-            out[j] = _frame_alignment(a_smpl, b_smpl, a_own, b_own)
-            thumbed.add(name)
         elif pairs or leaf:
             if pairs:
                 _, a, b, sa, sb = pairs[0]
-                bone_smpl, bone_own = _unit(rest_joints[b] - rest_joints[a]), own_direction(sa, sb)
+                bone_smpl = _unit(rest_joints[b] - rest_joints[a])
+                bone_own = _own_direction(skeleton, local, world_pos, sa, sb)
             else:
                 bone_smpl, bone_own = leaf[0]
             if hinge is not None and pairs:
@@ -187,25 +171,19 @@ def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], 
                                  "(map both hips or both shoulders)", path)
         else:
             out[j] = np.eye(3) if carried is None else carried
-    for hand in thumbed:  # the wrist's twist from the hand it carries, not the forearm's
-        wrist = WRIST_OF[hand]
-        if wrist in src and hinges.get(HINGED_BONES.get(wrist, "")) is None:
-            j, s, sc = SMPL_INDEX[wrist], src[wrist], src[hand]
-            carried = mean_rotation(np.swapaxes(world_rot[:, s], -1, -2) @ world_rot[:, sc]) @ out[SMPL_INDEX[hand]]
-            pair = pairs_for(wrist, src, aim)
-            if len(pair) == 1:
-                _, a, b, sa, sb = pair[0]
-                local = lambda v: np.einsum("tji,tj->ti", world_rot[:, s], v)  # noqa: E731
-                first = None if skeleton is None else skeleton.first_segment(sa, sb)
-                bone_own = _unit(first) if first is not None else _unit(local(world_pos[:, sb] - world_pos[:, sa]).mean(0))
-                carried = rotation_between(carried @ _unit(rest_joints[b] - rest_joints[a]), bone_own) @ carried
-            out[j] = carried
     return out
 
 
+def _own_direction(skeleton: Skeleton | None, local, world_pos: np.ndarray, sa: int, sb: int) -> np.ndarray:
+    """The direction from source joint sa to sb in sa's own frame: the chain's first segment
+    (a straight T-pose chain) where the skeleton gives one, else the clip's mean."""
+    first = None if skeleton is None else skeleton.first_segment(sa, sb)
+    return _unit(first) if first is not None else _unit(local(world_pos[:, sb] - world_pos[:, sa]).mean(0))
+
+
 def _leaf_directions(name, s, j, skeleton, local, world_pos, src) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(SMPL T-pose direction, own direction) pairs of an SMPL end joint from the rig's
-    offsets: its continuing child and, for a hand, its thumb."""
+    """The (SMPL T-pose direction, own direction) pair of an SMPL end joint from the rig's
+    offsets: its only child, when that continues the chain; [] otherwise."""
     if skeleton is None or name not in LEAF_AXES:
         return []
     parent = SMPL_PARENTS[j]
@@ -217,11 +195,7 @@ def _leaf_directions(name, s, j, skeleton, local, world_pos, src) -> list[tuple[
     # only a child that continues the chain (in the clip's mean posture)
     if child is None or angle_between(_unit(child)[None], _unit(incoming)[None])[0] > MAX_LEAF_TURN:
         return []
-    out = [(LEAF_AXES[name], _unit(child))]
-    thumb = skeleton.thumb(s) if name in WRIST_OF else None
-    if thumb is not None and angle_between(_unit(thumb)[None], _unit(child)[None])[0] > 20.0:
-        out.append((THUMB_AXIS, _unit(thumb)))
-    return out
+    return [(LEAF_AXES[name], _unit(child))]
 
 
 def tpose_deviation(pos: np.ndarray, src: dict[str, int]) -> dict[str, float]:
