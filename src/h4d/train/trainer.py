@@ -177,7 +177,10 @@ class Trainer:
         if info.enabled:
             self.runner = DistributedDataParallel(
                 objective, device_ids=[self.device.index] if self.device.type == "cuda" else None,
-                forward_sync_buffers=False,  # the buffers (body, LMM) never change
+                # the buffers (body, LMM) never change, and some are sparse, which DDP cannot
+                # broadcast: forward_sync_buffers=False (torch's suggested replacement) still
+                # broadcasts them once at start and fails ("No support for sparse tensors")
+                broadcast_buffers=False,
             )
         self.meta = {"stage": stage, "body_name": getattr(body, "name", cfg.body), "config": self.config_dict}
 
