@@ -28,9 +28,7 @@ def run(toy_dataset, toy_body, out: Path, stage: int = 1, steps: int = 6, overri
 
 
 def fixed_batch_loss(model, toy_dataset, toy_body, stage: int) -> dict[str, float]:
-    # the part fit needs >= 8 points on a part (of 24 toy cubes)
-    points = 256 if fixes == "parts" else 64
-    ds = Open4DDataset(toy_dataset[0], "train", points, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets)
+    ds = Open4DDataset(toy_dataset[0], "train", 64, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets)
     batch = collate([ds[i] for i in range(8)])
     with torch.no_grad():
         losses = TrainingObjective(model, stage)(batch.points, batch.betas, batch.vertices_naked, batch.offsets)
