@@ -234,7 +234,7 @@ def test_the_model_can_fit_a_batch(toy_dataset, toy_body, fixes):
         for _ in range(100):
             losses = objective(batch.points, batch.betas, batch.vertices_naked, None, None, batch.poses, None,
                                batch.point_parts, batch.point_canonical)
-            history.append({k: float(v) for k, v in losses.items()})
+            history.append({k: float(v.detach()) for k, v in losses.items()})
             optimizer.zero_grad()
             losses["total"].backward()
             optimizer.step()
