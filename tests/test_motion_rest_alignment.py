@@ -105,11 +105,10 @@ def test_skeleton_cues_see_through_any_local_frames():
     from h4d.motion.rest_alignment import Skeleton
 
     # root -> a (zero length) -> b -> c -> c_end; b also has two eyes
-    names = ["root", "a", "b", "c", "c_end", "eye_l", "eye_r"]
     parents = [-1, 0, 1, 2, 3, 2, 2]
     offsets = np.array([[0, 0, 0], [0, 0, 0], [0, 0.3, 0], [0, 0.2, 0.05], [0.1, 0, 0],
                         [0.03, 0.05, 0.08], [-0.03, 0.05, 0.08]], float)
-    skeleton = Skeleton(names, parents, offsets)
+    skeleton = Skeleton(parents, offsets)
     assert skeleton.first_segment(0, 3) is None  # its first segment (root -> a) has no length
     np.testing.assert_allclose(skeleton.first_segment(1, 3), [0, 0.3, 0])
     assert skeleton.first_segment(2, 3) is None  # a direct child: the bone itself, not a chain

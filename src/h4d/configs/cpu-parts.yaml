@@ -7,7 +7,7 @@
 # - The per-frame rotations are a part-wise Kabsch fit of those estimates (not
 #   differentiated), times a learned residual rotation that starts at the identity; c_m is
 #   projected from them as in `cpu`, and c_p is their frame 0 (no initial-pose PointNet).
-# - With true per-point estimates the read-out reaches PVE 30 / MPJPE 27 mm on `val`
+# - With true per-point estimates the read-out reaches PVE 35.6 / MPJPE 39.3 mm on `val`
 #   (scripts/part_fit_ceiling.py, docs/results/part_fit_ceiling.json); RESULTS.md
 #   "A part-based encoder" has what the trained head reaches.
 # Train it like `cpu` (`h4d train --config cpu-parts ...`); a `cpu` checkpoint warm-starts

@@ -128,7 +128,7 @@ class GRUTemporalEncoder(nn.Module):
             # part, and far-away points then dominate a small part's covariance
             labels = logits.detach().argmax(-1) if self.part_grid is None else self.part_grid(canonical)
             assigned = nn.functional.one_hot(labels, self.num_joints).to(flat.dtype)
-            fitted = part_rotations(flat.detach(), canonical.detach(), assigned, self.parents)  # (BT, J, 3, 3)
+            fitted = part_rotations(flat, canonical, assigned, self.parents)  # (BT, J, 3, 3), under no_grad
             residual = rotation_6d_to_matrix(self.frame_pose_residual(frame_features).reshape(-1, self.num_joints, 6))
             rotations = (fitted @ residual).reshape(batch, frames, self.num_joints, 3, 3)
             estimates = PointEstimates(logits.reshape(batch, frames, num_points, -1),
@@ -178,7 +178,7 @@ class PointNetTemporalEncoder(nn.Module):
         self.motion_net = ResnetPointNet(motion_dim, in_dim, enc.spatial_hidden, enc.spatial_blocks)
         self.aux_net = ResnetPointNet(config.aux_dim, in_dim, enc.spatial_hidden, enc.spatial_blocks)
 
-    def forward(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, None, None]:
         batch, frames, num_points, _ = points.shape
         stacked = points.permute(0, 2, 1, 3).reshape(batch, num_points, frames * 3)
         return self.motion_net(stacked), self.aux_net(stacked), None, None

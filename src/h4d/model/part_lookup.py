@@ -9,7 +9,6 @@ and the two then agree by construction. A lookup costs one gather per point.
 
 from __future__ import annotations
 
-import numpy as np
 import torch
 from torch import nn
 

@@ -1,6 +1,6 @@
 """Joint rotations from per-point body-part and canonical-position estimates.
 
-Each input point carries a soft body-part assignment and the position on the canonical
+Each input point carries a body-part assignment and the position on the canonical
 (template, T-pose) body it belongs to. A rigid part j then maps its canonical points onto
 its posed points by one rotation G_j (plus a translation), which a weighted Kabsch /
 Procrustes fit recovers in closed form; SMPL's local rotations are R_j = G_parent(j)^T G_j

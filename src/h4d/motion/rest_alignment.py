@@ -71,8 +71,7 @@ class Skeleton:
     """The source rig's hierarchy and rest offsets (each child's offset in its parent's own
     frame, the frame `inferred` works in), for the cues a T-pose would give."""
 
-    def __init__(self, joint_names: list[str], parents, offsets):
-        self.names = list(joint_names)
+    def __init__(self, parents, offsets):
         self.parents = [int(p) for p in parents]
         self.offsets = np.asarray(offsets, dtype=np.float64)
         self.children = {j: [c for c, p in enumerate(self.parents) if p == j] for j in range(len(self.parents))}
@@ -94,7 +93,6 @@ class Skeleton:
         several (a head's eyes and jaw do not say where the head points)."""
         kids = [c for c in self.children[joint] if np.linalg.norm(self.offsets[c]) > 1e-6]
         return self.offsets[kids[0]] if len(kids) == 1 else None
-
 
 
 def pairs_for(name: str, src: dict[str, int], aim: dict[str, int]) -> list[Pair]:
@@ -143,7 +141,6 @@ def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], 
             continue
         s = src[name]
         local = lambda v: np.einsum("tji,tj->ti", world_rot[:, s], v)  # noqa: E731  world (T, 3) -> s's frame
-
         pairs = pairs_for(name, src, aim)
         hinge = hinges.get(HINGED_BONES.get(name, HINGE_CARRIED.get(name, "")))
         leaf = _leaf_directions(name, s, j, skeleton, local, world_pos, src) if not pairs else []
@@ -189,8 +186,9 @@ def _leaf_directions(name, s, j, skeleton, local, world_pos, src) -> list[tuple[
     parent = SMPL_PARENTS[j]
     while parent >= 0 and SMPL_JOINT_NAMES[parent] not in src:
         parent = SMPL_PARENTS[parent]
-    incoming = local(world_pos[:, s] - world_pos[:, src[SMPL_JOINT_NAMES[parent]]]).mean(0) if parent >= 0 \
-        else LEAF_AXES[name]
+    if parent < 0:  # nothing mapped above it: no bone to continue
+        return []
+    incoming = local(world_pos[:, s] - world_pos[:, src[SMPL_JOINT_NAMES[parent]]]).mean(0)
     child = skeleton.only_child(s)
     # only a child that continues the chain (in the clip's mean posture)
     if child is None or angle_between(_unit(child)[None], _unit(incoming)[None])[0] > MAX_LEAF_TURN:

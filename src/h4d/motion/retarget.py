@@ -98,7 +98,7 @@ def retarget(
     if mirrored:
         src, aim = _swap_sides(src), _swap_sides(aim)
     hinges, hinge_notes = rest_alignment.hinge_axes(world_rot, world_pos, src)
-    skeleton = rest_alignment.Skeleton(motion.joint_names, motion.parents, motion.offsets)
+    skeleton = rest_alignment.Skeleton(motion.parents, motion.offsets)
     alignment = rest_alignment.inferred(world_rot, world_pos, src, aim, rest_joints, hinges, motion.path, skeleton)
     hinged = rest_alignment.hinged_bones(hinges, src)
     used, notes, posed = _choose_reference(reference, motion, ref_rot, ref_pos, src, aim, rest_joints, alignment, hinged)
