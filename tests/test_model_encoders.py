@@ -131,3 +131,22 @@ def test_part_head_needs_the_kinematic_tree_and_a_per_frame_pose_head():
         tiny_config(encoder=EncoderConfig(part_head=True))
     with pytest.raises(InputError, match="frame_pose_head"):
         tiny_config(encoder=EncoderConfig(pose_from_frames=True))
+
+
+def test_part_head_with_global_context_sees_the_whole_frame():
+    from h4d.model.encoders import PointPartHead
+
+    torch.manual_seed(0)
+    features, points = torch.rand(2, 50, 16), torch.randn(2, 50, 3)
+    local, pooled = PointPartHead(16, 8, 24, layers=3), PointPartHead(16, 8, 24, layers=3, use_global=True)
+    assert len(local.deeper) == 2 and local.out.out_features == 27
+    moved = features.clone()
+    moved[:, 1:] += 1.0  # every point but the first changes
+    for head, depends in ((local, False), (pooled, True)):
+        logits, canonical = head(features, points)
+        assert logits.shape == (2, 50, 24) and canonical.shape == (2, 50, 3)
+        again = head(moved, points)[0][:, 0]
+        assert (not torch.allclose(again, logits[:, 0])) == depends
+    # the pooled term is the max over the frame's points: order-free
+    order = torch.randperm(50)
+    torch.testing.assert_close(pooled(features[:, order], points[:, order])[0], pooled(features, points)[0][:, order])

@@ -327,3 +327,28 @@ def test_stage2_from_stage1_starts_the_untrained_networks_fresh(toy_dataset, toy
         for name, value in ckpt.model_state(s1.model).items():  # what stage 1 trained is restored
             if name.startswith("encoder.") and ".aux_" not in name:
                 assert torch.equal(state[name], value), (how, name)
+
+
+def test_pretraining_the_per_point_head_alone_decodes_no_body(toy_dataset, toy_body, monkeypatch):
+    """With only the per-point terms weighted, a step never decodes a body (the expensive
+    half of a step) and still trains the head; its part accuracy is reported, not optimised."""
+    from h4d.model.h4d import H4D
+    from h4d.train.lmm_fit import fit_lmm_from_dataset
+
+    zero = [f"model.stage1_loss.{k}=0" for k in ("shape", "lmm_vertices", "rotations", "root_rotation",
+                                                 "motion_code", "rest_vertices", "frame_rotations")]
+    config = load_run_config("tiny", PART_HEAD + zero + ["model.encoder.part_head_layers=2",
+                                                          "model.encoder.part_head_global=true"])
+    lmm = fit_lmm_from_dataset(toy_dataset[0], 0.9, 0.9, config.lmm.whiten, config.lmm.root_relative)
+    torch.manual_seed(0)
+    model = H4D(config.model, toy_body, lmm)
+    monkeypatch.setattr(model, "decode", lambda *a, **k: pytest.fail("decoded a body"))
+    ds = Open4DDataset(toy_dataset[0], "train", 256, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets)
+    batch = collate([ds[i] for i in range(4)])
+    losses = TrainingObjective(model, 1)(batch.points, batch.betas, batch.vertices_naked, None, None, batch.poses,
+                                         None, batch.point_parts, batch.point_canonical)
+    assert set(losses) == {"point_parts", "point_canonical", "total", "point_part_accuracy"}
+    torch.testing.assert_close(losses["total"], 0.5 * losses["point_parts"] + 5.0 * losses["point_canonical"])
+    assert 0.0 <= float(losses["point_part_accuracy"]) <= 1.0 and not losses["point_part_accuracy"].requires_grad
+    losses["total"].backward()
+    assert model.encoder.temporal.part_head.deeper[0].weight.grad.abs().sum() > 0

@@ -43,6 +43,10 @@ class EncoderConfig:
     # refined by a learned residual rotation (starting at the identity). Needs frame_pose_head.
     part_head: bool = False
     part_head_hidden: int = 64  # hidden width of the per-point head
+    part_head_layers: int = 1  # its hidden layers
+    # Give every point its frame's max-pooled descriptor too (PointNet's segmentation design):
+    # the last per-point layer alone has seen the frame only through the earlier pool-concats.
+    part_head_global: bool = False
     # Which part a point counts for in the fit: "classifier" (the head's 24-way argmax) or
     # "canonical" (the part of the template where its predicted position lands,
     # h4d.model.part_lookup: the positions learn much faster than the classes).

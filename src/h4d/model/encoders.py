@@ -58,21 +58,30 @@ class PointEstimates(NamedTuple):
 
 
 class PointPartHead(nn.Module):
-    """Per point: [its last PointNet features, its coordinates] -> body-part logits (J) and
-    canonical position (3), by a two-layer MLP shared over points."""
+    """Per point: [its last PointNet features, its coordinates, optionally the frame's
+    max-pooled descriptor] -> body-part logits (J) and canonical position (3), by an MLP
+    shared over points (`layers` hidden layers of width `hidden`)."""
 
-    def __init__(self, in_features: int, hidden: int, num_parts: int):
+    def __init__(self, in_features: int, hidden: int, num_parts: int, layers: int = 1, use_global: bool = False):
         super().__init__()
-        # the first layer on cat([features, xyz]) as two matmuls: the (M, N, C + 3) copy is
-        # as large as the features themselves
+        # the first layer on cat([features, xyz, pooled]) as separate matmuls: the (M, N, C + 3)
+        # copy is as large as the features themselves, and the pooled term is one row per cloud
         self.hidden = nn.Linear(in_features, hidden)
         self.from_points = nn.Linear(3, hidden, bias=False)
+        self.from_global = nn.Linear(in_features, hidden, bias=False) if use_global else None
+        self.deeper = nn.ModuleList([nn.Linear(hidden, hidden) for _ in range(layers - 1)])
         self.out = nn.Linear(hidden, num_parts + 3)
         self.num_parts = num_parts
 
     def forward(self, features: torch.Tensor, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """features (M, N, C), points (M, N, 3) -> logits (M, N, J), canonical (M, N, 3)."""
-        out = self.out(torch.relu(self.hidden(features).add_(self.from_points(points))))
+        hidden = self.hidden(features).add_(self.from_points(points))
+        if self.from_global is not None:
+            hidden = hidden.add_(self.from_global(features.max(dim=1, keepdim=True).values))
+        hidden = torch.relu(hidden)
+        for layer in self.deeper:
+            hidden = torch.relu(layer(hidden))
+        out = self.out(hidden)
         return out[..., : self.num_parts], out[..., self.num_parts:]
 
 
@@ -100,7 +109,7 @@ class GRUTemporalEncoder(nn.Module):
                     raise InputError("encoder.part_assignment=canonical needs the template body and its parts")
                 self.part_grid = TemplatePartGrid(*part_template)
             self.part_head = PointPartHead(enc.frame_pool_width or enc.frame_hidden, enc.part_head_hidden,
-                                           self.num_joints)
+                                           self.num_joints, enc.part_head_layers, enc.part_head_global)
             # a residual rotation per joint on top of the fit, exactly the identity at first
             self.frame_pose_residual = nn.Linear(enc.frame_feature, 6 * self.num_joints)
             with torch.no_grad():

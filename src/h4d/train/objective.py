@@ -61,11 +61,14 @@ class TrainingObjective(nn.Module):
     ) -> dict[str, torch.Tensor]:
         codes, encoded = self.model.encode_with_frames(points)
         per_frame = encoded.frame_rotations
-        decoded = self.model.decode(codes, self.stage, with_clothed=False, offset_frames=offset_frames,
-                                    vertex_ids=vertex_ids)
+        w = self.weights
+        body_weight = w.lmm_vertices if self.stage == 1 else w.motion_vertices
+        decoded = None  # e.g. pretraining the per-point head alone needs no body
+        if w.rotations or w.root_rotation or body_weight or (self.stage == 2 and w.offsets):
+            decoded = self.model.decode(codes, self.stage, with_clothed=False, offset_frames=offset_frames,
+                                        vertex_ids=vertex_ids)
         if vertex_ids is not None:
             vertices = vertices[:, :, vertex_ids]
-        w = self.weights
         terms: dict[str, torch.Tensor] = {}
         if w.shape:
             terms["shape"] = shape_l2(codes.c_s, betas)
@@ -92,18 +95,17 @@ class TrainingObjective(nn.Module):
                                                                    point_parts.reshape(-1))
             if w.point_canonical:
                 terms["point_canonical"] = (estimates.canonical - point_canonical).norm(dim=-1).mean()
-        if w.rotations or w.root_rotation or w.motion_code:
+        if w.rotations or w.root_rotation:
             predicted = axis_angle_to_matrix(decoded.poses.reshape(*decoded.poses.shape[:2], -1, 3))
             if w.rotations:
                 terms["rotations"] = rotation_l2(predicted, target)
             if w.root_rotation:
                 terms["root_rotation"] = rotation_l2(predicted[:, :, :1], target[:, :, :1])
-            if w.motion_code:
-                if self.model.lmm is None:
-                    raise InputError("the motion-code term needs the LMM (use_lmm)")
-                _, target_code = self.model.lmm.project(poses)
-                terms["motion_code"] = ((codes.c_m - target_code) ** 2).mean()
-        body_weight = w.lmm_vertices if self.stage == 1 else w.motion_vertices
+        if w.motion_code:
+            if self.model.lmm is None:
+                raise InputError("the motion-code term needs the LMM (use_lmm)")
+            _, target_code = self.model.lmm.project(poses)
+            terms["motion_code"] = ((codes.c_m - target_code) ** 2).mean()
         if body_weight:
             terms["lmm_vertices" if self.stage == 1 else "motion_vertices"] = vertex_l1(decoded.vertices_naked, vertices)
         if self.stage == 2 and w.offsets:
@@ -114,4 +116,7 @@ class TrainingObjective(nn.Module):
         if not terms:
             raise InputError(f"every loss weight of stage {self.stage} is zero")
         total = sum(getattr(w, name) * value for name, value in terms.items())
-        return {**terms, "total": total}
+        monitors = {}  # logged, not optimised
+        if "point_parts" in terms:
+            monitors["point_part_accuracy"] = (logits.detach().argmax(-1) == point_parts).float().mean()
+        return {**terms, "total": total, **monitors}
