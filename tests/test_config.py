@@ -153,7 +153,8 @@ def test_cpu_parts_is_cpu_with_the_part_based_encoder():
     # the shipped model's per-frame PointNet widths, the part head and its two loss terms
     assert differing == {
         "model.encoder.frame_hidden", "model.encoder.frame_feature", "model.encoder.frame_pool_width",
-        "model.encoder.part_head", "model.encoder.pose_from_frames",
+        "model.encoder.part_head", "model.encoder.pose_from_frames", "model.encoder.part_head_hidden",
+        "model.encoder.part_head_layers", "model.encoder.part_head_global", "train.stage0.max_minutes",
         "model.stage1_loss.point_parts", "model.stage1_loss.point_canonical",
         "model.stage2_loss.point_parts", "model.stage2_loss.point_canonical",
     }, differing

@@ -352,3 +352,45 @@ def test_pretraining_the_per_point_head_alone_decodes_no_body(toy_dataset, toy_b
     assert 0.0 <= float(losses["point_part_accuracy"]) <= 1.0 and not losses["point_part_accuracy"].requires_grad
     losses["total"].backward()
     assert model.encoder.temporal.part_head.deeper[0].weight.grad.abs().sum() > 0
+
+
+def test_stage0_trains_only_the_per_point_head_on_frames(toy_dataset, toy_body, tmp_path, monkeypatch):
+    """Stage 0 moves the per-frame PointNet and the per-point head and nothing else, on K
+    frames per window; its checkpoint scores as stage 1 and warm-starts stage 1."""
+    overrides = PART_HEAD + ["data.n_points=256", "train.stage0.batch_size=4", "train.stage0.frames_per_window=3"]
+    zero = run(toy_dataset, toy_body, tmp_path / "s0", stage=0, steps=3, overrides=overrides)
+    assert zero.step == 3 and ckpt.load_checkpoint(zero.last)["stage"] == 0
+    torch.manual_seed(0)  # the same initialisation the run started from
+    from h4d.model.h4d import H4D
+
+    fresh = ckpt.model_state(H4D(zero.model.config, toy_body, zero.model.lmm))
+    trained = ckpt.model_state(zero.model)
+    moved = {k for k in trained if not torch.equal(trained[k], fresh[k])}
+    assert moved and all(k.startswith(("encoder.temporal.frame_pointnet.", "encoder.temporal.part_head."))
+                         for k in moved), sorted(moved)
+    assert any(k.startswith("encoder.temporal.part_head.") for k in moved)
+    assert {"point_parts", "point_canonical", "point_part_accuracy"} <= set(zero.history["train"][-1])
+    monkeypatch.setattr(BodyModel, "load", staticmethod(lambda name, *a, **k: toy_body))
+    assert ckpt.load_trained_model(zero.last)[1] == 1  # scored as its LMM body
+    one = run(toy_dataset, toy_body, tmp_path / "s1", stage=1, steps=1, overrides=PART_HEAD + ["data.n_points=256"],
+              warm_start=zero.best)
+    assert one.step == 1
+
+
+def test_stage0_needs_the_per_point_head(toy_dataset, toy_body, tmp_path):
+    with pytest.raises(InputError, match="stage 0 pretrains the per-point head"):
+        run(toy_dataset, toy_body, tmp_path / "s0", stage=0, steps=1, overrides=["train.stage0.batch_size=4"])
+
+
+def test_frames_per_window_draws_ordered_frames_of_training_windows(toy_dataset, toy_body):
+    full = Open4DDataset(toy_dataset[0], "train", 32, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets)
+    some = Open4DDataset(toy_dataset[0], "train", 32, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets,
+                         frames_per_window=5)
+    a, b = full[3], some[3]
+    assert b["points"].shape == (5, 32, 3) and b["poses"].shape == (5, 72) and b["point_parts"].shape == (5, 32)
+    # the frames are some of the window's, in order
+    rows = [int(torch.nonzero((a["poses"] == p).all(-1))[0]) for p in b["poses"]]
+    assert rows == sorted(set(rows)) and len(rows) == 5
+    torch.testing.assert_close(b["vertices_naked"], a["vertices_naked"][rows])
+    with pytest.raises(InputError, match="frames_per_window"):
+        Open4DDataset(toy_dataset[0], "val", 32, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets, frames_per_window=5)

@@ -10,13 +10,15 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "train", help="train stage 1 (encoders + fixed LMM) or stage 2 (everything) of H4D",
         description="Train one stage. Stage 2 normally starts from a stage-1 checkpoint (--init). "
+                    "Stage 0 (configs with model.encoder.part_head, e.g. cpu-parts) pretrains the per-frame "
+                    "PointNet and the per-point head on single frames before stage 1 (--warm-start from it). "
                     "Multi-process: torchrun --nproc_per_node K -m h4d.cli.main train ...",
     )
     p.add_argument("--config", default=None,
                    help="shipped config (paper, cpu, cpu-parts, tiny) or a YAML path; default: paper, or the run's own on --resume")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                    help="config overrides, e.g. train.stage1.lr=3e-4 model.encoder.gru_hidden=256")
-    p.add_argument("--stage", type=int, choices=(1, 2), required=True)
+    p.add_argument("--stage", type=int, choices=(0, 1, 2), required=True)
     p.add_argument("--data", type=Path, required=True, help="dataset folder written by `h4d data build`")
     p.add_argument("--out", type=Path, required=True, help="run folder (checkpoints, curves, TensorBoard)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last.pt")

@@ -90,7 +90,10 @@ class Open4DDataset(Dataset):
         seed: int = 0,
         body: BodyLike | None = None,
         pose_offsets_fn: PoseOffsetsFn | None = None,
+        frames_per_window: int | None = None,
     ):
+        """`frames_per_window` (training windows only): K frames of each window, drawn at
+        random and in order, instead of all 30 (per-frame training: stage 0)."""
         if split not in SPLITS:
             raise InputError(f"unknown split '{split}', expected one of {SPLITS}", root)
         self.root = Path(root)
@@ -101,6 +104,9 @@ class Open4DDataset(Dataset):
             raise InputError(f"n_points must be >= 1, got {n_points}", root)
         self.seed = int(seed)
         self.epoch = 0
+        self.frames_per_window = None if frames_per_window in (None, 0) else int(frames_per_window)
+        if self.frames_per_window is not None and (split != "train" or not 1 <= self.frames_per_window <= WINDOW):
+            raise InputError(f"frames_per_window={frames_per_window}: 1..{WINDOW} frames of training windows only", root)
         self.manifest = store.load_manifest(self.root)
         if body is None:
             from h4d.body.model import BodyModel
@@ -168,6 +174,9 @@ class Open4DDataset(Dataset):
         clip, start = int(self.windows[index, 0]), int(self.windows[index, 1])
         identity, generator = self._identity_and_generator(index)
         poses, trans = self.clips.window(clip, start, WINDOW)
+        if self.frames_per_window is not None:
+            frames = torch.randperm(WINDOW, generator=generator)[: self.frames_per_window].sort().values.numpy()
+            poses, trans = poses[frames], trans[frames]
         poses_t = torch.from_numpy(np.ascontiguousarray(poses, dtype=np.float32))
         betas = torch.from_numpy(np.ascontiguousarray(self.identities.betas[identity], dtype=np.float32))
         offsets = torch.from_numpy(np.ascontiguousarray(self.identities.offsets[identity], dtype=np.float32))

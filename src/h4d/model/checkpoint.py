@@ -26,10 +26,10 @@ CHECKPOINT_FORMAT = 1
 CHECKPOINT_KIND = "h4d-train"
 _NOT_STORED = ("body.", "lmm.")  # prefixes of model state that the checkpoint keeps elsewhere
 # Stopping budgets may change between a run and its resumption.
-RESUMABLE_KEYS = ("train.stage1.max_steps", "train.stage1.max_minutes", "train.stage2.max_steps", "train.stage2.max_minutes")
+RESUMABLE_KEYS = tuple(f"train.stage{s}.{k}" for s in (0, 1, 2) for k in ("max_steps", "max_minutes"))
 # The learning-rate schedule may change when a run is resumed (e.g. decaying earlier than
 # planned); `check_config` returns those differences so the caller can say so.
-SCHEDULE_KEYS = tuple(f"train.stage{s}.{k}" for s in (1, 2)
+SCHEDULE_KEYS = tuple(f"train.stage{s}.{k}" for s in (0, 1, 2)
                       for k in ("lr", "lr_decayed", "lr_decay_step", "encoder_lr_scale", "warmup_steps"))
 
 
@@ -225,7 +225,8 @@ def _numpy_rng_state() -> list:
 
 def load_trained_model(checkpoint: str | Path, device: str = "cpu") -> tuple[H4D, int, dict]:
     """(H4D in eval mode, its stage, the checkpoint payload) from a training checkpoint: the
-    network is rebuilt from the stored model config, body name and LMM."""
+    network is rebuilt from the stored model config, body name and LMM. A stage-0 checkpoint
+    (the per-point head pretrained alone) decodes as stage 1: its LMM body."""
     from h4d.body.model import BodyModel
     from h4d.config import from_dict
     from h4d.model.config import H4DConfig
@@ -240,7 +241,7 @@ def load_trained_model(checkpoint: str | Path, device: str = "cpu") -> tuple[H4D
     model = H4D(model_config, body, lmm_from_state(payload["lmm"], payload["path"]),
                 hierarchy_cache=Path.home() / ".cache" / "h4d")
     restore_model(payload, model)
-    return model.to(device).eval(), int(payload["stage"]), payload
+    return model.to(device).eval(), max(int(payload["stage"]), 1), payload
 
 
 RESUME_KIND = "h4d-train-resume"

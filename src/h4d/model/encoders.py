@@ -150,6 +150,16 @@ class GRUTemporalEncoder(nn.Module):
         # The code is read at the last step, after the GRU has seen the whole window.
         return self.motion_gru(motion_in)[:, -1], self.aux_gru(frame_features)[:, -1], rotations, estimates
 
+    def point_estimates(self, points: torch.Tensor) -> PointEstimates:
+        """The per-point head alone (stage 0 trains it on frames): points (B, T, N, 3), any T."""
+        if self.part_head is None:
+            raise InputError("the per-point estimates need model.encoder.part_head")
+        check_points(points, points.shape[1] if points.ndim == 4 else 0)
+        batch, frames, num_points, _ = points.shape
+        flat = points.reshape(batch * frames, num_points, 3)
+        logits, canonical = self.part_head(self.frame_pointnet.forward_with_points(flat)[1], flat)
+        return PointEstimates(logits.reshape(batch, frames, num_points, -1), canonical.reshape(batch, frames, num_points, 3))
+
     def widening_segments(self, stored: EncoderConfig) -> dict[str, Segments | None]:
         """The parameters (names relative to this module) that grow when frame_hidden,
         frame_pool_width or frame_feature grow from `stored`'s, each with the layout of its

@@ -31,6 +31,9 @@ class StageConfig:
     # mean over a uniform subset is an unbiased estimate of the full-mesh term); 0 = all.
     # Only those are skinned: skinning is ~40 % of a stage-1 step on the full mesh.
     supervised_vertices: int = 0
+    # Stage 0 only: frames drawn from each training window (the per-point head sees frames,
+    # not windows: 30 nearly equal frames cost 30 times as much as one).
+    frames_per_window: int = 4
     # Default stopping budget when the CLI gives neither --steps nor --minutes; None = none
     # (the paper trains until stopped). Not compared when a run is resumed.
     max_steps: int | None = None  # total optimizer steps of the stage
@@ -64,6 +67,10 @@ class StageConfig:
 
 @dataclass
 class TrainConfig:
+    # Stage 0 (beyond the paper, encoder.part_head only): the per-frame PointNet and the
+    # per-point head alone, on their per-point terms, before stage 1 (h4d.train.objective).
+    stage0: StageConfig = field(default_factory=lambda: StageConfig(batch_size=32, lr=1e-3, lr_decayed=3e-4,
+                                                                      lr_decay_step=3000, steps_per_batch=1))
     stage1: StageConfig = field(default_factory=lambda: StageConfig(batch_size=16))
     stage2: StageConfig = field(default_factory=lambda: StageConfig(batch_size=4))
     val_every: int = 5000  # optimizer steps between validations (and best.pt updates)
@@ -90,11 +97,13 @@ class TrainConfig:
             raise InputError(f"device must be auto, cpu or cuda, got {self.device!r}")
 
     def stage(self, stage: int) -> StageConfig:
+        if stage == 0:
+            return self.stage0
         if stage == 1:
             return self.stage1
         if stage == 2:
             return self.stage2
-        raise InputError(f"training stage must be 1 or 2, got {stage}")
+        raise InputError(f"training stage must be 0, 1 or 2, got {stage}")
 
 
 @dataclass

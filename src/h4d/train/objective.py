@@ -1,5 +1,7 @@
 """The per-stage training objective as one module (so DistributedDataParallel can wrap it).
 
+Stage 0 (encoder.part_head only): the per-point part cross-entropy and canonical distance
+on single frames, nothing decoded.
 Stage 1: ||c_s - beta*||^2 + L1(LMM body, GT body).
 Stage 2: ||c_s - beta*||^2 + L1(Motion-Comp body, GT body) + 30 L1(canonical offsets, GT offsets).
 Optional direct terms (`LossWeights`, 0 in the paper config): rotation matrices of every
@@ -22,6 +24,11 @@ from h4d.model.h4d import H4D
 from h4d.model.losses import rest_surface_l1, rotation_l2, shape_l2, vertex_l1
 
 
+def trained_in_stage0(name: str) -> bool:
+    """Stage 0 (encoder.part_head) trains the per-frame PointNet and the per-point head."""
+    return name.startswith(("encoder.temporal.frame_pointnet.", "encoder.temporal.part_head."))
+
+
 def trained_in_stage1(name: str) -> bool:
     """Whether stage 1 trains the parameter `name`: the shape, pose and motion encoders (the
     LMM is fixed; the auxiliary encoder, Motion-Comp and Shape-Comp have no loss term yet)."""
@@ -29,9 +36,12 @@ def trained_in_stage1(name: str) -> bool:
 
 
 def stage_parameters(model: H4D, stage: int) -> list[tuple[str, nn.Parameter]]:
-    """Stage 1 trains the parameters `trained_in_stage1` names; stage 2 trains everything."""
+    """Stage 0 and 1 train the parameters `trained_in_stage0` / `trained_in_stage1` name;
+    stage 2 trains everything."""
     named = [(n, p) for n, p in model.named_parameters()]
-    return named if stage == 2 else [(n, p) for n, p in named if trained_in_stage1(n)]
+    if stage == 2:
+        return named
+    return [(n, p) for n, p in named if (trained_in_stage0 if stage == 0 else trained_in_stage1)(n)]
 
 
 class TrainingObjective(nn.Module):
@@ -41,7 +51,11 @@ class TrainingObjective(nn.Module):
         super().__init__()
         self.model = model
         self.stage = stage
-        self.weights = model.config.stage1_loss if stage == 1 else model.config.stage2_loss
+        # stage 0 uses stage 1's per-point weights and nothing else
+        self.weights = model.config.stage2_loss if stage == 2 else model.config.stage1_loss
+        if stage == 0 and not (model.config.encoder.part_head and (self.weights.point_parts or self.weights.point_canonical)):
+            raise InputError("stage 0 pretrains the per-point head: it needs model.encoder.part_head and "
+                             "model.stage1_loss.point_parts or point_canonical > 0")
         if stage == 1 and (self.weights.motion_vertices or self.weights.offsets):
             raise InputError("stage 1 has no Motion-Comp or offset terms; set model.stage1_loss accordingly")
         if stage == 2 and self.weights.lmm_vertices:
@@ -59,6 +73,10 @@ class TrainingObjective(nn.Module):
         point_parts: torch.Tensor | None = None,  # (B, T, N) long, GT body part of each point
         point_canonical: torch.Tensor | None = None,  # (B, T, N, 3) its GT template position
     ) -> dict[str, torch.Tensor]:
+        if self.stage == 0:
+            terms, monitors = self._point_terms(self.model.encoder.temporal.point_estimates(points), point_parts,
+                                                point_canonical)
+            return {**terms, "total": self._total(terms), **monitors}
         codes, encoded = self.model.encode_with_frames(points)
         per_frame = encoded.frame_rotations
         w = self.weights
@@ -83,18 +101,10 @@ class TrainingObjective(nn.Module):
                 raise InputError("the frame-rotation term needs model.encoder.frame_pose_head")
             # the root counts as much as all other joints together: it is the heading
             terms["frame_rotations"] = rotation_l2(per_frame, target) + rotation_l2(per_frame[:, :, :1], target[:, :, :1])
+        monitors: dict[str, torch.Tensor] = {}  # logged, not optimised
         if w.point_parts or w.point_canonical:
-            estimates = encoded.point_estimates
-            if estimates is None:
-                raise InputError("the per-point terms need model.encoder.part_head")
-            if point_parts is None or point_canonical is None:
-                raise InputError("the per-point terms need points sampled with their correspondences (training windows)")
-            if w.point_parts:
-                logits = estimates.part_logits
-                terms["point_parts"] = nn.functional.cross_entropy(logits.reshape(-1, logits.shape[-1]),
-                                                                   point_parts.reshape(-1))
-            if w.point_canonical:
-                terms["point_canonical"] = (estimates.canonical - point_canonical).norm(dim=-1).mean()
+            point_terms, monitors = self._point_terms(encoded.point_estimates, point_parts, point_canonical)
+            terms.update(point_terms)
         if w.rotations or w.root_rotation:
             predicted = axis_angle_to_matrix(decoded.poses.reshape(*decoded.poses.shape[:2], -1, 3))
             if w.rotations:
@@ -115,8 +125,24 @@ class TrainingObjective(nn.Module):
             terms["offsets"] = vertex_l1(decoded.offsets, target)
         if not terms:
             raise InputError(f"every loss weight of stage {self.stage} is zero")
-        total = sum(getattr(w, name) * value for name, value in terms.items())
-        monitors = {}  # logged, not optimised
-        if "point_parts" in terms:
-            monitors["point_part_accuracy"] = (logits.detach().argmax(-1) == point_parts).float().mean()
-        return {**terms, "total": total, **monitors}
+        return {**terms, "total": self._total(terms), **monitors}
+
+    def _total(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
+        return sum(getattr(self.weights, name) * value for name, value in terms.items())
+
+    def _point_terms(self, estimates, point_parts: torch.Tensor | None,
+                     point_canonical: torch.Tensor | None) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:
+        """The per-point terms, and the part accuracy (a monitor) when parts are classified."""
+        w = self.weights
+        if estimates is None:
+            raise InputError("the per-point terms need model.encoder.part_head")
+        if point_parts is None or point_canonical is None:
+            raise InputError("the per-point terms need points sampled with their correspondences (training windows)")
+        terms: dict[str, torch.Tensor] = {}
+        if w.point_parts:
+            logits = estimates.part_logits
+            terms["point_parts"] = nn.functional.cross_entropy(logits.reshape(-1, logits.shape[-1]), point_parts.reshape(-1))
+        if w.point_canonical:
+            terms["point_canonical"] = (estimates.canonical - point_canonical).norm(dim=-1).mean()
+        accuracy = {"point_part_accuracy": (logits.detach().argmax(-1) == point_parts).float().mean()} if w.point_parts else {}
+        return terms, accuracy
