@@ -30,3 +30,21 @@ def test_trees_per_frame_answer_their_own_frame():
 def test_bad_points_are_refused(bad):
     with pytest.raises(InputError):
         nearest(bad, np.zeros((3, 3)))
+
+
+def test_neighbour_indices_are_the_k_nearest_other_points():
+    import torch
+
+    from h4d.geometry.knn import neighbour_indices
+
+    points = torch.randn(3, 60, 3)
+    idx = neighbour_indices(points, 5)
+    assert idx.shape == (3, 60, 5) and idx.dtype == torch.long
+    dist = torch.cdist(points, points)
+    dist.diagonal(dim1=1, dim2=2).fill_(float("inf"))  # not the point itself
+    expected = dist.topk(5, largest=False).indices
+    # the same sets of neighbours (ties in order aside)
+    assert torch.equal(idx.sort(-1).values, expected.sort(-1).values)
+    assert neighbour_indices(points[:, :4], 10).shape == (3, 4, 3)  # capped at N - 1
+    with pytest.raises(InputError, match="must be"):
+        neighbour_indices(points[0], 3)

@@ -51,3 +51,26 @@ def test_networks_equal_their_concatenating_reference():
     torch.testing.assert_close(resnet(points), reference_resnet_pointnet(resnet, points), atol=1e-5, rtol=1e-5)
     torch.testing.assert_close(shallow(points), reference_shallow_pointnet(shallow, points), atol=1e-5, rtol=1e-5)
     assert resnet.fc_pos.in_features == 3 and resnet.fc_pos.out_features == 32 and len(resnet.blocks) == 5
+
+
+def test_local_patch_is_a_max_over_neighbour_offsets_and_starts_switched_off():
+    from h4d.geometry.knn import neighbour_indices
+
+    torch.manual_seed(0)
+    plain = ShallowPointNet(16, hidden=8, pool_width=12)
+    local = ShallowPointNet(16, hidden=8, pool_width=12, local_k=4, local_width=5)
+    local.load_state_dict(plain.state_dict(), strict=False)  # a warm start from a network without it
+    points = torch.randn(2, 40, 3)
+    # the mix starts at zero: the same network as before
+    torch.testing.assert_close(local(points), plain(points))
+    patch = local.local_patch(points)  # (2, 40, 5)
+    idx = neighbour_indices(points, 4)
+    offsets = points[torch.arange(2)[:, None, None], idx] - points[:, :, None]  # (2, 40, 4, 3)
+    torch.testing.assert_close(patch, local.local(offsets).max(dim=2).values, atol=1e-6, rtol=0)
+    # order-free, and once the mix is trained the output depends on it
+    order = torch.randperm(40)
+    torch.testing.assert_close(local.local_patch(points[:, order]), patch[:, order], atol=1e-6, rtol=0)
+    torch.nn.init.normal_(local.local_out.weight)
+    assert not torch.allclose(local(points), plain(points))
+    local(points).sum().backward()
+    assert local.local.weight.grad.abs().sum() > 0

@@ -54,3 +54,23 @@ class KDTrees:
 
     def query(self, frame: int, query) -> tuple[np.ndarray, np.ndarray]:
         return _query(self.trees[frame], _as_points(query, "query points"))
+
+
+def neighbour_indices(points, k: int):
+    """The k nearest other points of every point of every cloud: (M, N, 3) tensor -> (M, N, k)
+    long tensor on the same device (a KD-tree per cloud on the CPU; k is capped at N - 1).
+    For local features of point networks; not differentiated."""
+    import torch
+
+    if points.ndim != 3 or points.shape[-1] != 3:
+        raise InputError(f"points must be (M, N, 3), got {tuple(points.shape)}")
+    m, n, _ = points.shape
+    k = min(int(k), n - 1)
+    if k < 1:
+        return torch.zeros(m, n, 0, dtype=torch.long, device=points.device)
+    clouds = np.ascontiguousarray(points.detach().cpu().numpy(), dtype=np.float32)
+    out = np.empty((m, n, k), dtype=np.int64)
+    for i, cloud in enumerate(clouds):
+        _, idx = KDTree(cloud, leafsize=16).query(cloud, k=k + 1)
+        out[i] = idx[:, 1:]  # the first neighbour is the point itself (or a duplicate of it)
+    return torch.from_numpy(out).to(points.device)

@@ -18,6 +18,9 @@ class EncoderConfig:
     # Width of the per-frame PointNet's last per-point layer, i.e. of the max-pooled
     # descriptor of a frame (0 = frame_hidden, the paper's shallow PointNet).
     frame_pool_width: int = 0
+    # Beyond the paper: local geometry in the per-frame PointNet, from each point's this many
+    # nearest neighbours (ShallowPointNet.local_patch; 0 = off, the paper's PointNet).
+    frame_local_k: int = 0
     gru_hidden: int = 512
     gru_layers: int = 2
     # Output of the initial-pose encoder: "axis_angle" (the paper: 72 numbers regressed

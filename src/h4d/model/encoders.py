@@ -95,7 +95,7 @@ class GRUTemporalEncoder(nn.Module):
         super().__init__()
         enc = self.encoder_config = config.encoder
         self.frame_pointnet = ShallowPointNet(enc.frame_feature, hidden=enc.frame_hidden, num_layers=enc.frame_layers,
-                                              pool_width=enc.frame_pool_width or None)
+                                              pool_width=enc.frame_pool_width or None, local_k=enc.frame_local_k)
         self.num_joints = config.pose_dim // 3
         self.frame_pose = self.frame_pose_residual = self.part_head = None
         motion_in = enc.frame_feature

@@ -80,10 +80,20 @@ class ShallowPointNet(nn.Module):
     own design, and it is cheap here because the pooled half of every layer is per cloud."""
 
     def __init__(self, code_dim: int = 128, in_dim: int = 3, hidden: int = 128, num_layers: int = 3,
-                 pool_width: int | None = None):
+                 pool_width: int | None = None, local_k: int = 0, local_width: int = 16):
         super().__init__()
         pool_width = pool_width or hidden
         self.fc_pos = nn.Linear(in_dim, 2 * hidden)
+        # Optional local geometry (beyond the paper): per point, max over its `local_k` nearest
+        # neighbours of a linear map of their offsets (a learned support function of the local
+        # surface patch: its extent in `local_width` directions), mixed into fc_pos's output.
+        # The mix starts at zero, so a network warm-started without it computes the same.
+        self.local_k = int(local_k)
+        self.local = self.local_out = None
+        if self.local_k:
+            self.local = nn.Linear(in_dim, local_width, bias=False)
+            self.local_out = nn.Linear(local_width, 2 * hidden, bias=False)
+            nn.init.zeros_(self.local_out.weight)
         widths = [hidden] * (num_layers - 1) + [pool_width]
         self.layers = nn.ModuleList([nn.Linear(2 * hidden, width) for width in widths])
         self.fc_c = nn.Linear(pool_width, code_dim)
@@ -96,9 +106,23 @@ class ShallowPointNet(nn.Module):
     def forward_with_points(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """points: (B, N, in_dim) -> code (B, code_dim), and the per-point features of the
         last layer (B, N, pool_width), after the ReLU, that the code max-pools."""
-        features = self.layers[0](self.act(self.fc_pos(points)))  # (B, N, h)
+        first = self.fc_pos(points)  # (B, N, 2h)
+        if self.local_k:
+            first = first + self.local_out(self.act(self.local_patch(points)))
+        features = self.layers[0](self.act(first))  # (B, N, h)
         for layer in self.layers[1:]:
             features = self.act(features)
             features = linear_on_pool_concat(layer, features, max_pool(features))
         per_point = self.act(features)
         return self.fc_c(per_point.max(dim=1).values), per_point
+
+    def local_patch(self, points: torch.Tensor) -> torch.Tensor:
+        """points (B, N, 3) -> (B, N, local_width): max over each point's neighbours of
+        local(x_j - x_i) = local(x_j) - local(x_i)."""
+        from h4d.geometry.knn import neighbour_indices
+
+        neighbours = neighbour_indices(points[..., :3], self.local_k)  # (B, N, k)
+        projected = self.local(points)  # (B, N, W)
+        batch, n, k = neighbours.shape
+        gathered = projected.gather(1, neighbours.reshape(batch, n * k, 1).expand(-1, -1, projected.shape[-1]))
+        return gathered.reshape(batch, n, k, -1).max(dim=2).values - projected
