@@ -55,6 +55,7 @@ def test_networks_equal_their_concatenating_reference():
 
 def test_local_patch_is_a_max_over_neighbour_offsets_and_starts_switched_off():
     from h4d.geometry.knn import neighbour_indices
+    from h4d.model.pointnet import LOCAL_SCALE_M
 
     torch.manual_seed(0)
     plain = ShallowPointNet(16, hidden=8, pool_width=12)
@@ -66,7 +67,7 @@ def test_local_patch_is_a_max_over_neighbour_offsets_and_starts_switched_off():
     patch = local.local_patch(points)  # (2, 40, 5)
     idx = neighbour_indices(points, 4)
     offsets = points[torch.arange(2)[:, None, None], idx] - points[:, :, None]  # (2, 40, 4, 3)
-    torch.testing.assert_close(patch, local.local(offsets).max(dim=2).values, atol=1e-6, rtol=0)
+    torch.testing.assert_close(patch, local.local(offsets / LOCAL_SCALE_M).max(dim=2).values, atol=1e-5, rtol=0)
     # order-free, and once the mix is trained the output depends on it
     order = torch.randperm(40)
     torch.testing.assert_close(local.local_patch(points[:, order]), patch[:, order], atol=1e-6, rtol=0)

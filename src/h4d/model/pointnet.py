@@ -71,6 +71,9 @@ class ResnetPointNet(nn.Module):
         return self.fc_c(self.act(features.max(dim=1).values))
 
 
+LOCAL_SCALE_M = 0.05  # the length unit of ShallowPointNet's local branch (~8 neighbours' reach at 1024 points)
+
+
 class ShallowPointNet(nn.Module):
     """fc_pos 3 -> 2h, `num_layers` FC layers (2h -> h) with pool-concat between them,
     a max-pool and fc_c -> code: the per-frame feature of the temporal encoders.
@@ -88,6 +91,8 @@ class ShallowPointNet(nn.Module):
         # neighbours of a linear map of their offsets (a learned support function of the local
         # surface patch: its extent in `local_width` directions), mixed into fc_pos's output.
         # The mix starts at zero, so a network warm-started without it computes the same.
+        # Offsets are read in units of LOCAL_SCALE_M (neighbours are centimetres apart: in
+        # metres the branch's output is ~100x smaller than fc_pos's and barely learns).
         self.local_k = int(local_k)
         self.local = self.local_out = None
         if self.local_k:
@@ -118,11 +123,11 @@ class ShallowPointNet(nn.Module):
 
     def local_patch(self, points: torch.Tensor) -> torch.Tensor:
         """points (B, N, 3) -> (B, N, local_width): max over each point's neighbours of
-        local(x_j - x_i) = local(x_j) - local(x_i)."""
+        local((x_j - x_i) / LOCAL_SCALE_M) = local(x_j / s) - local(x_i / s)."""
         from h4d.geometry.knn import neighbour_indices
 
         neighbours = neighbour_indices(points[..., :3], self.local_k)  # (B, N, k)
-        projected = self.local(points)  # (B, N, W)
+        projected = self.local(points / LOCAL_SCALE_M)  # (B, N, W)
         batch, n, k = neighbours.shape
         gathered = projected.gather(1, neighbours.reshape(batch, n * k, 1).expand(-1, -1, projected.shape[-1]))
         return gathered.reshape(batch, n, k, -1).max(dim=2).values - projected
