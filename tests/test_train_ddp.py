@@ -20,7 +20,8 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _worker(rank: int, world: int, port: int, root: str, out: str, src: str) -> None:
+def _worker(rank: int, world: int, port: int, root: str, out: str, src: str, stage: int = 1,
+            overrides: tuple[str, ...] = ()) -> None:
     # the environment torchrun gives each process
     os.environ.update({"MASTER_ADDR": "127.0.0.1", "MASTER_PORT": str(port), "RANK": str(rank),
                        "WORLD_SIZE": str(world), "LOCAL_RANK": str(rank)})
@@ -32,8 +33,8 @@ def _worker(rank: int, world: int, port: int, root: str, out: str, src: str) -> 
     from h4d.train.trainer import TrainRequest, train
 
     body = BodyModel(make_toy_body_arrays(), name="toy")
-    config = load_run_config("tiny", ["train.val_every=1000"])
-    result = train(TrainRequest(config, 1, Path(root), Path(out), max_steps=6, body=body,
+    config = load_run_config("tiny", ["train.val_every=1000", *overrides])
+    result = train(TrainRequest(config, stage, Path(root), Path(out), max_steps=6, body=body,
                                 pose_offsets_fn=toy_pose_offsets, progress=False))
     torch.save(model_state(result.model), Path(out) / f"rank{rank}.pt")
 
@@ -63,6 +64,23 @@ def test_two_process_ddp_keeps_replicas_identical(toy_dataset, tmp_path):
     init = model_state(initial.model)
     trained = [k for k in a if k.startswith("encoder.shape_encoder")]
     assert trained and all(not torch.equal(init[k], a[k]) for k in trained if k.endswith("weight"))
+
+
+def test_two_process_ddp_stage0(toy_dataset, tmp_path):
+    """Stage 0 under DDP: every parameter it trains gets a gradient (DDP refuses otherwise)."""
+    from test_train_loop import PART_HEAD
+
+    out = tmp_path / "ddp0"
+    out.mkdir()
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    overrides = (*PART_HEAD, "data.n_points=256", "train.stage0.batch_size=2", "train.stage0.frames_per_window=2")
+    mp.spawn(_worker, args=(2, _free_port(), str(toy_dataset[0]), str(out), src, 0, overrides), nprocs=2, join=True)
+    a, b = torch.load(out / "rank0.pt"), torch.load(out / "rank1.pt")
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    from h4d.model.checkpoint import load_checkpoint
+
+    payload = load_checkpoint(out / "last.pt")
+    assert payload["step"] == 6 and payload["stage"] == 0 and payload["extra"]["world_size"] == 2
 
 
 def test_shards_are_disjoint_and_cover_the_epoch():

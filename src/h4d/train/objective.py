@@ -25,8 +25,11 @@ from h4d.model.losses import rest_surface_l1, rotation_l2, shape_l2, vertex_l1
 
 
 def trained_in_stage0(name: str) -> bool:
-    """Stage 0 (encoder.part_head) trains the per-frame PointNet and the per-point head."""
-    return name.startswith(("encoder.temporal.frame_pointnet.", "encoder.temporal.part_head."))
+    """Stage 0 (encoder.part_head) trains the per-frame PointNet's per-point layers and the
+    per-point head (not the pooled read-out fc_c, which no per-point term reaches: DDP needs
+    every trained parameter to get a gradient)."""
+    return (name.startswith(("encoder.temporal.frame_pointnet.", "encoder.temporal.part_head."))
+            and not name.startswith("encoder.temporal.frame_pointnet.fc_c."))
 
 
 def trained_in_stage1(name: str) -> bool:
