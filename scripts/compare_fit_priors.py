@@ -24,8 +24,7 @@ import torch
 from h4d.apps.reconstruct import reconstruct_window
 from h4d.data.dataset import Open4DDataset
 from h4d.eval.scoring import body_scores
-from h4d.data.store import load_windows
-from h4d.eval.tasks import TaskOptions, dataset_tasks, fit_window
+from h4d.eval.tasks import TaskOptions, dataset_tasks, fit_window, observation_masks
 from h4d.fit.autodecode import FitConfig
 from h4d.io import write_json_atomic
 from h4d.model.checkpoint import load_trained_model
@@ -47,24 +46,20 @@ def main() -> int:
     model, stage, _ = load_trained_model(args.checkpoint)
     dataset = Open4DDataset(args.data, args.split, n_points=1024, body=model.body)
     base = FitConfig()  # the reference's weights, which the fast protocol scales
-    frames = model.config.num_frames
     task = {"novel": "novel_motions", "completion": "temporal_completion", "prediction": "future_prediction"}[args.task]
     first, last = dataset_tasks(dataset).get(task, [0, len(dataset)])
-    masks = load_windows(dataset.root)[f"{args.split}.completion_observed"] if args.task == "completion" else None
+    masks = observation_masks(dataset, task)
     rows: dict[str, list[float]] = {"feed-forward": []} | {f"priors x{s:g}": [] for s in args.scales}
     for position in args.windows:
         index = first + position
         if index >= last:
             parser.error(f"window {position} is outside the {last - first} windows of {args.task} on {args.split}")
-        item = dataset[index]
-        observed = np.ones(frames, bool) if args.task == "novel" else np.arange(frames) < 20
-        if masks is not None:
-            observed = masks[index].astype(bool)
+        item, observed = dataset[index], masks[index]
         scored = np.flatnonzero(~observed) if args.task != "novel" else None
         truth = (item["vertices_naked"], item["keypoints"], scored)
         points = item["points"].numpy().astype(np.float64)
         ff = reconstruct_window(model, list(points), observed, stage, n_points=1024, seed=index,
-                                known_translation=np.zeros((model.config.num_frames, 3)))
+                                known_translation=np.zeros((len(observed), 3)))
         rows["feed-forward"].append(body_scores(ff.vertices_naked, ff.keypoints, *truth)["pve_mm"])
         for scale in args.scales:
             config = FitConfig.fast(shape_prior_weight=base.shape_prior_weight * scale,
@@ -76,8 +71,9 @@ def main() -> int:
     summary = {k: float(np.mean(v)) for k, v in rows.items()}
     print("mean PVE (mm):", {k: round(v, 1) for k, v in summary.items()})
     if args.output is not None:
-        write_json_atomic(args.output, {"checkpoint": str(args.checkpoint), "task": args.task,
-                                        "split": args.split, "windows": [first + w for w in args.windows], "pve_mm": rows, "mean_pve_mm": summary})
+        write_json_atomic(args.output, {"checkpoint": str(args.checkpoint), "task": args.task, "split": args.split,
+                                        "windows": [first + w for w in args.windows], "pve_mm": rows,
+                                        "mean_pve_mm": summary})
     return 0
 
 

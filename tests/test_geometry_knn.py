@@ -35,7 +35,7 @@ def test_bad_points_are_refused(bad):
 def test_neighbour_indices_are_the_k_nearest_other_points():
     import torch
 
-    from h4d.geometry.knn import neighbour_indices
+    from h4d.geometry.knn import dense_neighbour_indices, neighbour_indices
 
     points = torch.randn(3, 60, 3)
     idx = neighbour_indices(points, 5)
@@ -45,6 +45,8 @@ def test_neighbour_indices_are_the_k_nearest_other_points():
     expected = dist.topk(5, largest=False).indices
     # the same sets of neighbours (ties in order aside)
     assert torch.equal(idx.sort(-1).values, expected.sort(-1).values)
+    # the dense path (what a GPU runs) finds the same neighbours
+    assert torch.equal(dense_neighbour_indices(points, 5).sort(-1).values, expected.sort(-1).values)
     assert neighbour_indices(points[:, :4], 10).shape == (3, 4, 3)  # capped at N - 1
     with pytest.raises(InputError, match="must be"):
         neighbour_indices(points[0], 3)

@@ -394,3 +394,6 @@ def test_frames_per_window_draws_ordered_frames_of_training_windows(toy_dataset,
     torch.testing.assert_close(b["vertices_naked"], a["vertices_naked"][rows])
     with pytest.raises(InputError, match="frames_per_window"):
         Open4DDataset(toy_dataset[0], "val", 32, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets, frames_per_window=5)
+    # only stage 0 may train on frames: the temporal encoders of stages 1 and 2 read 30
+    with pytest.raises(InputError, match="stage1.frames_per_window must be 0"):
+        load_run_config("tiny", ["train.stage1.frames_per_window=4"])

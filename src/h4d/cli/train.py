@@ -8,7 +8,7 @@ from pathlib import Path
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "train", help="train stage 1 (encoders + fixed LMM) or stage 2 (everything) of H4D",
+        "train", help="train stage 1 (encoders + fixed LMM) or stage 2 (everything) of H4D (or stage 0: a per-point head)",
         description="Train one stage. Stage 2 normally starts from a stage-1 checkpoint (--init). "
                     "Stage 0 (configs with model.encoder.part_head, e.g. cpu-parts) pretrains the per-frame "
                     "PointNet and the per-point head on single frames before stage 1 (--warm-start from it). "

@@ -12,8 +12,8 @@
 #   (scripts/part_fit_ceiling.py, docs/results/part_fit_ceiling.json); RESULTS.md
 #   "A part-based encoder" has what the trained head reaches.
 # Train it in three stages: stage 0 trains the per-frame PointNet and the per-point head
-# alone on 4 frames of each window (nothing decoded; ~9 windows/s against stage 1's 1.2 on
-# one core here: as many frames per second, drawn from 7x as many windows),
+# alone on 4 frames of each window (nothing decoded; ~9 windows/s on one core here, against
+# 1.2-1.5 for the same terms on whole windows: as many frames per second, from 7x the windows),
 # then stage 1 (`--warm-start` from stage 0's best.pt) and stage 2 (`--init`) as for `cpu`.
 # A `cpu` checkpoint warm-starts stage 0 (`--warm-start`; the head and the residual start fresh).
 body: open-smpl

@@ -23,7 +23,7 @@ from h4d.data.dataset import Open4DDataset, window_title
 from h4d.data.store import load_windows
 from h4d.eval.metrics import mpjpe_mm, pve_mm, surface_scores
 from h4d.eval.scoring import body_scores
-from h4d.eval.tasks import TaskOptions, dataset_tasks, fit_window, retarget_pair
+from h4d.eval.tasks import TaskOptions, dataset_tasks, fit_window, observation_masks, retarget_pair
 from h4d.fit.autodecode import FitConfig
 from h4d.viz.export import export_mesh
 from h4d.viz.filmstrip import filmstrip
@@ -162,7 +162,7 @@ def _fitted(model, stage: int, dataset, index: int, observed: np.ndarray, fit: F
 
 def _completion(model, stage: int, dataset, out_dir: Path, fit: FitConfig, n_points: int) -> Section:
     index = dataset_tasks(dataset)["temporal_completion"][0]
-    observed = load_windows(dataset.root)[f"{dataset.split}.completion_observed"][index].astype(bool)
+    observed = observation_masks(dataset, "temporal_completion")[index]
     return _fitting_section(model, stage, dataset, index, observed, fit, n_points, out_dir, "temporal_completion",
                             "Temporal completion",
                             f"{observed.sum()} of 30 frames observed (the stored mask); H4D's codes fitted to them "
@@ -171,7 +171,7 @@ def _completion(model, stage: int, dataset, out_dir: Path, fit: FitConfig, n_poi
 
 def _prediction(model, stage: int, dataset, out_dir: Path, fit: FitConfig, n_points: int) -> Section:
     index = dataset_tasks(dataset)["future_prediction"][0]
-    observed = np.arange(30) < 20
+    observed = observation_masks(dataset, "future_prediction")[index]
     return _fitting_section(model, stage, dataset, index, observed, fit, n_points, out_dir, "future_prediction",
                             "Future prediction",
                             "Frames 0-19 observed, the codes fitted to them, frames 20-29 predicted by decoding; "

@@ -64,6 +64,19 @@ def _range(dataset, task: str, options: TaskOptions) -> range:
     return range(first, last)
 
 
+PREDICTION_OBSERVED = 20  # PROTOCOL.md: future prediction observes frames 0-19 and scores 20-29
+
+
+def observation_masks(dataset, task: str) -> np.ndarray:
+    """(len(dataset), 30) bool: the frames each window of a fitting task observes
+    (PROTOCOL.md): temporal completion the stored masks, future prediction frames 0-19,
+    every other task all frames. Read once per task, not per window."""
+    if task == "temporal_completion":
+        return load_windows(dataset.root)[f"{dataset.split}.completion_observed"].astype(bool)
+    observed = np.arange(30) < PREDICTION_OBSERVED if task == "future_prediction" else np.ones(30, bool)
+    return np.broadcast_to(observed, (len(dataset), 30))
+
+
 def dataset_tasks(dataset) -> dict[str, list[int]]:
     tasks = dataset.manifest.get("eval_sets", {}).get(dataset.split, {}).get("tasks")
     if tasks:
@@ -192,11 +205,11 @@ def temporal_completion(model, stage: int, dataset, options: TaskOptions, noise_
     """15 stored random frames of 30 observed; scored on the 15 others. H4D fitting with the
     frame mask, the feed-forward encoder (nearest observed frame in each gap), and the
     per-frame fit slerped between observed frames."""
-    masks = load_windows(dataset.root)[f"{dataset.split}.completion_observed"]
+    masks = observation_masks(dataset, "temporal_completion")
     rows: dict[str, list] = {"H4D fitting": [], "H4D feed-forward": [], "per-frame fit + slerp": []}
     label = "completion" if task == "temporal_completion" else f"noise σ={noise_mm:g}mm"
     for index in _bar(_range(dataset, task, options), label, options):
-        item, observed = dataset[index], masks[index].astype(bool)
+        item, observed = dataset[index], masks[index]
         hidden = np.flatnonzero(~observed)
         truth = (item["vertices_naked"], item["keypoints"])
         result, points = fit_window(model, stage, item, observed, options, index, noise_mm)
@@ -216,7 +229,7 @@ def temporal_completion(model, stage: int, dataset, options: TaskOptions, noise_
 def future_prediction(model, stage: int, dataset, options: TaskOptions) -> dict:
     """Frames 0-19 observed, 20-29 scored (plus the prediction's own acceleration). H4D
     fitting, and constant-velocity extrapolation of the per-frame fit."""
-    observed = np.arange(30) < 20
+    observed = observation_masks(dataset, "future_prediction")[0]
     future = np.flatnonzero(~observed)
     rows: dict[str, list] = {"H4D fitting": [], "per-frame fit + constant velocity": []}
     from h4d.eval.metrics import acceleration_mm
@@ -226,14 +239,14 @@ def future_prediction(model, stage: int, dataset, options: TaskOptions) -> dict:
         truth = (item["vertices_naked"], item["keypoints"])
         result, points = fit_window(model, stage, item, observed, options, index)
         row = body_scores(result.vertices_naked, result.keypoints, *truth, future)
-        row["accel_mm"] = float(acceleration_mm(torch.as_tensor(result.keypoints[None, 18:])))
+        row["accel_mm"] = float(acceleration_mm(torch.as_tensor(result.keypoints[None, PREDICTION_OBSERVED - 2:])))
         rows["H4D fitting"].append(row)
         per_frame = _per_frame(model, points, observed, options, index)
-        poses = extrapolate_poses(per_frame.poses, 19, 30)
+        poses = extrapolate_poses(per_frame.poses, PREDICTION_OBSERVED - 1, 30)
         betas = np.repeat(np.nanmean(per_frame.betas, 0, keepdims=True), 30, 0)
         naked, keypoints = _body(model, betas, poses)
         row = body_scores(naked, keypoints, *truth, future)
-        row["accel_mm"] = float(acceleration_mm(torch.as_tensor(keypoints[None, 18:])))
+        row["accel_mm"] = float(acceleration_mm(torch.as_tensor(keypoints[None, PREDICTION_OBSERVED - 2:])))
         rows["per-frame fit + constant velocity"].append(row)
     return {k: mean_scores(v) for k, v in rows.items()}
 

@@ -58,8 +58,10 @@ class KDTrees:
 
 def neighbour_indices(points, k: int):
     """The k nearest other points of every point of every cloud: (M, N, 3) tensor -> (M, N, k)
-    long tensor on the same device (a KD-tree per cloud on the CPU; k is capped at N - 1).
-    For local features of point networks; not differentiated."""
+    long tensor on the same device (k is capped at N - 1). A KD-tree per cloud on the CPU; on a
+    GPU the (M, N, N) distances and a top-k, which stay there (a round trip to the CPU per
+    forward pass would cost more than the search). For local features of point networks; not
+    differentiated."""
     import torch
 
     if points.ndim != 3 or points.shape[-1] != 3:
@@ -68,9 +70,21 @@ def neighbour_indices(points, k: int):
     k = min(int(k), n - 1)
     if k < 1:
         return torch.zeros(m, n, 0, dtype=torch.long, device=points.device)
+    if points.device.type != "cpu":
+        return dense_neighbour_indices(points, k)
     clouds = np.ascontiguousarray(points.detach().cpu().numpy(), dtype=np.float32)
     out = np.empty((m, n, k), dtype=np.int64)
     for i, cloud in enumerate(clouds):
         _, idx = KDTree(cloud, leafsize=16).query(cloud, k=k + 1)
         out[i] = idx[:, 1:]  # the first neighbour is the point itself (or a duplicate of it)
     return torch.from_numpy(out).to(points.device)
+
+
+def dense_neighbour_indices(points, k: int):
+    """`neighbour_indices` from the full (M, N, N) distances (its GPU path; on any device)."""
+    import torch
+
+    with torch.no_grad():
+        dist = torch.cdist(points, points)
+        dist.diagonal(dim1=1, dim2=2).fill_(float("inf"))  # not the point itself
+        return dist.topk(min(int(k), points.shape[1] - 1), dim=-1, largest=False).indices

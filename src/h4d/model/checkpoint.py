@@ -223,10 +223,16 @@ def _numpy_rng_state() -> list:
     return [kind, keys.tolist(), int(pos), int(has_gauss), float(gauss)]
 
 
+def decoded_stage(stage: int) -> int:
+    """The decoder stage a network trained in `stage` is scored with: a stage-0 network (the
+    per-point head pretrained alone) decodes its LMM body, as stage 1."""
+    return max(int(stage), 1)
+
+
 def load_trained_model(checkpoint: str | Path, device: str = "cpu") -> tuple[H4D, int, dict]:
     """(H4D in eval mode, its stage, the checkpoint payload) from a training checkpoint: the
-    network is rebuilt from the stored model config, body name and LMM. A stage-0 checkpoint
-    (the per-point head pretrained alone) decodes as stage 1: its LMM body."""
+    network is rebuilt from the stored model config, body name and LMM; the stage is the one
+    it decodes as (`decoded_stage`)."""
     from h4d.body.model import BodyModel
     from h4d.config import from_dict
     from h4d.model.config import H4DConfig
@@ -241,7 +247,7 @@ def load_trained_model(checkpoint: str | Path, device: str = "cpu") -> tuple[H4D
     model = H4D(model_config, body, lmm_from_state(payload["lmm"], payload["path"]),
                 hierarchy_cache=Path.home() / ".cache" / "h4d")
     restore_model(payload, model)
-    return model.to(device).eval(), max(int(payload["stage"]), 1), payload
+    return model.to(device).eval(), decoded_stage(payload["stage"]), payload
 
 
 RESUME_KIND = "h4d-train-resume"

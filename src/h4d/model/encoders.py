@@ -56,6 +56,11 @@ class PointEstimates(NamedTuple):
     part_logits: torch.Tensor  # (B, T, N, J)
     canonical: torch.Tensor  # (B, T, N, 3) position on the canonical (template) body
 
+    @classmethod
+    def of_frames(cls, logits: torch.Tensor, canonical: torch.Tensor, shape: torch.Size) -> "PointEstimates":
+        """From the head's (BT, N, J) / (BT, N, 3) outputs, for points of shape (B, T, N, 3)."""
+        return cls(logits.reshape(*shape[:3], -1), canonical.reshape(*shape[:3], 3))
+
 
 class PointPartHead(nn.Module):
     """Per point: [its last PointNet features, its coordinates, optionally the frame's
@@ -126,9 +131,8 @@ class GRUTemporalEncoder(nn.Module):
                                                      PointEstimates | None]:
         """points (B, T, N, 3) -> c_m (B, K), c_a (B, A), per-frame rotations (B, T, J, 3, 3)
         or None, per-point estimates or None."""
-        batch, frames, num_points, _ = points.shape
-        flat = points.reshape(batch * frames, num_points, 3)
-        frame_features, per_point = self.frame_pointnet.forward_with_points(flat)
+        batch, frames = points.shape[:2]
+        flat, frame_features, per_point = self._frames(points)
         frame_features = frame_features.reshape(batch, frames, -1)  # (B, T, F)
         motion_in, rotations, estimates = frame_features, None, None
         if self.part_head is not None:
@@ -140,8 +144,7 @@ class GRUTemporalEncoder(nn.Module):
             fitted = part_rotations(flat, canonical, assigned, self.parents)  # (BT, J, 3, 3), under no_grad
             residual = rotation_6d_to_matrix(self.frame_pose_residual(frame_features).reshape(-1, self.num_joints, 6))
             rotations = (fitted @ residual).reshape(batch, frames, self.num_joints, 3, 3)
-            estimates = PointEstimates(logits.reshape(batch, frames, num_points, -1),
-                                       canonical.reshape(batch, frames, num_points, 3))
+            estimates = PointEstimates.of_frames(logits, canonical, points.shape)
         elif self.frame_pose is not None:
             rot6d = self.frame_pose(frame_features).reshape(batch, frames, self.num_joints, 6)
             rotations = rotation_6d_to_matrix(rot6d)  # (B, T, J, 3, 3)
@@ -155,10 +158,14 @@ class GRUTemporalEncoder(nn.Module):
         if self.part_head is None:
             raise InputError("the per-point estimates need model.encoder.part_head")
         check_points(points, points.shape[1] if points.ndim == 4 else 0)
-        batch, frames, num_points, _ = points.shape
-        flat = points.reshape(batch * frames, num_points, 3)
-        logits, canonical = self.part_head(self.frame_pointnet.forward_with_points(flat)[1], flat)
-        return PointEstimates(logits.reshape(batch, frames, num_points, -1), canonical.reshape(batch, frames, num_points, 3))
+        flat, _, per_point = self._frames(points)
+        return PointEstimates.of_frames(*self.part_head(per_point, flat), points.shape)
+
+    def _frames(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """points (B, T, N, 3) -> the frames (BT, N, 3), their PointNet codes (BT, F) and
+        per-point features (BT, N, C)."""
+        flat = points.reshape(-1, *points.shape[2:])
+        return (flat, *self.frame_pointnet.forward_with_points(flat))
 
     def widening_segments(self, stored: EncoderConfig) -> dict[str, Segments | None]:
         """The parameters (names relative to this module) that grow when frame_hidden,

@@ -31,9 +31,10 @@ class StageConfig:
     # mean over a uniform subset is an unbiased estimate of the full-mesh term); 0 = all.
     # Only those are skinned: skinning is ~40 % of a stage-1 step on the full mesh.
     supervised_vertices: int = 0
-    # Stage 0 only: frames drawn from each training window (the per-point head sees frames,
-    # not windows: 30 nearly equal frames cost 30 times as much as one).
-    frames_per_window: int = 4
+    # Frames drawn from each training window, 0 = all. Only stage 0 (the per-point head sees
+    # frames, not windows: 30 nearly equal frames cost 30 times as much as one) may set it;
+    # stages 1 and 2 encode whole windows.
+    frames_per_window: int = 0
     # Default stopping budget when the CLI gives neither --steps nor --minutes; None = none
     # (the paper trains until stopped). Not compared when a run is resumed.
     max_steps: int | None = None  # total optimizer steps of the stage
@@ -70,7 +71,8 @@ class TrainConfig:
     # Stage 0 (beyond the paper, encoder.part_head only): the per-frame PointNet and the
     # per-point head alone, on their per-point terms, before stage 1 (h4d.train.objective).
     stage0: StageConfig = field(default_factory=lambda: StageConfig(batch_size=32, lr=1e-3, lr_decayed=3e-4,
-                                                                      lr_decay_step=3000, steps_per_batch=1))
+                                                                      lr_decay_step=3000, steps_per_batch=1,
+                                                                      frames_per_window=4))
     stage1: StageConfig = field(default_factory=lambda: StageConfig(batch_size=16))
     stage2: StageConfig = field(default_factory=lambda: StageConfig(batch_size=4))
     val_every: int = 5000  # optimizer steps between validations (and best.pt updates)
@@ -95,6 +97,9 @@ class TrainConfig:
             raise InputError("val_windows, num_workers, threads and grad_clip must be >= 0")
         if self.device not in ("auto", "cpu", "cuda"):
             raise InputError(f"device must be auto, cpu or cuda, got {self.device!r}")
+        for name in ("stage1", "stage2"):
+            if getattr(self, name).frames_per_window:
+                raise InputError(f"train.{name}.frames_per_window must be 0: stages 1 and 2 encode whole windows")
 
     def stage(self, stage: int) -> StageConfig:
         if stage == 0:

@@ -166,7 +166,7 @@ class Trainer:
 
         self.train_set = Open4DDataset(request.data_root, "train", cfg.data.n_points, cfg.data.seed, body=body,
                                        pose_offsets_fn=request.pose_offsets_fn,
-                                       frames_per_window=self.stage_cfg.frames_per_window if stage == 0 else None)
+                                       frames_per_window=self.stage_cfg.frames_per_window)
         self.val_set = Open4DDataset(request.data_root, "val", cfg.data.n_points, cfg.data.seed, body=body,
                                      pose_offsets_fn=request.pose_offsets_fn)
         self.plan = BatchPlan(len(self.train_set), self.stage_cfg.batch_size, info.world_size, info.rank, cfg.data.seed)
@@ -250,9 +250,8 @@ class Trainer:
     def validate(self) -> dict[str, float]:
         """Score the validation slice, keep best.pt / last.pt, history and curves (main process)."""
         cfg, state = self.cfg, self.state
-        # stage 0 is scored by what its head gives the stage-1 read-out
-        metrics = validate(self.model, self.val_set, max(self.stage, 1), cfg.train.val_windows, cfg.train.val_batch,
-                           self.stage_cfg.offset_frames, self.device)
+        metrics = validate(self.model, self.val_set, ckpt.decoded_stage(self.stage), cfg.train.val_windows,
+                           cfg.train.val_batch, self.stage_cfg.offset_frames, self.device)
         state.history["val"].append({"step": state.step, **metrics})
         state.last_val_step = state.step
         for key, value in metrics.items():
