@@ -92,11 +92,43 @@ def test_a_widened_encoder_computes_the_stored_function_and_then_learns(wider):
         assert weight.grad[:, narrow_weight.shape[1]:].abs().sum() > 0
 
 
-def test_encoders_that_differ_in_depth_are_not_widened():
+@pytest.mark.parametrize("grown", [dict(frame_layers=5), dict(frame_layers=4, frame_hidden=12, frame_pool_width=40)])
+def test_a_deepened_encoder_computes_the_stored_function_and_then_learns(grown):
     torch.manual_seed(2)
     stored_config = config_with()
-    stored = trained_like(Holder(stored_config))
-    deeper = Holder(config_with(frame_hidden=12, frame_layers=4))
-    _, kept = restore_matching(payload_of(stored, stored_config), deeper)
-    assert "encoder.temporal.frame_pointnet.layers.1.weight" in kept
-    assert "encoder.shape_encoder.fc_pos.weight" not in kept  # unchanged parts still copy
+    stored = trained_like(Holder(stored_config)).eval()
+    deeper = Holder(config_with(**grown)).eval()
+    restored, kept = restore_matching(payload_of(stored, stored_config), deeper)
+    assert kept == [] and restored == len(model_state(deeper))
+    points = torch.randn(2, stored_config.num_frames, 50, 3) * 0.4
+    with torch.no_grad():
+        before, after = stored.encoder(points), deeper.encoder(points)
+    for name in ("c_s", "c_p", "c_m", "c_a", "frame_rotations"):
+        torch.testing.assert_close(getattr(after, name), getattr(before, name), atol=1e-5, rtol=1e-5)
+    # the stored last layer moved to the end; the inserted ones are live (they get gradients)
+    layers = deeper.encoder.temporal.frame_pointnet.layers
+    assert len(layers) == grown["frame_layers"]
+    out = deeper.encoder(points)
+    (out.c_m.square().sum() + out.frame_rotations.square().sum()).backward()
+    assert layers[2].weight.grad.abs().sum() > 0
+    # a stored layer dropped instead of the identity inserted would change the function
+    wrong = Holder(config_with(**grown)).eval()
+    wrong.load_state_dict(deeper.state_dict())
+    with torch.no_grad():
+        wrong.encoder.temporal.frame_pointnet.layers[2].bias.add_(0.5)
+        changed = wrong.encoder(points).c_m
+    assert (changed - before.c_m).abs().max() > 1e-3
+
+
+def test_deepening_refuses_what_it_cannot_keep_exact():
+    from h4d.model.widen import deepen_layers
+
+    with pytest.raises(ValueError, match="can only deepen"):
+        deepen_layers({}, "layers.", 1, 3, 8)
+    with pytest.raises(ValueError, match="can only deepen"):
+        deepen_layers({}, "layers.", 3, 3, 8)
+    stored = {f"layers.{i}.{k}": torch.zeros(8, 16) if k == "weight" else torch.zeros(8)
+              for i in range(2) for k in ("weight", "bias")}
+    stored["layers.1.weight"] = torch.zeros(8, 10)  # does not read [features, pooled] of width 8
+    with pytest.raises(ValueError, match="reads 10 features"):
+        deepen_layers(stored, "layers.", 2, 3, 8)

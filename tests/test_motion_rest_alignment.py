@@ -22,11 +22,12 @@ from h4d.motion.retarget import retarget
 pytestmark = pytest.mark.shared_data
 
 BVH_TRIALS = ("60/60_01.bvh", "05/05_01.bvh")
-# Joints whose alignment the skeleton and the knee / elbow hinges determine; the others
-# (collars, wrists, hands, head) have no such cue and are carried over from their parent
-# by the clip's mean posture (docs/motion.md has the measured differences).
+# Joints whose alignment the skeleton, the knee / elbow hinges or the training motions' mean
+# posture (spine, neck, collars) determine; the others (wrists, hands, head) are carried over
+# from their parent by the clip's mean posture alone (docs/motion.md has the measured differences).
 DETERMINED = ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle", "spine1",
-              "spine2", "spine3", "neck", "left_elbow", "right_elbow")
+              "spine2", "spine3", "neck", "left_collar", "right_collar", "left_shoulder", "right_shoulder",
+              "left_elbow", "right_elbow")
 
 
 def pose_differences(a, b) -> np.ndarray:
@@ -99,6 +100,11 @@ def test_a_rig_without_any_tpose_gets_its_alignment_inferred(shared_data_root, t
     # the pelvis's "up" from the first spine segment (a straight T-pose chain), not the clip's
     # mean trunk flexion (5 deg before)
     assert_same_poses(base, inferred, median_deg=2.5, p95_deg=3.0, joints=("pelvis", "left_hip", "right_hip"))
+    # the collars' twist from the training motions' mean posture (10.5 deg from the rest pose's)
+    assert_same_poses(base, inferred, median_deg=3.0, p95_deg=3.0,
+                      joints=("left_collar", "right_collar", "left_shoulder", "right_shoulder"))
+    if "leftEye" in motion.joint_names:  # Daz rigs: the eyes give the head's left-right axis (12 deg without)
+        assert_same_poses(base, inferred, median_deg=3.0, p95_deg=3.0, joints=("head",))
 
 
 def test_skeleton_cues_see_through_any_local_frames():
@@ -108,7 +114,9 @@ def test_skeleton_cues_see_through_any_local_frames():
     parents = [-1, 0, 1, 2, 3, 2, 2]
     offsets = np.array([[0, 0, 0], [0, 0, 0], [0, 0.3, 0], [0, 0.2, 0.05], [0.1, 0, 0],
                         [0.03, 0.05, 0.08], [-0.03, 0.05, 0.08]], float)
-    skeleton = Skeleton(parents, offsets)
+    skeleton = Skeleton(parents, offsets, ["root", "a", "b", "c", "c_end", "rightEye", "leftEye"])
+    assert skeleton.eyes(2) == (5, 6) and skeleton.eyes(3) is None
+    assert Skeleton(parents, offsets).eyes(2) is None  # no names, no eyes
     assert skeleton.first_segment(0, 3) is None  # its first segment (root -> a) has no length
     np.testing.assert_allclose(skeleton.first_segment(1, 3), [0, 0.3, 0])
     assert skeleton.first_segment(2, 3) is None  # a direct child: the bone itself, not a chain
@@ -116,6 +124,64 @@ def test_skeleton_cues_see_through_any_local_frames():
     assert skeleton.only_child(2) is None  # three children: no single direction
     assert skeleton.only_child(0) is None  # its one child has no length: no direction
     np.testing.assert_allclose(skeleton.only_child(1), [0, 0.3, 0])
+
+
+def test_a_carried_joint_takes_the_mean_posture_it_is_given():
+    """C_j = mean(W_s^T W_p) C_p M_j: the clip's mean SMPL local rotation of j is then M_j
+    (the identity without a mean posture), whatever the source's frames."""
+    from h4d.body.joints import SMPL_PARENTS
+    from h4d.motion.rest_alignment import _carried_from_parent, mean_rotation
+
+    rng = np.random.default_rng(0)
+
+    def random_rotation(scale=np.pi):
+        axis = rng.normal(size=3)
+        return axis_rotation_about(axis / np.linalg.norm(axis), rng.uniform(0, scale))
+
+    j = SMPL_JOINT_NAMES.index("left_collar")
+    p = SMPL_PARENTS[j]
+    frames = 200
+    world_p = np.stack([random_rotation() for _ in range(frames)])
+    offset = random_rotation()  # how the rig's collar frame sits on its spine's
+    wobble = np.stack([random_rotation(np.radians(10)) for _ in range(frames)])
+    world_s = world_p @ offset @ wobble
+    world = np.zeros((frames, 30, 3, 3))
+    world[:, 3], world[:, 7] = world_p, world_s
+    src = {SMPL_JOINT_NAMES[p]: 3, "left_collar": 7}
+    done = {p: random_rotation()}
+    posture = np.tile(np.eye(3), (24, 1, 1))
+    posture[j] = random_rotation(np.radians(30))
+    for given, expected in ((None, np.eye(3)), (posture, posture[j])):
+        c_j = _carried_from_parent(j, 7, world, src, done, given)
+        local = np.swapaxes(world_p @ done[p], -1, -2) @ world_s @ c_j  # SMPL local rotations (T, 3, 3)
+        assert rotation_angle(mean_rotation(local).T @ expected) < 1.0
+    # a joint outside MEAN_POSTURE_JOINTS keeps the rest pose as its mean
+    wrist = SMPL_JOINT_NAMES.index("left_wrist")
+    src = {SMPL_JOINT_NAMES[SMPL_PARENTS[wrist]]: 3, "left_wrist": 7}
+    posture[wrist] = posture[j]
+    done = {SMPL_PARENTS[wrist]: done[p]}
+    c_w = _carried_from_parent(wrist, 7, world, src, done, posture)
+    local = np.swapaxes(world_p @ done[SMPL_PARENTS[wrist]], -1, -2) @ world_s @ c_w
+    assert rotation_angle(mean_rotation(local)) < 1.0
+
+
+def axis_rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
+
+
+def test_the_packaged_mean_posture_is_a_set_of_rotations():
+    from h4d.motion.rest_alignment import MEAN_POSTURE_JOINTS, packaged_mean_posture
+
+    posture = packaged_mean_posture()
+    assert posture.shape == (24, 3, 3)
+    np.testing.assert_allclose(posture @ np.swapaxes(posture, -1, -2), np.broadcast_to(np.eye(3), posture.shape),
+                               atol=1e-9)
+    angles = dict(zip(SMPL_JOINT_NAMES, rotation_angle(posture)))
+    # CMU's mean posture: knees bent ~40 deg, arms down ~90 deg from the T-pose; the prior's
+    # joints are within 20 deg of the rest pose
+    assert 30 < angles["left_knee"] < 50 and 70 < angles["left_shoulder"] < 110
+    assert all(angles[name] < 20 for name in MEAN_POSTURE_JOINTS)
 
 
 def insert_twist_bone(motion, joint: str, turns_deg: np.ndarray):

@@ -169,25 +169,53 @@ def restore_matching(payload: dict, model: H4D) -> tuple[int, list[str]]:
     model's encoder grew (wider per-frame PointNet: h4d.model.widen, the stored function is
     kept exactly); returns the number restored and the names of the model's tensors that
     kept their initialisation (a warm start across configs)."""
-    state = payload["model"]
     own = model_state(model)
+    state, stored_encoder = _deepened(payload, model)
     matching = {k: v for k, v in state.items() if k in own and tuple(v.shape) == tuple(own[k].shape)}
-    restored = {**matching, **_widened(payload, model, state, own)}
+    restored = {**matching, **_widened(payload, model, state, own, stored_encoder)}
     model.load_state_dict(restored, strict=False)
     return len(restored), sorted(k for k in own if k not in restored)
 
 
-def _widened(payload: dict, model: H4D, state: dict, own: dict) -> dict[str, torch.Tensor]:
+def _stored_encoder(payload: dict, model: H4D):
+    """The stored encoder config, or None when the model's encoder cannot grow from it."""
     from h4d.config import from_dict
     from h4d.model.config import EncoderConfig
+
+    config = payload.get("config")
+    if not hasattr(getattr(model.encoder, "temporal", None), "widening_segments") or not isinstance(config, dict):
+        return None
+    return from_dict(EncoderConfig, config.get("model", {}).get("encoder", {}), source=payload["path"],
+                     prefix="model.encoder.")
+
+
+def _deepened(payload: dict, model: H4D):
+    """The stored state with the per-frame PointNet deepened to the model's layer count when
+    it has more (h4d.model.widen.deepen_layers, at the stored width), and the stored encoder
+    config as the deepened network's (so widening then applies on top)."""
+    from dataclasses import replace
+
+    from h4d.model.widen import deepen_layers
+
+    state, stored = payload["model"], _stored_encoder(payload, model)
+    new = getattr(model.encoder.temporal, "encoder_config", None) if stored is not None else None
+    if new is None or new.frame_layers <= stored.frame_layers:
+        return state, stored
+    prefix = "encoder.temporal.frame_pointnet.layers."
+    try:
+        deepened = deepen_layers(state, prefix, stored.frame_layers, new.frame_layers, stored.frame_hidden)
+    except (KeyError, ValueError) as exc:
+        raise CheckpointError(f"{payload['path']}: cannot deepen the stored per-frame PointNet "
+                              f"({stored.frame_layers} -> {new.frame_layers} layers: {exc})") from None
+    return {**state, **deepened}, replace(stored, frame_layers=new.frame_layers)
+
+
+def _widened(payload: dict, model: H4D, state: dict, own: dict, stored_encoder) -> dict[str, torch.Tensor]:
     from h4d.model.widen import widen_state
 
-    temporal = getattr(model.encoder, "temporal", None)
-    config = payload.get("config")
-    if not hasattr(temporal, "widening_segments") or not isinstance(config, dict):
+    if stored_encoder is None:
         return {}
-    stored_encoder = from_dict(EncoderConfig, config.get("model", {}).get("encoder", {}), source=payload["path"],
-                               prefix="model.encoder.")
+    temporal = model.encoder.temporal
     prefix = "encoder.temporal."
     segments = {prefix + k: v for k, v in temporal.widening_segments(stored_encoder).items()}
     candidates = {k: v for k, v in state.items() if k in segments}

@@ -56,3 +56,32 @@ def widen_state(stored: dict[str, torch.Tensor], fresh: dict[str, torch.Tensor],
         except ValueError as exc:
             raise ValueError(f"{name}: {exc}") from None
     return widened
+
+
+def deepen_layers(stored: dict[str, torch.Tensor], prefix: str, stored_layers: int, new_layers: int,
+                  hidden: int) -> dict[str, torch.Tensor]:
+    """Function-preserving deepening of a ShallowPointNet's per-point layers (stored under
+    `prefix`, e.g. "...frame_pointnet.layers."): layer i < stored_layers - 1 keeps its index,
+    the stored last layer becomes the new last one, and every layer in between starts as the
+    identity on its input's feature half, [I | 0] with zero bias. Those layers read ReLU
+    outputs (>= 0) and pass them on unchanged, and the ReLU after them is then a no-op, so
+    the deepened network computes exactly the stored function (name -> tensor of the new
+    network's layers)."""
+    if stored_layers < 2 or new_layers <= stored_layers:
+        raise ValueError(f"can only deepen from >= 2 layers to more ({stored_layers} -> {new_layers})")
+    deepened = {}
+    for i in range(stored_layers - 1):
+        for kind in ("weight", "bias"):
+            deepened[f"{prefix}{i}.{kind}"] = stored[f"{prefix}{i}.{kind}"]
+    last = stored_layers - 1
+    weight = stored[f"{prefix}{last}.weight"]
+    if weight.shape[1] != 2 * hidden:
+        raise ValueError(f"{prefix}{last}.weight reads {weight.shape[1]} features, not 2 x {hidden}")
+    for i in range(last, new_layers - 1):
+        identity = torch.zeros(hidden, 2 * hidden, dtype=weight.dtype)
+        identity[:, :hidden] = torch.eye(hidden, dtype=weight.dtype)
+        deepened[f"{prefix}{i}.weight"] = identity
+        deepened[f"{prefix}{i}.bias"] = torch.zeros(hidden, dtype=weight.dtype)
+    deepened[f"{prefix}{new_layers - 1}.weight"] = weight
+    deepened[f"{prefix}{new_layers - 1}.bias"] = stored[f"{prefix}{last}.bias"]
+    return deepened

@@ -143,8 +143,11 @@ def render(results: list[TrialCheck], fps_out: float) -> str:
                  f"{len(with_inv)} trials of each trial's median and 95th percentile, and the worst trial's median.\n"
                  f"*kept*: the T-pose is re-expressed too (a kept T-pose frame); *none*: no T-pose anywhere, the\n"
                  f"alignment is inferred from the skeleton and the motion and compared with the T-pose import.\n"
-                 f"Joints without a cue of their own (collars, wrists, hands, head) are carried from their parent by\n"
-                 f"the clip's mean posture, which is where *none* differs most.\n")
+                 f"Joints without a cue of their own are carried from their parent so that the clip's mean posture\n"
+                 f"is CMU's training motions' (spine, neck, collars: `rest_alignment.MEAN_POSTURE_JOINTS`) or the\n"
+                 f"rest pose (head, wrists, hands, whose mean posture differs by rig convention and by clip); a\n"
+                 f"head with two eye joints takes its left-right axis from them. The wrists, hands and head are\n"
+                 f"where *none* differs most.\n")
     parts.append("| SMPL joint | kept: median | kept: p95 | none: median | none: p95 | none: worst trial |\n"
                  "|---|---|---|---|---|---|")
     if with_inv:

@@ -13,18 +13,22 @@ found in one of two ways:
   the aimed joint seen from the bone's own frame; its twist comes from the hinge of the
   knee or elbow (the axis the shin or forearm turns about, from how the limb bends) or,
   elsewhere, from the parent's alignment carried over by the mean relative rotation of the
-  two joints over the clip (a motion's mean posture has no twist to speak of). The
-  skeleton's own offsets add what a T-pose would show (`Skeleton`): a bone reaching a
-  mapped joint through unmapped ones (the spine) points along its first segment, as a
-  straight T-pose chain does; SMPL's end joints (head, hands, toes) point along their
-  source joint's only child (an end site). Their twist, and the collars' and wrists', still
-  comes from the mean posture (docs/motion.md has what that costs).
+  two joints over the clip, so that the clip's mean posture is CMU's training motions'
+  (spine, neck, collars: `MEAN_POSTURE_JOINTS`) or the rest pose. The skeleton's own
+  offsets add what a T-pose would show (`Skeleton`): a bone reaching a mapped joint
+  through unmapped ones (the spine) points along its first segment, as a straight T-pose
+  chain does; SMPL's end joints (head, hands, toes) point along their source joint's only
+  child (an end site); a head's two eyes give its left-right axis. The twist of the hands,
+  the wrists and a head without eyes still comes from the mean posture alone (docs/motion.md
+  has what that costs).
 
 Both use only world positions and vectors expressed in each joint's own frame, so a rig
 that re-expresses its joints in other local frames gets the same SMPL poses.
 """
 
 from __future__ import annotations
+
+from functools import lru_cache
 
 import numpy as np
 
@@ -63,6 +67,13 @@ Pair = tuple[str, int, int, int, int]  # (label, smpl_from, smpl_to, source_from
 LEAF_AXES = {"head": np.array([0.0, 1.0, 0.0]), "left_hand": np.array([1.0, 0.0, 0.0]),
              "right_hand": np.array([-1.0, 0.0, 0.0]), "left_foot": np.array([0.0, 0.0, 1.0]),
              "right_foot": np.array([0.0, 0.0, 1.0])}
+LEFT = np.array([1.0, 0.0, 0.0])  # SMPL's T-pose: the body's left
+# The joints whose twist, with no cue of their own, follows the training motions' mean
+# posture rather than the rest pose (`packaged_mean_posture`): the trunk and the collars,
+# where clips and rigs agree (no-T-pose error 8.5 -> 2.3 deg on the collars). The head, wrists
+# and hands keep the rest pose: their mean posture differs by rig convention and by clip more
+# than the prior would fix (docs/motion.md "Rig invariance").
+MEAN_POSTURE_JOINTS = ("spine1", "spine2", "spine3", "neck", "left_collar", "right_collar")
 MIN_SEGMENT = 0.2  # a first segment shorter than this fraction of its chain gives no direction
 MAX_LEAF_TURN = 45.0  # degrees an end joint's child may turn from the bone into it (mean posture)
 
@@ -71,10 +82,16 @@ class Skeleton:
     """The source rig's hierarchy and rest offsets (each child's offset in its parent's own
     frame, the frame `inferred` works in), for the cues a T-pose would give."""
 
-    def __init__(self, parents, offsets):
+    def __init__(self, parents, offsets, names: list[str] | None = None):
         self.parents = [int(p) for p in parents]
         self.offsets = np.asarray(offsets, dtype=np.float64)
+        self.names = list(names) if names is not None else [""] * len(self.parents)
         self.children = {j: [c for c, p in enumerate(self.parents) if p == j] for j in range(len(self.parents))}
+
+    def eyes(self, head: int) -> tuple[int, int] | None:
+        """The head's two children named like eyes (either order), if it has them."""
+        eyes = [c for c in self.children[head] if "eye" in self.names[c].lower()]
+        return (eyes[0], eyes[1]) if len(eyes) == 2 else None
 
     def first_segment(self, start: int, end: int) -> np.ndarray | None:
         """The offset of `start`'s child on the way to its descendant `end` (in start's frame),
@@ -131,10 +148,13 @@ def from_reference(ref_rot: np.ndarray, ref_pos: np.ndarray, src: dict[str, int]
 
 
 def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], aim: dict[str, int],
-             rest_joints: np.ndarray, hinges: dict, path=None, skeleton: Skeleton | None = None) -> dict[int, np.ndarray]:
+             rest_joints: np.ndarray, hinges: dict, path=None, skeleton: Skeleton | None = None,
+             mean_posture: np.ndarray | None = None) -> dict[int, np.ndarray]:
     """C_j for every mapped SMPL joint without a reference pose, from the clip itself:
-    world rotations (T, J, 3, 3) and positions (T, J, 3), the clip's `hinge_axes` and, when
-    given, the rig's `Skeleton` (its offsets: the straight-chain and end-joint cues)."""
+    world rotations (T, J, 3, 3) and positions (T, J, 3), the clip's `hinge_axes`, when given
+    the rig's `Skeleton` (its offsets and names: the straight-chain, end-joint and eye cues), and the SMPL local rotations (24, 3, 3)
+    a clip holds on average (`mean_posture`: the prior of the joints whose twist no cue sets;
+    the rest pose when not given)."""
     out: dict[int, np.ndarray] = {}
     for j, name in enumerate(SMPL_JOINT_NAMES):  # parents first
         if name not in src:
@@ -146,7 +166,13 @@ def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], 
         leaf = _leaf_directions(name, s, j, skeleton, local, world_pos, src) if not pairs else []
         directions = len(pairs) + len(leaf)
         carried = None if directions >= 2 or (pairs and hinge is not None) else \
-            _carried_from_parent(j, s, world_rot, src, out)
+            _carried_from_parent(j, s, world_rot, src, out, mean_posture)
+        eyes = None if skeleton is None or name != "head" or carried is None else skeleton.eyes(s)
+        if eyes is not None and not pairs:  # the eyes set the head's left-right axis
+            lateral = _unit(skeleton.offsets[eyes[0]] - skeleton.offsets[eyes[1]])
+            lateral = lateral if np.dot(lateral, carried @ LEFT) >= 0 else -lateral
+            out[j] = rotation_between(carried @ LEFT, lateral) @ carried
+            continue
         if len(pairs) >= 2:
             smpl_dirs = [rest_joints[b] - rest_joints[a] for _, a, b, _, _ in pairs]
             own_dirs = [_own_direction(skeleton, local, world_pos, sa, sb) for _, _, _, sa, sb in pairs]
@@ -261,8 +287,9 @@ def hinged_bones(hinges: dict, src: dict[str, int]) -> list[str]:
 
 
 def _carried_from_parent(j: int, s: int, world_rot: np.ndarray, src: dict[str, int],
-                         done: dict[int, np.ndarray]) -> np.ndarray | None:
-    """The parent's alignment carried into s's frame by their mean relative rotation."""
+                         done: dict[int, np.ndarray], mean_posture: np.ndarray | None = None) -> np.ndarray | None:
+    """The parent's alignment carried into s's frame by their mean relative rotation, so the
+    clip's mean SMPL local rotation of j is `mean_posture[j]` (the identity when not given)."""
     parent = SMPL_PARENTS[j]
     while parent >= 0 and SMPL_JOINT_NAMES[parent] not in src:
         parent = SMPL_PARENTS[parent]
@@ -270,7 +297,25 @@ def _carried_from_parent(j: int, s: int, world_rot: np.ndarray, src: dict[str, i
         return None
     sp = src[SMPL_JOINT_NAMES[parent]]
     relative = mean_rotation(np.swapaxes(world_rot[:, s], -1, -2) @ world_rot[:, sp])
-    return relative @ done[parent]
+    if mean_posture is None or parent != SMPL_PARENTS[j] or SMPL_JOINT_NAMES[j] not in MEAN_POSTURE_JOINTS:
+        return relative @ done[parent]
+    # C_j = mean(W_s^T W_p) C_p M_j makes mean(C_p^T W_p^T W_s C_j) = M_j
+    return relative @ done[parent] @ mean_posture[j]
+
+
+@lru_cache(maxsize=1)
+def packaged_mean_posture() -> np.ndarray:
+    """SMPL local rotations (24, 3, 3) CMU's training motions hold on average (chordal mean
+    over every frame of the train-split trials imported on their T-pose; written by
+    scripts/fit_mean_posture.py), shipped with h4d."""
+    from h4d.io import load_npz
+    from h4d.paths import packaged
+
+    rotations = load_npz(packaged("motion", "assets", "mean_posture.npz"), "mean posture", ("rotations",))["rotations"]
+    if rotations.shape != (len(SMPL_JOINT_NAMES), 3, 3) or not np.isfinite(rotations).all():
+        raise InputError(f"the packaged mean posture must be finite ({len(SMPL_JOINT_NAMES)}, 3, 3), "
+                         f"got {rotations.shape}")
+    return rotations
 
 
 def mean_rotation(rotations: np.ndarray) -> np.ndarray:
