@@ -66,23 +66,30 @@ def test_widen_tensor_refuses_shrinking_and_bad_layouts():
         widen_tensor(torch.zeros(4, 4), torch.zeros(4, 6), [(3, 6)])
 
 
+def grown_from_stored(seed: int, **grown):
+    """A trained-like stored encoder and one grown from it by restore_matching, checked to
+    compute the same codes: (stored, grown, points, the stored codes)."""
+    torch.manual_seed(seed)
+    stored_config = config_with()
+    stored = trained_like(Holder(stored_config)).eval()
+    bigger = Holder(config_with(**grown)).eval()
+    restored, kept = restore_matching(payload_of(stored, stored_config), bigger)
+    assert kept == [] and restored == len(model_state(bigger))
+    points = torch.randn(2, stored_config.num_frames, 50, 3) * 0.4
+    with torch.no_grad():
+        before, after = stored.encoder(points), bigger.encoder(points)
+    for name in ("c_s", "c_p", "c_m", "c_a", "frame_rotations"):
+        torch.testing.assert_close(getattr(after, name), getattr(before, name), atol=1e-5, rtol=1e-5)
+    out = bigger.encoder(points)
+    (out.c_m.square().sum() + out.frame_rotations.square().sum()).backward()
+    return stored, bigger, points, before
+
+
 @pytest.mark.parametrize("wider", [dict(frame_hidden=12), dict(frame_pool_width=40), dict(frame_feature=24),
                                    dict(frame_hidden=12, frame_pool_width=40, frame_feature=24)])
 def test_a_widened_encoder_computes_the_stored_function_and_then_learns(wider):
-    torch.manual_seed(1)
-    stored_config = config_with()
-    stored = trained_like(Holder(stored_config)).eval()
-    widened = Holder(config_with(**wider)).eval()
-    restored, kept = restore_matching(payload_of(stored, stored_config), widened)
-    assert kept == [] and restored == len(model_state(widened))
-    points = torch.randn(2, stored_config.num_frames, 50, 3) * 0.4
-    with torch.no_grad():
-        before, after = stored.encoder(points), widened.encoder(points)
-    for name in ("c_s", "c_p", "c_m", "c_a", "frame_rotations"):
-        torch.testing.assert_close(getattr(after, name), getattr(before, name), atol=1e-5, rtol=1e-5)
+    stored, widened, _, _ = grown_from_stored(1, **wider)
     # the new units are live: the weights that read them get a gradient at once
-    out = widened.encoder(points)
-    (out.c_m.square().sum() + out.frame_rotations.square().sum()).backward()
     temporal, narrow = widened.encoder.temporal, stored.encoder.temporal
     readers = [(temporal.frame_pointnet.fc_c.weight, narrow.frame_pointnet.fc_c.weight),
                (temporal.frame_pose.weight, narrow.frame_pose.weight)]
@@ -94,22 +101,10 @@ def test_a_widened_encoder_computes_the_stored_function_and_then_learns(wider):
 
 @pytest.mark.parametrize("grown", [dict(frame_layers=5), dict(frame_layers=4, frame_hidden=12, frame_pool_width=40)])
 def test_a_deepened_encoder_computes_the_stored_function_and_then_learns(grown):
-    torch.manual_seed(2)
-    stored_config = config_with()
-    stored = trained_like(Holder(stored_config)).eval()
-    deeper = Holder(config_with(**grown)).eval()
-    restored, kept = restore_matching(payload_of(stored, stored_config), deeper)
-    assert kept == [] and restored == len(model_state(deeper))
-    points = torch.randn(2, stored_config.num_frames, 50, 3) * 0.4
-    with torch.no_grad():
-        before, after = stored.encoder(points), deeper.encoder(points)
-    for name in ("c_s", "c_p", "c_m", "c_a", "frame_rotations"):
-        torch.testing.assert_close(getattr(after, name), getattr(before, name), atol=1e-5, rtol=1e-5)
+    _, deeper, points, before = grown_from_stored(2, **grown)
     # the stored last layer moved to the end; the inserted ones are live (they get gradients)
     layers = deeper.encoder.temporal.frame_pointnet.layers
     assert len(layers) == grown["frame_layers"]
-    out = deeper.encoder(points)
-    (out.c_m.square().sum() + out.frame_rotations.square().sum()).backward()
     assert layers[2].weight.grad.abs().sum() > 0
     # a stored layer dropped instead of the identity inserted would change the function
     wrong = Holder(config_with(**grown)).eval()

@@ -25,7 +25,9 @@ def register(subparsers) -> None:
     p.add_argument("--init", type=Path, default=None, help="stage-1 checkpoint that initialises stage 2")
     p.add_argument("--warm-start", type=Path, default=None,
                    help="checkpoint of another network: every weight whose name and shape match is copied "
-                        "(the rest keep their initialisation; both counts are printed); its LMM is not used")
+                        "(the rest keep their initialisation; both counts are printed), and a per-frame PointNet "
+                        "made wider or deeper (model.encoder.frame_hidden / frame_pool_width / frame_feature / "
+                        "frame_layers) starts as the stored one exactly; its LMM is not used")
     p.add_argument("--lmm", type=Path, default=None, help="fitted LMM (.npz from `h4d lmm fit`); default: fit it")
     p.add_argument("--steps", type=int, default=None, help="stop at this total optimizer step of the stage (default: the config's budget)")
     p.add_argument("--minutes", type=float, default=None, help="stop after this many minutes of this invocation")
