@@ -70,7 +70,7 @@ LEAF_AXES = {"head": np.array([0.0, 1.0, 0.0]), "left_hand": np.array([1.0, 0.0,
 LEFT = np.array([1.0, 0.0, 0.0])  # SMPL's T-pose: the body's left
 # The joints whose twist, with no cue of their own, follows the training motions' mean
 # posture rather than the rest pose (`packaged_mean_posture`): the trunk and the collars,
-# where clips and rigs agree (no-T-pose error 8.5 -> 2.3 deg on the collars). The head, wrists
+# where clips and rigs agree (no-T-pose error 10.5 -> 2.1 deg on the collars). The head, wrists
 # and hands keep the rest pose: their mean posture differs by rig convention and by clip more
 # than the prior would fix (docs/motion.md "Rig invariance").
 MEAN_POSTURE_JOINTS = ("spine1", "spine2", "spine3", "neck", "left_collar", "right_collar")
@@ -152,9 +152,9 @@ def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], 
              mean_posture: np.ndarray | None = None) -> dict[int, np.ndarray]:
     """C_j for every mapped SMPL joint without a reference pose, from the clip itself:
     world rotations (T, J, 3, 3) and positions (T, J, 3), the clip's `hinge_axes`, when given
-    the rig's `Skeleton` (its offsets and names: the straight-chain, end-joint and eye cues), and the SMPL local rotations (24, 3, 3)
-    a clip holds on average (`mean_posture`: the prior of the joints whose twist no cue sets;
-    the rest pose when not given)."""
+    the rig's `Skeleton` (its offsets and names: the straight-chain, end-joint and eye cues),
+    and the SMPL local rotations (24, 3, 3) a clip holds on average (`mean_posture`: the prior
+    of the MEAN_POSTURE_JOINTS, whose twist no cue sets; the rest pose when not given)."""
     out: dict[int, np.ndarray] = {}
     for j, name in enumerate(SMPL_JOINT_NAMES):  # parents first
         if name not in src:
@@ -315,6 +315,7 @@ def packaged_mean_posture() -> np.ndarray:
     if rotations.shape != (len(SMPL_JOINT_NAMES), 3, 3) or not np.isfinite(rotations).all():
         raise InputError(f"the packaged mean posture must be finite ({len(SMPL_JOINT_NAMES)}, 3, 3), "
                          f"got {rotations.shape}")
+    rotations.setflags(write=False)  # one cached array for every import
     return rotations
 
 
