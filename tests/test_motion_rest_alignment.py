@@ -103,7 +103,7 @@ def test_a_rig_without_any_tpose_gets_its_alignment_inferred(shared_data_root, t
     # the collars' twist from the training motions' mean posture (10.5 deg from the rest pose's)
     assert_same_poses(base, inferred, median_deg=3.0, p95_deg=3.0,
                       joints=("left_collar", "right_collar", "left_shoulder", "right_shoulder"))
-    if "leftEye" in motion.joint_names:  # Daz rigs: the eyes give the head's left-right axis (12 deg without)
+    if "leftEye" in motion.joint_names:  # Daz rigs: the eyes give the head's left-right axis
         assert_same_poses(base, inferred, median_deg=3.0, p95_deg=3.0, joints=("head",))
 
 
@@ -130,13 +130,14 @@ def test_a_carried_joint_takes_the_mean_posture_it_is_given():
     """C_j = mean(W_s^T W_p) C_p M_j: the clip's mean SMPL local rotation of j is then M_j
     (the identity without a mean posture), whatever the source's frames."""
     from h4d.body.joints import SMPL_PARENTS
+    from h4d.body.rotations import axis_angle_to_matrix
     from h4d.motion.rest_alignment import _carried_from_parent, mean_rotation
 
     rng = np.random.default_rng(0)
 
     def random_rotation(scale=np.pi):
         axis = rng.normal(size=3)
-        return axis_rotation_about(axis / np.linalg.norm(axis), rng.uniform(0, scale))
+        return axis_angle_to_matrix(axis / np.linalg.norm(axis) * rng.uniform(0, scale))
 
     j = SMPL_JOINT_NAMES.index("left_collar")
     p = SMPL_PARENTS[j]
@@ -163,11 +164,6 @@ def test_a_carried_joint_takes_the_mean_posture_it_is_given():
     c_w = _carried_from_parent(wrist, 7, world, src, done, posture)
     local = np.swapaxes(world_p @ done[SMPL_PARENTS[wrist]], -1, -2) @ world_s @ c_w
     assert rotation_angle(mean_rotation(local)) < 1.0
-
-
-def axis_rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
-    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
 
 
 def test_the_packaged_mean_posture_is_a_set_of_rotations():

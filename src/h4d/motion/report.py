@@ -12,6 +12,7 @@ from h4d.motion import contact, glitches, limbs
 from h4d.motion.check import (FLOAT_M, HEIGHT_P95_M, HYPEREXTEND_DEG, JUMP_DEG, SINK_M, SLIDE_EXTRA_MPS, TrialCheck,
                               bone_distribution)
 from h4d.motion.framerates import FPS_DECISIONS
+from h4d.motion.rest_alignment import MEAN_POSTURE_JOINTS
 
 _INTRO = """# Motion import: verification on data/cmu
 
@@ -57,6 +58,21 @@ aimed at a point its own rotation carries.
 
 def _fmt(v: float, digits: int = 2) -> str:
     return "–" if v is None or not np.isfinite(v) else f"{v:.{digits}f}"
+
+
+def _invariance_by_group(results: list[TrialCheck], none: np.ndarray) -> str:
+    """*none*'s per-joint median over the trials of each rig (joint map) and of the held-out
+    splits (the trials the packaged mean posture is not fitted on)."""
+    groups = {f"{m} ({sum(r.joint_map == m for r in results)})": [r.joint_map == m for r in results]
+              for m in sorted({r.joint_map for r in results})}
+    held_out = [r.split != "train" for r in results]
+    groups[f"held-out splits ({sum(held_out)})"] = held_out
+    lines = ["\n*none*, median over the trials of each group of each trial's median (trials in brackets):\n",
+             "| SMPL joint | " + " | ".join(groups) + " |", "|---|" + "---|" * len(groups)]
+    for j, name in enumerate(SMPL_JOINT_NAMES):
+        lines.append(f"| {name} | " + " | ".join(f"{np.median(none[np.array(mask), j, 0]):.1f}"
+                                                  for mask in groups.values()) + " |")
+    return "\n".join(lines)
 
 
 def render(results: list[TrialCheck], fps_out: float) -> str:
@@ -144,10 +160,10 @@ def render(results: list[TrialCheck], fps_out: float) -> str:
                  f"*kept*: the T-pose is re-expressed too (a kept T-pose frame); *none*: no T-pose anywhere, the\n"
                  f"alignment is inferred from the skeleton and the motion and compared with the T-pose import.\n"
                  f"Joints without a cue of their own are carried from their parent so that the clip's mean posture\n"
-                 f"is CMU's training motions' (spine, neck, collars: `rest_alignment.MEAN_POSTURE_JOINTS`) or the\n"
-                 f"rest pose (head, wrists, hands, whose mean posture differs by rig convention and by clip); a\n"
-                 f"head with two eye joints takes its left-right axis from them. The wrists, hands and head are\n"
-                 f"where *none* differs most.\n")
+                 f"is CMU's training motions' ({', '.join(MEAN_POSTURE_JOINTS)}: `rest_alignment.MEAN_POSTURE_JOINTS`)\n"
+                 f"or the rest pose (head, wrists, hands, whose mean posture differs by rig convention and by clip);\n"
+                 f"a head with two eye joints takes its left-right axis from them. The wrists, hands and head are\n"
+                 f"where *none* differs most; the second table splits *none* by rig and by split.\n")
     parts.append("| SMPL joint | kept: median | kept: p95 | none: median | none: p95 | none: worst trial |\n"
                  "|---|---|---|---|---|---|")
     if with_inv:
@@ -156,6 +172,7 @@ def render(results: list[TrialCheck], fps_out: float) -> str:
         for j, name in enumerate(SMPL_JOINT_NAMES):
             parts.append(f"| {name} | {np.median(kept[:, j, 0]):.2f} | {np.median(kept[:, j, 1]):.2f} | "
                          f"{np.median(none[:, j, 0]):.1f} | {np.median(none[:, j, 1]):.1f} | {none[:, j, 0].max():.1f} |")
+        parts.append(_invariance_by_group(with_inv, none))
 
     as_bvh = [r for r in ok if r.as_bvh is not None]
     parts.append("\n## ASF/AMC against BVH\n")

@@ -88,7 +88,6 @@ def retarget(
     jm = joint_map or detect_joint_map(motion.joint_names, motion.path)
     src = {smpl: motion.index(name) for smpl, name in jm.joints.items()}
     aim = {smpl: motion.index(name) for smpl, name in jm.aim.items()}
-    skeleton = rest_alignment.Skeleton(motion.parents, motion.offsets, motion.joint_names)
     needed = sorted(set(src.values()) | set(aim.values()))
     ref_rot, ref_pos = forward_kinematics(motion.reference[None], motion.offsets, motion.parents, needed=needed)
     world_rot, world_pos = forward_kinematics(
@@ -99,6 +98,7 @@ def retarget(
     if mirrored:
         src, aim = _swap_sides(src), _swap_sides(aim)
     hinges, hinge_notes = rest_alignment.hinge_axes(world_rot, world_pos, src)
+    skeleton = rest_alignment.Skeleton(motion.parents, motion.offsets, motion.joint_names)
     alignment = rest_alignment.inferred(world_rot, world_pos, src, aim, rest_joints, hinges, motion.path, skeleton,
                                         rest_alignment.packaged_mean_posture())
     hinged = rest_alignment.hinged_bones(hinges, src)
