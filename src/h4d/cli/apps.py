@@ -33,12 +33,12 @@ def _common(p: argparse.ArgumentParser, folder_help: str = "folder of per-frame 
 def _fitting(p: argparse.ArgumentParser, default: str) -> None:
     p.add_argument("--protocol", choices=("reference", "fast"), default=default,
                    help="auto-decoding: the reference (500 iterations, Adam 3e-2, random N(0, 0.01) codes unless "
-                   "--init encoder; 34 min for one window on one CPU core here, BENCHMARKS.md) or the fast variant (encoder init, 40 coarse "
-                   f"LMM-body iterations, then 10 of the full decoder on 4 frames per step; ~10 s; default {default})")
+                   "--init encoder; 34 min for one window on one CPU core here, BENCHMARKS.md) or the fast variant (encoder init, 30 coarse "
+                   f"LMM-body iterations, then 10 of the full decoder on 4 frames per step; ~6 s; default {default})")
     p.add_argument("--init", choices=("encoder", "random"), default=None,
                    help="initial codes (default: random for the reference protocol, encoder for fast)")
     p.add_argument("--iterations", type=int, default=None,
-                   help="override the protocol's iteration count (the fast variant's 40 coarse ones stay)")
+                   help="override the protocol's iteration count (the fast variant's 30 coarse ones stay)")
     p.add_argument("--init-per-frame", action="store_true",
                    help="start from the per-frame body fit projected onto the LMM instead (slower; better when the "
                    "encoder's pose is far off, worse when the per-frame fit flips a frame)")

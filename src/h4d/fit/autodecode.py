@@ -65,14 +65,16 @@ class FitConfig:
     @classmethod
     def fast(cls, **changes) -> "FitConfig":
         """The fast variant (BENCHMARKS.md "fitting"): from the encoder's codes (pass them as
-        `init=`), 40 coarse iterations on the LMM body, then 10 of the full decoder on 4 random
-        frames per step (the clothing code), 2048 points, constant weights, early stopping.
+        `init=`), 30 coarse iterations on the LMM body, then 10 of the full decoder on 4 random
+        frames per step (the clothing code), 1024 points, Adam 1.5e-2, constant weights, early
+        stopping. Against 40 coarse iterations, 2048 points and 1e-2 it is 1.4-1.6x faster and
+        no worse on 10-12 test windows (BENCHMARKS.md "The fast fit's settings").
 
         The priors are the reference's first-iteration weights x 0.001: at x 1 they dominate a
         Chamfer term of ~1e-4 m² and pull the encoder's start toward the mean body (PVE 168 vs
         67 mm on novel windows, 251 vs 156 in completion, 260 vs 208 in prediction; RESULTS.md,
         scripts/compare_fit_priors.py); at 0 nothing keeps unobserved frames plausible."""
-        values = dict(coarse_iterations=40, iterations=10, lr=1e-2, surface_points=2048, observed_points=2048,
+        values = dict(coarse_iterations=30, iterations=10, lr=1.5e-2, surface_points=1024, observed_points=1024,
                       clothed_frames=4, schedule=False, patience=10,
                       shape_prior_weight=1e-3 * cls.shape_prior_weight, pose_prior_weight=1e-3 * cls.pose_prior_weight)
         values.update(changes)
