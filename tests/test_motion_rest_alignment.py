@@ -166,6 +166,29 @@ def test_a_carried_joint_takes_the_mean_posture_it_is_given():
     assert rotation_angle(mean_rotation(local)) < 1.0
 
 
+def test_a_chain_posed_in_the_mean_posture_bends_at_the_mean_posture_joints_only():
+    """mean_posture_position: the rest chain from an ancestor's frame, posed by the
+    MEAN_POSTURE_JOINTS between (SMPL's side of a direction the clip's mean gives)."""
+    from h4d.motion.rest_alignment import mean_posture_position
+
+    rest = default_rest_joints()
+    idx = {n: i for i, n in enumerate(SMPL_JOINT_NAMES)}
+    identity = np.tile(np.eye(3), (24, 1, 1))
+    np.testing.assert_allclose(mean_posture_position(idx["neck"], idx["pelvis"], rest, identity),
+                               rest[idx["neck"]] - rest[idx["pelvis"]], atol=1e-12)
+    posture = identity.copy()
+    posture[idx["spine1"]] = axis_rotation("x", np.radians(90.0))
+    posture[idx["pelvis"]] = axis_rotation("y", np.radians(50.0))  # the frame's own: ignored
+    posture[idx["left_hip"]] = posture[idx["spine1"]]  # not a mean-posture joint: ignored
+    up = rest[idx["spine1"]] - rest[idx["pelvis"]]
+    bent = posture[idx["spine1"]] @ (rest[idx["neck"]] - rest[idx["spine1"]])
+    np.testing.assert_allclose(mean_posture_position(idx["neck"], idx["pelvis"], rest, posture), up + bent, atol=1e-12)
+    np.testing.assert_allclose(mean_posture_position(idx["left_knee"], idx["pelvis"], rest, posture),
+                               rest[idx["left_knee"]] - rest[idx["pelvis"]], atol=1e-12)
+    with pytest.raises(ValueError, match="ancestor"):
+        mean_posture_position(idx["left_knee"], idx["spine1"], rest, posture)
+
+
 def test_the_packaged_mean_posture_is_a_set_of_rotations():
     from h4d.motion.rest_alignment import MEAN_POSTURE_JOINTS, packaged_mean_posture
 

@@ -173,15 +173,13 @@ def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], 
             lateral = lateral if np.dot(lateral, carried @ LEFT) >= 0 else -lateral
             out[j] = rotation_between(carried @ LEFT, lateral) @ carried
             continue
+        directions_of = lambda pair: _directions(j, pair, skeleton, local, world_pos, rest_joints, mean_posture)  # noqa: E731
         if len(pairs) >= 2:
-            smpl_dirs = [rest_joints[b] - rest_joints[a] for _, a, b, _, _ in pairs]
-            own_dirs = [_own_direction(skeleton, local, world_pos, sa, sb) for _, _, _, sa, sb in pairs]
+            smpl_dirs, own_dirs = zip(*(directions_of(pair) for pair in pairs))
             out[j] = kabsch(np.array(smpl_dirs), np.array(own_dirs))
         elif pairs or leaf:
             if pairs:
-                _, a, b, sa, sb = pairs[0]
-                bone_smpl = _unit(rest_joints[b] - rest_joints[a])
-                bone_own = _own_direction(skeleton, local, world_pos, sa, sb)
+                bone_smpl, bone_own = directions_of(pairs[0])
             else:
                 bone_smpl, bone_own = leaf[0]
             if hinge is not None and pairs:
@@ -197,11 +195,40 @@ def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], 
     return out
 
 
-def _own_direction(skeleton: Skeleton | None, local, world_pos: np.ndarray, sa: int, sb: int) -> np.ndarray:
-    """The direction from source joint sa to sb in sa's own frame: the chain's first segment
-    (a straight T-pose chain) where the skeleton gives one, else the clip's mean."""
+def _directions(j: int, pair: Pair, skeleton: Skeleton | None, local, world_pos: np.ndarray, rest_joints: np.ndarray,
+                mean_posture: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """(SMPL direction, own direction) of one pair of SMPL joint j, in j's frame and in its
+    source joint's. The own direction is the chain's first segment where the skeleton gives
+    one (a straight T-pose chain: SMPL's rest direction), else the clip's mean; a mean over a
+    chain that bends at joints in between (an ASF root, whose children all start at the root,
+    to the neck through the spine) holds the clip's mean posture of those joints, so SMPL's
+    side is then the rest chain posed in the training mean posture (`mean_posture_position`)."""
+    _, a, b, sa, sb = pair
     first = None if skeleton is None else skeleton.first_segment(sa, sb)
-    return _unit(first) if first is not None else _unit(local(world_pos[:, sb] - world_pos[:, sa]).mean(0))
+    if first is not None:
+        return _unit(rest_joints[b] - rest_joints[a]), _unit(first)
+    own = _unit(local(world_pos[:, sb] - world_pos[:, sa]).mean(0))
+    if mean_posture is None:
+        return _unit(rest_joints[b] - rest_joints[a]), own
+    smpl = mean_posture_position(b, j, rest_joints, mean_posture) - mean_posture_position(a, j, rest_joints, mean_posture)
+    return _unit(smpl), own
+
+
+def mean_posture_position(joint: int, frame: int, rest_joints: np.ndarray, mean_posture: np.ndarray) -> np.ndarray:
+    """SMPL joint `joint`'s position relative to its ancestor `frame`, in `frame`'s own frame,
+    when the MEAN_POSTURE_JOINTS between them hold `mean_posture` (24, 3, 3) and every other
+    joint the rest pose."""
+    chain = [joint]
+    while chain[-1] != frame:
+        if chain[-1] < 0:
+            raise ValueError(f"SMPL joint {frame} is not an ancestor of {joint}")
+        chain.append(SMPL_PARENTS[chain[-1]])
+    rotation, position = np.eye(3), np.zeros(3)
+    for parent, child in zip(chain[::-1], chain[-2::-1]):  # from `frame` down to `joint`
+        if parent != frame and SMPL_JOINT_NAMES[parent] in MEAN_POSTURE_JOINTS:
+            rotation = rotation @ mean_posture[parent]
+        position = position + rotation @ (rest_joints[child] - rest_joints[parent])
+    return position
 
 
 def _leaf_directions(name, s, j, skeleton, local, world_pos, src) -> list[tuple[np.ndarray, np.ndarray]]:
