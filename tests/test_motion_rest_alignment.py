@@ -23,8 +23,9 @@ pytestmark = pytest.mark.shared_data
 
 BVH_TRIALS = ("60/60_01.bvh", "05/05_01.bvh")
 # Joints whose alignment the skeleton, the knee / elbow hinges or the training motions' mean
-# posture (spine, neck, collars) determine; the others (wrists, hands, head) are carried over
-# from their parent by the clip's mean posture alone (docs/motion.md has the measured differences).
+# posture (spine, neck, collars) determine; the others (wrists, hands, head) have a cue only on
+# some rigs (eyes, knuckles) and are otherwise carried over from their parent by the clip's mean
+# posture alone (docs/motion.md has the measured differences).
 DETERMINED = ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle", "spine1",
               "spine2", "spine3", "neck", "left_collar", "right_collar", "left_shoulder", "right_shoulder",
               "left_elbow", "right_elbow")
@@ -105,6 +106,9 @@ def test_a_rig_without_any_tpose_gets_its_alignment_inferred(shared_data_root, t
                       joints=("left_collar", "right_collar", "left_shoulder", "right_shoulder"))
     if "leftEye" in motion.joint_names:  # Daz rigs: the eyes give the head's left-right axis
         assert_same_poses(base, inferred, median_deg=3.0, p95_deg=3.0, joints=("head",))
+    if "lPinky1" in motion.joint_names:  # and the knuckles the wrists' twist (17-24 deg before; the
+        # rig's T-pose hand is rolled ~9 deg from palms-down, docs/motion.md)
+        assert_same_poses(base, inferred, median_deg=12.0, p95_deg=14.0, joints=("left_wrist", "right_wrist"))
 
 
 def test_skeleton_cues_see_through_any_local_frames():
@@ -124,6 +128,13 @@ def test_skeleton_cues_see_through_any_local_frames():
     assert skeleton.only_child(2) is None  # three children: no single direction
     assert skeleton.only_child(0) is None  # its one child has no length: no direction
     np.testing.assert_allclose(skeleton.only_child(1), [0, 0.3, 0])
+    # a hand with index and little finger children: the line across its knuckles
+    hand = Skeleton([-1, 0, 0, 0, 0], np.array([[0, 0, 0], [0.08, 0, 0.03], [0.08, 0, -0.03], [0.03, 0, 0.04], [0.09, 0, 0]], float),
+                    ["lHand", "lIndex1", "lPinky1", "lThumb1", "lMid1"])
+    np.testing.assert_allclose(hand.knuckles(0), [0, 0, 0.06], atol=1e-12)
+    assert Skeleton([-1, 0, 0], np.array([[0, 0, 0], [0.08, 0, 0.03], [0.09, 0, 0]], float),
+                    ["lhand", "lefthandindex1", "lfingers"]).knuckles(0) is None  # no little finger: no line
+    assert skeleton.knuckles(2) is None
 
 
 def test_a_carried_joint_takes_the_mean_posture_it_is_given():

@@ -162,7 +162,8 @@ def render(results: list[TrialCheck], fps_out: float) -> str:
                  f"Joints without a cue of their own are carried from their parent so that the clip's mean posture\n"
                  f"is CMU's training motions' ({', '.join(MEAN_POSTURE_JOINTS)}: `rest_alignment.MEAN_POSTURE_JOINTS`)\n"
                  f"or the rest pose (head, wrists, hands, whose mean posture differs by rig convention and by clip);\n"
-                 f"a head with two eye joints takes its left-right axis from them. The wrists, hands and head are\n"
+                 f"a head with two eye joints takes its left-right axis from them, a wrist whose hand has index and\n"
+                 f"little finger joints its twist from the line across the knuckles. The wrists, hands and head are\n"
                  f"where *none* differs most; the second table splits *none* by rig and by split.\n")
     parts.append("| SMPL joint | kept: median | kept: p95 | none: median | none: p95 | none: worst trial |\n"
                  "|---|---|---|---|---|---|")

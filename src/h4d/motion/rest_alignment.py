@@ -18,9 +18,10 @@ found in one of two ways:
   offsets add what a T-pose would show (`Skeleton`): a bone reaching a mapped joint
   through unmapped ones (the spine) points along its first segment, as a straight T-pose
   chain does; SMPL's end joints (head, hands, toes) point along their source joint's only
-  child (an end site); a head's two eyes give its left-right axis. The twist of the hands,
-  the wrists and a head without eyes still comes from the mean posture alone (docs/motion.md
-  has what that costs).
+  child (an end site); a head's two eyes give its left-right axis; a hand with index and
+  little finger joints gives the wrist's twist by the line across its knuckles (forward in
+  SMPL's palms-down T-pose). The twist of the hands, of wrists without fingers and of a head
+  without eyes still comes from the mean posture alone (docs/motion.md has what that costs).
 
 Both use only world positions and vectors expressed in each joint's own frame, so a rig
 that re-expresses its joints in other local frames gets the same SMPL poses.
@@ -74,6 +75,12 @@ LEFT = np.array([1.0, 0.0, 0.0])  # SMPL's T-pose: the body's left
 # and hands keep the rest pose: their mean posture differs by rig convention and by clip more
 # than the prior would fix (docs/motion.md "Rig invariance").
 MEAN_POSTURE_JOINTS = ("spine1", "spine2", "spine3", "neck", "left_collar", "right_collar")
+# The wrist and hand of a rig whose hand has index and little finger joints take their twist
+# from the line across the knuckles (index minus little finger), which in SMPL's T-pose
+# (palms down) runs forward: SMPL joint -> the SMPL joint whose source joint holds the fingers.
+KNUCKLE_JOINTS = {"left_wrist": "left_wrist", "left_hand": "left_wrist",
+                  "right_wrist": "right_wrist", "right_hand": "right_wrist"}
+KNUCKLES = np.array([0.0, 0.0, 1.0])
 MIN_SEGMENT = 0.2  # a first segment shorter than this fraction of its chain gives no direction
 MAX_LEAF_TURN = 45.0  # degrees an end joint's child may turn from the bone into it (mean posture)
 
@@ -92,6 +99,18 @@ class Skeleton:
         """The head's two children named like eyes (either order), if it has them."""
         eyes = [c for c in self.children[head] if "eye" in self.names[c].lower()]
         return (eyes[0], eyes[1]) if len(eyes) == 2 else None
+
+    def knuckles(self, hand: int) -> np.ndarray | None:
+        """The line across a hand's knuckles in its own frame (index finger's base minus the
+        little finger's), when both are children of the hand (rigid in its frame)."""
+        def child(*words):
+            found = [c for c in self.children[hand] if any(w in self.names[c].lower() for w in words)]
+            return found[0] if len(found) == 1 else None
+        index, pinky = child("index"), child("pinky", "little", "pinkie")
+        if index is None or pinky is None:
+            return None
+        line = self.offsets[index] - self.offsets[pinky]
+        return line if np.linalg.norm(line) > 1e-6 else None
 
     def first_segment(self, start: int, end: int) -> np.ndarray | None:
         """The offset of `start`'s child on the way to its descendant `end` (in start's frame),
@@ -182,9 +201,12 @@ def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], 
                 bone_smpl, bone_own = directions_of(pairs[0])
             else:
                 bone_smpl, bone_own = leaf[0]
+            knuckles = _knuckle_line(name, skeleton, world_rot, src)
             if hinge is not None and pairs:
                 axis_world, axis_smpl = hinge
                 out[j] = _frame_alignment(bone_smpl, axis_smpl, bone_own, mean_direction(local(axis_world)))
+            elif knuckles is not None:  # a T-pose's palm faces down: the knuckles run forward
+                out[j] = _frame_alignment(bone_smpl, KNUCKLES, bone_own, mean_direction(local(knuckles)))
             elif carried is not None:
                 out[j] = rotation_between(carried @ bone_smpl, bone_own) @ carried
             else:
@@ -193,6 +215,16 @@ def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], 
         else:
             out[j] = np.eye(3) if carried is None else carried
     return out
+
+
+def _knuckle_line(name: str, skeleton: Skeleton | None, world_rot: np.ndarray, src: dict[str, int]) -> np.ndarray | None:
+    """The knuckle line (T, 3) in world coordinates for SMPL joint `name` (KNUCKLE_JOINTS),
+    if the rig's hand has the finger joints that give it."""
+    holder = KNUCKLE_JOINTS.get(name)
+    if skeleton is None or holder not in src:
+        return None
+    line = skeleton.knuckles(src[holder])
+    return None if line is None else np.einsum("tij,j->ti", world_rot[:, src[holder]], line)
 
 
 def _directions(j: int, pair: Pair, skeleton: Skeleton | None, local, world_pos: np.ndarray, rest_joints: np.ndarray,
