@@ -5,7 +5,8 @@ import trimesh
 from h4d.geometry.graph import ChebConv
 from h4d.geometry.mesh_hierarchy import _to_torch_sparse, build_mesh_hierarchy, scaled_laplacian
 from h4d.model.config import ShapeCompConfig
-from h4d.model.offset_decoder import OffsetDecoder, _norm, block_levels, group_norm_vertex_major
+from h4d.model.group_norm import _VertexMajorGroupNorm, group_norm_vertex_major
+from h4d.model.offset_decoder import OffsetDecoder, _norm, block_levels
 from h4d.model.shape_comp import clothing_pose_features
 from h4d.body.rotations import axis_angle_to_matrix
 
@@ -65,13 +66,38 @@ def test_decoder_shapes_widths_and_independence_of_frames():
     torch.testing.assert_close(decoder(latent, pose)[:, 5] - offsets[:, 5], torch.tensor([[1.0, 2.0, 3.0]] * 3))
 
 
-def test_vertex_major_group_norm_gradients_equal_torch():
+@pytest.mark.parametrize("channels, groups, affine", [(64, 32, True), (48, 8, True), (16, 16, False), (40, 8, True)])
+def test_vertex_major_group_norm_gradients_equal_torch(channels, groups, affine):
+    """The hand-written backward against autograd through nn.GroupNorm, in float64 (tight)
+    and float32 (the decoder's dtype), with a mean far from 0 and an uneven upstream."""
     torch.manual_seed(1)
-    norm = _norm(64, 32)
+    for dtype, tol in ((torch.float64, 1e-10), (torch.float32, 2e-4)):
+        norm = torch.nn.GroupNorm(groups, channels, affine=affine).to(dtype)
+        if affine:
+            torch.nn.init.normal_(norm.weight)
+            torch.nn.init.normal_(norm.bias)
+        x = (torch.randn(40, 3, channels, dtype=dtype) * 1.5 + 2).requires_grad_(True)
+        upstream = torch.randn(40, 3, channels, dtype=dtype) * torch.linspace(0.1, 3, channels, dtype=dtype)
+        inputs = [x, norm.weight, norm.bias] if affine else [x]
+        ours = torch.autograd.grad((group_norm_vertex_major(x, norm) * upstream).sum(), inputs)
+        ref = torch.autograd.grad((norm(x.permute(1, 2, 0)).permute(2, 0, 1) * upstream).sum(), inputs)
+        for a, b in zip(ours, ref):
+            torch.testing.assert_close(a, b, atol=tol, rtol=tol)
+
+
+def test_vertex_major_group_norm_gradcheck_and_frozen_parameters():
+    torch.manual_seed(2)
+    norm = torch.nn.GroupNorm(4, 8).double()
     torch.nn.init.normal_(norm.weight)
-    x = (torch.randn(40, 2, 64) + 1).requires_grad_(True)
-    upstream = torch.randn(40, 2, 64)
-    ours = torch.autograd.grad((group_norm_vertex_major(x, norm) * upstream).sum(), [x, norm.weight, norm.bias])
-    ref = torch.autograd.grad((norm(x.permute(1, 2, 0)).permute(2, 0, 1) * upstream).sum(), [x, norm.weight, norm.bias])
-    for a, b in zip(ours, ref):
-        torch.testing.assert_close(a, b, atol=1e-4, rtol=1e-4)
+    x = torch.randn(7, 2, 8, dtype=torch.float64, requires_grad=True)
+    weight = norm.weight.detach().clone().requires_grad_(True)
+    bias = norm.bias.detach().clone().requires_grad_(True)
+    assert torch.autograd.gradcheck(lambda x, w, b: _VertexMajorGroupNorm.apply(x, w, b, 4, 1e-5), (x, weight, bias))
+    # frozen parameters (auto-decoding): only x gets a gradient, and it is the same one
+    norm.weight.requires_grad_(False)
+    norm.bias.requires_grad_(False)
+    (gx,) = torch.autograd.grad((group_norm_vertex_major(x, norm) ** 2).sum(), [x])
+    (ref,) = torch.autograd.grad((norm(x.permute(1, 2, 0)).permute(2, 0, 1) ** 2).sum(), [x])
+    torch.testing.assert_close(gx, ref)
+    with pytest.raises(ValueError, match="features"):
+        group_norm_vertex_major(torch.randn(7, 8), norm)

@@ -17,6 +17,7 @@ from torch import nn
 from h4d.geometry.graph import ChebConv, sparse_matmul_vertex_major
 from h4d.geometry.mesh_hierarchy import MeshHierarchy
 from h4d.model.config import ShapeCompConfig
+from h4d.model.group_norm import group_norm_vertex_major
 
 
 def block_levels(num_blocks: int, num_levels: int) -> list[int]:
@@ -27,31 +28,6 @@ def block_levels(num_blocks: int, num_levels: int) -> list[int]:
 
 def _norm(channels: int, groups: int) -> nn.GroupNorm:
     return nn.GroupNorm(math.gcd(groups, channels), channels)
-
-
-def group_norm_vertex_major(features: torch.Tensor, norm: nn.GroupNorm) -> torch.Tensor:
-    """nn.GroupNorm's result for features laid out (V, B, C) (statistics per batch item
-    and group, over vertices and the group's channels), without transposing to (B, C, V).
-
-    Per-channel sums of x and x^2 come from reductions over the leading (vertex) axis,
-    which are fast in this layout (torch.var_mean over dim 0 is several times slower on
-    CPU); the group statistics are combined in float64 to keep E[x^2] - E[x]^2 accurate;
-    normalisation and the affine map fold into one scale-and-shift pass.
-    """
-    num_vertices, batch, channels = features.shape
-    groups = norm.num_groups
-    sum_c = features.sum(dim=0).double()  # (B, C)
-    sum_sq_c = (features * features).sum(dim=0).double()
-    count = num_vertices * (channels // groups)
-    mean_g = sum_c.reshape(batch, groups, -1).sum(-1) / count  # (B, G)
-    var_g = (sum_sq_c.reshape(batch, groups, -1).sum(-1) / count - mean_g**2).clamp_min(0.0)
-    rstd_g = torch.rsqrt(var_g + norm.eps)
-    per_channel = lambda g: g[..., None].expand(-1, -1, channels // groups).reshape(batch, channels)  # noqa: E731
-    rstd = per_channel(rstd_g).to(features.dtype)
-    mean = per_channel(mean_g).to(features.dtype)
-    scale = rstd * norm.weight if norm.affine else rstd
-    shift = (norm.bias if norm.affine else 0.0) - mean * scale
-    return torch.addcmul(shift, features, scale)
 
 
 class GraphResBlock(nn.Module):

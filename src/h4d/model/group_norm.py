@@ -1,0 +1,82 @@
+"""GroupNorm for vertex-major features (V, B, C), the layout of the graph decoder.
+
+nn.GroupNorm wants (B, C, V); transposing a (6890, 30, C) tensor costs as much as the
+normalisation itself. Here the statistics come from reductions over the leading (vertex)
+axis, which are fast in this layout, and the backward pass is written out by hand: autograd
+through the forward's sums and products materialises several full-size temporaries
+(expanded gradients times x, twice per norm) and was the graph decoder's largest cost in
+auto-decoding (BENCHMARKS.md "A hand-written GroupNorm backward"). The hand-written one
+reads the gradient and x twice and writes dx once.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torch.autograd.function import once_differentiable
+
+
+def group_norm_vertex_major(features: torch.Tensor, norm: nn.GroupNorm) -> torch.Tensor:
+    """nn.GroupNorm's result for features laid out (V, B, C): statistics per batch item and
+    group, over vertices and the group's channels; the same gradients for x, weight, bias."""
+    if features.ndim != 3 or features.shape[-1] != norm.num_channels:
+        raise ValueError(f"expected (V, B, {norm.num_channels}) features, got {tuple(features.shape)}")
+    weight = norm.weight if norm.affine else None
+    bias = norm.bias if norm.affine else None
+    return _VertexMajorGroupNorm.apply(features, weight, bias, norm.num_groups, norm.eps)
+
+
+def _per_channel(per_group: torch.Tensor, channels: int) -> torch.Tensor:
+    """(B, G) -> (B, C), each group's value repeated over its channels."""
+    batch, groups = per_group.shape
+    return per_group[..., None].expand(batch, groups, channels // groups).reshape(batch, channels)
+
+
+def _group_sum(per_channel: torch.Tensor, groups: int) -> torch.Tensor:
+    """(B, C) -> (B, G), summed over each group's channels."""
+    return per_channel.reshape(per_channel.shape[0], groups, -1).sum(-1)
+
+
+class _VertexMajorGroupNorm(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, x: torch.Tensor, weight: torch.Tensor | None, bias: torch.Tensor | None, groups: int, eps: float):
+        num_vertices, batch, channels = x.shape
+        count = num_vertices * (channels // groups)
+        # Group statistics in float64: E[x²] − E[x]² loses digits in float32 when |mean| >> std.
+        sum_c = x.sum(dim=0).double()  # (B, C)
+        sum_sq_c = x.square().sum(dim=0).double()
+        mean_g = _group_sum(sum_c, groups) / count  # (B, G)
+        var_g = (_group_sum(sum_sq_c, groups) / count - mean_g**2).clamp_min(0.0)
+        mean = _per_channel(mean_g, channels)  # (B, C), float64
+        rstd = _per_channel(torch.rsqrt(var_g + eps), channels)
+        scale = rstd * weight.double() if weight is not None else rstd
+        shift = (bias.double() if bias is not None else 0.0) - mean * scale
+        ctx.save_for_backward(x, mean, rstd, weight)
+        ctx.groups = groups
+        return torch.addcmul(shift.to(x.dtype), x, scale.to(x.dtype))  # one pass over x
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, grad: torch.Tensor):
+        x, mean, rstd, weight = ctx.saved_tensors
+        groups = ctx.groups
+        num_vertices, batch, channels = x.shape
+        count = num_vertices * (channels // groups)
+        grad = grad.contiguous()
+        sum_g = grad.sum(dim=0).double()  # (B, C): Σ_v dy
+        sum_gx = (grad * x).sum(dim=0).double()  # Σ_v dy·x
+        sum_gxhat = rstd * (sum_gx - mean * sum_g)  # Σ_v dy·x̂ per channel
+        w = weight.double() if weight is not None else torch.ones(channels, dtype=torch.float64)
+        grad_x = None
+        if ctx.needs_input_grad[0]:
+            # dx = rstd·(w·dy − mean_group(w·dy) − x̂·mean_group(w·dy·x̂)), as a·dy + b·x + c per (B, C)
+            g1 = _per_channel(_group_sum(w * sum_g, groups), channels) / count
+            g2 = _per_channel(_group_sum(w * sum_gxhat, groups), channels) / count
+            a = rstd * w
+            b = -rstd * rstd * g2
+            c = -rstd * g1 - mean * b
+            grad_x = torch.addcmul(c.to(x.dtype), grad, a.to(x.dtype))
+            grad_x.addcmul_(x, b.to(x.dtype))
+        grad_weight = sum_gxhat.sum(0).to(x.dtype) if weight is not None and ctx.needs_input_grad[1] else None
+        grad_bias = sum_g.sum(0).to(x.dtype) if ctx.needs_input_grad[2] else None
+        return grad_x, grad_weight, grad_bias, None, None
