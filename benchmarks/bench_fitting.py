@@ -1,6 +1,6 @@
 """Where an auto-decoding iteration spends its time (torch profiler), and seconds per
 iteration for the reference protocol and the fast variant, on one window of a built
-dataset with the shipped model.
+dataset with the shipped model, and the reference's floor: its data term with no network.
 
     python benchmarks/bench_fitting.py --data out/open4d [--iterations 5]
 """
@@ -18,7 +18,9 @@ from h4d.data.dataset import Open4DDataset
 from h4d.fit.autodecode import FitConfig, _objective, random_codes
 from h4d.fit.observations import Observations
 from h4d.fit.prior import GaussianPosePrior
+from h4d.geometry.chamfer import chamfer_loss
 from h4d.geometry.knn import KDTrees
+from h4d.geometry.sampling import sample_surface
 from h4d.model.checkpoint import load_trained_model
 from h4d.model.h4d import Codes
 from h4d.paths import shipped_checkpoint
@@ -59,6 +61,19 @@ def main() -> None:
             terms["total"].backward()
         table = prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=8)
         print(f"== {name}: {out[name]['seconds_per_iteration']} s / iteration\n{table}")
+    # The reference's floor: its data term alone (sampling 8192 points on 30 meshes, Chamfer
+    # both ways, backward) on the true clothed surfaces, with no network at all.
+    obs = Observations.full(item["points"].numpy())
+    trees = KDTrees(obs.frames)
+    g = torch.Generator().manual_seed(0)
+    times = []
+    for _ in range(args.iterations + 1):
+        vertices = item["vertices_clothed"].float().clone().requires_grad_(True)
+        start = time.perf_counter()
+        samples = sample_surface(vertices, model.body.faces, FitConfig().surface_points, g)
+        chamfer_loss(samples, trees, list(range(30))).mean().backward()
+        times.append(time.perf_counter() - start)
+    out["reference data term alone (no network)"] = {"seconds_per_iteration": round(float(np.median(times[1:])), 3)}
     print(json.dumps(out, indent=2))
 
 
