@@ -5,8 +5,8 @@ import trimesh
 from h4d.geometry.graph import ChebConv
 from h4d.geometry.mesh_hierarchy import _to_torch_sparse, build_mesh_hierarchy, scaled_laplacian
 from h4d.model.config import ShapeCompConfig
-from h4d.model.group_norm import _VertexMajorGroupNorm, group_norm_vertex_major
-from h4d.model.offset_decoder import OffsetDecoder, _norm, block_levels
+from h4d.model.group_norm import _VertexMajorGroupNorm, group_norm_vertex_major, group_norm_with_constant
+from h4d.model.offset_decoder import GraphResBlock, OffsetDecoder, _norm, block_levels
 from h4d.model.shape_comp import clothing_pose_features
 from h4d.body.rotations import axis_angle_to_matrix
 
@@ -92,7 +92,7 @@ def test_vertex_major_group_norm_gradcheck_and_frozen_parameters():
     x = torch.randn(7, 2, 8, dtype=torch.float64, requires_grad=True)
     weight = norm.weight.detach().clone().requires_grad_(True)
     bias = norm.bias.detach().clone().requires_grad_(True)
-    assert torch.autograd.gradcheck(lambda x, w, b: _VertexMajorGroupNorm.apply(x, w, b, 4, 1e-5), (x, weight, bias))
+    assert torch.autograd.gradcheck(lambda x, w, b: _VertexMajorGroupNorm.apply(x, x.new_zeros(2, 0), w, b, 4, 1e-5)[0], (x, weight, bias))
     # frozen parameters (auto-decoding): only x gets a gradient, and it is the same one
     norm.weight.requires_grad_(False)
     norm.bias.requires_grad_(False)
@@ -101,3 +101,59 @@ def test_vertex_major_group_norm_gradcheck_and_frozen_parameters():
     torch.testing.assert_close(gx, ref)
     with pytest.raises(ValueError, match="features"):
         group_norm_vertex_major(torch.randn(7, 8), norm)
+
+
+@pytest.mark.parametrize("own, constant, groups", [(32, 32, 8), (12, 8, 4), (128, 32, 8), (3, 5, 2)])
+def test_group_norm_with_constant_equals_norm_of_the_concatenation(own, constant, groups):
+    """Features plus channels that are the same on every vertex (the pose embedding), groups
+    straddling the boundary included (12 + 8 in 4 groups of 5): forward and every gradient
+    equal nn.GroupNorm of the materialised concatenation."""
+    torch.manual_seed(3)
+    norm = torch.nn.GroupNorm(groups, own + constant).double()
+    torch.nn.init.normal_(norm.weight)
+    torch.nn.init.normal_(norm.bias)
+    x = (torch.randn(50, 3, own, dtype=torch.float64) * 2 + 1).requires_grad_(True)
+    c = (torch.randn(3, constant, dtype=torch.float64) - 0.5).requires_grad_(True)
+    up_x = torch.randn(50, 3, own, dtype=torch.float64)
+    up_c = torch.randn(3, constant, dtype=torch.float64)
+    out_x, out_c = group_norm_with_constant(x, c, norm)
+    full = torch.cat([x, c[None].expand(50, -1, -1)], dim=-1)
+    ref = norm(full.permute(1, 2, 0)).permute(2, 0, 1)
+    torch.testing.assert_close(out_x, ref[..., :own])
+    torch.testing.assert_close(out_c, ref[0, :, own:])
+    torch.testing.assert_close(ref[..., own:], out_c[None].expand(50, -1, -1))  # the same on every vertex
+    # the constant part's upstream gradient stands for its V copies: spread it evenly
+    ours = torch.autograd.grad((out_x * up_x).sum() + (out_c * up_c).sum(), [x, c, norm.weight, norm.bias])
+    spread = torch.cat([up_x, (up_c / 50)[None].expand(50, -1, -1)], dim=-1)
+    theirs = torch.autograd.grad((ref * spread).sum(), [x, c, norm.weight, norm.bias])
+    for a, b in zip(ours, theirs):
+        torch.testing.assert_close(a, b, atol=1e-10, rtol=1e-10)
+    assert torch.autograd.gradcheck(lambda x, c: torch.cat([t.reshape(-1) for t in group_norm_with_constant(x, c, norm)]),
+                                    (x[:6].detach().requires_grad_(True), c.detach().requires_grad_(True)))
+    with pytest.raises(ValueError, match="constant"):
+        group_norm_with_constant(x, c[:, :-1], norm)
+
+
+@pytest.mark.parametrize("orders, channels, out", [((1, 2, 1), 24, 32), ((2, 2, 1), 24, 32), ((1, 2, 1), 8, 16)])
+def test_block_with_constant_channels_equals_the_concatenated_input(orders, channels, out):
+    """A block given the pose embedding as (B, E) computes what it computes on the
+    materialised [features, embedding on every vertex] input: outputs and gradients for the
+    features, the embedding and every weight (the fast path for 1-term first convs, the
+    concatenating fallback otherwise; 8 + 8 -> 16 has no shortcut and also falls back)."""
+    torch.manual_seed(4)
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    lap = _to_torch_sparse(scaled_laplacian(len(mesh.vertices), mesh.faces), torch.float64)
+    block = GraphResBlock(channels + 8, out, orders, groups=8).double()
+    for p in block.parameters():
+        torch.nn.init.normal_(p, std=0.3)
+    x = torch.randn(lap.shape[0], 3, channels, dtype=torch.float64, requires_grad=True)
+    emb = torch.randn(3, 8, dtype=torch.float64, requires_grad=True)
+    upstream = torch.randn(lap.shape[0], 3, out, dtype=torch.float64)
+    params = list(block.parameters())
+    fast = block(x, lap, constant=emb)
+    grads_fast = torch.autograd.grad((fast * upstream).sum(), [x, emb] + params)
+    full = block(torch.cat([x, emb[None].expand(lap.shape[0], -1, -1)], dim=-1), lap)
+    grads_full = torch.autograd.grad((full * upstream).sum(), [x, emb] + params)
+    torch.testing.assert_close(fast, full, atol=1e-10, rtol=1e-10)
+    for a, b in zip(grads_fast, grads_full):
+        torch.testing.assert_close(a, b, atol=1e-9, rtol=1e-9)

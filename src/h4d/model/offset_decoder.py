@@ -17,7 +17,7 @@ from torch import nn
 from h4d.geometry.graph import ChebConv, sparse_matmul_vertex_major
 from h4d.geometry.mesh_hierarchy import MeshHierarchy
 from h4d.model.config import ShapeCompConfig
-from h4d.model.group_norm import group_norm_vertex_major
+from h4d.model.group_norm import group_norm_vertex_major, group_norm_with_constant
 
 
 def block_levels(num_blocks: int, num_levels: int) -> list[int]:
@@ -44,12 +44,38 @@ class GraphResBlock(nn.Module):
         self.shortcut = None if in_channels == out_channels else ChebConv(in_channels, out_channels, 1)
         self.act = nn.ReLU()
 
-    def forward(self, features: torch.Tensor, laplacian: torch.Tensor) -> torch.Tensor:
-        """features (V, B, in), vertex-major -> (V, B, out)."""
-        x = features
-        for norm, conv in zip(self.norms, self.convs):
+    def forward(self, features: torch.Tensor, laplacian: torch.Tensor, constant: torch.Tensor | None = None) -> torch.Tensor:
+        """features (V, B, in), vertex-major -> (V, B, out). With `constant` (B, E), the input is
+        [features (V, B, in − E), constant on every vertex] — the decoder's pose embedding —
+        and, where the block's first conv and shortcut are per-vertex linear maps (the
+        shipped configs), the concatenation is never built: its constant part goes through
+        the norm and both linear maps as (B, E) (the same result, ~(in − E)/in of the work)."""
+        first = self.convs[0]
+        if constant is not None and (first.order > 1 or self.shortcut is None):
+            features = torch.cat([features, constant[None].expand(features.shape[0], -1, -1)], dim=-1)
+            constant = None
+        if constant is None:
+            x = features
+            for norm, conv in zip(self.norms, self.convs):
+                x = conv.forward_vertex_major(torch.relu_(group_norm_vertex_major(x, norm)), laplacian)
+            return x + (features if self.shortcut is None else self.shortcut.forward_vertex_major(features))
+        normed, normed_constant = group_norm_with_constant(features, constant, self.norms[0])
+        x = _linear_with_constant(first, torch.relu_(normed), torch.relu(normed_constant))
+        for norm, conv in zip(self.norms[1:], self.convs[1:]):
             x = conv.forward_vertex_major(torch.relu_(group_norm_vertex_major(x, norm)), laplacian)
-        return x + (features if self.shortcut is None else self.shortcut.forward_vertex_major(features))
+        return x + _linear_with_constant(self.shortcut, features, constant)
+
+
+def _linear_with_constant(conv: ChebConv, features: torch.Tensor, constant: torch.Tensor) -> torch.Tensor:
+    """A 1-term ChebConv (per-vertex linear map) of [features (V, B, C), constant (B, E) on
+    every vertex] -> (V, B, out): the constant channels' share is one (B, out) row per item."""
+    num_vertices, batch, own = features.shape
+    weight = conv.weight[0]  # (C + E, out)
+    per_item = constant @ weight[own:]
+    if conv.bias is not None:
+        per_item = per_item + conv.bias
+    out = (features.reshape(-1, own) @ weight[:own]).reshape(num_vertices, batch, -1)
+    return out.add_(per_item)
 
 
 class OffsetDecoder(nn.Module):
@@ -97,7 +123,6 @@ class OffsetDecoder(nn.Module):
         for block, block_level in zip(self.blocks, self.levels):
             x = self.upsample(x, level, block_level)
             level = block_level
-            x = torch.cat([x, pose[None].expand(x.shape[0], -1, -1)], dim=-1)
-            x = block(x, self.laplacian(level))
+            x = block(x, self.laplacian(level), constant=pose)  # the pose embedding on every vertex
         offsets = self.out_conv.forward_vertex_major(x, self.laplacian(0)) + self.vertex_bias[:, None]
         return offsets.transpose(0, 1)
