@@ -55,8 +55,10 @@ class ChebConv(nn.Module):
         self._check(features)
         num_vertices, batch, _ = features.shape
         term = features
-        # Accumulate T_k x W_k term by term: no concatenated (V, B, K*in) copy.
-        out = term.reshape(-1, self.in_channels) @ self.weight[0]
+        # Accumulate T_k x W_k term by term: no concatenated (V, B, K*in) copy; the bias rides
+        # on the first GEMM (no separate pass over the output).
+        flat = term.reshape(-1, self.in_channels)
+        out = flat @ self.weight[0] if self.bias is None else torch.addmm(self.bias, flat, self.weight[0])
         if self.order > 1:
             if laplacian is None:
                 raise ValueError("ChebConv with order > 1 needs the scaled Laplacian")
@@ -65,8 +67,6 @@ class ChebConv(nn.Module):
             for k in range(2, self.order):
                 previous, term = term, 2.0 * sparse_matmul_vertex_major(laplacian, term) - previous
                 out = out.addmm_(term.reshape(-1, self.in_channels), self.weight[k])
-        if self.bias is not None:
-            out = out + self.bias
         return out.reshape(num_vertices, batch, self.out_channels)
 
     def _check(self, features: torch.Tensor) -> None:
