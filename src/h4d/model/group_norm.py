@@ -88,7 +88,7 @@ class _VertexMajorGroupNorm(torch.autograd.Function):
         sum_g = torch.cat([grad.sum(dim=0).double(), grad_c], dim=1)  # (B, C + E): Σ_v dy
         sum_gx = torch.cat([(grad * x).sum(dim=0).double(), grad_c * c.double()], dim=1)  # Σ_v dy·x
         sum_gxhat = rstd * (sum_gx - mean * sum_g)  # Σ_v dy·x̂ per channel
-        w = weight.double() if weight is not None else torch.ones(channels, dtype=torch.float64)
+        w = weight.double() if weight is not None else torch.ones(channels, dtype=torch.float64, device=x.device)
         dx = dc = None
         if ctx.needs_input_grad[0] or ctx.needs_input_grad[1]:
             # dx = rstd·(w·dy − mean_group(w·dy) − x̂·mean_group(w·dy·x̂)), as a·dy + b·x + k per (B, C)
