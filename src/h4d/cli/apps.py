@@ -33,7 +33,7 @@ def _common(p: argparse.ArgumentParser, folder_help: str = "folder of per-frame 
 def _fitting(p: argparse.ArgumentParser, default: str) -> None:
     p.add_argument("--protocol", choices=("reference", "fast"), default=default,
                    help="auto-decoding: the reference (500 iterations, Adam 3e-2, random N(0, 0.01) codes unless "
-                   "--init encoder; 17-34 min per window on one CPU core here, BENCHMARKS.md) or the fast variant (encoder init, 30 coarse "
+                   "--init encoder; ~13 min per window on one CPU core here, BENCHMARKS.md) or the fast variant (encoder init, 30 coarse "
                    f"LMM-body iterations, then 10 of the full decoder on 4 frames per step; ~6 s; default {default})")
     p.add_argument("--init", choices=("encoder", "random"), default=None,
                    help="initial codes (default: random for the reference protocol, encoder for fast)")

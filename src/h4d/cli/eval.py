@@ -43,7 +43,7 @@ def register(subparsers) -> None:
                         help="per-task caps over --windows, e.g. 'reconstruction=50,noise=10,sequences=5'")
     parser.add_argument("--fit", choices=("reference", "fast"), default="reference",
                         help="auto-decoding protocol of the fitting tasks: the reference (500 iterations from random "
-                        "codes; 17-34 min per window on one CPU core here, BENCHMARKS.md) or the fast variant (encoder init, coarse-to-fine)")
+                        "codes; ~13 min per window on one CPU core here, BENCHMARKS.md) or the fast variant (encoder init, coarse-to-fine)")
     parser.add_argument("--quick", action="store_true",
                         help=f"a reduced benchmark: {QUICK['windows']} windows per task, the fast fit, fewer points")
     parser.add_argument("--mean-pose", action="store_true", help="recovery: also score the mean-training-pose baseline")
