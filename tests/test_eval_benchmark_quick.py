@@ -74,3 +74,18 @@ def test_task_caps_parse_and_apply():
     assert options.cap("noise_robustness") == 5 and options.cap("reconstruction") == 30 and options.cap("prediction") == 7
     with pytest.raises(InputError, match="TASK=N"):
         _task_windows("noise=lots")
+
+
+def test_a_split_with_none_of_the_tasks_is_left_out_and_none_at_all_refused(tmp_path):
+    from h4d.errors import InputError
+    from h4d.eval.benchmark import run_benchmark, split_plan
+
+    plan, notes = split_plan(("sequences", "noise"), ("test", "test_id", "novel"))
+    assert plan == {"test": ("sequences", "noise"), "test_id": ("noise",)}
+    assert len(notes) == 1 and "split 'novel' left out" in notes[0] and "it runs recovery, novel" in notes[0]
+    # the run times once: on test when asked, else on the first split
+    assert split_plan(("runtime",), ("test", "test_id"))[0] == {"test": ("runtime",)}
+    assert split_plan(("runtime",), ("test_id", "novel"))[0] == {"test_id": ("runtime",)}
+    # nothing to run anywhere: refused before anything is read (the folder does not exist)
+    with pytest.raises(InputError, match="split 'test_id' left out.*none of sequences.*nothing to run"):
+        run_benchmark(None, 2, tmp_path / "absent", tasks=("sequences",), splits=("test_id",))

@@ -9,6 +9,7 @@ one checkpoint, on each asked split; JSON, markdown tables laid out like the pap
 from __future__ import annotations
 
 import platform
+import sys
 import time
 from pathlib import Path
 
@@ -37,23 +38,41 @@ def run_benchmark(model, stage: int, data: str | Path, tasks: tuple[str, ...] = 
     unknown = sorted(set(tasks) - set(TASKS))
     if unknown:
         raise InputError(f"unknown tasks {unknown}; choose from {', '.join(TASKS)} or 'all'")
+    plan, notes = split_plan(tasks, splits)
+    for note in notes:
+        print(f"h4d eval: {note}", file=sys.stderr)
     results: dict = {"checkpoint": checkpoint, "stage": stage, "machine": machine(), "options": _options(options),
                      "splits": {}}
-    for split in splits:
-        own = SPLIT_TASKS.get(split, TASKS)
-        if split != "test" and "runtime" in tasks and "test" not in splits and not any("runtime" in v for v in results["splits"].values()):
-            own = own + ("runtime",)  # run times once, on the first split when test is not asked
+    for split, own in plan.items():
+        dataset = Open4DDataset(data, split, n_points=None, body=model.body)
         out: dict = {}
-        # the stored points are read only for a split that has a task to run
-        dataset = Open4DDataset(data, split, n_points=None, body=model.body) if set(tasks) & set(own) else None
-        for task in tasks:
-            if task not in own:
-                continue
+        for task in own:
             start = time.perf_counter()
             out[task] = _run_task(task, model, stage, dataset, options, noise_levels, data)
             out[task]["seconds"] = round(time.perf_counter() - start, 1)
         results["splits"][split] = out
     return results
+
+
+def split_plan(tasks: tuple[str, ...], splits: tuple[str, ...]) -> tuple[dict[str, tuple[str, ...]], list[str]]:
+    """The asked tasks that PROTOCOL.md runs on each split, in the asked order (the run times
+    once: on test, or on the first split when test is not asked), and a note for each split
+    that gets none (it is left out rather than written as an empty table). No task on any
+    split is an error."""
+    plan, notes = {}, []
+    for i, split in enumerate(splits):
+        own = SPLIT_TASKS.get(split, TASKS)
+        if "test" not in splits and i == 0:
+            own = own + ("runtime",)
+        picked = tuple(t for t in tasks if t in own)
+        if picked:
+            plan[split] = picked
+        else:
+            notes.append(f"split {split!r} left out: PROTOCOL.md runs none of {', '.join(tasks)} on it "
+                         f"(it runs {', '.join(own)})")
+    if not plan:
+        raise InputError("; ".join(notes) + ": nothing to run")
+    return plan, notes
 
 
 def _run_task(task, model, stage, dataset, options, noise_levels, data) -> dict:
