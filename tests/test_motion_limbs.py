@@ -1,3 +1,5 @@
+import re
+
 import numpy as np
 import pytest
 
@@ -51,3 +53,28 @@ def test_bending_backwards_is_caught(joint, axis, sign):
     report = limb_report(rot)
     assert report[joint]["backwards_fraction"] == 1.0
     assert any(f"{joint} bends backwards" in p for p in limb_problems(report))
+
+
+def test_a_foot_standing_on_its_edge_is_caught():
+    """Planted frames are those whose ankle is lowest; a foot rolled 25 deg about its long axis
+    there is reported, with its edge (the ASF rest's feet, aligned on that rest alone: 15-19)."""
+    from h4d.body.joints import SMPL_PARENTS
+    from h4d.motion.clips import default_rest_joints
+    from h4d.motion.fk import smpl_forward_kinematics
+
+    rest = default_rest_joints()
+    rot = walking_like()
+    _, joints = smpl_forward_kinematics(rot, rest, SMPL_PARENTS, np.zeros((len(rot), 3)))
+    report = limb_report(rot, joints)
+    assert abs(report["left_ankle"]["foot_roll_deg"]) < 1 and abs(report["right_ankle"]["foot_roll_deg"]) < 1
+    assert limb_problems(report) == []
+    # roll both feet onto their outer edges: the left about +Z (its +X outward side down), the right the other way
+    rot[:, J["left_ankle"]] = rot[:, J["left_ankle"]] @ axis_rotation("z", -np.radians(25.0))
+    rot[:, 8] = rot[:, 8] @ axis_rotation("z", np.radians(25.0))
+    _, joints = smpl_forward_kinematics(rot, rest, SMPL_PARENTS, np.zeros((len(rot), 3)))
+    report = limb_report(rot, joints)
+    for side in ("left", "right"):  # less than 19: the planted legs are pitched, which tilts the roll axis
+        assert -25.5 < report[f"{side}_ankle"]["foot_roll_deg"] < -19.0
+    problems = " | ".join(limb_problems(report))
+    assert re.search(r"left foot stands rolled 2\d deg on its outer edge", problems)
+    assert re.search(r"right foot stands rolled 2\d deg on its outer edge", problems)

@@ -104,8 +104,9 @@ def test_a_rig_without_any_tpose_gets_its_alignment_inferred(shared_data_root, t
     # the collars' twist from the training motions' mean posture (10.5 deg from the rest pose's)
     assert_same_poses(base, inferred, median_deg=3.0, p95_deg=3.0,
                       joints=("left_collar", "right_collar", "left_shoulder", "right_shoulder"))
-    if "leftEye" in motion.joint_names:  # Daz rigs: the eyes give the head's left-right axis
-        assert_same_poses(base, inferred, median_deg=3.0, p95_deg=3.0, joints=("head",))
+    if "leftEye" in motion.joint_names:  # Daz rigs: the eyes give the head's left-right axis, the
+        # world's up its pitch (the clip's mean head is upright to within a few degrees)
+        assert_same_poses(base, inferred, median_deg=6.0, p95_deg=6.0, joints=("head",))
     if "lPinky1" in motion.joint_names:  # and the knuckles the wrists' twist (17-24 deg before; the
         # rig's T-pose hand is rolled ~9 deg from palms-down, docs/motion.md)
         assert_same_poses(base, inferred, median_deg=12.0, p95_deg=14.0, joints=("left_wrist", "right_wrist"))
@@ -309,3 +310,91 @@ def test_an_asf_motion_written_as_bvh_imports_the_same(shared_data_root, rest):
     motion = read_motion(shared_data_root / "cmu/asfamc/02/02_01.amc")
     table = asf_against_bvh(motion, retarget(motion, rest), rest)
     assert table.shape == (24, 2) and table.max() < 0.01
+
+
+def _planted_foot_roll(result, rest) -> np.ndarray:
+    """Mean roll (deg) of each SMPL foot about its long axis over the frames where its ankle is
+    lowest (the lowest 30 %): the elevation of the ankle's left-right axis, 0 for a flat foot."""
+    from h4d.body.joints import SMPL_PARENTS
+    from h4d.motion.fk import smpl_forward_kinematics
+
+    world, joints = smpl_forward_kinematics(result.rotations, rest, SMPL_PARENTS, result.trans)
+    rolls = []
+    for side in ("left", "right"):
+        ankle = SMPL_JOINT_NAMES.index(f"{side}_ankle")
+        height = joints[:, ankle, 1]
+        low = height <= np.percentile(height, 30)
+        lateral = world[low, ankle] @ np.array([1.0, 0.0, 0.0])
+        rolls.append(np.degrees(np.arcsin(np.clip(lateral[:, 1], -1.0, 1.0))).mean())
+    return np.array(rolls)
+
+
+def test_an_asf_rig_stands_on_flat_feet(shared_data_root, rest, monkeypatch):
+    """CMU's ASF rest stands with each leg 20 deg out from the vertical; aligned on that rest,
+    the feet lay rolled 15-19 deg on their outer edges whenever the actor stood. The ankle's twist comes from
+    the knee's hinge, as without a T-pose, and the toes turn with the foot."""
+    from h4d.motion import rest_alignment
+
+    motion = read_motion(shared_data_root / "cmu/asfamc/01/01_01.amc")
+    result = retarget(motion, rest)
+    assert result.reference == "pose"
+    np.testing.assert_array_less(np.abs(_planted_foot_roll(result, rest)), 5.0)
+    # aligned on the rest pose alone (the former import), the same feet roll on their edges
+    monkeypatch.setattr(rest_alignment, "HINGE_CARRIED", {})
+    np.testing.assert_array_less(10.0, np.abs(_planted_foot_roll(retarget(motion, rest), rest)))
+
+
+def test_the_toes_turn_with_a_re_aligned_foot():
+    from h4d.motion.rest_alignment import SMPL_INDEX, with_hinge_twist
+
+    rng = np.random.default_rng(0)
+    def rot():
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        return q * np.sign(np.linalg.det(q))
+    ankle, foot = SMPL_INDEX["left_ankle"], SMPL_INDEX["left_foot"]
+    src = {"left_ankle": 4, "left_foot": 5}
+    ref_rot = np.stack([rot() for _ in range(6)])
+    posed = {ankle: rot(), foot: rot()}
+    inferred = {ankle: rot(), foot: rot()}
+    out = with_hinge_twist(posed, inferred, ["left_ankle"], ref_rot, src)
+    np.testing.assert_allclose(out[ankle], inferred[ankle])
+    # the SMPL foot's local rotation in the reference pose is what the reference gave it
+    def local(c):
+        return (ref_rot[4] @ c[ankle]).T @ (ref_rot[5] @ c[foot])
+    np.testing.assert_allclose(local(out), local(posed), atol=1e-12)
+    assert rotation_angle(out[foot].T @ posed[foot]) > 1.0  # and it did turn
+    # without the ankle among the hinged joints, nothing changes
+    same = with_hinge_twist(posed, inferred, [], ref_rot, src)
+    np.testing.assert_allclose(same[foot], posed[foot])
+    np.testing.assert_allclose(same[ankle], posed[ankle])
+
+
+def test_an_asf_rig_without_a_tpose_takes_the_pelvis_up_from_the_world(shared_data_root, rest):
+    """The ASF root's children all start at the root, so no segment says where the pelvis's up
+    points: it is the world's up (a clip's mean pelvis is upright), 14 deg off before on ASF."""
+    motion = read_motion(shared_data_root / "cmu/asfamc/01/01_01.amc")
+    contorted = reframe(motion, random_frames(len(motion.joint_names), seed=7), keep_reference=False)
+    inferred = retarget(contorted, rest)
+    assert inferred.reference == "infer"
+    assert_same_poses(retarget(motion, rest), inferred, median_deg=6.0, p95_deg=7.0,
+                      joints=("pelvis", "left_hip", "right_hip", "left_ankle", "right_ankle"))
+
+
+def test_a_clip_lying_down_keeps_the_trunk_cue(shared_data_root, rest, monkeypatch):
+    """The world's up stands for the pelvis's only in a mostly upright clip: the same ASF clip
+    tilted 60 deg (the whole world pitched forwards) keeps the trunk's mean direction as the
+    pelvis's up and imports as its T-pose import does, to within that cue's error (14 deg on
+    the ASF trials; the world's up would be 60 deg off)."""
+    from h4d.motion import rest_alignment
+
+    motion = read_motion(shared_data_root / "cmu/asfamc/01/01_01.amc")
+    tilt = axis_rotation("x", np.radians(60.0))
+    rotations = motion.rotations.copy()
+    rotations[:, 0] = tilt @ rotations[:, 0]
+    tilted = dataclasses.replace(motion, rotations=rotations, root_translation=motion.root_translation @ tilt.T)
+    contorted = reframe(tilted, random_frames(len(motion.joint_names), seed=8), keep_reference=False)
+    trunk = ("pelvis", "left_hip", "right_hip")
+    assert_same_poses(retarget(tilted, rest), retarget(contorted, rest), median_deg=20.0, p95_deg=25.0, joints=trunk)
+    monkeypatch.setattr(rest_alignment, "UPRIGHT_DEG", 180.0)  # the world's up whatever the clip
+    diff = pose_differences(retarget(tilted, rest), retarget(contorted, rest))
+    assert np.median(diff[:, 0]) > 40.0

@@ -127,7 +127,7 @@ def check_trial(entry, data_root, rest_joints: np.ndarray, fps_out: float = 30.0
         out.contact_frac, out.slide_target, out.slide_source = c["contact_frac"], c["slide_target"], c["slide_source"]
         out.slide_p95, out.height_p95 = c["slide_target_p95"], c["height_p95"]
     # Knees bend about +X (shin swings back); elbows about -Y (left) / +Y (right): h4d.motion.limbs.
-    out.limbs = limb_report(rot)
+    out.limbs = limb_report(rot, j30)
     out.knee_back_frac = float(np.mean([out.limbs[f"{s}_knee"]["backwards_fraction"] for s in ("left", "right")]))
     out.elbow_back_frac = float(np.mean([out.limbs[f"{s}_elbow"]["backwards_fraction"] for s in ("left", "right")]))
     step = rotation_angle(np.swapaxes(rot[:-1], -1, -2) @ rot[1:])  # (T-1, 24)

@@ -19,6 +19,8 @@ from h4d.motion.asfamc import read_amc
 from h4d.motion.bvh import read_bvh
 from h4d.motion.framerates import decided_fps
 from h4d.motion.glitches import driving_joints, repair_glitches
+from h4d.body.joints import SMPL_PARENTS
+from h4d.motion.fk import smpl_forward_kinematics
 from h4d.motion.limbs import limb_problems, limb_report
 from h4d.motion.resample import resample
 from h4d.motion.retarget import Retargeted, retarget
@@ -209,7 +211,8 @@ def import_motion(
     result = retarget(motion, rest, used, reference=reference)
     motion.notes.extend(result.notes)
     if not motion.smpl_native:
-        motion.notes.extend(f"warning: {p}" for p in limb_problems(limb_report(result.rotations)))
+        _, posed = smpl_forward_kinematics(result.rotations, rest, SMPL_PARENTS, result.trans)
+        motion.notes.extend(f"warning: {p}" for p in limb_problems(limb_report(result.rotations, posed)))
         frozen = frozen_joints(used)
         if frozen:
             motion.notes.append(f"warning: joint map {used.name} leaves {', '.join(frozen)} unmapped: they keep their "

@@ -7,7 +7,9 @@ way. These measures can:
   twisted upper limb (the knee or elbow then bends sideways);
 - bending backwards: the share of frames a knee or elbow is bent against its hinge;
 - foot against knee: the horizontal angle between where the foot points and where the knee
-  faces (toe-out is 0-30 deg; a twisted shin or ankle turns the foot sideways or back).
+  faces (toe-out is 0-30 deg; a twisted shin or ankle turns the foot sideways or back);
+- foot roll: how far a planted foot is turned about its long axis (its left-right axis raised
+  outwards: + on the inner edge, - on the outer edge); a standing foot is flat.
 """
 
 from __future__ import annotations
@@ -25,13 +27,18 @@ BACKWARDS_DEG = 15.0
 # Bounds `h4d motion check` and the importer's warnings hold limbs to.
 MAX_HINGE_AXIS_DEG = 30.0
 MAX_FOOT_KNEE_DEG = 50.0
+# CMU's rigs: within 5 in the median trial; the ASF rest aligned alone gave 15-19, subject 135's
+# karate clips roll up to 31 in their source (docs/motion.md)
+MAX_FOOT_ROLL_DEG = 15.0
+PLANTED_SHARE = 0.3  # a foot counts as planted in the frames its ankle is lowest
 MAX_BACKWARDS_FRACTION = 0.5  # the importer warns when a joint bends backwards this often
 
 
-def limb_report(rotations: np.ndarray) -> dict[str, dict[str, float]]:
+def limb_report(rotations: np.ndarray, joints: np.ndarray | None = None) -> dict[str, dict[str, float]]:
     """SMPL local rotations (T, 24, 3, 3) -> per limb joint: "hinge_axis_deg" (median over
     bent frames, NaN when it never bends), "bent_fraction", "backwards_fraction"; per ankle:
-    "foot_knee_deg" (median)."""
+    "foot_knee_deg" (median) and, given the posed joints (T, 24, 3, Y up), "foot_roll_deg"
+    (mean over the frames the foot is planted, signed: - on its outer edge)."""
     out: dict[str, dict[str, float]] = {}
     for name, axis in HINGE_AXES.items():
         rotvec = matrix_to_axis_angle(rotations[:, J[name]])  # (T, 3)
@@ -49,6 +56,11 @@ def limb_report(rotations: np.ndarray) -> dict[str, dict[str, float]]:
         ok = (np.linalg.norm(flat(knee_forward), axis=-1) > 0.3) & (np.linalg.norm(flat(foot_forward), axis=-1) > 0.3)
         angle = angle_between(flat(knee_forward[ok]), flat(foot_forward[ok])) if ok.any() else np.array([np.nan])
         out[f"{side}_ankle"] = {"foot_knee_deg": float(np.median(angle))}
+        if joints is not None:
+            height = joints[:, J[f"{side}_ankle"], 1]
+            planted = height <= np.quantile(height, PLANTED_SHARE)
+            outward = world[planted, J[f"{side}_ankle"]] @ np.array([1.0 if side == "left" else -1.0, 0.0, 0.0])
+            out[f"{side}_ankle"]["foot_roll_deg"] = float(np.degrees(np.arcsin(np.clip(outward[:, 1], -1, 1))).mean())
     return out
 
 
@@ -66,6 +78,10 @@ def limb_problems(report: dict[str, dict[str, float]]) -> list[str]:
         angle = report[f"{side}_ankle"]["foot_knee_deg"]
         if angle > MAX_FOOT_KNEE_DEG:
             problems.append(f"{side} foot points {angle:.0f} deg away from where its knee faces (twisted shin or ankle)")
+        roll = report[f"{side}_ankle"].get("foot_roll_deg", 0.0)
+        if abs(roll) > MAX_FOOT_ROLL_DEG:
+            problems.append(f"{side} foot stands rolled {abs(roll):.0f} deg on its {'outer' if roll < 0 else 'inner'} edge "
+                            "(an ankle twisted about the foot's long axis)")
     return problems
 
 

@@ -75,6 +75,24 @@ def _invariance_by_group(results: list[TrialCheck], none: np.ndarray) -> str:
     return "\n".join(lines)
 
 
+def _foot_roll_by_rig(results: list[TrialCheck]) -> str:
+    """The planted feet's roll per rig: the median over its trials, left / right."""
+    with_roll = [r for r in results if r.limbs and "foot_roll_deg" in r.limbs.get("left_ankle", {})]
+    lines = ["\n## Foot roll\n",
+             "A standing foot is flat. Planted-foot roll (deg, - on the outer edge) per rig, the median over\n"
+             "its trials of each trial's mean. Before session 14 the ankles of a source with a T-pose were\n"
+             "aligned on that pose alone; CMU's ASF rest stands with each leg 20 deg out from the vertical\n"
+             "and the feet flat, so its feet lay rolled on their outer edges whenever the actor stood\n"
+             "(-19.0 / -18.3 on the ASF trials). Their twist now comes from the knee's hinge, with or\n"
+             "without a T-pose, as in cgspeed's BVH conversions of the same captures.\n",
+             "| rig | trials | roll L | roll R |", "|---|---|---|---|"]
+    for rig in sorted({r.joint_map for r in with_roll}):
+        rows = [r for r in with_roll if r.joint_map == rig]
+        left, right = (np.median([r.limbs[f"{s}_ankle"]["foot_roll_deg"] for r in rows]) for s in ("left", "right"))
+        lines.append(f"| {rig} | {len(rows)} | {left:.1f} | {right:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
 def render(results: list[TrialCheck], fps_out: float) -> str:
     ok = [r for r in results if r.error is None]
     frames = sum(r.frames_in for r in ok)
@@ -139,17 +157,21 @@ def render(results: list[TrialCheck], fps_out: float) -> str:
     parts.append(f"Bone directions cannot show a limb turned about its own axis; these can (`h4d.motion.limbs`):\n"
                  f"hinge = median angle (deg) between the knee's / elbow's rotation axis and SMPL's hinge (+X for\n"
                  f"knees, -Y / +Y for the left / right elbow) over frames bent > {limbs.BENT_DEG:g} deg; foot = median\n"
-                 f"horizontal angle between where the foot points and where the knee faces (toe-out). Bounds: hinge\n"
-                 f"<= {limbs.MAX_HINGE_AXIS_DEG:g}, foot <= {limbs.MAX_FOOT_KNEE_DEG:g}. Alignment: `pose` = from the source's T-pose\n"
-                 f"(knee and elbow limbs from their hinges), `infer` = from the skeleton and the motion\n"
-                 f"(`h4d.motion.rest_alignment`).\n")
-    parts.append("| trial | alignment | knee hinge L/R | elbow hinge L/R | foot vs knee L/R |\n|---|---|---|---|---|")
+                 f"horizontal angle between where the foot points and where the knee faces (toe-out); roll = mean\n"
+                 f"angle (deg) a planted foot (the {limbs.PLANTED_SHARE:.0%} of frames its ankle is lowest) is turned about its\n"
+                 f"long axis, - on its outer edge. Bounds: hinge <= {limbs.MAX_HINGE_AXIS_DEG:g}, foot <= {limbs.MAX_FOOT_KNEE_DEG:g},\n"
+                 f"|roll| <= {limbs.MAX_FOOT_ROLL_DEG:g}. Alignment: `pose` = from the source's T-pose (knee and elbow limbs\n"
+                 f"and ankles from their hinges), `infer` = from the skeleton and the motion (`h4d.motion.rest_alignment`).\n")
+    parts.append("| trial | alignment | knee hinge L/R | elbow hinge L/R | foot vs knee L/R | foot roll L/R |\n"
+                 "|---|---|---|---|---|---|")
     for r in ok:
         if not r.limbs:
             continue
         pair = lambda key, field: "/".join(_fmt(r.limbs[f"{s}_{key}"][field], 0) for s in ("left", "right"))  # noqa: E731
         parts.append(f"| {r.trial} | {r.reference} | {pair('knee', 'hinge_axis_deg')} | {pair('elbow', 'hinge_axis_deg')} | "
-                     f"{pair('ankle', 'foot_knee_deg')} |")
+                     f"{pair('ankle', 'foot_knee_deg')} | {pair('ankle', 'foot_roll_deg')} |")
+
+    parts.append(_foot_roll_by_rig(ok))
 
     parts.append("\n## Rig invariance\n")
     with_inv = [r for r in ok if r.invariance]
@@ -162,8 +184,10 @@ def render(results: list[TrialCheck], fps_out: float) -> str:
                  f"Joints without a cue of their own are carried from their parent so that the clip's mean posture\n"
                  f"is CMU's training motions' ({', '.join(MEAN_POSTURE_JOINTS)}: `rest_alignment.MEAN_POSTURE_JOINTS`)\n"
                  f"or the rest pose (head, wrists, hands, whose mean posture differs by rig convention and by clip);\n"
-                 f"a head with two eye joints takes its left-right axis from them, a wrist whose hand has index and\n"
-                 f"little finger joints its twist from the line across the knuckles. The wrists, hands and head are\n"
+                 f"a head with two eye joints takes its left-right axis from them and its pitch from the world's up\n"
+                 f"(a clip's mean head is upright), a pelvis whose rig gives no trunk segment its up from the world's\n"
+                 f"up too, a wrist whose hand has index and little finger joints its twist from the line across\n"
+                 f"the knuckles; the ankles take their twist from the knee's hinge in both imports. The wrists, hands and head are\n"
                  f"where *none* differs most; the second table splits *none* by rig and by split.\n")
     parts.append("| SMPL joint | kept: median | kept: p95 | none: median | none: p95 | none: worst trial |\n"
                  "|---|---|---|---|---|---|")

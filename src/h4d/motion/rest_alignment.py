@@ -7,7 +7,9 @@ found in one of two ways:
 
 - from a reference pose that is a T-pose (an ASF rest, cgspeed's added T-pose frame,
   `--reference-frame`, `--tpose`): C_j = W_ref,sᵀ A_j, where A_j turns the SMPL rest bones
-  onto the reference's bones (Kabsch);
+  onto the reference's bones (Kabsch), except the twist of the knees' and elbows' limbs and of
+  the ankles, which comes from the hinges as below (`with_hinge_twist`; the toes turn with
+  the foot);
 - inferred from the skeleton and the motion, when no T-pose is known (a rig whose
   zero-rotation pose is contorted, bones along their own axes): each bone's direction is
   the aimed joint seen from the bone's own frame; its twist comes from the hinge of the
@@ -17,8 +19,9 @@ found in one of two ways:
   (spine, neck, collars: `MEAN_POSTURE_JOINTS`) or the rest pose. The skeleton's own
   offsets add what a T-pose would show (`Skeleton`): a bone reaching a mapped joint
   through unmapped ones (the spine) points along its first segment, as a straight T-pose
-  chain does; SMPL's end joints (head, hands, toes) point along their source joint's only
-  child (an end site); a head's two eyes give its left-right axis; a hand with index and
+  chain does, and where no segment gives the pelvis's up (an ASF root) it is the world's up;
+  SMPL's end joints (head, hands, toes) point along their source joint's only child (an end
+  site); a head's two eyes give its left-right axis and the world's up its pitch; a hand with index and
   little finger joints gives the wrist's twist by the line across its knuckles (forward in
   SMPL's palms-down T-pose). The twist of the hands, of wrists without fingers and of a head
   without eyes still comes from the mean posture alone (docs/motion.md has what that costs).
@@ -54,9 +57,16 @@ HINGES = {
 }
 # The joints whose twist a hinge sets: both bones of the limb.
 HINGED_BONES = {upper: hinge for hinge, ((upper, _, _), _) in HINGES.items()} | {h: h for h in HINGES}
-# Bones whose twist comes from a hinge they do not bend about when no T-pose is known: the
-# ankle turns about an axis close to the knee's, so the foot's left-right axis follows it.
+# Bones whose twist comes from a hinge they do not bend about, with or without a T-pose: the
+# ankle turns about an axis close to the knee's, so the foot's left-right axis follows it. (A
+# reference pose does not set it: CMU's ASF rest stands with each leg 20 deg out from the
+# vertical and the feet flat, so its feet, aligned on that rest, lie rolled 19 deg on their
+# outer edges whenever the actor stands; on the hinge they are flat, as in cgspeed's BVH of
+# the same captures: docs/motion.md "Foot roll".)
 HINGE_CARRIED = {"left_ankle": "left_knee", "right_ankle": "right_knee"}
+# SMPL joints with no twist of their own that turn with their parent when the parent's twist
+# comes from a hinge rather than the reference pose: the toes with the foot.
+TURNS_WITH_PARENT = {"left_foot": "left_ankle", "right_foot": "right_ankle"}
 # A hinge is only trusted when the limb bends: mean |sin(bend)| over the clip.
 MIN_MEAN_BEND_SIN = np.sin(np.radians(8.0))
 
@@ -69,6 +79,10 @@ LEAF_AXES = {"head": np.array([0.0, 1.0, 0.0]), "left_hand": np.array([1.0, 0.0,
              "right_hand": np.array([-1.0, 0.0, 0.0]), "left_foot": np.array([0.0, 0.0, 1.0]),
              "right_foot": np.array([0.0, 0.0, 1.0])}
 LEFT = np.array([1.0, 0.0, 0.0])  # SMPL's T-pose: the body's left
+UP = np.array([0.0, 1.0, 0.0])  # SMPL's (and every source world's, after reading) up
+# The world's up stands for the mean pelvis's only in a clip that is mostly upright: the median
+# trunk (pelvis to neck) within this of up (a crawl or a swim keeps the trunk's mean direction).
+UPRIGHT_DEG = 45.0
 # The joints whose twist, with no cue of their own, follows the training motions' mean
 # posture rather than the rest pose (`packaged_mean_posture`): the trunk and the collars,
 # where clips and rigs agree (no-T-pose error 10.5 -> 2.1 deg on the collars). The head, wrists
@@ -190,7 +204,15 @@ def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], 
         if eyes is not None and not pairs:  # the eyes set the head's left-right axis
             lateral = _unit(skeleton.offsets[eyes[0]] - skeleton.offsets[eyes[1]])
             lateral = lateral if np.dot(lateral, carried @ LEFT) >= 0 else -lateral
-            out[j] = rotation_between(carried @ LEFT, lateral) @ carried
+            # and its pitch, which no joint shows, the world's up when the neck is mostly upright:
+            # a clip's mean head is upright (4 deg on CMU's Daz rigs; carried from the neck, its
+            # pitch was 9 deg off)
+            neck = world_pos[:, s] - world_pos[:, src[SMPL_JOINT_NAMES[SMPL_PARENTS[j]]]] \
+                if SMPL_JOINT_NAMES[SMPL_PARENTS[j]] in src else None
+            if neck is not None and np.median(angle_between(neck, UP[None])) <= UPRIGHT_DEG:
+                out[j] = _frame_alignment(LEFT, UP, lateral, mean_direction(local(np.broadcast_to(UP, neck.shape))))
+            else:
+                out[j] = rotation_between(carried @ LEFT, lateral) @ carried
             continue
         directions_of = lambda pair: _directions(j, pair, skeleton, local, world_pos, rest_joints, mean_posture)  # noqa: E731
         if len(pairs) >= 2:
@@ -231,14 +253,19 @@ def _directions(j: int, pair: Pair, skeleton: Skeleton | None, local, world_pos:
                 mean_posture: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """(SMPL direction, own direction) of one pair of SMPL joint j, in j's frame and in its
     source joint's. The own direction is the chain's first segment where the skeleton gives
-    one (a straight T-pose chain: SMPL's rest direction), else the clip's mean; a mean over a
-    chain that bends at joints in between (an ASF root, whose children all start at the root,
-    to the neck through the spine) holds the clip's mean posture of those joints, so SMPL's
-    side is then the rest chain posed in the training mean posture (`mean_posture_position`)."""
+    one (a straight T-pose chain: SMPL's rest direction); else, for the pelvis's "up" in a clip
+    that is mostly upright (`UPRIGHT_DEG`), the world's up (a clip's mean pelvis is upright:
+    5 deg on CMU's ASF rig, where the trunk's mean direction was 14 deg off); else the clip's
+    mean, and a mean over a chain that bends at joints in between holds the clip's mean posture
+    of those joints, so SMPL's side is then the rest chain posed in the training mean posture
+    (`mean_posture_position`)."""
     _, a, b, sa, sb = pair
     first = None if skeleton is None else skeleton.first_segment(sa, sb)
     if first is not None:
         return _unit(rest_joints[b] - rest_joints[a]), _unit(first)
+    trunk = world_pos[:, sb] - world_pos[:, sa]
+    if SMPL_JOINT_NAMES[a] == "pelvis" and np.median(angle_between(trunk, UP[None])) <= UPRIGHT_DEG:
+        return UP, mean_direction(local(np.broadcast_to(UP, trunk.shape)))
     own = _unit(local(world_pos[:, sb] - world_pos[:, sa]).mean(0))
     if mean_posture is None:
         return _unit(rest_joints[b] - rest_joints[a]), own
@@ -341,8 +368,25 @@ def hinge_axes(world_rot, world_pos, src) -> tuple[dict[str, tuple[np.ndarray, n
 
 
 def hinged_bones(hinges: dict, src: dict[str, int]) -> list[str]:
-    """The SMPL joints whose twist the clip's hinges (`hinge_axes`) set."""
-    return [name for name, hinge in HINGED_BONES.items() if name in src and hinge in hinges]
+    """The SMPL joints whose twist the clip's hinges (`hinge_axes`) set: the knees' and elbows'
+    limbs and the ankles."""
+    bones = HINGED_BONES | HINGE_CARRIED
+    return [name for name, hinge in bones.items() if name in src and hinge in hinges]
+
+
+def with_hinge_twist(posed: dict[int, np.ndarray], inferred: dict[int, np.ndarray], hinged: list[str],
+                     ref_rot: np.ndarray, src: dict[str, int]) -> dict[int, np.ndarray]:
+    """The reference pose's alignments `posed` with the `hinged` joints' taken from the clip
+    (`inferred`), and the joints that turn with them (`TURNS_WITH_PARENT`) turned by their
+    parent's change in the reference pose (world rotations `ref_rot` (J, 3, 3)), so that their
+    local rotation there is kept."""
+    out = {j: inferred[j] if SMPL_JOINT_NAMES[j] in hinged else c for j, c in posed.items()}
+    for child, parent in TURNS_WITH_PARENT.items():
+        j, p = SMPL_INDEX[child], SMPL_INDEX[parent]
+        if parent in hinged and j in posed:
+            between = ref_rot[src[parent]].T @ ref_rot[src[child]]  # the child in its parent's frame
+            out[j] = between.T @ out[p] @ posed[p].T @ between @ posed[j]
+    return out
 
 
 def _carried_from_parent(j: int, s: int, world_rot: np.ndarray, src: dict[str, int],

@@ -108,11 +108,12 @@ def retarget(
         notes.insert(0, "the source's left and right joint names are the other way round (its toes point backwards "
                         "from the left-right axis they give): sides swapped")
     if used == "pose":
-        # The reference sets every joint but the knees' and elbows' limbs, whose twist is
-        # their hinge's in both cases (SMPL's knees and elbows bend about fixed rest axes; a
-        # rig's T-pose arms are often turned 30 deg or more from that: docs/motion.md).
+        # The reference sets every joint but the knees' and elbows' limbs and the ankles, whose
+        # twist is their hinge's in both cases (SMPL's knees and elbows bend about fixed rest
+        # axes; a rig's T-pose arms are often turned 30 deg or more from that, and an ASF rest's
+        # feet 19 deg: docs/motion.md).
         posed = posed if posed is not None else _from_reference(ref_rot, ref_pos, src, aim, rest_joints, motion)
-        alignment = {j: alignment[j] if SMPL_JOINT_NAMES[j] in hinged else c for j, c in posed.items()}
+        alignment = rest_alignment.with_hinge_twist(posed, alignment, hinged, ref_rot, src)
     # The alignments are in each joint's own frame, so the output keeps the source world's
     # heading (Y up): the same in both modes and for any rig, and a clip's capture heading is
     # kept (turning every clip to face +Z at its first frame would make headings uniform).
@@ -200,7 +201,8 @@ def _choose_reference(mode, motion, ref_rot, ref_pos, src, aim, rest_joints, inf
         return "infer", [f"the source's reference pose is not a T-pose ({worst}): rest alignment inferred from the "
                          "skeleton and the motion (give a T-pose with --reference-frame or --tpose if it has one)"], None
     posed = _from_reference(ref_rot, ref_pos, src, aim, rest_joints, motion)
-    disagreement = {name: float(rotation_angle(posed[_SMPL[name]].T @ inferred[_SMPL[name]])) for name in hinged}
+    limbs = [name for name in hinged if name in rest_alignment.HINGED_BONES]  # not the ankles: an ASF rest's are 19 deg off by design
+    disagreement = {name: float(rotation_angle(posed[_SMPL[name]].T @ inferred[_SMPL[name]])) for name in limbs}
     worst_limb = max(disagreement, key=disagreement.get, default=None)
     if worst_limb is not None and disagreement[worst_limb] > MAX_HINGE_DISAGREEMENT_DEG:
         return "infer", [f"the source's rest pose looks like a T-pose but its {worst_limb} is twisted "
