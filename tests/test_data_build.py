@@ -207,3 +207,26 @@ def test_a_folder_that_no_longer_matches_its_manifest_is_refused(toy_dataset, to
     points.write_bytes(points.read_bytes()[:-100])  # truncated
     with pytest.raises(InputError, match="bytes"):
         Open4DDataset(tmp_path / "cut", "test", n_points=None, body=toy_body, pose_offsets_fn=toy_pose_offsets)
+
+
+@pytest.mark.shared_data
+def test_a_build_made_by_another_import_is_not_reused(shared_data_root, tmp_path):
+    """The manifest's source records the motion import's version: `h4d run` rebuilds a folder
+    that an older import made from the same files (and it is another dataset for --resume)."""
+    from h4d.body.model import BodyModel
+    from h4d.cli.run import _same_source
+    from h4d.data.build import BuildConfig
+    from h4d.data.sources import source_description
+    from h4d.data.store import FORMAT_VERSION
+    from h4d.motion.clips import IMPORT_VERSION
+
+    source = source_description(shared_data_root)
+    assert source["motion_import"] == IMPORT_VERSION
+    manifest = {"format_version": FORMAT_VERSION, "body": {"fingerprint": BodyModel.load("open-smpl").fingerprint},
+                "points": {"per_frame": BuildConfig().n_points}, "source": source}
+    path = tmp_path / "manifest.json"
+    path.write_text(json.dumps(manifest))
+    assert _same_source(path, shared_data_root)
+    for older in ({k: v for k, v in source.items() if k != "motion_import"}, {**source, "motion_import": IMPORT_VERSION - 1}):
+        path.write_text(json.dumps({**manifest, "source": older}))
+        assert not _same_source(path, shared_data_root)
