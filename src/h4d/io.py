@@ -11,13 +11,37 @@ from typing import Iterator
 
 import numpy as np
 
+from h4d.errors import InputError
+
+
+def check_output_path(path: str | Path) -> Path:
+    """`path` as a Path, or an InputError naming it when no file can be written there: it is a
+    folder, or a file stands where one of its folders would be. For commands to call before
+    long work; `atomic_path` checks again."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError("is a folder: give the name of the file to write", path)
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise InputError(f"cannot write under {parent}: it is a file, not a folder", path)
+            break
+    return path
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
-    """Yield a temporary path beside `path`; on success it is renamed onto `path`."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    """Yield a temporary path beside `path`; on success it is renamed onto `path`. A `path` that
+    is a folder, or under a file, or where nothing may be written, is an InputError naming it
+    before anything is written."""
+    path = check_output_path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except (FileExistsError, NotADirectoryError) as exc:
+        raise InputError(f"cannot write under {exc.filename}: it is a file, not a folder", path) from exc
+    except PermissionError as exc:
+        raise InputError(f"cannot write in {path.parent}: permission denied", path) from exc
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -63,7 +87,6 @@ def load_npz(path: str | Path, what: str, keys: tuple[str, ...] = (), allow_pick
     truncated or corrupt file, a required key absent (`keys`) or a pickled object (unless
     `allow_pickle`, for a caller that says it trusts the file) raises InputError naming
     `what` and the file; `missing_hint` is added when the file does not exist."""
-    from h4d.errors import InputError
 
     path = Path(path)
     if not path.is_file():

@@ -25,10 +25,12 @@ def _fit(args: argparse.Namespace) -> int:
     import numpy as np
 
     from h4d.errors import InputError
+    from h4d.io import check_output_path
     from h4d.model.lmm_plot import plot_explained_variance
     from h4d.train.config import load_run_config
     from h4d.train.lmm_fit import fit_lmm_from_dataset
 
+    check_output_path(args.output)  # before the fit's work
     config = load_run_config(args.config, args.set)
     rot, body = config.lmm.variance_rot, config.lmm.variance_body
     if args.variance is not None:

@@ -76,9 +76,10 @@ def _rest_joints(body: str):
 def _import(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from h4d.io import save_npz_atomic
+    from h4d.io import check_output_path, save_npz_atomic
     from h4d.motion.clips import load_clip
 
+    check_output_path(args.output)  # before the import's work
     clip = load_clip(args.path, args.data, fps=args.fps, rest_joints=_rest_joints(args.body),
                      joint_map=args.joint_map, source_fps=args.source_fps, reference_frame=args.reference_frame,
                      tpose=args.tpose, reference=args.reference)
