@@ -89,6 +89,9 @@ def test_compare_command_sees_a_reframed_rig_as_the_same_motion(tmp_path, capsys
     assert main(["motion", "compare", str(original), str(SHARED / "cmu/bvh/60/60_02.bvh"), "--json", str(table)]) == 0
     assert max(r["median_deg"] for r in json.loads(table.read_text()).values()) > 10
     assert main(["motion", "compare", str(original), str(other), "--offset", "-1"]) == 2
+    capsys.readouterr()
+    assert main(["motion", "compare", str(original), str(other), "--offset", "999999"]) == 2  # past b's end
+    assert "skips all of b's" in capsys.readouterr().err
 
 
 def test_show_command_renders_an_imported_clip(tmp_path):

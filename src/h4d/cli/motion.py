@@ -104,6 +104,9 @@ def _compare(args: argparse.Namespace) -> int:
         raise InputError(f"--offset must be >= 0, got {args.offset}")
     a = load_clip(args.a, args.data, fps=args.fps, joint_map=args.joint_map_a)
     b = load_clip(args.b, args.data, fps=args.fps, joint_map=args.joint_map_b)
+    if args.offset >= b.num_frames:
+        raise InputError(f"--offset {args.offset} skips all of b's {b.num_frames} frames (at {args.fps:g} fps)",
+                         b.source)
     rows = compare_poses(a.poses, b.poses[args.offset:])
     print(f"{a.source} ({a.num_frames} frames) vs {b.source} ({b.num_frames} frames, from frame {args.offset}) "
           f"at {args.fps:g} fps")

@@ -14,12 +14,12 @@ def compare_poses(poses_a: np.ndarray, poses_b: np.ndarray, skip_root: bool = Fa
     """Per SMPL joint, the median / p95 / max angle (degrees) between two clips' local
     rotations, poses (T, 72) axis-angle at the same frame rate; the clips are compared over
     their common length. skip_root leaves out the pelvis (whose heading is each clip's own)."""
-    a, b = (np.asarray(p, dtype=np.float64).reshape(len(p), -1, 3) for p in (poses_a, poses_b))
-    if a.shape[1] != 24 or b.shape[1] != 24:
+    if any(np.ndim(p) != 2 or np.shape(p)[1] != 72 for p in (poses_a, poses_b)):
         raise InputError(f"poses must be (T, 72), got {tuple(np.shape(poses_a))} and {tuple(np.shape(poses_b))}")
-    frames = min(len(a), len(b))
+    frames = min(len(poses_a), len(poses_b))
     if frames == 0:
-        raise InputError("a clip has no frames")
+        raise InputError("a clip has no frames to compare")
+    a, b = (np.asarray(p, dtype=np.float64).reshape(len(p), 24, 3) for p in (poses_a, poses_b))
     diff = rotation_angle(np.swapaxes(axis_angle_to_matrix(a[:frames]), -1, -2) @ axis_angle_to_matrix(b[:frames]))
     return {name: {"median_deg": float(np.median(diff[:, j])), "p95_deg": float(np.percentile(diff[:, j], 95)),
                    "max_deg": float(diff[:, j].max())}
