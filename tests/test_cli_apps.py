@@ -81,3 +81,5 @@ def test_retarget_and_errors(scans, tmp_path, capsys):
     assert "outside frames" in capsys.readouterr().err
     assert main(["reconstruct", str(tmp_path / "missing"), "-o", str(tmp_path / "x")]) == 2
     assert "not a folder" in capsys.readouterr().err
+    assert main(["reconstruct", str(scans), "-o", str(tmp_path / "s"), "--seed", "-1"]) == 2
+    assert "--seed must be in [0, 2^32)" in capsys.readouterr().err

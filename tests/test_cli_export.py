@@ -76,3 +76,11 @@ def test_glb_sequence_reloads_exactly(result, tmp_path):
     geometry = list(scene.geometry.values())[0] if hasattr(scene, "geometry") else scene
     with np.load(result) as r:
         np.testing.assert_allclose(np.sort(geometry.vertices, axis=0), np.sort(r["vertices_naked"][0], axis=0), atol=1e-4)
+
+
+def test_a_frame_rate_that_plays_nothing_is_refused(result, tmp_path, capsys):
+    for fps in ("0", "nan", "-30"):
+        out = tmp_path / f"glb_{fps}"
+        assert main(["export", str(result), "--format", "glb", "--fps", fps, "-o", str(out)]) == 2
+        assert "--fps must be in (0, 1000]" in capsys.readouterr().err
+        assert not out.exists()

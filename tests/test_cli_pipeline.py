@@ -99,6 +99,11 @@ def test_bad_arguments_are_clear_errors(built, tmp_path, capsys):
     assert "names a folder" in capsys.readouterr().err
     assert main(["eval", "--mean-pose", "--data", str(built), "--points", "0"]) == 2
     assert "--points must be >= 1" in capsys.readouterr().err
+    assert main(["eval", "--mean-pose", "--data", str(built), "--task-windows", "reconstruction=3"]) == 2
+    assert "--task-windows caps the benchmark's tasks" in capsys.readouterr().err  # not silently ignored
+    run = tmp_path / "never"  # NaN minutes would train forever: refused before the run folder exists
+    assert main(["train", "--stage", "1", "--data", str(built), "--out", str(run), "--minutes", "nan"]) == 2
+    assert "--minutes must be >= 0" in capsys.readouterr().err and not run.exists()
 
 
 def test_view_a_dataset_window(built, tmp_path, capsys):

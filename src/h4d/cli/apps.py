@@ -102,6 +102,8 @@ def _load(args):
     torch.set_num_threads(1)
     if args.points_per_mesh < 1:
         raise InputError(f"--points-per-mesh must be >= 1, got {args.points_per_mesh}")
+    if not 0 <= args.seed < 2**32:
+        raise InputError(f"--seed must be in [0, 2^32), got {args.seed}")
     if args.out.exists() and not args.out.is_dir():
         raise InputError("-o must be a folder", args.out)
     model, stage, payload = load_trained_model(args.checkpoint)

@@ -73,6 +73,9 @@ def _eval(args: argparse.Namespace) -> int:
     if args.tasks.strip() == "all" and len(args.checkpoints) > 1:
         tasks = tasks + ("ablations",)
     if tasks == ("recovery",) and not args.quick:
+        if args.task_windows.strip():
+            raise InputError("--task-windows caps the benchmark's tasks (--tasks reconstruction,... or all); "
+                             "recovery on its own takes --windows")
         return _recovery(args)
     return _benchmark(args, tasks)
 

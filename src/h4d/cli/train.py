@@ -51,8 +51,8 @@ def _train(args: argparse.Namespace) -> int:
 
     if not (Path(args.data) / "manifest.json").is_file():
         raise InputError("not a built dataset folder (no manifest.json); run `h4d data build` first", args.data)
-    if args.steps is not None and args.steps < 0 or args.minutes is not None and args.minutes < 0:
-        raise InputError("--steps and --minutes must be >= 0")
+    if args.steps is not None and args.steps < 0 or args.minutes is not None and not args.minutes >= 0:
+        raise InputError("--steps and --minutes must be >= 0")  # (NaN minutes would never stop)
     config = resolve_config(args)
     if args.stage == 2 and args.init is None and not args.resume:
         print("h4d train: note: stage 2 without --init starts from random weights (the paper starts from stage 1)")

@@ -72,7 +72,8 @@ def _sequence(path: Path, args):
         return Sequence(path.name, [Layer("points", "points", frames)], args.fps)
     data = load_npz(path, "viewer input", missing_hint="give a result.npz, a folder of scans or a motion clip .npz")
     if "vertices_clothed" in data and "faces" in data:
-        layers = [Layer(name, "mesh", data[f"vertices_{name}"], data["faces"]) for name in ("clothed", "naked")]
+        layers = [Layer(name, "mesh", data[f"vertices_{name}"], data["faces"])
+                  for name in ("clothed", "naked") if f"vertices_{name}" in data]
         return Sequence(path.parent.name if path.name == "result.npz" else path.stem, layers)
     if "poses" in data and "trans" in data:
         from h4d.body.model import BodyModel

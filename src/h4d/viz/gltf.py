@@ -68,8 +68,10 @@ def write_glb_sequence(path: str | Path, vertices: np.ndarray, faces: np.ndarray
         raise InputError(f"a sequence is (T, V, 3) vertices, got {vertices.shape}")
     if faces.ndim != 2 or faces.shape[1] != 3 or faces.min() < 0 or faces.max() >= vertices.shape[1]:
         raise InputError(f"faces must be (F, 3) indices below {vertices.shape[1]}")
-    if not np.isfinite(vertices).all() or not fps > 0:
-        raise InputError("vertices must be finite and fps positive")
+    if not np.isfinite(vertices).all():
+        raise InputError("vertices contain NaN or infinite values")
+    if not (np.isfinite(fps) and fps > 0):
+        raise InputError(f"the frame rate must be positive, got {fps}")
     frames = len(vertices)
     buf = GlbBuffer()
     base = buf.add(vertices[0], FLOAT, "VEC3", ARRAY_BUFFER, bounds=True)

@@ -87,7 +87,10 @@ def _write_three(target: Path) -> None:
 
 
 def _encode_sequence(seq: Sequence) -> dict:
-    layers = [_encode_layer(layer) for layer in seq.layers]
+    try:
+        layers = [_encode_layer(layer) for layer in seq.layers]
+    except InputError as exc:  # say which of several inputs it was
+        raise InputError(f"sequence {seq.title!r}: {exc}") from None
     counts = {layer["frames"] for layer in layers}
     if len(counts) != 1:
         raise InputError(f"sequence {seq.title!r}: layers have different frame counts {sorted(counts)}")
