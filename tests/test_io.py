@@ -1,8 +1,6 @@
 """Atomic writes (h4d.io): an output that cannot be written is a clear error, and an existing
 file is never replaced by a partial one."""
 
-import os
-
 import pytest
 
 from h4d.errors import InputError
@@ -31,16 +29,16 @@ def test_an_output_under_a_file_is_a_clear_error(tmp_path):
     assert blocker.read_bytes() == b"a file"
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root may write anywhere")
-def test_an_unwritable_folder_is_a_clear_error(tmp_path):
-    locked = tmp_path / "locked"
-    locked.mkdir()
-    locked.chmod(0o500)
-    try:
-        with pytest.raises(InputError, match="permission denied"):
-            write_bytes_atomic(locked / "x.bin", b"data")
-    finally:
-        locked.chmod(0o700)
+def test_an_unwritable_folder_is_a_clear_error(tmp_path, monkeypatch):
+    import tempfile
+
+    def denied(*args, **kwargs):  # what a read-only folder gives (root would be let through)
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(tempfile, "mkstemp", denied)
+    with pytest.raises(InputError, match="permission denied") as err:
+        write_bytes_atomic(tmp_path / "x.bin", b"data")
+    assert "x.bin" in str(err.value) and not (tmp_path / "x.bin").exists()
 
 
 def test_a_failed_write_keeps_the_old_file(tmp_path):
