@@ -6,7 +6,7 @@ import pytest
 from h4d.body.rotations import axis_rotation
 from h4d.motion.limbs import limb_problems, limb_report
 
-J = {"left_hip": 1, "right_hip": 2, "left_knee": 4, "right_knee": 5, "left_ankle": 7, "left_shoulder": 16,
+J = {"left_hip": 1, "right_hip": 2, "left_knee": 4, "right_knee": 5, "left_ankle": 7, "right_ankle": 8, "left_shoulder": 16,
      "left_elbow": 18, "right_elbow": 19}
 
 
@@ -70,7 +70,7 @@ def test_a_foot_standing_on_its_edge_is_caught():
     assert limb_problems(report) == []
     # roll both feet onto their outer edges: the left about +Z (its +X outward side down), the right the other way
     rot[:, J["left_ankle"]] = rot[:, J["left_ankle"]] @ axis_rotation("z", -np.radians(25.0))
-    rot[:, 8] = rot[:, 8] @ axis_rotation("z", np.radians(25.0))
+    rot[:, J["right_ankle"]] = rot[:, J["right_ankle"]] @ axis_rotation("z", np.radians(25.0))
     _, joints = smpl_forward_kinematics(rot, rest, SMPL_PARENTS, np.zeros((len(rot), 3)))
     report = limb_report(rot, joints)
     for side in ("left", "right"):  # less than 19: the planted legs are pitched, which tilts the roll axis

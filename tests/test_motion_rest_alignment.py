@@ -313,20 +313,14 @@ def test_an_asf_motion_written_as_bvh_imports_the_same(shared_data_root, rest):
 
 
 def _planted_foot_roll(result, rest) -> np.ndarray:
-    """Mean roll (deg) of each SMPL foot about its long axis over the frames where its ankle is
-    lowest (the lowest 30 %): the elevation of the ankle's left-right axis, 0 for a flat foot."""
+    """Each foot's planted-foot roll (deg, `h4d.motion.limbs`), left and right."""
     from h4d.body.joints import SMPL_PARENTS
     from h4d.motion.fk import smpl_forward_kinematics
+    from h4d.motion.limbs import limb_report
 
-    world, joints = smpl_forward_kinematics(result.rotations, rest, SMPL_PARENTS, result.trans)
-    rolls = []
-    for side in ("left", "right"):
-        ankle = SMPL_JOINT_NAMES.index(f"{side}_ankle")
-        height = joints[:, ankle, 1]
-        low = height <= np.percentile(height, 30)
-        lateral = world[low, ankle] @ np.array([1.0, 0.0, 0.0])
-        rolls.append(np.degrees(np.arcsin(np.clip(lateral[:, 1], -1.0, 1.0))).mean())
-    return np.array(rolls)
+    _, joints = smpl_forward_kinematics(result.rotations, rest, SMPL_PARENTS, result.trans)
+    report = limb_report(result.rotations, joints)
+    return np.array([report[f"{side}_ankle"]["foot_roll_deg"] for side in ("left", "right")])
 
 
 def test_an_asf_rig_stands_on_flat_feet(shared_data_root, rest, monkeypatch):

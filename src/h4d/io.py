@@ -38,8 +38,6 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except (FileExistsError, NotADirectoryError) as exc:
-        raise InputError(f"cannot write under {exc.filename}: it is a file, not a folder", path) from exc
     except PermissionError as exc:
         raise InputError(f"cannot write in {path.parent}: permission denied", path) from exc
     os.close(fd)

@@ -48,6 +48,7 @@ def _build(args: argparse.Namespace) -> int:
 
     import torch
 
+    from h4d.cli.checks import check_frame_rate
     from h4d.data.build import BuildConfig, build_dataset, check_build_config
     from h4d.data.sources import gather_inputs
     from h4d.errors import InputError
@@ -55,8 +56,7 @@ def _build(args: argparse.Namespace) -> int:
 
     config = BuildConfig(n_points=args.points)
     check_build_config(config)  # before the minutes of retargeting and garment fitting
-    if args.fps is not None and not (0 < args.fps <= 1000):
-        raise InputError(f"--fps must be in (0, 1000], got {args.fps}")
+    check_frame_rate(args.fps)
     if args.out.exists() and not args.out.is_dir():
         raise InputError("--out exists and is not a folder", args.out)
     root = None if args.embedded else find_shared_data(args.data)

@@ -32,11 +32,11 @@ def register(subparsers) -> None:
 def _export(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from h4d.cli.checks import check_frame_rate
     from h4d.errors import InputError
     from h4d.io import load_npz
 
-    if not (np.isfinite(args.fps) and 0.0 < args.fps <= 1000.0):
-        raise InputError(f"--fps must be in (0, 1000], got {args.fps:g}")
+    check_frame_rate(args.fps)
     path = args.result / "result.npz" if args.result.is_dir() else args.result
     keys = ("vertices_clothed", "vertices_naked", "faces", "poses", "betas", "translation")
     result = load_npz(path, "h4d result", keys, missing_hint="give the result.npz an h4d application wrote")

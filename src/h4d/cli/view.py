@@ -27,13 +27,10 @@ def register(subparsers) -> None:
 
 
 def _view(args: argparse.Namespace) -> int:
-    import math
-
-    from h4d.errors import InputError
+    from h4d.cli.checks import check_frame_rate
     from h4d.viz.viewer import write_viewer
 
-    if not (math.isfinite(args.fps) and 0.0 < args.fps <= 1000.0):
-        raise InputError(f"--fps must be in (0, 1000], got {args.fps:g}")
+    check_frame_rate(args.fps)
     sequences = [_sequence(path, args) for path in args.inputs]
     page = write_viewer(args.out, sequences, title=" | ".join(s.title for s in sequences))
     print(f"h4d view: {len(sequences)} sequence(s) -> {page}")

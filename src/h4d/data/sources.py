@@ -15,7 +15,6 @@ from h4d.data.pose_term import CLOTHING_POSE_TERM, ClothingPoseTerm, basis_extra
 from h4d.data.store import Clips, Identities
 from h4d.errors import InputError
 from h4d.io import load_npz
-from h4d.motion.clips import IMPORT_VERSION
 from h4d.paths import packaged
 
 EMBEDDED_MOTION = packaged("data", "assets", "embedded_motion.npz")
@@ -58,6 +57,8 @@ def source_description(data_root: Path | None) -> dict:
     building (so `h4d run` can tell whether a folder is current). The embedded motion is
     retargeted already; its file hash covers the import that made it."""
     if data_root is not None:
+        from h4d.motion.clips import IMPORT_VERSION
+
         mh = sorted(p for p in (Path(data_root) / "makehuman").rglob("*") if p.is_file())
         return {"kind": "shared data (CMU mocap + MakeHuman garments)", "data_root": str(data_root),
                 "input_hash": {"cmu": hash_files(cmu_files(data_root)), "makehuman": hash_files(mh)},

@@ -15,12 +15,12 @@ from pathlib import Path
 import numpy as np
 
 from h4d.errors import InputError
+from h4d.body.joints import SMPL_PARENTS
 from h4d.motion.asfamc import read_amc
 from h4d.motion.bvh import read_bvh
 from h4d.motion.framerates import decided_fps
-from h4d.motion.glitches import driving_joints, repair_glitches
-from h4d.body.joints import SMPL_PARENTS
 from h4d.motion.fk import smpl_forward_kinematics
+from h4d.motion.glitches import driving_joints, repair_glitches
 from h4d.motion.limbs import limb_problems, limb_report
 from h4d.motion.resample import resample
 from h4d.motion.retarget import Retargeted, retarget

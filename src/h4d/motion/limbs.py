@@ -27,7 +27,7 @@ BACKWARDS_DEG = 15.0
 # Bounds `h4d motion check` and the importer's warnings hold limbs to.
 MAX_HINGE_AXIS_DEG = 30.0
 MAX_FOOT_KNEE_DEG = 50.0
-# CMU's rigs: within 5 in the median trial; the ASF rest aligned alone gave 15-19, subject 135's
+# CMU's rigs: within 6 in each rig's median trial; the ASF rest aligned alone gave 15-19, subject 135's
 # karate clips roll up to 31 in their source (docs/motion.md)
 MAX_FOOT_ROLL_DEG = 15.0
 PLANTED_SHARE = 0.3  # a foot counts as planted in the frames its ankle is lowest

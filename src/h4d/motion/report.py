@@ -187,8 +187,8 @@ def render(results: list[TrialCheck], fps_out: float) -> str:
                  f"a head with two eye joints takes its left-right axis from them and its pitch from the world's up\n"
                  f"(a clip's mean head is upright), a pelvis whose rig gives no trunk segment its up from the world's\n"
                  f"up too, a wrist whose hand has index and little finger joints its twist from the line across\n"
-                 f"the knuckles; the ankles take their twist from the knee's hinge in both imports. The wrists, hands and head are\n"
-                 f"where *none* differs most; the second table splits *none* by rig and by split.\n")
+                 f"the knuckles; the ankles take their twist from the knee's hinge in both imports. The wrists,\n"
+                 f"hands and head are where *none* differs most; the second table splits *none* by rig and by split.\n")
     parts.append("| SMPL joint | kept: median | kept: p95 | none: median | none: p95 | none: worst trial |\n"
                  "|---|---|---|---|---|---|")
     if with_inv:

@@ -21,8 +21,8 @@ found in one of two ways:
   through unmapped ones (the spine) points along its first segment, as a straight T-pose
   chain does, and where no segment gives the pelvis's up (an ASF root) it is the world's up;
   SMPL's end joints (head, hands, toes) point along their source joint's only child (an end
-  site); a head's two eyes give its left-right axis and the world's up its pitch; a hand with index and
-  little finger joints gives the wrist's twist by the line across its knuckles (forward in
+  site); a head's two eyes give its left-right axis and the world's up its pitch; a hand with
+  index and little finger joints gives the wrist's twist by the line across its knuckles (forward in
   SMPL's palms-down T-pose). The twist of the hands, of wrists without fingers and of a head
   without eyes still comes from the mean posture alone (docs/motion.md has what that costs).
 
@@ -80,8 +80,9 @@ LEAF_AXES = {"head": np.array([0.0, 1.0, 0.0]), "left_hand": np.array([1.0, 0.0,
              "right_foot": np.array([0.0, 0.0, 1.0])}
 LEFT = np.array([1.0, 0.0, 0.0])  # SMPL's T-pose: the body's left
 UP = np.array([0.0, 1.0, 0.0])  # SMPL's (and every source world's, after reading) up
-# The world's up stands for the mean pelvis's only in a clip that is mostly upright: the median
-# trunk (pelvis to neck) within this of up (a crawl or a swim keeps the trunk's mean direction).
+# The world's up stands for a joint's mean up (the pelvis's, the head's) only in a clip that is
+# mostly upright: the median of the chain above it (pelvis to neck, neck to head) within this of
+# up (a crawl or a swim keeps the other cues).
 UPRIGHT_DEG = 45.0
 # The joints whose twist, with no cue of their own, follows the training motions' mean
 # posture rather than the rest pose (`packaged_mean_posture`): the trunk and the collars,
@@ -207,12 +208,10 @@ def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], 
             # and its pitch, which no joint shows, the world's up when the neck is mostly upright:
             # a clip's mean head is upright (4 deg on CMU's Daz rigs; carried from the neck, its
             # pitch was 9 deg off)
-            neck = world_pos[:, s] - world_pos[:, src[SMPL_JOINT_NAMES[SMPL_PARENTS[j]]]] \
-                if SMPL_JOINT_NAMES[SMPL_PARENTS[j]] in src else None
-            if neck is not None and np.median(angle_between(neck, UP[None])) <= UPRIGHT_DEG:
-                out[j] = _frame_alignment(LEFT, UP, lateral, mean_direction(local(np.broadcast_to(UP, neck.shape))))
-            else:
-                out[j] = rotation_between(carried @ LEFT, lateral) @ carried
+            parent = SMPL_JOINT_NAMES[SMPL_PARENTS[j]]
+            up = None if parent not in src else _mean_world_up(local, world_pos[:, s] - world_pos[:, src[parent]])
+            out[j] = rotation_between(carried @ LEFT, lateral) @ carried if up is None else \
+                _frame_alignment(LEFT, UP, lateral, up)
             continue
         directions_of = lambda pair: _directions(j, pair, skeleton, local, world_pos, rest_joints, mean_posture)  # noqa: E731
         if len(pairs) >= 2:
@@ -263,14 +262,23 @@ def _directions(j: int, pair: Pair, skeleton: Skeleton | None, local, world_pos:
     first = None if skeleton is None else skeleton.first_segment(sa, sb)
     if first is not None:
         return _unit(rest_joints[b] - rest_joints[a]), _unit(first)
-    trunk = world_pos[:, sb] - world_pos[:, sa]
-    if SMPL_JOINT_NAMES[a] == "pelvis" and np.median(angle_between(trunk, UP[None])) <= UPRIGHT_DEG:
-        return UP, mean_direction(local(np.broadcast_to(UP, trunk.shape)))
-    own = _unit(local(world_pos[:, sb] - world_pos[:, sa]).mean(0))
+    chain = world_pos[:, sb] - world_pos[:, sa]
+    up = _mean_world_up(local, chain) if SMPL_JOINT_NAMES[a] == "pelvis" else None
+    if up is not None:
+        return UP, up
+    own = _unit(local(chain).mean(0))
     if mean_posture is None:
         return _unit(rest_joints[b] - rest_joints[a]), own
     smpl = mean_posture_position(b, j, rest_joints, mean_posture) - mean_posture_position(a, j, rest_joints, mean_posture)
     return _unit(smpl), own
+
+
+def _mean_world_up(local, chain: np.ndarray) -> np.ndarray | None:
+    """The world's up in a joint's own frame (`local`: world (T, 3) -> its frame), averaged over
+    the clip, when the chain above the joint (T, 3) is mostly upright (`UPRIGHT_DEG`); else None."""
+    if np.median(angle_between(chain, UP[None])) > UPRIGHT_DEG:
+        return None
+    return mean_direction(local(np.broadcast_to(UP, chain.shape)))
 
 
 def mean_posture_position(joint: int, frame: int, rest_joints: np.ndarray, mean_posture: np.ndarray) -> np.ndarray:

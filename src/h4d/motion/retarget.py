@@ -201,7 +201,8 @@ def _choose_reference(mode, motion, ref_rot, ref_pos, src, aim, rest_joints, inf
         return "infer", [f"the source's reference pose is not a T-pose ({worst}): rest alignment inferred from the "
                          "skeleton and the motion (give a T-pose with --reference-frame or --tpose if it has one)"], None
     posed = _from_reference(ref_rot, ref_pos, src, aim, rest_joints, motion)
-    limbs = [name for name in hinged if name in rest_alignment.HINGED_BONES]  # not the ankles: an ASF rest's are 19 deg off by design
+    # the knees' and elbows' limbs only: an ASF rest's ankles are 19 deg off their hinge by design
+    limbs = [name for name in hinged if name in rest_alignment.HINGED_BONES]
     disagreement = {name: float(rotation_angle(posed[_SMPL[name]].T @ inferred[_SMPL[name]])) for name in limbs}
     worst_limb = max(disagreement, key=disagreement.get, default=None)
     if worst_limb is not None and disagreement[worst_limb] > MAX_HINGE_DISAGREEMENT_DEG:
