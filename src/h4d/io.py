@@ -104,16 +104,16 @@ def load_npz(path: str | Path, what: str, keys: tuple[str, ...] = (), allow_pick
     return arrays
 
 
-def load_npy(path: str | Path, what: str) -> np.ndarray:
-    """One plain .npy array (never pickled objects); a missing, truncated or corrupt file
-    raises InputError naming `what` and the file."""
+def load_npy(path: str | Path, what: str, mmap: bool = False) -> np.ndarray:
+    """One plain .npy array (never pickled objects), memory-mapped read-only with `mmap`; a
+    missing, truncated or corrupt file raises InputError naming `what` and the file."""
     from h4d.errors import InputError
 
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{what} is missing (file not found)", path)
     try:
-        return np.load(path, allow_pickle=False)
+        return np.load(path, allow_pickle=False, mmap_mode="r" if mmap else None)
     except ValueError as exc:
         if "allow_pickle" in str(exc):
             raise InputError(f"{what} holds pickled objects, which h4d does not load (save plain arrays)", path) from None

@@ -18,7 +18,7 @@ import sys
 os.environ.setdefault("THP_MEM_ALLOC_ENABLE", "1")
 
 # Module names under h4d.cli, in the order they appear in `h4d --help`.
-COMMAND_MODULES = ["run", "apps", "view", "export", "body", "data", "motion", "lmm", "train", "eval"]
+COMMAND_MODULES = ["run", "apps", "view", "export", "body", "data", "motion", "lmm", "landmarks", "train", "eval"]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -56,6 +56,20 @@ class EncoderConfig:
     part_assignment: str = "classifier"
     # c_p = the per-frame rotations of frame 0 (no separate initial-pose PointNet).
     pose_from_frames: bool = False
+    # Beyond the paper: a dense per-frame landmark estimator (h4d.model.landmark_net: every
+    # point votes for the 24 joints and 69 surface landmarks) and a fit of the body to those
+    # landmarks (h4d.fit.landmark_fit) give every frame's rotations (twist included) and the
+    # window's shape: c_s = the fitted shape, c_p = frame 0's fitted pose, and the per-frame
+    # rotations replace the per-frame pose head's in c_m = lmm.project(...) + the motion GRU.
+    landmarks: bool = False
+    landmark_point_widths: tuple[int, ...] = (64, 128)
+    landmark_global_width: int = 256
+    landmark_head_widths: tuple[int, ...] = (256, 128)
+    landmark_fit_steps: int = 8  # Levenberg-Marquardt steps of the fit
+    landmark_shape_prior: float = 1e-6  # weight of |beta|^2 against the mean squared landmark distance (m^2)
+    # c_m = lmm.project(fitted poses) alone: the motion GRU's residual is left out (a GRU
+    # trained on another per-frame head, or an LMM it was not trained with, adds noise).
+    landmark_motion_residual: bool = True
 
 
 @dataclass
@@ -130,6 +144,12 @@ class H4DConfig:
             raise InputError(f"encoder.pose_head must be 'axis_angle' or 'rot6d', got {self.encoder.pose_head!r}")
         if self.encoder.motion_from_frames and not (self.encoder.frame_pose_head and self.use_lmm):
             raise InputError("encoder.motion_from_frames needs encoder.frame_pose_head and use_lmm")
+        if self.encoder.landmarks and not (self.encoder.frame_pose_head and self.temporal_encoder == "gru"):
+            raise InputError("encoder.landmarks needs encoder.frame_pose_head and the GRU temporal encoder")
+        if self.encoder.landmarks and self.encoder.part_head:
+            raise InputError("encoder.landmarks and encoder.part_head are two ways to the per-frame rotations: pick one")
+        if self.encoder.landmark_fit_steps < 0 or self.encoder.landmark_shape_prior < 0:
+            raise InputError("encoder.landmark_fit_steps and encoder.landmark_shape_prior must be >= 0")
         if (self.encoder.part_head or self.encoder.pose_from_frames) and not self.encoder.frame_pose_head:
             raise InputError("encoder.part_head and encoder.pose_from_frames need encoder.frame_pose_head")
         if self.encoder.part_assignment not in ("classifier", "canonical"):

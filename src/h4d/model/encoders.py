@@ -15,7 +15,9 @@ from torch import nn
 from h4d.body.rotations import matrix_to_axis_angle, rotation_6d_to_matrix
 from h4d.errors import InputError
 from h4d.model.config import EncoderConfig, H4DConfig
+from h4d.data.landmarks import NUM_LANDMARKS
 from h4d.model.gru_head import GRUHead
+from h4d.model.landmark_net import LandmarkNet, LandmarkNetConfig
 from h4d.model.part_lookup import TemplatePartGrid
 from h4d.model.part_rotations import part_rotations
 from h4d.model.pointnet import ResnetPointNet, ShallowPointNet
@@ -122,20 +124,26 @@ class GRUTemporalEncoder(nn.Module):
                 self.frame_pose_residual.bias.copy_(torch.tensor([1.0, 0, 0, 0, 1.0, 0]).repeat(self.num_joints))
             motion_in += 9 * self.num_joints
         elif enc.frame_pose_head:
-            self.frame_pose = rest_pose_readout(nn.Linear(enc.frame_feature, 6 * self.num_joints))
+            if not enc.landmarks:  # with landmarks the rotations come from the body fit
+                self.frame_pose = rest_pose_readout(nn.Linear(enc.frame_feature, 6 * self.num_joints))
             motion_in += 9 * self.num_joints
         self.motion_gru = GRUHead(motion_in, motion_dim, enc.gru_hidden, enc.gru_layers, relu=True)
         self.aux_gru = GRUHead(enc.frame_feature, config.aux_dim, enc.gru_hidden, enc.gru_layers, relu=True)
 
-    def forward(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None,
-                                                     PointEstimates | None]:
+    def forward(self, points: torch.Tensor, rotations: torch.Tensor | None = None
+                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None, PointEstimates | None]:
         """points (B, T, N, 3) -> c_m (B, K), c_a (B, A), per-frame rotations (B, T, J, 3, 3)
-        or None, per-point estimates or None."""
+        or None, per-point estimates or None. Given `rotations` (B, T, J, 3, 3) (the landmark
+        fit's) are used instead of the network's own per-frame read-out."""
         batch, frames = points.shape[:2]
         flat, frame_features, per_point = self._frames(points)
         frame_features = frame_features.reshape(batch, frames, -1)  # (B, T, F)
-        motion_in, rotations, estimates = frame_features, None, None
-        if self.part_head is not None:
+        motion_in, estimates = frame_features, None
+        if rotations is not None:
+            if tuple(rotations.shape) != (batch, frames, self.num_joints, 3, 3):
+                raise InputError(f"per-frame rotations must be {(batch, frames, self.num_joints, 3, 3)}, "
+                                 f"got {tuple(rotations.shape)}")
+        elif self.part_head is not None:
             logits, canonical = self.part_head(per_point, flat)  # (BT, N, J), (BT, N, 3)
             # hard assignments: a soft one lets every point leak a little weight into every
             # part, and far-away points then dominate a small part's covariance
@@ -204,7 +212,7 @@ class PointNetTemporalEncoder(nn.Module):
         self.motion_net = ResnetPointNet(motion_dim, in_dim, enc.spatial_hidden, enc.spatial_blocks)
         self.aux_net = ResnetPointNet(config.aux_dim, in_dim, enc.spatial_hidden, enc.spatial_blocks)
 
-    def forward(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, None, None]:
+    def forward(self, points: torch.Tensor, rotations: None = None) -> tuple[torch.Tensor, torch.Tensor, None, None]:
         batch, frames, num_points, _ = points.shape
         stacked = points.permute(0, 2, 1, 3).reshape(batch, num_points, frames * 3)
         return self.motion_net(stacked), self.aux_net(stacked), None, None
@@ -234,8 +242,14 @@ class CompositionalEncoder(nn.Module):
         super().__init__()
         enc = config.encoder
         self.num_frames = config.num_frames
-        self.shape_encoder = ResnetPointNet(config.shape_dim, 3, enc.spatial_hidden, enc.spatial_blocks)
-        if enc.pose_from_frames:
+        self.shape_encoder = (None if enc.landmarks else
+                              ResnetPointNet(config.shape_dim, 3, enc.spatial_hidden, enc.spatial_blocks))
+        self.landmark_net = None
+        if enc.landmarks:  # c_s and c_p come from the landmark fit (H4D.fit_frames)
+            self.pose_encoder = None
+            self.landmark_net = LandmarkNet(LandmarkNetConfig(enc.landmark_point_widths, enc.landmark_global_width,
+                                                              enc.landmark_head_widths), NUM_LANDMARKS)
+        elif enc.pose_from_frames:
             self.pose_encoder = None  # c_p is frame 0 of the per-frame rotations
         elif enc.pose_head == "rot6d":
             self.pose_encoder = Rot6dPoseHead(config.pose_dim, enc.spatial_hidden, enc.spatial_blocks)
@@ -246,17 +260,22 @@ class CompositionalEncoder(nn.Module):
         else:
             self.temporal = PointNetTemporalEncoder(config, motion_dim)
 
-    def forward(self, points: torch.Tensor) -> Encoded:
+    def forward(self, points: torch.Tensor, fitted: tuple[torch.Tensor, torch.Tensor] | None = None) -> Encoded:
         """points (B, T, N, 3) -> c_s (B, 10), c_p (B, 72), c_m (B, K), c_a (B, 128) and, with a
-        per-frame pose head, the per-frame rotations (B, T, J, 3, 3)."""
+        per-frame pose head, the per-frame rotations (B, T, J, 3, 3). With encoder.landmarks,
+        `fitted` = (betas (B, 10), rotations (B, T, J, 3, 3)) of the landmark fit gives c_s,
+        c_p and the per-frame rotations."""
         check_points(points, self.num_frames)
+        if (fitted is None) != (self.landmark_net is None):
+            raise InputError("the landmark fit's shape and rotations are needed exactly when encoder.landmarks is on")
         first = points[:, 0]  # shape and initial pose need only frame 0
-        c_m, c_a, rotations, estimates = self.temporal(points)
+        c_m, c_a, rotations, estimates = self.temporal(points, None if fitted is None else fitted[1])
         if self.pose_encoder is None:
             c_p = matrix_to_axis_angle(rotations[:, 0]).reshape(points.shape[0], -1)
         else:
             c_p = self.pose_encoder(first)
-        return Encoded(self.shape_encoder(first), c_p, c_m, c_a, rotations, estimates)
+        c_s = fitted[0] if fitted is not None else self.shape_encoder(first)
+        return Encoded(c_s, c_p, c_m, c_a, rotations, estimates)
 
 
 class Encoded(NamedTuple):

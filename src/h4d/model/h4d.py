@@ -17,12 +17,14 @@ import torch
 from torch import nn
 
 from h4d.body.joints import SMPL_PARENTS
-from h4d.body.rotations import canonical_window, matrix_to_axis_angle
+from h4d.body.rotations import axis_angle_to_matrix, canonical_window, matrix_to_axis_angle
 from h4d.data.correspondences import pose_part_ids
 from h4d.errors import InputError
 from h4d.geometry.mesh_hierarchy import MeshHierarchy, build_mesh_hierarchy
 from h4d.model.config import H4DConfig
+from h4d.data.landmarks import surface_landmark_ids
 from h4d.model.encoders import CompositionalEncoder, Encoded
+from h4d.model.landmark_fit import LandmarkFit, fit_landmarks
 from h4d.model.lmm import LinearMotionModel
 from h4d.model.motion_comp import MotionComp
 from h4d.model.shape_comp import ShapeComp
@@ -86,6 +88,8 @@ class H4D(nn.Module):
             part_template = (body.v_template, parts)
         self.encoder: CompositionalEncoder | None = CompositionalEncoder(
             config, self.motion_dim, SMPL_PARENTS if config.pose_dim == 72 else None, part_template)
+        if config.encoder.landmarks:  # the body's surface landmarks, placed by rule (h4d.data.landmarks)
+            self.register_buffer("landmark_vertex_ids", surface_landmark_ids(body), persistent=False)
         mc = config.motion_comp
         self.motion_comp = (
             MotionComp(self.motion_dim, config.aux_dim, config.pose_dim, mc.gru_hidden, mc.gru_layers)
@@ -117,9 +121,17 @@ class H4D(nn.Module):
         else None) and the per-point part / canonical estimates (encoder.part_head, else None)."""
         if self.encoder is None:
             raise InputError("this H4D model has no encoder (dropped for auto-decoding)")
-        encoded = self.encoder(points)
+        fitted = None
+        if self.config.encoder.landmarks:
+            fits = self.fit_frames(points)
+            betas = torch.stack([f.betas for f in fits])
+            poses = torch.stack([f.poses for f in fits]).reshape(*points.shape[:2], -1, 3)
+            fitted = (betas, axis_angle_to_matrix(poses))
+        encoded = self.encoder(points, fitted)
         codes = Codes(encoded.c_s, encoded.c_p, encoded.c_m, encoded.c_a)
         rotations = encoded.frame_rotations
+        if self.config.encoder.landmarks and not self.config.encoder.landmark_motion_residual:
+            codes.c_m = torch.zeros_like(codes.c_m)  # c_m = the LMM projection alone (below)
         if self.config.encoder.motion_from_frames:
             smoothed = smooth_rotations(rotations, self.config.encoder.frame_smoothing)
             frame_poses = matrix_to_axis_angle(smoothed).reshape(*rotations.shape[:2], -1)
@@ -127,6 +139,22 @@ class H4D(nn.Module):
         if not all(torch.isfinite(t).all() for t in codes.tensors()):
             raise InputError("the encoder produced non-finite codes (are the network weights damaged?)")
         return codes, encoded
+
+    @torch.no_grad()
+    def fit_frames(self, points: torch.Tensor) -> list[LandmarkFit]:
+        """encoder.landmarks: every frame's landmarks voted by the landmark network, then the
+        body fitted to each window's (weights 1 / (spread^2 + 1 cm^2): votes the points agree
+        on count more). points (B, T, N, 3) -> one LandmarkFit per window."""
+        if self.encoder is None or self.encoder.landmark_net is None:
+            raise InputError("this H4D model has no landmark estimator (encoder.landmarks)")
+        batch, frames = points.shape[:2]
+        votes = self.encoder.landmark_net(points.reshape(batch * frames, *points.shape[2:]))
+        marks = votes.landmarks.reshape(batch, frames, -1, 3)
+        weights = (1.0 / (votes.spread.square() + 1e-4)).reshape(batch, frames, -1)
+        enc = self.config.encoder
+        return [fit_landmarks(self.body, marks[b], self.landmark_vertex_ids, weights[b],
+                              lm_steps=enc.landmark_fit_steps, shape_prior=enc.landmark_shape_prior)
+                for b in range(batch)]
 
     def drop_encoder(self) -> None:
         self.encoder = None

@@ -1,0 +1,105 @@
+"""h4d.data.frame_cache: a cache holds what the dataset gives, augments exactly, and refuses
+to replace what is not a cache."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from h4d.body.rotations import axis_angle_to_matrix
+from h4d.data.frame_cache import FrameAugment, FrameCache, build_frame_cache, yaw_matrices
+from h4d.data.landmarks import landmarks, surface_landmark_ids
+from h4d.errors import InputError
+from conftest import toy_pose_offsets
+
+
+@pytest.fixture(scope="module")
+def TOY(toy_body):
+    return {"body": toy_body, "pose_offsets_fn": toy_pose_offsets}
+
+
+@pytest.fixture(scope="module")
+def toy_cache(toy_dataset, TOY, tmp_path_factory):
+    root, _, _ = toy_dataset
+    out = tmp_path_factory.mktemp("cache") / "frames"
+    build_frame_cache(root, out, frames=40, points=64, seed=3, frames_per_window=4, progress=False, **TOY)
+    return out
+
+
+def test_the_cache_holds_the_bodies_the_dataset_poses(toy_cache, toy_body):
+    cache = FrameCache(toy_cache)
+    assert len(cache) == 40 and cache.stored_points == 64
+    ids = surface_landmark_ids(toy_body)
+    assert cache.meta["surface_landmark_ids"] == ids.tolist()
+    arrays = cache.arrays
+    for frame in (0, 13, 39):
+        betas = torch.from_numpy(np.array(arrays["betas"][frame]))[None]
+        pose = torch.from_numpy(np.array(arrays["poses"][frame]))[None]
+        out = toy_body(betas, pose)
+        expected = landmarks(out.joints, out.vertices, ids)[0]
+        # translation-free frames: the stored landmarks are the body's own, to float16-free precision
+        assert torch.allclose(torch.from_numpy(np.array(arrays["landmarks"][frame])), expected, atol=1e-5)
+        # every stored point lies on the posed (clothed) toy body: within the clothing offsets of a cube
+        points = torch.from_numpy(arrays["points"][frame].astype(np.float32))
+        nearest = torch.cdist(points, out.vertices[0]).min(dim=1).values
+        assert float(nearest.max()) < 0.12
+    assert set(np.unique(arrays["point_parts"])) <= set(range(24))
+
+
+def test_yaw_turns_points_landmarks_and_root_together(toy_cache, toy_body):
+    cache = FrameCache(toy_cache)
+    plain = cache.batch(np.arange(8), 64, torch.Generator().manual_seed(5), None)
+    turned = cache.batch(np.arange(8), 64, torch.Generator().manual_seed(5), FrameAugment(yaw=True))
+    # same point subset (the draw comes first), so the turn is one rotation per frame about +Y
+    for b in range(8):
+        rotation, *_ = np.linalg.lstsq(plain.points[b].numpy(), turned.points[b].numpy(), rcond=None)
+        rotation = torch.from_numpy(rotation).T.float()
+        assert torch.allclose(rotation @ rotation.T, torch.eye(3), atol=1e-3)
+        assert abs(float(rotation[1, 1]) - 1.0) < 1e-3  # about the vertical
+        assert torch.allclose(turned.landmarks[b], plain.landmarks[b] @ rotation.T, atol=1e-4)
+        root = axis_angle_to_matrix(turned.poses[b, :3])
+        assert torch.allclose(root, rotation @ axis_angle_to_matrix(plain.poses[b, :3]), atol=1e-4)
+        assert torch.equal(turned.poses[b, 3:], plain.poses[b, 3:])
+    # the turned pose really poses the turned landmarks (up to the translation of the rest pelvis)
+    out = toy_body(turned.betas, turned.poses)
+    posed = landmarks(out.joints, out.vertices, surface_landmark_ids(toy_body))
+    shift = (turned.landmarks - posed)[:, :1]
+    assert torch.allclose(posed + shift, turned.landmarks, atol=1e-4)
+
+
+def test_scale_and_noise(toy_cache):
+    cache = FrameCache(toy_cache)
+    plain = cache.batch(np.arange(4), 64, torch.Generator().manual_seed(1), None)
+    scaled = cache.batch(np.arange(4), 64, torch.Generator().manual_seed(1), FrameAugment(yaw=False, scale=0.2))
+    ratio = scaled.landmarks.norm(dim=-1) / plain.landmarks.norm(dim=-1)
+    assert torch.allclose(ratio, ratio[:, :1].expand_as(ratio), atol=1e-4)  # one scale per frame
+    assert float((ratio[:, 0] - 1).abs().max()) <= 0.2 + 1e-6
+    assert torch.allclose(scaled.points, plain.points * ratio[:, :1, None], atol=1e-5)
+    noisy = cache.batch(np.arange(4), 64, torch.Generator().manual_seed(1), FrameAugment(yaw=False, noise_m=0.01))
+    assert torch.equal(noisy.landmarks, plain.landmarks)
+    assert 0.007 < float((noisy.points - plain.points).std()) < 0.013
+
+
+def test_bad_requests_and_folders(toy_cache, toy_dataset, TOY, tmp_path):
+    cache = FrameCache(toy_cache)
+    with pytest.raises(InputError, match="frame indices"):
+        cache.batch(np.array([40]), 8)
+    with pytest.raises(InputError, match="n_points"):
+        cache.batch(np.array([0]), 65)
+    root, _, _ = toy_dataset
+    precious = tmp_path / "mine"
+    precious.mkdir()
+    (precious / "thesis.tex").write_text("do not delete")
+    with pytest.raises(InputError, match="not a frame cache"):
+        build_frame_cache(root, precious, frames=8, points=8, progress=False, force=True, **TOY)
+    assert (precious / "thesis.tex").read_text() == "do not delete"
+    with pytest.raises(InputError, match="already there"):
+        build_frame_cache(root, toy_cache, frames=8, points=8, progress=False, **TOY)
+    with pytest.raises(InputError, match="not a frame cache"):
+        FrameCache(precious)
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "cache.json").write_text(json.dumps({"version": 1, "frames": 4, "points": 8, "landmarks": 93}))
+    with pytest.raises(InputError, match="points.npy"):
+        FrameCache(broken)

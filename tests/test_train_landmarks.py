@@ -1,0 +1,83 @@
+"""h4d.train.landmarks: a run stopped and resumed writes what the uninterrupted run writes;
+checkpoints load back; attach builds an H4D whose codes come from the landmark fit."""
+
+import json
+
+import pytest
+import torch
+
+from h4d.data.frame_cache import build_frame_cache
+from h4d.errors import InputError
+from h4d.model.landmark_net import LandmarkNetConfig
+from h4d.train.landmarks import LandmarkTrainConfig, evaluate_landmark_net, load_landmark_net, train_landmarks
+from conftest import toy_pose_offsets
+
+SMALL = LandmarkNetConfig(point_widths=(16, 32), global_width=32, head_widths=(32, 16))
+
+
+@pytest.fixture(scope="module")
+def toy_frames(toy_dataset, toy_body, tmp_path_factory):
+    root, _, _ = toy_dataset
+    out = tmp_path_factory.mktemp("frames") / "cache"
+    build_frame_cache(root, out, frames=48, points=64, seed=2, progress=False, body=toy_body,
+                      pose_offsets_fn=toy_pose_offsets)
+    return root, out
+
+
+def _config(steps: int) -> LandmarkTrainConfig:
+    return LandmarkTrainConfig(net=SMALL, steps=steps, batch_size=4, n_points=32, val_every=3, val_windows=2,
+                               weight_loss=1.0)
+
+
+def test_resume_writes_what_the_uninterrupted_run_writes(toy_frames, toy_body, tmp_path):
+    root, cache = toy_frames
+    options = {"body": toy_body, "pose_offsets_fn": toy_pose_offsets, "progress": False}
+    whole = train_landmarks(_config(9), cache, root, tmp_path / "whole", **options)
+    # stop after 6 steps (a validation boundary), then resume to 9
+    first = train_landmarks(_config(9), cache, root, tmp_path / "split", until=6, **options)
+    assert first["step"] == 6
+    second = train_landmarks(_config(9), cache, root, tmp_path / "split", resume=True, **options)
+    assert second["step"] == 9
+    strip = lambda h: [{k: v for k, v in r.items() if k != "seconds"} for r in h]  # noqa: E731
+    assert strip(second["history"]) == strip(whole["history"])
+    assert second["best_landmark_mm"] == whole["best_landmark_mm"]
+    a = torch.load(tmp_path / "whole" / "best.pt", weights_only=False)
+    b = torch.load(tmp_path / "split" / "best.pt", weights_only=False)
+    assert a["step"] == b["step"]
+    for name, tensor in a["state"].items():
+        assert torch.equal(tensor, b["state"][name]), name
+    history = json.loads((tmp_path / "split" / "history.json").read_text())
+    assert [r["step"] for r in history] == [3, 6, 9]
+    # the best checkpoint is the one with the lowest validation error
+    best_step = min(history, key=lambda r: r["landmark_mm"])["step"]
+    assert b["step"] == best_step
+
+
+def test_a_run_is_not_overwritten_and_resume_needs_the_same_config(toy_frames, toy_body, tmp_path):
+    root, cache = toy_frames
+    options = {"body": toy_body, "pose_offsets_fn": toy_pose_offsets, "progress": False}
+    train_landmarks(_config(3), cache, root, tmp_path / "run", **options)
+    with pytest.raises(InputError, match="already holds a run"):
+        train_landmarks(_config(3), cache, root, tmp_path / "run", **options)
+    other = _config(6)
+    other.lr = 5e-3
+    with pytest.raises(InputError, match="another config"):
+        train_landmarks(other, cache, root, tmp_path / "run", resume=True, **options)
+    with pytest.raises(InputError, match="no last.pt"):
+        train_landmarks(_config(3), cache, root, tmp_path / "nothing", resume=True, **options)
+
+
+def test_checkpoints_load_and_evaluate(toy_frames, toy_body, tmp_path):
+    root, cache = toy_frames
+    train_landmarks(_config(3), cache, root, tmp_path / "run", body=toy_body, pose_offsets_fn=toy_pose_offsets,
+                    progress=False)
+    net, payload = load_landmark_net(tmp_path / "run" / "best.pt")
+    assert payload["step"] == 3 and not net.training
+    scores = evaluate_landmark_net(tmp_path / "run" / "best.pt", root, "test", windows=2, n_points=32,
+                                   body=toy_body, pose_offsets_fn=toy_pose_offsets)
+    assert scores["frames"] == 60 and scores["mpjpe24_mm"] > 0
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(InputError, match="junk.pt"):
+        load_landmark_net(tmp_path / "junk.pt")
+    with pytest.raises(InputError, match="no such"):
+        load_landmark_net(tmp_path / "missing.pt")
