@@ -74,3 +74,76 @@ def test_forward_kinematics_of_a_hand_computed_arm():
     # only the needed chain is computed; the rest stays zero
     _, partial = forward_kinematics(rotations, offsets, [-1, 0, 1], needed=[1])
     assert torch.count_nonzero(partial[0, 2]) == 0 and torch.allclose(partial[0, 1], expected[1] - torch.tensor([1.0, 0, 0]))
+
+
+def _skinning_case(dtype, batch=3, vertices=40, joints=5, seed=0):
+    from h4d.body.rotations import axis_angle_to_matrix
+
+    g = torch.Generator().manual_seed(seed)
+    rest = torch.randn(1, vertices, 3, generator=g, dtype=dtype)
+    weights = torch.rand(vertices, joints, generator=g, dtype=dtype)
+    weights = weights / weights.sum(1, keepdim=True)
+    rotations = axis_angle_to_matrix(torch.randn(batch, joints, 3, generator=g, dtype=dtype))
+    transforms = torch.zeros(batch, joints, 4, 4, dtype=dtype)
+    transforms[..., :3, :3] = rotations
+    transforms[..., :3, 3] = torch.randn(batch, joints, 3, generator=g, dtype=dtype)
+    transforms[..., 3, 3] = 1
+    return rest, weights, transforms
+
+
+def _skinning_reference(rest, weights, transforms):
+    """A plain loop: v' = sum_j w_vj (R_j v + t_j), one vertex and pose at a time."""
+    out = torch.zeros(transforms.shape[0], rest.shape[1], 3, dtype=rest.dtype)
+    for b in range(transforms.shape[0]):
+        for v in range(rest.shape[1]):
+            for j in range(weights.shape[1]):
+                out[b, v] += weights[v, j] * (transforms[b, j, :3, :3] @ rest[0, v] + transforms[b, j, :3, 3])
+    return out
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_the_gradient_path_of_skinning_equals_the_no_grad_path_and_a_loop(dtype):
+    from h4d.body.lbs import skin_vertices
+
+    rest, weights, transforms = _skinning_case(dtype)
+    reference = _skinning_reference(rest, weights, transforms)
+    with torch.no_grad():
+        planes = skin_vertices(rest, weights, transforms)  # coordinate-plane kernel
+    grad_path = skin_vertices(rest.clone().requires_grad_(True), weights, transforms)  # batch-major kernel
+    assert grad_path.requires_grad
+    tol = 1e-12 if dtype == torch.float64 else 1e-5
+    assert torch.allclose(planes, reference, atol=tol)
+    assert torch.allclose(grad_path.detach(), reference, atol=tol)
+    # per-batch rest vertices (B, V, 3) too
+    own_rest = rest.expand(3, -1, -1) + 0.1 * torch.arange(3, dtype=dtype)[:, None, None]
+    own = skin_vertices(own_rest.clone().requires_grad_(True), weights, transforms).detach()
+    assert torch.allclose(own, torch.stack([_skinning_reference(own_rest[b:b + 1], weights, transforms[b:b + 1])[0]
+                                            for b in range(3)]), atol=tol)
+
+
+def test_skinning_gradients_pass_gradcheck():
+    from h4d.body.lbs import skin_vertices
+
+    rest, weights, transforms = _skinning_case(torch.float64, batch=2, vertices=6, joints=3)
+    rest = rest.requires_grad_(True)
+    weights = weights.requires_grad_(True)
+    transforms = transforms.requires_grad_(True)
+    assert torch.autograd.gradcheck(lambda r, w, t: skin_vertices(r, w, t), (rest, weights, transforms))
+
+
+def test_body_gradients_pass_gradcheck_through_kinematics_and_skinning(toy_body):
+    """Pose, shape and offsets gradients of the whole body (FK + blend shapes + LBS), float64."""
+    from h4d.body.model import BodyModel
+    from conftest import make_toy_body_arrays
+
+    body = BodyModel(make_toy_body_arrays(), name="toy64", dtype=torch.float64)
+    g = torch.Generator().manual_seed(3)
+    betas = torch.randn(1, 10, generator=g, dtype=torch.float64).requires_grad_(True)
+    poses = (0.4 * torch.randn(1, 2, 72, generator=g, dtype=torch.float64)).requires_grad_(True)
+    ids = torch.arange(0, body.num_vertices, 17)
+
+    def posed(b, p):
+        out = body.forward_sequence(b, p, vertex_ids=ids)
+        return out.vertices, out.joints
+
+    assert torch.autograd.gradcheck(posed, (betas, poses))

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from h4d.body.rotations import axis_angle_to_matrix
-from h4d.data.frame_cache import FrameAugment, FrameCache, build_frame_cache, yaw_matrices
+from h4d.data.frame_cache import FrameAugment, FrameCache, build_frame_cache
 from h4d.data.landmarks import landmarks, surface_landmark_ids
 from h4d.errors import InputError
 from conftest import toy_pose_offsets

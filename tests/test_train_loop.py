@@ -397,3 +397,26 @@ def test_frames_per_window_draws_ordered_frames_of_training_windows(toy_dataset,
     # only stage 0 may train on frames: the temporal encoders of stages 1 and 2 read 30
     with pytest.raises(InputError, match="stage1.frames_per_window must be 0"):
         load_run_config("tiny", ["train.stage1.frames_per_window=4"])
+
+
+def test_resume_keeps_what_decides_the_written_files(toy_dataset, toy_body, tmp_path):
+    """A run stopped at a validation and resumed writes the best.pt, last.pt and history of
+    the uninterrupted run. The learning rate jumps after step 6, so every validation after
+    the stop is worse than the best before it: a resume that forgot the best score so far
+    would overwrite best.pt with a worse model."""
+    overrides = ["train.val_every=3", "train.stage1.lr_decay_step=6", "train.stage1.lr_decayed=0.5"]
+    straight = run(toy_dataset, toy_body, tmp_path / "straight", steps=12, overrides=overrides)
+    run(toy_dataset, toy_body, tmp_path / "killed", steps=6, overrides=overrides)
+    resumed = run(toy_dataset, toy_body, tmp_path / "killed", steps=12, resume=True, overrides=overrides)
+    vals = [row["pve_mm"] for row in straight.history["val"]]
+    assert [row["step"] for row in straight.history["val"]] == [3, 6, 9, 12]
+    assert min(vals[2:]) > min(vals[:2])  # the construction: the best comes before the stop
+    timing = ("windows_per_s", "seconds", "_interval_s", "wall_s")
+    strip = lambda rows: [{k: v for k, v in r.items() if k not in timing} for r in rows]  # noqa: E731
+    assert strip(resumed.history["val"]) == strip(straight.history["val"])
+    assert resumed.best_pve_mm == straight.best_pve_mm
+    for name in ("best.pt", "last.pt"):
+        a, b = ckpt.load_checkpoint(tmp_path / "straight" / name), ckpt.load_checkpoint(tmp_path / "killed" / name)
+        assert a["step"] == b["step"], name
+        assert all(torch.equal(a["model"][k], b["model"][k]) for k in a["model"]), name
+        assert a["extra"]["best_pve_mm"] == b["extra"]["best_pve_mm"]

@@ -278,3 +278,10 @@ def _canonical_window(axis_angle: torch.Tensor) -> torch.Tensor:
     wrapped = torch.remainder(angle + torch.pi, 2 * torch.pi) - torch.pi  # same rotation, angle in [-pi, pi)
     time_first = torch.movedim(axis * wrapped, -3, 0)  # (T, ..., J, 3)
     return torch.movedim(_unwrap_axis_angle(time_first), 0, -3).reshape(shape)
+
+
+def yaw_matrices(angles: torch.Tensor) -> torch.Tensor:
+    """(B,) angles (rad) -> (B, 3, 3) rotations about +Y (the body's up)."""
+    c, s = torch.cos(angles), torch.sin(angles)
+    zero, one = torch.zeros_like(c), torch.ones_like(c)
+    return torch.stack([c, zero, s, zero, one, zero, -s, zero, c], dim=-1).reshape(-1, 3, 3)

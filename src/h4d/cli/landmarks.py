@@ -32,11 +32,12 @@ def register(subparsers) -> None:
     p.add_argument("--cache", type=Path, required=True)
     p.add_argument("--data", type=Path, required=True, help="the dataset (its val windows)")
     p.add_argument("--out", type=Path, required=True, help="run folder: last.pt, best.pt, history.json, tensorboard/")
-    p.add_argument("--steps", type=int, default=None, help="total steps (default 5000; may change on --resume)")
+    p.add_argument("--steps", type=int, default=None, help="total steps (default 3500; may change on --resume)")
     p.add_argument("--minutes", type=float, default=None, help="stop after this many minutes of this invocation")
     p.add_argument("--batch", type=int, default=None, help="frames per step (default 32)")
-    p.add_argument("--lr", type=float, default=None, help="Adam learning rate before the decay (default 1e-3)")
-    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last.pt")
+    p.add_argument("--lr", type=float, default=None, help="Adam learning rate before the decay (default 3e-3)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run in --out from its last.pt, with its own config (only --steps may change)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     p.set_defaults(func=_train)
 
@@ -88,7 +89,7 @@ def _train(args: argparse.Namespace) -> int:
     import torch
 
     from h4d.errors import InputError
-    from h4d.train.landmarks import LandmarkTrainConfig, train_landmarks
+    from h4d.train.landmarks import LandmarkTrainConfig, stored_train_config, train_landmarks
 
     _positive("--steps", args.steps)
     _positive("--batch", args.batch)
@@ -98,9 +99,14 @@ def _train(args: argparse.Namespace) -> int:
     if args.lr is not None and not (math.isfinite(args.lr) and args.lr > 0):
         raise InputError(f"--lr must be a positive number, got {args.lr}")
     torch.set_num_threads(args.threads)
-    changes = {k: v for k, v in (("steps", args.steps), ("batch_size", args.batch), ("lr", args.lr)) if v is not None}
-    result = train_landmarks(LandmarkTrainConfig(**changes), args.cache, args.data, args.out, resume=args.resume,
-                             minutes=args.minutes)
+    if args.resume:
+        if args.batch is not None or args.lr is not None:
+            raise InputError("--resume continues the run's own config: only --steps may change (not --batch or --lr)")
+        config = stored_train_config(args.out, args.steps)
+    else:
+        changes = {k: v for k, v in (("steps", args.steps), ("batch_size", args.batch), ("lr", args.lr)) if v is not None}
+        config = LandmarkTrainConfig(**changes)
+    result = train_landmarks(config, args.cache, args.data, args.out, resume=args.resume, minutes=args.minutes)
     print(f"stopped at step {result['step']}; best val landmark error {result['best_landmark_mm']:.1f} mm; "
           f"{args.out / 'best.pt'}")
     return 0

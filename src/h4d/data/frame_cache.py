@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from h4d.body.rotations import yaw_matrices
 from h4d.errors import InputError
 from h4d.io import load_npy
 
@@ -67,13 +68,6 @@ class FrameBatch:
     poses: torch.Tensor  # (B, 72) axis-angle (the root turned with the yaw augmentation)
     betas: torch.Tensor  # (B, 10)
     point_parts: torch.Tensor  # (B, N) long
-
-
-def yaw_matrices(angles: torch.Tensor) -> torch.Tensor:
-    """(B,) angles (rad) -> (B, 3, 3) rotations about +Y (the body's up)."""
-    c, s = torch.cos(angles), torch.sin(angles)
-    zero, one = torch.zeros_like(c), torch.ones_like(c)
-    return torch.stack([c, zero, s, zero, one, zero, -s, zero, c], dim=-1).reshape(-1, 3, 3)
 
 
 def _meta_path(root: Path) -> Path:

@@ -70,6 +70,13 @@ class EncoderConfig:
     # c_m = lmm.project(fitted poses) alone: the motion GRU's residual is left out (a GRU
     # trained on another per-frame head, or an LMM it was not trained with, adds noise).
     landmark_motion_residual: bool = True
+    # Adam steps fitting (c_p, c_m) through the LMM to the landmarks, from the projection of
+    # the per-frame fit (h4d.model.landmark_fit.fit_motion_codes); 0 = the projection alone.
+    landmark_code_steps: int = 0
+    landmark_code_lr: float = 0.05
+    # Test-time turns: the estimator also reads the frame turned by k/K of a full turn about
+    # the vertical (k = 1..K-1) and the K answers, turned back, are averaged (1 = none).
+    landmark_turns: int = 1
 
 
 @dataclass
@@ -148,8 +155,12 @@ class H4DConfig:
             raise InputError("encoder.landmarks needs encoder.frame_pose_head and the GRU temporal encoder")
         if self.encoder.landmarks and self.encoder.part_head:
             raise InputError("encoder.landmarks and encoder.part_head are two ways to the per-frame rotations: pick one")
-        if self.encoder.landmark_fit_steps < 0 or self.encoder.landmark_shape_prior < 0:
-            raise InputError("encoder.landmark_fit_steps and encoder.landmark_shape_prior must be >= 0")
+        if self.encoder.landmark_fit_steps < 0 or self.encoder.landmark_shape_prior < 0 or self.encoder.landmark_code_steps < 0:
+            raise InputError("encoder.landmark_fit_steps, landmark_shape_prior and landmark_code_steps must be >= 0")
+        if self.encoder.landmark_turns < 1 or not self.encoder.landmark_code_lr > 0:
+            raise InputError("encoder.landmark_turns must be >= 1 and encoder.landmark_code_lr > 0")
+        if self.encoder.landmark_code_steps and not (self.use_lmm and self.encoder.motion_from_frames):
+            raise InputError("encoder.landmark_code_steps fits the LMM codes: it needs use_lmm and motion_from_frames")
         if (self.encoder.part_head or self.encoder.pose_from_frames) and not self.encoder.frame_pose_head:
             raise InputError("encoder.part_head and encoder.pose_from_frames need encoder.frame_pose_head")
         if self.encoder.part_assignment not in ("classifier", "canonical"):

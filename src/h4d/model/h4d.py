@@ -17,14 +17,14 @@ import torch
 from torch import nn
 
 from h4d.body.joints import SMPL_PARENTS
-from h4d.body.rotations import axis_angle_to_matrix, canonical_window, matrix_to_axis_angle
+from h4d.body.rotations import axis_angle_to_matrix, canonical_window, matrix_to_axis_angle, yaw_matrices
 from h4d.data.correspondences import pose_part_ids
 from h4d.errors import InputError
 from h4d.geometry.mesh_hierarchy import MeshHierarchy, build_mesh_hierarchy
 from h4d.model.config import H4DConfig
 from h4d.data.landmarks import surface_landmark_ids
 from h4d.model.encoders import CompositionalEncoder, Encoded
-from h4d.model.landmark_fit import LandmarkFit, fit_landmarks
+from h4d.model.landmark_fit import LandmarkFit, fit_landmarks, fit_motion_codes
 from h4d.model.lmm import LinearMotionModel
 from h4d.model.motion_comp import MotionComp
 from h4d.model.shape_comp import ShapeComp
@@ -123,7 +123,7 @@ class H4D(nn.Module):
             raise InputError("this H4D model has no encoder (dropped for auto-decoding)")
         fitted = None
         if self.config.encoder.landmarks:
-            fits = self.fit_frames(points)
+            fits, marks, weights = self.fit_frames(points)
             betas = torch.stack([f.betas for f in fits])
             poses = torch.stack([f.poses for f in fits]).reshape(*points.shape[:2], -1, 3)
             fitted = (betas, axis_angle_to_matrix(poses))
@@ -136,25 +136,41 @@ class H4D(nn.Module):
             smoothed = smooth_rotations(rotations, self.config.encoder.frame_smoothing)
             frame_poses = matrix_to_axis_angle(smoothed).reshape(*rotations.shape[:2], -1)
             codes.c_m = codes.c_m + self.lmm.project(canonical_window(frame_poses))[1]
+            if self.config.encoder.landmarks and self.config.encoder.landmark_code_steps:
+                fitted_codes = [fit_motion_codes(self.body, self.lmm, fits[b].betas, fits[b].transl, marks[b],
+                                                 self.landmark_vertex_ids, weights[b], codes.c_p[b], codes.c_m[b],
+                                                 steps=self.config.encoder.landmark_code_steps,
+                                                 lr=self.config.encoder.landmark_code_lr)
+                                for b in range(points.shape[0])]
+                codes.c_p = torch.stack([c for c, _ in fitted_codes])
+                codes.c_m = torch.stack([c for _, c in fitted_codes])
         if not all(torch.isfinite(t).all() for t in codes.tensors()):
             raise InputError("the encoder produced non-finite codes (are the network weights damaged?)")
         return codes, encoded
 
     @torch.no_grad()
-    def fit_frames(self, points: torch.Tensor) -> list[LandmarkFit]:
-        """encoder.landmarks: every frame's landmarks voted by the landmark network, then the
-        body fitted to each window's (weights 1 / (spread^2 + 1 cm^2): votes the points agree
-        on count more). points (B, T, N, 3) -> one LandmarkFit per window."""
+    def fit_frames(self, points: torch.Tensor) -> tuple[list[LandmarkFit], torch.Tensor, torch.Tensor]:
+        """encoder.landmarks: every frame's landmarks voted by the landmark network (averaged
+        over encoder.landmark_turns turns of the frame), then the body fitted to each window's
+        (weights 1 / (spread^2 + 1 cm^2): votes the points agree on count more). points (B, T, N, 3) -> one LandmarkFit per window, the landmarks
+        (B, T, L, 3) and their weights (B, T, L)."""
         if self.encoder is None or self.encoder.landmark_net is None:
             raise InputError("this H4D model has no landmark estimator (encoder.landmarks)")
         batch, frames = points.shape[:2]
-        votes = self.encoder.landmark_net(points.reshape(batch * frames, *points.shape[2:]))
-        marks = votes.landmarks.reshape(batch, frames, -1, 3)
-        weights = (1.0 / (votes.spread.square() + 1e-4)).reshape(batch, frames, -1)
         enc = self.config.encoder
-        return [fit_landmarks(self.body, marks[b], self.landmark_vertex_ids, weights[b],
+        flat = points.reshape(batch * frames, *points.shape[2:])
+        marks, variance = 0.0, 0.0
+        for turn in range(enc.landmark_turns):  # test-time turns about the vertical, averaged
+            rotation = yaw_matrices(flat.new_full((1,), 2 * torch.pi * turn / enc.landmark_turns))[0]
+            votes = self.encoder.landmark_net(flat @ rotation.T)
+            marks = marks + votes.landmarks @ rotation / enc.landmark_turns
+            variance = variance + votes.spread.square() / enc.landmark_turns
+        marks = marks.reshape(batch, frames, -1, 3)
+        weights = (1.0 / (variance + 1e-4)).reshape(batch, frames, -1)
+        fits = [fit_landmarks(self.body, marks[b], self.landmark_vertex_ids, weights[b],
                               lm_steps=enc.landmark_fit_steps, shape_prior=enc.landmark_shape_prior)
                 for b in range(batch)]
+        return fits, marks, weights
 
     def drop_encoder(self) -> None:
         self.encoder = None

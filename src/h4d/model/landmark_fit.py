@@ -226,3 +226,26 @@ def fit_landmarks(body, marks: torch.Tensor, surface_ids: torch.Tensor, weights:
         predicted = body_landmarks(body, betas, poses[None], surface_ids)[0] + transl[:, None]
         error = (predicted - marks).norm(dim=-1).mean(-1) * 1000.0
     return LandmarkFit(betas.detach()[0], poses.detach(), transl.detach(), error)
+
+
+def fit_motion_codes(body, lmm, betas: torch.Tensor, transl: torch.Tensor, marks: torch.Tensor,
+                     surface_ids: torch.Tensor, weights: torch.Tensor, c_p: torch.Tensor, c_m: torch.Tensor,
+                     steps: int = 60, lr: float = 0.02, code_prior: float = 1e-5) -> tuple[torch.Tensor, torch.Tensor]:
+    """The LMM codes whose body follows the landmarks: Adam on (c_p, c_m) through the LMM's
+    decode, from their projection of the per-frame fit. Projecting per-frame poses onto the
+    LMM spreads each frame's error (a flipped twist, a jittery root) over the window; fitting
+    the codes to the landmarks keeps the LMM body where the evidence is.
+    betas (S,), transl (T, 3), marks (T, L, 3), weights (T, L), c_p (72,), c_m (K,) -> c_p, c_m.
+    `code_prior` pulls c_m (unit variance when the LMM is whitened) towards the mean motion."""
+    w = weights / weights.mean(dim=1, keepdim=True).clamp_min(1e-12)
+    c_p = c_p.detach().clone()[None].requires_grad_(True)
+    c_m = c_m.detach().clone()[None].requires_grad_(True)
+    optimiser = torch.optim.Adam([c_p, c_m], lr=lr)
+    with torch.enable_grad():
+        for _ in range(steps):
+            predicted = body_landmarks(body, betas[None], lmm.decode(c_p, c_m), surface_ids)[0] + transl[:, None]
+            loss = (w * (predicted - marks).square().sum(-1)).mean() + code_prior * c_m.square().sum()
+            optimiser.zero_grad(set_to_none=True)
+            loss.backward()
+            optimiser.step()
+    return c_p.detach()[0], c_m.detach()[0]

@@ -35,14 +35,16 @@ CHECKPOINT_VERSION = 1
 class LandmarkTrainConfig:
     net: LandmarkNetConfig = field(default_factory=LandmarkNetConfig)
     augment: FrameAugment = field(default_factory=lambda: FrameAugment(yaw=True, scale=0.05, noise_m=0.003))
-    steps: int = 5000
+    steps: int = 3500
     batch_size: int = 32
     n_points: int = 1024
-    lr: float = 1e-3
+    # 3e-3 with the weight loss learnt about 2.5x faster per step than 1e-3 without it
+    # (val joints 143 mm at step 375 against step ~1000; RESULTS.md)
+    lr: float = 3e-3
     lr_final: float = 3e-5
     decay_from: float = 0.6  # fraction of the steps at the constant rate
     dense_weight: float = 1.0
-    weight_loss: float = 0.0  # cross-entropy of the vote weights against the points near each landmark
+    weight_loss: float = 1.0  # cross-entropy of the vote weights against the points near each landmark
     val_every: int = 250
     val_windows: int = 25  # first windows of the fixed val split (x 30 frames)
     seed: int = 0
@@ -66,6 +68,23 @@ def landmark_payload(net: LandmarkNet, config: LandmarkTrainConfig, surface_ids:
     return {"kind": CHECKPOINT_KIND, "version": CHECKPOINT_VERSION, "config": asdict(config),
             "num_landmarks": net.num_landmarks, "surface_landmark_ids": list(surface_ids), "body": body,
             "state": net.state_dict(), **extra}
+
+
+def stored_train_config(run: str | Path, steps: int | None = None) -> LandmarkTrainConfig:
+    """The config a run folder's last.pt was trained with (`steps` replaced when given): what
+    `--resume` continues."""
+    from h4d.config import from_dict
+
+    path = Path(run) / "last.pt"
+    if not path.is_file():
+        raise InputError("--resume: no last.pt to resume from", run)
+    payload = torch.load(path, map_location="cpu", weights_only=False)
+    if not isinstance(payload, dict) or payload.get("kind") != CHECKPOINT_KIND:
+        raise InputError("not an h4d landmark-estimator checkpoint", path)
+    config = from_dict(LandmarkTrainConfig, payload["config"], source=path)
+    if steps is not None:
+        config.steps = int(steps)
+    return config
 
 
 def load_landmark_net(path: str | Path) -> tuple[LandmarkNet, dict]:
