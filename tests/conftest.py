@@ -50,6 +50,20 @@ def pytest_runtest_setup(item: pytest.Item) -> None:
         pytest.fail(f"CI is set but {_missing_reason()}", pytrace=False)
 
 
+def pytest_report_header(config: pytest.Config) -> str:
+    root = find_shared_data()
+    return f"h4d shared data: {root}" if root else f"h4d shared data: NOT FOUND - {_missing_reason()}"
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Config) -> None:
+    """Say loudly, in the last lines, when the real-data tests did not run."""
+    skipped = [r for r in terminalreporter.stats.get("skipped", []) if "shared data not found" in str(r.longrepr)]
+    if skipped:
+        terminalreporter.write_sep("!", f"{len(skipped)} tests that need the real data were SKIPPED, not passed",
+                                   red=True, bold=True)
+        terminalreporter.write_line(_missing_reason(), yellow=True)
+
+
 @pytest.fixture(scope="session")
 def shared_data_root() -> Path:
     """The real data folder; skips (or fails under $CI) when it is absent."""

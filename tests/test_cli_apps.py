@@ -72,9 +72,39 @@ def test_complete_and_predict_take_masks_from_file_numbers(scans, tmp_path):
     assert json.loads((out / "summary.json").read_text())["observed_frames"] == 6
 
 
-def test_retarget_and_errors(scans, tmp_path, capsys):
-    out = tmp_path / "ret"
-    assert main(["retarget", str(scans), str(scans), "-o", str(out), "--no-meshes"]) == 0
+def test_retarget_takes_shape_from_the_identity_and_motion_from_the_motion(scans, tmp_path):
+    import torch
+
+    from h4d.body.model import BodyModel
+
+    body = BodyModel.load("open-smpl")
+    betas = torch.zeros(1, 10)
+    betas[0, 0] = 2.5  # a clearly different person, standing still
+    with torch.no_grad():
+        vertices = body(betas, torch.zeros(1, 72)).vertices[0].numpy()
+    identity = tmp_path / "identity"
+    identity.mkdir()
+    rng = np.random.default_rng(1)
+    for t in range(12):
+        np.save(identity / f"scan_{t:03d}.npy", vertices[rng.choice(len(vertices), 4000)])
+    results = {}
+    for name, argv in (("identity", ["reconstruct", str(identity)]), ("motion", ["reconstruct", str(scans)]),
+                       ("retarget", ["retarget", str(identity), str(scans)])):
+        assert main(argv + ["-o", str(tmp_path / name), "--no-meshes"]) == 0
+        with np.load(tmp_path / name / "result.npz") as r:
+            results[name] = {k: r[k] for k in ("betas", "poses", "translation", "vertices_naked")}
+    ret, ident, motion = results["retarget"], results["identity"], results["motion"]
+    assert ret["vertices_naked"].shape == (12, 6890, 3)
+    # the shape is the identity's (its first window), the motion and placement the motion's
+    np.testing.assert_allclose(ret["betas"], np.repeat(ident["betas"][:1], 12, 0), atol=1e-5)
+    np.testing.assert_allclose(ret["poses"], motion["poses"], atol=1e-5)
+    np.testing.assert_allclose(ret["translation"], motion["translation"], atol=1e-5)
+    assert np.abs(ret["betas"] - motion["betas"]).max() > 0.3  # so the two really differ
+    height = lambda v: float(np.ptp(v[0, :, 1]))  # noqa: E731  (same pose, so height follows shape)
+    assert abs(height(ret["vertices_naked"]) - height(motion["vertices_naked"])) > 0.01
+
+
+def test_app_errors(scans, tmp_path, capsys):
     assert main(["predict", str(scans), "-o", str(tmp_path / "p"), "--future", "25"]) == 2
     assert "must fit one" in capsys.readouterr().err
     assert main(["fit", str(scans), "-o", str(tmp_path / "f"), "--observed", "3-99"]) == 2
@@ -82,4 +112,5 @@ def test_retarget_and_errors(scans, tmp_path, capsys):
     assert main(["reconstruct", str(tmp_path / "missing"), "-o", str(tmp_path / "x")]) == 2
     assert "not a folder" in capsys.readouterr().err
     assert main(["reconstruct", str(scans), "-o", str(tmp_path / "s"), "--seed", "-1"]) == 2
-    assert "--seed must be in [0, 2^32)" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--seed" in err and "must be in [0, 4294967295]" in err

@@ -82,5 +82,5 @@ def test_a_frame_rate_that_plays_nothing_is_refused(result, tmp_path, capsys):
     for fps in ("0", "nan", "-30"):
         out = tmp_path / f"glb_{fps}"
         assert main(["export", str(result), "--format", "glb", "--fps", fps, "-o", str(out)]) == 2
-        assert "--fps must be in (0, 1000]" in capsys.readouterr().err
+        assert "argument --fps: must be in (0, 1000]" in capsys.readouterr().err
         assert not out.exists()

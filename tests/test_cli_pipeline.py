@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from h4d.cli.main import main
@@ -21,9 +22,20 @@ def test_data_build_stats_and_show(built, tmp_path, capsys):
     manifest = json.loads((built / "manifest.json").read_text())
     assert manifest["body"]["name"] == "open-smpl-lite"
     assert main(["data", "stats", str(built)]) == 0
-    assert "training windows" in capsys.readouterr().out.lower() or (built / "stats.json").is_file()
+    printed = capsys.readouterr().out
     stats = json.loads((built / "stats.json").read_text())
-    assert stats  # written by the command
+    windows = np.load(built / "windows.npz")
+    clips = np.load(built / "clips.npz")
+    # the stats agree with the files they describe, and what is printed is what is written
+    assert stats["windows"] == {k: len(windows[k]) for k in windows.files if "." not in k}
+    assert set(stats["windows"]) >= {"train", "val", "test", "test_id", "novel"}
+    lengths = np.diff(clips["frame_offsets"])
+    for split in ("train", "test", "novel"):
+        frames = int(lengths[clips["splits"] == split].sum())
+        assert stats["motion"][split]["frames"] == frames
+        assert f"motion {split:6s}" in printed and f"{frames:8d} frames" in printed
+    assert stats["total_hours"] == pytest.approx(lengths.sum() / float(clips["fps"]) / 3600, abs=1e-4)
+    assert f"train {len(windows['train'])}" in printed
     png = tmp_path / "w.png"
     assert main(["data", "show", str(built), "--split", "test", "--window", "1", "-o", str(png), "--frames", "3"]) == 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -43,9 +55,14 @@ def test_train_then_eval(built, tmp_path, capsys):
     model, baseline = result["results"][str(run / "best.pt")], result["results"]["mean-pose"]
     for scores in (model, baseline):
         assert scores["windows"] == 3
-        assert 0.0 < scores["pve_mm"] < 2000.0 and 0.0 < scores["mpjpe_mm"] < 2000.0
         assert 0.0 <= scores["heading_deg"] <= 180.0
     assert baseline["accel_mm"] == pytest.approx(0.0, abs=1e-6)  # a constant pose does not move
+    # the baseline's scores recomputed here in numpy from the stored ground truth
+    expected = _mean_pose_scores(built, windows=3)
+    for key, value in expected.items():
+        assert baseline[key] == pytest.approx(value, abs=0.05), key  # mm
+    # a 4-step model is a poor model, but a model: its body is a person's size, near the truth
+    assert 10.0 < model["pve_mm"] < 1000.0 and 10.0 < model["mpjpe_mm"] < 1000.0
     assert main(["eval", str(run / "best.pt"), "--data", str(built), "--split", "nope"]) == 2
     assert "unknown split" in capsys.readouterr().err
 
@@ -98,7 +115,7 @@ def test_bad_arguments_are_clear_errors(built, tmp_path, capsys):
     assert main(show + [str(tmp_path)]) == 2
     assert "names a folder" in capsys.readouterr().err
     assert main(["eval", "--mean-pose", "--data", str(built), "--points", "0"]) == 2
-    assert "--points must be >= 1" in capsys.readouterr().err
+    assert "argument --points: must be in [1, 1000000]" in capsys.readouterr().err
     assert main(["eval", "--mean-pose", "--data", str(built), "--task-windows", "reconstruction=3"]) == 2
     assert "--task-windows caps the benchmark's tasks" in capsys.readouterr().err  # not silently ignored
     run = tmp_path / "never"  # NaN minutes would train forever: refused before the run folder exists
@@ -113,3 +130,28 @@ def test_view_a_dataset_window(built, tmp_path, capsys):
     assert '"name":"points"' in data and '"name":"clothed"' in data and '"name":"naked"' in data
     assert main(["view", str(built), "--split", "test", "--window", "100000", "-o", str(page), "--no-open"]) == 2
     assert "outside the" in capsys.readouterr().err
+
+
+def _mean_pose_scores(root, windows: int) -> dict[str, float]:
+    """PVE and pelvis-relative MPJPE of the mean training pose (mean shape), computed from
+    the dataset's arrays with numpy, independently of h4d.eval."""
+    import torch
+
+    from h4d.data.dataset import Open4DDataset
+    from h4d.eval.recovery import mean_training_pose
+
+    dataset = Open4DDataset(root, "test", n_points=None)
+    body = dataset.body
+    with torch.no_grad():
+        out = body(torch.zeros(1, body.num_betas), torch.as_tensor(mean_training_pose(root), dtype=torch.float32)[None])
+    vertices, keypoints = out.vertices[0].numpy().astype(np.float64), out.keypoints[0].numpy().astype(np.float64)
+    pve, mpjpe = [], []
+    for i in range(windows):
+        item = dataset[i]
+        true_v = np.asarray(item["vertices_naked"], np.float64)
+        true_k = np.asarray(item["keypoints"], np.float64)
+        pve.append(np.mean([np.linalg.norm(vertices - f, axis=-1).mean() for f in true_v]))
+        rel_true = true_k - true_k[:, :1]
+        rel_pred = keypoints - keypoints[:1]
+        mpjpe.append(np.mean([np.linalg.norm(rel_pred - f, axis=-1).mean() for f in rel_true]))
+    return {"pve_mm": 1000 * float(np.mean(pve)), "mpjpe_mm": 1000 * float(np.mean(mpjpe))}

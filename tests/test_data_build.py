@@ -21,7 +21,13 @@ def test_manifest_and_counts(toy_dataset):
     # train clips 80, 100, 60 frames: starts 15..T-30 -> 36 + 56 + 16 windows before the val slice
     w = store.load_windows(root)
     assert len(w["val"]) == 5
-    assert len(w["train"]) < 108 and len(w["train"]) >= 108 - 5 * 59
+    # exactly the candidate starts that share no frame with a validation window of the same clip
+    lengths = np.array(inputs.clips.lengths())
+    expected = {(c, s) for c in np.flatnonzero(inputs.clips.splits == "train")
+                for s in range(FIRST_START, lengths[c] - WINDOW + 1)
+                if not any(vc == c and abs(int(vs) - s) < WINDOW for vc, vs, *_ in w["val"])}
+    assert 108 - 5 * 59 <= len(expected) < 108
+    assert {(int(c), int(s)) for c, s in w["train"]} == expected and len(w["train"]) == len(expected)
     assert m["counts"]["windows"]["train"] == len(w["train"])
     assert len(w["test"]) == 6 and len(w["test_id"]) == 4
     # novel clip of 110 frames: non-overlapping starts 15, 45 (75 would end at 105 <= 110: also)
@@ -64,9 +70,11 @@ def test_stored_points_lie_on_clothed_mesh_without_translation(toy_dataset, toy_
     g = torch.Generator().manual_seed(seed_for(config.points_seed, 0, 2))
     again = sample_surface(meshes["vertices_clothed"], toy_body.faces, 256, g).numpy()
     assert np.abs(points[2].astype(np.float32) - again).max() < 2e-3
-    # the toy clips move 5 m away from the origin: stored points must not carry that translation
-    assert np.abs(points.astype(np.float32).mean(axis=(0, 1, 2)) - np.array([0, 0.9, 0])).max() < 0.6
-    assert np.abs(trans.mean(0) - np.array([5, 0.9, -3])).max() < 3
+    # the toy clips are 5 m from the origin, so the match above proves the stored points carry
+    # no translation; the clip's translation is the toy's x = 5 + 1.2 t, z = -3
+    np.testing.assert_allclose(trans[:, 2], -3.0, atol=1e-6)
+    assert trans[:, 0].min() >= 5.0 - 1e-6
+    assert np.abs(points[..., [0, 2]].astype(np.float32)).max() < 1.5  # bodies at the origin, not at x = 5
 
 
 def test_build_is_deterministic_and_seeded(tmp_path, toy_body):

@@ -50,11 +50,26 @@ def test_unobserved_frames_are_never_looked_at(toy_model):
 
 
 def test_partial_input_ignores_surface_far_from_the_data(toy_model):
-    _, vertices = _target(toy_model)
+    codes, vertices = _target(toy_model)
     half = [v[v[:, 2] > np.median(v[:, 2])] for v in vertices]  # one side of the body only
-    obs = Observations(half, np.ones(30, bool), partial=True)
-    result = fit_codes(toy_model, obs, FitConfig(iterations=3, surface_points=128), progress=False)
-    assert np.isfinite(result.history[-1]["data"])
+    # at the true codes: the partial data term (observed -> surface only) is near zero, the
+    # two-way term is not (half of the surface lies far from the half cloud)
+    at_truth = FitConfig(iterations=1, surface_points=2048, lr=1e-12, schedule=False, seed=0)
+    data = {partial: fit_codes(toy_model, Observations(half, np.ones(30, bool), partial=partial), at_truth,
+                               init=codes, progress=False).history[0]["data"] for partial in (True, False)}
+    assert data[True] < 0.2 * data[False], data
+    # and a fit from the truth drifts much less than the two-way fit, which pulls the
+    # unobserved side onto the data (priors off: only the data term moves the codes)
+    drift = {}
+    for partial in (True, False):
+        config = FitConfig(iterations=10, surface_points=512, lr=3e-3, seed=0, shape_prior_weight=0.0,
+                           pose_prior_weight=0.0)
+        result = fit_codes(toy_model, Observations(half, np.ones(30, bool), partial=partial), config, init=codes,
+                           progress=False)
+        with torch.no_grad():
+            fitted, _ = decode_frames(toy_model, result.codes, 2, list(range(30)))
+        drift[partial] = float(np.linalg.norm(fitted.numpy() - vertices, axis=-1).mean())
+    assert drift[True] < 0.5 * drift[False], drift
     with pytest.raises(InputError, match="no frame is observed"):
         Observations(half, np.zeros(30, bool))
     with pytest.raises(InputError, match="frames"):

@@ -94,7 +94,7 @@ def test_a_hostile_command_line_is_a_clear_error(hostile, command, message, caps
 @pytest.mark.shared_data
 def test_hostile_motion_options(hostile, shared_data_root, capsys):
     base = ["motion", "import", "01_01", "--data", str(shared_data_root), "-o", str(hostile / "m.npz")]
-    for extra, message in ((["--source-fps", "0"], "source frame rate"), (["--fps", "nan"], "frame rates"),
+    for extra, message in ((["--source-fps", "0"], "argument --source-fps: must be in (0, 10000]"), (["--fps", "nan"], "argument --fps"),
                            (["--reference-frame", "999999"], "--reference-frame"),
                            (["--joint-map", str(hostile / "map.yaml")], "map.yaml:3")):
         assert main(base + extra) == 2

@@ -118,5 +118,5 @@ def test_import_command_reference_options(tmp_path, capsys):
     assert main(["motion", "import", str(bvh), "-o", str(out)]) == 0
     assert np.load(out)["poses"].shape[0] < inferred.shape[0] + 1
     assert main(["motion", "import", str(bvh), "-o", str(out), "--tpose", str(tmp_path / "none.bvh")]) == 2
-    with pytest.raises(SystemExit):  # argparse refuses a choice it does not know
-        main(["motion", "import", str(bvh), "-o", str(out), "--reference", "guess"])
+    # argparse refuses a choice it does not know
+    assert main(["motion", "import", str(bvh), "-o", str(out), "--reference", "guess"]) == 2

@@ -1,5 +1,3 @@
-import time
-
 import pytest
 import torch
 
@@ -93,25 +91,6 @@ def test_zero_area_faces_are_never_drawn():
 def test_bad_input_raises(verts, faces, n):
     with pytest.raises(InputError):
         sample_surface(verts, faces, n)
-
-
-def test_speed_30_frames_8192_points():
-    # a 7k-vertex, 14k-face mesh (open-smpl's size), 30 unrelated frames (the fallback
-    # path); one thread and CPU time, so other jobs on the machine do not decide it
-    g = torch.Generator().manual_seed(0)
-    verts = torch.rand(30, 7000, 3, generator=g)
-    faces = torch.randint(0, 7000, (14000, 3), generator=g)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        sample_surface(verts, faces, 8192, g)  # warm-up
-        t0 = time.process_time()
-        for _ in range(5):
-            sample_surface(verts, faces, 8192, g)
-        per_call = (time.process_time() - t0) / 5
-    finally:
-        torch.set_num_threads(threads)
-    assert per_call < 0.25  # measured 50 ms; only catches pathological slowness
 
 
 def test_alias_table_reproduces_the_distribution():

@@ -27,7 +27,7 @@ def test_cli_errors_name_the_problem(toy_dataset, tmp_path, capsys):
     assert main(["lmm", "fit", "--data", str(tmp_path), "-o", str(tmp_path / "x.npz")]) == 2
     assert "manifest.json is missing" in capsys.readouterr().err
     assert main(["lmm", "fit", "--data", str(toy_dataset[0]), "--variance", "1.5", "-o", str(tmp_path / "x.npz")]) == 2
-    assert "--variance must be in (0, 1]" in capsys.readouterr().err
+    assert "argument --variance: must be in (0, 1]" in capsys.readouterr().err
     assert main(["train", "--stage", "1", "--data", str(tmp_path), "--out", str(tmp_path / "run")]) == 2
     assert "not a built dataset folder" in capsys.readouterr().err
     args = ["train", "--config", "tiny", "--stage", "1", "--data", str(toy_dataset[0]), "--out", str(tmp_path / "r")]

@@ -122,4 +122,4 @@ def test_view_command_takes_results_scans_and_clips(tmp_path, capsys):
     assert "sequence 'broken': mesh layer 'clothed': faces must be" in capsys.readouterr().err
     for fps in ("0", "nan", "-5"):  # a playback rate that plays nothing
         assert main(["view", str(scans), "--fps", fps, "-o", str(page), "--no-open"]) == 2
-        assert "--fps must be in (0, 1000]" in capsys.readouterr().err
+        assert "argument --fps: must be in (0, 1000]" in capsys.readouterr().err

@@ -9,10 +9,10 @@ meshes/clothed_TTTT.obj and naked_TTTT.obj per frame, filmstrip.png and summary.
 from __future__ import annotations
 
 import argparse
-import json
 import re
 from pathlib import Path
 
+from h4d.cli.checks import SEED, count
 from h4d.paths import shipped_checkpoint
 
 DEFAULT_CHECKPOINT = shipped_checkpoint() or Path("checkpoints") / "h4d-cpu.pt"
@@ -23,11 +23,11 @@ def _common(p: argparse.ArgumentParser, folder_help: str = "folder of per-frame 
     p.add_argument("-o", "--out", type=Path, required=True, help="output folder")
     p.add_argument("--checkpoint", type=Path, default=DEFAULT_CHECKPOINT,
                    help="trained model (default: the shipped checkpoints/h4d-cpu.pt)")
-    p.add_argument("--points-per-mesh", type=int, default=8192, help="points sampled on each input mesh (default 8192)")
-    p.add_argument("--overlap", type=int, default=10,
+    p.add_argument("--points-per-mesh", type=count(1, 10_000_000), default=8192, help="points sampled on each input mesh (default 8192)")
+    p.add_argument("--overlap", type=count(0, 29), default=10,
                    help="frames shared by consecutive 30-frame windows of a longer sequence (default 10)")
     p.add_argument("--no-meshes", action="store_true", help="do not write per-frame OBJ meshes")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=SEED, default=0)
 
 
 def _fitting(p: argparse.ArgumentParser, default: str) -> None:
@@ -37,7 +37,7 @@ def _fitting(p: argparse.ArgumentParser, default: str) -> None:
                    f"LMM-body iterations, then 10 of the full decoder on 4 frames per step; ~6 s; default {default})")
     p.add_argument("--init", choices=("encoder", "random"), default=None,
                    help="initial codes (default: random for the reference protocol, encoder for fast)")
-    p.add_argument("--iterations", type=int, default=None,
+    p.add_argument("--iterations", type=count(1, 1_000_000), default=None,
                    help="override the protocol's iteration count (the fast variant's 30 coarse ones stay)")
     p.add_argument("--init-per-frame", action="store_true",
                    help="start from the per-frame body fit projected onto the LMM instead (slower; better when the "
@@ -80,7 +80,7 @@ def register(subparsers) -> None:
                               "scan_0007.ply is frame 7); frames with no file are completed by fitting.")
     _common(p)
     _fitting(p, "fast")
-    p.add_argument("--frames", type=int, default=None, help="sequence length (default: the largest index + 1)")
+    p.add_argument("--frames", type=count(1, 1_000_000), default=None, help="sequence length (default: the largest index + 1)")
     p.set_defaults(func=_complete)
 
     p = subparsers.add_parser("predict", help="future prediction: the frames after the given ones",
@@ -88,7 +88,7 @@ def register(subparsers) -> None:
                               "same 30-frame window.")
     _common(p)
     _fitting(p, "fast")
-    p.add_argument("--future", type=int, default=10, help="frames to predict after the last given one (default 10)")
+    p.add_argument("--future", type=count(1, 100_000), default=10, help="frames to predict after the last given one (default 10)")
     p.set_defaults(func=_predict)
 
 
@@ -100,10 +100,6 @@ def _load(args):
     from h4d.model.checkpoint import load_trained_model
 
     torch.set_num_threads(1)
-    if args.points_per_mesh < 1:
-        raise InputError(f"--points-per-mesh must be >= 1, got {args.points_per_mesh}")
-    if not 0 <= args.seed < 2**32:
-        raise InputError(f"--seed must be in [0, 2^32), got {args.seed}")
     if args.out.exists() and not args.out.is_dir():
         raise InputError("-o must be a folder", args.out)
     model, stage, payload = load_trained_model(args.checkpoint)

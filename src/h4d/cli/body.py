@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from h4d.cli.checks import SEED, count
 from h4d.paths import packaged
 
 
@@ -21,9 +22,9 @@ def register(subparsers) -> None:
     )
     build.add_argument("--out", type=Path, default=packaged("body", "assets"),
                        help="output folder (default: the package's assets folder)")
-    build.add_argument("--samples", type=int, default=400, help="anny phenotypes for the shape PCA (default 400)")
-    build.add_argument("--seed", type=int, default=0)
-    build.add_argument("--lite-vertices", type=int, default=1200, help="vertex count of open-smpl-lite")
+    build.add_argument("--samples", type=count(2, 100_000), default=400, help="anny phenotypes for the shape PCA (default 400)")
+    build.add_argument("--seed", type=SEED, default=0)
+    build.add_argument("--lite-vertices", type=count(100, 1_000_000), default=1200, help="vertex count of open-smpl-lite")
     build.set_defaults(func=_build)
 
     check = sub.add_parser(
@@ -31,7 +32,7 @@ def register(subparsers) -> None:
         help="compare a body with anny itself: joint regressor and posed-vertex errors in mm (needs anny)",
     )
     check.add_argument("body", nargs="?", default="open-smpl", help="open-smpl, open-smpl-lite, or a built .npz")
-    check.add_argument("--bodies", type=int, default=4, help="held-out anny phenotypes to compare on")
+    check.add_argument("--bodies", type=count(1, 10_000), default=4, help="held-out anny phenotypes to compare on")
     check.set_defaults(func=_check)
 
     info = sub.add_parser("info", help="print a body model's sizes, joints and fingerprint")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from h4d.cli.checks import FRAME_RATE, THREADS, between, count, positive
 
 
 def register(subparsers) -> None:
@@ -15,11 +16,11 @@ def register(subparsers) -> None:
     p = sub.add_parser("build", help="write a dataset folder (PROTOCOL.md)")
     p.add_argument("--data", default=None, help="raw data folder (default ../shared/data; embedded default if absent)")
     p.add_argument("--out", required=True, type=Path, help="dataset folder to write")
-    p.add_argument("--fps", type=float, default=30.0)
+    p.add_argument("--fps", type=FRAME_RATE, default=30.0)
     p.add_argument("--body", default="open-smpl")
     p.add_argument("--embedded", action="store_true", help="use the embedded default even if shared data exists")
-    p.add_argument("--points", type=int, default=8192, help="stored points per frame of the evaluation windows")
-    p.add_argument("--threads", type=int, default=1,
+    p.add_argument("--points", type=count(1, 1_000_000), default=8192, help="stored points per frame of the evaluation windows")
+    p.add_argument("--threads", type=THREADS, default=1,
                    help="torch threads (default 1: the work is many small ops, and extra threads on a busy "
                         "machine made it several times slower)")
     p.set_defaults(func=_build)
@@ -31,9 +32,9 @@ def register(subparsers) -> None:
     p = sub.add_parser("show", help="render a window as a filmstrip (points, naked, clothed)")
     p.add_argument("root", type=Path)
     p.add_argument("--split", default="test")
-    p.add_argument("--window", type=int, default=0)
-    p.add_argument("--frames", type=int, default=6, help="frames shown, evenly spaced over the window")
-    p.add_argument("--yaw", type=float, default=None,
+    p.add_argument("--window", type=count(0), default=0)
+    p.add_argument("--frames", type=count(1, 30), default=6, help="frames shown, evenly spaced over the window")
+    p.add_argument("--yaw", type=between(-360.0, 360.0), default=None,
                    help="turn the view about the vertical axis (degrees; default: face the body's frame-0 heading)")
     p.add_argument("-o", "--out", type=Path, required=True)
     p.set_defaults(func=_show)
@@ -48,7 +49,6 @@ def _build(args: argparse.Namespace) -> int:
 
     import torch
 
-    from h4d.cli.checks import check_frame_rate
     from h4d.data.build import BuildConfig, build_dataset, check_build_config
     from h4d.data.sources import gather_inputs
     from h4d.errors import InputError
@@ -56,14 +56,11 @@ def _build(args: argparse.Namespace) -> int:
 
     config = BuildConfig(n_points=args.points)
     check_build_config(config)  # before the minutes of retargeting and garment fitting
-    check_frame_rate(args.fps)
     if args.out.exists() and not args.out.is_dir():
         raise InputError("--out exists and is not a folder", args.out)
     root = None if args.embedded else find_shared_data(args.data)
     if root is None and args.data is not None and not args.embedded:
         raise InputError("raw data folder not found", args.data)
-    if args.threads < 1:
-        raise InputError(f"--threads must be >= 1, got {args.threads}")
     torch.set_num_threads(args.threads)
     print(f"h4d data build: using {'shared data at ' + str(root) if root else 'the embedded default (no shared data)'}")
     t0 = time.time()
@@ -87,16 +84,10 @@ def _stats(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    import math
-
     from h4d.data.dataset import Open4DDataset, window_item, window_title
     from h4d.errors import InputError
     from h4d.viz.show import window_filmstrip
 
-    if not 1 <= args.frames <= 30:
-        raise InputError(f"--frames must be between 1 and 30, got {args.frames}")
-    if args.yaw is not None and not math.isfinite(args.yaw):
-        raise InputError(f"--yaw must be a finite angle in degrees, got {args.yaw}")
     if args.out.is_dir():
         raise InputError("-o names a folder; give the PNG file to write", args.out)
 
@@ -116,7 +107,7 @@ def _add_download_cmu(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--dest", default="data", help="data folder (files go to <dest>/cmu/asfamc; default ./data)")
     parser.add_argument("--base-url", default=None,
                         help="server with <SS>/<SS>_<TT>.amc and <SS>/<SS>.asf (default: mocap.cs.cmu.edu)")
-    parser.add_argument("--timeout", type=float, default=30.0)
+    parser.add_argument("--timeout", type=positive(3600.0), default=30.0)
     parser.add_argument("--overwrite", action="store_true")
     parser.set_defaults(func=_download_cmu)
     return parser

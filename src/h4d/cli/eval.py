@@ -12,6 +12,8 @@ import argparse
 import json
 from pathlib import Path
 
+from h4d.cli.checks import count
+
 # --quick: enough to catch a broken model or pipeline in CI (a few minutes on one core)
 QUICK = {"windows": 2, "recovery_windows": 20, "surface_frames": 2, "depth_size": 128, "surface_points": 20_000, "per_frame_iterations": 40,
          "runtime_windows": 4, "runtime_fit_windows": 1}
@@ -38,7 +40,7 @@ def register(subparsers) -> None:
     parser.add_argument("--tasks", default="recovery", help="comma-separated tasks or 'all' (default recovery)")
     parser.add_argument("--split", default=None, help="recovery: val, test, test_id or novel (default val); "
                         "benchmark: comma-separated splits (default test,test_id,novel)")
-    parser.add_argument("--windows", type=int, default=0, help="first N windows of each task (default: the protocol's)")
+    parser.add_argument("--windows", type=count(1), default=None, help="first N windows of each task (default: the protocol's)")
     parser.add_argument("--task-windows", default="",
                         help="per-task caps over --windows, e.g. 'reconstruction=50,noise=10,sequences=5'")
     parser.add_argument("--fit", choices=("reference", "fast"), default="reference",
@@ -47,11 +49,11 @@ def register(subparsers) -> None:
     parser.add_argument("--quick", action="store_true",
                         help=f"a reduced benchmark: {QUICK['windows']} windows per task, the fast fit, fewer points")
     parser.add_argument("--mean-pose", action="store_true", help="recovery: also score the mean-training-pose baseline")
-    parser.add_argument("--decode-stages", type=int, nargs="+", default=None,
+    parser.add_argument("--decode-stages", type=count(1, 2), nargs="+", default=None,
                         help="recovery: decode each checkpoint as these stages (1 = LMM poses only; at most the "
                         "checkpoint's own stage; default: its own)")
-    parser.add_argument("--points", type=int, default=None, help="input points per frame (default: the checkpoint's config)")
-    parser.add_argument("--offset-frames", type=int, default=4,
+    parser.add_argument("--points", type=count(1, 1_000_000), default=None, help="input points per frame (default: the checkpoint's config)")
+    parser.add_argument("--offset-frames", type=count(0, 30), default=4,
                         help="recovery: frames per window whose clothing offsets are decoded and scored in stage 2 "
                         "(default 4, evenly spaced; 0 = all 30, several times slower); body metrics use every frame")
     parser.add_argument("-o", "--out", type=Path, default=None,
@@ -65,10 +67,6 @@ def _eval(args: argparse.Namespace) -> int:
     from h4d.errors import InputError
 
     torch.set_num_threads(1)  # faster than 2 on a shared 2-core machine (BENCHMARKS.md)
-    if args.points is not None and args.points < 1:
-        raise InputError(f"--points must be >= 1, got {args.points}")
-    if args.windows < 0 or args.offset_frames < 0:
-        raise InputError("--windows and --offset-frames must be >= 0")
     tasks = _tasks(args.tasks)
     if args.tasks.strip() == "all" and len(args.checkpoints) > 1:
         tasks = tasks + ("ablations",)
@@ -177,7 +175,7 @@ def _recovery(args: argparse.Namespace) -> int:
                 raise InputError(f"a stage-{stage} checkpoint cannot decode as stage {decode_stage}", path)
             key = str(path) if args.decode_stages is None else f"{path} (decoded as stage {decode_stage})"
             results[key] = {"stage": stage, "decode_stage": decode_stage, "step": int(payload["step"]),
-                            **evaluate_model(model, decode_stage, dataset, args.windows,
+                            **evaluate_model(model, decode_stage, dataset, args.windows or 0,
                                              offset_frames=evenly_spaced_frames(model.config.num_frames, args.offset_frames))}
         body = model.body
     if args.mean_pose:
@@ -185,7 +183,7 @@ def _recovery(args: argparse.Namespace) -> int:
 
         body = body or BodyModel.load("open-smpl")
         dataset = Open4DDataset(args.data, split, n_points=64, body=body)
-        results["mean-pose"] = evaluate_mean_pose(body, dataset, mean_training_pose(args.data), args.windows)
+        results["mean-pose"] = evaluate_mean_pose(body, dataset, mean_training_pose(args.data), args.windows or 0)
     text = json.dumps({"split": split, "results": results}, indent=2)
     print(text)
     if args.out:

@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from h4d.cli.checks import FRAME_RATE
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("export", help="a result's meshes (obj, ply) or SMPL parameters (AMASS-style npz)",
@@ -20,7 +22,7 @@ def register(subparsers) -> None:
     p.add_argument("result", type=Path, help="result.npz, or the output folder of an application")
     p.add_argument("--format", choices=("obj", "ply", "glb", "npz"), required=True)
     p.add_argument("-o", "--out", type=Path, required=True, help="folder (obj, ply) or .npz file (npz)")
-    p.add_argument("--fps", type=float, default=30.0, help="frame rate written as mocap_framerate (default 30)")
+    p.add_argument("--fps", type=FRAME_RATE, default=30.0, help="frame rate written as mocap_framerate (default 30)")
     p.add_argument("--skinned", action="store_true",
                    help="glb: a skinned mesh on the 24-joint skeleton with per-frame joint rotations (an armature "
                    "Blender plays), clothing as per-frame morph targets, instead of per-frame vertex morph targets")
@@ -32,11 +34,9 @@ def register(subparsers) -> None:
 def _export(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from h4d.cli.checks import check_frame_rate
     from h4d.errors import InputError
     from h4d.io import load_npz
 
-    check_frame_rate(args.fps)
     path = args.result / "result.npz" if args.result.is_dir() else args.result
     keys = ("vertices_clothed", "vertices_naked", "faces", "poses", "betas", "translation")
     result = load_npz(path, "h4d result", keys, missing_hint="give the result.npz an h4d application wrote")

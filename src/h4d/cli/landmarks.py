@@ -12,6 +12,8 @@ import argparse
 import json
 from pathlib import Path
 
+from h4d.cli.checks import SEED, THREADS, count, positive
+
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser("landmarks", help="the dense per-frame landmark estimator: cache, train, eval, attach")
@@ -21,10 +23,10 @@ def register(subparsers) -> None:
     p = sub.add_parser("cache", help="write the per-frame training cache of a built dataset (train split only)")
     p.add_argument("--data", type=Path, required=True, help="dataset folder written by `h4d data build`")
     p.add_argument("--out", type=Path, required=True, help="cache folder to write")
-    p.add_argument("--frames", type=int, default=60_000, help="frames to draw (default 60000: ~3 min, ~0.9 GB)")
-    p.add_argument("--points", type=int, default=2048, help="stored points per frame (training draws a subset)")
-    p.add_argument("--frames-per-window", type=int, default=4, help="frames drawn from each random training window")
-    p.add_argument("--seed", type=int, default=0, help="a new seed draws new windows, identities and points")
+    p.add_argument("--frames", type=count(1, 100_000_000), default=60_000, help="frames to draw (default 60000: ~3 min, ~0.9 GB)")
+    p.add_argument("--points", type=count(1, 1_000_000), default=2048, help="stored points per frame (training draws a subset)")
+    p.add_argument("--frames-per-window", type=count(1, 30), default=4, help="frames drawn from each random training window")
+    p.add_argument("--seed", type=SEED, default=0, help="a new seed draws new windows, identities and points")
     p.add_argument("--force", action="store_true", help="replace an existing cache")
     p.set_defaults(func=_cache)
 
@@ -32,21 +34,21 @@ def register(subparsers) -> None:
     p.add_argument("--cache", type=Path, required=True)
     p.add_argument("--data", type=Path, required=True, help="the dataset (its val windows)")
     p.add_argument("--out", type=Path, required=True, help="run folder: last.pt, best.pt, history.json, tensorboard/")
-    p.add_argument("--steps", type=int, default=None, help="total steps (default 3500; may change on --resume)")
-    p.add_argument("--minutes", type=float, default=None, help="stop after this many minutes of this invocation")
-    p.add_argument("--batch", type=int, default=None, help="frames per step (default 32)")
-    p.add_argument("--lr", type=float, default=None, help="Adam learning rate before the decay (default 3e-3)")
+    p.add_argument("--steps", type=count(1), default=None, help="total steps (default 3500; may change on --resume)")
+    p.add_argument("--minutes", type=positive(), default=None, help="stop after this many minutes of this invocation")
+    p.add_argument("--batch", type=count(1, 65_536), default=None, help="frames per step (default 32)")
+    p.add_argument("--lr", type=positive(10.0), default=None, help="Adam learning rate before the decay (default 3e-3)")
     p.add_argument("--resume", action="store_true",
                    help="continue the run in --out from its last.pt, with its own config (only --steps may change)")
-    p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    p.add_argument("--threads", type=THREADS, default=1, help="torch threads (default 1)")
     p.set_defaults(func=_train)
 
     p = sub.add_parser("eval", help="score an estimator on stored windows (24-joint MPJPE, landmark error)")
     p.add_argument("checkpoint", type=Path)
     p.add_argument("--data", type=Path, required=True)
     p.add_argument("--split", default="test", choices=("val", "test", "test_id", "novel"))
-    p.add_argument("--windows", type=int, default=100)
-    p.add_argument("--points", type=int, default=1024)
+    p.add_argument("--windows", type=count(1), default=100)
+    p.add_argument("--points", type=count(1, 1_000_000), default=1024)
     p.add_argument("-o", "--output", type=Path, default=None, help="JSON file for the scores")
     p.set_defaults(func=_eval)
 
@@ -60,23 +62,12 @@ def register(subparsers) -> None:
     p.set_defaults(func=_attach)
 
 
-def _positive(name: str, value, kind=int) -> None:
-    from h4d.errors import InputError
-
-    if value is not None and not (isinstance(value, kind) and value > 0):
-        raise InputError(f"{name} must be > 0, got {value}")
-
-
 def _cache(args: argparse.Namespace) -> int:
     from h4d.data.frame_cache import build_frame_cache
     from h4d.errors import InputError
 
     if not (args.data / "manifest.json").is_file():
         raise InputError("not a built dataset folder (no manifest.json); run `h4d data build` first", args.data)
-    for name in ("frames", "points", "frames_per_window"):
-        _positive(f"--{name.replace('_', '-')}", getattr(args, name))
-    if args.seed < 0:
-        raise InputError(f"--seed must be >= 0, got {args.seed}")
     out = build_frame_cache(args.data, args.out, args.frames, args.points, args.seed, args.frames_per_window,
                             force=args.force)
     print(f"wrote {out}")
@@ -84,20 +75,11 @@ def _cache(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    import math
-
     import torch
 
     from h4d.errors import InputError
     from h4d.train.landmarks import LandmarkTrainConfig, stored_train_config, train_landmarks
 
-    _positive("--steps", args.steps)
-    _positive("--batch", args.batch)
-    _positive("--threads", args.threads)
-    if args.minutes is not None and not (math.isfinite(args.minutes) and args.minutes > 0):
-        raise InputError(f"--minutes must be a positive number, got {args.minutes}")
-    if args.lr is not None and not (math.isfinite(args.lr) and args.lr > 0):
-        raise InputError(f"--lr must be a positive number, got {args.lr}")
     torch.set_num_threads(args.threads)
     if args.resume:
         if args.batch is not None or args.lr is not None:
@@ -116,8 +98,6 @@ def _eval(args: argparse.Namespace) -> int:
     from h4d.io import check_output_path, write_json_atomic
     from h4d.train.landmarks import evaluate_landmark_net
 
-    _positive("--windows", args.windows)
-    _positive("--points", args.points)
     if args.output is not None:
         check_output_path(args.output)
     scores = evaluate_landmark_net(args.checkpoint, args.data, args.split, args.windows, args.points)

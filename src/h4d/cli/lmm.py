@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from h4d.cli.checks import Ranged
+
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser("lmm", help="fit the linear motion model (two PCAs of pose changes)")
@@ -14,7 +16,7 @@ def register(subparsers) -> None:
     p.add_argument("--data", type=Path, required=True, help="dataset folder written by `h4d data build`")
     p.add_argument("--config", default="paper", help="config whose lmm.variance_* thresholds are used")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides")
-    p.add_argument("--variance", type=float, default=None,
+    p.add_argument("--variance", type=Ranged(float, 0.0, 1.0, low_open=True), default=None,
                    help="explained-variance threshold of both PCAs (overrides the config; paper 0.9)")
     p.add_argument("-o", "--output", type=Path, required=True, help="output .npz")
     p.add_argument("--plot", type=Path, default=None, help="explained-variance PNG (default: OUTPUT with .png)")
@@ -24,7 +26,6 @@ def register(subparsers) -> None:
 def _fit(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from h4d.errors import InputError
     from h4d.io import check_output_path
     from h4d.model.lmm_plot import plot_explained_variance
     from h4d.train.config import load_run_config
@@ -34,8 +35,6 @@ def _fit(args: argparse.Namespace) -> int:
     config = load_run_config(args.config, args.set)
     rot, body = config.lmm.variance_rot, config.lmm.variance_body
     if args.variance is not None:
-        if not 0.0 < args.variance <= 1.0:
-            raise InputError(f"--variance must be in (0, 1], got {args.variance}")
         rot = body = args.variance
     lmm = fit_lmm_from_dataset(args.data, rot, body, config.lmm.whiten, config.lmm.root_relative)
     lmm.save(args.output)

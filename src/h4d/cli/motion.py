@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from h4d.cli.checks import FRAME_RATE, count, positive
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("motion", help="import motion (BVH, ASF/AMC, AMASS, CAPE) as SMPL poses; verify")
@@ -21,12 +23,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                "  (the importer warns). Example: README.md, 'Joint maps'.")
     imp.add_argument("path", help="motion file, CAPE folder, or CMU trial id (e.g. 01_01)")
     imp.add_argument("-o", "--output", required=True, help="output .npz")
-    imp.add_argument("--fps", type=float, default=30.0, help="output frame rate (default 30)")
-    imp.add_argument("--source-fps", type=float, default=None, help="override the source frame rate")
+    imp.add_argument("--fps", type=FRAME_RATE, default=30.0, help="output frame rate (default 30)")
+    imp.add_argument("--source-fps", type=positive(10_000.0), default=None, help="override the source frame rate")
     imp.add_argument("--joint-map", default=None, help="YAML/JSON map SMPL joint -> source joint (unknown skeletons)")
     imp.add_argument("--data", default=None, help="data folder for trial ids (default ../shared/data)")
     imp.add_argument("--body", default="open-smpl", help="target body whose T-pose joints are used")
-    imp.add_argument("--reference-frame", type=int, default=None, metavar="N",
+    imp.add_argument("--reference-frame", type=count(0), default=None, metavar="N",
                      help="frame N of the source is its T-pose (kept in the clip)")
     imp.add_argument("--tpose", default=None, metavar="FILE",
                      help="a file of the same skeleton whose first frame is its T-pose")
@@ -39,8 +41,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                            "difference of their SMPL poses")
     cmp_.add_argument("a", help="motion file or CMU trial id")
     cmp_.add_argument("b", help="motion file or CMU trial id")
-    cmp_.add_argument("--fps", type=float, default=30.0, help="rate both are compared at (default 30)")
-    cmp_.add_argument("--offset", type=int, default=0, help="frames of b to skip before frame 0 of a (at --fps)")
+    cmp_.add_argument("--fps", type=FRAME_RATE, default=30.0, help="rate both are compared at (default 30)")
+    cmp_.add_argument("--offset", type=count(0), default=0, help="frames of b to skip before frame 0 of a (at --fps)")
     cmp_.add_argument("--joint-map-a", default=None, help="joint map for a (see `motion import --help`)")
     cmp_.add_argument("--joint-map-b", default=None, help="joint map for b")
     cmp_.add_argument("--data", default=None, help="data folder for trial ids (default ../shared/data)")
@@ -49,12 +51,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     show = sub.add_parser("show", help="filmstrip PNG of an imported clip (.npz from `motion import`) on the body")
     show.add_argument("clip", help="clip .npz with poses (T,72), trans (T,3), fps")
     show.add_argument("-o", "--output", required=True, help="output .png")
-    show.add_argument("--frames", type=int, default=8, help="panels per row (default 8)")
+    show.add_argument("--frames", type=count(1, 1000), default=8, help="panels per row (default 8)")
     show.add_argument("--body", default="open-smpl", help="body to pose (default open-smpl, mean shape)")
     show.set_defaults(func=_show)
     chk = sub.add_parser("check", help="import every data/cmu trial and report retargeting quality")
     chk.add_argument("--data", default=None, help="data folder (default ../shared/data)")
-    chk.add_argument("--fps", type=float, default=30.0)
+    chk.add_argument("--fps", type=FRAME_RATE, default=30.0)
     chk.add_argument("--trials", nargs="*", default=None, help="only these trial ids")
     chk.add_argument("--report", default=None, help="write the markdown report here (e.g. docs/motion.md)")
     chk.set_defaults(func=_check)
@@ -100,8 +102,6 @@ def _compare(args: argparse.Namespace) -> int:
     from h4d.motion.clips import load_clip
     from h4d.motion.compare import compare_poses, format_table
 
-    if args.offset < 0:
-        raise InputError(f"--offset must be >= 0, got {args.offset}")
     a = load_clip(args.a, args.data, fps=args.fps, joint_map=args.joint_map_a)
     b = load_clip(args.b, args.data, fps=args.fps, joint_map=args.joint_map_b)
     if args.offset >= b.num_frames:

@@ -15,7 +15,6 @@ from pathlib import Path
 
 from h4d.paths import shipped_checkpoint
 
-
 SHIPPED_CHECKPOINT = shipped_checkpoint() or Path("checkpoints") / "h4d-cpu.pt"
 
 
@@ -40,12 +39,12 @@ def register(subparsers) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from h4d.data.build import BuildConfig, build_dataset
-    from h4d.paths import find_shared_data
+    from h4d.data.dataset import Open4DDataset, window_item, window_title
     from h4d.data.sources import gather_inputs
     from h4d.data.stats import dataset_stats, format_stats
     from h4d.data.store import save_json
     from h4d.errors import InputError
-    from h4d.data.dataset import Open4DDataset, window_item, window_title
+    from h4d.paths import find_shared_data
     from h4d.viz.show import window_filmstrip
 
     data_root = None if args.embedded else find_shared_data(args.data)

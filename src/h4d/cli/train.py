@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from h4d.cli.checks import count, positive
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -29,8 +31,8 @@ def register(subparsers) -> None:
                         "made wider or deeper (model.encoder.frame_hidden / frame_pool_width / frame_feature / "
                         "frame_layers) starts as the stored one exactly; its LMM is not used")
     p.add_argument("--lmm", type=Path, default=None, help="fitted LMM (.npz from `h4d lmm fit`); default: fit it")
-    p.add_argument("--steps", type=int, default=None, help="stop at this total optimizer step of the stage (default: the config's budget)")
-    p.add_argument("--minutes", type=float, default=None, help="stop after this many minutes of this invocation")
+    p.add_argument("--steps", type=count(0), default=None, help="stop at this total optimizer step of the stage (default: the config's budget)")
+    p.add_argument("--minutes", type=positive(), default=None, help="stop after this many minutes of this invocation")
     p.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
     p.set_defaults(func=_train)
 
@@ -51,8 +53,6 @@ def _train(args: argparse.Namespace) -> int:
 
     if not (Path(args.data) / "manifest.json").is_file():
         raise InputError("not a built dataset folder (no manifest.json); run `h4d data build` first", args.data)
-    if args.steps is not None and args.steps < 0 or args.minutes is not None and not args.minutes >= 0:
-        raise InputError("--steps and --minutes must be >= 0")  # (NaN minutes would never stop)
     config = resolve_config(args)
     if args.stage == 2 and args.init is None and not args.resume:
         print("h4d train: note: stage 2 without --init starts from random weights (the paper starts from stage 1)")

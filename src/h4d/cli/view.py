@@ -8,6 +8,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from h4d.cli.checks import FRAME_RATE, count
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -20,17 +22,15 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--out", type=Path, default=Path("out/view/view.html"), help="page to write (default out/view/view.html)")
     p.add_argument("--no-open", action="store_true", help="only write the page")
     p.add_argument("--body", default="open-smpl", help="body a motion clip is shown on (default open-smpl, mean shape)")
-    p.add_argument("--fps", type=float, default=30.0, help="playback rate of scan folders (default 30)")
+    p.add_argument("--fps", type=FRAME_RATE, default=30.0, help="playback rate of scan folders (default 30)")
     p.add_argument("--split", default="test", help="for a dataset folder (`h4d data build`): its split (default test)")
-    p.add_argument("--window", type=int, default=0, help="for a dataset folder: the window (default 0)")
+    p.add_argument("--window", type=count(0), default=0, help="for a dataset folder: the window (default 0)")
     p.set_defaults(func=_view)
 
 
 def _view(args: argparse.Namespace) -> int:
-    from h4d.cli.checks import check_frame_rate
     from h4d.viz.viewer import write_viewer
 
-    check_frame_rate(args.fps)
     sequences = [_sequence(path, args) for path in args.inputs]
     page = write_viewer(args.out, sequences, title=" | ".join(s.title for s in sequences))
     print(f"h4d view: {len(sequences)} sequence(s) -> {page}")
@@ -42,7 +42,6 @@ def _view(args: argparse.Namespace) -> int:
 
 
 def _sequence(path: Path, args):
-    import numpy as np
 
     from h4d.errors import InputError
     from h4d.io import load_npz
