@@ -4,8 +4,10 @@ The same code path serves the shipped open-smpl builds and a user's SMPL / SMPL-
 `.npz` files are read without unpickling (a crafted file cannot run code): a sparse matrix
 (e.g. SMPL's J_regressor) is stored as its parts, `KEY.data`, `KEY.indices`, `KEY.indptr`,
 `KEY.shape` and `KEY.format` ("csr" or "csc", scipy's own `save_npz` layout), or dense.
-A `.pkl` is unpickled only because the user named it: pickles can run code, so h4d says so
-and loads only a file the user trusts (official SMPL `.pkl`s need chumpy; convert them).
+A `.pkl` (SMPL's own format) is read by a restricted unpickler (h4d.body.safe_pickle) that
+resolves only numpy arrays, scipy sparse matrices and chumpy objects (read as their stored
+arrays, chumpy itself never imported): a crafted file cannot run code, and is refused with
+the class it asked for named.
 """
 
 from __future__ import annotations
@@ -57,21 +59,20 @@ def _read_raw(path: Path) -> dict:
             raise
         return _join_sparse(arrays, path)
     if path.suffix == ".pkl":
-        import warnings
+        from h4d.body.safe_pickle import RefusedGlobal, load_body_pickle
 
-        warnings.warn(f"{path}: unpickling a .pkl body file can run code; load only files you trust "
-                      "(a plain-array .npz cannot)", stacklevel=3)
         try:
-            with open(path, "rb") as f:
-                return dict(pickle.load(f, encoding="latin1"))
-        except ModuleNotFoundError as exc:
-            raise InputError(
-                f"this .pkl needs the '{exc.name}' module to unpickle (official SMPL .pkl files contain chumpy "
-                "objects); convert it to a chumpy-free .npz first",
-                path,
-            ) from exc
-        except (pickle.UnpicklingError, EOFError, ValueError, TypeError) as exc:
-            raise InputError(f"not a readable pickle ({exc})", path) from exc
+            raw = load_body_pickle(path.read_bytes())
+        except RefusedGlobal as exc:
+            raise InputError(f"refused: this .pkl asks to load {exc.qualified}, which an SMPL body file never holds "
+                             "(h4d reads only numpy arrays, scipy sparse matrices and chumpy arrays from a .pkl)",
+                             path) from None
+        except (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, IndexError, KeyError,
+                MemoryError, OverflowError) as exc:
+            raise InputError(f"not a readable pickle ({type(exc).__name__}: {exc})", path) from None
+        if not isinstance(raw, dict):
+            raise InputError(f"a body .pkl holds a dict of arrays, this one a {type(raw).__name__}", path)
+        return raw
     raise InputError("unsupported body model file type (expected .npz or .pkl)", path)
 
 
@@ -92,7 +93,14 @@ def _join_sparse(arrays: dict[str, np.ndarray], path: Path) -> dict[str, np.ndar
     return out
 
 
-def _dense(value) -> np.ndarray:
+def _dense(value, key: str, path: Path) -> np.ndarray:
+    from h4d.body.safe_pickle import ChumpyStandIn
+
+    if isinstance(value, ChumpyStandIn):
+        try:
+            return value.to_array(key)
+        except ValueError as exc:
+            raise InputError(str(exc), path) from None
     if hasattr(value, "toarray"):  # scipy.sparse
         return np.asarray(value.toarray())
     arr = np.asarray(value)
@@ -110,10 +118,13 @@ def load_body_arrays(name_or_path: str | Path) -> tuple[dict[str, np.ndarray], s
     missing = [k for k in REQUIRED_KEYS if k not in raw]
     if missing:
         raise InputError(f"body model file is missing key(s) {', '.join(missing)}", path)
-    arrays = {k: _dense(raw[k]) for k in REQUIRED_KEYS}
+    arrays = {k: _dense(raw[k], k, path) for k in REQUIRED_KEYS}
     for key in ("keypoint_vertex_ids", "part_ids", "mh_corner_ids", "mh_barycentric"):
         if key in raw:
-            arrays[key] = np.asarray(raw[key])
+            arrays[key] = _dense(raw[key], key, path)
+    for key, value in arrays.items():
+        if value.dtype == object or not (np.issubdtype(value.dtype, np.number) or value.dtype == bool):
+            raise InputError(f"{key} must be a numeric array, got dtype {value.dtype}", path)
     _validate(arrays, path)
     num_vertices, num_joints = arrays["weights"].shape
     arrays["parents"] = arrays["kintree_table"][0].astype(np.int64).copy()

@@ -78,7 +78,7 @@ def stored_train_config(run: str | Path, steps: int | None = None) -> LandmarkTr
     path = Path(run) / "last.pt"
     if not path.is_file():
         raise InputError("--resume: no last.pt to resume from", run)
-    payload = torch.load(path, map_location="cpu", weights_only=False)
+    payload = torch.load(path, map_location="cpu", weights_only=True)
     if not isinstance(payload, dict) or payload.get("kind") != CHECKPOINT_KIND:
         raise InputError("not an h4d landmark-estimator checkpoint", path)
     config = from_dict(LandmarkTrainConfig, payload["config"], source=path)
@@ -91,7 +91,7 @@ def load_landmark_net(path: str | Path) -> tuple[LandmarkNet, dict]:
     """A landmark estimator checkpoint -> (network in eval mode, the payload)."""
     path = Path(path)
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=False)
+        payload = torch.load(path, map_location="cpu", weights_only=True)
     except FileNotFoundError:
         raise InputError("no such landmark checkpoint", path) from None
     except Exception as error:  # noqa: BLE001 - a truncated or foreign file
@@ -168,7 +168,7 @@ def train_landmarks(config: LandmarkTrainConfig, cache_root: str | Path, dataset
     if resume:
         if not last_path.is_file():
             raise InputError("--resume: no last.pt to resume from", out)
-        payload = torch.load(last_path, map_location="cpu", weights_only=False)
+        payload = torch.load(last_path, map_location="cpu", weights_only=True)
         stored = {k: v for k, v in payload.get("config", {}).items() if k != "steps"}
         if payload.get("kind") != CHECKPOINT_KIND or stored != {k: v for k, v in asdict(config).items() if k != "steps"}:
             raise InputError("--resume: last.pt was written with another config (only --steps may change; "
