@@ -238,3 +238,36 @@ def test_a_build_made_by_another_import_is_not_reused(shared_data_root, tmp_path
     for older in ({k: v for k, v in source.items() if k != "motion_import"}, {**source, "motion_import": IMPORT_VERSION - 1}):
         path.write_text(json.dumps({**manifest, "source": older}))
         assert not _same_source(path, shared_data_root)
+
+
+def test_only_a_dataset_or_an_empty_folder_is_replaced(toy_body, tmp_path):
+    """A user's folder given as --out is never deleted (unless forced); an earlier build is replaced."""
+    from conftest import make_toy_inputs
+    from h4d.cli.main import main
+    from h4d.data.build import BuildConfig, build_dataset
+
+    inputs = make_toy_inputs(toy_body)
+    config = BuildConfig(n_points=32, n_val=3, eval_counts={"test": 2, "test_id": 2, "novel": None})
+    mine = tmp_path / "mine"
+    (mine / "sub").mkdir(parents=True)
+    (mine / "thesis.tex").write_text("months of work")
+    (mine / "sub" / "data.csv").write_text("1,2")
+    (mine / "manifest.json").write_text('{"name": "my project"}')  # a manifest, but not h4d's
+    before = sorted(p.relative_to(mine) for p in mine.rglob("*"))
+    with pytest.raises(InputError, match="not an h4d dataset"):
+        build_dataset(inputs, mine, config)
+    assert main(["data", "build", "--embedded", "--body", "open-smpl-lite", "--points", "8", "--out", str(mine)]) == 2
+    assert sorted(p.relative_to(mine) for p in mine.rglob("*")) == before
+    assert (mine / "thesis.tex").read_text() == "months of work"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine"]  # no staging folder either
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    build_dataset(inputs, empty, config)  # an empty folder is fine
+    build_dataset(inputs, empty, config)  # and so is replacing an earlier build
+    assert (empty / "manifest.json").is_file()
+    build_dataset(inputs, mine, config, force=True)  # asked for: replaced
+    assert not (mine / "thesis.tex").exists() and (mine / "manifest.json").is_file()
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    with pytest.raises(InputError, match="not a folder"):
+        build_dataset(inputs, a_file, config)

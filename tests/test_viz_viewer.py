@@ -91,6 +91,21 @@ def test_bad_layers_are_clear_errors(tmp_path):
         write_viewer(tmp_path / "v.html", [Sequence("x", [Layer("p", "points", [np.full((3, 3), np.nan)])])])
     with pytest.raises(InputError, match="nothing to show"):
         write_viewer(tmp_path / "v.html", [])
+    assert list(tmp_path.iterdir()) == []  # none of the refused pages wrote anything
+
+
+def test_a_page_path_that_cannot_be_written_writes_nothing(tmp_path):
+    seq = [Sequence("x", [Layer("p", "points", [np.zeros((3, 3))])])]
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "a_file").write_text("x")
+    for bad, message in ((tmp_path / "folder", "names a folder"), (tmp_path / "page.txt", "ending in .html"),
+                         (tmp_path / "a_file" / "v.html", "is a file"),
+                         (tmp_path / "a_file" / "deeper" / "v.html", "is a file")):
+        with pytest.raises(InputError, match=message):
+            write_viewer(bad, seq)
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["a_file", "folder"]  # no three.js, no data file
+    write_viewer(tmp_path / "new" / "deeper" / "v.html", seq)  # missing folders are made
+    assert sorted(p.name for p in (tmp_path / "new" / "deeper").iterdir()) == ["three.js", "v.data.js", "v.html"]
 
 
 def test_view_command_takes_results_scans_and_clips(tmp_path, capsys):

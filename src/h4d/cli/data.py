@@ -15,7 +15,10 @@ def register(subparsers) -> None:
 
     p = sub.add_parser("build", help="write a dataset folder (PROTOCOL.md)")
     p.add_argument("--data", default=None, help="raw data folder (default ../shared/data; embedded default if absent)")
-    p.add_argument("--out", required=True, type=Path, help="dataset folder to write")
+    p.add_argument("--out", required=True, type=Path,
+                   help="dataset folder to write: new, empty, or an earlier h4d dataset (replaced whole at the end)")
+    p.add_argument("--force", action="store_true",
+                   help="replace --out even when it holds files that are not an h4d dataset (they are deleted)")
     p.add_argument("--fps", type=FRAME_RATE, default=30.0)
     p.add_argument("--body", default="open-smpl")
     p.add_argument("--embedded", action="store_true", help="use the embedded default even if shared data exists")
@@ -49,15 +52,14 @@ def _build(args: argparse.Namespace) -> int:
 
     import torch
 
-    from h4d.data.build import BuildConfig, build_dataset, check_build_config
+    from h4d.data.build import BuildConfig, build_dataset, check_build_config, check_replaceable
     from h4d.data.sources import gather_inputs
     from h4d.errors import InputError
     from h4d.paths import find_shared_data
 
     config = BuildConfig(n_points=args.points)
     check_build_config(config)  # before the minutes of retargeting and garment fitting
-    if args.out.exists() and not args.out.is_dir():
-        raise InputError("--out exists and is not a folder", args.out)
+    check_replaceable(args.out, args.force)
     root = None if args.embedded else find_shared_data(args.data)
     if root is None and args.data is not None and not args.embedded:
         raise InputError("raw data folder not found", args.data)
@@ -65,7 +67,7 @@ def _build(args: argparse.Namespace) -> int:
     print(f"h4d data build: using {'shared data at ' + str(root) if root else 'the embedded default (no shared data)'}")
     t0 = time.time()
     inputs = gather_inputs(root, args.fps, args.body)
-    manifest = build_dataset(inputs, args.out, config)
+    manifest = build_dataset(inputs, args.out, config, force=args.force)
     c = manifest["counts"]
     size = sum(p.stat().st_size for p in Path(args.out).rglob("*") if p.is_file()) / 2**20
     print(f"wrote {args.out} in {time.time() - t0:.0f} s ({size:.0f} MB): clips {c['clips']}, windows {c['windows']}, "

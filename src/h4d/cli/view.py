@@ -29,8 +29,9 @@ def register(subparsers) -> None:
 
 
 def _view(args: argparse.Namespace) -> int:
-    from h4d.viz.viewer import write_viewer
+    from h4d.viz.viewer import check_page_path, write_viewer
 
+    check_page_path(args.out)  # before the inputs are read
     sequences = [_sequence(path, args) for path in args.inputs]
     page = write_viewer(args.out, sequences, title=" | ".join(s.title for s in sequences))
     print(f"h4d view: {len(sequences)} sequence(s) -> {page}")

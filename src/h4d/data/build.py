@@ -6,6 +6,7 @@ manifest); `h4d.data.sources` gathers its inputs from the real data or the embed
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import shutil
@@ -46,13 +47,16 @@ class BuildConfig:
     eval_counts: dict = field(default_factory=lambda: {k: v[2] for k, v in EVAL_SETS.items()})
 
 
-def build_dataset(inputs: BuildInputs, out: Path, config: BuildConfig = BuildConfig()) -> dict:
+def build_dataset(inputs: BuildInputs, out: Path, config: BuildConfig = BuildConfig(), force: bool = False) -> dict:
     """Write the dataset folder `out`; returns the manifest.
 
     Atomic: every argument is checked before the disk is touched, the folder is built in a
     hidden sibling and swapped in whole at the end, so an interrupt or a late failure leaves
-    the previous build (or nothing) in place, never a folder mixing two builds."""
+    the previous build (or nothing) in place, never a folder mixing two builds. Only an
+    earlier h4d dataset (a folder with its manifest) or an empty folder is replaced; any other
+    folder only with `force`."""
     out = Path(out)
+    check_replaceable(out, force)
     _validate(inputs)
     check_build_config(config)
     staging = out.parent / f".{out.name}.building-{os.getpid()}"
@@ -63,6 +67,25 @@ def build_dataset(inputs: BuildInputs, out: Path, config: BuildConfig = BuildCon
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return manifest
+
+
+def check_replaceable(out: Path, force: bool = False) -> None:
+    """`out` may be written: absent, an empty folder, or an h4d dataset (its manifest.json
+    says so). Anything else is a user's folder, and replacing it would delete what it holds."""
+    if not out.exists() and not out.is_symlink():
+        return
+    if not out.is_dir() or out.is_symlink():
+        raise InputError("exists and is not a folder", out)
+    if force or not any(out.iterdir()):
+        return
+    try:
+        manifest = json.loads((out / "manifest.json").read_text())
+        is_dataset = isinstance(manifest, dict) and "format_version" in manifest and "counts" in manifest
+    except (OSError, ValueError):
+        is_dataset = False
+    if not is_dataset:
+        raise InputError("holds files but is not an h4d dataset (no h4d manifest.json): refusing to replace it and "
+                         "delete what it holds; give a new or empty folder (or --force to replace it anyway)", out)
 
 
 def check_build_config(config: BuildConfig) -> None:

@@ -54,12 +54,28 @@ class Sequence:
     fps: float = 30.0
 
 
+def check_page_path(path: Path) -> None:
+    """Every check of a viewer page's path, before the first file: nothing is written beside
+    a page that cannot be written."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError("names a folder; give the .html page to write (e.g. FOLDER/view.html)", path)
+    if path.suffix.lower() not in (".html", ".htm"):
+        raise InputError("the viewer is a page: give a path ending in .html", path)
+    for parent in (path.parent, *path.parent.parents):
+        if parent.exists():
+            if not parent.is_dir():
+                raise InputError(f"{parent} is a file, so the page cannot be written inside it", path)
+            break
+
+
 def write_viewer(path: str | Path, sequences: list[Sequence], title: str = "h4d viewer") -> Path:
     """Write `path` (.html), its data (`<name>.data.js`) and three.js (`three.js`, shared by
     every page in the folder); returns the page's path."""
     path = Path(path)
     if not sequences:
         raise InputError("nothing to show: no sequences", path)
+    check_page_path(path)
     data = {"title": title, "sequences": [_encode_sequence(s) for s in sequences]}
     data_file = path.with_name(path.stem + ".data.js")
     write_text_atomic(data_file, "window.H4D_DATA = " + json.dumps(data, separators=(",", ":")) + ";\n")
