@@ -108,9 +108,12 @@ def _load(args):
 
 
 def _frames(folder: Path, args):
+    """The folder's frames; one that cannot be a person is None (missing) with a warning."""
+    from h4d.data.plausibility import screen_frames
     from h4d.data.user_frames import load_frames
 
-    return load_frames(folder, args.points_per_mesh, args.seed)
+    frames, names = load_frames(folder, args.points_per_mesh, args.seed)
+    return screen_frames(frames, names, folder), names
 
 
 def _fit_config(args):
@@ -202,7 +205,10 @@ def _fit(args: argparse.Namespace) -> int:
     if args.depth:
         from h4d.data.user_frames import load_depth_frames
 
+        from h4d.data.plausibility import screen_frames
+
         frames, names = load_depth_frames(args.folder)
+        frames = screen_frames(frames, names, args.folder)
     else:
         frames, names = _frames(args.folder, args)
     observed = np.ones(len(frames), bool)

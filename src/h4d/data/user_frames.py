@@ -40,13 +40,19 @@ def load_frame(path: str | Path, points_per_mesh: int = 8192, seed: int = 0) -> 
     """One file -> (N, 3) float32 points (a mesh's surface sampled, a cloud as it is)."""
     path = Path(path)
     vertices, faces = _read(path)
+    raw = np.asarray(vertices)
     vertices = np.asarray(vertices, dtype=np.float64)
     if vertices.ndim != 2 or vertices.shape[1] != 3:
         raise InputError(f"points must be (N, 3), got {vertices.shape}", path)
     if len(vertices) == 0:
         raise InputError("the frame has no points", path)
     if not np.isfinite(vertices).all():
-        raise InputError("the frame's points contain NaN or infinite values", path)
+        from h4d.data.plausibility import person_problem
+
+        hint = ""
+        if raw.dtype == np.float32 and raw.ndim == 2 and "byte order" in (person_problem(raw) or ""):
+            hint = "; with the bytes of each float swapped it is a person: floats read with the wrong byte order"
+        raise InputError("the frame's points contain NaN or infinite values" + hint, path)
     if faces is not None and len(faces):
         faces = np.asarray(faces)
         if faces.ndim != 2 or faces.shape[1] != 3 or faces.min() < 0 or faces.max() >= len(vertices):
