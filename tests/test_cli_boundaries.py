@@ -172,3 +172,16 @@ def test_ranged_type_rejects_what_it_should():
             fps(bad)
     with pytest.raises(TypeError):
         Ranged(int, 0, None)  # an integer option names its largest value
+
+
+def test_every_output_option_refuses_an_empty_name(capsys):
+    from h4d.cli.checks import output_path
+
+    outputs = [(command, parser, action) for command, parser in _commands(PARSER) for action in parser._actions
+               if set(action.option_strings) & {"-o", "--out", "--output"}]
+    assert len(outputs) >= 15
+    for command, parser, action in outputs:
+        assert action.type is output_path, f"{command} {action.option_strings}: declare it type=output_path"
+        with pytest.raises(SystemExit) as exit_:
+            PARSER.parse_args(_minimal_argv(command, parser, action) + [action.option_strings[-1], ""])
+        assert exit_.value.code == 2 and "an empty path" in capsys.readouterr().err, command

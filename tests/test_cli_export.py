@@ -84,3 +84,32 @@ def test_a_frame_rate_that_plays_nothing_is_refused(result, tmp_path, capsys):
         assert main(["export", str(result), "--format", "glb", "--fps", fps, "-o", str(out)]) == 2
         assert "argument --fps: must be in (0, 1000]" in capsys.readouterr().err
         assert not out.exists()
+
+
+@pytest.mark.parametrize("fmt", ["obj", "ply", "glb", "npz"])
+@pytest.mark.parametrize("damage, message", [
+    (lambda r: r["vertices_clothed"].__setitem__((2, 1, 0), np.nan), "vertices_clothed holds NaN"),
+    (lambda r: r["poses"].__setitem__((0, 5), np.inf), "poses holds NaN"),
+    (lambda r: r.__setitem__("faces", np.array([[0, 1, 9]])), "faces index vertices outside 0..3"),
+    (lambda r: r.__setitem__("faces", np.array([[0, -1, 2]])), "faces index vertices outside"),
+    (lambda r: r.__setitem__("translation", r["translation"][:3]), "translation must be (6, 3)"),
+    (lambda r: r.__setitem__("vertices_naked", r["vertices_naked"][:, :3]), "must both be (T, V, 3)"),
+])
+def test_a_broken_result_writes_nothing(result, tmp_path, capsys, fmt, damage, message):
+    with np.load(result) as r:
+        arrays = {k: np.array(v) for k, v in r.items()}
+    damage(arrays)
+    broken = tmp_path / "broken.npz"
+    np.savez(broken, **arrays)
+    out = tmp_path / ("out.npz" if fmt == "npz" else "out")
+    assert main(["export", str(broken), "--format", fmt, "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "broken.npz" in err, err
+    assert not out.exists()
+
+
+def test_an_empty_output_name_is_refused(result, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["export", str(result), "--format", "ply", "-o", ""]) == 2
+    assert "argument -o/--out: an empty path" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["result.npz"]

@@ -12,7 +12,7 @@ import argparse
 import re
 from pathlib import Path
 
-from h4d.cli.checks import SEED, count
+from h4d.cli.checks import SEED, count, output_path
 from h4d.paths import shipped_checkpoint
 
 DEFAULT_CHECKPOINT = shipped_checkpoint() or Path("checkpoints") / "h4d-cpu.pt"
@@ -20,7 +20,7 @@ DEFAULT_CHECKPOINT = shipped_checkpoint() or Path("checkpoints") / "h4d-cpu.pt"
 
 def _common(p: argparse.ArgumentParser, folder_help: str = "folder of per-frame .ply/.obj/.npy/.npz files") -> None:
     p.add_argument("folder", type=Path, help=folder_help)
-    p.add_argument("-o", "--out", type=Path, required=True, help="output folder")
+    p.add_argument("-o", "--out", type=output_path, required=True, help="output folder")
     p.add_argument("--checkpoint", type=Path, default=DEFAULT_CHECKPOINT,
                    help="trained model (default: the shipped checkpoints/h4d-cpu.pt)")
     p.add_argument("--points-per-mesh", type=count(1, 10_000_000), default=8192, help="points sampled on each input mesh (default 8192)")
@@ -203,9 +203,8 @@ def _fit(args: argparse.Namespace) -> int:
 
     model, stage, n_points = _load(args)
     if args.depth:
-        from h4d.data.user_frames import load_depth_frames
-
         from h4d.data.plausibility import screen_frames
+        from h4d.data.user_frames import load_depth_frames
 
         frames, names = load_depth_frames(args.folder)
         frames = screen_frames(frames, names, args.folder)

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
-from h4d.cli.checks import SEED, count
+from h4d.cli.checks import SEED, count, output_path
 from h4d.paths import packaged
 
 
@@ -20,7 +19,7 @@ def register(subparsers) -> None:
         description="Samples adult anny phenotypes, poses them into SMPL's T-pose, and writes "
         "open-smpl.npz (6890 vertices), open-smpl-lite.npz and build_report.json.",
     )
-    build.add_argument("--out", type=Path, default=packaged("body", "assets"),
+    build.add_argument("--out", type=output_path, default=packaged("body", "assets"),
                        help="output folder (default: the package's assets folder)")
     build.add_argument("--samples", type=count(2, 100_000), default=400, help="anny phenotypes for the shape PCA (default 400)")
     build.add_argument("--seed", type=SEED, default=0)
@@ -45,7 +44,7 @@ def register(subparsers) -> None:
                             "smplx.SMPL(model_path=OUT/smpl), so SMPL code runs on open-smpl with no licence.")
     export.add_argument("body", nargs="?", default="open-smpl", help="open-smpl, open-smpl-lite, or a .npz/.pkl path")
     export.add_argument("--format", choices=("smplx",), default="smplx")
-    export.add_argument("-o", "--out", type=Path, required=True, help="output folder")
+    export.add_argument("-o", "--out", type=output_path, required=True, help="output folder")
     export.set_defaults(func=_export)
 
 

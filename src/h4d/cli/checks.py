@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 MAX_FPS = 1000.0
 MAX_INDEX = 2**31 - 1  # window / frame indices and counts without a natural limit
@@ -81,3 +82,10 @@ def between(low: float, high: float) -> Ranged:
 SEED = count(0, MAX_SEED)
 FRAME_RATE = positive(MAX_FPS)
 THREADS = count(1, 1024)
+
+
+def output_path(text: str) -> Path:
+    """An argparse `type` for output options: an empty name would mean the current folder."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path; name the file or folder to write")
+    return Path(text)

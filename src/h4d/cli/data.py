@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from h4d.cli.checks import FRAME_RATE, THREADS, between, count, positive
+from h4d.cli.checks import FRAME_RATE, THREADS, between, count, output_path, positive
 
 
 def register(subparsers) -> None:
@@ -15,7 +15,7 @@ def register(subparsers) -> None:
 
     p = sub.add_parser("build", help="write a dataset folder (PROTOCOL.md)")
     p.add_argument("--data", default=None, help="raw data folder (default ../shared/data; embedded default if absent)")
-    p.add_argument("--out", required=True, type=Path,
+    p.add_argument("--out", required=True, type=output_path,
                    help="dataset folder to write: new, empty, or an earlier h4d dataset (replaced whole at the end)")
     p.add_argument("--force", action="store_true",
                    help="replace --out even when it holds files that are not an h4d dataset (they are deleted)")
@@ -39,7 +39,7 @@ def register(subparsers) -> None:
     p.add_argument("--frames", type=count(1, 30), default=6, help="frames shown, evenly spaced over the window")
     p.add_argument("--yaw", type=between(-360.0, 360.0), default=None,
                    help="turn the view about the vertical axis (degrees; default: face the body's frame-0 heading)")
-    p.add_argument("-o", "--out", type=Path, required=True)
+    p.add_argument("-o", "--out", type=output_path, required=True)
     p.set_defaults(func=_show)
 
     download = sub.add_parser("download", help="fetch raw motion capture (needs internet)")

@@ -12,7 +12,7 @@ import argparse
 import json
 from pathlib import Path
 
-from h4d.cli.checks import count
+from h4d.cli.checks import count, output_path
 
 # --quick: enough to catch a broken model or pipeline in CI (a few minutes on one core)
 QUICK = {"windows": 2, "recovery_windows": 20, "surface_frames": 2, "depth_size": 128, "surface_points": 20_000, "per_frame_iterations": 40,
@@ -56,7 +56,7 @@ def register(subparsers) -> None:
     parser.add_argument("--offset-frames", type=count(0, 30), default=4,
                         help="recovery: frames per window whose clothing offsets are decoded and scored in stage 2 "
                         "(default 4, evenly spaced; 0 = all 30, several times slower); body metrics use every frame")
-    parser.add_argument("-o", "--out", type=Path, default=None,
+    parser.add_argument("-o", "--out", type=output_path, default=None,
                         help="recovery: the JSON file to write; benchmark: the folder for its tables and JSON")
     parser.set_defaults(func=_eval)
 

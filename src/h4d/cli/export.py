@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from h4d.cli.checks import FRAME_RATE
+from h4d.cli.checks import FRAME_RATE, output_path
 
 
 def register(subparsers) -> None:
@@ -21,7 +21,7 @@ def register(subparsers) -> None:
                               "exact vertices) into -o.")
     p.add_argument("result", type=Path, help="result.npz, or the output folder of an application")
     p.add_argument("--format", choices=("obj", "ply", "glb", "npz"), required=True)
-    p.add_argument("-o", "--out", type=Path, required=True, help="folder (obj, ply) or .npz file (npz)")
+    p.add_argument("-o", "--out", type=output_path, required=True, help="folder (obj, ply) or .npz file (npz)")
     p.add_argument("--fps", type=FRAME_RATE, default=30.0, help="frame rate written as mocap_framerate (default 30)")
     p.add_argument("--skinned", action="store_true",
                    help="glb: a skinned mesh on the 24-joint skeleton with per-frame joint rotations (an armature "
@@ -40,6 +40,9 @@ def _export(args: argparse.Namespace) -> int:
     path = args.result / "result.npz" if args.result.is_dir() else args.result
     keys = ("vertices_clothed", "vertices_naked", "faces", "poses", "betas", "translation")
     result = load_npz(path, "h4d result", keys, missing_hint="give the result.npz an h4d application wrote")
+    from h4d.viz.export import check_result_arrays
+
+    check_result_arrays(result, path)  # every format: nothing written from a broken result
     if args.format == "npz":
         import torch
 

@@ -12,7 +12,7 @@ import argparse
 import json
 from pathlib import Path
 
-from h4d.cli.checks import SEED, THREADS, count, positive
+from h4d.cli.checks import SEED, THREADS, count, output_path, positive
 
 
 def register(subparsers) -> None:
@@ -22,7 +22,7 @@ def register(subparsers) -> None:
 
     p = sub.add_parser("cache", help="write the per-frame training cache of a built dataset (train split only)")
     p.add_argument("--data", type=Path, required=True, help="dataset folder written by `h4d data build`")
-    p.add_argument("--out", type=Path, required=True, help="cache folder to write")
+    p.add_argument("--out", type=output_path, required=True, help="cache folder to write")
     p.add_argument("--frames", type=count(1, 100_000_000), default=60_000, help="frames to draw (default 60000: ~3 min, ~0.9 GB)")
     p.add_argument("--points", type=count(1, 1_000_000), default=2048, help="stored points per frame (training draws a subset)")
     p.add_argument("--frames-per-window", type=count(1, 30), default=4, help="frames drawn from each random training window")
@@ -33,7 +33,7 @@ def register(subparsers) -> None:
     p = sub.add_parser("train", help="train the estimator from a cache (validates on the dataset's val windows)")
     p.add_argument("--cache", type=Path, required=True)
     p.add_argument("--data", type=Path, required=True, help="the dataset (its val windows)")
-    p.add_argument("--out", type=Path, required=True, help="run folder: last.pt, best.pt, history.json, tensorboard/")
+    p.add_argument("--out", type=output_path, required=True, help="run folder: last.pt, best.pt, history.json, tensorboard/")
     p.add_argument("--steps", type=count(1), default=None, help="total steps (default 3500; may change on --resume)")
     p.add_argument("--minutes", type=positive(), default=None, help="stop after this many minutes of this invocation")
     p.add_argument("--batch", type=count(1, 65_536), default=None, help="frames per step (default 32)")
@@ -49,13 +49,13 @@ def register(subparsers) -> None:
     p.add_argument("--split", default="test", choices=("val", "test", "test_id", "novel"))
     p.add_argument("--windows", type=count(1), default=100)
     p.add_argument("--points", type=count(1, 1_000_000), default=1024)
-    p.add_argument("-o", "--output", type=Path, default=None, help="JSON file for the scores")
+    p.add_argument("-o", "--output", type=output_path, default=None, help="JSON file for the scores")
     p.set_defaults(func=_eval)
 
     p = sub.add_parser("attach", help="an H4D checkpoint whose per-frame poses and shape come from the estimator")
     p.add_argument("model", type=Path, help="trained H4D checkpoint (e.g. checkpoints/h4d-cpu.pt)")
     p.add_argument("estimator", type=Path, help="landmark estimator checkpoint (best.pt of `landmarks train`)")
-    p.add_argument("-o", "--output", type=Path, required=True)
+    p.add_argument("-o", "--output", type=output_path, required=True)
     p.add_argument("--lmm", type=Path, default=None, help="replace the LMM (.npz from `h4d lmm fit`)")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                    help="config overrides, e.g. model.use_motion_comp=false")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from h4d.cli.checks import Ranged
+from h4d.cli.checks import Ranged, output_path
 
 
 def register(subparsers) -> None:
@@ -18,7 +18,7 @@ def register(subparsers) -> None:
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides")
     p.add_argument("--variance", type=Ranged(float, 0.0, 1.0, low_open=True), default=None,
                    help="explained-variance threshold of both PCAs (overrides the config; paper 0.9)")
-    p.add_argument("-o", "--output", type=Path, required=True, help="output .npz")
+    p.add_argument("-o", "--output", type=output_path, required=True, help="output .npz")
     p.add_argument("--plot", type=Path, default=None, help="explained-variance PNG (default: OUTPUT with .png)")
     p.set_defaults(func=_fit)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from h4d.cli.checks import FRAME_RATE, count, positive
+from h4d.cli.checks import FRAME_RATE, count, output_path, positive
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -22,7 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                "  source joint its bone points to. Unmapped joints keep their rest pose against their parent\n"
                "  (the importer warns). Example: README.md, 'Joint maps'.")
     imp.add_argument("path", help="motion file, CAPE folder, or CMU trial id (e.g. 01_01)")
-    imp.add_argument("-o", "--output", required=True, help="output .npz")
+    imp.add_argument("-o", "--output", type=output_path, required=True, help="output .npz")
     imp.add_argument("--fps", type=FRAME_RATE, default=30.0, help="output frame rate (default 30)")
     imp.add_argument("--source-fps", type=positive(10_000.0), default=None, help="override the source frame rate")
     imp.add_argument("--joint-map", default=None, help="YAML/JSON map SMPL joint -> source joint (unknown skeletons)")
@@ -50,7 +50,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     cmp_.set_defaults(func=_compare)
     show = sub.add_parser("show", help="filmstrip PNG of an imported clip (.npz from `motion import`) on the body")
     show.add_argument("clip", help="clip .npz with poses (T,72), trans (T,3), fps")
-    show.add_argument("-o", "--output", required=True, help="output .png")
+    show.add_argument("-o", "--output", type=output_path, required=True, help="output .png")
     show.add_argument("--frames", type=count(1, 1000), default=8, help="panels per row (default 8)")
     show.add_argument("--body", default="open-smpl", help="body to pose (default open-smpl, mean shape)")
     show.set_defaults(func=_show)

@@ -13,6 +13,7 @@ import argparse
 import json
 from pathlib import Path
 
+from h4d.cli.checks import output_path
 from h4d.paths import shipped_checkpoint
 
 SHIPPED_CHECKPOINT = shipped_checkpoint() or Path("checkpoints") / "h4d-cpu.pt"
@@ -29,7 +30,7 @@ def register(subparsers) -> None:
         "with pictures, 3D viewer pages and meshes (opens offline).",
     )
     p.add_argument("--data", default=None, help="raw data folder (default ../shared/data; the embedded default if absent)")
-    p.add_argument("--out", type=Path, default=Path("out"), help="output folder (default ./out)")
+    p.add_argument("--out", type=output_path, default=Path("out"), help="output folder (default ./out)")
     p.add_argument("--embedded", action="store_true", help="use the embedded default even if shared data exists")
     p.add_argument("--rebuild", action="store_true", help="rebuild the dataset even if one is already there")
     p.add_argument("--checkpoint", type=Path, default=SHIPPED_CHECKPOINT,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from h4d.cli.checks import count, positive
+from h4d.cli.checks import count, output_path, positive
 
 
 def register(subparsers) -> None:
@@ -22,7 +22,7 @@ def register(subparsers) -> None:
                    help="config overrides, e.g. train.stage1.lr=3e-4 model.encoder.gru_hidden=256")
     p.add_argument("--stage", type=int, choices=(0, 1, 2), required=True)
     p.add_argument("--data", type=Path, required=True, help="dataset folder written by `h4d data build`")
-    p.add_argument("--out", type=Path, required=True, help="run folder (checkpoints, curves, TensorBoard)")
+    p.add_argument("--out", type=output_path, required=True, help="run folder (checkpoints, curves, TensorBoard)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last.pt")
     p.add_argument("--init", type=Path, default=None, help="stage-1 checkpoint that initialises stage 2")
     p.add_argument("--warm-start", type=Path, default=None,

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from h4d.cli.checks import FRAME_RATE, count
+from h4d.cli.checks import FRAME_RATE, count, output_path
 
 
 def register(subparsers) -> None:
@@ -19,7 +19,7 @@ def register(subparsers) -> None:
         "scans, a motion clip .npz from `h4d motion import`, or a dataset folder (--split, --window). Over SSH: --no-open, then copy the folder or serve "
         "it (python -m http.server) through a forwarded port.")
     p.add_argument("inputs", nargs="+", type=Path, help="result.npz / result folder / scan folder / clip .npz")
-    p.add_argument("-o", "--out", type=Path, default=Path("out/view/view.html"), help="page to write (default out/view/view.html)")
+    p.add_argument("-o", "--out", type=output_path, default=Path("out/view/view.html"), help="page to write (default out/view/view.html)")
     p.add_argument("--no-open", action="store_true", help="only write the page")
     p.add_argument("--body", default="open-smpl", help="body a motion clip is shown on (default open-smpl, mean shape)")
     p.add_argument("--fps", type=FRAME_RATE, default=30.0, help="playback rate of scan folders (default 30)")

@@ -15,12 +15,51 @@ def export_mesh(path: str | Path, vertices: np.ndarray, faces: np.ndarray) -> Pa
     path = Path(path)
     if path.suffix.lower() not in (".ply", ".obj"):
         raise InputError("mesh export supports .ply and .obj", path)
-    vertices, faces = np.asarray(vertices, np.float64), np.asarray(faces, np.int64)
+    vertices, faces = np.asarray(vertices, np.float64), np.asarray(faces)
     if vertices.ndim != 2 or vertices.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3:
         raise InputError(f"need vertices (V, 3) and faces (F, 3), got {vertices.shape}, {faces.shape}", path)
+    _check_mesh(vertices, faces, path)
+    faces = faces.astype(np.int64)
     mesh = trimesh.Trimesh(vertices, faces, process=False)
     write_bytes_atomic(path, _as_bytes(mesh.export(file_type=path.suffix[1:].lower())))
     return path
+
+
+def _check_mesh(vertices: np.ndarray, faces: np.ndarray, where) -> None:
+    if not np.isfinite(vertices).all():
+        raise InputError("the vertices hold NaN or infinite values: nothing written", where)
+    if not np.issubdtype(faces.dtype, np.integer):
+        raise InputError(f"faces must be integer vertex indices, got {faces.dtype}", where)
+    if len(faces) and (faces.min() < 0 or faces.max() >= len(vertices)):
+        raise InputError(f"faces index vertices outside 0..{len(vertices) - 1} (max {faces.max()}): nothing written",
+                         where)
+
+
+def check_result_arrays(result: dict, where) -> None:
+    """A result.npz's arrays are one consistent, finite sequence, checked before any file of an
+    export is written: (T, V, 3) clothed and naked vertices, (F, 3) faces indexing them, (T, 72)
+    poses, (T, B) betas and (T, 3) translation."""
+    clothed, naked = np.asarray(result["vertices_clothed"]), np.asarray(result["vertices_naked"])
+    if clothed.ndim != 3 or clothed.shape[-1] != 3 or clothed.shape != naked.shape:
+        raise InputError(f"vertices_clothed and vertices_naked must both be (T, V, 3), got {clothed.shape} and "
+                         f"{naked.shape}", where)
+    frames = len(clothed)
+    if frames == 0:
+        raise InputError("the result has no frames", where)
+    expect = {"poses": (frames, None), "betas": (frames, None), "translation": (frames, 3)}
+    for key, (rows, cols) in expect.items():
+        value = np.asarray(result[key])
+        if value.ndim != 2 or value.shape[0] != rows or (cols is not None and value.shape[1] != cols):
+            raise InputError(f"{key} must be ({frames}, {cols or '*'}) for {frames} frames, got {value.shape}", where)
+    for key in ("vertices_clothed", "vertices_naked", "poses", "betas", "translation"):
+        value = np.asarray(result[key])
+        if not np.issubdtype(value.dtype, np.floating) or not np.isfinite(value).all():
+            bad = int((~np.isfinite(value)).any(axis=tuple(range(1, value.ndim))).sum()) if value.dtype.kind == "f" else 0
+            raise InputError(f"{key} holds NaN or infinite values ({bad} of {frames} frames): nothing written", where)
+    faces = np.asarray(result["faces"])
+    if faces.ndim != 2 or faces.shape[1] != 3:
+        raise InputError(f"faces must be (F, 3), got {faces.shape}", where)
+    _check_mesh(clothed[0], faces, where)
 
 
 def export_points(path: str | Path, points: np.ndarray) -> Path:
@@ -30,6 +69,8 @@ def export_points(path: str | Path, points: np.ndarray) -> Path:
     points = np.asarray(points, np.float64)
     if points.ndim != 2 or points.shape[1] != 3:
         raise InputError(f"need points (N, 3), got {points.shape}", path)
+    if not np.isfinite(points).all():
+        raise InputError("the points hold NaN or infinite values: nothing written", path)
     write_bytes_atomic(path, _as_bytes(trimesh.PointCloud(points).export(file_type="ply")))
     return path
 
