@@ -57,3 +57,15 @@ def test_judge_names_each_problem():
     _judge(good)
     assert good.problems == []
     assert np.isnan(good.cadence)
+
+
+@pytest.mark.shared_data
+def test_unknown_trials_are_an_error_not_zero_trials(shared_data_root, capsys):
+    from h4d.cli.main import main
+    from h4d.errors import InputError
+
+    with pytest.raises(InputError, match="no such trial.*99_99"):
+        check_all(shared_data_root, 30.0, ["99_99"])
+    assert main(["motion", "check", "--data", str(shared_data_root), "--trials", "01_01", "99_99"]) == 2
+    err = capsys.readouterr().err
+    assert "99_99" in err and "01_01" not in err.split("e.g.")[0]  # only the unknown one is named

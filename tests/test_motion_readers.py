@@ -178,3 +178,17 @@ def test_an_implausible_frame_time_is_fine_with_an_explicit_rate(tmp_path):
     p = tmp_path / "fast.bvh"
     p.write_text(TINY_BVH.replace("Frame Time: 0.04", "Frame Time: 1e-300"))
     assert read_bvh(p, tpose_frame=False, fps=30.0).fps == 30.0
+
+
+@pytest.mark.shared_data
+@pytest.mark.parametrize("length", ["-2.5", "nan", "inf"])
+def test_an_asf_bone_length_that_is_not_a_length_is_refused(tmp_path, length):
+    text = (SHARED / "asfamc/02/02.asf").read_text()
+    lines = text.splitlines()
+    bones = lines.index(":bonedata")
+    at = next(i for i, l in enumerate(lines) if i > bones and l.strip().startswith("length"))
+    lines[at] = lines[at].split("length")[0] + f"length {length}"
+    (tmp_path / "bad.asf").write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputError, match=r"has length .*finite number >= 0") as info:
+        read_asf(tmp_path / "bad.asf")
+    assert "bad.asf" in str(info.value)

@@ -90,3 +90,20 @@ def test_amass_frame_rates_that_are_not_a_rate(tmp_path, rate, match):
     with pytest.raises(InputError, match=match) as err:
         read_amass(tmp_path / "r.npz")
     assert "r.npz" in str(err.value)
+
+
+@pytest.mark.parametrize("where, value, match", [
+    ("poses", 1e30, r"frame 1, joint 3: a rotation of 1e\+30 rad"),
+    ("poses", 40.0, "not axis-angle radians"),
+    ("trans", 1e6, "frame 1: a translation of 1e\\+06 m"),
+])
+def test_amass_values_no_capture_has_are_refused(tmp_path, where, value, match):
+    arrays = {"poses": np.zeros((3, 72)), "trans": np.zeros((3, 3))}
+    arrays[where][1, 9 if where == "poses" else 0] = value
+    np.savez(tmp_path / "a.npz", mocap_framerate=60, **arrays)
+    with pytest.raises(InputError, match=match):
+        read_amass(tmp_path / "a.npz")
+    arrays = {"poses": np.zeros((3, 72)), "trans": np.zeros((3, 3))}
+    arrays["poses"][1, 9] = 3 * np.pi  # an unwrapped angle beyond pi is a real file's, and fine
+    np.savez(tmp_path / "b.npz", mocap_framerate=60, **arrays)
+    assert read_amass(tmp_path / "b.npz").num_frames == 3

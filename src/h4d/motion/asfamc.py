@@ -114,6 +114,8 @@ def read_asf(path: str | Path) -> AsfSkeleton:
                 if key in ("begin", "end"):
                     continue
                 children.setdefault(tokens[0], []).extend(tokens[1:])
+        except InputError:
+            raise
         except (IndexError, ValueError):
             raise InputError(f"malformed {section} entry", path, lineno) from None
     if current is not None:
@@ -163,13 +165,17 @@ def _make_bone(d: dict, path: Path, angle: str) -> AsfBone:
     norm = np.linalg.norm(direction)
     if not norm > 0:
         raise InputError(f"bone {d['name']!r} has a zero direction", path, d["line"])
+    length = float(d["length"])
+    if not (np.isfinite(length) and length >= 0):
+        raise InputError(f"bone {d['name']!r} has length {length:g}: a bone length is a finite number >= 0",
+                         path, d["line"])
     angles, order = d.get("axis", (np.zeros(3), "XYZ"))
     scale = 1.0 if angle.startswith("deg") else 180.0 / np.pi
     dofs = d.get("dof", [])
     if any(x not in ("rx", "ry", "rz", "tx", "ty", "tz", "l") for x in dofs):
         raise InputError(f"bone {d['name']!r} has an unknown dof", path, d["line"])
     return AsfBone(
-        name=d["name"], direction=direction / norm, length=float(d["length"]),
+        name=d["name"], direction=direction / norm, length=length,
         axis=_axis_matrix(np.asarray(angles) * scale, order), dofs=dofs, line=d["line"],
     )
 

@@ -244,7 +244,20 @@ def _judge(c: TrialCheck) -> None:
 def check_all(data_root=None, fps_out: float = 30.0, trials: list[str] | None = None,
               rest_joints: np.ndarray | None = None) -> list[TrialCheck]:
     rest = default_rest_joints() if rest_joints is None else rest_joints
-    entries = [e for e in cmu_trials(data_root) if trials is None or e.trial in trials]
+    available = cmu_trials(data_root)
+    if trials is not None:
+        unknown = sorted(set(trials) - {e.trial for e in available})
+        if unknown:
+            from h4d.errors import InputError
+
+            examples = ", ".join(e.trial for e in available[:3])
+            raise InputError(f"no such trial(s) {', '.join(unknown)} in the data ({len(available)} trials, e.g. "
+                             f"{examples})", data_root)
+    entries = [e for e in available if trials is None or e.trial in trials]
+    if not entries:
+        from h4d.errors import InputError
+
+        raise InputError("no motion trials to check", data_root)
     return [check_trial(e, data_root, rest, fps_out) for e in tqdm(entries, desc="check motion", unit="trial")]
 
 

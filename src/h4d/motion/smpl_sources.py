@@ -81,12 +81,30 @@ def read_amass(path: str | Path, pelvis: np.ndarray | None = None, fps: float | 
         raise InputError("poses or trans contain NaN or infinite values", path)
     if trans.shape != (poses.shape[0], 3):
         raise InputError(f"'trans' must be ({poses.shape[0]}, 3), got {trans.shape}", path)
-    rotations = _smpl_pose_matrices(poses, path)
+    rotations = _smpl_pose_matrices(poses, path)  # (checks the pose width first)
+    check_pose_magnitudes(poses, trans, path)
     rotations[:, 0] = Z_UP_TO_Y_UP @ rotations[:, 0]
     p = np.zeros(3) if pelvis is None else np.asarray(pelvis, dtype=np.float64)
     trans_y = (trans + p) @ Z_UP_TO_Y_UP.T - p
     notes = [f"AMASS {poses.shape[1]}-d poses, Z up turned Y up", f"{fps:g} fps"]
     return _smpl_motion(rotations, trans_y, fps, path, "amass", notes)
+
+
+MAX_ROTATION_RAD = 10 * np.pi  # unwrapped angles beyond pi occur in real files; 1e30 rad does not
+MAX_TRANSLATION_M = 10_000.0
+
+
+def check_pose_magnitudes(poses: np.ndarray, trans: np.ndarray, path: Path) -> None:
+    """Axis-angle poses (F, 3J) and translations (F, 3) of sizes a capture can have."""
+    angles = np.linalg.norm(poses.reshape(len(poses), -1, 3), axis=-1)
+    if angles.size and angles.max() > MAX_ROTATION_RAD:
+        frame, joint = np.unravel_index(int(angles.argmax()), angles.shape)
+        raise InputError(f"frame {frame}, joint {joint}: a rotation of {angles.max():.3g} rad (at most "
+                         f"{MAX_ROTATION_RAD:.3g}): not axis-angle radians", path)
+    if trans.size and np.abs(trans).max() > MAX_TRANSLATION_M:
+        frame = int(np.abs(trans).max(axis=1).argmax())
+        raise InputError(f"frame {frame}: a translation of {np.abs(trans).max():.3g} m (at most "
+                         f"{MAX_TRANSLATION_M:g} m): not metres", path)
 
 
 def read_cape(folder: str | Path, fps: float = CAPE_DEFAULT_FPS) -> SourceMotion:
@@ -110,6 +128,7 @@ def read_cape(folder: str | Path, fps: float = CAPE_DEFAULT_FPS) -> SourceMotion
             raise InputError(f"pose must have 72 values and transl 3, got {pose.shape} and {tr.shape}", f)
         if not (np.all(np.isfinite(pose)) and np.all(np.isfinite(tr))):
             raise InputError("pose or transl contain NaN or infinite values", f)
+        check_pose_magnitudes(pose[None], tr[None], f)
         poses.append(pose)
         trans.append(tr)
     rotations = _smpl_pose_matrices(np.array(poses), folder)
