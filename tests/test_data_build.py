@@ -271,3 +271,28 @@ def test_only_a_dataset_or_an_empty_folder_is_replaced(toy_body, tmp_path):
     a_file.write_text("x")
     with pytest.raises(InputError, match="not a folder"):
         build_dataset(inputs, a_file, config)
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda m: m["points"].__setitem__("per_frame", 512), "points.per_frame is 512, points/test.npy stores 256"),
+    (lambda m: m["counts"]["windows"].__setitem__("train", 5), "counts.windows.train is 5"),
+    (lambda m: m["counts"]["windows"].__setitem__("test", 9), "counts.windows.test is 9"),
+    (lambda m: m["eval_sets"]["test"].__setitem__("windows", 2), "eval_sets.test.windows is 2"),
+    (lambda m: m.__setitem__("fps", 0), "fps 0 is not a frame rate"),
+    (lambda m: m.__setitem__("fps", -30.0), "fps -30.0 is not a frame rate"),
+    (lambda m: m.__setitem__("window", 0), "window 0"),
+    (lambda m: m["eval_sets"]["test"]["tasks"].__setitem__("recovery", [0, 99]), "tasks.recovery is [0, 99]"),
+])
+def test_a_manifest_edited_to_disagree_with_its_files_is_refused(toy_dataset, tmp_path, edit, message):
+    import shutil
+
+    root, _, _ = toy_dataset
+    copy = tmp_path / "copy"
+    shutil.copytree(root, copy)
+    manifest = json.loads((copy / "manifest.json").read_text())
+    store.load_manifest(copy)  # intact: fine
+    edit(manifest)
+    (copy / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(InputError, match="manifest disagrees") as error:
+        store.load_manifest(copy)
+    assert message in str(error.value) and "manifest.json" in str(error.value)

@@ -192,7 +192,56 @@ def load_manifest(root: Path) -> dict:
         raise InputError(f"format_version {manifest['format_version']}, this h4d reads {FORMAT_VERSION}", path)
     if "files" in manifest:  # builds before the file records have none to check
         verify_files(root, manifest["files"])
+    check_manifest_against_files(root, manifest, path)
     return manifest
+
+
+def check_manifest_against_files(root: Path, manifest: dict, path: Path) -> None:
+    """The manifest's numbers agree with the files they describe (an edited or mixed-up
+    manifest is refused, not trusted): frame rate, window length, points per frame and the
+    window counts of every split, read from the array headers and windows.npz."""
+    from h4d.data.windows import WINDOW
+
+    def bad(message: str) -> InputError:
+        return InputError(f"{message}: the manifest disagrees with the dataset's files (rebuild it)", path)
+
+    fps = manifest.get("fps", 30.0)
+    if not isinstance(fps, (int, float)) or not np.isfinite(fps) or fps <= 0:
+        raise bad(f"fps {fps!r} is not a frame rate")
+    if manifest.get("window", WINDOW) != WINDOW:
+        raise bad(f"window {manifest.get('window')!r}, but this format's windows are {WINDOW} frames")
+    counts = manifest["counts"].get("windows", {}) if isinstance(manifest["counts"], dict) else None
+    if not isinstance(counts, dict):
+        raise bad("counts.windows is missing")
+    windows_file = root / "windows.npz"
+    if windows_file.is_file():
+        with np.load(windows_file, allow_pickle=False) as windows:
+            for split in windows.files:
+                if "." not in split and split in counts and counts[split] != len(windows[split]):
+                    raise bad(f"counts.windows.{split} is {counts[split]!r}, windows.npz holds {len(windows[split])}")
+    per_frame = manifest.get("points", {}).get("per_frame") if isinstance(manifest.get("points"), dict) else None
+    for name, spec in manifest["eval_sets"].items():
+        points = root / "points" / f"{name}.npy"
+        if not points.is_file():
+            continue  # named by load_points when it is read
+        with open(points, "rb") as f:
+            try:
+                version = np.lib.format.read_magic(f)
+                header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                shape, _, _ = header(f)
+            except ValueError as exc:
+                raise InputError(f"not a readable .npy ({exc})", points) from None
+        if len(shape) != 4 or shape[1] != WINDOW or shape[3] != 3:
+            raise InputError(f"stored points must be (W, {WINDOW}, N, 3), got {shape}", points)
+        if per_frame is not None and per_frame != shape[2]:
+            raise bad(f"points.per_frame is {per_frame!r}, points/{name}.npy stores {shape[2]}")
+        declared = spec.get("windows") if isinstance(spec, dict) else None
+        for label, value in ((f"eval_sets.{name}.windows", declared), (f"counts.windows.{name}", counts.get(name))):
+            if value is not None and value != shape[0]:
+                raise bad(f"{label} is {value!r}, points/{name}.npy stores {shape[0]} windows")
+        for task, span in (spec.get("tasks", {}) if isinstance(spec, dict) else {}).items():
+            if not (isinstance(span, list) and len(span) == 2 and 0 <= span[0] <= span[1] <= shape[0]):
+                raise bad(f"eval_sets.{name}.tasks.{task} is {span!r}, outside the {shape[0]} stored windows")
 
 
 def _sha256(path: Path) -> str:
