@@ -309,3 +309,18 @@ def test_smplh_through_the_dataset_path_equals_the_body(tmp_path):
     assert torch.allclose(naked, ref.vertices, atol=1e-5)
     assert torch.allclose(clothed, ref_clothed.vertices, atol=1e-5)
     assert torch.allclose(keypoints, ref.keypoints, atol=1e-5)
+
+
+@pytest.mark.parametrize("key, shape, named", [
+    ("weights", lambda d: (len(d["v_template"]), d["weights"].shape[1] + 2), "weights must be"),
+    ("weights", lambda d: (len(d["v_template"]) - 1, d["weights"].shape[1]), "weights must be"),
+    ("kintree_table", lambda d: (3, d["kintree_table"].shape[1]), "kintree_table must have shape"),
+])
+def test_a_wrong_shape_is_reported_under_its_own_key(tmp_path, key, shape, named):
+    d = synthetic_smpl(num_vertices=500)
+    d[key] = np.zeros(shape(d), d[key].dtype)
+    path = tmp_path / "wrong.npz"
+    save_body(path, **d)
+    with pytest.raises(InputError, match=named) as error:
+        BodyModel.load(path)
+    assert "posedirs" not in str(error.value)

@@ -19,13 +19,16 @@ def check_output_path(path: str | Path) -> Path:
     folder, or a file stands where one of its folders would be. For commands to call before
     long work; `atomic_path` checks again."""
     path = Path(path)
-    if path.is_dir():
-        raise InputError("is a folder: give the name of the file to write", path)
-    for parent in path.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise InputError(f"cannot write under {parent}: it is a file, not a folder", path)
-            break
+    try:
+        if path.is_dir():
+            raise InputError("is a folder: give the name of the file to write", path)
+        for parent in path.parents:
+            if parent.exists():
+                if not parent.is_dir():
+                    raise InputError(f"cannot write under {parent}: it is a file, not a folder", path)
+                break
+    except OSError as exc:  # e.g. a name too long, or a path the system will not even look at
+        raise InputError(f"cannot write here ({exc.strerror or exc})", path) from None
     return path
 
 
@@ -40,6 +43,8 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     except PermissionError as exc:
         raise InputError(f"cannot write in {path.parent}: permission denied", path) from exc
+    except OSError as exc:  # /proc, a read-only file system, a file in the way made meanwhile, ...
+        raise InputError(f"cannot write in {path.parent} ({exc.strerror or exc})", path) from None
     os.close(fd)
     tmp_path = Path(tmp)
     try:

@@ -143,10 +143,14 @@ def _validate(a: dict[str, np.ndarray], path: Path) -> None:
     if v.ndim != 2 or v.shape[1] != 3:
         raise InputError(f"v_template must be (V, 3), got {v.shape}", path)
     num_vertices = v.shape[0]
+    kintree = a["kintree_table"]
+    if kintree.ndim != 2 or kintree.shape[0] != 2 or kintree.shape[1] < 1:
+        raise InputError(f"kintree_table must have shape (2, J), got {kintree.shape}", path)
+    num_joints = kintree.shape[1]  # the skeleton decides J; every other key is checked against it
     w = a["weights"]
-    if w.ndim != 2 or w.shape[0] != num_vertices:
-        raise InputError(f"weights must be ({num_vertices}, J), got {w.shape}", path)
-    num_joints = w.shape[1]
+    if w.ndim != 2 or w.shape != (num_vertices, num_joints):
+        raise InputError(f"weights must be ({num_vertices}, {num_joints}) (vertices x the kintree_table's joints), "
+                         f"got {w.shape}", path)
     shapes = {
         "shapedirs": (3, (num_vertices, 3, None)),
         "posedirs": (3, (num_vertices, 3, 9 * (num_joints - 1))),

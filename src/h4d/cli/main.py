@@ -54,6 +54,13 @@ def main(argv: list[str] | None = None) -> int:
     except H4DError as exc:
         print(f"h4d: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C: one line, the shell's code for SIGINT; outputs are written atomically
+        print("h4d: interrupted (nothing half-written was kept)", file=sys.stderr)
+        return 130
+    except OSError as exc:  # the system refused a file operation: say which file and why, no traceback
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"h4d: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
     return int(result or 0)
 
 

@@ -60,6 +60,7 @@ def build_dataset(inputs: BuildInputs, out: Path, config: BuildConfig = BuildCon
     _validate(inputs)
     check_build_config(config)
     staging = out.parent / f".{out.name}.building-{os.getpid()}"
+    remove_stale_staging(out)
     shutil.rmtree(staging, ignore_errors=True)
     try:
         manifest = _build_into(inputs, staging, config)
@@ -67,6 +68,33 @@ def build_dataset(inputs: BuildInputs, out: Path, config: BuildConfig = BuildCon
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return manifest
+
+
+def remove_stale_staging(out: Path) -> list[Path]:
+    """Remove the `.NAME.building-PID` / `.NAME.previous-PID` folders of builds whose process
+    is gone (killed before it could clean up); a running build's are left alone."""
+    removed = []
+    if not out.parent.is_dir():
+        return removed
+    for kind in ("building", "previous"):
+        for folder in out.parent.glob(f".{out.name}.{kind}-*"):
+            pid = folder.name.rsplit("-", 1)[-1]
+            if folder.is_dir() and pid.isdigit() and not _process_alive(int(pid)):
+                shutil.rmtree(folder, ignore_errors=True)
+                removed.append(folder)
+    return removed
+
+
+def _process_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else
+        return True
+    return True
 
 
 def check_replaceable(out: Path, force: bool = False) -> None:

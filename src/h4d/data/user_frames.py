@@ -41,6 +41,8 @@ def load_frame(path: str | Path, points_per_mesh: int = 8192, seed: int = 0) -> 
     path = Path(path)
     vertices, faces = _read(path)
     raw = np.asarray(vertices)
+    if not (np.issubdtype(raw.dtype, np.number) or raw.dtype == bool):
+        raise InputError(f"points must be numbers, got an array of {raw.dtype}", path)
     vertices = np.asarray(vertices, dtype=np.float64)
     if vertices.ndim != 2 or vertices.shape[1] != 3:
         raise InputError(f"points must be (N, 3), got {vertices.shape}", path)

@@ -8,6 +8,9 @@ from h4d.errors import InputError
 from h4d.body.rotations import matrix_to_quaternion, quaternion_to_matrix, slerp
 
 
+MAX_OUTPUT_FRAMES = 10_000_000  # ~93 hours at 30 fps
+
+
 def sample_times(num_frames: int, fps_in: float, fps_out: float) -> np.ndarray:
     """Source-frame positions (fractional indices) of the output frames, from frame 0 to
     the last source frame at most."""
@@ -15,7 +18,13 @@ def sample_times(num_frames: int, fps_in: float, fps_out: float) -> np.ndarray:
         raise InputError("cannot resample an empty motion")
     if not (fps_in > 0 and fps_out > 0):
         raise InputError(f"frame rates must be positive (got {fps_in} -> {fps_out})")
+    if not (np.isfinite(fps_in) and np.isfinite(fps_out)):
+        raise InputError(f"frame rates must be finite (got {fps_in} -> {fps_out})")
     duration = (num_frames - 1) / fps_in
+    frames_out = duration * fps_out + 1
+    if frames_out > MAX_OUTPUT_FRAMES:  # bounded before anything is allocated
+        raise InputError(f"{num_frames} frames at {fps_in:g} fps resampled to {fps_out:g} fps would be "
+                         f"{frames_out:.3g} frames (at most {MAX_OUTPUT_FRAMES:,}): check the frame rates")
     count = int(np.floor(duration * fps_out + 1e-9)) + 1
     return np.arange(count) * (fps_in / fps_out)
 
