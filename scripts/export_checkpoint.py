@@ -2,8 +2,8 @@
 state beside it so the next session continues the same run exactly:
 
     python scripts/export_checkpoint.py runs/cpu/stage2/best.pt checkpoints/h4d-cpu.pt \
-        [--resume checkpoints/h4d-cpu-resume.pt]
-    python scripts/export_checkpoint.py --join checkpoints/h4d-cpu.pt checkpoints/h4d-cpu-resume.pt \
+        [--resume checkpoints/h4d-cpu-v1-resume.pt]
+    python scripts/export_checkpoint.py --join checkpoints/h4d-cpu-v1.pt checkpoints/h4d-cpu-v1-resume.pt \
         runs/cpu/stage2/last.pt          # then: h4d train ... --out runs/cpu/stage2 --resume
 """
 

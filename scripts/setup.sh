@@ -8,5 +8,6 @@ if [ ! -x .venv/bin/python ]; then
 fi
 . .venv/bin/activate
 python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
-# torch is pinned to the CPU build in pyproject.toml (a plain `torch` pulls a multi-GB CUDA build)
-python -m pip install -q -e ".${extras:+[$extras]}"
+# pyproject.toml declares compatible ranges; requirements.lock the exact versions installed here
+# and in CI (torch 2.13.0: this index's CPU build; an unconstrained `torch` pulls a multi-GB CUDA build)
+python -m pip install -q -c requirements.lock -e ".${extras:+[$extras]}"
