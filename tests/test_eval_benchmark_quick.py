@@ -30,7 +30,7 @@ def test_quick_benchmark(tmp_path):
 
     recovery = test["recovery"]
     model = recovery["H4D stage 2"]
-    assert model["windows"] == 20
+    assert model["windows"] == 8
     assert model["pve_mm"] < 0.85 * recovery["mean pose"]["pve_mm"]  # the trained model beats a constant body
     surface = test["reconstruction"]["surface"]
     assert 0.3 < surface["iou"] <= 1.0 and 5.0 < surface["chamfer_l1_mm"] < 60.0

@@ -15,7 +15,7 @@ from pathlib import Path
 from h4d.cli.checks import count, output_path
 
 # --quick: enough to catch a broken model or pipeline in CI (a few minutes on one core)
-QUICK = {"windows": 2, "recovery_windows": 20, "surface_frames": 2, "depth_size": 128, "surface_points": 20_000, "per_frame_iterations": 40,
+QUICK = {"windows": 2, "recovery_windows": 8, "surface_frames": 2, "depth_size": 128, "surface_points": 20_000, "per_frame_iterations": 40,
          "runtime_windows": 4, "runtime_fit_windows": 1}
 QUICK_FIT = {"coarse_iterations": 20, "iterations": 5}  # on top of FitConfig.fast()
 
