@@ -90,8 +90,8 @@ def test_retarget_takes_shape_from_the_identity_and_motion_from_the_motion(scans
     results = {}
     for name, argv in (("identity", ["reconstruct", str(identity)]), ("motion", ["reconstruct", str(scans)]),
                        ("retarget", ["retarget", str(identity), str(scans)])):
-        assert main(argv + ["-o", str(tmp_path / name), "--no-meshes"]) == 0
-        with np.load(tmp_path / name / "result.npz") as r:
+        assert main(argv + ["-o", str(tmp_path / f"out_{name}"), "--no-meshes"]) == 0
+        with np.load(tmp_path / f"out_{name}" / "result.npz") as r:
             results[name] = {k: r[k] for k in ("betas", "poses", "translation", "vertices_naked")}
     ret, ident, motion = results["retarget"], results["identity"], results["motion"]
     assert ret["vertices_naked"].shape == (12, 6890, 3)
