@@ -120,7 +120,7 @@ def test_bad_arguments_are_clear_errors(built, tmp_path, capsys):
     assert "--task-windows caps the benchmark's tasks" in capsys.readouterr().err  # not silently ignored
     run = tmp_path / "never"  # NaN minutes would train forever: refused before the run folder exists
     assert main(["train", "--stage", "1", "--data", str(built), "--out", str(run), "--minutes", "nan"]) == 2
-    assert "--minutes must be >= 0" in capsys.readouterr().err and not run.exists()
+    assert "argument --minutes: must be in (0, inf)" in capsys.readouterr().err and not run.exists()
 
 
 def test_view_a_dataset_window(built, tmp_path, capsys):
