@@ -98,7 +98,7 @@ def test_a_page_path_that_cannot_be_written_writes_nothing(tmp_path):
     seq = [Sequence("x", [Layer("p", "points", [np.zeros((3, 3))])])]
     (tmp_path / "folder").mkdir()
     (tmp_path / "a_file").write_text("x")
-    for bad, message in ((tmp_path / "folder", "names a folder"), (tmp_path / "page.txt", "ending in .html"),
+    for bad, message in ((tmp_path / "folder", "is a folder"), (tmp_path / "page.txt", "ending in .html"),
                          (tmp_path / "a_file" / "v.html", "is a file"),
                          (tmp_path / "a_file" / "deeper" / "v.html", "is a file")):
         with pytest.raises(InputError, match=message):

@@ -48,8 +48,6 @@ class ChumpyStandIn:
 
 
 def _numpy_globals() -> dict[tuple[str, str], object]:
-    from numpy.lib import format as _  # noqa: F401  (numpy fully imported)
-
     core = np._core if hasattr(np, "_core") else np.core  # numpy 2 renamed numpy.core
     found = {
         ("numpy", "ndarray"): np.ndarray,

@@ -269,7 +269,7 @@ def _predict(args: argparse.Namespace) -> int:
     model, stage, n_points = _load(args)
     sequence, names = _numbered(args, None)
     window = model.config.num_frames
-    if args.future < 1 or len(sequence) + args.future > window:
+    if len(sequence) + args.future > window:  # (--future >= 1: the parser's range)
         raise InputError(f"{len(sequence)} given + {args.future} future frames must fit one {window}-frame window")
     sequence = sequence + [None] * args.future
     config, init = _fit_config(args)

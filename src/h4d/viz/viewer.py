@@ -56,17 +56,12 @@ class Sequence:
 
 def check_page_path(path: Path) -> None:
     """Every check of a viewer page's path, before the first file: nothing is written beside
-    a page that cannot be written."""
-    path = Path(path)
-    if path.is_dir():
-        raise InputError("names a folder; give the .html page to write (e.g. FOLDER/view.html)", path)
+    a page that cannot be written (a folder, a file in the way: h4d.io.check_output_path)."""
+    from h4d.io import check_output_path
+
+    path = check_output_path(path)
     if path.suffix.lower() not in (".html", ".htm"):
         raise InputError("the viewer is a page: give a path ending in .html", path)
-    for parent in (path.parent, *path.parent.parents):
-        if parent.exists():
-            if not parent.is_dir():
-                raise InputError(f"{parent} is a file, so the page cannot be written inside it", path)
-            break
 
 
 def write_viewer(path: str | Path, sequences: list[Sequence], title: str = "h4d viewer") -> Path:
