@@ -23,7 +23,7 @@ def hostile(tmp_path_factory):
     frames.mkdir()
     rng = np.random.default_rng(0)
     for t in range(3):
-        np.save(frames / f"{t:03d}.npy", rng.normal(size=(200, 3)))
+        np.save(frames / f"{t:03d}.npy", 0.3 * rng.normal(size=(200, 3)))  # person-sized (~1.8 m)
     nan_frames = root / "nan_frames"
     nan_frames.mkdir()
     bad = rng.normal(size=(200, 3))

@@ -215,10 +215,10 @@ def check_manifest_against_files(root: Path, manifest: dict, path: Path) -> None
         raise bad("counts.windows is missing")
     windows_file = root / "windows.npz"
     if windows_file.is_file():
-        with np.load(windows_file, allow_pickle=False) as windows:
-            for split in windows.files:
-                if "." not in split and split in counts and counts[split] != len(windows[split]):
-                    raise bad(f"counts.windows.{split} is {counts[split]!r}, windows.npz holds {len(windows[split])}")
+        windows = load_npz(windows_file, "the dataset's windows")
+        for split, starts in windows.items():
+            if "." not in split and split in counts and counts[split] != len(starts):
+                raise bad(f"counts.windows.{split} is {counts[split]!r}, windows.npz holds {len(starts)}")
     per_frame = manifest.get("points", {}).get("per_frame") if isinstance(manifest.get("points"), dict) else None
     for name, spec in manifest["eval_sets"].items():
         points = root / "points" / f"{name}.npy"
