@@ -1,9 +1,12 @@
 """Chamfer scores on hand-computed point sets; the fitting loss's value and gradient."""
 
+import re
+
 import numpy as np
 import pytest
 import torch
 
+from h4d.errors import InputError
 from h4d.geometry.chamfer import chamfer_loss, chamfer_scores
 from h4d.geometry.knn import KDTrees
 
@@ -32,3 +35,46 @@ def test_chamfer_loss_value_gradient_and_directions():
     assert predicted.grad[0, 0, 2].item() == pytest.approx(0.4 / 3 + 0.2, rel=1e-5)
     one_way = chamfer_loss(predicted.detach(), trees, [0], predicted_to_observed=False)
     assert one_way.item() == pytest.approx(0.02, rel=1e-6)  # the far point costs nothing: partial input
+
+
+def _brute_force_loss(predicted: np.ndarray, observed: np.ndarray, forward: bool, backward: bool) -> float:
+    """Mean squared nearest-neighbour distance by an all-pairs numpy loop (no KD-tree)."""
+    d2 = ((predicted[:, None, :] - observed[None, :, :]) ** 2).sum(-1)  # (N, M)
+    return (d2.min(1).mean() if forward else 0.0) + (d2.min(0).mean() if backward else 0.0)
+
+
+@pytest.mark.parametrize("forward, backward", [(True, True), (True, False), (False, True)])
+def test_chamfer_loss_equals_a_brute_force_on_random_frames(forward, backward):
+    rng = np.random.default_rng(7)
+    clouds = [rng.normal(size=(m, 3)) * [0.3, 0.8, 0.2] for m in (40, 57, 33)]  # unequal sizes and spreads
+    trees = KDTrees(clouds)
+    frames = [2, 0]
+    predicted = torch.tensor(rng.normal(size=(2, 25, 3)), dtype=torch.float64)
+    loss = chamfer_loss(predicted, trees, frames, predicted_to_observed=forward, observed_to_predicted=backward)
+    assert loss.shape == (2,) and loss.dtype == torch.float64
+    expected = [_brute_force_loss(predicted[i].numpy(), clouds[f], forward, backward) for i, f in enumerate(frames)]
+    np.testing.assert_allclose(loss.numpy(), expected, rtol=1e-6)
+
+
+def test_chamfer_scores_equal_a_brute_force():
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(31, 3)), rng.normal(size=(44, 3)) * [1.0, 0.5, 2.0]
+    d = np.sqrt(((a[:, None] - b[None]) ** 2).sum(-1))
+    s = chamfer_scores(a, b)
+    assert s["accuracy"] == pytest.approx(d.min(1).mean(), rel=1e-6)
+    assert s["completeness"] == pytest.approx(d.min(0).mean(), rel=1e-6)
+    assert s["chamfer_l1"] == pytest.approx(0.5 * (d.min(1).mean() + d.min(0).mean()), rel=1e-6)
+    assert s["chamfer_l2"] == pytest.approx(0.5 * ((d.min(1) ** 2).mean() + (d.min(0) ** 2).mean()), rel=1e-6)
+
+
+@pytest.mark.parametrize("shape", [(1, 5, 2), (2, 5, 3), (5, 3), (1, 5, 3, 1)])
+def test_chamfer_loss_names_a_wrong_shape(shape):
+    trees = KDTrees([np.zeros((4, 3))])
+    with pytest.raises(InputError, match=r"predicted points must be \(1, N, 3\), got " + re.escape(str(shape))):
+        chamfer_loss(torch.zeros(shape), trees, [0])
+
+
+def test_chamfer_loss_needs_a_direction():
+    trees = KDTrees([np.zeros((4, 3))])
+    with pytest.raises(InputError, match="chamfer_loss needs at least one direction"):
+        chamfer_loss(torch.zeros(1, 5, 3), trees, [0], predicted_to_observed=False, observed_to_predicted=False)

@@ -192,3 +192,64 @@ def test_an_asf_bone_length_that_is_not_a_length_is_refused(tmp_path, length):
     with pytest.raises(InputError, match=r"has length .*finite number >= 0") as info:
         read_asf(tmp_path / "bad.asf")
     assert "bad.asf" in str(info.value)
+
+
+# Values no capture has (issue 23): refused by the reader, naming the file, instead of ending in
+# an SVD that does not converge or a body 1e28 m away.
+@pytest.mark.parametrize(
+    "mutate, message",
+    [
+        (lambda s: s.replace("1 2 3 0 90 0", "1e30 2 3 0 90 0"), r"the root is 1e\+28 m from the origin"),
+        (lambda s: s.replace("1 2 3 0 0 0 0 0 0 90", "1 2e8 3 0 0 0 0 0 0 90"), r"frame 1: the root is 2e\+06 m"),
+        (lambda s: s.replace("OFFSET 10 0 0", "OFFSET 1e7 0 0"), "cannot tell the length unit|m from its parent"),
+        (lambda s: s.replace("OFFSET 0 -80 0\n      CHANNELS", "OFFSET 0 -8e5 0\n      CHANNELS"),
+         "cannot tell the length unit|m from its parent"),
+    ],
+)
+def test_values_no_capture_has_are_refused(tmp_path, mutate, message):
+    p = tmp_path / "huge.bvh"
+    p.write_text(mutate(TINY_BVH))
+    with pytest.raises(InputError, match=message) as info:
+        read_bvh(p, tpose_frame=False)
+    assert info.value.path == p
+
+
+def test_a_bone_ten_metres_long_is_refused_even_with_a_given_unit(tmp_path):
+    p = tmp_path / "long.bvh"
+    p.write_text(TINY_BVH.replace("OFFSET 0 -80 0\n      CHANNELS", "OFFSET 0 -1200 0\n      CHANNELS"))
+    with pytest.raises(InputError, match=r"joint 'lShin' is 12 m from its parent \(at most 10 m\)"):
+        read_bvh(p, tpose_frame=False, length_scale=0.01)
+
+
+def test_a_tpose_root_height_in_no_unit_of_the_skeleton_is_refused(tmp_path):
+    # frame 0 has zero root rotation: an added T-pose; its root height sets the translation unit
+    text = TINY_BVH.replace("1 2 3 0 90 0 0 0 0 0 0 0", "0 1e30 0 0 0 0 0 0 0 0 0 0")
+    p = tmp_path / "tpose.bvh"
+    p.write_text(text)
+    with pytest.raises(InputError, match="not in any length unit of the skeleton") as info:
+        read_bvh(p)
+    assert info.value.path == p
+
+
+def test_a_matrix_that_is_not_a_rotation_is_refused():
+    from h4d.motion.source import SourceMotion
+
+    rotations = np.broadcast_to(np.eye(3), (2, 2, 3, 3)).copy()
+    rotations[1, 1] *= 1.01  # a scaled joint in frame 1
+    with pytest.raises(InputError, match=r"rotations: frame 1, joint 'knee' is not a rotation"):
+        SourceMotion(["hip", "knee"], [-1, 0], np.array([[0, 0, 0], [0, -0.4, 0.0]]), rotations,
+                     np.zeros((2, 3)), 30.0, None)
+
+
+@pytest.mark.shared_data
+@pytest.mark.parametrize("unit", ["0", "-0.45", "1e30", "nan"])
+def test_an_asf_length_unit_that_is_not_a_unit_is_refused(tmp_path, unit):
+    text = (SHARED / "asfamc/02/02.asf").read_text()
+    lines = text.splitlines()
+    units = lines.index(":units")
+    at = next(i for i, l in enumerate(lines) if i > units and l.strip().startswith("length"))
+    lines[at] = f"  length {unit}"
+    (tmp_path / "bad.asf").write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputError, match=r":units length .* is not a plausible unit") as info:
+        read_asf(tmp_path / "bad.asf")
+    assert info.value.line == at + 1

@@ -79,6 +79,9 @@ def read_asf(path: str | Path) -> AsfSkeleton:
             if section == "units":
                 if key == "length":
                     length_unit = float(tokens[1])
+                    if not (np.isfinite(length_unit) and 1e-3 <= length_unit <= 1e3):  # CMU: 0.45
+                        raise InputError(f":units length {tokens[1]} is not a plausible unit (1e-3 to 1e3 "
+                                         "inverse inches)", path, lineno)
                 elif key == "angle":
                     angle = tokens[1].lower()
             elif section == "root":

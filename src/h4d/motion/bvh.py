@@ -94,7 +94,7 @@ def read_bvh(
         if t < 2:
             raise InputError("file has only its T-pose frame, no motion", path)
         reference = rotations[0]
-        trans_scale = _translation_scale(reference, offsets_root, parents, root_translation[0], scale, notes)
+        trans_scale = _translation_scale(reference, offsets_root, parents, root_translation[0], scale, notes, path)
         rotations, root_translation = rotations[1:], root_translation[1:]
         notes.append("frame 0 is an added T-pose: used as reference and dropped")
     return SourceMotion(
@@ -106,7 +106,7 @@ def read_bvh(
 
 def _translation_scale(
     reference: np.ndarray, offsets: np.ndarray, parents: np.ndarray, root_position: np.ndarray,
-    scale: float, notes: list[str],
+    scale: float, notes: list[str], path: Path | None = None,
 ) -> float:
     """Metres per unit of the root translation channels.
 
@@ -123,6 +123,9 @@ def _translation_scale(
     ratio = height / standing
     if 1 / 1.5 <= ratio <= 1.5:
         return scale
+    if not 1e-3 <= ratio <= 1e3:  # unit mix-ups are 2.54x to 100x; 1e30x is not a unit
+        raise InputError(f"the T-pose frame's root stands {ratio:.3g} times the skeleton's hip height: "
+                         "the root positions are not in any length unit of the skeleton", path)
     notes.append(f"root translation unit differs from the offsets' by {1 / ratio:.4g}x; rescaled to stand the T-pose on the floor")
     return scale * standing / height
 

@@ -15,7 +15,7 @@ from h4d.body.joints import SMPL_JOINT_NAMES, SMPL_PARENTS
 from h4d.errors import InputError
 from h4d.io import load_npz
 from h4d.body.rotations import axis_angle_to_matrix, axis_rotation
-from h4d.motion.source import SourceMotion
+from h4d.motion.source import MAX_TRANSLATION_M, SourceMotion
 
 CAPE_DEFAULT_FPS = 60.0
 # AMASS is Z up (Y forward); SMPL is Y up: x' = x, y' = z, z' = -y.
@@ -91,7 +91,6 @@ def read_amass(path: str | Path, pelvis: np.ndarray | None = None, fps: float | 
 
 
 MAX_ROTATION_RAD = 10 * np.pi  # unwrapped angles beyond pi occur in real files; 1e30 rad does not
-MAX_TRANSLATION_M = 10_000.0
 
 
 def check_pose_magnitudes(poses: np.ndarray, trans: np.ndarray, path: Path) -> None:

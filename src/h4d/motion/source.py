@@ -10,6 +10,34 @@ import numpy as np
 from h4d.errors import InputError
 
 
+# Sizes no capture has: every reader's output is held to them, so that nonsense values are
+# refused here instead of failing later in an SVD or an allocation.
+MAX_TRANSLATION_M = 10_000.0  # a root 10 km from the origin: not metres
+MAX_OFFSET_M = 10.0  # a bone 10 m long: not a person in metres
+ROTATION_TOLERANCE = 1e-3  # |R^T R - I| of a rotation matrix read from a file
+
+
+def _magnitude_problems(motion: "SourceMotion") -> list[str]:
+    problems = []
+    if motion.root_translation.size and np.abs(motion.root_translation).max() > MAX_TRANSLATION_M:
+        frame = int(np.abs(motion.root_translation).max(axis=1).argmax())
+        problems.append(f"frame {frame}: the root is {np.abs(motion.root_translation).max():.3g} m from the origin "
+                        f"(at most {MAX_TRANSLATION_M:g} m): not metres")
+    lengths = np.linalg.norm(motion.offsets, axis=-1)
+    if lengths.size and lengths.max() > MAX_OFFSET_M:
+        joint = motion.joint_names[int(lengths.argmax())]
+        problems.append(f"joint {joint!r} is {lengths.max():.3g} m from its parent (at most {MAX_OFFSET_M:g} m): "
+                        "not a person in metres")
+    for name, r in (("rotations", motion.rotations), ("reference", motion.reference)):
+        error = np.abs(np.swapaxes(r, -1, -2) @ r - np.eye(3)).max(axis=(-1, -2))
+        if error.size and error.max() > ROTATION_TOLERANCE:
+            where = np.unravel_index(int(error.argmax()), error.shape)
+            joint = motion.joint_names[int(where[-1])]
+            frame = f"frame {int(where[0])}, " if r.ndim == 4 else ""
+            problems.append(f"{name}: {frame}joint {joint!r} is not a rotation (|R^T R - I| = {error.max():.3g})")
+    return problems
+
+
 @dataclass
 class SourceMotion:
     """A skeleton animation in metres, Y up.
@@ -75,6 +103,8 @@ class SourceMotion:
                               ("root_translation", self.root_translation), ("reference", self.reference)):
                 if not np.all(np.isfinite(arr)):
                     problems.append(f"{name} contains NaN or infinite values")
+        if not problems:
+            problems += _magnitude_problems(self)
         if problems:
             raise InputError("; ".join(problems), self.path)
 

@@ -1,0 +1,150 @@
+"""Mutation testing of the core (issue 27): how many small realistic bugs the tests catch.
+
+    python scripts/mutation.py                      # every target below
+    python scripts/mutation.py metrics lbs          # some of them
+    python scripts/mutation.py --list               # the targets and their tests
+
+Each target is one module and the tests that own it. For each, the module is mutated by
+`mutmut` (3.x; `pip install -c requirements.lock mutmut`) in a scratch copy of `src/`,
+`tests/` and `pyproject.toml` (never in this checkout), restricted to those tests, and the
+result is written to `docs/results/mutation/<target>.json`: killed / survived / timeout /
+no-tests counts, the score (killed + timeout over the mutants that ran) and the diff of every
+survivor, which docs/notes/mutation.md then kills (a new test) or justifies (an equivalent
+mutant). Slow (minutes per module on one core), so it is a script, not part of CI.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Target:
+    name: str
+    module: str  # path under the repository root
+    tests: tuple[str, ...]
+
+
+TARGETS = (
+    Target("lbs", "src/h4d/body/lbs.py", ("tests/test_body_lbs.py",)),
+    Target("rotations", "src/h4d/body/rotations.py", ("tests/test_body_lbs.py", "tests/test_body_rotations.py")),
+    Target("metrics", "src/h4d/eval/metrics.py", ("tests/test_eval_metrics.py", "tests/test_eval_metrics_reference.py")),
+    Target("chamfer", "src/h4d/geometry/chamfer.py", ("tests/test_geometry_chamfer.py", "tests/test_eval_metrics_reference.py")),
+    Target("lmm", "src/h4d/model/lmm.py", ("tests/test_lmm.py",)),
+    Target("trainer", "src/h4d/train/trainer.py", ("tests/test_train_loop.py",)),
+    Target("checks", "src/h4d/cli/checks.py", ("tests/test_cli_boundaries.py", "tests/test_cli_checks.py")),
+    Target("landmark_fit", "src/h4d/model/landmark_fit.py", ("tests/test_model_landmark_fit.py",)),
+    Target("frame_cache", "src/h4d/data/frame_cache.py", ("tests/test_data_frame_cache.py",)),
+)
+
+EXIT_STATES = ("killed", "survived", "timeout", "no tests", "suspicious", "skipped", "segfault",
+               "check was interrupted by user", "not checked")
+
+
+def prepare(target: Target, work: Path) -> Path:
+    """A scratch copy with a [tool.mutmut] section for this target only."""
+    root = work / target.name
+    if root.exists():
+        shutil.rmtree(root)
+    root.mkdir(parents=True)
+    shutil.copytree(REPO / "src", root / "src", ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+    shutil.copytree(REPO / "tests", root / "tests", ignore=shutil.ignore_patterns("__pycache__"))
+    tests = [t for t in target.tests if (REPO / t).is_file()]
+    config = (REPO / "pyproject.toml").read_text()
+    config += ("\n[tool.mutmut]\n"
+               'source_paths = ["src"]\n'
+               f'only_mutate = ["{target.module}"]\n'
+               f"pytest_add_cli_args_test_selection = {json.dumps(tests)}\n"
+               'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q"]\n'
+               "timeout_multiplier = 5.0\n")
+    (root / "pyproject.toml").write_text(config)
+    return root
+
+
+def results(root: Path, mutmut: str) -> dict[str, str]:
+    """{mutant name: state} from `mutmut results --all true`."""
+    out = subprocess.run([mutmut, "results", "--all", "true"], cwd=root, capture_output=True, text=True, check=True).stdout
+    states = {}
+    for line in out.splitlines():
+        match = re.match(r"\s+(\S+): (.+)$", line)
+        if match and match.group(2) in EXIT_STATES:
+            states[match.group(1)] = match.group(2)
+    return states
+
+
+def run_target(target: Target, work: Path, out: Path, mutmut: str, children: int) -> dict:
+    root = prepare(target, work)
+    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    shared = REPO.parent / "shared" / "data"
+    if "H4D_SHARED_DATA" not in env and shared.is_dir():
+        env["H4D_SHARED_DATA"] = str(shared)
+    start = time.perf_counter()
+    run = subprocess.run([mutmut, "run", "--max-children", str(children)], cwd=root, env=env,
+                         capture_output=True, text=True)
+    seconds = time.perf_counter() - start
+    if run.returncode != 0:
+        tail = (run.stdout + run.stderr)[-3000:]
+        raise SystemExit(f"mutmut failed on {target.name} (exit {run.returncode}):\n{tail}")
+    states = results(root, mutmut)
+    counts = {state: sum(1 for s in states.values() if s == state) for state in EXIT_STATES}
+    ran = len(states) - counts["skipped"] - counts["no tests"] - counts["not checked"]
+    score = (counts["killed"] + counts["timeout"]) / ran if ran else 0.0
+    survivors = {}
+    for name, state in states.items():
+        if state in ("survived", "no tests", "suspicious"):
+            diff = subprocess.run([mutmut, "show", name], cwd=root, capture_output=True, text=True).stdout
+            survivors[name] = {"state": state, "diff": diff}
+    report = {"target": target.name, "module": target.module, "tests": list(target.tests),
+              "mutants": len(states), "counts": {k: v for k, v in counts.items() if v},
+              "score": round(score, 4), "seconds": round(seconds, 1), "mutmut": mutmut_version(mutmut),
+              "survivors": survivors}
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = out / f".{target.name}.json.tmp"
+    tmp.write_text(json.dumps(report, indent=1) + "\n")
+    tmp.replace(out / f"{target.name}.json")
+    return report
+
+
+def mutmut_version(mutmut: str) -> str:
+    return subprocess.run([mutmut, "--version"], capture_output=True, text=True).stdout.strip()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("targets", nargs="*", help="target names (default: all)")
+    parser.add_argument("--list", action="store_true", help="print the targets and their tests")
+    parser.add_argument("--work", type=Path, default=Path("/tmp/h4d-mutation"), help="scratch folder")
+    parser.add_argument("--out", type=Path, default=REPO / "docs" / "results" / "mutation")
+    parser.add_argument("--children", type=int, default=1, help="mutants tested at once (default 1)")
+    args = parser.parse_args(argv)
+    by_name = {t.name: t for t in TARGETS}
+    if args.list:
+        for t in TARGETS:
+            print(f"{t.name:13s} {t.module:32s} {' '.join(t.tests)}")
+        return 0
+    unknown = [n for n in args.targets if n not in by_name]
+    if unknown:
+        parser.error(f"unknown targets {unknown}; choose from {sorted(by_name)}")
+    mutmut = shutil.which("mutmut", path=str(Path(sys.executable).parent)) or shutil.which("mutmut")
+    if mutmut is None:
+        parser.error("mutmut is not installed (pip install -c requirements.lock mutmut)")
+    for name in args.targets or list(by_name):
+        report = run_target(by_name[name], args.work, args.out, mutmut, args.children)
+        print(f"{name:13s} {report['mutants']:4d} mutants  score {100 * report['score']:5.1f} %  "
+              f"{report['counts']}  {report['seconds']:.0f} s", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
