@@ -4,5 +4,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh build,test
 bash scripts/browser.sh
+# the Khronos glTF validator for the export tests (pinned in tools/gltf-validator/package-lock.json)
+if command -v npm >/dev/null 2>&1; then
+  (cd tools/gltf-validator && npm ci --no-audit --no-fund --loglevel=error) || echo "scripts/test.sh: npm ci failed; the glTF validator test will fail under CI"
+fi
 . .venv/bin/activate
+ruff check src tests scripts benchmarks examples
 python -m pytest -q -ra --durations=30 "$@"

@@ -125,7 +125,6 @@ def toy_body():
 
 def make_toy_inputs(body, lengths=(80, 100, 60, 90, 70, 110), splits=("train", "train", "train", "test", "test", "novel")):
     import numpy as np
-    import torch
 
     from h4d.data.build import BuildInputs
     from h4d.data.store import Clips, Identities

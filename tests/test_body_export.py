@@ -3,7 +3,6 @@ BodyModel gives, for random shapes and poses."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 import torch
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from h4d.clothing.mhclo import HM08_NUM_VERTICES, fit_proxy, load_obj, load_proxy, proxy_scale
+from h4d.clothing.mhclo import HM08_NUM_VERTICES, fit_proxy, load_proxy, proxy_scale
 from h4d.errors import InputError
 
 OBJ = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 4 3\n"

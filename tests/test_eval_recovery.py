@@ -9,13 +9,9 @@ import pytest
 import torch
 
 from h4d.data.dataset import Open4DDataset
-from h4d.data.store import training_pose_windows
 from h4d.errors import InputError
 from h4d.eval.metrics import mpjpe_mm, pve_mm
 from h4d.eval.recovery import evaluate_mean_pose, evaluate_model, mean_training_pose
-from h4d.model.config import H4DConfig
-from h4d.model.h4d import H4D
-from h4d.model.lmm import LinearMotionModel
 
 from conftest import toy_pose_offsets
 

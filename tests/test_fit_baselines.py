@@ -3,7 +3,6 @@
 import math
 
 import numpy as np
-import pytest
 import torch
 
 from h4d.fit.baselines import extrapolate_poses, fit_per_frame, interpolate_poses

@@ -1,13 +1,10 @@
 import numpy as np
 import pytest
-import scipy.sparse as sp
-import torch
 import trimesh
 
 from h4d.errors import InputError
 from h4d.geometry.mesh_hierarchy import (
     MeshHierarchy,
-    barycentric_upsampling,
     build_mesh_hierarchy,
     closest_point_on_triangles,
     scaled_laplacian,

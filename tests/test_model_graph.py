@@ -1,5 +1,3 @@
-import scipy.sparse as sp
-import numpy as np
 import pytest
 import torch
 import trimesh

@@ -1,4 +1,4 @@
-"""Where things are: packaged assets, the shared raw data, this checkout's shipped model.
+"""Where things are: packaged assets, the shared raw data, the shipped model.
 
 One rule for the raw data folder (CMU motion, MakeHuman assets; never copied into the
 repository), used by every reader:
@@ -54,7 +54,14 @@ def find_shared_data(path: str | Path | None = None, require: str | None = None)
     return None
 
 
+SHIPPED_MODEL = ("model", "assets", "h4d-cpu.pt")
+
+
 def shipped_checkpoint() -> Path | None:
-    """checkpoints/h4d-cpu.pt of this source checkout (None in a wheel install)."""
+    """The shipped model: package data h4d/model/assets/h4d-cpu.pt (in a wheel as in a
+    checkout), else a checkout's checkpoints/h4d-cpu.pt; None when there is neither."""
+    candidates = [packaged(*SHIPPED_MODEL)]
     checkout = source_checkout()
-    return None if checkout is None else checkout / "checkpoints" / "h4d-cpu.pt"
+    if checkout is not None:
+        candidates.append(checkout / "checkpoints" / "h4d-cpu.pt")
+    return next((c for c in candidates if c.is_file()), None)

@@ -13,16 +13,13 @@ import re
 from pathlib import Path
 
 from h4d.cli.checks import SEED, count, output_path
-from h4d.paths import shipped_checkpoint
-
-DEFAULT_CHECKPOINT = shipped_checkpoint() or Path("checkpoints") / "h4d-cpu.pt"
 
 
 def _common(p: argparse.ArgumentParser, folder_help: str = "folder of per-frame .ply/.obj/.npy/.npz files") -> None:
     p.add_argument("folder", type=Path, help=folder_help)
     p.add_argument("-o", "--out", type=output_path, required=True, help="output folder")
-    p.add_argument("--checkpoint", type=Path, default=DEFAULT_CHECKPOINT,
-                   help="trained model (default: the shipped checkpoints/h4d-cpu.pt)")
+    p.add_argument("--checkpoint", type=Path, default=None,
+                   help="trained model (default: the shipped model, h4d.paths.shipped_checkpoint())")
     p.add_argument("--points-per-mesh", type=count(1, 10_000_000), default=8192, help="points sampled on each input mesh (default 8192)")
     p.add_argument("--overlap", type=count(0, 29), default=10,
                    help="frames shared by consecutive 30-frame windows of a longer sequence (default 10)")
@@ -96,24 +93,22 @@ def register(subparsers) -> None:
 def _load(args):
     import torch
 
+    from h4d.api import load_model
     from h4d.errors import InputError
-    from h4d.model.checkpoint import load_trained_model
 
     torch.set_num_threads(1)
     if args.out.exists() and not args.out.is_dir():
         raise InputError("-o must be a folder", args.out)
-    model, stage, payload = load_trained_model(args.checkpoint)
-    model.eval()
-    return model, stage, int(payload["config"]["data"]["n_points"])
+    model = load_model(args.checkpoint)
+    args.checkpoint = model.checkpoint  # the file used, for summary.json
+    return model.network, model.stage, model.n_points
 
 
 def _frames(folder: Path, args):
     """The folder's frames; one that cannot be a person is None (missing) with a warning."""
-    from h4d.data.plausibility import screen_frames
-    from h4d.data.user_frames import load_frames
+    from h4d.api import load_frames
 
-    frames, names = load_frames(folder, args.points_per_mesh, args.seed)
-    return screen_frames(frames, names, folder), names
+    return load_frames(folder, args.points_per_mesh, args.seed)
 
 
 def _fit_config(args):
@@ -158,13 +153,12 @@ def _write(args, rec, frames, names, command: str, extra: dict | None = None) ->
 
 
 def _reconstruct(args: argparse.Namespace) -> int:
+    from h4d.api import refine_config
     from h4d.apps.reconstruct import reconstruct
-    from h4d.fit.autodecode import FitConfig
 
     model, stage, n_points = _load(args)
     frames, names = _frames(args.folder, args)
-    refine = {"none": None, "fast": FitConfig.fast(fit_translation=True),
-              "reference": FitConfig(fit_translation=True)}[args.refine]
+    refine = refine_config(args.refine)
     rec = reconstruct(model, frames, stage=stage, refine=refine, overlap=args.overlap, n_points=n_points, seed=args.seed)
     return _write(args, rec, frames, names, "reconstruct")
 

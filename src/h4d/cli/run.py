@@ -2,7 +2,7 @@
 
 Build the CMU-Open4D dataset (from ../shared/data when present, else the embedded
 default), print its statistics, render a preview filmstrip, and run the shipped trained
-model (checkpoints/h4d-cpu.pt) on the first evaluation window of each application
+model (package data h4d/model/assets/h4d-cpu.pt) on the first evaluation window of each application
 (reconstruction, retargeting, temporal completion, future prediction): OUT/report/index.html
 with the scores against ground truth, filmstrips, error plots, viewer pages and meshes.
 """
@@ -14,9 +14,6 @@ import json
 from pathlib import Path
 
 from h4d.cli.checks import output_path
-from h4d.paths import shipped_checkpoint
-
-SHIPPED_CHECKPOINT = shipped_checkpoint() or Path("checkpoints") / "h4d-cpu.pt"
 
 
 def register(subparsers) -> None:
@@ -33,8 +30,9 @@ def register(subparsers) -> None:
     p.add_argument("--out", type=output_path, default=Path("out"), help="output folder (default ./out)")
     p.add_argument("--embedded", action="store_true", help="use the embedded default even if shared data exists")
     p.add_argument("--rebuild", action="store_true", help="rebuild the dataset even if one is already there")
-    p.add_argument("--checkpoint", type=Path, default=SHIPPED_CHECKPOINT,
-                   help="trained model for the reconstruction step (default: the shipped checkpoints/h4d-cpu.pt)")
+    p.add_argument("--checkpoint", type=Path, default=None,
+                   help="trained model for the applications (default: the shipped model, package data "
+                        "h4d/model/assets/h4d-cpu.pt)")
     p.set_defaults(func=_run)
 
 
@@ -45,8 +43,15 @@ def _run(args: argparse.Namespace) -> int:
     from h4d.data.stats import dataset_stats, format_stats
     from h4d.data.store import save_json
     from h4d.errors import InputError
-    from h4d.paths import find_shared_data
+    from h4d.paths import find_shared_data, shipped_checkpoint
     from h4d.viz.show import window_filmstrip
+
+    checkpoint = args.checkpoint or shipped_checkpoint()
+    if checkpoint is None:  # checked before any work: the main job never quietly does less than it says
+        raise InputError("no shipped model in this h4d install (h4d/model/assets/h4d-cpu.pt is missing): reinstall "
+                         "h4d, or pass --checkpoint FILE")
+    if not checkpoint.is_file():
+        raise InputError("no trained model here (file not found; pass --checkpoint FILE)", checkpoint)
 
     data_root = None if args.embedded else find_shared_data(args.data)
     if data_root is None and args.data is not None and not args.embedded:
@@ -67,9 +72,6 @@ def _run(args: argparse.Namespace) -> int:
     preview = window_filmstrip(first, test_set.body.faces.numpy(), args.out / "preview.png",
                                window_title(first, "test", 0))
     print(f"h4d run: preview of test window 0 -> {preview}")
-    if not args.checkpoint.is_file():
-        print(f"h4d run: no trained model at {args.checkpoint}; skipping the reconstruction")
-        return 0
     import time
 
     import torch
@@ -80,10 +82,10 @@ def _run(args: argparse.Namespace) -> int:
 
     torch.set_num_threads(1)
     started = time.perf_counter()
-    model, stage, payload = load_trained_model(args.checkpoint)
+    model, stage, payload = load_trained_model(checkpoint)
     report = args.out / "report"
     sections = showcase(model, stage, dataset, report, n_points=int(payload["config"]["data"]["n_points"]))
-    intro = (f"H4D ({args.checkpoint.name}, stage {stage}, step {payload['step']}) on the first evaluation window of each "
+    intro = (f"H4D ({checkpoint.name}, stage {stage}, step {payload['step']}) on the first evaluation window of each "
              f"task of {dataset} (built from {kind}), scored against the ground truth. Each sequence opens in the "
              f"3D viewer (viewer/, works offline); meshes are in meshes/. Full benchmark: h4d eval --tasks all.")
     page = write_html_report(report, "h4d run: H4D on real motion", intro, sections,

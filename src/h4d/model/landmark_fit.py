@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import torch
 
 from h4d.body.joints import NUM_JOINTS, SMPL_PARENTS
-from h4d.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
+from h4d.body.rotations import matrix_to_axis_angle
 from h4d.data.correspondences import pose_part_ids
 from h4d.errors import InputError
 

@@ -62,6 +62,7 @@ def write_glb_skinned(path: str | Path, rest_vertices: np.ndarray, faces: np.nda
         np.pad(order, ((0, 0), (0, sets * INFLUENCES_PER_SET - order.shape[1])))
     top_weights = np.take_along_axis(weights, top, 1) * (np.arange(top.shape[1]) < j)
     top_weights /= top_weights.sum(1, keepdims=True)
+    top = np.where(top_weights > 0, top, 0)  # glTF: an unused influence slot is joint 0 with weight 0
     for k in range(sets):
         cols = slice(k * INFLUENCES_PER_SET, (k + 1) * INFLUENCES_PER_SET)
         attributes[f"JOINTS_{k}"] = buf.add(top[:, cols].astype(np.uint16), UINT16, "VEC4", ARRAY_BUFFER)
