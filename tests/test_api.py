@@ -92,7 +92,7 @@ def test_bad_frames_and_options_are_clear_errors(model, walk):
     with pytest.raises(InputError, match="refine must be one of"):
         h4d.reconstruct(frames, model, refine="slow")
     with pytest.raises(InputError, match="protocol must be"):
-        h4d.fit(frames, model, protocol="none")
+        h4d.autodecode(frames, model, protocol="none")
     for future in (0, 21, -1):
         with pytest.raises(InputError, match="future frames must fit one 30-frame window"):
             h4d.predict(frames[:10], future, model)

@@ -125,9 +125,9 @@ def reconstruct(frames: Frames, model: Model | None = None, refine: str = "none"
                n_points=model.n_points, seed=seed, progress=progress)
 
 
-def fit(frames: Frames, model: Model | None = None, protocol: str = "fast", observed: Sequence[bool] | None = None,
+def autodecode(frames: Frames, model: Model | None = None, protocol: str = "fast", observed: Sequence[bool] | None = None,
         seed: int = 0, progress: bool = True) -> Reconstruction:
-    """Auto-decoding: the codes optimised to the frames (protocol "fast" from the encoder's
+    """Auto-decoding (what `h4d fit` runs; `h4d.fit` is the package of the fitting code): the codes optimised to the frames (protocol "fast" from the encoder's
     codes, "reference" REFERENCE.md's schedule from random codes); `observed` (T,) marks the
     frames the fit sees (the others are completed: temporal completion)."""
     from h4d.apps.reconstruct import reconstruct as run
@@ -145,7 +145,7 @@ def fit(frames: Frames, model: Model | None = None, protocol: str = "fast", obse
 def complete(frames: Sequence[np.ndarray | None], model: Model | None = None, protocol: str = "fast",
              seed: int = 0) -> Reconstruction:
     """Temporal completion: a sequence with None where frames are missing -> every frame."""
-    return fit(frames, model, protocol, seed=seed)
+    return autodecode(frames, model, protocol, seed=seed)
 
 
 def predict(frames: Frames, future: int, model: Model | None = None, protocol: str = "fast",
@@ -156,7 +156,7 @@ def predict(frames: Frames, future: int, model: Model | None = None, protocol: s
     if not (isinstance(future, int) and future >= 1) or len(sequence) + future > model.num_frames:
         raise InputError(f"{len(sequence)} given + {future} future frames must fit one {model.num_frames}-frame "
                          "window (future >= 1)")
-    return fit(list(sequence) + [None] * future, model, protocol, seed=seed)
+    return autodecode(list(sequence) + [None] * future, model, protocol, seed=seed)
 
 
 def retarget(identity: Frames, motion: Frames, model: Model | None = None, overlap: int = 10,
