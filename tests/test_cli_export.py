@@ -90,8 +90,8 @@ def test_a_frame_rate_that_plays_nothing_is_refused(result, tmp_path, capsys):
 @pytest.mark.parametrize("damage, message", [
     (lambda r: r["vertices_clothed"].__setitem__((2, 1, 0), np.nan), "vertices_clothed holds NaN"),
     (lambda r: r["poses"].__setitem__((0, 5), np.inf), "poses holds NaN"),
-    (lambda r: r.__setitem__("faces", np.array([[0, 1, 9]])), "faces index vertices outside 0..3"),
-    (lambda r: r.__setitem__("faces", np.array([[0, -1, 2]])), "faces index vertices outside"),
+    (lambda r: r.__setitem__("faces", np.array([[0, 1, 9]])), "faces must index the 4 vertices: index 9 is outside 0..3"),
+    (lambda r: r.__setitem__("faces", np.array([[0, -1, 2]])), "index -1 is outside 0..3"),
     (lambda r: r.__setitem__("translation", r["translation"][:3]), "translation must be (6, 3)"),
     (lambda r: r.__setitem__("vertices_naked", r["vertices_naked"][:, :3]), "must both be (T, V, 3)"),
 ])

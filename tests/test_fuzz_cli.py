@@ -54,7 +54,7 @@ CASES = [
     ("predict {h}/frames -o {h}/out --future -3", "future"),
     ("view {h}/text.npz -o {h}/v.html --no-open", "text.npz"),
     ("view {h}/clip_nan.npz -o {h}/v.html --no-open", "NaN"),
-    ("view {h}/result.npz -o {h}/v.html --no-open", "faces must be"),
+    ("view {h}/result.npz -o {h}/v.html --no-open", "faces must index the 5 vertices"),
     ("view {h}/frames --fps nan -o {h}/v.html --no-open", "--fps"),
     ("export {h}/empty.npz --format npz -o {h}/e.npz", "empty.npz"),
     ("export {h}/a_folder --format ply -o {h}/e", "result.npz"),

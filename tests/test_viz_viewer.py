@@ -134,7 +134,7 @@ def test_view_command_takes_results_scans_and_clips(tmp_path, capsys):
     broken = tmp_path / "broken.npz"  # faces beyond the vertices: the error names the input
     np.savez(broken, vertices_clothed=frames[:, :5], faces=mesh.faces)
     assert main(["view", str(result), str(broken), "-o", str(page), "--no-open"]) == 2
-    assert "sequence 'broken': mesh layer 'clothed': faces must be" in capsys.readouterr().err
+    assert "sequence 'broken': mesh layer 'clothed': faces must index the 5 vertices" in capsys.readouterr().err
     for fps in ("0", "nan", "-5"):  # a playback rate that plays nothing
         assert main(["view", str(scans), "--fps", fps, "-o", str(page), "--no-open"]) == 2
         assert "argument --fps: must be in (0, 1000]" in capsys.readouterr().err

@@ -9,6 +9,7 @@ import trimesh
 
 from h4d.errors import InputError
 from h4d.io import write_bytes_atomic
+from h4d.viz.mesh_check import check_mesh_arrays
 
 
 def export_mesh(path: str | Path, vertices: np.ndarray, faces: np.ndarray) -> Path:
@@ -18,21 +19,11 @@ def export_mesh(path: str | Path, vertices: np.ndarray, faces: np.ndarray) -> Pa
     vertices, faces = np.asarray(vertices, np.float64), np.asarray(faces)
     if vertices.ndim != 2 or vertices.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3:
         raise InputError(f"need vertices (V, 3) and faces (F, 3), got {vertices.shape}, {faces.shape}", path)
-    _check_mesh(vertices, faces, path)
+    check_mesh_arrays(vertices, faces, path)
     faces = faces.astype(np.int64)
     mesh = trimesh.Trimesh(vertices, faces, process=False)
     write_bytes_atomic(path, _as_bytes(mesh.export(file_type=path.suffix[1:].lower())))
     return path
-
-
-def _check_mesh(vertices: np.ndarray, faces: np.ndarray, where) -> None:
-    if not np.isfinite(vertices).all():
-        raise InputError("the vertices hold NaN or infinite values: nothing written", where)
-    if not np.issubdtype(faces.dtype, np.integer):
-        raise InputError(f"faces must be integer vertex indices, got {faces.dtype}", where)
-    if len(faces) and (faces.min() < 0 or faces.max() >= len(vertices)):
-        raise InputError(f"faces index vertices outside 0..{len(vertices) - 1} (max {faces.max()}): nothing written",
-                         where)
 
 
 def check_result_arrays(result: dict, where) -> None:
@@ -56,10 +47,7 @@ def check_result_arrays(result: dict, where) -> None:
         if not np.issubdtype(value.dtype, np.floating) or not np.isfinite(value).all():
             bad = int((~np.isfinite(value)).any(axis=tuple(range(1, value.ndim))).sum()) if value.dtype.kind == "f" else 0
             raise InputError(f"{key} holds NaN or infinite values ({bad} of {frames} frames): nothing written", where)
-    faces = np.asarray(result["faces"])
-    if faces.ndim != 2 or faces.shape[1] != 3:
-        raise InputError(f"faces must be (F, 3), got {faces.shape}", where)
-    _check_mesh(clothed[0], faces, where)
+    check_mesh_arrays(clothed[0], result["faces"], where)
 
 
 def export_points(path: str | Path, points: np.ndarray) -> Path:

@@ -18,6 +18,7 @@ import numpy as np
 
 from h4d.errors import InputError
 from h4d.io import write_bytes_atomic
+from h4d.viz.mesh_check import check_mesh_arrays
 
 FLOAT, UINT16, UINT32 = 5126, 5123, 5125
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
@@ -64,12 +65,9 @@ def write_glb(path: str | Path, gltf: dict, buffer: GlbBuffer) -> Path:
 def write_glb_sequence(path: str | Path, vertices: np.ndarray, faces: np.ndarray, fps: float = 30.0) -> Path:
     vertices = np.asarray(vertices, np.float32)
     faces = np.asarray(faces)
-    if vertices.ndim != 3 or vertices.shape[2] != 3 or len(vertices) == 0:
-        raise InputError(f"a sequence is (T, V, 3) vertices, got {vertices.shape}")
-    if faces.ndim != 2 or faces.shape[1] != 3 or faces.min() < 0 or faces.max() >= vertices.shape[1]:
-        raise InputError(f"faces must be (F, 3) indices below {vertices.shape[1]}")
-    if not np.isfinite(vertices).all():
-        raise InputError("vertices contain NaN or infinite values")
+    if vertices.ndim != 3 or len(vertices) == 0:
+        raise InputError(f"a sequence is (T, V, 3) vertices, got {vertices.shape}", path)
+    check_mesh_arrays(vertices, faces, path)
     if not (np.isfinite(fps) and fps > 0):
         raise InputError(f"the frame rate must be positive, got {fps}")
     frames = len(vertices)

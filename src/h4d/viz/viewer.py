@@ -28,6 +28,7 @@ import numpy as np
 
 from h4d.errors import InputError
 from h4d.io import atomic_path, write_text_atomic
+from h4d.viz.mesh_check import check_mesh_arrays
 
 LAYER_COLOURS = {"clothed": "#c9a27e", "naked": "#8fa8d8", "truth": "#9aa0a6", "points": "#2b6cb0",
                  "input": "#2b6cb0", "body": "#8fa8d8"}
@@ -117,8 +118,7 @@ def _encode_layer(layer: Layer) -> dict:
         if frames.ndim != 3 or frames.shape[-1] != 3 or layer.faces is None:
             raise InputError(f"mesh layer {layer.name!r} needs frames (T, V, 3) and faces, got {frames.shape}")
         faces = np.asarray(layer.faces)
-        if faces.ndim != 2 or faces.shape[1] != 3 or faces.min() < 0 or faces.max() >= frames.shape[1]:
-            raise InputError(f"mesh layer {layer.name!r}: faces must be (F, 3) indices into {frames.shape[1]} vertices")
+        check_mesh_arrays(frames, faces, what=f"mesh layer {layer.name!r}: ")
         out.update(frames=int(frames.shape[0]), vertices=int(frames.shape[1]), faces=_b64(faces.astype(np.uint32)),
                    **_quantised(frames.reshape(-1, 3)))
         if layer.errors is not None:
