@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import trimesh
 
 import h4d
 from h4d.viz.gltf import write_glb_sequence
@@ -31,9 +32,9 @@ if args.demo:  # 30 clouds of 4000 points on a body swinging its legs, 1 m in fr
         vertices = body(torch.zeros(30, 10), poses, torch.tensor([[0.0, 0.95, 1.0]]).expand(30, 3)).vertices.numpy()
     args.folder = args.out / "demo-scans"
     args.folder.mkdir(exist_ok=True)
-    rng = np.random.default_rng(0)
     for t, v in enumerate(vertices):
-        np.save(args.folder / f"scan_{t:03d}.npy", v[rng.choice(len(v), 4000)])
+        scan = trimesh.Trimesh(v, body.faces.numpy(), process=False).sample(4000, seed=t)  # area-uniform, as a scanner
+        np.save(args.folder / f"scan_{t:03d}.npy", np.asarray(scan))
 elif args.folder is None:
     parser.error("give a folder of scans, or --demo")
 

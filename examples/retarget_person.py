@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import trimesh
 
 import h4d
 from h4d.viz.gltf import write_glb_sequence
@@ -24,7 +25,6 @@ args.out.mkdir(parents=True, exist_ok=True)
 
 if args.demo:
     body = h4d.BodyModel.load("open-smpl")
-    rng = np.random.default_rng(0)
     tall, short = torch.zeros(30, 10), torch.zeros(30, 10)
     tall[:, 0], short[:, 0] = 2.0, -2.0  # the first shape component: overall size
     still, stepping = torch.zeros(30, 72), torch.zeros(30, 72)
@@ -33,8 +33,11 @@ if args.demo:
     with torch.no_grad():
         person = body(tall, still, torch.tensor([[0.0, 1.0, 0.0]]).expand(30, 3)).vertices.numpy()
         motion = body(short, stepping, torch.tensor([[0.0, 0.9, 0.0]]).expand(30, 3)).vertices.numpy()
-    args.person = [v[rng.choice(len(v), 4000)] for v in person]  # the API takes arrays as well as folders
-    args.motion = [v[rng.choice(len(v), 4000)] for v in motion]
+    def scan(vertices, t):  # area-uniform surface points, as a scanner gives
+        return np.asarray(trimesh.Trimesh(vertices, body.faces.numpy(), process=False).sample(4000, seed=t))
+
+    args.person = [scan(v, t) for t, v in enumerate(person)]  # the API takes arrays as well as folders
+    args.motion = [scan(v, t) for t, v in enumerate(motion)]
 elif args.person is None or args.motion is None:
     parser.error("give the person's and the motion's folders, or --demo")
 

@@ -7,9 +7,9 @@ dominate), on one task of PROTOCOL.md with encoder initialisation:
 - prediction: frames 0-19 observed, 20-29 scored.
 `--windows` are positions within the task's range of the split.
 
-    python scripts/compare_fit_priors.py checkpoints/h4d-cpu.pt --data out/open4d --windows 0 3 6 9 \
+    python scripts/compare_fit_priors.py src/h4d/model/assets/h4d-cpu.pt --data out/open4d --windows 0 3 6 9 \
         --scales 1 0.01 0.001 0 -o docs/results/fit_priors_novel.json
-    python scripts/compare_fit_priors.py checkpoints/h4d-cpu.pt --data out/open4d --task completion \
+    python scripts/compare_fit_priors.py src/h4d/model/assets/h4d-cpu.pt --data out/open4d --task completion \
         --split test --windows 0 3 6 9 --scales 1 0.01 0.001 0 -o docs/results/fit_priors_completion.json
 """
 

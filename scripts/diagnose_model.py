@@ -5,7 +5,7 @@ the ground truth (per-component spread and correlation), the frame-0 heading err
 heading change over the window, MPJPE with parts of the code swapped for the ground
 truth's (which part costs what), and the shape code's error as numbers and on the surface.
 
-    python scripts/diagnose_model.py checkpoints/h4d-cpu.pt --data out/open4d --split val test \
+    python scripts/diagnose_model.py src/h4d/model/assets/h4d-cpu.pt --data out/open4d --split val test \
         -o docs/results/diagnosis.json
 """
 

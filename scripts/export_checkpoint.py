@@ -1,7 +1,7 @@
 """Release copy of a training checkpoint (no optimizer state), optionally with the resume
 state beside it so the next session continues the same run exactly:
 
-    python scripts/export_checkpoint.py runs/cpu/stage2/best.pt checkpoints/h4d-cpu.pt \
+    python scripts/export_checkpoint.py runs/cpu/stage2/best.pt src/h4d/model/assets/h4d-cpu.pt \
         [--resume checkpoints/h4d-cpu-v1-resume.pt]
     python scripts/export_checkpoint.py --join checkpoints/h4d-cpu-v1.pt checkpoints/h4d-cpu-v1-resume.pt \
         runs/cpu/stage2/last.pt          # then: h4d train ... --out runs/cpu/stage2 --resume

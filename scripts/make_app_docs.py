@@ -1,7 +1,7 @@
 """Regenerate docs/apps/: one page per application with the exact commands and the pictures
 they produce, on real scans written from the CMU-Open4D evaluation windows.
 
-    python scripts/make_app_docs.py --data out/open4d [--checkpoint checkpoints/h4d-cpu.pt]
+    python scripts/make_app_docs.py --data out/open4d [--checkpoint FILE (default: the shipped model)]
 
 Writes the scans (per-frame PLY point clouds) to out/scans/, runs every application through
 the `h4d` command line exactly as the pages show, copies the filmstrips into docs/apps/,
@@ -27,6 +27,7 @@ sys.path.insert(0, str(ROOT / "src"))
 from h4d.cli.main import main as h4d  # noqa: E402
 from h4d.data.dataset import Open4DDataset, window_title  # noqa: E402
 from h4d.io import write_text_atomic  # noqa: E402
+from h4d.paths import shipped_checkpoint  # noqa: E402
 
 
 def write_scans(dataset: Open4DDataset, index: int, folder: Path, frames: range | list | None = None) -> str:
@@ -71,7 +72,7 @@ def screenshot(viewer: Path, target: Path) -> bool:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=Path("out/open4d"))
-    ap.add_argument("--checkpoint", type=Path, default=ROOT / "checkpoints" / "h4d-cpu.pt")
+    ap.add_argument("--checkpoint", type=Path, default=shipped_checkpoint())
     ap.add_argument("--work", type=Path, default=Path("out"))
     ap.add_argument("--docs", type=Path, default=ROOT / "docs" / "apps")
     args = ap.parse_args()
@@ -79,7 +80,7 @@ def main() -> None:
     other = Open4DDataset(args.data, "test_id", n_points=None)
     scans, apps, docs = args.work / "scans", args.work / "apps", args.docs
     docs.mkdir(parents=True, exist_ok=True)
-    shipped = (ROOT / "checkpoints" / "h4d-cpu.pt").resolve()
+    shipped = shipped_checkpoint().resolve()
     ckpt = [] if args.checkpoint.resolve() == shipped else ["--checkpoint", str(args.checkpoint)]
     pages = {}
 

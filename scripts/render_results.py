@@ -2,7 +2,7 @@
 (docs/results/reconstruction_<split>.png): input points, ground truth, decoded clothed and
 naked bodies, viewed from the input's own heading.
 
-    python scripts/render_results.py checkpoints/h4d-cpu.pt --data out/open4d --out docs/results
+    python scripts/render_results.py src/h4d/model/assets/h4d-cpu.pt --data out/open4d --out docs/results
 """
 
 from __future__ import annotations

@@ -11,3 +11,5 @@ fi
 . .venv/bin/activate
 ruff check src tests scripts benchmarks examples
 python -m pytest -q -ra --durations=30 "$@"
+# the built wheel in a clean virtualenv: h4d run --embedded and the examples from an empty folder
+if [ $# -eq 0 ]; then bash scripts/wheel_check.sh; fi  # with the whole suite only

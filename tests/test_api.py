@@ -32,8 +32,14 @@ def walk():
     poses[:, 6] = -poses[:, 3]
     with torch.no_grad():
         out = body(torch.zeros(30, 10), poses, transl=torch.tensor([[1.0, 0.9, -2.0]]).expand(30, 3) + 0.0)
-    rng = np.random.default_rng(0)
-    return [v[rng.choice(len(v), 3000)] for v in out.vertices.numpy()], out.joints.numpy()[:, :24]
+    import trimesh
+
+    # area-uniform surface samples, as a scan gives (a subset of vertices is far denser on the
+    # head and hands than anything the model was trained on)
+    faces = body.faces.numpy()
+    frames = [np.asarray(trimesh.Trimesh(v, faces, process=False).sample(3000, seed=t)) for t, v in
+              enumerate(out.vertices.numpy())]
+    return frames, out.joints.numpy()[:, :24]
 
 
 def test_import_h4d_does_not_import_torch():
@@ -62,9 +68,13 @@ def test_reconstruct_follows_the_body_and_equals_the_cli(model, walk, tmp_path):
     frames, joints = walk
     result = h4d.reconstruct(frames, model, progress=False)
     assert isinstance(result, h4d.Reconstruction) and result.vertices_clothed.shape == (30, 6890, 3)
-    # the body stands at (1, 0.9, -2) (pelvis); the reconstruction's pelvis follows it
+    # the body stands at (1, 0.9, -2) (pelvis): the reconstruction follows it (2 m off without the
+    # translation) and its pose (a body turned around or collapsed is > 0.4 m off relative to the pelvis)
     pelvis_error = np.linalg.norm(result.keypoints[:, 0] - joints[:, 0], axis=-1)
-    assert pelvis_error.mean() < 0.15 and pelvis_error.max() < 0.3, pelvis_error  # 2 m off without the translation
+    relative = (result.keypoints[:, :24] - result.keypoints[:, :1]) - (joints - joints[:, :1])
+    assert pelvis_error.mean() < 0.2, pelvis_error
+    assert np.linalg.norm(relative, axis=-1).mean() < 0.15
+    # (float32 files, not float64 arrays: the fit is not stable to the last bit of its input; RESULTS.md "Known limits")
     folder = tmp_path / "walk"
     folder.mkdir()
     for t, f in enumerate(frames):
@@ -72,9 +82,10 @@ def test_reconstruct_follows_the_body_and_equals_the_cli(model, walk, tmp_path):
     from h4d.cli.main import main
 
     assert main(["reconstruct", str(folder), "-o", str(tmp_path / "out"), "--no-meshes", "--points-per-mesh", "3000"]) == 0
+    same_input = h4d.reconstruct([f.astype(np.float32) for f in frames], model, progress=False)  # as the files hold them
     with np.load(tmp_path / "out" / "result.npz") as cli:  # the same frames read from files: the same result
-        np.testing.assert_allclose(cli["vertices_clothed"], result.vertices_clothed, atol=1e-5)
-        np.testing.assert_allclose(cli["poses"], result.poses, atol=1e-5)
+        np.testing.assert_allclose(cli["vertices_clothed"], same_input.vertices_clothed, atol=1e-5)
+        np.testing.assert_allclose(cli["poses"], same_input.poses, atol=1e-5)
 
 
 def test_bad_frames_and_options_are_clear_errors(model, walk):

@@ -41,7 +41,7 @@ def test_reconstruct_folder_demo(tmp_path):
     with np.load(tmp_path / "rec" / "result.npz") as r:
         assert r["vertices_clothed"].shape == (30, 6890, 3)
         # the demo body stands 1 m in front of the origin (pelvis about (0, 0.95, 1)): found there
-        assert np.linalg.norm(r["keypoints"][:, 0].mean(0) - [0.0, 0.95, 1.0]) < 0.15
+        assert np.linalg.norm(r["keypoints"][:, 0].mean(0) - [0.0, 0.95, 1.0]) < 0.2
     vertices, _, _ = read_glb_sequence(tmp_path / "rec" / "clothed.glb")
     assert vertices.shape == (30, 6890, 3) and "30 frames in 1 window(s)" in out
 

@@ -3,7 +3,7 @@
     h4d landmarks cache --data out/open4d --out out/open4d-frames --frames 60000
     h4d landmarks train --cache out/open4d-frames --data out/open4d --out runs/landmarks --steps 4000
     h4d landmarks eval runs/landmarks/best.pt --data out/open4d --split test
-    h4d landmarks attach checkpoints/h4d-cpu.pt runs/landmarks/best.pt -o runs/h4d-landmarks.pt
+    h4d landmarks attach checkpoints/h4d-cpu-v1.pt runs/landmarks/best.pt -o runs/h4d-landmarks.pt
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ def register(subparsers) -> None:
     p.set_defaults(func=_eval)
 
     p = sub.add_parser("attach", help="an H4D checkpoint whose per-frame poses and shape come from the estimator")
-    p.add_argument("model", type=Path, help="trained H4D checkpoint (e.g. checkpoints/h4d-cpu.pt)")
+    p.add_argument("model", type=Path, help="trained H4D checkpoint (e.g. src/h4d/model/assets/h4d-cpu.pt)")
     p.add_argument("estimator", type=Path, help="landmark estimator checkpoint (best.pt of `landmarks train`)")
     p.add_argument("-o", "--output", type=output_path, required=True)
     p.add_argument("--lmm", type=Path, default=None, help="replace the LMM (.npz from `h4d lmm fit`)")

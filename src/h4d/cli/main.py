@@ -26,6 +26,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="h4d",
         description="H4D: compositional 4D humans (shape, motion, clothing) on an open SMPL-format body.",
     )
+    from h4d import __version__
+
+    parser.add_argument("--version", action="version", version=f"h4d {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
         try:

@@ -284,7 +284,7 @@ RESUME_KIND = "h4d-train-resume"
 def split_for_release(source: str | Path, release: str | Path, resume: str | Path, half: bool = False) -> dict:
     """A training checkpoint as two files: `release` (no optimizer state: what evaluation and
     the applications load) and `resume` (the optimizer, RNG and step that `join_release`
-    puts back, so a later session continues the run bitwise exactly from the shipped model)."""
+    puts back, so a later run continues bitwise exactly from the shipped model)."""
     payload = load_checkpoint(source)
     info = export_model(source, release, half=half)
     part = {"format": CHECKPOINT_FORMAT, "kind": RESUME_KIND, "stage": payload["stage"], "step": payload["step"],

@@ -32,8 +32,8 @@ from h4d.motion.tpose import with_reference
 from h4d.paths import find_shared_data, shared_data_candidates
 
 # What the import gives for the same file changes with this number (a build of the dataset records
-# it, so `h4d run` rebuilds and `--resume` refuses a folder made by another): 1 up to session 13;
-# 2 from session 14 (the ankles' twist from the knee hinge with a T-pose too, the pelvis's up and
+# it, so `h4d run` rebuilds and `--resume` refuses a folder made by another): 1 for h4d 0.1.0's first builds;
+# 2 since (the ankles' twist from the knee hinge with a T-pose too, the pelvis's up and
 # the head's pitch from the world's up without one).
 IMPORT_VERSION = 2
 

@@ -80,7 +80,7 @@ def _foot_roll_by_rig(results: list[TrialCheck]) -> str:
     with_roll = [r for r in results if r.limbs and "foot_roll_deg" in r.limbs.get("left_ankle", {})]
     lines = ["\n## Foot roll\n",
              "A standing foot is flat. Planted-foot roll (deg, - on the outer edge) per rig, the median over\n"
-             "its trials of each trial's mean. Before session 14 the ankles of a source with a T-pose were\n"
+             "its trials of each trial's mean. Before motion import version 2 the ankles of a source with a T-pose were\n"
              "aligned on that pose alone; CMU's ASF rest stands with each leg 20 deg out from the vertical\n"
              "and the feet flat, so its feet lay rolled on their outer edges whenever the actor stood\n"
              "(-19.0 / -18.3 on the ASF trials). Their twist now comes from the knee's hinge, with or\n"
