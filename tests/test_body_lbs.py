@@ -147,3 +147,19 @@ def test_body_gradients_pass_gradcheck_through_kinematics_and_skinning(toy_body)
         return out.vertices, out.joints
 
     assert torch.autograd.gradcheck(posed, (betas, poses))
+
+
+def test_rigid_transforms_are_homogeneous_and_move_each_joint_to_its_posed_place():
+    """batch_rigid_transform's skinning transforms are (B, J, 4, 4) with the bottom row
+    (0, 0, 0, 1) (the glTF export and the offset inversion use the whole matrix), and each
+    maps its joint's rest position to the posed one."""
+    from h4d.body.lbs import batch_rigid_transform
+
+    g = torch.Generator().manual_seed(3)
+    rotations = axis_angle_to_matrix(torch.randn(2, 3, 3, generator=g, dtype=torch.float64))
+    joints = torch.tensor([[[0.0, 1.0, 0.0], [0.3, 1.0, 0.0], [0.5, 1.0, 0.0]]], dtype=torch.float64).expand(2, -1, -1)
+    posed, transforms = batch_rigid_transform(rotations, joints, [-1, 0, 1])
+    assert transforms.shape == (2, 3, 4, 4)
+    torch.testing.assert_close(transforms[..., 3, :], torch.tensor([0.0, 0.0, 0.0, 1.0], dtype=torch.float64).expand(2, 3, 4))
+    rest = torch.cat([joints, torch.ones(2, 3, 1, dtype=torch.float64)], -1)[..., None]
+    torch.testing.assert_close((transforms @ rest)[..., :3, 0], posed, atol=1e-12, rtol=0)

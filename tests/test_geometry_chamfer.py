@@ -76,5 +76,13 @@ def test_chamfer_loss_names_a_wrong_shape(shape):
 
 def test_chamfer_loss_needs_a_direction():
     trees = KDTrees([np.zeros((4, 3))])
-    with pytest.raises(InputError, match="chamfer_loss needs at least one direction"):
+    with pytest.raises(InputError, match="^chamfer_loss needs at least one direction$"):
         chamfer_loss(torch.zeros(1, 5, 3), trees, [0], predicted_to_observed=False, observed_to_predicted=False)
+
+
+def test_chamfer_loss_keeps_the_prediction_dtype():
+    """float32 predictions against clouds stored in float64 give a float32 loss (a float64 one
+    would silently promote the whole fitting graph)."""
+    trees = KDTrees([np.random.default_rng(0).normal(size=(20, 3))])
+    loss = chamfer_loss(torch.zeros(1, 5, 3, dtype=torch.float32), trees, [0])
+    assert loss.dtype == torch.float32
