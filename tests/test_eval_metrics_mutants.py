@@ -65,6 +65,13 @@ def test_offset_error_is_the_mean_vertex_l1_norm_in_mm():
     target[1, 0, 0] = torch.tensor([0.003, -0.004, 0.012], dtype=torch.float64)  # one vertex of one frame: 19 mm L1
     error = metrics.offsets_l1_mm(predicted, target)
     torch.testing.assert_close(error, torch.tensor([1.0, 19.0 / 12.0], dtype=torch.float64))
+    # non-zero predictions, against a loop over windows, frames and vertices
+    gen = torch.Generator().manual_seed(1)
+    predicted = torch.randn(2, 4, 5, 3, generator=gen, dtype=torch.float64) * 0.01  # 4 frames: not 3, as the coordinates
+    target = torch.randn(2, 4, 5, 3, generator=gen, dtype=torch.float64) * 0.01
+    expected = [np.mean([np.abs(predicted[b, f, v] - target[b, f, v]).sum().item() for f in range(4) for v in range(5)])
+                * 1000.0 for b in range(2)]
+    np.testing.assert_allclose(metrics.offsets_l1_mm(predicted, target).numpy(), expected, rtol=1e-12)
 
 
 def test_surface_scores_are_the_chamfer_of_the_seeded_samples_in_mm_and_cm2():

@@ -17,6 +17,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("model",),
     ("fit",),
     ("apps",),
+    ("api",),  # the Python API: a facade over the applications; the CLI calls it
     ("eval",),
     ("train",),
     ("cli",),
