@@ -163,3 +163,30 @@ def test_rigid_transforms_are_homogeneous_and_move_each_joint_to_its_posed_place
     torch.testing.assert_close(transforms[..., 3, :], torch.tensor([0.0, 0.0, 0.0, 1.0], dtype=torch.float64).expand(2, 3, 4))
     rest = torch.cat([joints, torch.ones(2, 3, 1, dtype=torch.float64)], -1)[..., None]
     torch.testing.assert_close((transforms @ rest)[..., :3, 0], posed, atol=1e-12, rtol=0)
+
+
+def test_forward_kinematics_skips_a_branch_that_is_not_needed():
+    """needed=[2] on a root with two children (1 and 2): joint 1 is skipped (zeros) and joint 2,
+    after it, is still computed."""
+    from h4d.body.lbs import forward_kinematics
+
+    rotations = torch.eye(3).expand(1, 3, 3, 3)
+    offsets = torch.tensor([[[0.0, 1.0, 0.0], [0.2, 0.0, 0.0], [-0.2, 0.0, 0.0]]])
+    world_rot, world_pos = forward_kinematics(rotations, offsets, [-1, 0, 0], needed=[2])
+    assert world_pos.shape == (1, 3, 3) and world_rot.shape == (1, 3, 3, 3)
+    assert torch.count_nonzero(world_pos[0, 1]) == 0
+    torch.testing.assert_close(world_pos[0, 2], torch.tensor([-0.2, 1.0, 0.0]))
+
+
+def test_apply_blended_equals_a_matmul_for_several_points_per_vertex():
+    """(V, 3, 4, N) blended transforms on (3, V, N) coordinate planes, N = 5 (not 3)."""
+    from h4d.body.lbs import apply_blended
+
+    g = torch.Generator().manual_seed(2)
+    blended = torch.randn(4, 3, 4, 5, generator=g, dtype=torch.float64)
+    planes = torch.randn(3, 4, 5, generator=g, dtype=torch.float64)
+    points = planes.permute(1, 2, 0)  # (V, N, 3)
+    rotation, translation = blended[:, :, :3].permute(0, 3, 1, 2), blended[:, :, 3].permute(0, 2, 1)  # (V, N, 3, 3), (V, N, 3)
+    expected = (rotation @ points[..., None])[..., 0] + translation
+    torch.testing.assert_close(apply_blended(blended, planes).permute(1, 2, 0), expected)
+    torch.testing.assert_close(apply_blended(blended, planes, translate=False).permute(1, 2, 0), expected - translation)
