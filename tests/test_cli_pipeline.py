@@ -93,18 +93,23 @@ def test_run_main_job_on_the_embedded_default(tmp_path, capsys):
         assert "http://" not in html and "https://" not in html  # opens offline: no CDN, no network
     vertices, faces, fps = read_glb_sequence(out / "report" / "meshes" / "reconstruction_test_clothed.glb")
     assert vertices.shape[0] == 30 and faces.shape[1] == 3
-    assert main(["run", "--embedded", "--out", str(out), "--checkpoint", str(tmp_path / "none.pt")]) == 0
-    text = capsys.readouterr().out
-    assert "reusing" in text and "skipping the reconstruction" in text
-    # a folder whose manifest no longer matches its inputs is rebuilt, not reused
+    # a missing model is an error before any work: the main job never quietly does less
+    manifest = out / "open4d" / "manifest.json"
+    before = manifest.stat().st_mtime_ns
+    assert main(["run", "--embedded", "--out", str(out), "--checkpoint", str(tmp_path / "none.pt")]) == 2
+    err = capsys.readouterr().err
+    assert "none.pt" in err and "no trained model here" in err
+    assert manifest.stat().st_mtime_ns == before
+    # the dataset is reused while its manifest matches its inputs, rebuilt when it no longer does
     import json as _json
 
-    manifest = out / "open4d" / "manifest.json"
+    from h4d.cli.run import _same_source
+
+    assert _same_source(manifest, None)
     data = _json.loads(manifest.read_text())
     data["source"]["input_hash"] = {"embedded_motion": "0" * 16}
     manifest.write_text(_json.dumps(data))
-    assert main(["run", "--embedded", "--out", str(out), "--checkpoint", str(tmp_path / "none.pt")]) == 0
-    assert "building" in capsys.readouterr().out
+    assert not _same_source(manifest, None)
 
 
 def test_bad_arguments_are_clear_errors(built, tmp_path, capsys):
