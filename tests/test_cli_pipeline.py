@@ -98,7 +98,7 @@ def test_run_main_job_on_the_embedded_default(tmp_path, capsys):
     before = manifest.stat().st_mtime_ns
     assert main(["run", "--embedded", "--out", str(out), "--checkpoint", str(tmp_path / "none.pt")]) == 2
     err = capsys.readouterr().err
-    assert "none.pt" in err and "no trained model here" in err
+    assert "none.pt" in err and "checkpoint not found" in err
     assert manifest.stat().st_mtime_ns == before
     # the dataset is reused while its manifest matches its inputs, rebuilt when it no longer does
     import json as _json

@@ -75,6 +75,12 @@ def test_tiny_bvh_analytic(tmp_path):
         (lambda s: s.replace("HIERARCHY", "HIERARCHX"), "not a BVH"),
         (lambda s: s.replace("Frame Time: 0.04", "Frame Time: 1e-300"), "plausible"),
         (lambda s: s.replace("Frame Time: 0.04", "Frame Time: 1e300"), "plausible"),
+        # values no capture has: refused by the reader, not ended in an SVD or a body 1e28 m away
+        (lambda s: s.replace("1 2 3 0 90 0", "1e30 2 3 0 90 0"), r"the root is 1e\+28 m from the origin"),
+        (lambda s: s.replace("1 2 3 0 0 0 0 0 0 90", "1 2e8 3 0 0 0 0 0 0 90"), r"frame 1: the root is 2e\+06 m"),
+        (lambda s: s.replace("OFFSET 10 0 0", "OFFSET 1e7 0 0"), "cannot tell the length unit|m from its parent"),
+        (lambda s: s.replace("OFFSET 0 -80 0\n      CHANNELS", "OFFSET 0 -8e5 0\n      CHANNELS"),
+         "cannot tell the length unit|m from its parent"),
     ],
 )
 def test_malformed_bvh(tmp_path, mutate, message):
@@ -192,26 +198,6 @@ def test_an_asf_bone_length_that_is_not_a_length_is_refused(tmp_path, length):
     with pytest.raises(InputError, match=r"has length .*finite number >= 0") as info:
         read_asf(tmp_path / "bad.asf")
     assert "bad.asf" in str(info.value)
-
-
-# Values no capture has (issue 23): refused by the reader, naming the file, instead of ending in
-# an SVD that does not converge or a body 1e28 m away.
-@pytest.mark.parametrize(
-    "mutate, message",
-    [
-        (lambda s: s.replace("1 2 3 0 90 0", "1e30 2 3 0 90 0"), r"the root is 1e\+28 m from the origin"),
-        (lambda s: s.replace("1 2 3 0 0 0 0 0 0 90", "1 2e8 3 0 0 0 0 0 0 90"), r"frame 1: the root is 2e\+06 m"),
-        (lambda s: s.replace("OFFSET 10 0 0", "OFFSET 1e7 0 0"), "cannot tell the length unit|m from its parent"),
-        (lambda s: s.replace("OFFSET 0 -80 0\n      CHANNELS", "OFFSET 0 -8e5 0\n      CHANNELS"),
-         "cannot tell the length unit|m from its parent"),
-    ],
-)
-def test_values_no_capture_has_are_refused(tmp_path, mutate, message):
-    p = tmp_path / "huge.bvh"
-    p.write_text(mutate(TINY_BVH))
-    with pytest.raises(InputError, match=message) as info:
-        read_bvh(p, tpose_frame=False)
-    assert info.value.path == p
 
 
 def test_a_bone_ten_metres_long_is_refused_even_with_a_given_unit(tmp_path):

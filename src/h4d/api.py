@@ -1,4 +1,5 @@
-"""The Python API: the applications of the CLI as functions (the CLI is a thin layer over them).
+"""The Python API: the applications of the CLI as functions (the CLI loads its models, frames
+and refinement schedules through `load_model`, `load_frames` and `refine_config`).
 
     import h4d
     model = h4d.load_model()                      # the shipped model (package data)
@@ -65,8 +66,8 @@ class Model:
 
 
 def load_model(checkpoint: str | Path | None = None, device: str = "cpu") -> Model:
-    """The shipped model (`h4d.paths.shipped_checkpoint()`: package data, or a checkout's
-    checkpoints/h4d-cpu.pt) or a checkpoint file; a missing one is an error with the fix."""
+    """The shipped model (`h4d.paths.shipped_checkpoint()`, package data) or a checkpoint
+    file; a missing one is an error with the fix."""
     from h4d.model.checkpoint import load_trained_model
     from h4d.paths import shipped_checkpoint
 
@@ -74,7 +75,7 @@ def load_model(checkpoint: str | Path | None = None, device: str = "cpu") -> Mod
     if path is None:
         raise InputError("no shipped model found in this h4d install (h4d/model/assets/h4d-cpu.pt); reinstall h4d "
                          "or pass a checkpoint file")
-    network, stage, payload = load_trained_model(path, device)
+    network, stage, payload = load_trained_model(path, device)  # a missing or foreign file: CheckpointError
     return Model(network, stage, int(payload["config"]["data"]["n_points"]), path)
 
 
@@ -125,21 +126,30 @@ def reconstruct(frames: Frames, model: Model | None = None, refine: str = "none"
                n_points=model.n_points, seed=seed, progress=progress)
 
 
-def autodecode(frames: Frames, model: Model | None = None, protocol: str = "fast", observed: Sequence[bool] | None = None,
-        seed: int = 0, progress: bool = True) -> Reconstruction:
-    """Auto-decoding (what `h4d fit` runs; `h4d.fit` is the package of the fitting code): the codes optimised to the frames (protocol "fast" from the encoder's
-    codes, "reference" REFERENCE.md's schedule from random codes); `observed` (T,) marks the
-    frames the fit sees (the others are completed: temporal completion)."""
-    from h4d.apps.reconstruct import reconstruct as run
-
-    model = model or load_model()
-    sequence, _ = load_frames(frames, seed=seed)
+def _check_protocol(protocol: str) -> None:
     if protocol not in ("fast", "reference"):
         raise InputError(f"protocol must be 'fast' or 'reference', got {protocol!r}")
-    config = refine_config(protocol)
+
+
+def _autodecode(sequence: list, model: Model, protocol: str, observed, seed: int, progress: bool) -> Reconstruction:
+    """Auto-decoding of frames already read and screened by `load_frames`."""
+    from h4d.apps.reconstruct import reconstruct as run
+
     mask = None if observed is None else np.asarray(observed, bool)
-    return run(model.network, sequence, observed=mask, stage=model.stage, refine=config, n_points=model.n_points,
-               seed=seed, init="encoder" if protocol == "fast" else "random", progress=progress)
+    return run(model.network, sequence, observed=mask, stage=model.stage, refine=refine_config(protocol),
+               n_points=model.n_points, seed=seed, init="encoder" if protocol == "fast" else "random", progress=progress)
+
+
+def autodecode(frames: Frames, model: Model | None = None, protocol: str = "fast", observed: Sequence[bool] | None = None,
+               seed: int = 0, progress: bool = True) -> Reconstruction:
+    """Auto-decoding (what `h4d fit` runs; `h4d.fit` is the package of the fitting code): the
+    codes optimised to the frames (protocol "fast" from the encoder's codes, "reference"
+    REFERENCE.md's schedule from random codes); `observed` (T,) marks the frames the fit sees
+    (the others are completed: temporal completion)."""
+    _check_protocol(protocol)
+    model = model or load_model()
+    sequence, _ = load_frames(frames, seed=seed)
+    return _autodecode(sequence, model, protocol, observed, seed, progress)
 
 
 def complete(frames: Sequence[np.ndarray | None], model: Model | None = None, protocol: str = "fast",
@@ -151,12 +161,13 @@ def complete(frames: Sequence[np.ndarray | None], model: Model | None = None, pr
 def predict(frames: Frames, future: int, model: Model | None = None, protocol: str = "fast",
             seed: int = 0) -> Reconstruction:
     """Future prediction: the given frames and `future` more, inside one window."""
+    _check_protocol(protocol)
     model = model or load_model()
     sequence, _ = load_frames(frames, seed=seed)
     if not (isinstance(future, int) and future >= 1) or len(sequence) + future > model.num_frames:
         raise InputError(f"{len(sequence)} given + {future} future frames must fit one {model.num_frames}-frame "
                          "window (future >= 1)")
-    return autodecode(list(sequence) + [None] * future, model, protocol, seed=seed)
+    return _autodecode(list(sequence) + [None] * future, model, protocol, None, seed, True)
 
 
 def retarget(identity: Frames, motion: Frames, model: Model | None = None, overlap: int = 10,

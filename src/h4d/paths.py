@@ -58,10 +58,7 @@ SHIPPED_MODEL = ("model", "assets", "h4d-cpu.pt")
 
 
 def shipped_checkpoint() -> Path | None:
-    """The shipped model: package data h4d/model/assets/h4d-cpu.pt (in a wheel as in a
-    checkout), else a checkout's checkpoints/h4d-cpu.pt; None when there is neither."""
-    candidates = [packaged(*SHIPPED_MODEL)]
-    checkout = source_checkout()
-    if checkout is not None:
-        candidates.append(checkout / "checkpoints" / "h4d-cpu.pt")
-    return next((c for c in candidates if c.is_file()), None)
+    """The shipped model, package data h4d/model/assets/h4d-cpu.pt (in a wheel as in a
+    checkout); None when the install lacks it."""
+    path = packaged(*SHIPPED_MODEL)
+    return path if path.is_file() else None

@@ -112,12 +112,13 @@ def _frames(folder: Path, args):
 
 
 def _fit_config(args):
-    from h4d.fit.autodecode import FitConfig
+    from dataclasses import replace
 
-    config = FitConfig.fast() if args.protocol == "fast" else FitConfig()
-    # a user's frames have no known centring: the fit also moves each frame (REFERENCE's fit has no translation)
-    changes = {"fit_translation": True, **({"iterations": args.iterations} if args.iterations is not None else {})}
-    config = FitConfig(**{**config.__dict__, **changes})
+    from h4d.api import refine_config
+
+    config = refine_config(args.protocol)
+    if args.iterations is not None:
+        config = replace(config, iterations=args.iterations)
     init = "per-frame" if args.init_per_frame else args.init or ("encoder" if args.protocol == "fast" else "random")
     return config, init
 

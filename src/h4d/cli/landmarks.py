@@ -53,7 +53,7 @@ def register(subparsers) -> None:
     p.set_defaults(func=_eval)
 
     p = sub.add_parser("attach", help="an H4D checkpoint whose per-frame poses and shape come from the estimator")
-    p.add_argument("model", type=Path, help="trained H4D checkpoint (e.g. src/h4d/model/assets/h4d-cpu.pt)")
+    p.add_argument("model", type=Path, help="trained H4D checkpoint (e.g. checkpoints/h4d-cpu-v1.pt)")
     p.add_argument("estimator", type=Path, help="landmark estimator checkpoint (best.pt of `landmarks train`)")
     p.add_argument("-o", "--output", type=output_path, required=True)
     p.add_argument("--lmm", type=Path, default=None, help="replace the LMM (.npz from `h4d lmm fit`)")

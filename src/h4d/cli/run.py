@@ -43,15 +43,14 @@ def _run(args: argparse.Namespace) -> int:
     from h4d.data.stats import dataset_stats, format_stats
     from h4d.data.store import save_json
     from h4d.errors import InputError
-    from h4d.paths import find_shared_data, shipped_checkpoint
+    import torch
+
+    from h4d.api import load_model
+    from h4d.paths import find_shared_data
     from h4d.viz.show import window_filmstrip
 
-    checkpoint = args.checkpoint or shipped_checkpoint()
-    if checkpoint is None:  # checked before any work: the main job never quietly does less than it says
-        raise InputError("no shipped model in this h4d install (h4d/model/assets/h4d-cpu.pt is missing): reinstall "
-                         "h4d, or pass --checkpoint FILE")
-    if not checkpoint.is_file():
-        raise InputError("no trained model here (file not found; pass --checkpoint FILE)", checkpoint)
+    torch.set_num_threads(1)
+    model = load_model(args.checkpoint)  # before any work: the main job never quietly does less than it says
 
     data_root = None if args.embedded else find_shared_data(args.data)
     if data_root is None and args.data is not None and not args.embedded:
@@ -74,18 +73,13 @@ def _run(args: argparse.Namespace) -> int:
     print(f"h4d run: preview of test window 0 -> {preview}")
     import time
 
-    import torch
-
     from h4d.eval.showcase import showcase
-    from h4d.model.checkpoint import load_trained_model
     from h4d.viz.html_report import write_html_report
 
-    torch.set_num_threads(1)
     started = time.perf_counter()
-    model, stage, payload = load_trained_model(checkpoint)
     report = args.out / "report"
-    sections = showcase(model, stage, dataset, report, n_points=int(payload["config"]["data"]["n_points"]))
-    intro = (f"H4D ({checkpoint.name}, stage {stage}, step {payload['step']}) on the first evaluation window of each "
+    sections = showcase(model.network, model.stage, dataset, report, n_points=model.n_points)
+    intro = (f"H4D ({model.checkpoint.name}, stage {model.stage}) on the first evaluation window of each "
              f"task of {dataset} (built from {kind}), scored against the ground truth. Each sequence opens in the "
              f"3D viewer (viewer/, works offline); meshes are in meshes/. Full benchmark: h4d eval --tasks all.")
     page = write_html_report(report, "h4d run: H4D on real motion", intro, sections,

@@ -106,7 +106,7 @@ def read_bvh(
 
 def _translation_scale(
     reference: np.ndarray, offsets: np.ndarray, parents: np.ndarray, root_position: np.ndarray,
-    scale: float, notes: list[str], path: Path | None = None,
+    scale: float, notes: list[str], path: Path,
 ) -> float:
     """Metres per unit of the root translation channels.
 

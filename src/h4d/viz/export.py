@@ -17,8 +17,8 @@ def export_mesh(path: str | Path, vertices: np.ndarray, faces: np.ndarray) -> Pa
     if path.suffix.lower() not in (".ply", ".obj"):
         raise InputError("mesh export supports .ply and .obj", path)
     vertices, faces = np.asarray(vertices, np.float64), np.asarray(faces)
-    if vertices.ndim != 2 or vertices.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3:
-        raise InputError(f"need vertices (V, 3) and faces (F, 3), got {vertices.shape}, {faces.shape}", path)
+    if vertices.ndim != 2:
+        raise InputError(f"one mesh is (V, 3) vertices, got {vertices.shape}", path)
     check_mesh_arrays(vertices, faces, path)
     faces = faces.astype(np.int64)
     mesh = trimesh.Trimesh(vertices, faces, process=False)

@@ -115,7 +115,7 @@ def _encode_layer(layer: Layer) -> dict:
     out = {"name": layer.name, "kind": layer.kind, "colour": layer.colour or LAYER_COLOURS.get(layer.name, "#888888")}
     if layer.kind == "mesh":
         frames = np.asarray(layer.frames, dtype=np.float64)
-        if frames.ndim != 3 or frames.shape[-1] != 3 or layer.faces is None:
+        if frames.ndim != 3 or layer.faces is None:
             raise InputError(f"mesh layer {layer.name!r} needs frames (T, V, 3) and faces, got {frames.shape}")
         faces = np.asarray(layer.faces)
         check_mesh_arrays(frames, faces, what=f"mesh layer {layer.name!r}: ")
