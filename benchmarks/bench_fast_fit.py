@@ -28,7 +28,7 @@ from h4d.model.checkpoint import load_trained_model
 from h4d.paths import shipped_checkpoint
 
 TASKS = ("reconstruction", "temporal_completion", "future_prediction")
-PREVIOUS = {"coarse_iterations": 40, "surface_points": 2048, "observed_points": 2048, "lr": 0.01}  # sessions 3-9
+PREVIOUS = {"coarse_iterations": 40, "surface_points": 2048, "observed_points": 2048, "lr": 0.01}  # the fast fit before eaf0bd7
 
 
 def main() -> None:

@@ -1,5 +1,5 @@
 """Release copy of a training checkpoint (no optimizer state), optionally with the resume
-state beside it so the next session continues the same run exactly:
+state beside it so a later run continues the same run exactly:
 
     python scripts/export_checkpoint.py runs/cpu/stage2/best.pt src/h4d/model/assets/h4d-cpu.pt \
         [--resume checkpoints/h4d-cpu-v1-resume.pt]

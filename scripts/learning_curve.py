@@ -1,4 +1,4 @@
-"""The shipped model's learning curve across runs and sessions: validation PVE, MPJPE,
+"""The shipped model's learning curve across runs and resumes: validation PVE, MPJPE,
 PA-MPJPE (where recorded) and frame-0 heading error against windows seen and training hours.
 
     python scripts/learning_curve.py RUN_DIR[:WINDOWS_BEFORE:HOURS_BEFORE] ... \
@@ -53,7 +53,7 @@ def main() -> int:
     parser.add_argument("-o", "--output", type=Path, required=True)
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--previous", type=Path, default=None,
-                        help="points of earlier sessions (a --json this script wrote) whose run folders are gone")
+                        help="points of earlier runs (a --json this script wrote) whose run folders are gone")
     args = parser.parse_args()
     fresh = []
     for spec in args.runs:

@@ -250,7 +250,7 @@ def test_the_model_can_fit_a_batch(toy_dataset, toy_body, fixes):
 
 def test_shipped_pair_resumes_bitwise(toy_dataset, toy_body, tmp_path):
     """A run exported as release + resume files and joined again continues exactly like
-    the uninterrupted run (the path a later session takes from the shipped model)."""
+    the uninterrupted run (the path a later resume takes from the shipped model)."""
     from h4d.model.checkpoint import join_release, split_for_release
 
     full = run(toy_dataset, toy_body, tmp_path / "full", steps=8)
