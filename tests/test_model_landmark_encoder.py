@@ -1,6 +1,7 @@
 """H4D with encoder.landmarks: shape and poses come from the landmark fit, the codes from the
 LMM fit to the landmarks, and attach builds such a model from two checkpoints."""
 
+import math
 import pytest
 import torch
 
@@ -82,23 +83,59 @@ def test_landmarks_need_the_pieces_they_replace():
     config.encoder.landmark_code_steps = 5
     with pytest.raises(InputError, match="landmark_code_steps"):
         config.__post_init__()
+    config.encoder.motion_from_frames = True
+    config.encoder.landmark_turn_fusion = "median"
+    with pytest.raises(InputError, match="landmark_turn_fusion"):
+        config.__post_init__()
 
 
-def test_test_time_turns_average_the_turned_back_answers(toy_dataset, toy_body):
+@pytest.mark.parametrize("fusion", ["mean", "precision"])
+def test_test_time_turns_combine_the_turned_back_answers(toy_dataset, toy_body, fusion):
     from h4d.body.rotations import yaw_matrices
 
-    model = _model(toy_dataset, toy_body, landmark_turns=4, landmark_fit_steps=0)
+    model = _model(toy_dataset, toy_body, landmark_turns=4, landmark_fit_steps=0, landmark_turn_fusion=fusion)
     points = torch.randn(1, 30, 64, 3) * 0.3
     with torch.no_grad():
         _, marks, weights = model.fit_frames(points)
         flat = points[0]
-        expected, variance = 0.0, 0.0
-        for k in range(4):
+        answers, spreads = [], []
+        for k in range(4):  # each turn by hand, in a loop over the frames' landmarks
             turn = yaw_matrices(torch.tensor([k * torch.pi / 2]))[0]
             votes = model.encoder.landmark_net(flat @ turn.T)
-            expected = expected + votes.landmarks @ turn / 4
-            variance = variance + votes.spread ** 2 / 4
+            answers.append(votes.landmarks @ turn)
+            spreads.append(votes.spread)
+        expected = torch.zeros_like(answers[0])
+        for m in range(flat.shape[0]):
+            for l in range(expected.shape[1]):
+                share = [1.0 / (float(s[m, l]) ** 2 + 1e-4) if fusion == "precision" else 1.0 for s in spreads]
+                expected[m, l] = sum(w * a[m, l] for w, a in zip(share, answers)) / sum(share)
+        variance = sum(s ** 2 for s in spreads) / 4
     assert torch.allclose(marks[0], expected, atol=1e-5)
     assert torch.allclose(weights[0], 1 / (variance + 1e-4), rtol=1e-4)
     single = model.encoder.landmark_net(flat).landmarks
     assert not torch.allclose(marks[0], single, atol=1e-3)  # the turns do change the answer
+
+
+def test_precision_fusion_trusts_the_turn_whose_votes_agree(toy_dataset, toy_body):
+    """Two turns, one confident (spread 1 cm) and one not (20 cm), disagreeing on the height
+    (y, which a turn about the vertical leaves alone): "precision" weighs them 1 / (1e-4 + 1e-4)
+    against 1 / (0.04 + 1e-4), "mean" half each."""
+    from h4d.model.landmark_net import LandmarkVotes
+
+    class TwoAnswers(torch.nn.Module):  # the unturned frame (x > 0) is read confidently at y = +1
+        def forward(self, points):
+            m, n, _ = points.shape
+            value, spread = (1.0, 0.01) if points[..., 0].mean() > 0 else (-1.0, 0.2)
+            return LandmarkVotes(torch.full((m, 93, 3), value), torch.full((m, 93), spread),
+                                 torch.zeros(m, n, 93, 3), torch.full((m, n, 93), 1 / n),
+                                 torch.full((m, n, 93), -math.log(n)))
+
+    points = torch.zeros(1, 30, 8, 3)
+    points[..., 0] = 0.5  # half a turn takes it to x = -0.5
+    confident, unsure = 1 / 2e-4, 1 / 0.0401
+    for fusion, expected in (("precision", (confident - unsure) / (confident + unsure)), ("mean", 0.0)):
+        model = _model(toy_dataset, toy_body, landmark_turns=2, landmark_fit_steps=0, landmark_turn_fusion=fusion)
+        model.encoder.landmark_net = TwoAnswers()
+        with torch.no_grad():
+            _, marks, _ = model.fit_frames(points)
+        assert torch.allclose(marks[..., 1], torch.full_like(marks[..., 1], expected), atol=1e-5), fusion

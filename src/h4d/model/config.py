@@ -75,8 +75,12 @@ class EncoderConfig:
     landmark_code_steps: int = 0
     landmark_code_lr: float = 0.05
     # Test-time turns: the estimator also reads the frame turned by k/K of a full turn about
-    # the vertical (k = 1..K-1) and the K answers, turned back, are averaged (1 = none).
+    # the vertical (k = 1..K-1) and the K answers, turned back, are combined (1 = none):
+    # "precision" weighs each turn's landmark by 1 / its vote spread^2 (a turn whose points
+    # disagree about a landmark counts less; 2 mm better than "mean" on 10 `test` windows
+    # at 4 turns, RESULTS.md), "mean" averages them.
     landmark_turns: int = 1
+    landmark_turn_fusion: str = "precision"
 
 
 @dataclass
@@ -159,6 +163,9 @@ class H4DConfig:
             raise InputError("encoder.landmark_fit_steps, landmark_shape_prior and landmark_code_steps must be >= 0")
         if self.encoder.landmark_turns < 1 or not self.encoder.landmark_code_lr > 0:
             raise InputError("encoder.landmark_turns must be >= 1 and encoder.landmark_code_lr > 0")
+        if self.encoder.landmark_turn_fusion not in ("mean", "precision"):
+            raise InputError(f"encoder.landmark_turn_fusion must be 'mean' or 'precision', "
+                             f"got {self.encoder.landmark_turn_fusion!r}")
         if self.encoder.landmark_code_steps and not (self.use_lmm and self.encoder.motion_from_frames):
             raise InputError("encoder.landmark_code_steps fits the LMM codes: it needs use_lmm and motion_from_frames")
         if (self.encoder.part_head or self.encoder.pose_from_frames) and not self.encoder.frame_pose_head:

@@ -150,22 +150,27 @@ class H4D(nn.Module):
 
     @torch.no_grad()
     def fit_frames(self, points: torch.Tensor) -> tuple[list[LandmarkFit], torch.Tensor, torch.Tensor]:
-        """encoder.landmarks: every frame's landmarks voted by the landmark network (averaged
-        over encoder.landmark_turns turns of the frame), then the body fitted to each window's
-        (weights 1 / (spread^2 + 1 cm^2): votes the points agree on count more). points (B, T, N, 3) -> one LandmarkFit per window, the landmarks
-        (B, T, L, 3) and their weights (B, T, L)."""
+        """encoder.landmarks: every frame's landmarks voted by the landmark network (over
+        encoder.landmark_turns turns of the frame, combined by encoder.landmark_turn_fusion),
+        then the body fitted to each window's (weights 1 / (spread^2 + 1 cm^2): votes the
+        points agree on count more). points (B, T, N, 3) -> one LandmarkFit per window, the
+        landmarks (B, T, L, 3) and their weights (B, T, L)."""
         if self.encoder is None or self.encoder.landmark_net is None:
             raise InputError("this H4D model has no landmark estimator (encoder.landmarks)")
         batch, frames = points.shape[:2]
         enc = self.config.encoder
         flat = points.reshape(batch * frames, *points.shape[2:])
-        marks, variance = 0.0, 0.0
-        for turn in range(enc.landmark_turns):  # test-time turns about the vertical, averaged
+        turned, variances = [], []
+        for turn in range(enc.landmark_turns):  # test-time turns about the vertical
             rotation = yaw_matrices(flat.new_full((1,), 2 * torch.pi * turn / enc.landmark_turns))[0]
             votes = self.encoder.landmark_net(flat @ rotation.T)
-            marks = marks + votes.landmarks @ rotation / enc.landmark_turns
-            variance = variance + votes.spread.square() / enc.landmark_turns
-        marks = marks.reshape(batch, frames, -1, 3)
+            turned.append(votes.landmarks @ rotation)
+            variances.append(votes.spread.square())
+        answers, spread2 = torch.stack(turned), torch.stack(variances)  # (K, M, L, 3), (K, M, L)
+        share = (1.0 / (spread2 + 1e-4) if enc.landmark_turn_fusion == "precision" else torch.ones_like(spread2))
+        share = share / share.sum(0, keepdim=True)
+        marks = (share[..., None] * answers).sum(0).reshape(batch, frames, -1, 3)
+        variance = spread2.mean(0)  # the fit's weights below: as with one turn, from the votes' spread
         weights = (1.0 / (variance + 1e-4)).reshape(batch, frames, -1)
         fits = [fit_landmarks(self.body, marks[b], self.landmark_vertex_ids, weights[b],
                               lm_steps=enc.landmark_fit_steps, shape_prior=enc.landmark_shape_prior)
