@@ -1,6 +1,6 @@
 """LBS speed: one 30-frame window of the body, forward and forward+backward.
 
-    python benchmarks/bench_body_lbs.py [--threads 1] [--repeats 20]
+python benchmarks/bench_body_lbs.py [--threads 1] [--repeats 20]
 """
 
 from __future__ import annotations

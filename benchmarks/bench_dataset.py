@@ -56,8 +56,15 @@ def main() -> None:
     body = BodyModel.load("open-smpl")
     rest = body.rest_joints().numpy()[0]
     clips = [load_clip(t, args.data, rest_joints=rest) for t in ("60_01", "02_02", "02_04", "49_04")]
-    packed = _pack(["60_01", "02_02", "02_04", "49_04"], ["60", "02", "02", "49"], ["train", "test", "test", "novel"],
-                   ["cmu"] * 4, [c.poses for c in clips], [c.trans for c in clips], 30.0)
+    packed = _pack(
+        ["60_01", "02_02", "02_04", "49_04"],
+        ["60", "02", "02", "49"],
+        ["train", "test", "test", "novel"],
+        ["cmu"] * 4,
+        [c.poses for c in clips],
+        [c.trans for c in clips],
+        30.0,
+    )
     rng = np.random.default_rng(0)
     betas = rng.normal(0, 1, (2, 10)).astype(np.float32)
     with torch.no_grad():
@@ -65,13 +72,20 @@ def main() -> None:
         joints = body.rest_joints(torch.from_numpy(betas)).numpy()
     faces = body.faces.numpy()
     offsets = np.stack([0.01 * vertex_normals(v, faces) for v in v_shaped]).astype(np.float32)
-    bases = [build_pose_basis(offsets[k], v_shaped[k], joints[k], body.segmentation.numpy(), body.weights.numpy())
-             for k in range(2)]
-    ids = Identities(np.array(["a", "b"]), np.array(["train", "test"]), np.array(["{}", "{}"]), betas, offsets,
-                     basis_extras(bases))
-    inputs = BuildInputs(packed, ids, body, "open-smpl", ClothingPoseTerm(ids, body), CLOTHING_POSE_TERM, {"kind": "bench"})
+    bases = [
+        build_pose_basis(offsets[k], v_shaped[k], joints[k], body.segmentation.numpy(), body.weights.numpy())
+        for k in range(2)
+    ]
+    ids = Identities(
+        np.array(["a", "b"]), np.array(["train", "test"]), np.array(["{}", "{}"]), betas, offsets, basis_extras(bases)
+    )
+    inputs = BuildInputs(
+        packed, ids, body, "open-smpl", ClothingPoseTerm(ids, body), CLOTHING_POSE_TERM, {"kind": "bench"}
+    )
     with tempfile.TemporaryDirectory() as tmp:
-        build_dataset(inputs, Path(tmp), BuildConfig(n_points=8192, n_val=2, eval_counts={"test": 2, "test_id": 2, "novel": None}))
+        build_dataset(
+            inputs, Path(tmp), BuildConfig(n_points=8192, n_val=2, eval_counts={"test": 2, "test_id": 2, "novel": None})
+        )
         ds = Open4DDataset(tmp, "train", n_points=8192, seed=0)
         n = min(args.windows, len(ds))
         ds[0]  # warm-up
@@ -105,8 +119,10 @@ def main() -> None:
                 cost[name] = min(runs) * 1000
     per = min(cpu)
     print(f"sampler: {'warp' if warp_available() else 'torch'}")
-    print(f"Open4DDataset train, N=8192, T=30, V={body.num_vertices}, 1 thread: {1 / per:.1f} windows/s of CPU "
-          f"({per * 1000:.1f} ms CPU/window; wall {min(wall) * 1000:.1f} ms, {1 / min(wall):.1f} windows/s)")
+    print(
+        f"Open4DDataset train, N=8192, T=30, V={body.num_vertices}, 1 thread: {1 / per:.1f} windows/s of CPU "
+        f"({per * 1000:.1f} ms CPU/window; wall {min(wall) * 1000:.1f} ms, {1 / min(wall):.1f} windows/s)"
+    )
     print("  parts (ms CPU): " + ", ".join(f"{k} {v:.1f}" for k, v in cost.items()))
 
 

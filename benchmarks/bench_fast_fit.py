@@ -28,7 +28,12 @@ from h4d.model.checkpoint import load_trained_model
 from h4d.paths import shipped_checkpoint
 
 TASKS = ("reconstruction", "temporal_completion", "future_prediction")
-PREVIOUS = {"coarse_iterations": 40, "surface_points": 2048, "observed_points": 2048, "lr": 0.01}  # the fast fit before eaf0bd7
+PREVIOUS = {
+    "coarse_iterations": 40,
+    "surface_points": 2048,
+    "observed_points": 2048,
+    "lr": 0.01,
+}  # the fast fit before eaf0bd7
 
 
 def main() -> None:
@@ -37,7 +42,9 @@ def main() -> None:
     parser.add_argument("--checkpoint", default=str(shipped_checkpoint()))
     parser.add_argument("--split", default="test")
     parser.add_argument("--windows", type=int, default=10)
-    parser.add_argument("--variant", action="append", default=None, help="FitConfig.fast() overrides as JSON (repeatable)")
+    parser.add_argument(
+        "--variant", action="append", default=None, help="FitConfig.fast() overrides as JSON (repeatable)"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     model, stage, _ = load_trained_model(args.checkpoint)
@@ -54,20 +61,42 @@ def main() -> None:
                 item, observed = dataset[index], masks[index]
                 scored = np.flatnonzero(~observed) if (~observed).any() else np.arange(30)
                 start = time.perf_counter()
-                result = reconstruct_window(model, list(item["points"].numpy()), observed, stage, refine=config,
-                                            n_points=1024, seed=index, known_translation=np.zeros((30, 3)))
+                result = reconstruct_window(
+                    model,
+                    list(item["points"].numpy()),
+                    observed,
+                    stage,
+                    refine=config,
+                    n_points=1024,
+                    seed=index,
+                    known_translation=np.zeros((30, 3)),
+                )
                 seconds.append(time.perf_counter() - start)
-                scores.append(body_scores(result.vertices_naked, result.keypoints, item["vertices_naked"],
-                                          item["keypoints"], scored))
+                scores.append(
+                    body_scores(
+                        result.vertices_naked, result.keypoints, item["vertices_naked"], item["keypoints"], scored
+                    )
+                )
             mean = mean_scores(scores)
-            rows.append({"task": task, "variant": changes, "windows": len(seconds),
-                         "median_s": round(float(np.median(seconds)), 2), "max_s": round(float(np.max(seconds)), 2),
-                         **{k: round(float(mean[k]), 1) for k in ("pve_mm", "mpjpe_mm", "pa_mpjpe_mm")}})
+            rows.append(
+                {
+                    "task": task,
+                    "variant": changes,
+                    "windows": len(seconds),
+                    "median_s": round(float(np.median(seconds)), 2),
+                    "max_s": round(float(np.max(seconds)), 2),
+                    **{k: round(float(mean[k]), 1) for k in ("pve_mm", "mpjpe_mm", "pa_mpjpe_mm")},
+                }
+            )
             print(json.dumps(rows[-1]), flush=True)
-    print("\n| task | variant | median s | max s | PVE | MPJPE | PA-MPJPE |\n| --- | --- | --- | --- | --- | --- | --- |")
+    print(
+        "\n| task | variant | median s | max s | PVE | MPJPE | PA-MPJPE |\n| --- | --- | --- | --- | --- | --- | --- |"
+    )
     for r in rows:
-        print(f"| {r['task']} | `{json.dumps(r['variant']) if r['variant'] else 'shipped'}` | {r['median_s']} | {r['max_s']} "
-              f"| {r['pve_mm']} | {r['mpjpe_mm']} | {r['pa_mpjpe_mm']} |")
+        print(
+            f"| {r['task']} | `{json.dumps(r['variant']) if r['variant'] else 'shipped'}` | {r['median_s']} | {r['max_s']} "
+            f"| {r['pve_mm']} | {r['mpjpe_mm']} | {r['pa_mpjpe_mm']} |"
+        )
 
 
 if __name__ == "__main__":

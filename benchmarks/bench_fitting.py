@@ -40,9 +40,11 @@ def main() -> None:
     item = Open4DDataset(args.data, "test", n_points=None, body=model.body)[0]
     prior = GaussianPosePrior.packaged()
     out = {}
-    for name, config, fit_stage in (("reference (stage 2, all 30 frames, 8192 points)", FitConfig(), 2),
-                                    ("fast: coarse pass (stage 1, 1024 points)", FitConfig.fast(), 1),
-                                    ("fast: full pass (stage 2, 4 frames, 1024 points)", FitConfig.fast(), 2)):
+    for name, config, fit_stage in (
+        ("reference (stage 2, all 30 frames, 8192 points)", FitConfig(), 2),
+        ("fast: coarse pass (stage 1, 1024 points)", FitConfig.fast(), 1),
+        ("fast: full pass (stage 2, 4 frames, 1024 points)", FitConfig.fast(), 2),
+    ):
         obs = Observations.full(item["points"].numpy()).subsampled(config.observed_points)
         trees = KDTrees(obs.frames)
         tree_of = {t: t for t in range(30)}

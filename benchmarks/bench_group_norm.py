@@ -46,9 +46,17 @@ def main() -> None:
         def torch_transposed():
             (norm(x.permute(1, 2, 0)).permute(2, 0, 1) * upstream).sum().backward()
 
-        rows.append({"shape (V, B, C)": [vertices, 30, channels], "groups": groups,
-                     "h4d vertex-major ms": _ms(ours, args.reps), "nn.GroupNorm transposed ms": _ms(torch_transposed, args.reps)})
-    print("| (V, B, C) | h4d vertex-major, fwd+bwd ms | nn.GroupNorm on the transpose, fwd+bwd ms |\n| --- | --- | --- |")
+        rows.append(
+            {
+                "shape (V, B, C)": [vertices, 30, channels],
+                "groups": groups,
+                "h4d vertex-major ms": _ms(ours, args.reps),
+                "nn.GroupNorm transposed ms": _ms(torch_transposed, args.reps),
+            }
+        )
+    print(
+        "| (V, B, C) | h4d vertex-major, fwd+bwd ms | nn.GroupNorm on the transpose, fwd+bwd ms |\n| --- | --- | --- |"
+    )
     for r in rows:
         print(f"| {tuple(r['shape (V, B, C)'])} | {r['h4d vertex-major ms']} | {r['nn.GroupNorm transposed ms']} |")
     print(json.dumps(rows, indent=1))

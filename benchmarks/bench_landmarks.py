@@ -65,7 +65,9 @@ def main() -> int:
         t1 = time.perf_counter()
         votes = net(batch.points)
         t2 = time.perf_counter()
-        loss, _ = landmark_loss(votes, batch.points, batch.landmarks, config.dense_weight, weight_loss=config.weight_loss)
+        loss, _ = landmark_loss(
+            votes, batch.points, batch.landmarks, config.dense_weight, weight_loss=config.weight_loss
+        )
         t3 = time.perf_counter()
         optimiser.zero_grad(set_to_none=True)
         loss.backward()
@@ -82,10 +84,17 @@ def main() -> int:
     flops_per_frame = 3 * 2 * net.macs_per_point() * config.n_points  # forward + backward (2x)
     limit_s = flops_per_frame * args.batch / (rate * 1e9)
     result = {
-        "machine": platform.processor() or platform.machine(), "threads": args.threads, "batch": args.batch,
-        "points": config.n_points, "macs_per_point": net.macs_per_point(),
-        "step_s": step, "parts_s": median, "frames_per_s": args.batch / step,
-        "gemm_gflops": rate, "compute_limit_step_s": limit_s, "limit_frames_per_s": args.batch / limit_s,
+        "machine": platform.processor() or platform.machine(),
+        "threads": args.threads,
+        "batch": args.batch,
+        "points": config.n_points,
+        "macs_per_point": net.macs_per_point(),
+        "step_s": step,
+        "parts_s": median,
+        "frames_per_s": args.batch / step,
+        "gemm_gflops": rate,
+        "compute_limit_step_s": limit_s,
+        "limit_frames_per_s": args.batch / limit_s,
         "ratio_to_limit": step / limit_s,
     }
     print(json.dumps(result, indent=1))

@@ -39,9 +39,16 @@ def random_lmm(fingerprint: str, num_rot: int = 4, num_body: int = 86, frames: i
     def pca(dim: int, k: int) -> PCA:
         q, _ = np.linalg.qr(rng.normal(size=(dim, k)))
         spectrum = np.sort(rng.random(dim))[::-1]
-        return PCA(mean=np.zeros(dim), components=q.T, explained_variance=spectrum, explained_variance_ratio=spectrum / spectrum.sum())
+        return PCA(
+            mean=np.zeros(dim),
+            components=q.T,
+            explained_variance=spectrum,
+            explained_variance_ratio=spectrum / spectrum.sum(),
+        )
 
-    return LinearMotionModel(pca(3 * (frames - 1), num_rot), pca(69 * (frames - 1), num_body), frames, 30.0, fingerprint, 0.9, 0.9, 0)
+    return LinearMotionModel(
+        pca(3 * (frames - 1), num_rot), pca(69 * (frames - 1), num_body), frames, 30.0, fingerprint, 0.9, 0.9, 0
+    )
 
 
 def uncounted_flops(decoder: OffsetDecoder, batch: int) -> int:
@@ -83,8 +90,11 @@ def train_step_seconds(model: H4D, cloud: torch.Tensor, repeats: int) -> float:
 
     v = model.body.num_vertices
     frames = cloud.shape[1]
-    targets = Targets(betas=torch.zeros(cloud.shape[0], 10), vertices=torch.zeros(cloud.shape[0], frames, v, 3),
-                      offsets=torch.zeros(cloud.shape[0], frames, v, 3))
+    targets = Targets(
+        betas=torch.zeros(cloud.shape[0], 10),
+        vertices=torch.zeros(cloud.shape[0], frames, v, 3),
+        offsets=torch.zeros(cloud.shape[0], frames, v, 3),
+    )
     times = []
     for _ in range(repeats + 1):
         model.zero_grad(set_to_none=True)
@@ -96,11 +106,16 @@ def train_step_seconds(model: H4D, cloud: torch.Tensor, repeats: int) -> float:
     return statistics.median(times[1:])  # the first is a warm-up
 
 
-def bench(name: str, config: H4DConfig, body: BodyModel, points: int, repeats: int, cache: Path, backward: bool) -> dict:
+def bench(
+    name: str, config: H4DConfig, body: BodyModel, points: int, repeats: int, cache: Path, backward: bool
+) -> dict:
     torch.manual_seed(0)
     model = H4D(config, body, random_lmm(body.fingerprint), hierarchy_cache=cache).eval()
     cloud = torch.randn(1, config.num_frames, points, 3) * 0.3
-    params = {part: sum(p.numel() for p in getattr(model, part).parameters()) for part in ("encoder", "motion_comp", "shape_comp")}
+    params = {
+        part: sum(p.numel() for p in getattr(model, part).parameters())
+        for part in ("encoder", "motion_comp", "shape_comp")
+    }
     with torch.no_grad():
         model(cloud, stage=2)  # warm-up
         times, encode_times = [], []
@@ -144,7 +159,9 @@ def main() -> None:
     parser.add_argument("--points", type=int, default=8192)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--threads", type=int, default=torch.get_num_threads())
-    parser.add_argument("--configs", nargs="+", default=["paper", "cpu"], help="shipped configs (paper, cpu, tiny) or YAML paths")
+    parser.add_argument(
+        "--configs", nargs="+", default=["paper", "cpu"], help="shipped configs (paper, cpu, tiny) or YAML paths"
+    )
     parser.add_argument("--backward", action="store_true", help="also time a stage-2 forward+backward (batch 1)")
     parser.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "h4d" / "mesh_hierarchy")
     args = parser.parse_args()

@@ -69,10 +69,18 @@ def main() -> None:
     lmm.save(args.out / "lmm.npz")
     plot_explained_variance(lmm, args.out / "lmm_explained_variance.png")
     report = {
-        "train_trials": len(train), "train_windows": len(train_windows),
-        "test_trials": len(test), "test_windows": len(test_windows),
-        "threshold": args.threshold, "num_rot": lmm.num_rot, "num_body": lmm.num_body, "fit_s": round(fit_s, 2),
-        "q_at_4_86": [float(np.cumsum(lmm.explained_variance_ratio_rot)[3]), float(np.cumsum(lmm.explained_variance_ratio_body)[85])],
+        "train_trials": len(train),
+        "train_windows": len(train_windows),
+        "test_trials": len(test),
+        "test_windows": len(test_windows),
+        "threshold": args.threshold,
+        "num_rot": lmm.num_rot,
+        "num_body": lmm.num_body,
+        "fit_s": round(fit_s, 2),
+        "q_at_4_86": [
+            float(np.cumsum(lmm.explained_variance_ratio_rot)[3]),
+            float(np.cumsum(lmm.explained_variance_ratio_body)[85]),
+        ],
         "rms_rad_train": rms_error(lmm, train_windows),
         "rms_rad_test": rms_error(lmm, test_windows) if len(test_windows) else None,
     }

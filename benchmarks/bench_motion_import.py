@@ -28,7 +28,9 @@ def main() -> None:
         n = _source_frames(entry)
         total_frames += n
         total_s += elapsed
-        print(f"{trial:7s} {entry.format:8s} {n:6d} frames  {elapsed:6.2f} s  {n / elapsed:8.0f} frames/s  -> {src_frames} at 30 fps")
+        print(
+            f"{trial:7s} {entry.format:8s} {n:6d} frames  {elapsed:6.2f} s  {n / elapsed:8.0f} frames/s  -> {src_frames} at 30 fps"
+        )
     print(f"total   {total_frames} frames  {total_s:.2f} s  {total_frames / total_s:.0f} frames/s")
 
 

@@ -27,8 +27,10 @@ def main(reps: int = 10) -> None:
         for _ in range(reps):
             sample_surface(verts, faces, points, g)
         per_call = (time.process_time() - t0) / reps
-        rows[f"{points} points"] = {"ms CPU per 30-frame call": round(per_call * 1000, 1),
-                                    "points/s": round(30 * points / per_call)}
+        rows[f"{points} points"] = {
+            "ms CPU per 30-frame call": round(per_call * 1000, 1),
+            "points/s": round(30 * points / per_call),
+        }
     print(json.dumps(rows, indent=2))
 
 

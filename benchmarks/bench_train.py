@@ -37,8 +37,15 @@ def _run(queue, config_name: str, stage: int, data: str, out: str, steps: int, i
     config = load_run_config(config_name)
     spb = config.train.stage(stage).steps_per_batch
     log_every = max(spb, (steps // 4) // spb * spb)  # whole batches per interval
-    config = load_run_config(config_name, [f"train.log_every={log_every}", "train.val_every=1000000",
-                                           "train.checkpoint_every=1000000", "train.val_windows=1"])
+    config = load_run_config(
+        config_name,
+        [
+            f"train.log_every={log_every}",
+            "train.val_every=1000000",
+            "train.checkpoint_every=1000000",
+            "train.val_windows=1",
+        ],
+    )
     body = pose_offsets_fn = None
     if toy:
         from conftest import make_toy_body_arrays, toy_pose_offsets
@@ -46,17 +53,35 @@ def _run(queue, config_name: str, stage: int, data: str, out: str, steps: int, i
 
         body, pose_offsets_fn = BodyModel(make_toy_body_arrays(), name="toy"), toy_pose_offsets
     start = time.perf_counter()
-    result = train(TrainRequest(config, stage, Path(data), Path(out), init=Path(init) if init else None,
-                                max_steps=steps, body=body, pose_offsets_fn=pose_offsets_fn, progress=False))
+    result = train(
+        TrainRequest(
+            config,
+            stage,
+            Path(data),
+            Path(out),
+            init=Path(init) if init else None,
+            max_steps=steps,
+            body=body,
+            pose_offsets_fn=pose_offsets_fn,
+            progress=False,
+        )
+    )
     rows = result.history["train"][1:] or result.history["train"]
     rates = [row["windows_per_s"] for row in rows]
-    queue.put({
-        "config": config_name, "stage": stage, "steps": result.step,
-        "batch": config.train.stage(stage).batch_size, "points": config.data.n_points,
-        "windows_per_s": statistics.median(rates), "s_per_step": config.train.stage(stage).batch_size / statistics.median(rates),
-        "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-        "threads": torch.get_num_threads(), "wall_s": time.perf_counter() - start,
-    })
+    queue.put(
+        {
+            "config": config_name,
+            "stage": stage,
+            "steps": result.step,
+            "batch": config.train.stage(stage).batch_size,
+            "points": config.data.n_points,
+            "windows_per_s": statistics.median(rates),
+            "s_per_step": config.train.stage(stage).batch_size / statistics.median(rates),
+            "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+            "threads": torch.get_num_threads(),
+            "wall_s": time.perf_counter() - start,
+        }
+    )
 
 
 def run_in_child(*args) -> dict:
@@ -75,8 +100,11 @@ def toy_dataset(root: Path) -> Path:
     from h4d.data.build import BuildConfig, build_dataset
 
     body = BodyModel(make_toy_body_arrays(), name="toy")
-    build_dataset(make_toy_inputs(body), root, BuildConfig(n_points=256, n_val=5,
-                                                           eval_counts={"test": 6, "test_id": 4, "novel": None}))
+    build_dataset(
+        make_toy_inputs(body),
+        root,
+        BuildConfig(n_points=256, n_val=5, eval_counts={"test": 6, "test_id": 4, "novel": None}),
+    )
     return root
 
 
@@ -99,13 +127,17 @@ def main() -> None:
             rows += [s1, s2]
             for row in (s1, s2):
                 print(json.dumps(row))
-    print(f"\nmachine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
-          f"load average {os.getloadavg()[0]:.1f}")
+    print(
+        f"\nmachine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+        f"load average {os.getloadavg()[0]:.1f}"
+    )
     print("| config | stage | batch | points | windows/s | s/step | peak RSS (MiB) | threads |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:
-        print(f"| {r['config']} | {r['stage']} | {r['batch']} | {r['points']} | {r['windows_per_s']:.2f} | "
-              f"{r['s_per_step']:.2f} | {r['peak_rss_mib']:.0f} | {r['threads']} |")
+        print(
+            f"| {r['config']} | {r['stage']} | {r['batch']} | {r['points']} | {r['windows_per_s']:.2f} | "
+            f"{r['s_per_step']:.2f} | {r['peak_rss_mib']:.0f} | {r['threads']} |"
+        )
 
 
 if __name__ == "__main__":

@@ -61,8 +61,15 @@ def profile_stage(cfg, stage: int, dataset, lmm, reps: int) -> dict:
         ids = None
         if 0 < stage_cfg.supervised_vertices < dataset.body.num_vertices:
             ids = torch.randperm(dataset.body.num_vertices)[: stage_cfg.supervised_vertices].sort().values
-        losses = objective(batch.points, batch.betas, batch.vertices_naked,
-                           batch.offsets if stage == 2 else None, frames, batch.poses, ids)
+        losses = objective(
+            batch.points,
+            batch.betas,
+            batch.vertices_naked,
+            batch.offsets if stage == 2 else None,
+            frames,
+            batch.poses,
+            ids,
+        )
         t3 = tick()
         optimizer.zero_grad(set_to_none=True)
         losses["total"].backward()
@@ -80,14 +87,23 @@ def profile_stage(cfg, stage: int, dataset, lmm, reps: int) -> dict:
             s2 = tick()
         if rep == 0:
             continue  # warm-up
-        for key, value in (("data", t1 - t0), ("encoder", t2 - t1), ("decode+loss", t3 - t2 - (t2 - t1)),
-                           ("backward", t4 - t3), ("optimizer", t5 - t4), ("decode (no grad)", s1 - s0),
-                           ("skinning (no grad)", s2 - s1), ("step without data", t5 - t2)):
+        for key, value in (
+            ("data", t1 - t0),
+            ("encoder", t2 - t1),
+            ("decode+loss", t3 - t2 - (t2 - t1)),
+            ("backward", t4 - t3),
+            ("optimizer", t5 - t4),
+            ("decode (no grad)", s1 - s0),
+            ("skinning (no grad)", s2 - s1),
+            ("step without data", t5 - t2),
+        ):
             times.setdefault(key, []).append(value)
     med = {k: statistics.median(v) for k, v in times.items()}
     batch_size = stage_cfg.batch_size
     return {
-        "stage": stage, "batch": batch_size, "points": cfg.data.n_points,
+        "stage": stage,
+        "batch": batch_size,
+        "points": cfg.data.n_points,
         **{f"{k} s": round(v, 4) for k, v in med.items()},
         "windows_per_s (step only)": round(batch_size / med["step without data"], 2),
         "windows_per_s (data only, 1 core)": round(batch_size / med["data"], 2),
@@ -106,13 +122,20 @@ def main() -> None:
     torch.set_num_threads(1)
     cfg = load_run_config(args.config, args.set)
     dataset = Open4DDataset(args.data, "train", cfg.data.n_points, cfg.data.seed)
-    lmm = fit_lmm_from_dataset(args.data, cfg.lmm.variance_rot, cfg.lmm.variance_body, cfg.lmm.whiten,
-                               cfg.lmm.root_relative) if cfg.model.use_lmm else None
+    lmm = (
+        fit_lmm_from_dataset(
+            args.data, cfg.lmm.variance_rot, cfg.lmm.variance_body, cfg.lmm.whiten, cfg.lmm.root_relative
+        )
+        if cfg.model.use_lmm
+        else None
+    )
     rows = [profile_stage(cfg, s, dataset, lmm, args.reps) for s in args.stages]
     for row in rows:
         print(json.dumps(row))
-    print(f"\nmachine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
-          f"load average {os.getloadavg()[0]:.1f}, torch threads {torch.get_num_threads()}")
+    print(
+        f"\nmachine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+        f"load average {os.getloadavg()[0]:.1f}, torch threads {torch.get_num_threads()}"
+    )
     keys = [k for k in rows[0] if k.endswith(" s")]
     print("| stage | batch | " + " | ".join(keys) + " |")
     print("| --- | --- | " + " | ".join("---" for _ in keys) + " |")

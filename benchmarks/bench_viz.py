@@ -1,6 +1,6 @@
 """Render time of a filmstrip panel: meshes of 1k-40k faces, median of 3.
 
-    python benchmarks/bench_viz.py
+python benchmarks/bench_viz.py
 """
 
 from __future__ import annotations
@@ -28,7 +28,9 @@ def main() -> None:
                 start = time.perf_counter()
                 filmstrip([[("mesh", sphere.vertices, sphere.faces)] * 3], Path(tmp) / "s.png")
                 times.append(time.perf_counter() - start)
-            print(f"| icosphere {level} | {len(sphere.vertices)} | {len(sphere.faces)} | {statistics.median(times):.2f} |")
+            print(
+                f"| icosphere {level} | {len(sphere.vertices)} | {len(sphere.faces)} | {statistics.median(times):.2f} |"
+            )
 
 
 if __name__ == "__main__":

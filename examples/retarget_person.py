@@ -33,6 +33,7 @@ if args.demo:
     with torch.no_grad():
         person = body(tall, still, torch.tensor([[0.0, 1.0, 0.0]]).expand(30, 3)).vertices.numpy()
         motion = body(short, stepping, torch.tensor([[0.0, 0.9, 0.0]]).expand(30, 3)).vertices.numpy()
+
     def scan(vertices, t):  # area-uniform surface points, as a scanner gives
         return np.asarray(trimesh.Trimesh(vertices, body.faces.numpy(), process=False).sample(4000, seed=t))
 

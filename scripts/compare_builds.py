@@ -34,15 +34,21 @@ class Build:
 
 def window_displacements(old: Build, new: Build, split: str, body: BodyModel) -> tuple[np.ndarray, list[str]]:
     """(W,) mean ground-truth vertex distance in mm per window of `split`, and each window's source."""
-    if split not in old.windows or split not in new.windows or not np.array_equal(old.windows[split], new.windows[split]):
+    if (
+        split not in old.windows
+        or split not in new.windows
+        or not np.array_equal(old.windows[split], new.windows[split])
+    ):
         raise SystemExit(f"split {split!r}: the two builds do not have the same windows")
     out, sources = [], []
     for clip, start, identity in old.windows[split][:, :3]:
         first = old.clips.frame_offsets[clip] + start
         frames = slice(first, first + WINDOW)
         shape = old.betas[identity][None].expand(WINDOW, -1)
-        a, b = (body(shape, torch.from_numpy(c.poses[frames]), torch.from_numpy(c.trans[frames])).vertices
-                for c in (old.clips, new.clips))
+        a, b = (
+            body(shape, torch.from_numpy(c.poses[frames]), torch.from_numpy(c.trans[frames])).vertices
+            for c in (old.clips, new.clips)
+        )
         out.append(float((a - b).norm(dim=-1).mean()) * 1000.0)
         sources.append(str(old.clips.sources[clip]))
     return np.array(out), sources
@@ -66,8 +72,11 @@ def main(argv: list[str] | None = None) -> int:
             for value, source in zip(moved, sources):
                 per_clip[source].append(value)
             top = sorted(((np.mean(v), Path(k).stem) for k, v in per_clip.items()), reverse=True)[:3]
-            print(f"| {split} | {len(moved)} | {moved.mean():.2f} | {moved.max():.2f} | "
-                  + ", ".join(f"{n} {v:.1f}" for v, n in top) + " |")
+            print(
+                f"| {split} | {len(moved)} | {moved.mean():.2f} | {moved.max():.2f} | "
+                + ", ".join(f"{n} {v:.1f}" for v, n in top)
+                + " |"
+            )
     return 0
 
 

@@ -37,9 +37,14 @@ def main() -> int:
     parser.add_argument("--task", choices=["novel", "completion", "prediction"], default="novel")
     parser.add_argument("--split", default="novel")
     parser.add_argument("--windows", type=int, nargs="+", default=[0, 3, 6, 9])
-    parser.add_argument("--scales", type=float, nargs="+", default=[1.0, 0.01, 0.001, 0.0],
-                        help="factors on the reference's first-iteration shape (1.0) and pose (0.1) prior weights "
-                             "(the fast protocol's default: x0.001)")
+    parser.add_argument(
+        "--scales",
+        type=float,
+        nargs="+",
+        default=[1.0, 0.01, 0.001, 0.0],
+        help="factors on the reference's first-iteration shape (1.0) and pose (0.1) prior weights "
+        "(the fast protocol's default: x0.001)",
+    )
     parser.add_argument("-o", "--output", type=Path, default=None)
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -58,22 +63,39 @@ def main() -> int:
         scored = np.flatnonzero(~observed) if args.task != "novel" else None
         truth = (item["vertices_naked"], item["keypoints"], scored)
         points = item["points"].numpy().astype(np.float64)
-        ff = reconstruct_window(model, list(points), observed, stage, n_points=1024, seed=index,
-                                known_translation=np.zeros((len(observed), 3)))
+        ff = reconstruct_window(
+            model,
+            list(points),
+            observed,
+            stage,
+            n_points=1024,
+            seed=index,
+            known_translation=np.zeros((len(observed), 3)),
+        )
         rows["feed-forward"].append(body_scores(ff.vertices_naked, ff.keypoints, *truth)["pve_mm"])
         for scale in args.scales:
-            config = FitConfig.fast(shape_prior_weight=base.shape_prior_weight * scale,
-                                    pose_prior_weight=base.pose_prior_weight * scale)
-            result, _ = fit_window(model, stage, item, observed, TaskOptions(fit=config, init="encoder", progress=False),
-                                   index)
+            config = FitConfig.fast(
+                shape_prior_weight=base.shape_prior_weight * scale, pose_prior_weight=base.pose_prior_weight * scale
+            )
+            result, _ = fit_window(
+                model, stage, item, observed, TaskOptions(fit=config, init="encoder", progress=False), index
+            )
             rows[f"priors x{scale:g}"].append(body_scores(result.vertices_naked, result.keypoints, *truth)["pve_mm"])
         print(index, {k: round(v[-1], 1) for k, v in rows.items()}, flush=True)
     summary = {k: float(np.mean(v)) for k, v in rows.items()}
     print("mean PVE (mm):", {k: round(v, 1) for k, v in summary.items()})
     if args.output is not None:
-        write_json_atomic(args.output, {"checkpoint": str(args.checkpoint), "task": args.task, "split": args.split,
-                                        "windows": [first + w for w in args.windows], "pve_mm": rows,
-                                        "mean_pve_mm": summary})
+        write_json_atomic(
+            args.output,
+            {
+                "checkpoint": str(args.checkpoint),
+                "task": args.task,
+                "split": args.split,
+                "windows": [first + w for w in args.windows],
+                "pve_mm": rows,
+                "mean_pve_mm": summary,
+            },
+        )
     return 0
 
 

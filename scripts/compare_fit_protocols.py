@@ -36,17 +36,34 @@ def main() -> None:
     model, stage, _ = load_trained_model(args.checkpoint)
     model.eval()
     dataset = Open4DDataset(args.data, args.split, n_points=None, body=model.body)
-    protocols = {"feed-forward": (None, "encoder"), "fast": (FitConfig.fast(), "encoder"), "reference": (FitConfig(), "random")}
+    protocols = {
+        "feed-forward": (None, "encoder"),
+        "fast": (FitConfig.fast(), "encoder"),
+        "reference": (FitConfig(), "random"),
+    }
     rows = []
     for index in args.windows:
         item = dataset[index]
         for name in args.protocols:
             config, init = protocols[name]
             start = time.perf_counter()
-            result = reconstruct_window(model, list(item["points"].numpy()), np.ones(30, bool), stage, refine=config,
-                                        seed=index, known_translation=np.zeros((30, 3)), init=init, progress=True)
-            row = {"window": index, "protocol": name, "seconds": round(time.perf_counter() - start, 1),
-                   **body_scores(result.vertices_naked, result.keypoints, item["vertices_naked"], item["keypoints"])}
+            result = reconstruct_window(
+                model,
+                list(item["points"].numpy()),
+                np.ones(30, bool),
+                stage,
+                refine=config,
+                seed=index,
+                known_translation=np.zeros((30, 3)),
+                init=init,
+                progress=True,
+            )
+            row = {
+                "window": index,
+                "protocol": name,
+                "seconds": round(time.perf_counter() - start, 1),
+                **body_scores(result.vertices_naked, result.keypoints, item["vertices_naked"], item["keypoints"]),
+            }
             print(json.dumps(row), flush=True)
             rows.append(row)
             write_json_atomic(args.out, {"checkpoint": args.checkpoint, "split": args.split, "rows": rows})

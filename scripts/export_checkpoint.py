@@ -16,7 +16,9 @@ parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.R
 parser.add_argument("paths", nargs="+", help="SOURCE TARGET, or with --join: RELEASE RESUME TARGET")
 parser.add_argument("--resume", default=None, help="also write the optimizer / RNG / step state here")
 parser.add_argument("--join", action="store_true", help="rebuild a full training checkpoint from the two files")
-parser.add_argument("--half", action="store_true", help="store the release weights as float16 (where accuracy is unchanged)")
+parser.add_argument(
+    "--half", action="store_true", help="store the release weights as float16 (where accuracy is unchanged)"
+)
 args = parser.parse_args()
 if args.join:
     if len(args.paths) != 3:

@@ -40,10 +40,16 @@ def run_points(run: Path, windows_before: float, hours_before: float) -> list[di
     points = []
     for val in history["val"]:
         at = max([c for s, c in seconds if s <= val["step"]], default=0.0)
-        points.append({"run": run.name if run.name not in ("stage1", "stage2") else f"{run.parent.name}/{run.name}",
-                       "stage": stage, "step": val["step"], "windows": windows_before + val["step"] * batch,
-                       "hours": hours_before + at / 3600.0,
-                       **{k: val[k] for k in ("pve_mm", "mpjpe_mm", "pa_mpjpe_mm", "heading_deg") if k in val}})
+        points.append(
+            {
+                "run": run.name if run.name not in ("stage1", "stage2") else f"{run.parent.name}/{run.name}",
+                "stage": stage,
+                "step": val["step"],
+                "windows": windows_before + val["step"] * batch,
+                "hours": hours_before + at / 3600.0,
+                **{k: val[k] for k in ("pve_mm", "mpjpe_mm", "pa_mpjpe_mm", "heading_deg") if k in val},
+            }
+        )
     return points
 
 
@@ -52,8 +58,12 @@ def main() -> int:
     parser.add_argument("runs", nargs="+")
     parser.add_argument("-o", "--output", type=Path, required=True)
     parser.add_argument("--json", type=Path, default=None)
-    parser.add_argument("--previous", type=Path, default=None,
-                        help="points of earlier runs (a --json this script wrote) whose run folders are gone")
+    parser.add_argument(
+        "--previous",
+        type=Path,
+        default=None,
+        help="points of earlier runs (a --json this script wrote) whose run folders are gone",
+    )
     args = parser.parse_args()
     fresh = []
     for spec in args.runs:
@@ -71,11 +81,18 @@ def main() -> int:
         axes[0].plot(hours, [p["mpjpe_mm"] for p in mine], marker=".", color=colour, label=run)
         axes[0].plot(hours, [p["pve_mm"] for p in mine], ls="--", color=colour)
         if any("pa_mpjpe_mm" in p for p in mine):
-            axes[0].plot([p["hours"] for p in mine if "pa_mpjpe_mm" in p],
-                         [p["pa_mpjpe_mm"] for p in mine if "pa_mpjpe_mm" in p], ls=":", color=colour)
+            axes[0].plot(
+                [p["hours"] for p in mine if "pa_mpjpe_mm" in p],
+                [p["pa_mpjpe_mm"] for p in mine if "pa_mpjpe_mm" in p],
+                ls=":",
+                color=colour,
+            )
         axes[1].plot(hours, [p["heading_deg"] for p in mine], marker=".", color=colour, label=run)
-    axes[0].set(xlabel="training hours (one core)", ylabel="validation error (mm)",
-                title="body error: MPJPE (solid), PVE (dashed), PA-MPJPE (dotted)")
+    axes[0].set(
+        xlabel="training hours (one core)",
+        ylabel="validation error (mm)",
+        title="body error: MPJPE (solid), PVE (dashed), PA-MPJPE (dotted)",
+    )
     axes[1].set(xlabel="training hours (one core)", ylabel="degrees", title="frame-0 heading error (mean)")
     for ax in axes:
         ax.grid(alpha=0.3)

@@ -40,20 +40,29 @@ def main() -> int:
         ds = Open4DDataset(args.data, split, n_points=1)
         count = min(args.windows, len(ds))
         items = [ds[i] for i in range(count)]
-        sets[split] = (ds.body, {k: torch.stack([it[k] for it in items]) for k in ("poses", "betas", "vertices_naked", "keypoints")})
+        sets[split] = (
+            ds.body,
+            {k: torch.stack([it[k] for it in items]) for k in ("poses", "betas", "vertices_naked", "keypoints")},
+        )
     rows = []
     for root_relative in modes:
         for threshold in tqdm(args.thresholds, desc=f"root_relative={root_relative}"):
-            lmm = LinearMotionModel.fit(poses, fps, fingerprint, threshold, threshold, whiten=True,
-                                        root_relative=root_relative)
-            row = {"threshold": threshold, "root_relative": root_relative, "num_rot": lmm.num_rot,
-                   "num_body": lmm.num_body}
+            lmm = LinearMotionModel.fit(
+                poses, fps, fingerprint, threshold, threshold, whiten=True, root_relative=root_relative
+            )
+            row = {
+                "threshold": threshold,
+                "root_relative": root_relative,
+                "num_rot": lmm.num_rot,
+                "num_body": lmm.num_body,
+            }
             for split, (body, batch) in sets.items():
                 c_p, c_m = lmm.project(batch["poses"])
                 decoded = lmm.decode(c_p, c_m)  # (W, 30, 72)
                 w, t = decoded.shape[:2]
-                out = body(betas=batch["betas"][:, None].expand(-1, t, -1).reshape(w * t, -1),
-                           pose=decoded.reshape(w * t, -1))
+                out = body(
+                    betas=batch["betas"][:, None].expand(-1, t, -1).reshape(w * t, -1), pose=decoded.reshape(w * t, -1)
+                )
                 vertices = out.vertices.reshape(w, t, -1, 3)
                 keypoints = out.keypoints.reshape(w, t, -1, 3)
                 row[f"{split}_mpjpe_mm"] = float(mpjpe_mm(keypoints, batch["keypoints"]).mean())

@@ -63,9 +63,21 @@ def screenshot(viewer: Path, target: Path) -> bool:
     browser = shutil.which("chromium") or shutil.which("chromium-browser")
     if browser is None:
         return False
-    subprocess.run([browser, "--headless=new", "--no-sandbox", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
-                    "--window-size=1000,620", "--virtual-time-budget=4000", f"--screenshot={target}",
-                    viewer.resolve().as_uri() + "#frame=12&yaw=20"], capture_output=True, timeout=120)
+    subprocess.run(
+        [
+            browser,
+            "--headless=new",
+            "--no-sandbox",
+            "--enable-unsafe-swiftshader",
+            "--use-angle=swiftshader",
+            "--window-size=1000,620",
+            "--virtual-time-budget=4000",
+            f"--screenshot={target}",
+            viewer.resolve().as_uri() + "#frame=12&yaw=20",
+        ],
+        capture_output=True,
+        timeout=120,
+    )
     return target.is_file()
 
 
@@ -87,54 +99,87 @@ def main() -> None:
     title = write_scans(test, 0, scans / "test0")
     cmd = run(["reconstruct", str(scans / "test0"), "-o", str(apps / "reconstruct"), *ckpt])
     s = summary(apps / "reconstruct")
-    pages["reconstruct"] = ("4D reconstruction",
-                            "A folder of per-frame scans (any format, any number of points) in, clothed and naked mesh "
-                            "sequences out, feed-forward: each 30-frame window is encoded into H4D's codes and decoded.",
-                            [cmd, f"h4d export {apps / 'reconstruct'} --format glb -o {apps / 'reconstruct' / 'glb'}",
-                             f"h4d view {apps / 'reconstruct'} {scans / 'test0'}"],
-                            apps / "reconstruct", [f"input: {title} written as {s.get('frames', 30)} PLY scans"])
+    pages["reconstruct"] = (
+        "4D reconstruction",
+        "A folder of per-frame scans (any format, any number of points) in, clothed and naked mesh "
+        "sequences out, feed-forward: each 30-frame window is encoded into H4D's codes and decoded.",
+        [
+            cmd,
+            f"h4d export {apps / 'reconstruct'} --format glb -o {apps / 'reconstruct' / 'glb'}",
+            f"h4d view {apps / 'reconstruct'} {scans / 'test0'}",
+        ],
+        apps / "reconstruct",
+        [f"input: {title} written as {s.get('frames', 30)} PLY scans"],
+    )
     run(["export", str(apps / "reconstruct"), "--format", "glb", "-o", str(apps / "reconstruct" / "glb")])
 
     identity = write_scans(other, 0, scans / "identity")
     cmd = run(["retarget", str(scans / "identity"), str(scans / "test0"), "-o", str(apps / "retarget"), *ckpt])
-    pages["retarget"] = ("Motion retargeting",
-                         "The person of one sequence moving as another: the identity's shape and clothing codes, the "
-                         "motion's pose and motion codes (the paper's code swap).", [cmd], apps / "retarget",
-                         [f"identity: {identity}; motion: {title}"])
+    pages["retarget"] = (
+        "Motion retargeting",
+        "The person of one sequence moving as another: the identity's shape and clothing codes, the "
+        "motion's pose and motion codes (the paper's code swap).",
+        [cmd],
+        apps / "retarget",
+        [f"identity: {identity}; motion: {title}"],
+    )
 
     cmd = run(["fit", str(scans / "test0"), "-o", str(apps / "fit"), "--protocol", "fast", *ckpt])
-    pages["fit"] = ("Fitting (auto-decoding)",
-                    "The codes optimised against the scans with the decoder frozen: Chamfer to points sampled on the "
-                    "decoded mesh, shape and pose priors. `--protocol reference` is the paper's (much slower on a CPU).",
-                    [cmd], apps / "fit", [f"input: {title}"])
+    pages["fit"] = (
+        "Fitting (auto-decoding)",
+        "The codes optimised against the scans with the decoder frozen: Chamfer to points sampled on the "
+        "decoded mesh, shape and pose priors. `--protocol reference` is the paper's (much slower on a CPU).",
+        [cmd],
+        apps / "fit",
+        [f"input: {title}"],
+    )
 
     write_scans(test, 0, scans / "gaps", frames=[t for t in range(30) if t % 3 == 0 or t > 24])
     cmd = run(["complete", str(scans / "gaps"), "--frames", "30", "-o", str(apps / "complete"), *ckpt])
-    pages["complete"] = ("Temporal completion",
-                         "Frames missing from a numbered sequence (the last number in a file name is its frame) are "
-                         "filled by fitting the codes to the frames that are there and decoding all of them.",
-                         [cmd], apps / "complete", [f"input: {title}, frames 0, 3, 6, ..., 24 and 25-29 only"])
+    pages["complete"] = (
+        "Temporal completion",
+        "Frames missing from a numbered sequence (the last number in a file name is its frame) are "
+        "filled by fitting the codes to the frames that are there and decoding all of them.",
+        [cmd],
+        apps / "complete",
+        [f"input: {title}, frames 0, 3, 6, ..., 24 and 25-29 only"],
+    )
 
     write_scans(test, 0, scans / "first20", frames=range(20))
     cmd = run(["predict", str(scans / "first20"), "--future", "10", "-o", str(apps / "predict"), *ckpt])
-    pages["predict"] = ("Future prediction",
-                        "The frames after the given ones: the codes fitted to frames 0-19, frames 20-29 decoded.",
-                        [cmd], apps / "predict", [f"input: {title}, frames 0-19"])
+    pages["predict"] = (
+        "Future prediction",
+        "The frames after the given ones: the codes fitted to frames 0-19, frames 20-29 decoded.",
+        [cmd],
+        apps / "predict",
+        [f"input: {title}, frames 0-19"],
+    )
 
-    index = ["# Applications", "", "Each page was produced by `python scripts/make_app_docs.py --data out/open4d` "
-             "with the shipped checkpoint on real CMU-Open4D scans (the `test` split's first window written as "
-             "PLY point clouds); the commands are the ones it ran.", ""]
+    index = [
+        "# Applications",
+        "",
+        "Each page was produced by `python scripts/make_app_docs.py --data out/open4d` "
+        "with the shipped checkpoint on real CMU-Open4D scans (the `test` split's first window written as "
+        "PLY point clouds); the commands are the ones it ran.",
+        "",
+    ]
     for name, (heading, what, commands, out, notes) in pages.items():
         picture = docs / f"{name}.png"
         shutil.copyfile(out / "filmstrip.png", picture)
         s = summary(out)
-        notes = notes + [f"summary: {', '.join(f'{k} {v}' for k, v in s.items() if isinstance(v, (int, float, str)) and k != 'checkpoint')}"]
+        notes = notes + [
+            f"summary: {', '.join(f'{k} {v}' for k, v in s.items() if isinstance(v, (int, float, str)) and k != 'checkpoint')}"
+        ]
         write_text_atomic(docs / f"{name}.md", page(name, heading, what, commands, picture, notes))
         index.append(f"- [{heading}]({name}.md)")
     run(["view", str(apps / "reconstruct"), str(scans / "test0"), "-o", str(apps / "view" / "view.html"), "--no-open"])
     if screenshot(apps / "view" / "view.html", ROOT / "docs" / "viewer.png"):
-        index += ["", "The viewer (`h4d view out/apps/reconstruct out/scans/test0`, headless Chromium screenshot):", "",
-                  "![viewer](../viewer.png)"]
+        index += [
+            "",
+            "The viewer (`h4d view out/apps/reconstruct out/scans/test0`, headless Chromium screenshot):",
+            "",
+            "![viewer](../viewer.png)",
+        ]
     write_text_atomic(docs / "README.md", "\n".join(index) + "\n")
     print(f"wrote {docs}")
 

@@ -27,11 +27,11 @@ FPS = 30.0
 BODY = "open-smpl"
 # (trial, split, first second, seconds): splits follow data/cmu/SPLIT.tsv
 CLIPS = (
-    ("131_01", "train", 0.0, 8.0),   # start, walk, stop
-    ("60_10", "train", 0.0, 8.0),    # salsa dance
-    ("131_03", "test", 0.0, 8.0),    # start, hop, stop
-    ("49_04", "novel", 0.0, 10.0),   # run, leap: all of it (2.1 s at its decided 120 fps)
-    ("55_02", "novel", 2.0, 8.0),    # lambada dance (novel subject and action)
+    ("131_01", "train", 0.0, 8.0),  # start, walk, stop
+    ("60_10", "train", 0.0, 8.0),  # salsa dance
+    ("131_03", "test", 0.0, 8.0),  # start, hop, stop
+    ("49_04", "novel", 0.0, 10.0),  # run, leap: all of it (2.1 s at its decided 120 fps)
+    ("55_02", "novel", 2.0, 8.0),  # lambada dance (novel subject and action)
 )
 
 
@@ -61,10 +61,15 @@ def main() -> None:
     lengths = [len(p) for p in poses]
     save_npz_atomic(
         args.out,
-        names=np.array(names), subjects=np.array(subjects), splits=np.array(split_names),
+        names=np.array(names),
+        subjects=np.array(subjects),
+        splits=np.array(split_names),
         frame_offsets=np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
-        poses=np.concatenate(poses).astype(np.float16), trans=np.concatenate(trans).astype(np.float32),
-        fps=np.float64(FPS), body=np.array(BODY), body_fingerprint=np.array(body.fingerprint),
+        poses=np.concatenate(poses).astype(np.float16),
+        trans=np.concatenate(trans).astype(np.float32),
+        fps=np.float64(FPS),
+        body=np.array(BODY),
+        body_fingerprint=np.array(body.fingerprint),
     )
     print(f"wrote {args.out} ({args.out.stat().st_size / 1024:.0f} KB, {sum(lengths)} frames)")
 

@@ -39,8 +39,14 @@ class Target:
 TARGETS = (
     Target("lbs", "src/h4d/body/lbs.py", ("tests/test_body_lbs.py",)),
     Target("rotations", "src/h4d/body/rotations.py", ("tests/test_body_lbs.py", "tests/test_body_rotations.py")),
-    Target("metrics", "src/h4d/eval/metrics.py", ("tests/test_eval_metrics.py", "tests/test_eval_metrics_reference.py")),
-    Target("chamfer", "src/h4d/geometry/chamfer.py", ("tests/test_geometry_chamfer.py", "tests/test_eval_metrics_reference.py")),
+    Target(
+        "metrics", "src/h4d/eval/metrics.py", ("tests/test_eval_metrics.py", "tests/test_eval_metrics_reference.py")
+    ),
+    Target(
+        "chamfer",
+        "src/h4d/geometry/chamfer.py",
+        ("tests/test_geometry_chamfer.py", "tests/test_eval_metrics_reference.py"),
+    ),
     Target("lmm", "src/h4d/model/lmm.py", ("tests/test_lmm.py",)),
     Target("trainer", "src/h4d/train/trainer.py", ("tests/test_train_loop.py",)),
     Target("checks", "src/h4d/cli/checks.py", ("tests/test_cli_boundaries.py", "tests/test_cli_checks.py")),
@@ -48,8 +54,17 @@ TARGETS = (
     Target("frame_cache", "src/h4d/data/frame_cache.py", ("tests/test_data_frame_cache.py",)),
 )
 
-EXIT_STATES = ("killed", "survived", "timeout", "no tests", "suspicious", "skipped", "segfault",
-               "check was interrupted by user", "not checked")
+EXIT_STATES = (
+    "killed",
+    "survived",
+    "timeout",
+    "no tests",
+    "suspicious",
+    "skipped",
+    "segfault",
+    "check was interrupted by user",
+    "not checked",
+)
 
 
 def prepare(target: Target, work: Path) -> Path:
@@ -62,19 +77,23 @@ def prepare(target: Target, work: Path) -> Path:
     shutil.copytree(REPO / "tests", root / "tests", ignore=shutil.ignore_patterns("__pycache__"))
     tests = [t for t in target.tests if (REPO / t).is_file()]
     config = (REPO / "pyproject.toml").read_text()
-    config += ("\n[tool.mutmut]\n"
-               'source_paths = ["src"]\n'
-               f'only_mutate = ["{target.module}"]\n'
-               f"pytest_add_cli_args_test_selection = {json.dumps(tests)}\n"
-               'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q"]\n'
-               "timeout_multiplier = 5.0\n")
+    config += (
+        "\n[tool.mutmut]\n"
+        'source_paths = ["src"]\n'
+        f'only_mutate = ["{target.module}"]\n'
+        f"pytest_add_cli_args_test_selection = {json.dumps(tests)}\n"
+        'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q"]\n'
+        "timeout_multiplier = 5.0\n"
+    )
     (root / "pyproject.toml").write_text(config)
     return root
 
 
 def results(root: Path, mutmut: str) -> dict[str, str]:
     """{mutant name: state} from `mutmut results --all true`."""
-    out = subprocess.run([mutmut, "results", "--all", "true"], cwd=root, capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [mutmut, "results", "--all", "true"], cwd=root, capture_output=True, text=True, check=True
+    ).stdout
     states = {}
     for line in out.splitlines():
         match = re.match(r"\s+(\S+): (.+)$", line)
@@ -90,8 +109,9 @@ def run_target(target: Target, work: Path, out: Path, mutmut: str, children: int
     if "H4D_SHARED_DATA" not in env and shared.is_dir():
         env["H4D_SHARED_DATA"] = str(shared)
     start = time.perf_counter()
-    run = subprocess.run([mutmut, "run", "--max-children", str(children)], cwd=root, env=env,
-                         capture_output=True, text=True)
+    run = subprocess.run(
+        [mutmut, "run", "--max-children", str(children)], cwd=root, env=env, capture_output=True, text=True
+    )
     seconds = time.perf_counter() - start
     if run.returncode != 0:
         tail = (run.stdout + run.stderr)[-3000:]
@@ -105,10 +125,17 @@ def run_target(target: Target, work: Path, out: Path, mutmut: str, children: int
         if state in ("survived", "no tests", "suspicious"):
             diff = subprocess.run([mutmut, "show", name], cwd=root, capture_output=True, text=True).stdout
             survivors[name] = {"state": state, "diff": diff}
-    report = {"target": target.name, "module": target.module, "tests": list(target.tests),
-              "mutants": len(states), "counts": {k: v for k, v in counts.items() if v},
-              "score": round(score, 4), "seconds": round(seconds, 1), "mutmut": mutmut_version(mutmut),
-              "survivors": survivors}
+    report = {
+        "target": target.name,
+        "module": target.module,
+        "tests": list(target.tests),
+        "mutants": len(states),
+        "counts": {k: v for k, v in counts.items() if v},
+        "score": round(score, 4),
+        "seconds": round(seconds, 1),
+        "mutmut": mutmut_version(mutmut),
+        "survivors": survivors,
+    }
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / f".{target.name}.json.tmp"
     tmp.write_text(json.dumps(report, indent=1) + "\n")
@@ -141,8 +168,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("mutmut is not installed (pip install -c requirements.lock mutmut)")
     for name in args.targets or list(by_name):
         report = run_target(by_name[name], args.work, args.out, mutmut, args.children)
-        print(f"{name:13s} {report['mutants']:4d} mutants  score {100 * report['score']:5.1f} %  "
-              f"{report['counts']}  {report['seconds']:.0f} s", flush=True)
+        print(
+            f"{name:13s} {report['mutants']:4d} mutants  score {100 * report['score']:5.1f} %  "
+            f"{report['counts']}  {report['seconds']:.0f} s",
+            flush=True,
+        )
     return 0
 
 

@@ -31,8 +31,9 @@ from h4d.geometry.sampling import sample_surface_full
 from h4d.io import write_json_atomic
 from h4d.model.part_rotations import part_rotations
 
-NEIGHBOURS = [[p for p in (SMPL_PARENTS[j],) if p >= 0] + [c for c, p in enumerate(SMPL_PARENTS) if p == j]
-              for j in range(24)]
+NEIGHBOURS = [
+    [p for p in (SMPL_PARENTS[j],) if p >= 0] + [c for c, p in enumerate(SMPL_PARENTS) if p == j] for j in range(24)
+]
 
 
 def degrade(parts: torch.Tensor, canonical: torch.Tensor, sigma: float, flip: float, generator) -> tuple:
@@ -81,10 +82,16 @@ def main() -> int:
     parser.add_argument("--split", nargs="+", default=["val", "test"])
     parser.add_argument("--windows", type=int, default=40, help="first windows of each split (0 = all)")
     parser.add_argument("--points", type=int, default=1024, help="points per frame (the cpu config's)")
-    parser.add_argument("--sigmas", type=float, nargs="+", default=[0.0, 0.02, 0.05, 0.1],
-                        help="noise of the template positions, metres")
-    parser.add_argument("--flips", type=float, nargs="+", default=[0.0, 0.1, 0.3],
-                        help="fractions of points given a neighbouring part")
+    parser.add_argument(
+        "--sigmas",
+        type=float,
+        nargs="+",
+        default=[0.0, 0.02, 0.05, 0.1],
+        help="noise of the template positions, metres",
+    )
+    parser.add_argument(
+        "--flips", type=float, nargs="+", default=[0.0, 0.1, 0.3], help="fractions of points given a neighbouring part"
+    )
     parser.add_argument("-o", "--output", type=Path, default=None)
     args = parser.parse_args()
     torch.set_num_threads(1)

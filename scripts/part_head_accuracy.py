@@ -41,8 +41,11 @@ def main() -> int:
     dataset = Open4DDataset(args.data, args.split, n_points=args.points, body=body)
     names = list(SMPL_JOINT_NAMES[: model.config.pose_dim // 3])  # the pose's joints (SMPL-H too)
     # mirror pairs by name, to tell left/right swaps from other confusions
-    mirror = {i: names.index("right" + n[4:]) if n.startswith("left") else names.index("left" + n[5:])
-              for i, n in enumerate(names) if n.startswith(("left", "right"))}
+    mirror = {
+        i: names.index("right" + n[4:]) if n.startswith("left") else names.index("left" + n[5:])
+        for i, n in enumerate(names)
+        if n.startswith(("left", "right"))
+    }
     hits, swapped, counts, canonical_error = (np.zeros(len(names)) for _ in range(4))
     generator = torch.Generator().manual_seed(0)
     for index in range(min(args.windows, len(dataset))):
@@ -60,22 +63,43 @@ def main() -> int:
         swapped += np.bincount(truth[predicted == mirrored], minlength=len(names))
         canonical_error += np.bincount(truth, weights=error, minlength=len(names))
     total = counts.sum()
-    per_part = {names[j]: {"points": int(counts[j]), "accuracy": float(hits[j] / counts[j]),
-                           "mirror_swaps": float(swapped[j] / counts[j]),
-                           "canonical_error_m": float(canonical_error[j] / counts[j])}
-                for j in range(len(names)) if counts[j]}
-    summary = {"accuracy": float(hits.sum() / total), "mirror_swaps": float(swapped.sum() / total),
-               "canonical_error_m": float(canonical_error.sum() / total)}
-    print(f"{args.checkpoint} on {args.split} ({min(args.windows, len(dataset))} windows): accuracy "
-          f"{summary['accuracy']:.3f}, left/right swaps {summary['mirror_swaps']:.3f}, canonical error "
-          f"{100 * summary['canonical_error_m']:.1f} cm")
+    per_part = {
+        names[j]: {
+            "points": int(counts[j]),
+            "accuracy": float(hits[j] / counts[j]),
+            "mirror_swaps": float(swapped[j] / counts[j]),
+            "canonical_error_m": float(canonical_error[j] / counts[j]),
+        }
+        for j in range(len(names))
+        if counts[j]
+    }
+    summary = {
+        "accuracy": float(hits.sum() / total),
+        "mirror_swaps": float(swapped.sum() / total),
+        "canonical_error_m": float(canonical_error.sum() / total),
+    }
+    print(
+        f"{args.checkpoint} on {args.split} ({min(args.windows, len(dataset))} windows): accuracy "
+        f"{summary['accuracy']:.3f}, left/right swaps {summary['mirror_swaps']:.3f}, canonical error "
+        f"{100 * summary['canonical_error_m']:.1f} cm"
+    )
     for name, row in per_part.items():
-        print(f"  {name:16s} acc {row['accuracy']:.2f}  swaps {row['mirror_swaps']:.2f}  "
-              f"canonical {100 * row['canonical_error_m']:.1f} cm")
+        print(
+            f"  {name:16s} acc {row['accuracy']:.2f}  swaps {row['mirror_swaps']:.2f}  "
+            f"canonical {100 * row['canonical_error_m']:.1f} cm"
+        )
     if args.output is not None:
-        write_json_atomic(args.output, {"checkpoint": str(args.checkpoint), "split": args.split,
-                                        "windows": min(args.windows, len(dataset)), "points": args.points,
-                                        **summary, "per_part": per_part})
+        write_json_atomic(
+            args.output,
+            {
+                "checkpoint": str(args.checkpoint),
+                "split": args.split,
+                "windows": min(args.windows, len(dataset)),
+                "points": args.points,
+                **summary,
+                "per_part": per_part,
+            },
+        )
     return 0
 
 

@@ -1,6 +1,6 @@
 """Render dressed identities in a few poses to PNGs (docs/identities/).
 
-    python scripts/render_identities.py --out docs/identities [--data-root ../shared/data] [--n 6]
+python scripts/render_identities.py --out docs/identities [--data-root ../shared/data] [--n 6]
 """
 
 from __future__ import annotations
@@ -19,7 +19,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out", default="docs/identities")
     ap.add_argument("--data-root", default="../shared/data", help="folder with makehuman/; 'none' for procedural")
     ap.add_argument("--n", type=int, default=40, help="identities to build (seed 0); renders --show of them")
-    ap.add_argument("--show", default="3,0,1,2,32,33", help="indices of identities to render (first two: pose term too)")
+    ap.add_argument(
+        "--show", default="3,0,1,2,32,33", help="indices of identities to render (first two: pose term too)"
+    )
     args = ap.parse_args(argv)
     body = BodyModel.load("open-smpl")
     data_root = None if args.data_root.lower() == "none" else args.data_root

@@ -32,11 +32,16 @@ def main() -> int:
     for split in args.splits:
         dataset = Open4DDataset(args.data, split, n_points=points, body=model.body)
         result = reconstruct_window(model, stage, dataset, args.window)
-        title = (f"{window_title(result['item'], split, args.window)}: "
-                 f"PVE {result['pve_mm']:.0f} mm, MPJPE {result['mpjpe_mm']:.0f} mm")
-        png = reconstruction_filmstrip(result["item"], result, model.body.faces.numpy(),
-                                       args.out / f"reconstruction_{split}.png", title)
-        print(f"{split} window {args.window}: PVE {result['pve_mm']:.0f} mm, MPJPE {result['mpjpe_mm']:.0f} mm -> {png}")
+        title = (
+            f"{window_title(result['item'], split, args.window)}: "
+            f"PVE {result['pve_mm']:.0f} mm, MPJPE {result['mpjpe_mm']:.0f} mm"
+        )
+        png = reconstruction_filmstrip(
+            result["item"], result, model.body.faces.numpy(), args.out / f"reconstruction_{split}.png", title
+        )
+        print(
+            f"{split} window {args.window}: PVE {result['pve_mm']:.0f} mm, MPJPE {result['mpjpe_mm']:.0f} mm -> {png}"
+        )
     return 0
 
 

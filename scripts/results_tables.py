@@ -13,8 +13,13 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-COLUMNS = [("pve_mm", "PVE", 1), ("mpjpe_mm", "MPJPE", 1), ("pa_mpjpe_mm", "PA-MPJPE", 1),
-           ("accel_error_mm", "Accel. error", 1), ("accel_mm", "Accel. (own)", 1)]
+COLUMNS = [
+    ("pve_mm", "PVE", 1),
+    ("mpjpe_mm", "MPJPE", 1),
+    ("pa_mpjpe_mm", "PA-MPJPE", 1),
+    ("accel_error_mm", "Accel. error", 1),
+    ("accel_mm", "Accel. (own)", 1),
+]
 
 
 def label(name: str, row: dict) -> str:

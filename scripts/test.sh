@@ -10,6 +10,8 @@ if command -v npm >/dev/null 2>&1; then
 fi
 . .venv/bin/activate
 ruff check src tests scripts benchmarks examples
+ruff format --check src tests scripts benchmarks examples
+mypy  # the public API ([tool.mypy] in pyproject.toml)
 python -m pytest -q -ra --durations=30 "$@"
 # the built wheel in a clean virtualenv: h4d run --embedded and the examples from an empty folder
 if [ $# -eq 0 ]; then bash scripts/wheel_check.sh; fi  # with the whole suite only

@@ -59,8 +59,9 @@ def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Co
     """Say loudly, in the last lines, when the real-data tests did not run."""
     skipped = [r for r in terminalreporter.stats.get("skipped", []) if "shared data not found" in str(r.longrepr)]
     if skipped:
-        terminalreporter.write_sep("!", f"{len(skipped)} tests that need the real data were SKIPPED, not passed",
-                                   red=True, bold=True)
+        terminalreporter.write_sep(
+            "!", f"{len(skipped)} tests that need the real data were SKIPPED, not passed", red=True, bold=True
+        )
         terminalreporter.write_line(_missing_reason(), yellow=True)
 
 
@@ -79,10 +80,30 @@ def shared_data_root() -> Path:
 # A tiny SMPL-format body (one cube per joint, rigidly skinned) and toy clips/identities,
 # so data tests run in seconds without the shipped body or the real data.
 _TOY_JOINTS = [
-    (0, .9, 0), (.1, .85, 0), (-.1, .85, 0), (0, 1., 0), (.1, .5, 0), (-.1, .5, 0), (0, 1.1, 0), (.1, .1, 0),
-    (-.1, .1, 0), (0, 1.2, 0), (.1, .03, .1), (-.1, .03, .1), (0, 1.45, 0), (.07, 1.38, 0), (-.07, 1.38, 0),
-    (0, 1.6, 0), (.18, 1.4, 0), (-.18, 1.4, 0), (.45, 1.4, 0), (-.45, 1.4, 0), (.7, 1.4, 0), (-.7, 1.4, 0),
-    (.78, 1.4, 0), (-.78, 1.4, 0),
+    (0, 0.9, 0),
+    (0.1, 0.85, 0),
+    (-0.1, 0.85, 0),
+    (0, 1.0, 0),
+    (0.1, 0.5, 0),
+    (-0.1, 0.5, 0),
+    (0, 1.1, 0),
+    (0.1, 0.1, 0),
+    (-0.1, 0.1, 0),
+    (0, 1.2, 0),
+    (0.1, 0.03, 0.1),
+    (-0.1, 0.03, 0.1),
+    (0, 1.45, 0),
+    (0.07, 1.38, 0),
+    (-0.07, 1.38, 0),
+    (0, 1.6, 0),
+    (0.18, 1.4, 0),
+    (-0.18, 1.4, 0),
+    (0.45, 1.4, 0),
+    (-0.45, 1.4, 0),
+    (0.7, 1.4, 0),
+    (-0.7, 1.4, 0),
+    (0.78, 1.4, 0),
+    (-0.78, 1.4, 0),
 ]
 
 
@@ -92,8 +113,22 @@ def make_toy_body_arrays(half: float = 0.04):
     from h4d.body.joints import SMPL_PARENTS
 
     corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * half
-    cube_faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                           [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    cube_faces = np.array(
+        [
+            [0, 1, 3],
+            [0, 3, 2],
+            [4, 6, 7],
+            [4, 7, 5],
+            [0, 4, 5],
+            [0, 5, 1],
+            [2, 3, 7],
+            [2, 7, 6],
+            [0, 2, 6],
+            [0, 6, 4],
+            [1, 5, 7],
+            [1, 7, 3],
+        ]
+    )
     joints = np.array(_TOY_JOINTS, float)
     verts = (joints[:, None] + corners[None]).reshape(-1, 3)
     faces = np.concatenate([cube_faces + 8 * j for j in range(24)])
@@ -102,9 +137,14 @@ def make_toy_body_arrays(half: float = 0.04):
     regressor = weights.T / 8.0
     rng = np.random.default_rng(0)
     return {
-        "v_template": verts, "f": faces, "weights": weights, "J_regressor": regressor,
-        "shapedirs": rng.normal(0, 0.002, (len(verts), 3, 10)), "posedirs": np.zeros((len(verts), 3, 207)),
-        "parents": np.array(SMPL_PARENTS), "part_ids": part,
+        "v_template": verts,
+        "f": faces,
+        "weights": weights,
+        "J_regressor": regressor,
+        "shapedirs": rng.normal(0, 0.002, (len(verts), 3, 10)),
+        "posedirs": np.zeros((len(verts), 3, 207)),
+        "parents": np.array(SMPL_PARENTS),
+        "part_ids": part,
         "keypoint_vertex_ids": np.arange(21) * 9,
     }
 
@@ -123,7 +163,9 @@ def toy_body():
     return BodyModel(make_toy_body_arrays(), name="toy")
 
 
-def make_toy_inputs(body, lengths=(80, 100, 60, 90, 70, 110), splits=("train", "train", "train", "test", "test", "novel")):
+def make_toy_inputs(
+    body, lengths=(80, 100, 60, 90, 70, 110), splits=("train", "train", "train", "test", "test", "novel")
+):
     import numpy as np
 
     from h4d.data.build import BuildInputs
@@ -145,14 +187,24 @@ def make_toy_inputs(body, lengths=(80, 100, 60, 90, 70, 110), splits=("train", "
         offsets=rng.normal(0, 0.005, (n_ids, body.num_vertices, 3)).astype(np.float32),
     )
     clips = Clips(
-        names=np.array([f"c{i}" for i in range(len(lengths))]), subjects=np.array(["s"] * len(lengths)),
-        splits=np.array(splits), sources=np.array(["synthetic"] * len(lengths)),
+        names=np.array([f"c{i}" for i in range(len(lengths))]),
+        subjects=np.array(["s"] * len(lengths)),
+        splits=np.array(splits),
+        sources=np.array(["synthetic"] * len(lengths)),
         frame_offsets=np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
-        poses=np.concatenate(poses).astype(np.float32), trans=np.concatenate(trans).astype(np.float32), fps=30.0,
+        poses=np.concatenate(poses).astype(np.float32),
+        trans=np.concatenate(trans).astype(np.float32),
+        fps=30.0,
     )
-    return BuildInputs(clips=clips, identities=ids, body=body, body_name="toy",
-                       pose_offsets_fn=toy_pose_offsets, pose_offsets_name="conftest:toy_pose_offsets",
-                       source={"kind": "synthetic test data"})
+    return BuildInputs(
+        clips=clips,
+        identities=ids,
+        body=body,
+        body_name="toy",
+        pose_offsets_fn=toy_pose_offsets,
+        pose_offsets_name="conftest:toy_pose_offsets",
+        source={"kind": "synthetic test data"},
+    )
 
 
 @pytest.fixture(scope="session")

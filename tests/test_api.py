@@ -37,8 +37,10 @@ def walk():
     # area-uniform surface samples, as a scan gives (a subset of vertices is far denser on the
     # head and hands than anything the model was trained on)
     faces = body.faces.numpy()
-    frames = [np.asarray(trimesh.Trimesh(v, faces, process=False).sample(3000, seed=t)) for t, v in
-              enumerate(out.vertices.numpy())]
+    frames = [
+        np.asarray(trimesh.Trimesh(v, faces, process=False).sample(3000, seed=t))
+        for t, v in enumerate(out.vertices.numpy())
+    ]
     return frames, out.joints.numpy()[:, :24]
 
 
@@ -55,7 +57,7 @@ def test_the_shipped_model_loads_with_its_stage_and_points(model):
 
 def test_encode_then_decode_gives_the_window_of_bodies(model, walk):
     frames, _ = walk
-    points = np.stack([f[:model.n_points] for f in frames]) - frames[0].mean(0)
+    points = np.stack([f[: model.n_points] for f in frames]) - frames[0].mean(0)
     codes = model.encode(points)
     assert codes.c_s.shape == (1, 10) and codes.c_p.shape == (1, 72)
     bodies = model.decode(codes)
@@ -81,8 +83,12 @@ def test_reconstruct_follows_the_body_and_equals_the_cli(model, walk, tmp_path):
         np.save(folder / f"f_{t:03d}.npy", f)
     from h4d.cli.main import main
 
-    assert main(["reconstruct", str(folder), "-o", str(tmp_path / "out"), "--no-meshes", "--points-per-mesh", "3000"]) == 0
-    same_input = h4d.reconstruct([f.astype(np.float32) for f in frames], model, progress=False)  # as the files hold them
+    assert (
+        main(["reconstruct", str(folder), "-o", str(tmp_path / "out"), "--no-meshes", "--points-per-mesh", "3000"]) == 0
+    )
+    same_input = h4d.reconstruct(
+        [f.astype(np.float32) for f in frames], model, progress=False
+    )  # as the files hold them
     with np.load(tmp_path / "out" / "result.npz") as cli:  # the same frames read from files: the same result
         np.testing.assert_allclose(cli["vertices_clothed"], same_input.vertices_clothed, atol=1e-5)
         np.testing.assert_allclose(cli["poses"], same_input.poses, atol=1e-5)

@@ -75,5 +75,8 @@ def test_retarget_end_to_end(toy_dataset, toy_body, toy_model):
     ds = Open4DDataset(root, "test", n_points=None, body=toy_body, pose_offsets_fn=toy_pose_offsets)
     out = retarget(toy_model, _frames(ds[0]), _frames(ds[1]) + _frames(ds[2])[:10], progress=False)
     assert out.vertices_clothed.shape[0] == 40
-    np.testing.assert_allclose(out.translation, reconstruct(toy_model, _frames(ds[1]) + _frames(ds[2])[:10],
-                                                            progress=False).translation, atol=1e-5)
+    np.testing.assert_allclose(
+        out.translation,
+        reconstruct(toy_model, _frames(ds[1]) + _frames(ds[2])[:10], progress=False).translation,
+        atol=1e-5,
+    )

@@ -33,7 +33,9 @@ def test_joint_regressor_reproduces_anny_joints(anny_model):
     assert stats["joint_error_mm_max"] < 2.0, stats
 
 
-@pytest.mark.parametrize("which,p99_mm,max_mm", [("full", 0.5, 1.0), ("open-smpl", 1.0, 4.0), ("open-smpl-lite", 1.5, 4.0)])
+@pytest.mark.parametrize(
+    "which,p99_mm,max_mm", [("full", 0.5, 1.0), ("open-smpl", 1.0, 4.0), ("open-smpl-lite", 1.5, 4.0)]
+)
 def test_posed_body_reproduces_anny(anny_model, full_resolution_body, which, p99_mm, max_mm):
     """Same rest body, same pose: our LBS (24 merged joints) vs anny's (104 bones).
 

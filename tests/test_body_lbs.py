@@ -73,7 +73,9 @@ def test_forward_kinematics_of_a_hand_computed_arm():
     torch.testing.assert_close(world_rot[0, 2], quarter @ quarter, atol=1e-6, rtol=0)
     # only the needed chain is computed; the rest stays zero
     _, partial = forward_kinematics(rotations, offsets, [-1, 0, 1], needed=[1])
-    assert torch.count_nonzero(partial[0, 2]) == 0 and torch.allclose(partial[0, 1], expected[1] - torch.tensor([1.0, 0, 0]))
+    assert torch.count_nonzero(partial[0, 2]) == 0 and torch.allclose(
+        partial[0, 1], expected[1] - torch.tensor([1.0, 0, 0])
+    )
 
 
 def _skinning_case(dtype, batch=3, vertices=40, joints=5, seed=0):
@@ -117,8 +119,11 @@ def test_the_gradient_path_of_skinning_equals_the_no_grad_path_and_a_loop(dtype)
     # per-batch rest vertices (B, V, 3) too
     own_rest = rest.expand(3, -1, -1) + 0.1 * torch.arange(3, dtype=dtype)[:, None, None]
     own = skin_vertices(own_rest.clone().requires_grad_(True), weights, transforms).detach()
-    assert torch.allclose(own, torch.stack([_skinning_reference(own_rest[b:b + 1], weights, transforms[b:b + 1])[0]
-                                            for b in range(3)]), atol=tol)
+    assert torch.allclose(
+        own,
+        torch.stack([_skinning_reference(own_rest[b : b + 1], weights, transforms[b : b + 1])[0] for b in range(3)]),
+        atol=tol,
+    )
 
 
 def test_skinning_gradients_pass_gradcheck():
@@ -160,7 +165,9 @@ def test_rigid_transforms_are_homogeneous_and_move_each_joint_to_its_posed_place
     joints = torch.tensor([[[0.0, 1.0, 0.0], [0.3, 1.0, 0.0], [0.5, 1.0, 0.0]]], dtype=torch.float64).expand(2, -1, -1)
     posed, transforms = batch_rigid_transform(rotations, joints, [-1, 0, 1])
     assert transforms.shape == (2, 3, 4, 4)
-    torch.testing.assert_close(transforms[..., 3, :], torch.tensor([0.0, 0.0, 0.0, 1.0], dtype=torch.float64).expand(2, 3, 4))
+    torch.testing.assert_close(
+        transforms[..., 3, :], torch.tensor([0.0, 0.0, 0.0, 1.0], dtype=torch.float64).expand(2, 3, 4)
+    )
     rest = torch.cat([joints, torch.ones(2, 3, 1, dtype=torch.float64)], -1)[..., None]
     torch.testing.assert_close((transforms @ rest)[..., :3, 0], posed, atol=1e-12, rtol=0)
 
@@ -186,7 +193,10 @@ def test_apply_blended_equals_a_matmul_for_several_points_per_vertex():
     blended = torch.randn(4, 3, 4, 5, generator=g, dtype=torch.float64)
     planes = torch.randn(3, 4, 5, generator=g, dtype=torch.float64)
     points = planes.permute(1, 2, 0)  # (V, N, 3)
-    rotation, translation = blended[:, :, :3].permute(0, 3, 1, 2), blended[:, :, 3].permute(0, 2, 1)  # (V, N, 3, 3), (V, N, 3)
+    rotation, translation = (
+        blended[:, :, :3].permute(0, 3, 1, 2),
+        blended[:, :, 3].permute(0, 2, 1),
+    )  # (V, N, 3, 3), (V, N, 3)
     expected = (rotation @ points[..., None])[..., 0] + translation
     torch.testing.assert_close(apply_blended(blended, planes).permute(1, 2, 0), expected)
     torch.testing.assert_close(apply_blended(blended, planes, translate=False).permute(1, 2, 0), expected - translation)

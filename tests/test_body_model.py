@@ -45,8 +45,15 @@ def save_body(path, **arrays):
     for key, value in arrays.items():
         if scipy.sparse.issparse(value):
             value = value.tocsr()
-            plain.update({f"{key}.data": value.data, f"{key}.indices": value.indices, f"{key}.indptr": value.indptr,
-                          f"{key}.shape": np.array(value.shape), f"{key}.format": np.array("csr")})
+            plain.update(
+                {
+                    f"{key}.data": value.data,
+                    f"{key}.indices": value.indices,
+                    f"{key}.indptr": value.indptr,
+                    f"{key}.shape": np.array(value.shape),
+                    f"{key}.format": np.array("csr"),
+                }
+            )
         else:
             plain[key] = value
     np.savez(path, **plain)
@@ -67,13 +74,16 @@ def test_a_pickled_npz_is_refused_and_runs_nothing(tmp_path):
     assert "evil.npz" in str(err.value) and not marker.exists()
 
 
-@pytest.mark.parametrize("change,match", [
-    (lambda d: d.update(f=np.zeros((0, 3), np.int64)), "no faces"),
-    (lambda d: d.update(f=d["f"] + 0.5), "integer"),
-    (lambda d: d.update(weights=d["weights"] * 1.3), "sum to 1"),
-    (lambda d: d.update(keypoint_vertex_ids=np.array([0, 99999])), "keypoint_vertex_ids"),
-    (lambda d: d["kintree_table"].__setitem__((0, 5), 30), "parents"),
-])
+@pytest.mark.parametrize(
+    "change,match",
+    [
+        (lambda d: d.update(f=np.zeros((0, 3), np.int64)), "no faces"),
+        (lambda d: d.update(f=d["f"] + 0.5), "integer"),
+        (lambda d: d.update(weights=d["weights"] * 1.3), "sum to 1"),
+        (lambda d: d.update(keypoint_vertex_ids=np.array([0, 99999])), "keypoint_vertex_ids"),
+        (lambda d: d["kintree_table"].__setitem__((0, 5), 30), "parents"),
+    ],
+)
 def test_inconsistent_body_files_are_refused(tmp_path, change, match):
     d = synthetic_smpl()
     change(d)
@@ -112,7 +122,9 @@ def test_synthetic_smpl_file_roundtrip(tmp_path):
     body = BodyModel.load(path, dtype=torch.float64)
     rng = np.random.default_rng(3)
     betas, pose = rng.normal(0, 1, 10), rng.normal(0, 0.4, 72)
-    out = body(torch.tensor(betas[None]), torch.tensor(pose[None]), transl=torch.tensor([[0.1, 0.2, 0.3]], dtype=torch.float64))
+    out = body(
+        torch.tensor(betas[None]), torch.tensor(pose[None]), transl=torch.tensor([[0.1, 0.2, 0.3]], dtype=torch.float64)
+    )
     ref_v, ref_j = reference_lbs(d, betas, pose)
     assert np.abs(out.vertices[0].numpy() - (ref_v + [0.1, 0.2, 0.3])).max() < 1e-10
     assert np.abs(out.joints[0].numpy() - (ref_j + [0.1, 0.2, 0.3])).max() < 1e-10
@@ -311,11 +323,14 @@ def test_smplh_through_the_dataset_path_equals_the_body(tmp_path):
     assert torch.allclose(keypoints, ref.keypoints, atol=1e-5)
 
 
-@pytest.mark.parametrize("key, shape, named", [
-    ("weights", lambda d: (len(d["v_template"]), d["weights"].shape[1] + 2), "weights must be"),
-    ("weights", lambda d: (len(d["v_template"]) - 1, d["weights"].shape[1]), "weights must be"),
-    ("kintree_table", lambda d: (3, d["kintree_table"].shape[1]), "kintree_table must have shape"),
-])
+@pytest.mark.parametrize(
+    "key, shape, named",
+    [
+        ("weights", lambda d: (len(d["v_template"]), d["weights"].shape[1] + 2), "weights must be"),
+        ("weights", lambda d: (len(d["v_template"]) - 1, d["weights"].shape[1]), "weights must be"),
+        ("kintree_table", lambda d: (3, d["kintree_table"].shape[1]), "kintree_table must have shape"),
+    ],
+)
 def test_a_wrong_shape_is_reported_under_its_own_key(tmp_path, key, shape, named):
     d = synthetic_smpl(num_vertices=500)
     d[key] = np.zeros(shape(d), d[key].dtype)

@@ -26,7 +26,16 @@ LITE = "open-smpl-lite"
 
 def _smpl_dict() -> dict:
     arrays, _ = load_body_arrays(LITE)
-    keys = ("v_template", "shapedirs", "posedirs", "J_regressor", "weights", "kintree_table", "f", "keypoint_vertex_ids")
+    keys = (
+        "v_template",
+        "shapedirs",
+        "posedirs",
+        "J_regressor",
+        "weights",
+        "kintree_table",
+        "f",
+        "keypoint_vertex_ids",
+    )
     return {k: np.array(arrays[k]) for k in keys}
 
 
@@ -126,7 +135,9 @@ def test_payloads_are_refused_and_never_run(tmp_path, kind, nested):
         load_body_arrays(path)
     message = str(error.value)
     assert "refused" in message and str(path) in message
-    name = {"os.system": ("posix.system", "os.system", "nt.system"), "builtins.open": ("io.open", "builtins.open")}.get(kind, (kind,))
+    name = {"os.system": ("posix.system", "os.system", "nt.system"), "builtins.open": ("io.open", "builtins.open")}.get(
+        kind, (kind,)
+    )
     assert any(n in message for n in name), message
     assert not marker.exists()
 

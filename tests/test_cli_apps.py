@@ -67,8 +67,24 @@ def test_complete_and_predict_take_masks_from_file_numbers(scans, tmp_path):
     with np.load(out / "result.npz") as r:
         assert r["vertices_naked"].shape[0] == 17 and r["observed"].sum() == 12
     out = tmp_path / "fit"
-    assert main(["fit", str(scans), "-o", str(out), "--protocol", "fast", "--iterations", "2", "--observed", "0-5",
-                 "--no-meshes"]) == 0
+    assert (
+        main(
+            [
+                "fit",
+                str(scans),
+                "-o",
+                str(out),
+                "--protocol",
+                "fast",
+                "--iterations",
+                "2",
+                "--observed",
+                "0-5",
+                "--no-meshes",
+            ]
+        )
+        == 0
+    )
     assert json.loads((out / "summary.json").read_text())["observed_frames"] == 6
 
 
@@ -88,8 +104,11 @@ def test_retarget_takes_shape_from_the_identity_and_motion_from_the_motion(scans
     for t in range(12):
         np.save(identity / f"scan_{t:03d}.npy", vertices[rng.choice(len(vertices), 4000)])
     results = {}
-    for name, argv in (("identity", ["reconstruct", str(identity)]), ("motion", ["reconstruct", str(scans)]),
-                       ("retarget", ["retarget", str(identity), str(scans)])):
+    for name, argv in (
+        ("identity", ["reconstruct", str(identity)]),
+        ("motion", ["reconstruct", str(scans)]),
+        ("retarget", ["retarget", str(identity), str(scans)]),
+    ):
         assert main(argv + ["-o", str(tmp_path / f"out_{name}"), "--no-meshes"]) == 0
         with np.load(tmp_path / f"out_{name}" / "result.npz") as r:
             results[name] = {k: r[k] for k in ("betas", "poses", "translation", "vertices_naked")}

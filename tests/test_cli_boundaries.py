@@ -21,9 +21,14 @@ from h4d.cli.main import build_parser
 I31 = 2**31 - 1
 # (command..., option): (kind, low, high, low_open); high None = unbounded (floats only)
 EXPECTED = {
-    **{(cmd, "--points-per-mesh"): (int, 1, 10_000_000, False) for cmd in ("reconstruct", "retarget", "fit", "complete", "predict")},
+    **{
+        (cmd, "--points-per-mesh"): (int, 1, 10_000_000, False)
+        for cmd in ("reconstruct", "retarget", "fit", "complete", "predict")
+    },
     **{(cmd, "--overlap"): (int, 0, 29, False) for cmd in ("reconstruct", "retarget", "fit", "complete", "predict")},
-    **{(cmd, "--seed"): (int, 0, 2**32 - 1, False) for cmd in ("reconstruct", "retarget", "fit", "complete", "predict")},
+    **{
+        (cmd, "--seed"): (int, 0, 2**32 - 1, False) for cmd in ("reconstruct", "retarget", "fit", "complete", "predict")
+    },
     **{(cmd, "--iterations"): (int, 1, 1_000_000, False) for cmd in ("fit", "complete", "predict")},
     ("complete", "--frames"): (int, 1, 1_000_000, False),
     ("predict", "--future"): (int, 1, 100_000, False),
@@ -104,8 +109,16 @@ def _probes(kind, low, high):
         values = {0, 1, low - 1, low, low + 1}
         values |= {high, high + 1} if high is not None else set()
         return sorted(values)
-    values = [0.0, 1.0, low, float(np.nextafter(low, -np.inf)), float(np.nextafter(low, np.inf)),
-              math.nan, math.inf, -math.inf]
+    values = [
+        0.0,
+        1.0,
+        low,
+        float(np.nextafter(low, -np.inf)),
+        float(np.nextafter(low, np.inf)),
+        math.nan,
+        math.inf,
+        -math.inf,
+    ]
     if high is not None:
         values += [high, float(np.nextafter(high, np.inf)), float(np.nextafter(high, -np.inf))]
     return values
@@ -118,9 +131,16 @@ def _in_range(value, low, high, low_open) -> bool:
 
 
 PARSER = build_parser()
-OPTIONS = [(command, action.option_strings[-1] if action.option_strings[-1].startswith("--") else action.option_strings[0],
-            parser, action)
-           for command, parser in _commands(PARSER) for action in _numeric_options(parser)]
+OPTIONS = [
+    (
+        command,
+        action.option_strings[-1] if action.option_strings[-1].startswith("--") else action.option_strings[0],
+        parser,
+        action,
+    )
+    for command, parser in _commands(PARSER)
+    for action in _numeric_options(parser)
+]
 
 
 def test_every_numeric_option_has_a_declared_range():
@@ -177,8 +197,12 @@ def test_ranged_type_rejects_what_it_should():
 def test_every_output_option_refuses_an_empty_name(capsys):
     from h4d.cli.checks import output_path
 
-    outputs = [(command, parser, action) for command, parser in _commands(PARSER) for action in parser._actions
-               if set(action.option_strings) & {"-o", "--out", "--output"}]
+    outputs = [
+        (command, parser, action)
+        for command, parser in _commands(PARSER)
+        for action in parser._actions
+        if set(action.option_strings) & {"-o", "--out", "--output"}
+    ]
     assert len(outputs) >= 15
     for command, parser, action in outputs:
         assert action.type is output_path, f"{command} {action.option_strings}: declare it type=output_path"

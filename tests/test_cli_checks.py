@@ -18,10 +18,16 @@ def test_the_factories_build_the_ranges_they_name():
     assert between(-1.5, 2.0) == Ranged(float, -1.5, 2.0)
 
 
-@pytest.mark.parametrize("ranged, text", [
-    (count(0, 29), "[0, 29]"), (count(), f"[1, {MAX_INDEX}]"), (positive(), "(0, inf)"),
-    (positive(1000.0), "(0, 1000]"), (between(0.25, 3.0), "[0.25, 3]"),
-])
+@pytest.mark.parametrize(
+    "ranged, text",
+    [
+        (count(0, 29), "[0, 29]"),
+        (count(), f"[1, {MAX_INDEX}]"),
+        (positive(), "(0, inf)"),
+        (positive(1000.0), "(0, 1000]"),
+        (between(0.25, 3.0), "[0.25, 3]"),
+    ],
+)
 def test_each_range_describes_itself(ranged, text):
     assert ranged.describe() == text
 

@@ -18,13 +18,22 @@ def result(tmp_path):
     frames = 6
     # smooth motion (the importer repairs frame-to-frame jumps no body makes)
     t = np.arange(frames)[:, None] / 30.0
-    poses = (0.5 * np.sin(2 * np.pi * rng.uniform(0.3, 1.0, (1, 72)) * t + rng.uniform(0, 6, (1, 72)))).astype(np.float32)
+    poses = (0.5 * np.sin(2 * np.pi * rng.uniform(0.3, 1.0, (1, 72)) * t + rng.uniform(0, 6, (1, 72)))).astype(
+        np.float32
+    )
     poses[:, 66:] = 0  # SMPL's hand joints: AMASS's SMPL-H layout has fingers there instead
     faces = np.array([[0, 1, 2], [0, 2, 3]])
     path = tmp_path / "result.npz"
-    np.savez(path, vertices_clothed=rng.normal(size=(frames, 4, 3)), vertices_naked=rng.normal(size=(frames, 4, 3)),
-             faces=faces, poses=poses, betas=np.repeat(rng.normal(0, 1, (1, 10)), frames, 0),
-             translation=rng.normal(0, 1, (frames, 3)), observed=np.ones(frames, bool))
+    np.savez(
+        path,
+        vertices_clothed=rng.normal(size=(frames, 4, 3)),
+        vertices_naked=rng.normal(size=(frames, 4, 3)),
+        faces=faces,
+        poses=poses,
+        betas=np.repeat(rng.normal(0, 1, (1, 10)), frames, 0),
+        translation=rng.normal(0, 1, (frames, 3)),
+        observed=np.ones(frames, bool),
+    )
     return path
 
 
@@ -75,7 +84,9 @@ def test_glb_sequence_reloads_exactly(result, tmp_path):
     scene = trimesh.load(out / "naked.glb")  # a second library opens it (the base mesh)
     geometry = list(scene.geometry.values())[0] if hasattr(scene, "geometry") else scene
     with np.load(result) as r:
-        np.testing.assert_allclose(np.sort(geometry.vertices, axis=0), np.sort(r["vertices_naked"][0], axis=0), atol=1e-4)
+        np.testing.assert_allclose(
+            np.sort(geometry.vertices, axis=0), np.sort(r["vertices_naked"][0], axis=0), atol=1e-4
+        )
 
 
 def test_a_frame_rate_that_plays_nothing_is_refused(result, tmp_path, capsys):
@@ -87,14 +98,20 @@ def test_a_frame_rate_that_plays_nothing_is_refused(result, tmp_path, capsys):
 
 
 @pytest.mark.parametrize("fmt", ["obj", "ply", "glb", "npz"])
-@pytest.mark.parametrize("damage, message", [
-    (lambda r: r["vertices_clothed"].__setitem__((2, 1, 0), np.nan), "vertices_clothed holds NaN"),
-    (lambda r: r["poses"].__setitem__((0, 5), np.inf), "poses holds NaN"),
-    (lambda r: r.__setitem__("faces", np.array([[0, 1, 9]])), "faces must index the 4 vertices: index 9 is outside 0..3"),
-    (lambda r: r.__setitem__("faces", np.array([[0, -1, 2]])), "index -1 is outside 0..3"),
-    (lambda r: r.__setitem__("translation", r["translation"][:3]), "translation must be (6, 3)"),
-    (lambda r: r.__setitem__("vertices_naked", r["vertices_naked"][:, :3]), "must both be (T, V, 3)"),
-])
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        (lambda r: r["vertices_clothed"].__setitem__((2, 1, 0), np.nan), "vertices_clothed holds NaN"),
+        (lambda r: r["poses"].__setitem__((0, 5), np.inf), "poses holds NaN"),
+        (
+            lambda r: r.__setitem__("faces", np.array([[0, 1, 9]])),
+            "faces must index the 4 vertices: index 9 is outside 0..3",
+        ),
+        (lambda r: r.__setitem__("faces", np.array([[0, -1, 2]])), "index -1 is outside 0..3"),
+        (lambda r: r.__setitem__("translation", r["translation"][:3]), "translation must be (6, 3)"),
+        (lambda r: r.__setitem__("vertices_naked", r["vertices_naked"][:, :3]), "must both be (T, V, 3)"),
+    ],
+)
 def test_a_broken_result_writes_nothing(result, tmp_path, capsys, fmt, damage, message):
     with np.load(result) as r:
         arrays = {k: np.array(v) for k, v in r.items()}

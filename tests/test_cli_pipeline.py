@@ -45,11 +45,45 @@ def test_data_build_stats_and_show(built, tmp_path, capsys):
 
 def test_train_then_eval(built, tmp_path, capsys):
     run = tmp_path / "run"
-    assert main(["train", "--config", "tiny", "--stage", "1", "--data", str(built), "--out", str(run), "--steps", "4",
-                 "--set", "train.val_every=4"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--config",
+                "tiny",
+                "--stage",
+                "1",
+                "--data",
+                str(built),
+                "--out",
+                str(run),
+                "--steps",
+                "4",
+                "--set",
+                "train.val_every=4",
+            ]
+        )
+        == 0
+    )
     out = tmp_path / "eval.json"
-    assert main(["eval", str(run / "best.pt"), "--data", str(built), "--split", "test", "--windows", "3",
-                 "--mean-pose", "-o", str(out)]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                str(run / "best.pt"),
+                "--data",
+                str(built),
+                "--split",
+                "test",
+                "--windows",
+                "3",
+                "--mean-pose",
+                "-o",
+                str(out),
+            ]
+        )
+        == 0
+    )
     result = json.loads(out.read_text())
     assert result["split"] == "test"
     model, baseline = result["results"][str(run / "best.pt")], result["results"]["mean-pose"]

@@ -12,7 +12,7 @@ from h4d.errors import InputError
 
 OBJ = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 4 3\n"
 HEADER = "basemesh hm08\nname toy\nobj_file toy.obj\nx_scale 0 1 2.0\ny_scale 0 2 4.0\nz_scale 0 3 0.5\nz_depth 50\nverts 0\n"
-ROWS = "".join(f"{i} {i+1} {i+2} 0.2 0.3 0.5 0.1 -0.2 0.3\n" for i in range(4))
+ROWS = "".join(f"{i} {i + 1} {i + 2} 0.2 0.3 0.5 0.1 -0.2 0.3\n" for i in range(4))
 
 
 def write_proxy(tmp_path: Path, header: str = HEADER, rows: str = ROWS, tail: str = "", obj: str | None = OBJ) -> Path:
@@ -116,8 +116,12 @@ def test_fitted_garments_sit_on_the_body(shared_data_root):
     betas = np.array([1.5, -1.0, 0.5, 0, 0, 0, 0, 0, 0, 0])
     v = body.shaped(torch.as_tensor(betas, dtype=torch.float32)[None])[0].double().numpy()
     mv = mh.shaped(betas)
-    for rel in ("clothes/male_casualsuit06/male_casualsuit06.mhclo", "hair/short04/short04.mhclo",
-                "clothes/shoes02/shoes02.mhclo", "clothes/female_casualsuit02/female_casualsuit02.mhclo"):
+    for rel in (
+        "clothes/male_casualsuit06/male_casualsuit06.mhclo",
+        "hair/short04/short04.mhclo",
+        "clothes/shoes02/shoes02.mhclo",
+        "clothes/female_casualsuit02/female_casualsuit02.mhclo",
+    ):
         p = load_proxy(shared_data_root / "makehuman" / rel)
         sd = signed_distance(fit_proxy(p, mv), v, body.faces.numpy(), samples=150_000)
         assert np.mean(sd > 0) > 0.85, rel

@@ -114,8 +114,13 @@ def test_bad_inputs(dressed):
     with pytest.raises(InputError, match="vertices"):
         pose_offsets(offsets[:100], torch.zeros(2, 72), basis)
     with pytest.raises(InputError, match="rest_joints"):
-        build_pose_basis(offsets.numpy(), np.zeros((offsets.shape[0], 3)), np.zeros((23, 3)),
-                         np.zeros(offsets.shape[0], int), np.zeros((offsets.shape[0], 24)))
+        build_pose_basis(
+            offsets.numpy(),
+            np.zeros((offsets.shape[0], 3)),
+            np.zeros((23, 3)),
+            np.zeros(offsets.shape[0], int),
+            np.zeros((offsets.shape[0], 24)),
+        )
 
 
 def test_wrinkle_joints_are_clothing_joints():

@@ -6,7 +6,16 @@ from dataclasses import dataclass, field
 
 import pytest
 
-from h4d.config import apply_overrides, diff_configs, dump_yaml, from_dict, load_config, parse_override, read_yaml, to_dict
+from h4d.config import (
+    apply_overrides,
+    diff_configs,
+    dump_yaml,
+    from_dict,
+    load_config,
+    parse_override,
+    read_yaml,
+    to_dict,
+)
 from h4d.errors import InputError
 from h4d.train.config import CONFIG_DIR, RunConfig, StageConfig, load_run_config
 
@@ -34,8 +43,19 @@ class Outer:
 
 
 def test_overrides_are_typed():
-    cfg = apply_overrides(Outer(), ["inner.width=7", "inner.rate=1e-4", "inner.flag=true", "inner.name=b",
-                                   "inner.sizes=[5, 6, 7]", "inner.pair=8,9", "inner.limit=12", "top=3"])
+    cfg = apply_overrides(
+        Outer(),
+        [
+            "inner.width=7",
+            "inner.rate=1e-4",
+            "inner.flag=true",
+            "inner.name=b",
+            "inner.sizes=[5, 6, 7]",
+            "inner.pair=8,9",
+            "inner.limit=12",
+            "top=3",
+        ],
+    )
     assert cfg.inner.width == 7 and isinstance(cfg.inner.width, int)
     assert cfg.inner.rate == pytest.approx(1e-4) and isinstance(cfg.inner.rate, float)
     assert cfg.inner.flag is True and cfg.inner.name == "b"
@@ -152,10 +172,18 @@ def test_cpu_parts_is_cpu_with_the_part_based_encoder():
     differing = set(diff_configs(to_dict(cpu), to_dict(parts)))
     # the shipped model's per-frame PointNet widths, the part head and its two loss terms
     assert differing == {
-        "model.encoder.frame_hidden", "model.encoder.frame_feature", "model.encoder.frame_pool_width",
-        "model.encoder.part_head", "model.encoder.pose_from_frames", "model.encoder.part_head_hidden",
-        "model.encoder.part_head_layers", "model.encoder.part_head_global", "train.stage0.max_minutes",
-        "model.stage1_loss.point_parts", "model.stage1_loss.point_canonical",
-        "model.stage2_loss.point_parts", "model.stage2_loss.point_canonical",
+        "model.encoder.frame_hidden",
+        "model.encoder.frame_feature",
+        "model.encoder.frame_pool_width",
+        "model.encoder.part_head",
+        "model.encoder.pose_from_frames",
+        "model.encoder.part_head_hidden",
+        "model.encoder.part_head_layers",
+        "model.encoder.part_head_global",
+        "train.stage0.max_minutes",
+        "model.stage1_loss.point_parts",
+        "model.stage1_loss.point_canonical",
+        "model.stage2_loss.point_parts",
+        "model.stage2_loss.point_canonical",
     }, differing
     assert parts.model.encoder.part_head and parts.model.stage1_loss.point_parts > 0

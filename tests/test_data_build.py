@@ -23,9 +23,12 @@ def test_manifest_and_counts(toy_dataset):
     assert len(w["val"]) == 5
     # exactly the candidate starts that share no frame with a validation window of the same clip
     lengths = np.array(inputs.clips.lengths())
-    expected = {(c, s) for c in np.flatnonzero(inputs.clips.splits == "train")
-                for s in range(FIRST_START, lengths[c] - WINDOW + 1)
-                if not any(vc == c and abs(int(vs) - s) < WINDOW for vc, vs, *_ in w["val"])}
+    expected = {
+        (c, s)
+        for c in np.flatnonzero(inputs.clips.splits == "train")
+        for s in range(FIRST_START, lengths[c] - WINDOW + 1)
+        if not any(vc == c and abs(int(vs) - s) < WINDOW for vc, vs, *_ in w["val"])
+    }
     assert 108 - 5 * 59 <= len(expected) < 108
     assert {(int(c), int(s)) for c, s in w["train"]} == expected and len(w["train"]) == len(expected)
     assert m["counts"]["windows"]["train"] == len(w["train"])
@@ -40,8 +43,12 @@ def test_windows_respect_splits(toy_dataset):
     clips, ids = inputs.clips, inputs.identities
     w = store.load_windows(root)
     lengths = np.array(clips.lengths())
-    for name, motion, identity in [("val", "train", "train"), ("test", "test", "train"),
-                                   ("test_id", "test", "test"), ("novel", "novel", "train")]:
+    for name, motion, identity in [
+        ("val", "train", "train"),
+        ("test", "test", "train"),
+        ("test_id", "test", "test"),
+        ("novel", "novel", "train"),
+    ]:
         win = w[name]
         assert (clips.splits[win[:, 0]] == motion).all(), name
         assert (ids.splits[win[:, 2]] == identity).all(), name
@@ -64,8 +71,14 @@ def test_stored_points_lie_on_clothed_mesh_without_translation(toy_dataset, toy_
     win = store.load_windows(root)["test"]
     clip, start, identity = win[2]
     poses, trans = inputs.clips.window(clip, start, WINDOW)
-    meshes = pose_window(toy_body, toy_pose_offsets, int(identity), torch.from_numpy(inputs.identities.betas[identity]),
-                         torch.from_numpy(inputs.identities.offsets[identity]), torch.from_numpy(poses))
+    meshes = pose_window(
+        toy_body,
+        toy_pose_offsets,
+        int(identity),
+        torch.from_numpy(inputs.identities.betas[identity]),
+        torch.from_numpy(inputs.identities.offsets[identity]),
+        torch.from_numpy(poses),
+    )
     # re-sampling with the documented seed rule reproduces the stored points (float16 rounding)
     g = torch.Generator().manual_seed(seed_for(config.points_seed, 0, 2))
     again = sample_surface(meshes["vertices_clothed"], toy_body.faces, 256, g).numpy()
@@ -87,8 +100,11 @@ def test_build_is_deterministic_and_seeded(tmp_path, toy_body):
         assert np.array_equal(wa[key], wb[key]), key
     assert np.array_equal(store.load_points(a, "test"), store.load_points(b, "test"))
     c = tmp_path / "c"
-    build_dataset(make_toy_inputs(toy_body), c, BuildConfig(n_points=64, n_val=3, points_seed=9,
-                                                            eval_counts={"test": 3, "test_id": 2, "novel": None}))
+    build_dataset(
+        make_toy_inputs(toy_body),
+        c,
+        BuildConfig(n_points=64, n_val=3, points_seed=9, eval_counts={"test": 3, "test_id": 2, "novel": None}),
+    )
     assert np.array_equal(store.load_windows(c)["test"], wa["test"])
     assert not np.array_equal(store.load_points(c, "test"), store.load_points(a, "test"))
     assert not any(p.name.endswith(".tmp") for p in a.rglob("*"))  # atomic writes leave no temporaries
@@ -97,8 +113,11 @@ def test_build_is_deterministic_and_seeded(tmp_path, toy_body):
 def test_validation_is_capped_on_small_motion_sets(tmp_path, toy_body):
     # 108 toy training windows: 100 validation windows (the default) would leave none to
     # train on; the cap is max(5, 1 % of the training windows)
-    m = build_dataset(make_toy_inputs(toy_body), tmp_path,
-                      BuildConfig(n_points=16, eval_counts={"test": 2, "test_id": 2, "novel": None}))
+    m = build_dataset(
+        make_toy_inputs(toy_body),
+        tmp_path,
+        BuildConfig(n_points=16, eval_counts={"test": 2, "test_id": 2, "novel": None}),
+    )
     assert m["counts"]["windows"]["val"] == 5 and m["counts"]["windows"]["train"] > 0
     assert "novel" in m["window_rules"] and "non-overlapping" in m["window_rules"]["novel"]
 
@@ -158,8 +177,10 @@ def test_stats(toy_dataset):
 
 def test_ragged_identity_extras_roundtrip(tmp_path, toy_body):
     ids = make_toy_inputs(toy_body).identities
-    ids.extras = {"rows": [np.arange(k * 3, dtype=np.float32).reshape(k, 3) for k in range(len(ids))],
-                  "count": [np.asarray(7 + k) for k in range(len(ids))]}
+    ids.extras = {
+        "rows": [np.arange(k * 3, dtype=np.float32).reshape(k, 3) for k in range(len(ids))],
+        "count": [np.asarray(7 + k) for k in range(len(ids))],
+    }
     store.save_identities(tmp_path / "identities.npz", ids)
     back = store.load_identities(tmp_path)
     for k in range(len(ids)):
@@ -230,12 +251,19 @@ def test_a_build_made_by_another_import_is_not_reused(shared_data_root, tmp_path
 
     source = source_description(shared_data_root)
     assert source["motion_import"] == IMPORT_VERSION
-    manifest = {"format_version": FORMAT_VERSION, "body": {"fingerprint": BodyModel.load("open-smpl").fingerprint},
-                "points": {"per_frame": BuildConfig().n_points}, "source": source}
+    manifest = {
+        "format_version": FORMAT_VERSION,
+        "body": {"fingerprint": BodyModel.load("open-smpl").fingerprint},
+        "points": {"per_frame": BuildConfig().n_points},
+        "source": source,
+    }
     path = tmp_path / "manifest.json"
     path.write_text(json.dumps(manifest))
     assert _same_source(path, shared_data_root)
-    for older in ({k: v for k, v in source.items() if k != "motion_import"}, {**source, "motion_import": IMPORT_VERSION - 1}):
+    for older in (
+        {k: v for k, v in source.items() if k != "motion_import"},
+        {**source, "motion_import": IMPORT_VERSION - 1},
+    ):
         path.write_text(json.dumps({**manifest, "source": older}))
         assert not _same_source(path, shared_data_root)
 
@@ -273,16 +301,19 @@ def test_only_a_dataset_or_an_empty_folder_is_replaced(toy_body, tmp_path):
         build_dataset(inputs, a_file, config)
 
 
-@pytest.mark.parametrize("edit, message", [
-    (lambda m: m["points"].__setitem__("per_frame", 512), "points.per_frame is 512, points/test.npy stores 256"),
-    (lambda m: m["counts"]["windows"].__setitem__("train", 5), "counts.windows.train is 5"),
-    (lambda m: m["counts"]["windows"].__setitem__("test", 9), "counts.windows.test is 9"),
-    (lambda m: m["eval_sets"]["test"].__setitem__("windows", 2), "eval_sets.test.windows is 2"),
-    (lambda m: m.__setitem__("fps", 0), "fps 0 is not a frame rate"),
-    (lambda m: m.__setitem__("fps", -30.0), "fps -30.0 is not a frame rate"),
-    (lambda m: m.__setitem__("window", 0), "window 0"),
-    (lambda m: m["eval_sets"]["test"]["tasks"].__setitem__("recovery", [0, 99]), "tasks.recovery is [0, 99]"),
-])
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda m: m["points"].__setitem__("per_frame", 512), "points.per_frame is 512, points/test.npy stores 256"),
+        (lambda m: m["counts"]["windows"].__setitem__("train", 5), "counts.windows.train is 5"),
+        (lambda m: m["counts"]["windows"].__setitem__("test", 9), "counts.windows.test is 9"),
+        (lambda m: m["eval_sets"]["test"].__setitem__("windows", 2), "eval_sets.test.windows is 2"),
+        (lambda m: m.__setitem__("fps", 0), "fps 0 is not a frame rate"),
+        (lambda m: m.__setitem__("fps", -30.0), "fps -30.0 is not a frame rate"),
+        (lambda m: m.__setitem__("window", 0), "window 0"),
+        (lambda m: m["eval_sets"]["test"]["tasks"].__setitem__("recovery", [0, 99]), "tasks.recovery is [0, 99]"),
+    ],
+)
 def test_a_manifest_edited_to_disagree_with_its_files_is_refused(toy_dataset, tmp_path, edit, message):
     import shutil
 

@@ -44,6 +44,10 @@ def test_pose_window_shapes_and_checks(toy_body):
     offsets = 0.01 * torch.ones(V, 3)
     out = pose_window(toy_body, toy_pose_offsets, 0, torch.zeros(10), offsets, poses)
     assert {k: tuple(v.shape) for k, v in out.items()} == {
-        "vertices_naked": (T, V, 3), "vertices_clothed": (T, V, 3), "offsets": (T, V, 3), "keypoints": (T, 45, 3)}
+        "vertices_naked": (T, V, 3),
+        "vertices_clothed": (T, V, 3),
+        "offsets": (T, V, 3),
+        "keypoints": (T, 45, 3),
+    }
     with pytest.raises(ValueError):
         pose_window(toy_body, lambda i, o, p: o[None], 0, torch.zeros(10), offsets, poses)  # (1, V, 3), not (T, V, 3)

@@ -24,8 +24,9 @@ def test_a_point_takes_its_nearest_corners_part_and_its_template_position():
     part_ids = torch.tensor([3, 5, 7])
     bary = torch.tensor([[[0.1, 0.7, 0.2], [0.2, 0.2, 0.6]]])
     posed = template * 2.0 + 1.0  # the posed mesh plays no role in either target
-    samples = SurfaceSamples(points=(posed[None] * bary[..., None]).sum(-2), face_ids=torch.zeros(1, 2, dtype=torch.long),
-                             barycentrics=bary)
+    samples = SurfaceSamples(
+        points=(posed[None] * bary[..., None]).sum(-2), face_ids=torch.zeros(1, 2, dtype=torch.long), barycentrics=bary
+    )
     parts, canonical = point_correspondences(samples, faces, part_ids, template)
     assert parts.tolist() == [[5, 7]]
     torch.testing.assert_close(canonical, torch.tensor([[[0.7, 0.2, 0.0], [0.2, 0.6, 0.0]]]))
@@ -37,5 +38,6 @@ def test_targets_of_the_toy_body_match_its_parts(toy_body):
     torch.testing.assert_close(canonical, samples.points)  # sampled on the template itself
     # every toy part is a small cube around its joint: the point lies in its part's cube
     from conftest import _TOY_JOINTS
+
     centres = torch.tensor(_TOY_JOINTS, dtype=torch.float32)[parts[0]]
     assert (samples.points[0] - centres).abs().max() <= 0.04 + 1e-6

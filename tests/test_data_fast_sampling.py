@@ -14,8 +14,9 @@ def _frames() -> tuple[torch.Tensor, torch.Tensor]:
     area ratios differ per frame."""
     base = torch.tensor([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     scales = torch.tensor([[1.0, 1.0, 1.0, 1.0], [2.0, 1.0, 0.5, 1.0], [1.0, 1.5, 1.0, 0.5]])
-    verts = torch.stack([torch.cat([base * s.sqrt() + torch.tensor([3.0 * k, 0, 0]) for k, s in enumerate(row)])
-                         for row in scales])
+    verts = torch.stack(
+        [torch.cat([base * s.sqrt() + torch.tensor([3.0 * k, 0, 0]) for k, s in enumerate(row)]) for row in scales]
+    )
     return verts, torch.arange(12).reshape(4, 3)
 
 

@@ -30,17 +30,20 @@ def test_a_person_in_metres_passes(person):
     assert person_problem(top) is None  # half a body (a partial view)
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda p: p[:1], "1 distinct point"),
-    (lambda p: p[:2], "2 distinct point"),
-    (lambda p: np.repeat(p[:1], 8192, 0), "1 distinct point"),
-    (lambda p: (p - p.mean(0)) * 0.001, "mm across: too small"),
-    (lambda p: p * 100, "looks like centimetres (scale the points by 0.01)"),
-    (lambda p: p * 1000, "looks like millimetres (scale the points by 0.001)"),
-    (lambda p: p / 0.0254, "looks like inches (scale the points by 0.0254)"),
-    (lambda p: p * 1e6, "too large to be a person"),
-    (lambda p: _finite_rows(p.astype(np.float32).byteswap().view(np.float32)), "wrong byte order"),
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda p: p[:1], "1 distinct point"),
+        (lambda p: p[:2], "2 distinct point"),
+        (lambda p: np.repeat(p[:1], 8192, 0), "1 distinct point"),
+        (lambda p: (p - p.mean(0)) * 0.001, "mm across: too small"),
+        (lambda p: p * 100, "looks like centimetres (scale the points by 0.01)"),
+        (lambda p: p * 1000, "looks like millimetres (scale the points by 0.001)"),
+        (lambda p: p / 0.0254, "looks like inches (scale the points by 0.0254)"),
+        (lambda p: p * 1e6, "too large to be a person"),
+        (lambda p: _finite_rows(p.astype(np.float32).byteswap().view(np.float32)), "wrong byte order"),
+    ],
+)
 def test_what_cannot_be_a_person_is_named(person, make, message):
     problem = person_problem(make(person))
     assert problem is not None and message in problem, problem

@@ -24,11 +24,14 @@ def test_formats_and_natural_order(tmp_path):
     np.testing.assert_allclose(frames[3], cloud, rtol=1e-6)
 
 
-@pytest.mark.parametrize("name,content,match", [
-    ("empty.npy", np.zeros((0, 3)), "no points"),
-    ("nan.npy", np.full((5, 3), np.nan), "NaN"),
-    ("flat.npy", np.zeros((5, 2)), r"\(N, 3\)"),
-])
+@pytest.mark.parametrize(
+    "name,content,match",
+    [
+        ("empty.npy", np.zeros((0, 3)), "no points"),
+        ("nan.npy", np.full((5, 3), np.nan), "NaN"),
+        ("flat.npy", np.zeros((5, 2)), r"\(N, 3\)"),
+    ],
+)
 def test_bad_frames_name_the_file(tmp_path, name, content, match):
     np.save(tmp_path / name, content)
     with pytest.raises(InputError, match=match) as err:

@@ -14,16 +14,19 @@ from h4d.fit.autodecode import FitConfig
 from h4d.model.config import H4DConfig
 
 
-@pytest.mark.parametrize("switch, name", [
-    ({}, "H4D (full)"),
-    ({"use_lmm": False, "encoder": None}, "−LMM"),
-    ({"use_motion_comp": False}, "−Motion c_a"),
-    ({"temporal_encoder": "pointnet"}, "−GRU Enc."),
-    ({"use_shape_comp": False}, "−Shape c_a"),
-    ({"use_shape_comp": False, "shape_comp_gru": False}, "−Shape c_a"),  # no decoder: its type does not count
-    ({"shape_comp_gru": False}, "per-frame offset decoder"),
-    ({"use_motion_comp": False, "temporal_encoder": "pointnet"}, "−Motion c_a, −GRU Enc."),
-])
+@pytest.mark.parametrize(
+    "switch, name",
+    [
+        ({}, "H4D (full)"),
+        ({"use_lmm": False, "encoder": None}, "−LMM"),
+        ({"use_motion_comp": False}, "−Motion c_a"),
+        ({"temporal_encoder": "pointnet"}, "−GRU Enc."),
+        ({"use_shape_comp": False}, "−Shape c_a"),
+        ({"use_shape_comp": False, "shape_comp_gru": False}, "−Shape c_a"),  # no decoder: its type does not count
+        ({"shape_comp_gru": False}, "per-frame offset decoder"),
+        ({"use_motion_comp": False, "temporal_encoder": "pointnet"}, "−Motion c_a, −GRU Enc."),
+    ],
+)
 def test_ablation_names(switch, name):
     from h4d.model.config import EncoderConfig
 
@@ -43,10 +46,23 @@ def test_ablation_study_scores_each_model(toy_dataset, toy_body, toy_model, tmp_
     no_shape = H4D(config, toy_body, toy_model.lmm).eval()
     missing, unexpected = no_shape.load_state_dict(toy_model.state_dict(), strict=False)
     assert not missing and all(k.startswith("shape_comp.") for k in unexpected)  # the same network but Shape-Comp
-    options = TaskOptions(windows=2, surface_frames=2, surface_points=3000, n_points=256, progress=False,
-                          fit=FitConfig.fast(coarse_iterations=2, iterations=1), init="encoder")
-    study = ablation_study({"full.pt": (toy_model, 2), "no_shape.pt": (no_shape, 2)}, root, "test", options,
-                           noise_levels=(0, 20), pose_offsets_fn=toy_pose_offsets)
+    options = TaskOptions(
+        windows=2,
+        surface_frames=2,
+        surface_points=3000,
+        n_points=256,
+        progress=False,
+        fit=FitConfig.fast(coarse_iterations=2, iterations=1),
+        init="encoder",
+    )
+    study = ablation_study(
+        {"full.pt": (toy_model, 2), "no_shape.pt": (no_shape, 2)},
+        root,
+        "test",
+        options,
+        noise_levels=(0, 20),
+        pose_offsets_fn=toy_pose_offsets,
+    )
     full, ablated = study["rows"]["full.pt"], study["rows"]["no_shape.pt"]
     assert (full["name"], ablated["name"]) == ("H4D (full)", "−Shape c_a") and study["split"] == "test"
     assert full["recovery"]["windows"] == 2 and full["surface"]["windows"] == 2
@@ -59,8 +75,15 @@ def test_ablation_study_scores_each_model(toy_dataset, toy_body, toy_model, tmp_
     errors = []
     for index in range(2):
         item = dataset[index]
-        result = reconstruct_window(no_shape, list(item["points"].numpy()), np.ones(30, bool), 2, n_points=256,
-                                    seed=index, known_translation=np.zeros((30, 3)))
+        result = reconstruct_window(
+            no_shape,
+            list(item["points"].numpy()),
+            np.ones(30, bool),
+            2,
+            n_points=256,
+            seed=index,
+            known_translation=np.zeros((30, 3)),
+        )
         errors.append(np.linalg.norm(result.vertices_naked - item["vertices_clothed"].numpy(), axis=-1).mean() * 1000)
     assert ablated["surface"]["clothed_vertex_error_mm"] == pytest.approx(np.mean(errors), rel=1e-4)
     assert ablated["surface"]["clothed_vertex_error_mm"] != pytest.approx(full["surface"]["clothed_vertex_error_mm"])
@@ -75,8 +98,14 @@ def test_ablation_study_scores_each_model(toy_dataset, toy_body, toy_model, tmp_
     for name in ("full.pt", "no_shape.pt"):
         (tmp_path / name).write_bytes(b"weights")
     named = {"split": "test", "rows": {str(tmp_path / k): v for k, v in study["rows"].items()}}
-    results = {"checkpoint": str(tmp_path / "full.pt"), "stage": 2, "machine": machine(), "options": {},
-               "splits": {"test": {}}, "ablations": named}
+    results = {
+        "checkpoint": str(tmp_path / "full.pt"),
+        "stage": 2,
+        "machine": machine(),
+        "options": {},
+        "splits": {"test": {}},
+        "ablations": named,
+    }
     written = write_report(results, tmp_path / "report")
     assert sorted(p.name for p in written) == ["benchmark.json", "benchmark.md", "noise.png"]
     assert (tmp_path / "report" / "noise.png").read_bytes()[:4] == b"\x89PNG"

@@ -20,12 +20,37 @@ def test_quick_benchmark(tmp_path):
     data = tmp_path / "open4d"
     assert main(["data", "build", "--embedded", "--points", "1024", "--out", str(data)]) == 0
     out = tmp_path / "bench"
-    assert main(["eval", str(CHECKPOINT), "--data", str(data), "--tasks", "all", "--quick", "--split", "test,novel",
-                 "-o", str(out)]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                str(CHECKPOINT),
+                "--data",
+                str(data),
+                "--tasks",
+                "all",
+                "--quick",
+                "--split",
+                "test,novel",
+                "-o",
+                str(out),
+            ]
+        )
+        == 0
+    )
     results = json.loads((out / "benchmark.json").read_text())
     test, novel = results["splits"]["test"], results["splits"]["novel"]
-    assert set(test) == {"recovery", "reconstruction", "retargeting", "completion", "prediction", "spatial", "noise", "sequences",
-                         "runtime"}
+    assert set(test) == {
+        "recovery",
+        "reconstruction",
+        "retargeting",
+        "completion",
+        "prediction",
+        "spatial",
+        "noise",
+        "sequences",
+        "runtime",
+    }
     assert set(novel) == {"recovery", "novel"}
 
     recovery = test["recovery"]
@@ -52,8 +77,15 @@ def test_quick_benchmark(tmp_path):
     assert 0.0 < test["runtime"]["forward_s"] < 30.0
 
     text = (out / "benchmark.md").read_text()
-    for heading in ("I. 4D reconstruction", "II. Shape & motion recovery", "III. Temporal completion", "Noise robustness",
-                    "Novel motions", "Run time", "Sequences longer"):
+    for heading in (
+        "I. 4D reconstruction",
+        "II. Shape & motion recovery",
+        "III. Temporal completion",
+        "Noise robustness",
+        "Novel motions",
+        "Run time",
+        "Sequences longer",
+    ):
         assert heading in text
     assert (out / "noise.png").read_bytes()[:4] == b"\x89PNG"
 
@@ -71,7 +103,9 @@ def test_task_caps_parse_and_apply():
     caps = _task_windows("reconstruction=30, noise=5")
     assert caps == {"reconstruction": 30, "noise": 5}
     options = TaskOptions(windows=7, task_windows=caps)
-    assert options.cap("noise_robustness") == 5 and options.cap("reconstruction") == 30 and options.cap("prediction") == 7
+    assert (
+        options.cap("noise_robustness") == 5 and options.cap("reconstruction") == 30 and options.cap("prediction") == 7
+    )
     with pytest.raises(InputError, match="TASK=N"):
         _task_windows("noise=lots")
 

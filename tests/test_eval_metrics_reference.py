@@ -16,8 +16,15 @@ from scipy.optimize import minimize
 from scipy.spatial.transform import Rotation
 
 from h4d.eval.metrics import (
-    acceleration_error_mm, acceleration_error_per_frame_mm, acceleration_mm, heading_error_deg, mpjpe_mm,
-    pa_mpjpe_mm, procrustes_align, pve_mm, volumetric_iou,
+    acceleration_error_mm,
+    acceleration_error_per_frame_mm,
+    acceleration_mm,
+    heading_error_deg,
+    mpjpe_mm,
+    pa_mpjpe_mm,
+    procrustes_align,
+    pve_mm,
+    volumetric_iou,
 )
 from h4d.geometry.chamfer import chamfer_scores
 
@@ -38,7 +45,9 @@ def test_pve_and_mpjpe_equal_plain_loops():
         for f in range(t):
             for j in range(k):
                 pve[i] += np.linalg.norm(predicted[i, f, j] - target[i, f, j])
-                mpjpe[i] += np.linalg.norm((predicted[i, f, j] - predicted[i, f, 0]) - (target[i, f, j] - target[i, f, 0]))
+                mpjpe[i] += np.linalg.norm(
+                    (predicted[i, f, j] - predicted[i, f, 0]) - (target[i, f, j] - target[i, f, 0])
+                )
     pve, mpjpe = pve / (t * k) * 1000, mpjpe / (t * k) * 1000
     p, q = torch.from_numpy(predicted), torch.from_numpy(target)
     assert np.allclose(pve_mm(p, q).numpy(), pve, atol=1e-6)
@@ -100,7 +109,9 @@ def test_pa_mpjpe_averages_frames_and_keypoints_per_window():
     predicted, target = _pair(4, batch=2, frames=3, points=10)
     expected = np.zeros(2)
     for b in range(2):
-        expected[b] = np.mean([_brute_force_pa_error(predicted[b, f], target[b, f], restarts=3) for f in range(3)]) * 1000
+        expected[b] = (
+            np.mean([_brute_force_pa_error(predicted[b, f], target[b, f], restarts=3) for f in range(3)]) * 1000
+        )
     got = pa_mpjpe_mm(torch.from_numpy(predicted), torch.from_numpy(target)).numpy()
     assert np.allclose(got, expected, atol=1e-3)
 
@@ -146,8 +157,13 @@ def _sphere(radius: float, centre=(0.0, 0.0, 0.0)):
 
 def test_iou_of_overlapping_spheres_equals_the_lens_volume():
     r1, r2, d = 0.5, 0.4, 0.45
-    lens = math.pi * (r1 + r2 - d) ** 2 * (d * d + 2 * d * r2 - 3 * r2 * r2 + 2 * d * r1 + 6 * r1 * r2 - 3 * r1 * r1) / (12 * d)
-    union = 4 / 3 * math.pi * (r1 ** 3 + r2 ** 3) - lens
+    lens = (
+        math.pi
+        * (r1 + r2 - d) ** 2
+        * (d * d + 2 * d * r2 - 3 * r2 * r2 + 2 * d * r1 + 6 * r1 * r2 - 3 * r1 * r1)
+        / (12 * d)
+    )
+    union = 4 / 3 * math.pi * (r1**3 + r2**3) - lens
     a, fa = _sphere(r1)
     b, fb = _sphere(r2, (d, 0.0, 0.0))
     # 200k samples: binomial sd of the estimate ~0.002; the icosphere is inside its sphere by < 0.1 %
@@ -164,5 +180,6 @@ def test_chamfer_scores_equal_all_pairs_distances():
     assert scores["accuracy"] == pytest.approx(accuracy.mean(), rel=1e-6)
     assert scores["completeness"] == pytest.approx(completeness.mean(), rel=1e-6)
     assert scores["chamfer_l1"] == pytest.approx((accuracy.mean() + completeness.mean()) / 2, rel=1e-6)
-    assert scores["chamfer_l2"] == pytest.approx((np.square(accuracy).mean() + np.square(completeness).mean()) / 2,
-                                                 rel=1e-6)
+    assert scores["chamfer_l2"] == pytest.approx(
+        (np.square(accuracy).mean() + np.square(completeness).mean()) / 2, rel=1e-6
+    )

@@ -20,8 +20,9 @@ needs_model = pytest.mark.skipif(shipped_checkpoint() is None, reason="no shippe
 
 
 def run(script: str, *args: str, cwd: Path) -> str:
-    done = subprocess.run([sys.executable, str(EXAMPLES / script), *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=900)
+    done = subprocess.run(
+        [sys.executable, str(EXAMPLES / script), *args], cwd=cwd, capture_output=True, text=True, timeout=900
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     return done.stdout
 

@@ -35,8 +35,10 @@ def hostile(tmp_path_factory):
     np.savez(root / "amass_fps.npz", poses=np.zeros((4, 72)), trans=np.zeros((4, 3)), mocap_framerate=np.array(-3.0))
     np.savez(root / "amass_69.npz", poses=np.zeros((4, 69)), trans=np.zeros((4, 3)), mocap_framerate=np.array(60.0))
     (root / "map.yaml").write_text("pelvis: Hips\nleft_hip: [1, 2\n")
-    (root / "bvh_time.bvh").write_text("HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 3 Zrotation Xrotation Yrotation\n"
-                                       " End Site\n {\n  OFFSET 0 1 0\n }\n}\nMOTION\nFrames: 2\nFrame Time: 0\n0 0 0\n0 0 0\n")
+    (root / "bvh_time.bvh").write_text(
+        "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 3 Zrotation Xrotation Yrotation\n"
+        " End Site\n {\n  OFFSET 0 1 0\n }\n}\nMOTION\nFrames: 2\nFrame Time: 0\n0 0 0\n0 0 0\n"
+    )
     np.savez(root / "result.npz", vertices_clothed=np.zeros((2, 5, 3)), faces=np.array([[0, 1, 99]]))
     return root
 
@@ -94,9 +96,12 @@ def test_a_hostile_command_line_is_a_clear_error(hostile, command, message, caps
 @pytest.mark.shared_data
 def test_hostile_motion_options(hostile, shared_data_root, capsys):
     base = ["motion", "import", "01_01", "--data", str(shared_data_root), "-o", str(hostile / "m.npz")]
-    for extra, message in ((["--source-fps", "0"], "argument --source-fps: must be in (0, 10000]"), (["--fps", "nan"], "argument --fps"),
-                           (["--reference-frame", "999999"], "--reference-frame"),
-                           (["--joint-map", str(hostile / "map.yaml")], "map.yaml:3")):
+    for extra, message in (
+        (["--source-fps", "0"], "argument --source-fps: must be in (0, 10000]"),
+        (["--fps", "nan"], "argument --fps"),
+        (["--reference-frame", "999999"], "--reference-frame"),
+        (["--joint-map", str(hostile / "map.yaml")], "map.yaml:3"),
+    ):
         assert main(base + extra) == 2
         assert message in capsys.readouterr().err
     assert not (hostile / "m.npz").exists()

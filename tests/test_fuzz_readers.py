@@ -19,8 +19,13 @@ SHARED = find_shared_data()
 
 def _mutations(data: bytes, seed: int, count: int = 12) -> list[tuple[str, bytes]]:
     rng = np.random.default_rng(seed)
-    out = [("empty", b""), ("garbage", rng.bytes(min(len(data), 4096) or 64)), ("half", data[: len(data) // 2]),
-           ("last byte gone", data[:-1]), ("nul", data.replace(b"\n", b"\x00", 3))]
+    out = [
+        ("empty", b""),
+        ("garbage", rng.bytes(min(len(data), 4096) or 64)),
+        ("half", data[: len(data) // 2]),
+        ("last byte gone", data[:-1]),
+        ("nul", data.replace(b"\n", b"\x00", 3)),
+    ]
     for i in range(count):
         flipped = bytearray(data)
         for at in rng.integers(0, len(data), size=1 + i % 4):
@@ -53,15 +58,36 @@ def _small_bvh() -> bytes:
 
 
 CASES = {
-    "bvh": (lambda: _small_bvh(), ".bvh", lambda p: __import__("h4d.motion.bvh", fromlist=["read_bvh"]).read_bvh(p, tpose_frame=False)),
-    "amass": (lambda: _npz_bytes(poses=np.zeros((3, 72)), trans=np.zeros((3, 3)), mocap_framerate=np.array(60.0)), ".npz",
-              lambda p: __import__("h4d.motion.smpl_sources", fromlist=["read_amass"]).read_amass(p)),
-    "frame npy": (lambda: _npy_bytes(np.random.default_rng(0).normal(size=(50, 3))), ".npy",
-                  lambda p: __import__("h4d.data.user_frames", fromlist=["load_frame"]).load_frame(p)),
-    "frame ply": (lambda: _ply_bytes(), ".ply", lambda p: __import__("h4d.data.user_frames", fromlist=["load_frame"]).load_frame(p)),
-    "frame obj": (lambda: _obj_bytes(), ".obj", lambda p: __import__("h4d.data.user_frames", fromlist=["load_frame"]).load_frame(p, 64)),
-    "pose prior": (lambda: _npz_bytes(mean=np.zeros(69), precision=np.eye(69), count=np.int64(100)), ".npz",
-                   lambda p: __import__("h4d.fit.prior", fromlist=["GaussianPosePrior"]).GaussianPosePrior.load(p)),
+    "bvh": (
+        lambda: _small_bvh(),
+        ".bvh",
+        lambda p: __import__("h4d.motion.bvh", fromlist=["read_bvh"]).read_bvh(p, tpose_frame=False),
+    ),
+    "amass": (
+        lambda: _npz_bytes(poses=np.zeros((3, 72)), trans=np.zeros((3, 3)), mocap_framerate=np.array(60.0)),
+        ".npz",
+        lambda p: __import__("h4d.motion.smpl_sources", fromlist=["read_amass"]).read_amass(p),
+    ),
+    "frame npy": (
+        lambda: _npy_bytes(np.random.default_rng(0).normal(size=(50, 3))),
+        ".npy",
+        lambda p: __import__("h4d.data.user_frames", fromlist=["load_frame"]).load_frame(p),
+    ),
+    "frame ply": (
+        lambda: _ply_bytes(),
+        ".ply",
+        lambda p: __import__("h4d.data.user_frames", fromlist=["load_frame"]).load_frame(p),
+    ),
+    "frame obj": (
+        lambda: _obj_bytes(),
+        ".obj",
+        lambda p: __import__("h4d.data.user_frames", fromlist=["load_frame"]).load_frame(p, 64),
+    ),
+    "pose prior": (
+        lambda: _npz_bytes(mean=np.zeros(69), precision=np.eye(69), count=np.int64(100)),
+        ".npz",
+        lambda p: __import__("h4d.fit.prior", fromlist=["GaussianPosePrior"]).GaussianPosePrior.load(p),
+    ),
 }
 
 

@@ -33,7 +33,9 @@ def test_sphere_points_lie_on_the_visible_half():
 def test_orbit_turns_once_around_the_body():
     v = np.random.default_rng(0).normal(size=(30, 100, 3)) * [0.2, 0.8, 0.2] + [1.0, 1.0, -2.0]
     cams = orbit_cameras(v)
-    offsets = np.array([c.position for c in cams]) - np.array([[(f.min(0)[0] + f.max(0)[0]) / 2, 0, (f.min(0)[2] + f.max(0)[2]) / 2] for f in v])
+    offsets = np.array([c.position for c in cams]) - np.array(
+        [[(f.min(0)[0] + f.max(0)[0]) / 2, 0, (f.min(0)[2] + f.max(0)[2]) / 2] for f in v]
+    )
     assert np.allclose(np.hypot(offsets[:, 0], offsets[:, 2]), 2.5)
     angles = np.unwrap(np.arctan2(offsets[:, 0], offsets[:, 2]))
     assert angles[-1] - angles[0] == pytest.approx(2 * np.pi * 29 / 30)

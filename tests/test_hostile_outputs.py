@@ -67,7 +67,9 @@ def test_ctrl_c_is_one_line_and_exit_code_130(monkeypatch, capsys):
     def interrupted(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(argparse.ArgumentParser, "parse_args", lambda self, argv=None: argparse.Namespace(func=interrupted))
+    monkeypatch.setattr(
+        argparse.ArgumentParser, "parse_args", lambda self, argv=None: argparse.Namespace(func=interrupted)
+    )
     assert main(["body", "info"]) == 130
     assert capsys.readouterr().err.strip() == "h4d: interrupted (nothing half-written was kept)"
 
@@ -78,9 +80,26 @@ def test_ctrl_c_during_a_build_leaves_nothing(tmp_path):
 
     out = tmp_path / "open4d"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    build = subprocess.Popen([sys.executable, "-m", "h4d.cli.main", "data", "build", "--embedded", "--body",
-                              "open-smpl-lite", "--points", "8", "--out", str(out)],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    build = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "h4d.cli.main",
+            "data",
+            "build",
+            "--embedded",
+            "--body",
+            "open-smpl-lite",
+            "--points",
+            "8",
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     deadline = time.time() + 120
     while not list(tmp_path.glob(".open4d.building-*")) and time.time() < deadline and build.poll() is None:
         time.sleep(0.05)
@@ -112,6 +131,9 @@ def test_the_staging_folders_of_a_killed_build_are_removed(toy_body, tmp_path):
     assert sorted(p.name for p in remove_stale_staging(out)) == sorted([stale.name, old.name])
     assert alive.exists() and mine.exists() and not stale.exists() and not old.exists()
     stale.mkdir()
-    build_dataset(make_toy_inputs(toy_body), out, BuildConfig(n_points=16, n_val=3,
-                                                                eval_counts={"test": 2, "test_id": 2, "novel": None}))
+    build_dataset(
+        make_toy_inputs(toy_body),
+        out,
+        BuildConfig(n_points=16, n_val=3, eval_counts={"test": 2, "test_id": 2, "novel": None}),
+    )
     assert not stale.exists() and (out / "manifest.json").is_file()

@@ -29,7 +29,11 @@ def h4d_imports(tree: ast.AST) -> list[tuple[int, str]]:
     found = []
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names] if node.module == "h4d" else [node.module]
+            names = (
+                [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+                if node.module == "h4d"
+                else [node.module]
+            )
         elif isinstance(node, ast.Import):
             names = [a.name for a in node.names]
         else:

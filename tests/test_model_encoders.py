@@ -83,8 +83,16 @@ def _part_encoder(**encoder_overrides):
     from h4d.body.joints import SMPL_PARENTS
     from h4d.model.config import EncoderConfig
 
-    encoder = EncoderConfig(spatial_hidden=16, frame_hidden=16, frame_feature=32, gru_hidden=32,
-                            frame_pose_head=True, part_head=True, pose_from_frames=True, **encoder_overrides)
+    encoder = EncoderConfig(
+        spatial_hidden=16,
+        frame_hidden=16,
+        frame_feature=32,
+        gru_hidden=32,
+        frame_pose_head=True,
+        part_head=True,
+        pose_from_frames=True,
+        **encoder_overrides,
+    )
     torch.manual_seed(0)
     return CompositionalEncoder(tiny_config(encoder=encoder), motion_dim=11, parents=SMPL_PARENTS).eval()
 
@@ -100,12 +108,15 @@ def test_part_head_rotations_start_as_the_fit_of_its_own_estimates():
     estimates = out.point_estimates
     assert estimates.part_logits.shape == (2, 30, 200, 24) and estimates.canonical.shape == (2, 30, 200, 3)
     assigned = torch.nn.functional.one_hot(estimates.part_logits.argmax(-1), 24).float()
-    fitted = part_rotations(points.reshape(60, 200, 3), estimates.canonical.reshape(60, 200, 3),
-                            assigned.reshape(60, 200, 24), SMPL_PARENTS).reshape(2, 30, 24, 3, 3)
+    fitted = part_rotations(
+        points.reshape(60, 200, 3), estimates.canonical.reshape(60, 200, 3), assigned.reshape(60, 200, 24), SMPL_PARENTS
+    ).reshape(2, 30, 24, 3, 3)
     # the residual rotation starts at exactly the identity
     torch.testing.assert_close(out.frame_rotations, fitted, atol=1e-5, rtol=0)
     # c_p is frame 0 of those rotations, and there is no separate initial-pose network
-    torch.testing.assert_close(out.c_p, matrix_to_axis_angle(out.frame_rotations[:, 0]).reshape(2, 72), atol=1e-5, rtol=0)
+    torch.testing.assert_close(
+        out.c_p, matrix_to_axis_angle(out.frame_rotations[:, 0]).reshape(2, 72), atol=1e-5, rtol=0
+    )
     assert encoder.pose_encoder is None
 
 

@@ -101,7 +101,11 @@ def test_gradients_reach_every_parameter(body, lmm, num_points):
     v = body.num_vertices
     targets = Targets(betas=torch.zeros(2, 10), vertices=torch.zeros(2, 30, v, 3), offsets=torch.zeros(2, 30, v, 3))
     h4d_loss(codes, out, targets, model.config.stage2_loss)["total"].backward()
-    missing = [n for n, p in model.named_parameters() if p.grad is None or not torch.isfinite(p.grad).all() or p.grad.abs().sum() == 0]
+    missing = [
+        n
+        for n, p in model.named_parameters()
+        if p.grad is None or not torch.isfinite(p.grad).all() or p.grad.abs().sum() == 0
+    ]
     assert missing == []
 
 
@@ -109,7 +113,9 @@ def test_stage1_gradients_skip_only_the_stage2_networks(body, lmm):
     model = make_model(body, lmm)
     codes, out = model(torch.randn(1, 30, 20, 3), stage=1)
     v = body.num_vertices
-    h4d_loss(codes, out, Targets(torch.zeros(1, 10), torch.zeros(1, 30, v, 3)), model.config.stage1_loss)["total"].backward()
+    h4d_loss(codes, out, Targets(torch.zeros(1, 10), torch.zeros(1, 30, v, 3)), model.config.stage1_loss)[
+        "total"
+    ].backward()
     without = {n for n, p in model.named_parameters() if p.grad is None}
     stage2_only = ("encoder.temporal.aux_gru.", "motion_comp.", "shape_comp.")  # c_a is unused in stage 1
     assert without == {n for n, _ in model.named_parameters() if n.startswith(stage2_only)}

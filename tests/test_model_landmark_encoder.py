@@ -40,8 +40,9 @@ def test_codes_come_from_the_landmark_fit(toy_dataset, toy_body):
     for b in range(2):
         assert torch.allclose(codes.c_s[b], fits[b].betas)
         c_p, c_m = model.lmm.project(canonical_window(fits[b].poses[None]))
-        assert torch.allclose(axis_angle_to_matrix(codes.c_p[b].reshape(24, 3)),
-                              axis_angle_to_matrix(c_p[0].reshape(24, 3)), atol=1e-4)
+        assert torch.allclose(
+            axis_angle_to_matrix(codes.c_p[b].reshape(24, 3)), axis_angle_to_matrix(c_p[0].reshape(24, 3)), atol=1e-4
+        )
         assert torch.allclose(codes.c_m[b], c_m[0], atol=1e-4)  # the projection alone, no GRU residual
 
 
@@ -55,8 +56,9 @@ def test_fitting_the_codes_brings_the_lmm_body_to_the_landmarks(toy_dataset, toy
 
     root, _, _ = toy_dataset
     poses, fps, fingerprint = training_pose_windows(root)
-    lmm = LinearMotionModel.fit(poses, fps, fingerprint, threshold_rot=0.9, threshold_body=0.9, whiten=True,
-                                root_relative=True)
+    lmm = LinearMotionModel.fit(
+        poses, fps, fingerprint, threshold_rot=0.9, threshold_body=0.9, whiten=True, root_relative=True
+    )
     item = Open4DDataset(root, "test", n_points=None, body=toy_body, pose_offsets_fn=toy_pose_offsets)[0]
     ids = surface_landmark_ids(toy_body)
     marks = landmarks(item["keypoints"][:, :24], item["vertices_naked"], ids)
@@ -69,7 +71,9 @@ def test_fitting_the_codes_brings_the_lmm_body_to_the_landmarks(toy_dataset, toy
         return float((body[0] - marks).norm(dim=-1).mean())
 
     before = error(c_p, c_m)
-    fitted = fit_motion_codes(toy_body, lmm, item["betas"], transl, marks, ids, weights, c_p[0], c_m[0], steps=150, lr=0.05)
+    fitted = fit_motion_codes(
+        toy_body, lmm, item["betas"], transl, marks, ids, weights, c_p[0], c_m[0], steps=150, lr=0.05
+    )
     assert before > 0.01  # the projection is lossy (> 1 cm): the test is not vacuous
     assert error(*fitted) < 0.7 * before
 
@@ -109,7 +113,7 @@ def test_test_time_turns_combine_the_turned_back_answers(toy_dataset, toy_body, 
             for l in range(expected.shape[1]):
                 share = [1.0 / (float(s[m, l]) ** 2 + 1e-4) if fusion == "precision" else 1.0 for s in spreads]
                 expected[m, l] = sum(w * a[m, l] for w, a in zip(share, answers)) / sum(share)
-        variance = sum(s ** 2 for s in spreads) / 4
+        variance = sum(s**2 for s in spreads) / 4
     assert torch.allclose(marks[0], expected, atol=1e-5)
     assert torch.allclose(weights[0], 1 / (variance + 1e-4), rtol=1e-4)
     single = model.encoder.landmark_net(flat).landmarks
@@ -126,9 +130,13 @@ def test_precision_fusion_trusts_the_turn_whose_votes_agree(toy_dataset, toy_bod
         def forward(self, points):
             m, n, _ = points.shape
             value, spread = (1.0, 0.01) if points[..., 0].mean() > 0 else (-1.0, 0.2)
-            return LandmarkVotes(torch.full((m, 93, 3), value), torch.full((m, 93), spread),
-                                 torch.zeros(m, n, 93, 3), torch.full((m, n, 93), 1 / n),
-                                 torch.full((m, n, 93), -math.log(n)))
+            return LandmarkVotes(
+                torch.full((m, 93, 3), value),
+                torch.full((m, 93), spread),
+                torch.zeros(m, n, 93, 3),
+                torch.full((m, n, 93), 1 / n),
+                torch.full((m, n, 93), -math.log(n)),
+            )
 
     points = torch.zeros(1, 30, 8, 3)
     points[..., 0] = 0.5  # half a turn takes it to x = -0.5

@@ -32,12 +32,14 @@ def test_landmarks_are_the_weighted_votes_and_follow_a_translation():
 def test_a_few_dozen_steps_on_a_tiny_cache_lower_the_error(toy_dataset, toy_body, tmp_path):
     root, _, _ = toy_dataset
     cache_dir = tmp_path / "frames"
-    build_frame_cache(root, cache_dir, frames=64, points=128, seed=1, progress=False,
-                      body=toy_body, pose_offsets_fn=toy_pose_offsets)
+    build_frame_cache(
+        root, cache_dir, frames=64, points=128, seed=1, progress=False, body=toy_body, pose_offsets_fn=toy_pose_offsets
+    )
     cache = FrameCache(cache_dir)
     torch.manual_seed(0)
-    net = LandmarkNet(LandmarkNetConfig(point_widths=(32, 64), global_width=64, head_widths=(64, 32)),
-                      cache.meta["landmarks"])
+    net = LandmarkNet(
+        LandmarkNetConfig(point_widths=(32, 64), global_width=64, head_widths=(64, 32)), cache.meta["landmarks"]
+    )
     optimiser = torch.optim.Adam(net.parameters(), lr=3e-3)
     rng = np.random.default_rng(0)
     g = torch.Generator().manual_seed(0)

@@ -24,9 +24,14 @@ def test_shape_l2_is_the_squared_norm_averaged_over_the_batch():
 def decoded(v: torch.Tensor, offsets: torch.Tensor | None, lmm: torch.Tensor | None) -> Decoded:
     b, t = v.shape[:2]
     return Decoded(
-        poses_lmm=torch.zeros(b, t, 72), poses=torch.zeros(b, t, 72), offsets=offsets,
-        vertices_naked=v, vertices_clothed=None, vertices_lmm=lmm,
-        joints=torch.zeros(b, t, 24, 3), keypoints=torch.zeros(b, t, 45, 3),
+        poses_lmm=torch.zeros(b, t, 72),
+        poses=torch.zeros(b, t, 72),
+        offsets=offsets,
+        vertices_naked=v,
+        vertices_clothed=None,
+        vertices_lmm=lmm,
+        joints=torch.zeros(b, t, 24, 3),
+        keypoints=torch.zeros(b, t, 45, 3),
     )
 
 

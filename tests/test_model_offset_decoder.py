@@ -33,7 +33,9 @@ def test_vertex_major_chebconv_equals_batch_major():
     lap = _to_torch_sparse(scaled_laplacian(len(mesh.vertices), mesh.faces), torch.float32)
     conv = ChebConv(6, 4, 3)
     x = torch.randn(2, lap.shape[0], 6)
-    torch.testing.assert_close(conv.forward_vertex_major(x.transpose(0, 1).contiguous(), lap).transpose(0, 1), conv(x, lap))
+    torch.testing.assert_close(
+        conv.forward_vertex_major(x.transpose(0, 1).contiguous(), lap).transpose(0, 1), conv(x, lap)
+    )
 
 
 def test_clothing_pose_features_are_the_14_rotation_matrices():
@@ -50,11 +52,22 @@ def test_decoder_shapes_widths_and_independence_of_frames():
     torch.manual_seed(0)
     mesh = trimesh.creation.icosphere(subdivisions=3)  # 642 vertices
     hierarchy = build_mesh_hierarchy(mesh.vertices, mesh.faces, num_levels=4)
-    config = ShapeCompConfig(coarse_channels=16, block_widths=(64, 64, 32, 32, 32, 32, 16, 16), latent_dim=24, norm_groups=8)
+    config = ShapeCompConfig(
+        coarse_channels=16, block_widths=(64, 64, 32, 32, 32, 32, 16, 16), latent_dim=24, norm_groups=8
+    )
     decoder = OffsetDecoder(hierarchy, config, num_pose_features=126)
     assert decoder.fc.out_features == hierarchy.level_sizes[3] * 16
     assert [b.convs[2].out_channels for b in decoder.blocks] == list(config.block_widths)
-    assert [b.convs[0].in_channels for b in decoder.blocks] == [16 + 32, 64 + 32, 64 + 32, 32 + 32, 32 + 32, 32 + 32, 32 + 32, 16 + 32]
+    assert [b.convs[0].in_channels for b in decoder.blocks] == [
+        16 + 32,
+        64 + 32,
+        64 + 32,
+        32 + 32,
+        32 + 32,
+        32 + 32,
+        32 + 32,
+        16 + 32,
+    ]
     assert [tuple(c.order for c in b.convs) for b in decoder.blocks] == [(1, 2, 1)] * 8
     latent, pose = torch.randn(3, 24), torch.randn(3, 126)
     offsets = decoder(latent, pose)
@@ -92,7 +105,9 @@ def test_vertex_major_group_norm_gradcheck_and_frozen_parameters():
     x = torch.randn(7, 2, 8, dtype=torch.float64, requires_grad=True)
     weight = norm.weight.detach().clone().requires_grad_(True)
     bias = norm.bias.detach().clone().requires_grad_(True)
-    assert torch.autograd.gradcheck(lambda x, w, b: _VertexMajorGroupNorm.apply(x, x.new_zeros(2, 0), w, b, 4, 1e-5)[0], (x, weight, bias))
+    assert torch.autograd.gradcheck(
+        lambda x, w, b: _VertexMajorGroupNorm.apply(x, x.new_zeros(2, 0), w, b, 4, 1e-5)[0], (x, weight, bias)
+    )
     # frozen parameters (auto-decoding): only x gets a gradient, and it is the same one
     norm.weight.requires_grad_(False)
     norm.bias.requires_grad_(False)
@@ -128,8 +143,10 @@ def test_group_norm_with_constant_equals_norm_of_the_concatenation(own, constant
     theirs = torch.autograd.grad((ref * spread).sum(), [x, c, norm.weight, norm.bias])
     for a, b in zip(ours, theirs):
         torch.testing.assert_close(a, b, atol=1e-10, rtol=1e-10)
-    assert torch.autograd.gradcheck(lambda x, c: torch.cat([t.reshape(-1) for t in group_norm_with_constant(x, c, norm)]),
-                                    (x[:6].detach().requires_grad_(True), c.detach().requires_grad_(True)))
+    assert torch.autograd.gradcheck(
+        lambda x, c: torch.cat([t.reshape(-1) for t in group_norm_with_constant(x, c, norm)]),
+        (x[:6].detach().requires_grad_(True), c.detach().requires_grad_(True)),
+    )
     with pytest.raises(ValueError, match="constant"):
         group_norm_with_constant(x, c[:, :-1], norm)
 

@@ -25,15 +25,24 @@ def test_the_encoder_fits_the_parts_its_canonical_positions_land_in(toy_body):
     from h4d.model.encoders import CompositionalEncoder
     from h4d.model.part_rotations import part_rotations
 
-    encoder_config = EncoderConfig(spatial_hidden=16, frame_hidden=16, frame_feature=32, gru_hidden=32,
-                                   frame_pose_head=True, part_head=True, part_assignment="canonical")
+    encoder_config = EncoderConfig(
+        spatial_hidden=16,
+        frame_hidden=16,
+        frame_feature=32,
+        gru_hidden=32,
+        frame_pose_head=True,
+        part_head=True,
+        part_assignment="canonical",
+    )
     torch.manual_seed(0)
-    encoder = CompositionalEncoder(H4DConfig.narrow(encoder=encoder_config), 7, SMPL_PARENTS,
-                                   (toy_body.v_template, toy_body.segmentation)).eval()
+    encoder = CompositionalEncoder(
+        H4DConfig.narrow(encoder=encoder_config), 7, SMPL_PARENTS, (toy_body.v_template, toy_body.segmentation)
+    ).eval()
     points = torch.randn(1, 30, 100, 3) * 0.4
     out = encoder(points)
     canonical = out.point_estimates.canonical.reshape(30, 100, 3)
     labels = encoder.temporal.part_grid(canonical)
-    fitted = part_rotations(points.reshape(30, 100, 3), canonical, torch.nn.functional.one_hot(labels, 24).float(),
-                            SMPL_PARENTS)
+    fitted = part_rotations(
+        points.reshape(30, 100, 3), canonical, torch.nn.functional.one_hot(labels, 24).float(), SMPL_PARENTS
+    )
     torch.testing.assert_close(out.frame_rotations[0], fitted, atol=1e-5, rtol=0)

@@ -20,8 +20,16 @@ class Holder(nn.Module):
 
 
 def config_with(**encoder) -> H4DConfig:
-    base = EncoderConfig(spatial_hidden=8, spatial_blocks=2, frame_hidden=8, frame_layers=3, frame_feature=16,
-                         gru_hidden=16, pose_head="rot6d", frame_pose_head=True)
+    base = EncoderConfig(
+        spatial_hidden=8,
+        spatial_blocks=2,
+        frame_hidden=8,
+        frame_layers=3,
+        frame_feature=16,
+        gru_hidden=16,
+        pose_head="rot6d",
+        frame_pose_head=True,
+    )
     return H4DConfig.narrow(encoder=dataclasses.replace(base, **encoder))
 
 
@@ -85,18 +93,27 @@ def grown_from_stored(seed: int, **grown):
     return stored, bigger, points, before
 
 
-@pytest.mark.parametrize("wider", [dict(frame_hidden=12), dict(frame_pool_width=40), dict(frame_feature=24),
-                                   dict(frame_hidden=12, frame_pool_width=40, frame_feature=24)])
+@pytest.mark.parametrize(
+    "wider",
+    [
+        dict(frame_hidden=12),
+        dict(frame_pool_width=40),
+        dict(frame_feature=24),
+        dict(frame_hidden=12, frame_pool_width=40, frame_feature=24),
+    ],
+)
 def test_a_widened_encoder_computes_the_stored_function_and_then_learns(wider):
     stored, widened, _, _ = grown_from_stored(1, **wider)
     # the new units are live: the weights that read them get a gradient at once
     temporal, narrow = widened.encoder.temporal, stored.encoder.temporal
-    readers = [(temporal.frame_pointnet.fc_c.weight, narrow.frame_pointnet.fc_c.weight),
-               (temporal.frame_pose.weight, narrow.frame_pose.weight)]
+    readers = [
+        (temporal.frame_pointnet.fc_c.weight, narrow.frame_pointnet.fc_c.weight),
+        (temporal.frame_pose.weight, narrow.frame_pose.weight),
+    ]
     grown = [(w, n) for w, n in readers if w.shape[1] > n.shape[1]]
     assert grown
     for weight, narrow_weight in grown:
-        assert weight.grad[:, narrow_weight.shape[1]:].abs().sum() > 0
+        assert weight.grad[:, narrow_weight.shape[1] :].abs().sum() > 0
 
 
 @pytest.mark.parametrize("grown", [dict(frame_layers=5), dict(frame_layers=4, frame_hidden=12, frame_pool_width=40)])
@@ -122,8 +139,11 @@ def test_deepening_refuses_what_it_cannot_keep_exact():
         deepen_layers({}, "layers.", 1, 3, 8)
     with pytest.raises(ValueError, match="can only deepen"):
         deepen_layers({}, "layers.", 3, 3, 8)
-    stored = {f"layers.{i}.{k}": torch.zeros(8, 16) if k == "weight" else torch.zeros(8)
-              for i in range(2) for k in ("weight", "bias")}
+    stored = {
+        f"layers.{i}.{k}": torch.zeros(8, 16) if k == "weight" else torch.zeros(8)
+        for i in range(2)
+        for k in ("weight", "bias")
+    }
     stored["layers.1.weight"] = torch.zeros(8, 10)  # does not read [features, pooled] of width 8
     with pytest.raises(ValueError, match="reads 10 features"):
         deepen_layers(stored, "layers.", 2, 3, 8)

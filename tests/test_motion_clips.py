@@ -78,8 +78,9 @@ def test_compare_command_sees_a_reframed_rig_as_the_same_motion(tmp_path, capsys
 
     original = SHARED / "cmu/bvh/60/60_01.bvh"
     motion = read_bvh(original)
-    other = write_bvh(reframe(motion, random_frames(len(motion.joint_names), 9)), tmp_path / "other.bvh",
-                      reference_frame=True)
+    other = write_bvh(
+        reframe(motion, random_frames(len(motion.joint_names), 9)), tmp_path / "other.bvh", reference_frame=True
+    )
     table = tmp_path / "cmp.json"
     assert main(["motion", "compare", str(original), str(other), "--json", str(table)]) == 0
     rows = json.loads(table.read_text())

@@ -6,8 +6,17 @@ import pytest
 from h4d.body.rotations import axis_rotation
 from h4d.motion.limbs import limb_problems, limb_report
 
-J = {"left_hip": 1, "right_hip": 2, "left_knee": 4, "right_knee": 5, "left_ankle": 7, "right_ankle": 8, "left_shoulder": 16,
-     "left_elbow": 18, "right_elbow": 19}
+J = {
+    "left_hip": 1,
+    "right_hip": 2,
+    "left_knee": 4,
+    "right_knee": 5,
+    "left_ankle": 7,
+    "right_ankle": 8,
+    "left_shoulder": 16,
+    "left_elbow": 18,
+    "right_elbow": 19,
+}
 
 
 def walking_like(frames: int = 120) -> np.ndarray:

@@ -18,6 +18,7 @@ from h4d.motion.skeletons import JointMap
 from h4d.motion.source import SourceMotion
 
 from test_motion_retarget import REST  # SMPL-topology T-pose (metres, Y up, facing +Z, left at +X)
+
 MAP = JointMap("test", {n: f"src_{n}" for n in SMPL_JOINT_NAMES})
 L_SHOULDER = SMPL_JOINT_NAMES.index("left_shoulder")
 

@@ -68,7 +68,13 @@ def test_tiny_bvh_analytic(tmp_path):
         (lambda s: s.replace("1 2 3 0 0 0 0 0 0 90 0 0", "1 2 3 0 0 0 0 0 0 90 0"), "has 11 values"),
         (lambda s: s.replace("1 2 3 0 0 0 0 0 0 90 0 0", "1 2 3 0 0 0 0 x 0 90 0 0"), "not a number"),
         (lambda s: s.replace("1 2 3 0 0 0 0 0 0 90 0 0", "1 2 3 0 0 0 0 nan 0 90 0 0"), "NaN"),
-        (lambda s: s.replace("CHANNELS 3 Zrotation Xrotation Yrotation\n      End", "CHANNELS 2 Zrotation Xrotation Yrotation\n      End"), "declares 2"),
+        (
+            lambda s: s.replace(
+                "CHANNELS 3 Zrotation Xrotation Yrotation\n      End",
+                "CHANNELS 2 Zrotation Xrotation Yrotation\n      End",
+            ),
+            "declares 2",
+        ),
         (lambda s: s.replace("OFFSET 0 -80 0\n      CHANNELS", "OFFSET 0 -80\n      CHANNELS"), "OFFSET needs 3"),
         (lambda s: s.split("MOTION")[0], "no MOTION"),
         (lambda s: s.replace("Frames: 2", "Frames: two"), "bad frame count"),
@@ -79,8 +85,10 @@ def test_tiny_bvh_analytic(tmp_path):
         (lambda s: s.replace("1 2 3 0 90 0", "1e30 2 3 0 90 0"), r"the root is 1e\+28 m from the origin"),
         (lambda s: s.replace("1 2 3 0 0 0 0 0 0 90", "1 2e8 3 0 0 0 0 0 0 90"), r"frame 1: the root is 2e\+06 m"),
         (lambda s: s.replace("OFFSET 10 0 0", "OFFSET 1e7 0 0"), "cannot tell the length unit|m from its parent"),
-        (lambda s: s.replace("OFFSET 0 -80 0\n      CHANNELS", "OFFSET 0 -8e5 0\n      CHANNELS"),
-         "cannot tell the length unit|m from its parent"),
+        (
+            lambda s: s.replace("OFFSET 0 -80 0\n      CHANNELS", "OFFSET 0 -8e5 0\n      CHANNELS"),
+            "cannot tell the length unit|m from its parent",
+        ),
     ],
 )
 def test_malformed_bvh(tmp_path, mutate, message):
@@ -167,7 +175,7 @@ def test_amc_duplicated_joint_and_asf_cycles(tmp_path):
     asf = SHARED / "asfamc/02/02.asf"
     lines = (SHARED / "asfamc/02/02_01.amc").read_text().splitlines()[:200]
     first = next(i for i, l in enumerate(lines) if l.startswith("rtibia"))
-    doubled = lines[: first + 1] + [lines[first]] + lines[first + 1:]
+    doubled = lines[: first + 1] + [lines[first]] + lines[first + 1 :]
     (tmp_path / "twice.amc").write_text("\n".join(doubled) + "\n")
     with pytest.raises(InputError, match="appears twice") as info:
         read_amc(tmp_path / "twice.amc", asf)
@@ -223,8 +231,9 @@ def test_a_matrix_that_is_not_a_rotation_is_refused():
     rotations = np.broadcast_to(np.eye(3), (2, 2, 3, 3)).copy()
     rotations[1, 1] *= 1.01  # a scaled joint in frame 1
     with pytest.raises(InputError, match=r"rotations: frame 1, joint 'knee' is not a rotation"):
-        SourceMotion(["hip", "knee"], [-1, 0], np.array([[0, 0, 0], [0, -0.4, 0.0]]), rotations,
-                     np.zeros((2, 3)), 30.0, None)
+        SourceMotion(
+            ["hip", "knee"], [-1, 0], np.array([[0, 0, 0], [0, -0.4, 0.0]]), rotations, np.zeros((2, 3)), 30.0, None
+        )
 
 
 @pytest.mark.shared_data

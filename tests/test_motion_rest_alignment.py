@@ -26,9 +26,25 @@ BVH_TRIALS = ("60/60_01.bvh", "05/05_01.bvh")
 # posture (spine, neck, collars) determine; the others (wrists, hands, head) have a cue only on
 # some rigs (eyes, knuckles) and are otherwise carried over from their parent by the clip's mean
 # posture alone (docs/motion.md has the measured differences).
-DETERMINED = ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle", "spine1",
-              "spine2", "spine3", "neck", "left_collar", "right_collar", "left_shoulder", "right_shoulder",
-              "left_elbow", "right_elbow")
+DETERMINED = (
+    "pelvis",
+    "left_hip",
+    "right_hip",
+    "left_knee",
+    "right_knee",
+    "left_ankle",
+    "right_ankle",
+    "spine1",
+    "spine2",
+    "spine3",
+    "neck",
+    "left_collar",
+    "right_collar",
+    "left_shoulder",
+    "right_shoulder",
+    "left_elbow",
+    "right_elbow",
+)
 
 
 def pose_differences(a, b) -> np.ndarray:
@@ -102,8 +118,13 @@ def test_a_rig_without_any_tpose_gets_its_alignment_inferred(shared_data_root, t
     # mean trunk flexion (5 deg before)
     assert_same_poses(base, inferred, median_deg=2.5, p95_deg=3.0, joints=("pelvis", "left_hip", "right_hip"))
     # the collars' twist from the training motions' mean posture (10.5 deg from the rest pose's)
-    assert_same_poses(base, inferred, median_deg=3.0, p95_deg=3.0,
-                      joints=("left_collar", "right_collar", "left_shoulder", "right_shoulder"))
+    assert_same_poses(
+        base,
+        inferred,
+        median_deg=3.0,
+        p95_deg=3.0,
+        joints=("left_collar", "right_collar", "left_shoulder", "right_shoulder"),
+    )
     if "leftEye" in motion.joint_names:  # Daz rigs: the eyes give the head's left-right axis, the
         # world's up its pitch (the clip's mean head is upright to within a few degrees)
         assert_same_poses(base, inferred, median_deg=6.0, p95_deg=6.0, joints=("head",))
@@ -117,8 +138,9 @@ def test_skeleton_cues_see_through_any_local_frames():
 
     # root -> a (zero length) -> b -> c -> c_end; b also has two eyes
     parents = [-1, 0, 1, 2, 3, 2, 2]
-    offsets = np.array([[0, 0, 0], [0, 0, 0], [0, 0.3, 0], [0, 0.2, 0.05], [0.1, 0, 0],
-                        [0.03, 0.05, 0.08], [-0.03, 0.05, 0.08]], float)
+    offsets = np.array(
+        [[0, 0, 0], [0, 0, 0], [0, 0.3, 0], [0, 0.2, 0.05], [0.1, 0, 0], [0.03, 0.05, 0.08], [-0.03, 0.05, 0.08]], float
+    )
     skeleton = Skeleton(parents, offsets, ["root", "a", "b", "c", "c_end", "rightEye", "leftEye"])
     assert skeleton.eyes(2) == (5, 6) and skeleton.eyes(3) is None
     assert Skeleton(parents, offsets).eyes(2) is None  # no names, no eyes
@@ -130,11 +152,20 @@ def test_skeleton_cues_see_through_any_local_frames():
     assert skeleton.only_child(0) is None  # its one child has no length: no direction
     np.testing.assert_allclose(skeleton.only_child(1), [0, 0.3, 0])
     # a hand with index and little finger children: the line across its knuckles
-    hand = Skeleton([-1, 0, 0, 0, 0], np.array([[0, 0, 0], [0.08, 0, 0.03], [0.08, 0, -0.03], [0.03, 0, 0.04], [0.09, 0, 0]], float),
-                    ["lHand", "lIndex1", "lPinky1", "lThumb1", "lMid1"])
+    hand = Skeleton(
+        [-1, 0, 0, 0, 0],
+        np.array([[0, 0, 0], [0.08, 0, 0.03], [0.08, 0, -0.03], [0.03, 0, 0.04], [0.09, 0, 0]], float),
+        ["lHand", "lIndex1", "lPinky1", "lThumb1", "lMid1"],
+    )
     np.testing.assert_allclose(hand.knuckles(0), [0, 0, 0.06], atol=1e-12)
-    assert Skeleton([-1, 0, 0], np.array([[0, 0, 0], [0.08, 0, 0.03], [0.09, 0, 0]], float),
-                    ["lhand", "lefthandindex1", "lfingers"]).knuckles(0) is None  # no little finger: no line
+    assert (
+        Skeleton(
+            [-1, 0, 0],
+            np.array([[0, 0, 0], [0.08, 0, 0.03], [0.09, 0, 0]], float),
+            ["lhand", "lefthandindex1", "lfingers"],
+        ).knuckles(0)
+        is None
+    )  # no little finger: no line
     assert skeleton.knuckles(2) is None
 
 
@@ -186,8 +217,11 @@ def test_a_chain_posed_in_the_mean_posture_bends_at_the_mean_posture_joints_only
     rest = default_rest_joints()
     idx = {n: i for i, n in enumerate(SMPL_JOINT_NAMES)}
     identity = np.tile(np.eye(3), (24, 1, 1))
-    np.testing.assert_allclose(mean_posture_position(idx["neck"], idx["pelvis"], rest, identity),
-                               rest[idx["neck"]] - rest[idx["pelvis"]], atol=1e-12)
+    np.testing.assert_allclose(
+        mean_posture_position(idx["neck"], idx["pelvis"], rest, identity),
+        rest[idx["neck"]] - rest[idx["pelvis"]],
+        atol=1e-12,
+    )
     posture = identity.copy()
     posture[idx["spine1"]] = axis_rotation("x", np.radians(90.0))
     posture[idx["pelvis"]] = axis_rotation("y", np.radians(50.0))  # the frame's own: ignored
@@ -195,8 +229,11 @@ def test_a_chain_posed_in_the_mean_posture_bends_at_the_mean_posture_joints_only
     up = rest[idx["spine1"]] - rest[idx["pelvis"]]
     bent = posture[idx["spine1"]] @ (rest[idx["neck"]] - rest[idx["spine1"]])
     np.testing.assert_allclose(mean_posture_position(idx["neck"], idx["pelvis"], rest, posture), up + bent, atol=1e-12)
-    np.testing.assert_allclose(mean_posture_position(idx["left_knee"], idx["pelvis"], rest, posture),
-                               rest[idx["left_knee"]] - rest[idx["pelvis"]], atol=1e-12)
+    np.testing.assert_allclose(
+        mean_posture_position(idx["left_knee"], idx["pelvis"], rest, posture),
+        rest[idx["left_knee"]] - rest[idx["pelvis"]],
+        atol=1e-12,
+    )
     with pytest.raises(ValueError, match="ancestor"):
         mean_posture_position(idx["left_knee"], idx["spine1"], rest, posture)
 
@@ -206,8 +243,9 @@ def test_the_packaged_mean_posture_is_a_set_of_rotations():
 
     posture = packaged_mean_posture()
     assert posture.shape == (24, 3, 3)
-    np.testing.assert_allclose(posture @ np.swapaxes(posture, -1, -2), np.broadcast_to(np.eye(3), posture.shape),
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        posture @ np.swapaxes(posture, -1, -2), np.broadcast_to(np.eye(3), posture.shape), atol=1e-9
+    )
     angles = dict(zip(SMPL_JOINT_NAMES, rotation_angle(posture)))
     # CMU's mean posture: knees bent ~40 deg, arms down ~90 deg from the T-pose; the prior's
     # joints are within 20 deg of the rest pose
@@ -226,15 +264,26 @@ def insert_twist_bone(motion, joint: str, turns_deg: np.ndarray):
     ang = np.radians(turns_deg)[:, None, None]
     twist = np.eye(3) + np.sin(ang) * k + (1 - np.cos(ang)) * (k @ k)  # (T, 3, 3)
     names = motion.joint_names[:j] + [f"{joint}_twist"] + motion.joint_names[j:]
-    parents = [q if q < j else q + 1 for q in motion.parents[:j]] + [p] + [
-        (q if q < j else q + 1) if i != j else j for i, q in enumerate(motion.parents[j:], start=j)]
-    offsets = np.concatenate([motion.offsets[:j], motion.offsets[j:j + 1] / 2, motion.offsets[j:]])
+    parents = (
+        [q if q < j else q + 1 for q in motion.parents[:j]]
+        + [p]
+        + [(q if q < j else q + 1) if i != j else j for i, q in enumerate(motion.parents[j:], start=j)]
+    )
+    offsets = np.concatenate([motion.offsets[:j], motion.offsets[j : j + 1] / 2, motion.offsets[j:]])
     offsets[j + 1] = motion.offsets[j] / 2  # along the twist axis: the same in the twist bone's frame
     rotations = np.concatenate([motion.rotations[:, :j], twist[:, None], motion.rotations[:, j:]], axis=1)
     rotations[:, j + 1] = np.swapaxes(twist, -1, -2) @ motion.rotations[:, j]
     reference = np.concatenate([motion.reference[:j], np.eye(3)[None], motion.reference[j:]])
-    return dataclasses.replace(motion, joint_names=names, parents=np.array(parents), offsets=offsets,
-                               rotations=rotations, reference=reference, unrepaired=None, glitches=[])
+    return dataclasses.replace(
+        motion,
+        joint_names=names,
+        parents=np.array(parents),
+        offsets=offsets,
+        rotations=rotations,
+        reference=reference,
+        unrepaired=None,
+        glitches=[],
+    )
 
 
 def test_extra_twist_bones_between_the_mapped_joints_change_nothing(shared_data_root, rest):
@@ -243,8 +292,7 @@ def test_extra_twist_bones_between_the_mapped_joints_change_nothing(shared_data_
     twisted = insert_twist_bone(insert_twist_bone(motion, "lForeArm", turns), "rShin", -turns)
     assert_same_poses(retarget(motion, rest), retarget(twisted, rest), median_deg=0.5, p95_deg=1.0)
     contorted = reframe(twisted, random_frames(len(twisted.joint_names), seed=6), keep_reference=False)
-    assert_same_poses(retarget(motion, rest, reference="infer"), retarget(contorted, rest), median_deg=0.5,
-                      p95_deg=1.0)
+    assert_same_poses(retarget(motion, rest, reference="infer"), retarget(contorted, rest), median_deg=0.5, p95_deg=1.0)
 
 
 def test_a_rest_pose_twisted_about_the_bones_is_not_trusted(shared_data_root, rest):
@@ -268,8 +316,10 @@ def test_reference_frame_and_tpose_options(shared_data_root, tmp_path, rest):
     original = shared_data_root / "cmu/bvh" / BVH_TRIALS[0]
     motion = read_bvh(original)
     # the T-pose as a separate one-frame file, and the motion without it
-    tpose = write_bvh(dataclasses.replace(motion, rotations=motion.reference[None],
-                                          root_translation=motion.root_translation[:1]), tmp_path / "tpose.bvh")
+    tpose = write_bvh(
+        dataclasses.replace(motion, rotations=motion.reference[None], root_translation=motion.root_translation[:1]),
+        tmp_path / "tpose.bvh",
+    )
     bare = write_bvh(motion, tmp_path / "bare.bvh")
     _, base, _, _ = import_motion(original, rest_joints=rest, repair=False)
     source, with_file, _, _ = import_motion(bare, rest_joints=rest, repair=False, tpose=tpose)
@@ -342,9 +392,11 @@ def test_the_toes_turn_with_a_re_aligned_foot():
     from h4d.motion.rest_alignment import SMPL_INDEX, with_hinge_twist
 
     rng = np.random.default_rng(0)
+
     def rot():
         q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
         return q * np.sign(np.linalg.det(q))
+
     ankle, foot = SMPL_INDEX["left_ankle"], SMPL_INDEX["left_foot"]
     src = {"left_ankle": 4, "left_foot": 5}
     ref_rot = np.stack([rot() for _ in range(6)])
@@ -352,9 +404,11 @@ def test_the_toes_turn_with_a_re_aligned_foot():
     inferred = {ankle: rot(), foot: rot()}
     out = with_hinge_twist(posed, inferred, ["left_ankle"], ref_rot, src)
     np.testing.assert_allclose(out[ankle], inferred[ankle])
+
     # the SMPL foot's local rotation in the reference pose is what the reference gave it
     def local(c):
         return (ref_rot[4] @ c[ankle]).T @ (ref_rot[5] @ c[foot])
+
     np.testing.assert_allclose(local(out), local(posed), atol=1e-12)
     assert rotation_angle(out[foot].T @ posed[foot]) > 1.0  # and it did turn
     # without the ankle among the hinged joints, nothing changes
@@ -370,8 +424,13 @@ def test_an_asf_rig_without_a_tpose_takes_the_pelvis_up_from_the_world(shared_da
     contorted = reframe(motion, random_frames(len(motion.joint_names), seed=7), keep_reference=False)
     inferred = retarget(contorted, rest)
     assert inferred.reference == "infer"
-    assert_same_poses(retarget(motion, rest), inferred, median_deg=6.0, p95_deg=7.0,
-                      joints=("pelvis", "left_hip", "right_hip", "left_ankle", "right_ankle"))
+    assert_same_poses(
+        retarget(motion, rest),
+        inferred,
+        median_deg=6.0,
+        p95_deg=7.0,
+        joints=("pelvis", "left_hip", "right_hip", "left_ankle", "right_ankle"),
+    )
 
 
 def test_a_clip_lying_down_keeps_the_trunk_cue(shared_data_root, rest, monkeypatch):

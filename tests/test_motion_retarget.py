@@ -15,15 +15,41 @@ from h4d.body.rotations import angle_between, axis_angle_to_matrix, euler_to_mat
 from h4d.motion.skeletons import load_joint_map
 
 # A T-pose skeleton with SMPL's topology (metres, Y up, facing +Z, left at +X).
-REST = np.array([
-    [0.0, 0.08, 0.015], [0.11, 0.06, 0.006], [-0.11, 0.06, 0.006], [0.0, 0.16, -0.025], [0.11, -0.31, 0.037],
-    [-0.11, -0.31, 0.037], [0.0, 0.23, -0.01], [0.11, -0.745, 0.006], [-0.11, -0.745, 0.006], [0.0, 0.31, -0.012],
-    [0.12, -0.8, 0.15], [-0.12, -0.8, 0.15], [0.0, 0.62, 0.016], [0.023, 0.543, 0.03], [-0.023, 0.543, 0.03],
-    [0.0, 0.716, 0.049], [0.175, 0.522, 0.026], [-0.175, 0.522, 0.026], [0.432, 0.522, 0.026], [-0.432, 0.522, 0.026],
-    [0.662, 0.522, 0.026], [-0.662, 0.522, 0.026], [0.768, 0.522, 0.026], [-0.767, 0.522, 0.026],
-])
-LEAF_TIPS = {"head": [0, 0.15, 0], "left_foot": [0, 0, 0.06], "right_foot": [0, 0, 0.06],
-             "left_hand": [0.08, 0, 0], "right_hand": [-0.08, 0, 0]}
+REST = np.array(
+    [
+        [0.0, 0.08, 0.015],
+        [0.11, 0.06, 0.006],
+        [-0.11, 0.06, 0.006],
+        [0.0, 0.16, -0.025],
+        [0.11, -0.31, 0.037],
+        [-0.11, -0.31, 0.037],
+        [0.0, 0.23, -0.01],
+        [0.11, -0.745, 0.006],
+        [-0.11, -0.745, 0.006],
+        [0.0, 0.31, -0.012],
+        [0.12, -0.8, 0.15],
+        [-0.12, -0.8, 0.15],
+        [0.0, 0.62, 0.016],
+        [0.023, 0.543, 0.03],
+        [-0.023, 0.543, 0.03],
+        [0.0, 0.716, 0.049],
+        [0.175, 0.522, 0.026],
+        [-0.175, 0.522, 0.026],
+        [0.432, 0.522, 0.026],
+        [-0.432, 0.522, 0.026],
+        [0.662, 0.522, 0.026],
+        [-0.662, 0.522, 0.026],
+        [0.768, 0.522, 0.026],
+        [-0.767, 0.522, 0.026],
+    ]
+)
+LEAF_TIPS = {
+    "head": [0, 0.15, 0],
+    "left_foot": [0, 0, 0.06],
+    "right_foot": [0, 0, 0.06],
+    "left_hand": [0.08, 0, 0],
+    "right_hand": [-0.08, 0, 0],
+}
 
 
 def write_bvh(path, rest, frames_deg, root_pos, yaw_deg=0.0, units=100.0):
@@ -42,7 +68,11 @@ def write_bvh(path, rest, frames_deg, root_pos, yaw_deg=0.0, units=100.0):
         lines.append(f"{pad}{'ROOT' if depth == 0 else 'JOINT'} {name}")
         lines.append(pad + "{")
         lines.append(f"{pad}  OFFSET {' '.join(f'{v * units:.6f}' for v in off)}")
-        chans = "6 Xposition Yposition Zposition Zrotation Xrotation Yrotation" if depth == 0 else "3 Zrotation Xrotation Yrotation"
+        chans = (
+            "6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"
+            if depth == 0
+            else "3 Zrotation Xrotation Yrotation"
+        )
         lines.append(f"{pad}  CHANNELS {chans}")
         kids = [c for c, p in enumerate(SMPL_PARENTS) if p == j]
         for c in kids:
@@ -65,7 +95,9 @@ def write_bvh(path, rest, frames_deg, root_pos, yaw_deg=0.0, units=100.0):
 
     collect(0)
     lines += ["MOTION", f"Frames: {t + 1}", "Frame Time: 0.0083333"]
-    zero = [f"{rest[0, 0] * units:.6f}", f"{(rest[0, 1] + 0.9) * units:.6f}", f"{rest[0, 2] * units:.6f}"] + ["0"] * (3 * 24)
+    zero = [f"{rest[0, 0] * units:.6f}", f"{(rest[0, 1] + 0.9) * units:.6f}", f"{rest[0, 2] * units:.6f}"] + ["0"] * (
+        3 * 24
+    )
     lines.append(" ".join(zero))
     for f in range(t):
         pos = turn @ root_pos[f]
@@ -154,8 +186,9 @@ def test_a_turned_world_gives_the_same_motion_turned(tmp_path, joint_map):
     root and its path turned by exactly that (the output keeps the source world's heading)."""
     frames, root = _motion()
     plain = retarget(read_bvh(write_bvh(tmp_path / "a.bvh", REST, frames, root)), REST, joint_map, ground=False)
-    turned = retarget(read_bvh(write_bvh(tmp_path / "b.bvh", REST, frames, root, yaw_deg=180.0)), REST, joint_map,
-                      ground=False)
+    turned = retarget(
+        read_bvh(write_bvh(tmp_path / "b.bvh", REST, frames, root, yaw_deg=180.0)), REST, joint_map, ground=False
+    )
     np.testing.assert_allclose(turned.rotations[:, 1:], plain.rotations[:, 1:], atol=1e-6)
     half_turn = euler_to_matrix(np.array([0.0, 180.0, 0.0]), "xyz")
     np.testing.assert_allclose(turned.rotations[:, 0], half_turn @ plain.rotations[:, 0], atol=1e-6)

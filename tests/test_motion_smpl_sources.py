@@ -61,21 +61,28 @@ def test_cape_folder(tmp_path):
     rng = np.random.default_rng(0)
     poses = rng.normal(scale=0.3, size=(4, 72))
     for i, pose in enumerate(poses):
-        np.savez(tmp_path / f"seq.{i:06d}.npz", pose=pose, transl=np.array([i, 0.0, 0.0]),
-                 v_posed=np.zeros((10, 3)), v_cano=np.zeros((10, 3)))
+        np.savez(
+            tmp_path / f"seq.{i:06d}.npz",
+            pose=pose,
+            transl=np.array([i, 0.0, 0.0]),
+            v_posed=np.zeros((10, 3)),
+            v_cano=np.zeros((10, 3)),
+        )
     m = read_cape(tmp_path)
     assert m.fps == 60.0 and m.num_frames == 4
     out = retarget(m, REST)
-    np.testing.assert_allclose(axis_angle_to_matrix(out.poses.reshape(4, 24, 3)),
-                               axis_angle_to_matrix(poses.reshape(4, 24, 3)), atol=1e-9)
+    np.testing.assert_allclose(
+        axis_angle_to_matrix(out.poses.reshape(4, 24, 3)), axis_angle_to_matrix(poses.reshape(4, 24, 3)), atol=1e-9
+    )
     np.testing.assert_allclose(out.trans[:, 0], np.arange(4))
     np.savez(tmp_path / "seq.000009.npz", pose=np.zeros(72))
     with pytest.raises(InputError, match="transl"):
         read_cape(tmp_path)
 
 
-@pytest.mark.parametrize("poses", [np.zeros((10, 69)), np.zeros((10, 75)), np.zeros(10), np.array("abc")],
-                         ids=["69", "75", "1-d", "string"])
+@pytest.mark.parametrize(
+    "poses", [np.zeros((10, 69)), np.zeros((10, 75)), np.zeros(10), np.array("abc")], ids=["69", "75", "1-d", "string"]
+)
 def test_amass_pose_widths_other_than_smpl_families_are_refused(tmp_path, poses):
     path = tmp_path / "bad.npz"
     np.savez(path, poses=poses, trans=np.zeros((10, 3)), mocap_framerate=np.array(60.0))
@@ -83,8 +90,15 @@ def test_amass_pose_widths_other_than_smpl_families_are_refused(tmp_path, poses)
         read_amass(path)
 
 
-@pytest.mark.parametrize("rate,match", [(np.array("fast"), "one number"), (np.zeros(0), "one number"),
-                                        (np.array(-30.0), "positive"), (np.array(np.nan), "positive")])
+@pytest.mark.parametrize(
+    "rate,match",
+    [
+        (np.array("fast"), "one number"),
+        (np.zeros(0), "one number"),
+        (np.array(-30.0), "positive"),
+        (np.array(np.nan), "positive"),
+    ],
+)
 def test_amass_frame_rates_that_are_not_a_rate(tmp_path, rate, match):
     np.savez(tmp_path / "r.npz", poses=np.zeros((2, 72)), trans=np.zeros((2, 3)), mocap_framerate=rate)
     with pytest.raises(InputError, match=match) as err:
@@ -92,11 +106,14 @@ def test_amass_frame_rates_that_are_not_a_rate(tmp_path, rate, match):
     assert "r.npz" in str(err.value)
 
 
-@pytest.mark.parametrize("where, value, match", [
-    ("poses", 1e30, r"frame 1, joint 3: a rotation of 1e\+30 rad"),
-    ("poses", 40.0, "not axis-angle radians"),
-    ("trans", 1e6, "frame 1: a translation of 1e\\+06 m"),
-])
+@pytest.mark.parametrize(
+    "where, value, match",
+    [
+        ("poses", 1e30, r"frame 1, joint 3: a rotation of 1e\+30 rad"),
+        ("poses", 40.0, "not axis-angle radians"),
+        ("trans", 1e6, "frame 1: a translation of 1e\\+06 m"),
+    ],
+)
 def test_amass_values_no_capture_has_are_refused(tmp_path, where, value, match):
     arrays = {"poses": np.zeros((3, 72)), "trans": np.zeros((3, 3))}
     arrays[where][1, 9 if where == "poses" else 0] = value

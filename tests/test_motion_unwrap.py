@@ -31,5 +31,7 @@ def test_canonical_window_keeps_rotations_and_starts_canonical():
     first = np.linalg.norm(out[:, 0].reshape(3, 24, 3), axis=-1)
     assert (first <= np.pi + 1e-6).all()
     assert np.abs(np.diff(out, axis=1)).max() < 0.25
-    same = axis_angle_to_matrix(torch.tensor(out.reshape(-1, 3))) - axis_angle_to_matrix(torch.tensor(windows.reshape(-1, 3)))
+    same = axis_angle_to_matrix(torch.tensor(out.reshape(-1, 3))) - axis_angle_to_matrix(
+        torch.tensor(windows.reshape(-1, 3))
+    )
     assert same.abs().max() < 1e-9

@@ -110,8 +110,9 @@ def _frames_with_changing_ratios() -> tuple[torch.Tensor, torch.Tensor]:
     """Three frames of four triangles whose area ratios differ per frame (up to 10x)."""
     base = torch.tensor([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     scales = torch.tensor([[1.0, 1.0, 1.0, 1.0], [3.0, 1.0, 0.3, 1.0], [0.5, 2.0, 2.0, 0.1]])  # (B, faces)
-    verts = torch.stack([torch.cat([base * s.sqrt() + torch.tensor([3.0 * k, 0, 0]) for k, s in enumerate(row)])
-                         for row in scales])
+    verts = torch.stack(
+        [torch.cat([base * s.sqrt() + torch.tensor([3.0 * k, 0, 0]) for k, s in enumerate(row)]) for row in scales]
+    )
     return verts, torch.arange(12).reshape(4, 3)
 
 

@@ -20,8 +20,14 @@ def test_turned_batch_is_reproduced_by_the_body(toy_body):
     betas = torch.randn(b, toy_body.num_betas)
     poses = torch.randn(b, t, 72) * 0.3
     out = toy_body.forward_sequence(betas, poses)
-    batch = Batch(points=out.vertices[:, :, ::3].clone(), betas=betas, poses=poses, vertices_naked=out.vertices,
-                  offsets=torch.zeros_like(out.vertices), keypoints=out.keypoints)
+    batch = Batch(
+        points=out.vertices[:, :, ::3].clone(),
+        betas=betas,
+        poses=poses,
+        vertices_naked=out.vertices,
+        offsets=torch.zeros_like(out.vertices),
+        keypoints=out.keypoints,
+    )
     turned = augment_yaw(batch, torch.tensor([0.3, 2.5, -3.0]))
     again = toy_body.forward_sequence(betas, turned.poses)
     assert (again.vertices - turned.vertices_naked).abs().max() < 1e-5

@@ -20,11 +20,19 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _worker(rank: int, world: int, port: int, root: str, out: str, src: str, stage: int = 1,
-            overrides: tuple[str, ...] = ()) -> None:
+def _worker(
+    rank: int, world: int, port: int, root: str, out: str, src: str, stage: int = 1, overrides: tuple[str, ...] = ()
+) -> None:
     # the environment torchrun gives each process
-    os.environ.update({"MASTER_ADDR": "127.0.0.1", "MASTER_PORT": str(port), "RANK": str(rank),
-                       "WORLD_SIZE": str(world), "LOCAL_RANK": str(rank)})
+    os.environ.update(
+        {
+            "MASTER_ADDR": "127.0.0.1",
+            "MASTER_PORT": str(port),
+            "RANK": str(rank),
+            "WORLD_SIZE": str(world),
+            "LOCAL_RANK": str(rank),
+        }
+    )
     sys.path[:0] = [src, str(Path(__file__).parent)]
     from conftest import make_toy_body_arrays, toy_pose_offsets
     from h4d.body.model import BodyModel
@@ -34,8 +42,18 @@ def _worker(rank: int, world: int, port: int, root: str, out: str, src: str, sta
 
     body = BodyModel(make_toy_body_arrays(), name="toy")
     config = load_run_config("tiny", ["train.val_every=1000", *overrides])
-    result = train(TrainRequest(config, stage, Path(root), Path(out), max_steps=6, body=body,
-                                pose_offsets_fn=toy_pose_offsets, progress=False))
+    result = train(
+        TrainRequest(
+            config,
+            stage,
+            Path(root),
+            Path(out),
+            max_steps=6,
+            body=body,
+            pose_offsets_fn=toy_pose_offsets,
+            progress=False,
+        )
+    )
     torch.save(model_state(result.model), Path(out) / f"rank{rank}.pt")
 
 
@@ -59,8 +77,18 @@ def test_two_process_ddp_keeps_replicas_identical(toy_dataset, tmp_path):
     assert payload["step"] == 6 and payload["extra"]["world_size"] == 2
     assert all(torch.equal(payload["model"][k], a[k]) for k in a)
     body = BodyModel(make_toy_body_arrays(), name="toy")
-    initial = train(TrainRequest(load_run_config("tiny"), 1, root, tmp_path / "init", max_steps=0, body=body,
-                                 pose_offsets_fn=toy_pose_offsets, progress=False))
+    initial = train(
+        TrainRequest(
+            load_run_config("tiny"),
+            1,
+            root,
+            tmp_path / "init",
+            max_steps=0,
+            body=body,
+            pose_offsets_fn=toy_pose_offsets,
+            progress=False,
+        )
+    )
     init = model_state(initial.model)
     trained = [k for k in a if k.startswith("encoder.shape_encoder")]
     assert trained and all(not torch.equal(init[k], a[k]) for k in trained if k.endswith("weight"))

@@ -19,14 +19,16 @@ SMALL = LandmarkNetConfig(point_widths=(16, 32), global_width=32, head_widths=(3
 def toy_frames(toy_dataset, toy_body, tmp_path_factory):
     root, _, _ = toy_dataset
     out = tmp_path_factory.mktemp("frames") / "cache"
-    build_frame_cache(root, out, frames=48, points=64, seed=2, progress=False, body=toy_body,
-                      pose_offsets_fn=toy_pose_offsets)
+    build_frame_cache(
+        root, out, frames=48, points=64, seed=2, progress=False, body=toy_body, pose_offsets_fn=toy_pose_offsets
+    )
     return root, out
 
 
 def _config(steps: int) -> LandmarkTrainConfig:
-    return LandmarkTrainConfig(net=SMALL, steps=steps, batch_size=4, n_points=32, val_every=3, val_windows=2,
-                               weight_loss=1.0)
+    return LandmarkTrainConfig(
+        net=SMALL, steps=steps, batch_size=4, n_points=32, val_every=3, val_windows=2, weight_loss=1.0
+    )
 
 
 def test_resume_writes_what_the_uninterrupted_run_writes(toy_frames, toy_body, tmp_path):
@@ -69,12 +71,20 @@ def test_a_run_is_not_overwritten_and_resume_needs_the_same_config(toy_frames, t
 
 def test_checkpoints_load_and_evaluate(toy_frames, toy_body, tmp_path):
     root, cache = toy_frames
-    train_landmarks(_config(3), cache, root, tmp_path / "run", body=toy_body, pose_offsets_fn=toy_pose_offsets,
-                    progress=False)
+    train_landmarks(
+        _config(3), cache, root, tmp_path / "run", body=toy_body, pose_offsets_fn=toy_pose_offsets, progress=False
+    )
     net, payload = load_landmark_net(tmp_path / "run" / "best.pt")
     assert payload["step"] == 3 and not net.training
-    scores = evaluate_landmark_net(tmp_path / "run" / "best.pt", root, "test", windows=2, n_points=32,
-                                   body=toy_body, pose_offsets_fn=toy_pose_offsets)
+    scores = evaluate_landmark_net(
+        tmp_path / "run" / "best.pt",
+        root,
+        "test",
+        windows=2,
+        n_points=32,
+        body=toy_body,
+        pose_offsets_fn=toy_pose_offsets,
+    )
     assert scores["frames"] == 60 and scores["mpjpe24_mm"] > 0
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
     with pytest.raises(InputError, match="junk.pt"):

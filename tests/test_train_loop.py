@@ -22,8 +22,17 @@ from h4d.train.trainer import TrainRequest, train
 def run(toy_dataset, toy_body, out: Path, stage: int = 1, steps: int = 6, overrides=(), **kwargs):
     root = toy_dataset[0]
     config = load_run_config("tiny", list(overrides))
-    request = TrainRequest(config, stage, root, out, max_steps=steps, body=kwargs.pop("body", toy_body),
-                           pose_offsets_fn=toy_pose_offsets, progress=False, **kwargs)
+    request = TrainRequest(
+        config,
+        stage,
+        root,
+        out,
+        max_steps=steps,
+        body=kwargs.pop("body", toy_body),
+        pose_offsets_fn=toy_pose_offsets,
+        progress=False,
+        **kwargs,
+    )
     return train(request)
 
 
@@ -121,8 +130,15 @@ def test_mismatched_checkpoints_are_refused(toy_dataset, toy_body, tmp_path):
     with pytest.raises(CheckpointError, match="stage-1 checkpoint cannot resume stage 2"):
         run(toy_dataset, toy_body, out, stage=2, steps=4, resume=True)
     with pytest.raises(CheckpointError, match=r"model\.encoder\.gru_hidden"):
-        run(toy_dataset, toy_body, tmp_path / "s2", stage=2, steps=2, init=out / "last.pt",
-            overrides=["model.encoder.gru_hidden=32"])
+        run(
+            toy_dataset,
+            toy_body,
+            tmp_path / "s2",
+            stage=2,
+            steps=2,
+            init=out / "last.pt",
+            overrides=["model.encoder.gru_hidden=32"],
+        )
     # the step budget may change on resume
     assert run(toy_dataset, toy_body, out, steps=3, resume=True).step == 3
 
@@ -173,8 +189,9 @@ def test_config_budget_and_loader_workers(toy_dataset, toy_body, tmp_path):
     # the config's own budget applies when the request gives none; explicit steps replace it
     root = toy_dataset[0]
     config = load_run_config("tiny", ["train.stage1.max_steps=3", "train.stage1.max_minutes=5"])
-    request = TrainRequest(config, 1, root, tmp_path / "budget", body=toy_body, pose_offsets_fn=toy_pose_offsets,
-                           progress=False)
+    request = TrainRequest(
+        config, 1, root, tmp_path / "budget", body=toy_body, pose_offsets_fn=toy_pose_offsets, progress=False
+    )
     assert train(request).step == 3
     # worker processes load the same batches as the main process
     inline = run(toy_dataset, toy_body, tmp_path / "w0", steps=4)
@@ -184,17 +201,26 @@ def test_config_budget_and_loader_workers(toy_dataset, toy_body, tmp_path):
 
 
 LEARNING_FIXES = [
-    "model.encoder.pose_head=rot6d", "lmm.whiten=true", "lmm.root_relative=true",
-    "model.encoder.frame_pose_head=true", "model.encoder.motion_from_frames=true",
-    "model.stage1_loss.rotations=0.5", "model.stage1_loss.root_rotation=0.5", "model.stage1_loss.motion_code=0.1",
-    "model.stage1_loss.rest_vertices=10.0", "model.stage1_loss.shape=0.1", "model.stage1_loss.frame_rotations=0.5",
+    "model.encoder.pose_head=rot6d",
+    "lmm.whiten=true",
+    "lmm.root_relative=true",
+    "model.encoder.frame_pose_head=true",
+    "model.encoder.motion_from_frames=true",
+    "model.stage1_loss.rotations=0.5",
+    "model.stage1_loss.root_rotation=0.5",
+    "model.stage1_loss.motion_code=0.1",
+    "model.stage1_loss.rest_vertices=10.0",
+    "model.stage1_loss.shape=0.1",
+    "model.stage1_loss.frame_rotations=0.5",
     "train.stage1.supervised_vertices=300",
 ]
 
 
 PART_HEAD = LEARNING_FIXES + [
-    "model.encoder.part_head=true", "model.encoder.pose_from_frames=true",
-    "model.stage1_loss.point_parts=0.5", "model.stage1_loss.point_canonical=5.0",
+    "model.encoder.part_head=true",
+    "model.encoder.pose_from_frames=true",
+    "model.stage1_loss.point_parts=0.5",
+    "model.stage1_loss.point_canonical=5.0",
 ]
 
 
@@ -226,14 +252,25 @@ def test_the_model_can_fit_a_batch(toy_dataset, toy_body, fixes):
     def errors() -> tuple[float, float]:
         with torch.no_grad():
             decoded = model.decode(model.encode(batch.points), 1, with_clothed=False)
-        return (float(pve_mm(decoded.vertices_naked, batch.vertices_naked).mean()),
-                float(mpjpe_mm(decoded.keypoints, batch.keypoints).mean()))
+        return (
+            float(pve_mm(decoded.vertices_naked, batch.vertices_naked).mean()),
+            float(mpjpe_mm(decoded.keypoints, batch.keypoints).mean()),
+        )
 
     start, history = errors(), []
     try:
         for _ in range(100):
-            losses = objective(batch.points, batch.betas, batch.vertices_naked, None, None, batch.poses, None,
-                               batch.point_parts, batch.point_canonical)
+            losses = objective(
+                batch.points,
+                batch.betas,
+                batch.vertices_naked,
+                None,
+                None,
+                batch.poses,
+                None,
+                batch.point_parts,
+                batch.point_canonical,
+            )
             history.append({k: float(v.detach()) for k, v in losses.items()})
             optimizer.zero_grad()
             losses["total"].backward()
@@ -290,12 +327,26 @@ def test_resume_on_another_dataset_is_refused(toy_dataset, toy_body, tmp_path):
     out = tmp_path / "r"
     run(toy_dataset, toy_body, out, steps=2)
     other = tmp_path / "other"
-    build_dataset(make_toy_inputs(toy_body, lengths=(90, 100, 60, 90, 70, 110)), other,
-                  BuildConfig(n_points=64, n_val=5, eval_counts={"test": 4, "test_id": 4, "novel": None}))
+    build_dataset(
+        make_toy_inputs(toy_body, lengths=(90, 100, 60, 90, 70, 110)),
+        other,
+        BuildConfig(n_points=64, n_val=5, eval_counts={"test": 4, "test_id": 4, "novel": None}),
+    )
     config = load_run_config("tiny")
     with pytest.raises(CheckpointError, match="another dataset"):
-        train(TrainRequest(config, 1, other, out, resume=True, max_steps=4, body=toy_body,
-                           pose_offsets_fn=toy_pose_offsets, progress=False))
+        train(
+            TrainRequest(
+                config,
+                1,
+                other,
+                out,
+                resume=True,
+                max_steps=4,
+                body=toy_body,
+                pose_offsets_fn=toy_pose_offsets,
+                progress=False,
+            )
+        )
     assert run(toy_dataset, toy_body, out, steps=3, resume=True).step == 3  # the same data still resumes
 
 
@@ -335,18 +386,38 @@ def test_pretraining_the_per_point_head_alone_decodes_no_body(toy_dataset, toy_b
     from h4d.model.h4d import H4D
     from h4d.train.lmm_fit import fit_lmm_from_dataset
 
-    zero = [f"model.stage1_loss.{k}=0" for k in ("shape", "lmm_vertices", "rotations", "root_rotation",
-                                                 "motion_code", "rest_vertices", "frame_rotations")]
-    config = load_run_config("tiny", PART_HEAD + zero + ["model.encoder.part_head_layers=2",
-                                                          "model.encoder.part_head_global=true"])
+    zero = [
+        f"model.stage1_loss.{k}=0"
+        for k in (
+            "shape",
+            "lmm_vertices",
+            "rotations",
+            "root_rotation",
+            "motion_code",
+            "rest_vertices",
+            "frame_rotations",
+        )
+    ]
+    config = load_run_config(
+        "tiny", PART_HEAD + zero + ["model.encoder.part_head_layers=2", "model.encoder.part_head_global=true"]
+    )
     lmm = fit_lmm_from_dataset(toy_dataset[0], 0.9, 0.9, config.lmm.whiten, config.lmm.root_relative)
     torch.manual_seed(0)
     model = H4D(config.model, toy_body, lmm)
     monkeypatch.setattr(model, "decode", lambda *a, **k: pytest.fail("decoded a body"))
     ds = Open4DDataset(toy_dataset[0], "train", 256, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets)
     batch = collate([ds[i] for i in range(4)])
-    losses = TrainingObjective(model, 1)(batch.points, batch.betas, batch.vertices_naked, None, None, batch.poses,
-                                         None, batch.point_parts, batch.point_canonical)
+    losses = TrainingObjective(model, 1)(
+        batch.points,
+        batch.betas,
+        batch.vertices_naked,
+        None,
+        None,
+        batch.poses,
+        None,
+        batch.point_parts,
+        batch.point_canonical,
+    )
     assert set(losses) == {"point_parts", "point_canonical", "total", "point_part_accuracy"}
     torch.testing.assert_close(losses["total"], 0.5 * losses["point_parts"] + 5.0 * losses["point_canonical"])
     assert 0.0 <= float(losses["point_part_accuracy"]) <= 1.0 and not losses["point_part_accuracy"].requires_grad
@@ -366,14 +437,22 @@ def test_stage0_trains_only_the_per_point_head_on_frames(toy_dataset, toy_body, 
     fresh = ckpt.model_state(H4D(zero.model.config, toy_body, zero.model.lmm))
     trained = ckpt.model_state(zero.model)
     moved = {k for k in trained if not torch.equal(trained[k], fresh[k])}
-    assert moved and all(k.startswith(("encoder.temporal.frame_pointnet.", "encoder.temporal.part_head."))
-                         for k in moved), sorted(moved)
+    assert moved and all(
+        k.startswith(("encoder.temporal.frame_pointnet.", "encoder.temporal.part_head.")) for k in moved
+    ), sorted(moved)
     assert any(k.startswith("encoder.temporal.part_head.") for k in moved)
     assert {"point_parts", "point_canonical", "point_part_accuracy"} <= set(zero.history["train"][-1])
     monkeypatch.setattr(BodyModel, "load", staticmethod(lambda name, *a, **k: toy_body))
     assert ckpt.load_trained_model(zero.last)[1] == 1  # scored as its LMM body
-    one = run(toy_dataset, toy_body, tmp_path / "s1", stage=1, steps=1, overrides=PART_HEAD + ["data.n_points=256"],
-              warm_start=zero.best)
+    one = run(
+        toy_dataset,
+        toy_body,
+        tmp_path / "s1",
+        stage=1,
+        steps=1,
+        overrides=PART_HEAD + ["data.n_points=256"],
+        warm_start=zero.best,
+    )
     assert one.step == 1
 
 
@@ -384,8 +463,9 @@ def test_stage0_needs_the_per_point_head(toy_dataset, toy_body, tmp_path):
 
 def test_frames_per_window_draws_ordered_frames_of_training_windows(toy_dataset, toy_body):
     full = Open4DDataset(toy_dataset[0], "train", 32, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets)
-    some = Open4DDataset(toy_dataset[0], "train", 32, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets,
-                         frames_per_window=5)
+    some = Open4DDataset(
+        toy_dataset[0], "train", 32, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets, frames_per_window=5
+    )
     a, b = full[3], some[3]
     assert b["points"].shape == (5, 32, 3) and b["poses"].shape == (5, 72) and b["point_parts"].shape == (5, 32)
     # the frames are some of the window's, in order
@@ -393,7 +473,9 @@ def test_frames_per_window_draws_ordered_frames_of_training_windows(toy_dataset,
     assert rows == sorted(set(rows)) and len(rows) == 5
     torch.testing.assert_close(b["vertices_naked"], a["vertices_naked"][rows])
     with pytest.raises(InputError, match="frames_per_window"):
-        Open4DDataset(toy_dataset[0], "val", 32, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets, frames_per_window=5)
+        Open4DDataset(
+            toy_dataset[0], "val", 32, 0, body=toy_body, pose_offsets_fn=toy_pose_offsets, frames_per_window=5
+        )
     # only stage 0 may train on frames: the temporal encoders of stages 1 and 2 read 30
     with pytest.raises(InputError, match="stage1.frames_per_window must be 0"):
         load_run_config("tiny", ["train.stage1.frames_per_window=4"])

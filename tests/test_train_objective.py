@@ -31,8 +31,12 @@ def model():
 
 def codes_for(model: H4D, batch: int = 2, seed: int = 0) -> Codes:
     g = torch.Generator().manual_seed(seed)
-    return Codes(torch.randn(batch, 10, generator=g), 0.3 * torch.randn(batch, 72, generator=g),
-                 torch.randn(batch, model.motion_dim, generator=g), torch.randn(batch, 128, generator=g))
+    return Codes(
+        torch.randn(batch, 10, generator=g),
+        0.3 * torch.randn(batch, 72, generator=g),
+        torch.randn(batch, model.motion_dim, generator=g),
+        torch.randn(batch, 128, generator=g),
+    )
 
 
 @pytest.mark.parametrize("stage", [1, 2])

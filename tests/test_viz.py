@@ -14,8 +14,12 @@ from h4d.viz.show import window_filmstrip
 
 def test_filmstrip_draws_meshes_and_points(tmp_path):
     sphere = trimesh.creation.icosphere(subdivisions=3)
-    out = filmstrip([[("mesh", sphere.vertices, sphere.faces)] * 2, [("points", sphere.vertices)] * 2],
-                    tmp_path / "f.png", row_titles=["mesh", "points"], col_titles=["a", "b"])
+    out = filmstrip(
+        [[("mesh", sphere.vertices, sphere.faces)] * 2, [("points", sphere.vertices)] * 2],
+        tmp_path / "f.png",
+        row_titles=["mesh", "points"],
+        col_titles=["a", "b"],
+    )
     img = mpimg.imread(out)
     assert img.shape[0] == 400 and img.shape[1] == 400
     ink = (img[..., :3].mean(-1) < 0.95).mean()

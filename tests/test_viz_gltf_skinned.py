@@ -29,9 +29,13 @@ def read_accessor(gltf, blob: bytes, index: int) -> np.ndarray:
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     x, y, z, w = q / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def play(path) -> tuple[np.ndarray, int]:
@@ -40,10 +44,17 @@ def play(path) -> tuple[np.ndarray, int]:
     blob = gltf.binary_blob()
     prim = gltf.meshes[0].primitives[0]
     base = read_accessor(gltf, blob, prim.attributes.POSITION).astype(np.float64)
-    targets = [read_accessor(gltf, blob, t["POSITION"] if isinstance(t, dict) else t.POSITION) for t in (prim.targets or [])]
-    sets = [(read_accessor(gltf, blob, getattr(prim.attributes, f"JOINTS_{k}")),
-             read_accessor(gltf, blob, getattr(prim.attributes, f"WEIGHTS_{k}")))
-            for k in range(2) if getattr(prim.attributes, f"JOINTS_{k}", None) is not None]
+    targets = [
+        read_accessor(gltf, blob, t["POSITION"] if isinstance(t, dict) else t.POSITION) for t in (prim.targets or [])
+    ]
+    sets = [
+        (
+            read_accessor(gltf, blob, getattr(prim.attributes, f"JOINTS_{k}")),
+            read_accessor(gltf, blob, getattr(prim.attributes, f"WEIGHTS_{k}")),
+        )
+        for k in range(2)
+        if getattr(prim.attributes, f"JOINTS_{k}", None) is not None
+    ]
     skin = gltf.skins[0]
     inverse_bind = read_accessor(gltf, blob, skin.inverseBindMatrices).reshape(-1, 4, 4).transpose(0, 2, 1)
     anim = gltf.animations[0]
@@ -73,7 +84,7 @@ def play(path) -> tuple[np.ndarray, int]:
         homogeneous = np.concatenate([rest, np.ones((len(rest), 1))], 1)
         for joints, weights in sets:
             for c in range(4):
-                out += weights[:, c:c + 1] * np.einsum("vab,vb->va", matrices[joints[:, c]], homogeneous)[:, :3]
+                out += weights[:, c : c + 1] * np.einsum("vab,vb->va", matrices[joints[:, c]], homogeneous)[:, :3]
         frames.append(out)
     return np.stack(frames), len(skin.joints)
 
@@ -91,14 +102,32 @@ def body_sequence(frames: int = 6, seed: int = 0):
         rotations = axis_angle_to_matrix(poses.reshape(frames, 24, 3))
         joints = body.rest_joints(betas)
         _, transforms = batch_rigid_transform(rotations, joints.expand(frames, -1, -1), body.parents)
-    return body, betas, rotations.numpy(), trans.numpy(), naked, clothed, offsets.numpy(), joints[0].numpy(), transforms.numpy()
+    return (
+        body,
+        betas,
+        rotations.numpy(),
+        trans.numpy(),
+        naked,
+        clothed,
+        offsets.numpy(),
+        joints[0].numpy(),
+        transforms.numpy(),
+    )
 
 
 def test_a_skinned_export_plays_back_the_body_model(tmp_path):
     body, betas, rotations, trans, naked, clothed, offsets, joints, transforms = body_sequence()
-    common = dict(rest_vertices=body.shaped(betas)[0].numpy(), faces=body.faces.numpy(), weights=body.weights.numpy(),
-                  parents=list(body.parents), rest_joints=joints, rotations=rotations, trans=trans, fps=30.0,
-                  joint_names=list(SMPL_JOINT_NAMES))
+    common = dict(
+        rest_vertices=body.shaped(betas)[0].numpy(),
+        faces=body.faces.numpy(),
+        weights=body.weights.numpy(),
+        parents=list(body.parents),
+        rest_joints=joints,
+        rotations=rotations,
+        trans=trans,
+        fps=30.0,
+        joint_names=list(SMPL_JOINT_NAMES),
+    )
     played, joint_count = play(write_glb_skinned(tmp_path / "naked.glb", **common))
     assert played.shape == naked.shape and joint_count == 24
     assert np.abs(played - naked).max() < 1e-4
@@ -121,9 +150,18 @@ def test_export_command_writes_skinned_glb(tmp_path):
     from h4d.body.rotations import matrix_to_axis_angle
 
     poses = matrix_to_axis_angle(torch.as_tensor(rotations)).reshape(4, 72).numpy()
-    np.savez(tmp_path / "result.npz", vertices_clothed=clothed, vertices_naked=naked, faces=body.faces.numpy(),
-             poses=poses, betas=np.repeat(betas.numpy(), 4, 0), translation=trans)
-    assert main(["export", str(tmp_path / "result.npz"), "--format", "glb", "--skinned", "-o", str(tmp_path / "glb")]) == 0
+    np.savez(
+        tmp_path / "result.npz",
+        vertices_clothed=clothed,
+        vertices_naked=naked,
+        faces=body.faces.numpy(),
+        poses=poses,
+        betas=np.repeat(betas.numpy(), 4, 0),
+        translation=trans,
+    )
+    assert (
+        main(["export", str(tmp_path / "result.npz"), "--format", "glb", "--skinned", "-o", str(tmp_path / "glb")]) == 0
+    )
     for name, truth in (("naked_skinned.glb", naked), ("clothed_skinned.glb", clothed)):
         played, joints = play(tmp_path / "glb" / name)
         assert joints == 24 and len(played) == 4
@@ -131,9 +169,16 @@ def test_export_command_writes_skinned_glb(tmp_path):
 
 
 def test_bad_skinning_inputs_are_clear_errors(tmp_path):
-    body, betas, rotations, trans, *_ , joints, _ = body_sequence(frames=2)
-    kwargs = dict(rest_vertices=body.shaped(betas)[0].numpy(), faces=body.faces.numpy(), weights=body.weights.numpy(),
-                  parents=list(body.parents), rest_joints=joints, rotations=rotations, trans=trans)
+    body, betas, rotations, trans, *_, joints, _ = body_sequence(frames=2)
+    kwargs = dict(
+        rest_vertices=body.shaped(betas)[0].numpy(),
+        faces=body.faces.numpy(),
+        weights=body.weights.numpy(),
+        parents=list(body.parents),
+        rest_joints=joints,
+        rotations=rotations,
+        trans=trans,
+    )
     with pytest.raises(InputError, match="rotations must be"):
         write_glb_skinned(tmp_path / "x.glb", **{**kwargs, "rotations": rotations[:, :10]})
     with pytest.raises(InputError, match="parents"):

@@ -40,8 +40,15 @@ def exports(tmp_path_factory):
     root = tmp_path_factory.mktemp("exports")
     body, betas, rotations, trans, naked, clothed, *_ = body_sequence(frames=4, seed=2)
     poses = matrix_to_axis_angle(torch.as_tensor(rotations)).reshape(4, 72).numpy()
-    np.savez(root / "result.npz", vertices_clothed=clothed, vertices_naked=naked, faces=body.faces.numpy(),
-             poses=poses, betas=np.repeat(betas.numpy(), 4, 0), translation=trans)
+    np.savez(
+        root / "result.npz",
+        vertices_clothed=clothed,
+        vertices_naked=naked,
+        faces=body.faces.numpy(),
+        poses=poses,
+        betas=np.repeat(betas.numpy(), 4, 0),
+        translation=trans,
+    )
     for fmt, extra in (("glb", []), ("glb", ["--skinned"]), ("obj", []), ("ply", [])):
         out = root / (fmt + ("-skinned" if extra else ""))
         assert main(["export", str(root / "result.npz"), "--format", fmt, "-o", str(out), *extra]) == 0
@@ -57,8 +64,9 @@ def test_every_glb_passes_the_khronos_validator(exports):
     root = exports[0]
     files = sorted(root.glob("glb*/*.glb"))
     assert len(files) >= 4  # naked and clothed, morph and skinned
-    done = subprocess.run(["node", str(TOOL / "validate.mjs"), *map(str, files)], capture_output=True, text=True,
-                          timeout=300)
+    done = subprocess.run(
+        ["node", str(TOOL / "validate.mjs"), *map(str, files)], capture_output=True, text=True, timeout=300
+    )
     reports = [json.loads(line) for line in done.stdout.splitlines() if line.startswith("{")]
     assert len(reports) == len(files), done.stderr
     for report in reports:
@@ -76,8 +84,13 @@ def test_the_validator_finds_a_broken_glb(exports, tmp_path):
     buf = GlbBuffer()
     positions = buf.add(np.zeros((3, 3), np.float32), 5126, "VEC3", 34962, bounds=True)
     indices = buf.add(np.array([0, 1, 7], np.uint32), 5125, "SCALAR", 34963)
-    gltf = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
-            "meshes": [{"primitives": [{"attributes": {"POSITION": positions}, "indices": indices, "mode": 4}]}]}
+    gltf = {
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": positions}, "indices": indices, "mode": 4}]}],
+    }
     path = write_glb(tmp_path / "broken.glb", gltf, buf)
     done = subprocess.run(["node", str(TOOL / "validate.mjs"), str(path)], capture_output=True, text=True, timeout=120)
     report = json.loads(done.stdout.splitlines()[0])

@@ -10,16 +10,19 @@ VERTICES = np.zeros((4, 3))
 FACES = np.array([[0, 1, 2], [0, 2, 3]])
 
 
-@pytest.mark.parametrize("vertices, faces, message", [
-    (np.zeros((4, 2)), FACES, r"vertices must be \(V, 3\) or \(T, V, 3\), got \(4, 2\)"),
-    (np.zeros((0, 3)), FACES, r"vertices must be"),
-    (VERTICES, FACES[:, :2], r"faces must be \(F, 3\), got \(2, 2\)"),
-    (VERTICES, FACES.astype(float), "faces must be integer vertex indices, got float64"),
-    (VERTICES, np.array([[0, 1, 4]]), "faces must index the 4 vertices: index 4 is outside 0..3"),
-    (VERTICES, np.array([[0, -2, 1]]), "index -2 is outside 0..3"),
-    (np.full((2, 4, 3), np.nan), FACES, "the vertices hold NaN or infinite values"),
-    (np.array([[0, 0, np.inf]] * 4), FACES, "the vertices hold NaN or infinite values"),
-])
+@pytest.mark.parametrize(
+    "vertices, faces, message",
+    [
+        (np.zeros((4, 2)), FACES, r"vertices must be \(V, 3\) or \(T, V, 3\), got \(4, 2\)"),
+        (np.zeros((0, 3)), FACES, r"vertices must be"),
+        (VERTICES, FACES[:, :2], r"faces must be \(F, 3\), got \(2, 2\)"),
+        (VERTICES, FACES.astype(float), "faces must be integer vertex indices, got float64"),
+        (VERTICES, np.array([[0, 1, 4]]), "faces must index the 4 vertices: index 4 is outside 0..3"),
+        (VERTICES, np.array([[0, -2, 1]]), "index -2 is outside 0..3"),
+        (np.full((2, 4, 3), np.nan), FACES, "the vertices hold NaN or infinite values"),
+        (np.array([[0, 0, np.inf]] * 4), FACES, "the vertices hold NaN or infinite values"),
+    ],
+)
 def test_each_problem_is_named(vertices, faces, message):
     with pytest.raises(InputError, match=message) as info:
         check_mesh_arrays(vertices, faces, "scan.npz", what="mesh layer 'x': ")

@@ -31,22 +31,38 @@ def moving_scene(frames: int = 30):
     """A capsule 'body' walking across and turning, and a point cloud beside it."""
     mesh = trimesh.creation.capsule(height=1.2, radius=0.25, count=[16, 16])
     t = np.linspace(0, 1, frames)
-    vertices = np.stack([mesh.vertices @ trimesh.transformations.rotation_matrix(a, [0, 0, 1])[:3, :3].T
-                         + [1.2 * (s - 0.5), 0.9, 0] for a, s in zip(np.linspace(0, 1.4, frames), t)])
+    vertices = np.stack(
+        [
+            mesh.vertices @ trimesh.transformations.rotation_matrix(a, [0, 0, 1])[:3, :3].T + [1.2 * (s - 0.5), 0.9, 0]
+            for a, s in zip(np.linspace(0, 1.4, frames), t)
+        ]
+    )
     rng = np.random.default_rng(0)
     points = [rng.normal(size=(300 + 10 * i, 3)) * 0.2 + [0, 0.9, 0] for i in range(frames)]
     errors = np.abs(vertices[..., 0] - vertices[:, :1, 0])
-    return [Sequence("moving", [Layer("clothed", "mesh", vertices, mesh.faces, errors=errors)]),
-            Sequence("scan", [Layer("points", "points", points)])]
+    return [
+        Sequence("moving", [Layer("clothed", "mesh", vertices, mesh.faces, errors=errors)]),
+        Sequence("scan", [Layer("points", "points", points)]),
+    ]
 
 
 def screenshot(page, fragment: str, tmp_path, name: str) -> tuple[np.ndarray, str]:
     import matplotlib.image as mpimg
 
     png = tmp_path / f"{name}.png"
-    cmd = [chromium(), "--headless=new", "--no-sandbox", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
-           "--window-size=800,600", "--virtual-time-budget=4000", "--enable-logging=stderr", "--v=0",
-           f"--screenshot={png}", page.resolve().as_uri() + "#" + fragment]
+    cmd = [
+        chromium(),
+        "--headless=new",
+        "--no-sandbox",
+        "--enable-unsafe-swiftshader",
+        "--use-angle=swiftshader",
+        "--window-size=800,600",
+        "--virtual-time-budget=4000",
+        "--enable-logging=stderr",
+        "--v=0",
+        f"--screenshot={png}",
+        page.resolve().as_uri() + "#" + fragment,
+    ]
     run = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert png.is_file(), run.stderr[-2000:]
     return mpimg.imread(png)[..., :3], run.stderr
@@ -83,10 +99,22 @@ def test_the_page_loads_draws_and_responds_to_its_controls(page, tmp_path):
 
 def test_bad_layers_are_clear_errors(tmp_path):
     with pytest.raises(InputError, match="frame counts"):
-        write_viewer(tmp_path / "v.html", [Sequence("x", [Layer("points", "points", [np.zeros((3, 3))] * 2),
-                                                          Layer("points2", "points", [np.zeros((3, 3))] * 3)])])
+        write_viewer(
+            tmp_path / "v.html",
+            [
+                Sequence(
+                    "x",
+                    [
+                        Layer("points", "points", [np.zeros((3, 3))] * 2),
+                        Layer("points2", "points", [np.zeros((3, 3))] * 3),
+                    ],
+                )
+            ],
+        )
     with pytest.raises(InputError, match="faces"):
-        write_viewer(tmp_path / "v.html", [Sequence("x", [Layer("m", "mesh", np.zeros((2, 3, 3)), np.array([[0, 1, 5]]))])])
+        write_viewer(
+            tmp_path / "v.html", [Sequence("x", [Layer("m", "mesh", np.zeros((2, 3, 3)), np.array([[0, 1, 5]]))])]
+        )
     with pytest.raises(InputError, match="NaN"):
         write_viewer(tmp_path / "v.html", [Sequence("x", [Layer("p", "points", [np.full((3, 3), np.nan)])])])
     with pytest.raises(InputError, match="nothing to show"):
@@ -98,9 +126,12 @@ def test_a_page_path_that_cannot_be_written_writes_nothing(tmp_path):
     seq = [Sequence("x", [Layer("p", "points", [np.zeros((3, 3))])])]
     (tmp_path / "folder").mkdir()
     (tmp_path / "a_file").write_text("x")
-    for bad, message in ((tmp_path / "folder", "is a folder"), (tmp_path / "page.txt", "ending in .html"),
-                         (tmp_path / "a_file" / "v.html", "is a file"),
-                         (tmp_path / "a_file" / "deeper" / "v.html", "is a file")):
+    for bad, message in (
+        (tmp_path / "folder", "is a folder"),
+        (tmp_path / "page.txt", "ending in .html"),
+        (tmp_path / "a_file" / "v.html", "is a file"),
+        (tmp_path / "a_file" / "deeper" / "v.html", "is a file"),
+    ):
         with pytest.raises(InputError, match=message):
             write_viewer(bad, seq)
     assert sorted(p.name for p in tmp_path.rglob("*")) == ["a_file", "folder"]  # no three.js, no data file

@@ -9,10 +9,20 @@ imported on first use, so `import h4d` stays fast (no torch until a function nee
 __version__ = "0.3.0"
 
 _API = {
-    "load_model": "h4d.api", "reconstruct": "h4d.api", "autodecode": "h4d.api", "complete": "h4d.api",
-    "predict": "h4d.api", "retarget": "h4d.api", "load_motion": "h4d.api", "load_frames": "h4d.api",
-    "Model": "h4d.api", "Reconstruction": "h4d.apps.reconstruct", "Codes": "h4d.model.h4d",
-    "Decoded": "h4d.model.h4d", "BodyModel": "h4d.body.model", "InputError": "h4d.errors",
+    "load_model": "h4d.api",
+    "reconstruct": "h4d.api",
+    "autodecode": "h4d.api",
+    "complete": "h4d.api",
+    "predict": "h4d.api",
+    "retarget": "h4d.api",
+    "load_motion": "h4d.api",
+    "load_frames": "h4d.api",
+    "Model": "h4d.api",
+    "Reconstruction": "h4d.apps.reconstruct",
+    "Codes": "h4d.model.h4d",
+    "Decoded": "h4d.model.h4d",
+    "BodyModel": "h4d.body.model",
+    "InputError": "h4d.errors",
 }
 __all__ = ["__version__", *_API]
 

@@ -53,8 +53,9 @@ class Model:
         if points.ndim == 3:
             points = points[None]
         if points.ndim != 4 or points.shape[1] != self.num_frames or points.shape[-1] != 3:
-            raise InputError(f"points must be ({self.num_frames}, N, 3) or (B, {self.num_frames}, N, 3), "
-                             f"got {tuple(points.shape)}")
+            raise InputError(
+                f"points must be ({self.num_frames}, N, 3) or (B, {self.num_frames}, N, 3), got {tuple(points.shape)}"
+            )
         with torch.no_grad():
             return self.network.encode(points)
 
@@ -73,8 +74,10 @@ def load_model(checkpoint: str | Path | None = None, device: str = "cpu") -> Mod
 
     path = Path(checkpoint) if checkpoint is not None else shipped_checkpoint()
     if path is None:
-        raise InputError("no shipped model found in this h4d install (h4d/model/assets/h4d-cpu.pt); reinstall h4d "
-                         "or pass a checkpoint file")
+        raise InputError(
+            "no shipped model found in this h4d install (h4d/model/assets/h4d-cpu.pt); reinstall h4d "
+            "or pass a checkpoint file"
+        )
     network, stage, payload = load_trained_model(path, device)  # a missing or foreign file: CheckpointError
     return Model(network, stage, int(payload["config"]["data"]["n_points"]), path)
 
@@ -87,9 +90,9 @@ def load_frames(frames: Frames, points_per_mesh: int = 8192, seed: int = 0) -> t
 
     if isinstance(frames, (str, Path)):
         folder = Path(frames)
-        arrays, names = read_folder(folder, points_per_mesh, seed)
-        return screen_frames(arrays, names, folder), names
-    arrays = [None if f is None else np.asarray(f, np.float64) for f in frames]
+        found, names = read_folder(folder, points_per_mesh, seed)
+        return screen_frames(found, names, folder), names
+    arrays: list[np.ndarray | None] = [None if f is None else np.asarray(f, np.float64) for f in frames]
     names = [f"frame_{t:04d}" for t in range(len(arrays))]
     for name, a in zip(names, arrays):
         if a is not None and (a.ndim != 2 or a.shape[-1] != 3):
@@ -108,12 +111,19 @@ def refine_config(refine: str):
     if refine not in REFINE:
         raise InputError(f"refine must be one of {REFINE}, got {refine!r}")
     # a user's frames have no known centring: the fit also moves each frame (REFERENCE's fit has no translation)
-    return {"none": None, "fast": FitConfig.fast(fit_translation=True),
-            "reference": FitConfig(fit_translation=True)}[refine]
+    return {"none": None, "fast": FitConfig.fast(fit_translation=True), "reference": FitConfig(fit_translation=True)}[
+        refine
+    ]
 
 
-def reconstruct(frames: Frames, model: Model | None = None, refine: str = "none", overlap: int = 10,
-                seed: int = 0, progress: bool = True) -> Reconstruction:
+def reconstruct(
+    frames: Frames,
+    model: Model | None = None,
+    refine: str = "none",
+    overlap: int = 10,
+    seed: int = 0,
+    progress: bool = True,
+) -> Reconstruction:
     """4D reconstruction of a whole sequence (any length: 30-frame windows cross-faded at the
     seams). refine: "none" (feed-forward), "fast" or "reference" (auto-decoding from the
     encoder's codes). Returns a Reconstruction (vertices_clothed / vertices_naked (T, V, 3),
@@ -122,8 +132,16 @@ def reconstruct(frames: Frames, model: Model | None = None, refine: str = "none"
 
     model = model or load_model()
     sequence, _ = load_frames(frames, seed=seed)
-    return run(model.network, sequence, stage=model.stage, refine=refine_config(refine), overlap=overlap,
-               n_points=model.n_points, seed=seed, progress=progress)
+    return run(
+        model.network,
+        sequence,
+        stage=model.stage,
+        refine=refine_config(refine),
+        overlap=overlap,
+        n_points=model.n_points,
+        seed=seed,
+        progress=progress,
+    )
 
 
 def _check_protocol(protocol: str) -> None:
@@ -136,12 +154,27 @@ def _autodecode(sequence: list, model: Model, protocol: str, observed, seed: int
     from h4d.apps.reconstruct import reconstruct as run
 
     mask = None if observed is None else np.asarray(observed, bool)
-    return run(model.network, sequence, observed=mask, stage=model.stage, refine=refine_config(protocol),
-               n_points=model.n_points, seed=seed, init="encoder" if protocol == "fast" else "random", progress=progress)
+    return run(
+        model.network,
+        sequence,
+        observed=mask,
+        stage=model.stage,
+        refine=refine_config(protocol),
+        n_points=model.n_points,
+        seed=seed,
+        init="encoder" if protocol == "fast" else "random",
+        progress=progress,
+    )
 
 
-def autodecode(frames: Frames, model: Model | None = None, protocol: str = "fast", observed: Sequence[bool] | None = None,
-               seed: int = 0, progress: bool = True) -> Reconstruction:
+def autodecode(
+    frames: Frames,
+    model: Model | None = None,
+    protocol: str = "fast",
+    observed: Sequence[bool] | None = None,
+    seed: int = 0,
+    progress: bool = True,
+) -> Reconstruction:
     """Auto-decoding (what `h4d fit` runs; `h4d.fit` is the package of the fitting code): the
     codes optimised to the frames (protocol "fast" from the encoder's codes, "reference"
     REFERENCE.md's schedule from random codes); `observed` (T,) marks the frames the fit sees
@@ -152,26 +185,30 @@ def autodecode(frames: Frames, model: Model | None = None, protocol: str = "fast
     return _autodecode(sequence, model, protocol, observed, seed, progress)
 
 
-def complete(frames: Sequence[np.ndarray | None], model: Model | None = None, protocol: str = "fast",
-             seed: int = 0) -> Reconstruction:
+def complete(
+    frames: Sequence[np.ndarray | None], model: Model | None = None, protocol: str = "fast", seed: int = 0
+) -> Reconstruction:
     """Temporal completion: a sequence with None where frames are missing -> every frame."""
     return autodecode(frames, model, protocol, seed=seed)
 
 
-def predict(frames: Frames, future: int, model: Model | None = None, protocol: str = "fast",
-            seed: int = 0) -> Reconstruction:
+def predict(
+    frames: Frames, future: int, model: Model | None = None, protocol: str = "fast", seed: int = 0
+) -> Reconstruction:
     """Future prediction: the given frames and `future` more, inside one window."""
     _check_protocol(protocol)
     model = model or load_model()
     sequence, _ = load_frames(frames, seed=seed)
     if not (isinstance(future, int) and future >= 1) or len(sequence) + future > model.num_frames:
-        raise InputError(f"{len(sequence)} given + {future} future frames must fit one {model.num_frames}-frame "
-                         "window (future >= 1)")
+        raise InputError(
+            f"{len(sequence)} given + {future} future frames must fit one {model.num_frames}-frame window (future >= 1)"
+        )
     return _autodecode(list(sequence) + [None] * future, model, protocol, None, seed, True)
 
 
-def retarget(identity: Frames, motion: Frames, model: Model | None = None, overlap: int = 10,
-             seed: int = 0) -> Reconstruction:
+def retarget(
+    identity: Frames, motion: Frames, model: Model | None = None, overlap: int = 10, seed: int = 0
+) -> Reconstruction:
     """Motion retargeting: the person (shape and clothing) of `identity` doing the motion of
     `motion` (its frames decide the length)."""
     from h4d.apps.retarget import retarget as run

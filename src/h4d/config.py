@@ -53,7 +53,9 @@ def from_dict(kind: type[T], data: Any, source: str | Path | None = None, prefix
     known = {f.name for f in dataclasses.fields(kind) if f.init}
     for key in data:
         if key not in known:
-            raise InputError(f"unknown config key '{prefix}{key}' (known in '{where}': {', '.join(sorted(known))})", source)
+            raise InputError(
+                f"unknown config key '{prefix}{key}' (known in '{where}': {', '.join(sorted(known))})", source
+            )
     defaults = {f.name: f for f in dataclasses.fields(kind)}
     values = {}
     for name, value in data.items():
@@ -187,8 +189,9 @@ def read_yaml(path: str | Path) -> dict:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
-        raise InputError(f"malformed YAML ({getattr(exc, 'problem', exc)})", path,
-                         None if mark is None else mark.line + 1) from None
+        raise InputError(
+            f"malformed YAML ({getattr(exc, 'problem', exc)})", path, None if mark is None else mark.line + 1
+        ) from None
     if data is None:
         return {}
     if not isinstance(data, dict):
@@ -248,7 +251,10 @@ def apply_overrides(config: T, overrides: list[str] | tuple[str, ...]) -> T:
             hints = typing.get_type_hints(kind)
             if part not in node or part not in hints:
                 known = ", ".join(sorted(node))
-                raise InputError(f"unknown config key '{prefix}{part}' (known in '{prefix.rstrip('.') or kind.__name__}': {known})", "--set")
+                raise InputError(
+                    f"unknown config key '{prefix}{part}' (known in '{prefix.rstrip('.') or kind.__name__}': {known})",
+                    "--set",
+                )
             hint = _unwrap_optional(hints[part])
             last = depth == len(parts) - 1
             if last:

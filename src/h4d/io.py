@@ -84,8 +84,9 @@ def save_npz_atomic(path: str | Path, compressed: bool = True, **arrays: np.ndar
     write_bytes_atomic(path, buf.getvalue())
 
 
-def load_npz(path: str | Path, what: str, keys: tuple[str, ...] = (), allow_pickle: bool = False,
-             missing_hint: str = "") -> dict[str, np.ndarray]:
+def load_npz(
+    path: str | Path, what: str, keys: tuple[str, ...] = (), allow_pickle: bool = False, missing_hint: str = ""
+) -> dict[str, np.ndarray]:
     """All arrays of an .npz: the one reader every h4d file goes through. A missing,
     truncated or corrupt file, a required key absent (`keys`) or a pickled object (unless
     `allow_pickle`, for a caller that says it trusts the file) raises InputError naming
@@ -99,7 +100,9 @@ def load_npz(path: str | Path, what: str, keys: tuple[str, ...] = (), allow_pick
             arrays = {k: data[k] for k in data.files}
     except ValueError as exc:
         if "allow_pickle" in str(exc):
-            raise InputError(f"{what} holds pickled objects, which h4d does not load (save plain arrays)", path) from None
+            raise InputError(
+                f"{what} holds pickled objects, which h4d does not load (save plain arrays)", path
+            ) from None
         raise InputError(f"cannot read {what} ({exc})", path) from None
     except Exception as exc:  # zip / zlib / npy decoding errors of truncated or corrupt files
         raise InputError(f"cannot read {what} ({type(exc).__name__}: {exc})", path) from None
@@ -121,7 +124,9 @@ def load_npy(path: str | Path, what: str, mmap: bool = False) -> np.ndarray:
         return np.load(path, allow_pickle=False, mmap_mode="r" if mmap else None)
     except ValueError as exc:
         if "allow_pickle" in str(exc):
-            raise InputError(f"{what} holds pickled objects, which h4d does not load (save plain arrays)", path) from None
+            raise InputError(
+                f"{what} holds pickled objects, which h4d does not load (save plain arrays)", path
+            ) from None
         raise InputError(f"cannot read {what} ({exc})", path) from None
     except Exception as exc:
         raise InputError(f"cannot read {what} ({type(exc).__name__}: {exc})", path) from None

@@ -56,8 +56,19 @@ class Reconstruction:
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Everything as plain arrays (what `save` writes), codes stacked per window."""
-        out = {name: getattr(self, name) for name in
-               ("translation", "vertices_clothed", "vertices_naked", "keypoints", "poses", "betas", "faces", "observed")}
+        out = {
+            name: getattr(self, name)
+            for name in (
+                "translation",
+                "vertices_clothed",
+                "vertices_naked",
+                "keypoints",
+                "poses",
+                "betas",
+                "faces",
+                "observed",
+            )
+        }
         out["window_starts"] = np.array([w.start for w in self.windows], np.int64)
         for name in ("c_s", "c_p", "c_m", "c_a"):
             out[name] = np.concatenate([getattr(w.codes, name).numpy() for w in self.windows])
@@ -95,10 +106,19 @@ def _decode(model: H4D, codes: Codes, stage: int) -> tuple[torch.Tensor, ...]:
     return clothed[0], decoded.vertices_naked[0], decoded.keypoints[0], decoded.poses[0]
 
 
-def reconstruct_window(model: H4D, frames: list[np.ndarray], observed: np.ndarray, stage: int,
-                       refine: FitConfig | None = None, partial: bool = False, n_points: int = 1024,
-                       seed: int = 0, known_translation: np.ndarray | None = None,
-                       init: str = "encoder", progress: bool = False) -> WindowResult:
+def reconstruct_window(
+    model: H4D,
+    frames: list[np.ndarray],
+    observed: np.ndarray,
+    stage: int,
+    refine: FitConfig | None = None,
+    partial: bool = False,
+    n_points: int = 1024,
+    seed: int = 0,
+    known_translation: np.ndarray | None = None,
+    init: str = "encoder",
+    progress: bool = False,
+) -> WindowResult:
     """One window of model.config.num_frames frames (world points; observed (W,) bool).
 
     `known_translation` (W, 3) skips the estimate (the benchmark's "true centring").
@@ -144,8 +164,9 @@ def reconstruct_window(model: H4D, frames: list[np.ndarray], observed: np.ndarra
     return WindowResult(0, codes, translation.astype(np.float32), clothed, naked, keypoints, poses, result)
 
 
-def per_frame_codes(model: H4D, observations: Observations, encoded: Codes, seed: int = 0,
-                    iterations: int = 200) -> Codes:
+def per_frame_codes(
+    model: H4D, observations: Observations, encoded: Codes, seed: int = 0, iterations: int = 200
+) -> Codes:
     """Codes from the per-frame body fit (see `reconstruct_window`'s init="per-frame")."""
     from h4d.body.rotations import canonical_window
     from h4d.fit.baselines import fit_per_frame, interpolate_poses
@@ -160,10 +181,20 @@ def per_frame_codes(model: H4D, observations: Observations, encoded: Codes, seed
     return Codes(torch.as_tensor(betas, dtype=torch.float32)[None], c_p.float(), c_m.float(), encoded.c_a)
 
 
-def reconstruct(model: H4D, frames: list, observed: np.ndarray | None = None, stage: int | None = None,
-                refine: FitConfig | None = None, partial: bool = False, overlap: int = 10, n_points: int | None = None,
-                seed: int = 0, known_translation: np.ndarray | None = None, init: str = "encoder",
-                progress: bool = True) -> Reconstruction:
+def reconstruct(
+    model: H4D,
+    frames: list,
+    observed: np.ndarray | None = None,
+    stage: int | None = None,
+    refine: FitConfig | None = None,
+    partial: bool = False,
+    overlap: int = 10,
+    n_points: int | None = None,
+    seed: int = 0,
+    known_translation: np.ndarray | None = None,
+    init: str = "encoder",
+    progress: bool = True,
+) -> Reconstruction:
     """A whole sequence (T frames of world points, None where missing): windows planned by
     h4d.apps.sequences, each reconstructed, the per-frame outputs cross-faded at the seams."""
     from tqdm import tqdm
@@ -192,17 +223,21 @@ def reconstruct(model: H4D, frames: list, observed: np.ndarray | None = None, st
         if known_translation is not None:
             known, _ = window_frames(list(np.asarray(known_translation)), start, window)
             known = np.stack(known)
-        result = reconstruct_window(model, chosen, seen, stage, refine, partial, n_points, seed + start, known,
-                                    init, progress=progress)
+        result = reconstruct_window(
+            model, chosen, seen, stage, refine, partial, n_points, seed + start, known, init, progress=progress
+        )
         result.start = start
         results.append(result)
     pick = blend_weights(starts, num_frames, window).argmax(0)  # the window owning each frame's pose
+
     def take(name):  # noqa: E306
         return np.stack([getattr(results[pick[t]], name)[t - starts[pick[t]]] for t in range(num_frames)])
+
     translation = blend([r.translation for r in results], starts, num_frames, window)
     clothed = blend([r.vertices_clothed + r.translation[:, None] for r in results], starts, num_frames, window)
     naked = blend([r.vertices_naked + r.translation[:, None] for r in results], starts, num_frames, window)
     keypoints = blend([r.keypoints + r.translation[:, None] for r in results], starts, num_frames, window)
     betas = np.stack([results[pick[t]].codes.c_s[0].numpy() for t in range(num_frames)])
-    return Reconstruction(results, translation, clothed, naked, keypoints, take("poses"), betas,
-                          model.body.faces.numpy(), observed)
+    return Reconstruction(
+        results, translation, clothed, naked, keypoints, take("poses"), betas, model.body.faces.numpy(), observed
+    )

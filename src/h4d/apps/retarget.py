@@ -25,25 +25,49 @@ def swap_codes(identity: Codes, motion: Codes) -> tuple[Codes, torch.Tensor]:
 
 
 @torch.no_grad()
-def retarget(model: H4D, identity_frames: list[np.ndarray], motion_frames: list[np.ndarray],
-             overlap: int = 10, n_points: int | None = None, seed: int = 0, progress: bool = True) -> Reconstruction:
+def retarget(
+    model: H4D,
+    identity_frames: list[np.ndarray],
+    motion_frames: list[np.ndarray],
+    overlap: int = 10,
+    n_points: int | None = None,
+    seed: int = 0,
+    progress: bool = True,
+) -> Reconstruction:
     """The identity (its first window of frames) moving as the motion sequence (any length),
     placed on the motion's estimated translation."""
-    identity = reconstruct(model, identity_frames[: model.config.num_frames], n_points=n_points, seed=seed,
-                           progress=False).windows[0].codes
+    identity = (
+        reconstruct(model, identity_frames[: model.config.num_frames], n_points=n_points, seed=seed, progress=False)
+        .windows[0]
+        .codes
+    )
     motion = reconstruct(model, motion_frames, overlap=overlap, n_points=n_points, seed=seed, progress=progress)
     windows = []
     for w in motion.windows:
         codes, shape_aux = swap_codes(identity, w.codes)
         d = model.decode(codes, stage=2, shape_aux=shape_aux)
         clothed = d.vertices_clothed if d.vertices_clothed is not None else d.vertices_naked
-        windows.append(WindowResult(w.start, codes, w.translation, clothed[0].numpy(), d.vertices_naked[0].numpy(),
-                                    d.keypoints[0].numpy(), d.poses[0].numpy()))
+        windows.append(
+            WindowResult(
+                w.start,
+                codes,
+                w.translation,
+                clothed[0].numpy(),
+                d.vertices_naked[0].numpy(),
+                d.keypoints[0].numpy(),
+                d.poses[0].numpy(),
+            )
+        )
     starts, frames = [w.start for w in windows], motion.num_frames
     window = model.config.num_frames
     return Reconstruction(
-        windows, motion.translation,
+        windows,
+        motion.translation,
         blend([w.vertices_clothed + w.translation[:, None] for w in windows], starts, frames, window),
         blend([w.vertices_naked + w.translation[:, None] for w in windows], starts, frames, window),
         blend([w.keypoints + w.translation[:, None] for w in windows], starts, frames, window),
-        motion.poses, np.repeat(identity.c_s.numpy(), frames, 0), motion.faces, motion.observed)
+        motion.poses,
+        np.repeat(identity.c_s.numpy(), frames, 0),
+        motion.faces,
+        motion.observed,
+    )

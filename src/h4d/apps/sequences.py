@@ -45,8 +45,9 @@ def blend_weights(starts: list[int], num_frames: int, window: int = 30) -> np.nd
         if i + 1 < len(starts):  # fade out over the frames shared with the next window
             shared = start + window - starts[i + 1]
             if shared > 0:
-                ramp[end - start - shared:] = np.minimum(ramp[end - start - shared:],
-                                                         np.arange(shared, 0, -1) / (shared + 1))
+                ramp[end - start - shared :] = np.minimum(
+                    ramp[end - start - shared :], np.arange(shared, 0, -1) / (shared + 1)
+                )
         weights[i, start:end] = ramp
     total = weights.sum(0, keepdims=True)
     return weights / np.where(total > 0, total, 1.0)

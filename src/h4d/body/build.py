@@ -105,7 +105,9 @@ def betas_of(vertices: np.ndarray, v_template: np.ndarray, shapedirs: np.ndarray
     return np.linalg.lstsq(basis, (vertices - v_template).reshape(len(vertices), -1).T, rcond=None)[0].T
 
 
-def decimate(vertices: np.ndarray, faces: np.ndarray, target: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def decimate(
+    vertices: np.ndarray, faces: np.ndarray, target: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Quadric decimation to about `target` vertices. Returns the new faces and, for each
     new vertex, the original triangle's vertex ids (V', 3) and barycentric weights (V', 3)
     of its closest point on the original surface."""
@@ -190,7 +192,9 @@ def vertex_keypoints(vertices: np.ndarray, weights: np.ndarray, joints: np.ndarr
         band = head[np.abs(hv[:, 1] - eye_y + 0.01) < 0.025]
         out.append(extreme(band, [sign, 0, 0]))
     for side in ("left", "right"):
-        foot = np.where(np.isin(part, [SMPL_JOINT_NAMES.index(f"{side}_ankle"), SMPL_JOINT_NAMES.index(f"{side}_foot")]))[0]
+        foot = np.where(
+            np.isin(part, [SMPL_JOINT_NAMES.index(f"{side}_ankle"), SMPL_JOINT_NAMES.index(f"{side}_foot")])
+        )[0]
         sign = 1 if side == "left" else -1
         sole = foot[vertices[foot][:, 1] < joints[SMPL_JOINT_NAMES.index(f"{side}_foot")][1] + 0.03]
         toes = sole[vertices[sole][:, 2] > np.percentile(vertices[sole][:, 2], 85)]
@@ -275,9 +279,7 @@ def build_open_smpl(cfg: BuildConfig, out_path: Path, samples: TPosedSamples | N
     return report
 
 
-def build_makehuman_companion(
-    mh_samples: TPosedSamples, betas: np.ndarray, out_path: Path
-) -> dict:
+def build_makehuman_companion(mh_samples: TPosedSamples, betas: np.ndarray, out_path: Path) -> dict:
     """The full hm08 mesh (19,158 vertices incl. helper geometry, the order .mhclo files
     refer to) in open-smpl's canonical T-pose, with shapedirs regressed on open-smpl's
     betas so that garments can be fitted to any open-smpl shape without anny."""
@@ -320,6 +322,8 @@ def build_all(out_dir: Path, num_samples: int = 400, seed: int = 0, lite_vertice
     betas = betas_of(samples.vertices, v_template, shapedirs)
     mh_model = A.load_anny(topology="makehuman")
     mh_samples = tposed_samples(mh_model, phen, main_component=False)
-    reports["open-smpl-makehuman"] = build_makehuman_companion(mh_samples, betas, Path(out_dir) / "open-smpl-makehuman.npz")
+    reports["open-smpl-makehuman"] = build_makehuman_companion(
+        mh_samples, betas, Path(out_dir) / "open-smpl-makehuman.npz"
+    )
     write_text_atomic(Path(out_dir) / "build_report.json", json.dumps(reports, indent=2) + "\n")
     return reports

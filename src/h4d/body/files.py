@@ -29,8 +29,27 @@ REQUIRED_KEYS = ("v_template", "shapedirs", "posedirs", "J_regressor", "weights"
 # SMPL's vertex keypoints (the smplx package's order: nose, eyes, ears, feet, finger tips);
 # valid for every 6890-vertex SMPL-topology file (SMPL, SMPL-H).
 SMPL_KEYPOINT_VERTEX_IDS = (
-    331, 6260, 2800, 4071, 583, 3216, 3226, 3387, 6617, 6624, 6787,
-    2746, 2319, 2445, 2556, 2673, 6191, 5782, 5905, 6016, 6133,
+    331,
+    6260,
+    2800,
+    4071,
+    583,
+    3216,
+    3226,
+    3387,
+    6617,
+    6624,
+    6787,
+    2746,
+    2319,
+    2445,
+    2556,
+    2673,
+    6191,
+    5782,
+    5905,
+    6016,
+    6133,
 )
 
 
@@ -39,7 +58,9 @@ def resolve_body_path(name_or_path: str | Path) -> tuple[Path, str]:
     if key in SHIPPED:
         path = SHIPPED[key]
         if not path.exists():
-            raise InputError(f"shipped body '{key}' is missing from the package; rebuild it with `h4d body build`", path)
+            raise InputError(
+                f"shipped body '{key}' is missing from the package; rebuild it with `h4d body build`", path
+            )
         return path, key
     path = Path(name_or_path).expanduser()
     if not path.exists():
@@ -53,9 +74,12 @@ def _read_raw(path: Path) -> dict:
             arrays = load_npz(path, "body model .npz")
         except InputError as exc:
             if "pickled" in str(exc):
-                raise InputError("body model .npz holds pickled objects (often a scipy-sparse J_regressor), which h4d "
-                                 "does not load: save it dense, or as J_regressor.data / .indices / .indptr / .shape / "
-                                 ".format arrays", path) from None
+                raise InputError(
+                    "body model .npz holds pickled objects (often a scipy-sparse J_regressor), which h4d "
+                    "does not load: save it dense, or as J_regressor.data / .indices / .indptr / .shape / "
+                    ".format arrays",
+                    path,
+                ) from None
             raise
         return _join_sparse(arrays, path)
     if path.suffix == ".pkl":
@@ -64,11 +88,22 @@ def _read_raw(path: Path) -> dict:
         try:
             raw = load_body_pickle(path.read_bytes())
         except RefusedGlobal as exc:
-            raise InputError(f"refused: this .pkl asks to load {exc.qualified}, which an SMPL body file never holds "
-                             "(h4d reads only numpy arrays, scipy sparse matrices and chumpy arrays from a .pkl)",
-                             path) from None
-        except (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, IndexError, KeyError,
-                MemoryError, OverflowError) as exc:
+            raise InputError(
+                f"refused: this .pkl asks to load {exc.qualified}, which an SMPL body file never holds "
+                "(h4d reads only numpy arrays, scipy sparse matrices and chumpy arrays from a .pkl)",
+                path,
+            ) from None
+        except (
+            pickle.UnpicklingError,
+            EOFError,
+            ValueError,
+            TypeError,
+            AttributeError,
+            IndexError,
+            KeyError,
+            MemoryError,
+            OverflowError,
+        ) as exc:
             raise InputError(f"not a readable pickle ({type(exc).__name__}: {exc})", path) from None
         if not isinstance(raw, dict):
             raise InputError(f"a body .pkl holds a dict of arrays, this one a {type(raw).__name__}", path)
@@ -86,10 +121,14 @@ def _join_sparse(arrays: dict[str, np.ndarray], path: Path) -> dict[str, np.ndar
             parts = {p: arrays[f"{key}.{p}"] for p in ("data", "indices", "indptr", "shape")}
             kind = str(arrays.get(f"{key}.format", np.array("csr")))
             cls = {"csr": scipy.sparse.csr_matrix, "csc": scipy.sparse.csc_matrix}[kind]
-            matrix = cls((parts["data"], parts["indices"], parts["indptr"]), shape=tuple(int(s) for s in parts["shape"]))
+            matrix = cls(
+                (parts["data"], parts["indices"], parts["indptr"]), shape=tuple(int(s) for s in parts["shape"])
+            )
             out[key] = matrix.toarray()
         except (KeyError, ValueError, TypeError, IndexError) as exc:
-            raise InputError(f"sparse {key} is incomplete or inconsistent ({type(exc).__name__}: {exc})", path) from None
+            raise InputError(
+                f"sparse {key} is incomplete or inconsistent ({type(exc).__name__}: {exc})", path
+            ) from None
     return out
 
 
@@ -131,7 +170,9 @@ def load_body_arrays(name_or_path: str | Path) -> tuple[dict[str, np.ndarray], s
     arrays["parents"][0] = -1
     if "keypoint_vertex_ids" not in arrays:
         if num_vertices != 6890:
-            raise InputError("body model file has no keypoint_vertex_ids and is not SMPL-topology (6890 vertices)", path)
+            raise InputError(
+                "body model file has no keypoint_vertex_ids and is not SMPL-topology (6890 vertices)", path
+            )
         arrays["keypoint_vertex_ids"] = np.array(SMPL_KEYPOINT_VERTEX_IDS)
     if "part_ids" not in arrays:
         arrays["part_ids"] = arrays["weights"].argmax(axis=1)
@@ -149,8 +190,10 @@ def _validate(a: dict[str, np.ndarray], path: Path) -> None:
     num_joints = kintree.shape[1]  # the skeleton decides J; every other key is checked against it
     w = a["weights"]
     if w.ndim != 2 or w.shape != (num_vertices, num_joints):
-        raise InputError(f"weights must be ({num_vertices}, {num_joints}) (vertices x the kintree_table's joints), "
-                         f"got {w.shape}", path)
+        raise InputError(
+            f"weights must be ({num_vertices}, {num_joints}) (vertices x the kintree_table's joints), got {w.shape}",
+            path,
+        )
     shapes = {
         "shapedirs": (3, (num_vertices, 3, None)),
         "posedirs": (3, (num_vertices, 3, 9 * (num_joints - 1))),
@@ -161,7 +204,9 @@ def _validate(a: dict[str, np.ndarray], path: Path) -> None:
     for key, (ndim, expect) in shapes.items():
         arr = a[key]
         if arr.ndim != ndim or any(e is not None and s != e for s, e in zip(arr.shape, expect)):
-            raise InputError(f"{key} must have shape {tuple('*' if e is None else e for e in expect)}, got {arr.shape}", path)
+            raise InputError(
+                f"{key} must have shape {tuple('*' if e is None else e for e in expect)}, got {arr.shape}", path
+            )
     for key in ("v_template", "shapedirs", "posedirs", "J_regressor", "weights"):
         if not np.isfinite(a[key]).all():
             raise InputError(f"{key} contains NaN or infinite values", path)
@@ -179,8 +224,9 @@ def _validate(a: dict[str, np.ndarray], path: Path) -> None:
         raise InputError("kintree_table parents must be existing joints that precede their children", path)
     sums = w.sum(1)
     if (w < -1e-6).any() or np.abs(sums - 1).max() > 1e-3:
-        raise InputError(f"skinning weights must be >= 0 and sum to 1 per vertex (sums {sums.min():.4f}..{sums.max():.4f})",
-                         path)
+        raise InputError(
+            f"skinning weights must be >= 0 and sum to 1 per vertex (sums {sums.min():.4f}..{sums.max():.4f})", path
+        )
     if "keypoint_vertex_ids" in a:
         ids = np.asarray(a["keypoint_vertex_ids"])
         if not np.issubdtype(ids.dtype, np.integer) or len(ids) == 0 or ids.min() < 0 or ids.max() >= num_vertices:

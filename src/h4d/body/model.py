@@ -120,8 +120,9 @@ class BodyModel(nn.Module):
         if betas.shape[0] == 1 and batch > 1:
             betas = betas.expand(batch, -1)
         # one frame per "window": the same kernel as every other caller
-        out = self.forward_sequence(betas, pose[:, None], None if offsets is None else offsets[:, None],
-                                    with_naked=offsets is None)
+        out = self.forward_sequence(
+            betas, pose[:, None], None if offsets is None else offsets[:, None], with_naked=offsets is None
+        )
         vertices = (out.vertices if offsets is None else out.vertices_clothed)[:, 0]
         joints, keypoints = out.joints[:, 0], out.keypoints[:, 0]
         if transl is not None:
@@ -146,7 +147,9 @@ class BodyModel(nn.Module):
         `with_naked=False` (with offsets) skips the naked vertices (`vertices` is then None);
         joints and keypoints always come from the naked body."""
         if betas.ndim != 2 or poses.ndim != 3 or poses.shape[0] != betas.shape[0]:
-            raise InputError(f"betas must be (B, S) and poses (B, T, P), got {tuple(betas.shape)} and {tuple(poses.shape)}")
+            raise InputError(
+                f"betas must be (B, S) and poses (B, T, P), got {tuple(betas.shape)} and {tuple(poses.shape)}"
+            )
         batch, frames = poses.shape[:2]
         if offsets is not None and tuple(offsets.shape) != (batch, frames, self.num_vertices, 3):
             raise InputError(f"offsets must be ({batch}, {frames}, {self.num_vertices}, 3), got {tuple(offsets.shape)}")
@@ -180,8 +183,13 @@ class BodyModel(nn.Module):
         vertex_kp = skin(expand(v_naked[:, kp_ids]), kp_ids)
         keypoints = torch.cat([joints[:, self.keypoint_joint_ids], vertex_kp], dim=1)
         unflat = lambda x: None if x is None else x.reshape(batch, frames, *x.shape[1:])  # noqa: E731
-        return SequenceOutput(vertices=unflat(naked), vertices_clothed=unflat(clothed), joints=unflat(joints),
-                              keypoints=unflat(keypoints), v_shaped=v_naked)
+        return SequenceOutput(
+            vertices=unflat(naked),
+            vertices_clothed=unflat(clothed),
+            joints=unflat(joints),
+            keypoints=unflat(keypoints),
+            v_shaped=v_naked,
+        )
 
     def full_pose(self, pose: torch.Tensor) -> torch.Tensor:
         """(N, 72 or 3J) -> (N, 3J): a 72-d SMPL pose on a larger skeleton (SMPL-H: 52 joints)

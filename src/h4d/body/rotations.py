@@ -86,9 +86,7 @@ def _matrix_to_quaternion(matrix: torch.Tensor) -> torch.Tensor:
     # Four candidate solutions; pick per element the one with the largest denominator.
     q_abs = torch.sqrt(
         torch.clamp(
-            torch.stack(
-                [1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], dim=-1
-            ),
+            torch.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], dim=-1),
             min=1e-12,  # not 0: sqrt's gradient at 0 is infinite (NaN through the unused candidates)
         )
     )
@@ -122,7 +120,9 @@ def quaternion_to_axis_angle(quat: torch.Tensor) -> torch.Tensor:
     half = torch.atan2(sin_half, quat[..., :1])
     small = sin_half < 1e-6
     # angle/sin(angle/2) -> 2 as the angle -> 0
-    scale = torch.where(small, 2.0 + (half * half) / 3.0, 2.0 * half / torch.where(small, torch.ones_like(sin_half), sin_half))
+    scale = torch.where(
+        small, 2.0 + (half * half) / 3.0, 2.0 * half / torch.where(small, torch.ones_like(sin_half), sin_half)
+    )
     return xyz * scale
 
 
@@ -204,9 +204,15 @@ def quaternion_to_matrix(quat: np.ndarray) -> np.ndarray:
     q = quat / np.linalg.norm(quat, axis=-1, keepdims=True)
     w, x, y, z = np.moveaxis(q, -1, 0)
     rows = [
-        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+        1 - 2 * (y * y + z * z),
+        2 * (x * y - w * z),
+        2 * (x * z + w * y),
+        2 * (x * y + w * z),
+        1 - 2 * (x * x + z * z),
+        2 * (y * z - w * x),
+        2 * (x * z - w * y),
+        2 * (y * z + w * x),
+        1 - 2 * (x * x + y * y),
     ]
     return np.stack(rows, axis=-1).reshape(*q.shape[:-1], 3, 3)
 

@@ -42,8 +42,10 @@ class ChumpyStandIn:
         if isinstance(x, ChumpyStandIn):
             return x.to_array(key)
         if x is None:
-            raise ValueError(f"{key} is a chumpy expression ({self.chumpy_class}), not a stored array: load the file "
-                             "with chumpy and save the evaluated arrays (.r) as a .npz")
+            raise ValueError(
+                f"{key} is a chumpy expression ({self.chumpy_class}), not a stored array: load the file "
+                "with chumpy and save the evaluated arrays (.r) as a .npz"
+            )
         return np.asarray(x)
 
 
@@ -58,7 +60,7 @@ def _numpy_globals() -> dict[tuple[str, str], object]:
     }
     for (module, name), value in list(found.items()):  # files written by numpy 2 say numpy._core
         if module.startswith("numpy.core."):
-            found[("numpy._core." + module[len("numpy.core."):], name)] = value
+            found[("numpy._core." + module[len("numpy.core.") :], name)] = value
     return found
 
 

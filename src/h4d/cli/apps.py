@@ -18,74 +18,130 @@ from h4d.cli.checks import SEED, count, output_path
 def _common(p: argparse.ArgumentParser, folder_help: str = "folder of per-frame .ply/.obj/.npy/.npz files") -> None:
     p.add_argument("folder", type=Path, help=folder_help)
     p.add_argument("-o", "--out", type=output_path, required=True, help="output folder")
-    p.add_argument("--checkpoint", type=Path, default=None,
-                   help="trained model (default: the shipped model, h4d.paths.shipped_checkpoint())")
-    p.add_argument("--points-per-mesh", type=count(1, 10_000_000), default=8192, help="points sampled on each input mesh (default 8192)")
-    p.add_argument("--overlap", type=count(0, 29), default=10,
-                   help="frames shared by consecutive 30-frame windows of a longer sequence (default 10)")
+    p.add_argument(
+        "--checkpoint",
+        type=Path,
+        default=None,
+        help="trained model (default: the shipped model, h4d.paths.shipped_checkpoint())",
+    )
+    p.add_argument(
+        "--points-per-mesh",
+        type=count(1, 10_000_000),
+        default=8192,
+        help="points sampled on each input mesh (default 8192)",
+    )
+    p.add_argument(
+        "--overlap",
+        type=count(0, 29),
+        default=10,
+        help="frames shared by consecutive 30-frame windows of a longer sequence (default 10)",
+    )
     p.add_argument("--no-meshes", action="store_true", help="do not write per-frame OBJ meshes")
     p.add_argument("--seed", type=SEED, default=0)
 
 
 def _fitting(p: argparse.ArgumentParser, default: str) -> None:
-    p.add_argument("--protocol", choices=("reference", "fast"), default=default,
-                   help="auto-decoding: the reference (500 iterations, Adam 3e-2, random N(0, 0.01) codes unless "
-                   "--init encoder; ~13 min per window on one CPU core here, BENCHMARKS.md) or the fast variant (encoder init, 30 coarse "
-                   f"LMM-body iterations, then 10 of the full decoder on 4 frames per step; ~6 s; default {default})")
-    p.add_argument("--init", choices=("encoder", "random"), default=None,
-                   help="initial codes (default: random for the reference protocol, encoder for fast)")
-    p.add_argument("--iterations", type=count(1, 1_000_000), default=None,
-                   help="override the protocol's iteration count (the fast variant's 30 coarse ones stay)")
-    p.add_argument("--init-per-frame", action="store_true",
-                   help="start from the per-frame body fit projected onto the LMM instead (slower; better when the "
-                   "encoder's pose is far off, worse when the per-frame fit flips a frame)")
+    p.add_argument(
+        "--protocol",
+        choices=("reference", "fast"),
+        default=default,
+        help="auto-decoding: the reference (500 iterations, Adam 3e-2, random N(0, 0.01) codes unless "
+        "--init encoder; ~13 min per window on one CPU core here, BENCHMARKS.md) or the fast variant (encoder init, 30 coarse "
+        f"LMM-body iterations, then 10 of the full decoder on 4 frames per step; ~6 s; default {default})",
+    )
+    p.add_argument(
+        "--init",
+        choices=("encoder", "random"),
+        default=None,
+        help="initial codes (default: random for the reference protocol, encoder for fast)",
+    )
+    p.add_argument(
+        "--iterations",
+        type=count(1, 1_000_000),
+        default=None,
+        help="override the protocol's iteration count (the fast variant's 30 coarse ones stay)",
+    )
+    p.add_argument(
+        "--init-per-frame",
+        action="store_true",
+        help="start from the per-frame body fit projected onto the LMM instead (slower; better when the "
+        "encoder's pose is far off, worse when the per-frame fit flips a frame)",
+    )
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("reconstruct", help="point-cloud sequence -> clothed and naked mesh sequences (feed-forward)",
-                              description="Feed-forward H4D on any number of frames (overlapping 30-frame windows "
-                              "cross-faded at the seams) and points per frame; each frame is centred by the mean of its "
-                              "points and the translation recovered by matching the decoded surface's centroid. "
-                              "--refine adds auto-decoding.")
+    p = subparsers.add_parser(
+        "reconstruct",
+        help="point-cloud sequence -> clothed and naked mesh sequences (feed-forward)",
+        description="Feed-forward H4D on any number of frames (overlapping 30-frame windows "
+        "cross-faded at the seams) and points per frame; each frame is centred by the mean of its "
+        "points and the translation recovered by matching the decoded surface's centroid. "
+        "--refine adds auto-decoding.",
+    )
     _common(p)
-    p.add_argument("--refine", choices=("none", "fast", "reference"), default="none",
-                   help="refine the feed-forward codes by fitting (default none)")
+    p.add_argument(
+        "--refine",
+        choices=("none", "fast", "reference"),
+        default="none",
+        help="refine the feed-forward codes by fitting (default none)",
+    )
     p.set_defaults(func=_reconstruct)
 
-    p = subparsers.add_parser("retarget", help="identity sequence + motion sequence -> the identity moving with the motion",
-                              description="Codes swapped as in the paper: the identity's c_s and c_a (Shape-Comp), the "
-                              "motion's c_p, c_m and c_a (LMM, Motion-Comp). The identity's first 30 frames are used; "
-                              "the motion may have any length.")
+    p = subparsers.add_parser(
+        "retarget",
+        help="identity sequence + motion sequence -> the identity moving with the motion",
+        description="Codes swapped as in the paper: the identity's c_s and c_a (Shape-Comp), the "
+        "motion's c_p, c_m and c_a (LMM, Motion-Comp). The identity's first 30 frames are used; "
+        "the motion may have any length.",
+    )
     _common(p, "identity: folder of per-frame files")
     p.add_argument("motion", type=Path, help="motion: folder of per-frame files")
     p.set_defaults(func=_retarget)
 
-    p = subparsers.add_parser("fit", help="auto-decoding: the codes optimised against the frames, decoder frozen",
-                              description="Bidirectional Chamfer between points sampled on the decoded clothed mesh and "
-                              "each observed frame, shape prior and Gaussian pose prior with the reference schedule.")
+    p = subparsers.add_parser(
+        "fit",
+        help="auto-decoding: the codes optimised against the frames, decoder frozen",
+        description="Bidirectional Chamfer between points sampled on the decoded clothed mesh and "
+        "each observed frame, shape prior and Gaussian pose prior with the reference schedule.",
+    )
     _common(p)
     _fitting(p, "reference")
-    p.add_argument("--observed", default=None,
-                   help="frames to fit, e.g. '0-9,15,20-29' (default all; the others are decoded, not looked at)")
-    p.add_argument("--depth", action="store_true",
-                   help="FOLDER holds depth images (.npy, metres) and cameras.json: back-projected, fitted with the "
-                   "one-directional observed-point-to-surface term (spatial completion)")
+    p.add_argument(
+        "--observed",
+        default=None,
+        help="frames to fit, e.g. '0-9,15,20-29' (default all; the others are decoded, not looked at)",
+    )
+    p.add_argument(
+        "--depth",
+        action="store_true",
+        help="FOLDER holds depth images (.npy, metres) and cameras.json: back-projected, fitted with the "
+        "one-directional observed-point-to-surface term (spatial completion)",
+    )
     p.set_defaults(func=_fit)
 
-    p = subparsers.add_parser("complete", help="temporal completion: fill the frames missing from a numbered sequence",
-                              description="File names carry the frame index (the last number in the name: "
-                              "scan_0007.ply is frame 7); frames with no file are completed by fitting.")
+    p = subparsers.add_parser(
+        "complete",
+        help="temporal completion: fill the frames missing from a numbered sequence",
+        description="File names carry the frame index (the last number in the name: "
+        "scan_0007.ply is frame 7); frames with no file are completed by fitting.",
+    )
     _common(p)
     _fitting(p, "fast")
-    p.add_argument("--frames", type=count(1, 1_000_000), default=None, help="sequence length (default: the largest index + 1)")
+    p.add_argument(
+        "--frames", type=count(1, 1_000_000), default=None, help="sequence length (default: the largest index + 1)"
+    )
     p.set_defaults(func=_complete)
 
-    p = subparsers.add_parser("predict", help="future prediction: the frames after the given ones",
-                              description="Fits the observed frames (at most 29) and decodes the following ones of the "
-                              "same 30-frame window.")
+    p = subparsers.add_parser(
+        "predict",
+        help="future prediction: the frames after the given ones",
+        description="Fits the observed frames (at most 29) and decodes the following ones of the same 30-frame window.",
+    )
     _common(p)
     _fitting(p, "fast")
-    p.add_argument("--future", type=count(1, 100_000), default=10, help="frames to predict after the last given one (default 10)")
+    p.add_argument(
+        "--future", type=count(1, 100_000), default=10, help="frames to predict after the last given one (default 10)"
+    )
     p.set_defaults(func=_predict)
 
 
@@ -137,19 +193,34 @@ def _write(args, rec, frames, names, command: str, extra: dict | None = None) ->
         for t in range(rec.num_frames):
             export_mesh(out / "meshes" / f"clothed_{t:04d}.obj", rec.vertices_clothed[t], rec.faces)
             export_mesh(out / "meshes" / f"naked_{t:04d}.obj", rec.vertices_naked[t], rec.faces)
-    png = sequence_filmstrip(frames, rec.vertices_clothed, rec.vertices_naked, rec.faces, rec.poses[0, :3],
-                             out / "filmstrip.png", title=f"h4d {command}: {args.folder.name}")
+    png = sequence_filmstrip(
+        frames,
+        rec.vertices_clothed,
+        rec.vertices_naked,
+        rec.faces,
+        rec.poses[0, :3],
+        out / "filmstrip.png",
+        title=f"h4d {command}: {args.folder.name}",
+    )
     fits = [w.fit for w in rec.windows if w.fit is not None]
     summary = {
-        "command": command, "input": str(args.folder), "checkpoint": str(args.checkpoint), "frames": rec.num_frames,
-        "observed_frames": int(rec.observed.sum()), "windows": [w.start for w in rec.windows],
-        "files": names, "translation_first_m": np.round(rec.translation[0], 4).tolist(),
-        "fit_seconds": round(sum(f.seconds for f in fits), 1), "fit_iterations": [f.iterations for f in fits],
+        "command": command,
+        "input": str(args.folder),
+        "checkpoint": str(args.checkpoint),
+        "frames": rec.num_frames,
+        "observed_frames": int(rec.observed.sum()),
+        "windows": [w.start for w in rec.windows],
+        "files": names,
+        "translation_first_m": np.round(rec.translation[0], 4).tolist(),
+        "fit_seconds": round(sum(f.seconds for f in fits), 1),
+        "fit_iterations": [f.iterations for f in fits],
         **(extra or {}),
     }
     write_json_atomic(out / "summary.json", summary)
-    print(f"h4d {command}: {rec.num_frames} frames ({int(rec.observed.sum())} observed, {len(rec.windows)} window(s)) "
-          f"-> {out / 'result.npz'}, {png}" + ("" if args.no_meshes else f", meshes in {out / 'meshes'}"))
+    print(
+        f"h4d {command}: {rec.num_frames} frames ({int(rec.observed.sum())} observed, {len(rec.windows)} window(s)) "
+        f"-> {out / 'result.npz'}, {png}" + ("" if args.no_meshes else f", meshes in {out / 'meshes'}")
+    )
     return 0
 
 
@@ -160,7 +231,9 @@ def _reconstruct(args: argparse.Namespace) -> int:
     model, stage, n_points = _load(args)
     frames, names = _frames(args.folder, args)
     refine = refine_config(args.refine)
-    rec = reconstruct(model, frames, stage=stage, refine=refine, overlap=args.overlap, n_points=n_points, seed=args.seed)
+    rec = reconstruct(
+        model, frames, stage=stage, refine=refine, overlap=args.overlap, n_points=n_points, seed=args.seed
+    )
     return _write(args, rec, frames, names, "reconstruct")
 
 
@@ -210,10 +283,26 @@ def _fit(args: argparse.Namespace) -> int:
         observed[:] = False
         observed[parse_frames(args.observed, len(frames))] = True
     config, init = _fit_config(args)
-    rec = reconstruct(model, frames, observed=observed, stage=stage, refine=config, partial=args.depth,
-                      overlap=args.overlap, n_points=n_points, seed=args.seed, init=init)
-    return _write(args, rec, [f if o else None for f, o in zip(frames, observed)], names, "fit",
-                  {"input_kind": "depth" if args.depth else "points"})
+    rec = reconstruct(
+        model,
+        frames,
+        observed=observed,
+        stage=stage,
+        refine=config,
+        partial=args.depth,
+        overlap=args.overlap,
+        n_points=n_points,
+        seed=args.seed,
+        init=init,
+    )
+    return _write(
+        args,
+        rec,
+        [f if o else None for f, o in zip(frames, observed)],
+        names,
+        "fit",
+        {"input_kind": "depth" if args.depth else "points"},
+    )
 
 
 def frame_indices(names: list[str]) -> list[int]:
@@ -252,8 +341,9 @@ def _complete(args: argparse.Namespace) -> int:
     model, stage, n_points = _load(args)
     sequence, names = _numbered(args, args.frames)
     config, init = _fit_config(args)
-    rec = reconstruct(model, sequence, stage=stage, refine=config, overlap=args.overlap, n_points=n_points,
-                      seed=args.seed, init=init)
+    rec = reconstruct(
+        model, sequence, stage=stage, refine=config, overlap=args.overlap, n_points=n_points, seed=args.seed, init=init
+    )
     return _write(args, rec, sequence, names, "complete")
 
 

@@ -19,16 +19,23 @@ def register(subparsers) -> None:
         description="Samples adult anny phenotypes, poses them into SMPL's T-pose, and writes "
         "open-smpl.npz (6890 vertices), open-smpl-lite.npz and build_report.json.",
     )
-    build.add_argument("--out", type=output_path, default=packaged("body", "assets"),
-                       help="output folder (default: the package's assets folder)")
-    build.add_argument("--samples", type=count(2, 100_000), default=400, help="anny phenotypes for the shape PCA (default 400)")
+    build.add_argument(
+        "--out",
+        type=output_path,
+        default=packaged("body", "assets"),
+        help="output folder (default: the package's assets folder)",
+    )
+    build.add_argument(
+        "--samples", type=count(2, 100_000), default=400, help="anny phenotypes for the shape PCA (default 400)"
+    )
     build.add_argument("--seed", type=SEED, default=0)
-    build.add_argument("--lite-vertices", type=count(100, 1_000_000), default=1200, help="vertex count of open-smpl-lite")
+    build.add_argument(
+        "--lite-vertices", type=count(100, 1_000_000), default=1200, help="vertex count of open-smpl-lite"
+    )
     build.set_defaults(func=_build)
 
     check = sub.add_parser(
-        "check",
-        help="compare a body with anny itself: joint regressor and posed-vertex errors in mm (needs anny)",
+        "check", help="compare a body with anny itself: joint regressor and posed-vertex errors in mm (needs anny)"
     )
     check.add_argument("body", nargs="?", default="open-smpl", help="open-smpl, open-smpl-lite, or a built .npz")
     check.add_argument("--bodies", type=count(1, 10_000), default=4, help="held-out anny phenotypes to compare on")
@@ -38,10 +45,13 @@ def register(subparsers) -> None:
     info.add_argument("body", nargs="?", default="open-smpl", help="open-smpl, open-smpl-lite, or a .npz/.pkl path")
     info.set_defaults(func=_info)
 
-    export = sub.add_parser("export", help="write a body for other SMPL tools (smplx, aitviewer, ...)",
-                            description="--format smplx writes OUT/smpl/SMPL_NEUTRAL.pkl: plain numpy arrays (no "
-                            "chumpy) in SMPL's keys, loadable with smplx.create(OUT, model_type='smpl') or "
-                            "smplx.SMPL(model_path=OUT/smpl), so SMPL code runs on open-smpl with no licence.")
+    export = sub.add_parser(
+        "export",
+        help="write a body for other SMPL tools (smplx, aitviewer, ...)",
+        description="--format smplx writes OUT/smpl/SMPL_NEUTRAL.pkl: plain numpy arrays (no "
+        "chumpy) in SMPL's keys, loadable with smplx.create(OUT, model_type='smpl') or "
+        "smplx.SMPL(model_path=OUT/smpl), so SMPL code runs on open-smpl with no licence.",
+    )
     export.add_argument("body", nargs="?", default="open-smpl", help="open-smpl, open-smpl-lite, or a .npz/.pkl path")
     export.add_argument("--format", choices=("smplx",), default="smplx")
     export.add_argument("-o", "--out", type=output_path, required=True, help="output folder")
@@ -91,9 +101,19 @@ def _info(args: argparse.Namespace) -> int:
 
     body = BodyModel.load(args.body)
     height = body.v_template[:, 1].max() - body.v_template[:, 1].min()
-    print(json.dumps({
-        "name": body.name, "vertices": body.num_vertices, "faces": int(body.faces.shape[0]),
-        "joints": body.num_joints, "betas": body.num_betas, "height_m": round(float(height), 4),
-        "posedirs": body.has_posedirs, "fingerprint": body.fingerprint,
-    }, indent=2))
+    print(
+        json.dumps(
+            {
+                "name": body.name,
+                "vertices": body.num_vertices,
+                "faces": int(body.faces.shape[0]),
+                "joints": body.num_joints,
+                "betas": body.num_betas,
+                "height_m": round(float(height), 4),
+                "posedirs": body.has_posedirs,
+                "fingerprint": body.fingerprint,
+            },
+            indent=2,
+        )
+    )
     return 0

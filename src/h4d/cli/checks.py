@@ -57,8 +57,9 @@ class Ranged:
         try:
             value = self.kind(text)
         except (TypeError, ValueError):
-            raise argparse.ArgumentTypeError(f"expected {'an integer' if self.kind is int else 'a number'}, "
-                                             f"got {text!r}") from None
+            raise argparse.ArgumentTypeError(
+                f"expected {'an integer' if self.kind is int else 'a number'}, got {text!r}"
+            ) from None
         if not self.contains(value):
             raise argparse.ArgumentTypeError(f"must be in {self.describe()}, got {text}")
         return value

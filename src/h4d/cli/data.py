@@ -15,17 +15,30 @@ def register(subparsers) -> None:
 
     p = sub.add_parser("build", help="write a dataset folder (PROTOCOL.md)")
     p.add_argument("--data", default=None, help="raw data folder (default ../shared/data; embedded default if absent)")
-    p.add_argument("--out", required=True, type=output_path,
-                   help="dataset folder to write: new, empty, or an earlier h4d dataset (replaced whole at the end)")
-    p.add_argument("--force", action="store_true",
-                   help="replace --out even when it holds files that are not an h4d dataset (they are deleted)")
+    p.add_argument(
+        "--out",
+        required=True,
+        type=output_path,
+        help="dataset folder to write: new, empty, or an earlier h4d dataset (replaced whole at the end)",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace --out even when it holds files that are not an h4d dataset (they are deleted)",
+    )
     p.add_argument("--fps", type=FRAME_RATE, default=30.0)
     p.add_argument("--body", default="open-smpl")
     p.add_argument("--embedded", action="store_true", help="use the embedded default even if shared data exists")
-    p.add_argument("--points", type=count(1, 1_000_000), default=8192, help="stored points per frame of the evaluation windows")
-    p.add_argument("--threads", type=THREADS, default=1,
-                   help="torch threads (default 1: the work is many small ops, and extra threads on a busy "
-                        "machine made it several times slower)")
+    p.add_argument(
+        "--points", type=count(1, 1_000_000), default=8192, help="stored points per frame of the evaluation windows"
+    )
+    p.add_argument(
+        "--threads",
+        type=THREADS,
+        default=1,
+        help="torch threads (default 1: the work is many small ops, and extra threads on a busy "
+        "machine made it several times slower)",
+    )
     p.set_defaults(func=_build)
 
     p = sub.add_parser("stats", help="clips, frames, windows per split, hours; writes DIR/stats.json")
@@ -37,8 +50,12 @@ def register(subparsers) -> None:
     p.add_argument("--split", default="test")
     p.add_argument("--window", type=count(0), default=0)
     p.add_argument("--frames", type=count(1, 30), default=6, help="frames shown, evenly spaced over the window")
-    p.add_argument("--yaw", type=between(-360.0, 360.0), default=None,
-                   help="turn the view about the vertical axis (degrees; default: face the body's frame-0 heading)")
+    p.add_argument(
+        "--yaw",
+        type=between(-360.0, 360.0),
+        default=None,
+        help="turn the view about the vertical axis (degrees; default: face the body's frame-0 heading)",
+    )
     p.add_argument("-o", "--out", type=output_path, required=True)
     p.set_defaults(func=_show)
 
@@ -70,8 +87,10 @@ def _build(args: argparse.Namespace) -> int:
     manifest = build_dataset(inputs, args.out, config, force=args.force)
     c = manifest["counts"]
     size = sum(p.stat().st_size for p in Path(args.out).rglob("*") if p.is_file()) / 2**20
-    print(f"wrote {args.out} in {time.time() - t0:.0f} s ({size:.0f} MB): clips {c['clips']}, windows {c['windows']}, "
-          f"identities {c['identities']}")
+    print(
+        f"wrote {args.out} in {time.time() - t0:.0f} s ({size:.0f} MB): clips {c['clips']}, windows {c['windows']}, "
+        f"identities {c['identities']}"
+    )
     return 0
 
 
@@ -95,8 +114,14 @@ def _show(args: argparse.Namespace) -> int:
 
     dataset = Open4DDataset(args.root, args.split, n_points=None)  # every stored point, whatever the build's --points
     item = window_item(dataset, args.window)
-    window_filmstrip(item, dataset.body.faces.numpy(), args.out, window_title(item, args.split, args.window),
-                     n_frames=args.frames, yaw_deg=args.yaw)
+    window_filmstrip(
+        item,
+        dataset.body.faces.numpy(),
+        args.out,
+        window_title(item, args.split, args.window),
+        n_frames=args.frames,
+        yaw_deg=args.yaw,
+    )
     print(f"wrote {args.out}")
     return 0
 
@@ -107,8 +132,9 @@ def _add_download_cmu(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--subjects", nargs="+", required=True, help="subject numbers, e.g. 01 02")
     parser.add_argument("--trials", nargs="*", default=None, help="only these trial ids (e.g. 01_01)")
     parser.add_argument("--dest", default="data", help="data folder (files go to <dest>/cmu/asfamc; default ./data)")
-    parser.add_argument("--base-url", default=None,
-                        help="server with <SS>/<SS>_<TT>.amc and <SS>/<SS>.asf (default: mocap.cs.cmu.edu)")
+    parser.add_argument(
+        "--base-url", default=None, help="server with <SS>/<SS>_<TT>.amc and <SS>/<SS>.asf (default: mocap.cs.cmu.edu)"
+    )
     parser.add_argument("--timeout", type=positive(3600.0), default=30.0)
     parser.add_argument("--overwrite", action="store_true")
     parser.set_defaults(func=_download_cmu)
@@ -118,6 +144,8 @@ def _add_download_cmu(subparsers) -> argparse.ArgumentParser:
 def _download_cmu(args: argparse.Namespace) -> int:
     from h4d.motion.download import DEFAULT_BASE_URL, download_cmu
 
-    paths = download_cmu(args.subjects, args.dest, args.trials, args.base_url or DEFAULT_BASE_URL, args.timeout, args.overwrite)
+    paths = download_cmu(
+        args.subjects, args.dest, args.trials, args.base_url or DEFAULT_BASE_URL, args.timeout, args.overwrite
+    )
     print(f"downloaded {len(paths)} files into {Path(args.dest) / 'cmu' / 'asfamc'}")
     return 0

@@ -1,9 +1,9 @@
 """`h4d eval`: score trained models on the CMU-Open4D evaluation sets (PROTOCOL.md).
 
-    h4d eval CKPT --data D                               # feed-forward recovery on val
-    h4d eval CKPT --data D --tasks all -o results/       # every task, tables + JSON + noise PNG
-    h4d eval CKPT --data D --tasks all --quick -o q/     # a few windows per task (minutes; CI)
-    h4d eval FULL ABL1 ABL2 --data D --tasks ablations -o a/   # the ablation table
+h4d eval CKPT --data D                               # feed-forward recovery on val
+h4d eval CKPT --data D --tasks all -o results/       # every task, tables + JSON + noise PNG
+h4d eval CKPT --data D --tasks all --quick -o q/     # a few windows per task (minutes; CI)
+h4d eval FULL ABL1 ABL2 --data D --tasks ablations -o a/   # the ablation table
 """
 
 from __future__ import annotations
@@ -15,8 +15,16 @@ from pathlib import Path
 from h4d.cli.checks import count, output_path
 
 # --quick: enough to catch a broken model or pipeline in CI (a few minutes on one core)
-QUICK = {"windows": 2, "recovery_windows": 8, "surface_frames": 2, "depth_size": 128, "surface_points": 20_000, "per_frame_iterations": 40,
-         "runtime_windows": 4, "runtime_fit_windows": 1}
+QUICK = {
+    "windows": 2,
+    "recovery_windows": 8,
+    "surface_frames": 2,
+    "depth_size": 128,
+    "surface_points": 20_000,
+    "per_frame_iterations": 40,
+    "runtime_windows": 4,
+    "runtime_fit_windows": 1,
+}
 QUICK_FIT = {"coarse_iterations": 20, "iterations": 5}  # on top of FitConfig.fast()
 
 
@@ -24,7 +32,8 @@ def register(subparsers) -> None:
     from h4d.eval.benchmark import TASKS
 
     parser = subparsers.add_parser(
-        "eval", help="evaluate trained models: recovery, reconstruction, retargeting, completion, prediction, ...",
+        "eval",
+        help="evaluate trained models: recovery, reconstruction, retargeting, completion, prediction, ...",
         description="Scores checkpoints on a dataset folder built by `h4d data build`. The default task, "
         "recovery (feed-forward shape & motion: PVE, MPJPE, PA-MPJPE, acceleration in mm, heading error in "
         "degrees), takes several checkpoints and --mean-pose and prints JSON. Any other task list runs the "
@@ -38,26 +47,59 @@ def register(subparsers) -> None:
     parser.add_argument("checkpoints", nargs="*", type=Path, help="training checkpoints (.pt)")
     parser.add_argument("--data", type=Path, required=True, help="dataset folder written by `h4d data build`")
     parser.add_argument("--tasks", default="recovery", help="comma-separated tasks or 'all' (default recovery)")
-    parser.add_argument("--split", default=None, help="recovery: val, test, test_id or novel (default val); "
-                        "benchmark: comma-separated splits (default test,test_id,novel)")
-    parser.add_argument("--windows", type=count(1), default=None, help="first N windows of each task (default: the protocol's)")
-    parser.add_argument("--task-windows", default="",
-                        help="per-task caps over --windows, e.g. 'reconstruction=50,noise=10,sequences=5'")
-    parser.add_argument("--fit", choices=("reference", "fast"), default="reference",
-                        help="auto-decoding protocol of the fitting tasks: the reference (500 iterations from random "
-                        "codes; ~13 min per window on one CPU core here, BENCHMARKS.md) or the fast variant (encoder init, coarse-to-fine)")
-    parser.add_argument("--quick", action="store_true",
-                        help=f"a reduced benchmark: {QUICK['windows']} windows per task, the fast fit, fewer points")
+    parser.add_argument(
+        "--split",
+        default=None,
+        help="recovery: val, test, test_id or novel (default val); "
+        "benchmark: comma-separated splits (default test,test_id,novel)",
+    )
+    parser.add_argument(
+        "--windows", type=count(1), default=None, help="first N windows of each task (default: the protocol's)"
+    )
+    parser.add_argument(
+        "--task-windows", default="", help="per-task caps over --windows, e.g. 'reconstruction=50,noise=10,sequences=5'"
+    )
+    parser.add_argument(
+        "--fit",
+        choices=("reference", "fast"),
+        default="reference",
+        help="auto-decoding protocol of the fitting tasks: the reference (500 iterations from random "
+        "codes; ~13 min per window on one CPU core here, BENCHMARKS.md) or the fast variant (encoder init, coarse-to-fine)",
+    )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"a reduced benchmark: {QUICK['windows']} windows per task, the fast fit, fewer points",
+    )
     parser.add_argument("--mean-pose", action="store_true", help="recovery: also score the mean-training-pose baseline")
-    parser.add_argument("--decode-stages", type=count(1, 2), nargs="+", default=None,
-                        help="recovery: decode each checkpoint as these stages (1 = LMM poses only; at most the "
-                        "checkpoint's own stage; default: its own)")
-    parser.add_argument("--points", type=count(1, 1_000_000), default=None, help="input points per frame (default: the checkpoint's config)")
-    parser.add_argument("--offset-frames", type=count(0, 30), default=4,
-                        help="recovery: frames per window whose clothing offsets are decoded and scored in stage 2 "
-                        "(default 4, evenly spaced; 0 = all 30, several times slower); body metrics use every frame")
-    parser.add_argument("-o", "--out", type=output_path, default=None,
-                        help="recovery: the JSON file to write; benchmark: the folder for its tables and JSON")
+    parser.add_argument(
+        "--decode-stages",
+        type=count(1, 2),
+        nargs="+",
+        default=None,
+        help="recovery: decode each checkpoint as these stages (1 = LMM poses only; at most the "
+        "checkpoint's own stage; default: its own)",
+    )
+    parser.add_argument(
+        "--points",
+        type=count(1, 1_000_000),
+        default=None,
+        help="input points per frame (default: the checkpoint's config)",
+    )
+    parser.add_argument(
+        "--offset-frames",
+        type=count(0, 30),
+        default=4,
+        help="recovery: frames per window whose clothing offsets are decoded and scored in stage 2 "
+        "(default 4, evenly spaced; 0 = all 30, several times slower); body metrics use every frame",
+    )
+    parser.add_argument(
+        "-o",
+        "--out",
+        type=output_path,
+        default=None,
+        help="recovery: the JSON file to write; benchmark: the folder for its tables and JSON",
+    )
     parser.set_defaults(func=_eval)
 
 
@@ -72,8 +114,10 @@ def _eval(args: argparse.Namespace) -> int:
         tasks = tasks + ("ablations",)
     if tasks == ("recovery",) and not args.quick:
         if args.task_windows.strip():
-            raise InputError("--task-windows caps the benchmark's tasks (--tasks reconstruction,... or all); "
-                             "recovery on its own takes --windows")
+            raise InputError(
+                "--task-windows caps the benchmark's tasks (--tasks reconstruction,... or all); "
+                "recovery on its own takes --windows"
+            )
         return _recovery(args)
     return _benchmark(args, tasks)
 
@@ -102,8 +146,10 @@ def _benchmark(args: argparse.Namespace, tasks: tuple[str, ...]) -> int:
     ablations = "ablations" in tasks
     tasks = tuple(t for t in tasks if t != "ablations")
     if len(args.checkpoints) != 1 and not ablations or not args.checkpoints:
-        raise InputError("the benchmark scores one checkpoint; the ablation table (--tasks ablations or 'all') "
-                         "takes several, the full model first")
+        raise InputError(
+            "the benchmark scores one checkpoint; the ablation table (--tasks ablations or 'all') "
+            "takes several, the full model first"
+        )
     if args.out is None or args.out.suffix == ".json" or (args.out.exists() and not args.out.is_dir()):
         raise InputError("the benchmark writes a folder of tables: give -o FOLDER", args.out)
     splits = tuple(s.strip() for s in (args.split or "test,test_id,novel").split(",") if s.strip())
@@ -123,15 +169,24 @@ def _benchmark(args: argparse.Namespace, tasks: tuple[str, ...]) -> int:
         options.windows = options.recovery_windows = args.windows
     options.task_windows = _task_windows(args.task_windows)
     noise = (20,) if args.quick else None
-    results = run_benchmark(model, stage, args.data, tasks, splits, options,
-                            **({"noise_levels": noise} if noise else {}), checkpoint=str(args.checkpoints[0]))
+    results = run_benchmark(
+        model,
+        stage,
+        args.data,
+        tasks,
+        splits,
+        options,
+        **({"noise_levels": noise} if noise else {}),
+        checkpoint=str(args.checkpoints[0]),
+    )
     if ablations:
         from h4d.data.windows import NOISE_SIGMAS_MM
         from h4d.eval.ablations import ablation_study
 
         levels = noise or NOISE_SIGMAS_MM  # Fig. 6's noise study is part of the ablation table
-        results["ablations"] = ablation_study({p: (m, s) for p, (m, s, _) in loaded.items()}, args.data, splits[0],
-                                              options, noise_levels=levels)
+        results["ablations"] = ablation_study(
+            {p: (m, s) for p, (m, s, _) in loaded.items()}, args.data, splits[0], options, noise_levels=levels
+        )
     results["quick"] = bool(args.quick)
     written = write_report(results, args.out)
     print(markdown(results))
@@ -174,9 +229,18 @@ def _recovery(args: argparse.Namespace) -> int:
             if decode_stage > stage:
                 raise InputError(f"a stage-{stage} checkpoint cannot decode as stage {decode_stage}", path)
             key = str(path) if args.decode_stages is None else f"{path} (decoded as stage {decode_stage})"
-            results[key] = {"stage": stage, "decode_stage": decode_stage, "step": int(payload["step"]),
-                            **evaluate_model(model, decode_stage, dataset, args.windows or 0,
-                                             offset_frames=evenly_spaced_frames(model.config.num_frames, args.offset_frames))}
+            results[key] = {
+                "stage": stage,
+                "decode_stage": decode_stage,
+                "step": int(payload["step"]),
+                **evaluate_model(
+                    model,
+                    decode_stage,
+                    dataset,
+                    args.windows or 0,
+                    offset_frames=evenly_spaced_frames(model.config.num_frames, args.offset_frames),
+                ),
+            }
         body = model.body
     if args.mean_pose:
         from h4d.body.model import BodyModel

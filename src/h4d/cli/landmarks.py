@@ -1,9 +1,9 @@
 """`h4d landmarks cache|train|eval|attach`: the dense per-frame landmark estimator.
 
-    h4d landmarks cache --data out/open4d --out out/open4d-frames --frames 60000
-    h4d landmarks train --cache out/open4d-frames --data out/open4d --out runs/landmarks --steps 4000
-    h4d landmarks eval runs/landmarks/best.pt --data out/open4d --split test
-    h4d landmarks attach checkpoints/h4d-cpu-v1.pt runs/landmarks/best.pt -o runs/h4d-landmarks.pt
+h4d landmarks cache --data out/open4d --out out/open4d-frames --frames 60000
+h4d landmarks train --cache out/open4d-frames --data out/open4d --out runs/landmarks --steps 4000
+h4d landmarks eval runs/landmarks/best.pt --data out/open4d --split test
+h4d landmarks attach checkpoints/h4d-cpu-v1.pt runs/landmarks/best.pt -o runs/h4d-landmarks.pt
 """
 
 from __future__ import annotations
@@ -16,16 +16,24 @@ from h4d.cli.checks import SEED, THREADS, count, output_path, positive
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("landmarks", help="the dense per-frame landmark estimator: cache, train, eval, attach")
+    parser = subparsers.add_parser(
+        "landmarks", help="the dense per-frame landmark estimator: cache, train, eval, attach"
+    )
     sub = parser.add_subparsers(dest="landmarks_command", metavar="LANDMARKS_COMMAND")
     parser.set_defaults(func=lambda args: parser.print_help())
 
     p = sub.add_parser("cache", help="write the per-frame training cache of a built dataset (train split only)")
     p.add_argument("--data", type=Path, required=True, help="dataset folder written by `h4d data build`")
     p.add_argument("--out", type=output_path, required=True, help="cache folder to write")
-    p.add_argument("--frames", type=count(1, 100_000_000), default=60_000, help="frames to draw (default 60000: ~3 min, ~0.9 GB)")
-    p.add_argument("--points", type=count(1, 1_000_000), default=2048, help="stored points per frame (training draws a subset)")
-    p.add_argument("--frames-per-window", type=count(1, 30), default=4, help="frames drawn from each random training window")
+    p.add_argument(
+        "--frames", type=count(1, 100_000_000), default=60_000, help="frames to draw (default 60000: ~3 min, ~0.9 GB)"
+    )
+    p.add_argument(
+        "--points", type=count(1, 1_000_000), default=2048, help="stored points per frame (training draws a subset)"
+    )
+    p.add_argument(
+        "--frames-per-window", type=count(1, 30), default=4, help="frames drawn from each random training window"
+    )
     p.add_argument("--seed", type=SEED, default=0, help="a new seed draws new windows, identities and points")
     p.add_argument("--force", action="store_true", help="replace an existing cache")
     p.set_defaults(func=_cache)
@@ -33,13 +41,18 @@ def register(subparsers) -> None:
     p = sub.add_parser("train", help="train the estimator from a cache (validates on the dataset's val windows)")
     p.add_argument("--cache", type=Path, required=True)
     p.add_argument("--data", type=Path, required=True, help="the dataset (its val windows)")
-    p.add_argument("--out", type=output_path, required=True, help="run folder: last.pt, best.pt, history.json, tensorboard/")
+    p.add_argument(
+        "--out", type=output_path, required=True, help="run folder: last.pt, best.pt, history.json, tensorboard/"
+    )
     p.add_argument("--steps", type=count(1), default=None, help="total steps (default 3500; may change on --resume)")
     p.add_argument("--minutes", type=positive(), default=None, help="stop after this many minutes of this invocation")
     p.add_argument("--batch", type=count(1, 65_536), default=None, help="frames per step (default 32)")
     p.add_argument("--lr", type=positive(10.0), default=None, help="Adam learning rate before the decay (default 3e-3)")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the run in --out from its last.pt, with its own config (only --steps may change)")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --out from its last.pt, with its own config (only --steps may change)",
+    )
     p.add_argument("--threads", type=THREADS, default=1, help="torch threads (default 1)")
     p.set_defaults(func=_train)
 
@@ -57,8 +70,9 @@ def register(subparsers) -> None:
     p.add_argument("estimator", type=Path, help="landmark estimator checkpoint (best.pt of `landmarks train`)")
     p.add_argument("-o", "--output", type=output_path, required=True)
     p.add_argument("--lmm", type=Path, default=None, help="replace the LMM (.npz from `h4d lmm fit`)")
-    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="config overrides, e.g. model.use_motion_comp=false")
+    p.add_argument(
+        "--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides, e.g. model.use_motion_comp=false"
+    )
     p.set_defaults(func=_attach)
 
 
@@ -68,8 +82,9 @@ def _cache(args: argparse.Namespace) -> int:
 
     if not (args.data / "manifest.json").is_file():
         raise InputError("not a built dataset folder (no manifest.json); run `h4d data build` first", args.data)
-    out = build_frame_cache(args.data, args.out, args.frames, args.points, args.seed, args.frames_per_window,
-                            force=args.force)
+    out = build_frame_cache(
+        args.data, args.out, args.frames, args.points, args.seed, args.frames_per_window, force=args.force
+    )
     print(f"wrote {out}")
     return 0
 
@@ -86,11 +101,15 @@ def _train(args: argparse.Namespace) -> int:
             raise InputError("--resume continues the run's own config: only --steps may change (not --batch or --lr)")
         config = stored_train_config(args.out, args.steps)
     else:
-        changes = {k: v for k, v in (("steps", args.steps), ("batch_size", args.batch), ("lr", args.lr)) if v is not None}
+        changes = {
+            k: v for k, v in (("steps", args.steps), ("batch_size", args.batch), ("lr", args.lr)) if v is not None
+        }
         config = LandmarkTrainConfig(**changes)
     result = train_landmarks(config, args.cache, args.data, args.out, resume=args.resume, minutes=args.minutes)
-    print(f"stopped at step {result['step']}; best val landmark error {result['best_landmark_mm']:.1f} mm; "
-          f"{args.out / 'best.pt'}")
+    print(
+        f"stopped at step {result['step']}; best val landmark error {result['best_landmark_mm']:.1f} mm; "
+        f"{args.out / 'best.pt'}"
+    )
     return 0
 
 
@@ -115,5 +134,7 @@ def _attach(args: argparse.Namespace) -> int:
     info = attach_landmarks(args.model, args.estimator, args.output, args.lmm, args.set)
     print(f"wrote {info['out']}: {info['kept']} weights kept, motion code of {info['code_dim']} dims")
     if info["untrained"]:
-        print(f"untrained (initialised): {', '.join(info['untrained'][:8])}{' ...' if len(info['untrained']) > 8 else ''}")
+        print(
+            f"untrained (initialised): {', '.join(info['untrained'][:8])}{' ...' if len(info['untrained']) > 8 else ''}"
+        )
     return 0

@@ -16,8 +16,12 @@ def register(subparsers) -> None:
     p.add_argument("--data", type=Path, required=True, help="dataset folder written by `h4d data build`")
     p.add_argument("--config", default="paper", help="config whose lmm.variance_* thresholds are used")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides")
-    p.add_argument("--variance", type=Ranged(float, 0.0, 1.0, low_open=True), default=None,
-                   help="explained-variance threshold of both PCAs (overrides the config; paper 0.9)")
+    p.add_argument(
+        "--variance",
+        type=Ranged(float, 0.0, 1.0, low_open=True),
+        default=None,
+        help="explained-variance threshold of both PCAs (overrides the config; paper 0.9)",
+    )
     p.add_argument("-o", "--output", type=output_path, required=True, help="output .npz")
     p.add_argument("--plot", type=Path, default=None, help="explained-variance PNG (default: OUTPUT with .png)")
     p.set_defaults(func=_fit)
@@ -45,8 +49,12 @@ def _fit(args: argparse.Namespace) -> int:
         ("body joints", lmm.explained_variance_ratio_body, lmm.num_body, body),
     ):
         kept = float(np.sum(ratio[:count]))
-        print(f"{name:>18}: {count:4d} of {ratio.shape[0]} components, explained variance {kept:.4f} (threshold {threshold:g})")
-    print(f"fitted on {lmm.num_windows} training windows of {lmm.window_length} frames at {lmm.fps:g} fps; "
-          f"motion code c_m has {lmm.code_dim} dims")
+        print(
+            f"{name:>18}: {count:4d} of {ratio.shape[0]} components, explained variance {kept:.4f} (threshold {threshold:g})"
+        )
+    print(
+        f"fitted on {lmm.num_windows} training windows of {lmm.window_length} frames at {lmm.fps:g} fps; "
+        f"motion code c_m has {lmm.code_dim} dims"
+    )
     print(f"wrote {args.output} and {plot}")
     return 0

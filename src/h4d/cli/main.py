@@ -23,8 +23,7 @@ COMMAND_MODULES = ["run", "apps", "view", "export", "body", "data", "motion", "l
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="h4d",
-        description="H4D: compositional 4D humans (shape, motion, clothing) on an open SMPL-format body.",
+        prog="h4d", description="H4D: compositional 4D humans (shape, motion, clothing) on an open SMPL-format body."
     )
     from h4d import __version__
 

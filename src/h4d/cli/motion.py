@@ -12,15 +12,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("motion", help="import motion (BVH, ASF/AMC, AMASS, CAPE) as SMPL poses; verify")
     sub = parser.add_subparsers(dest="motion_command", metavar="SUBCOMMAND")
     imp = sub.add_parser(
-        "import", help="any supported motion -> npz with poses (T,72), trans (T,3), fps",
+        "import",
+        help="any supported motion -> npz with poses (T,72), trans (T,3), fps",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="joint maps (--joint-map, YAML or JSON) for skeletons the built-in maps do not fit:\n"
-               "  keys are SMPL joints, values source joint names (case-insensitive); required: pelvis,\n"
-               "  left_hip, right_hip, left_knee, right_knee, left_ankle, right_ankle. SMPL joints: "
-               + ", ".join(_smpl_joint_names()) + ".\n"
-               "  A BVH End Site is the source joint '<parent>_end'. Optional 'aim:' section: SMPL joint ->\n"
-               "  source joint its bone points to. Unmapped joints keep their rest pose against their parent\n"
-               "  (the importer warns). Example: README.md, 'Joint maps'.")
+        "  keys are SMPL joints, values source joint names (case-insensitive); required: pelvis,\n"
+        "  left_hip, right_hip, left_knee, right_knee, left_ankle, right_ankle. SMPL joints: "
+        + ", ".join(_smpl_joint_names())
+        + ".\n"
+        "  A BVH End Site is the source joint '<parent>_end'. Optional 'aim:' section: SMPL joint ->\n"
+        "  source joint its bone points to. Unmapped joints keep their rest pose against their parent\n"
+        "  (the importer warns). Example: README.md, 'Joint maps'.",
+    )
     imp.add_argument("path", help="motion file, CAPE folder, or CMU trial id (e.g. 01_01)")
     imp.add_argument("-o", "--output", type=output_path, required=True, help="output .npz")
     imp.add_argument("--fps", type=FRAME_RATE, default=30.0, help="output frame rate (default 30)")
@@ -28,17 +31,28 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     imp.add_argument("--joint-map", default=None, help="YAML/JSON map SMPL joint -> source joint (unknown skeletons)")
     imp.add_argument("--data", default=None, help="data folder for trial ids (default ../shared/data)")
     imp.add_argument("--body", default="open-smpl", help="target body whose T-pose joints are used")
-    imp.add_argument("--reference-frame", type=count(0), default=None, metavar="N",
-                     help="frame N of the source is its T-pose (kept in the clip)")
-    imp.add_argument("--tpose", default=None, metavar="FILE",
-                     help="a file of the same skeleton whose first frame is its T-pose")
-    imp.add_argument("--reference", choices=("auto", "pose", "infer"), default="auto",
-                     help="rest alignment: 'pose' from the source's T-pose / rest pose, 'infer' from the skeleton "
-                          "and the motion (knee and elbow hinges), 'auto' (default) uses the T-pose when there is "
-                          "one or the rest pose looks like one, and infers otherwise")
+    imp.add_argument(
+        "--reference-frame",
+        type=count(0),
+        default=None,
+        metavar="N",
+        help="frame N of the source is its T-pose (kept in the clip)",
+    )
+    imp.add_argument(
+        "--tpose", default=None, metavar="FILE", help="a file of the same skeleton whose first frame is its T-pose"
+    )
+    imp.add_argument(
+        "--reference",
+        choices=("auto", "pose", "infer"),
+        default="auto",
+        help="rest alignment: 'pose' from the source's T-pose / rest pose, 'infer' from the skeleton "
+        "and the motion (knee and elbow hinges), 'auto' (default) uses the T-pose when there is "
+        "one or the rest pose looks like one, and infers otherwise",
+    )
     imp.set_defaults(func=_import)
-    cmp_ = sub.add_parser("compare", help="two files of the same motion (other rigs or formats): per-joint "
-                                           "difference of their SMPL poses")
+    cmp_ = sub.add_parser(
+        "compare", help="two files of the same motion (other rigs or formats): per-joint difference of their SMPL poses"
+    )
     cmp_.add_argument("a", help="motion file or CMU trial id")
     cmp_.add_argument("b", help="motion file or CMU trial id")
     cmp_.add_argument("--fps", type=FRAME_RATE, default=30.0, help="rate both are compared at (default 30)")
@@ -82,12 +96,25 @@ def _import(args: argparse.Namespace) -> int:
     from h4d.motion.clips import load_clip
 
     check_output_path(args.output)  # before the import's work
-    clip = load_clip(args.path, args.data, fps=args.fps, rest_joints=_rest_joints(args.body),
-                     joint_map=args.joint_map, source_fps=args.source_fps, reference_frame=args.reference_frame,
-                     tpose=args.tpose, reference=args.reference)
+    clip = load_clip(
+        args.path,
+        args.data,
+        fps=args.fps,
+        rest_joints=_rest_joints(args.body),
+        joint_map=args.joint_map,
+        source_fps=args.source_fps,
+        reference_frame=args.reference_frame,
+        tpose=args.tpose,
+        reference=args.reference,
+    )
     save_npz_atomic(
-        args.output, poses=clip.poses, trans=clip.trans, fps=np.float32(clip.fps),
-        trial=np.str_(clip.trial or ""), subject=np.str_(clip.subject or ""), notes=np.str_("\n".join(clip.notes)),
+        args.output,
+        poses=clip.poses,
+        trans=clip.trans,
+        fps=np.float32(clip.fps),
+        trial=np.str_(clip.trial or ""),
+        subject=np.str_(clip.subject or ""),
+        notes=np.str_("\n".join(clip.notes)),
     )
     print(f"{args.output}: {clip.num_frames} frames at {clip.fps:g} fps ({clip.source})")
     for note in clip.notes:
@@ -105,11 +132,14 @@ def _compare(args: argparse.Namespace) -> int:
     a = load_clip(args.a, args.data, fps=args.fps, joint_map=args.joint_map_a)
     b = load_clip(args.b, args.data, fps=args.fps, joint_map=args.joint_map_b)
     if args.offset >= b.num_frames:
-        raise InputError(f"--offset {args.offset} skips all of b's {b.num_frames} frames (at {args.fps:g} fps)",
-                         b.source)
-    rows = compare_poses(a.poses, b.poses[args.offset:])
-    print(f"{a.source} ({a.num_frames} frames) vs {b.source} ({b.num_frames} frames, from frame {args.offset}) "
-          f"at {args.fps:g} fps")
+        raise InputError(
+            f"--offset {args.offset} skips all of b's {b.num_frames} frames (at {args.fps:g} fps)", b.source
+        )
+    rows = compare_poses(a.poses, b.poses[args.offset :])
+    print(
+        f"{a.source} ({a.num_frames} frames) vs {b.source} ({b.num_frames} frames, from frame {args.offset}) "
+        f"at {args.fps:g} fps"
+    )
     print(format_table(rows))
     if args.json:
         import json

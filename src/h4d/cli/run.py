@@ -20,19 +20,25 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "run",
         help="main job: build the dataset (shared data or embedded default), run every application with the shipped "
-             "model, write a report",
+        "model, write a report",
         description="Builds the CMU-Open4D dataset folder into OUT/open4d (reused when its manifest "
         "already matches), writes OUT/open4d/stats.json, renders OUT/preview.png, and writes OUT/report/index.html: "
         "reconstruction, retargeting, temporal completion and future prediction on evaluation windows, scored, "
         "with pictures, 3D viewer pages and meshes (opens offline).",
     )
-    p.add_argument("--data", default=None, help="raw data folder (default ../shared/data; the embedded default if absent)")
+    p.add_argument(
+        "--data", default=None, help="raw data folder (default ../shared/data; the embedded default if absent)"
+    )
     p.add_argument("--out", type=output_path, default=Path("out"), help="output folder (default ./out)")
     p.add_argument("--embedded", action="store_true", help="use the embedded default even if shared data exists")
     p.add_argument("--rebuild", action="store_true", help="rebuild the dataset even if one is already there")
-    p.add_argument("--checkpoint", type=Path, default=None,
-                   help="trained model for the applications (default: the shipped model, package data "
-                        "h4d/model/assets/h4d-cpu.pt)")
+    p.add_argument(
+        "--checkpoint",
+        type=Path,
+        default=None,
+        help="trained model for the applications (default: the shipped model, package data "
+        "h4d/model/assets/h4d-cpu.pt)",
+    )
     p.set_defaults(func=_run)
 
 
@@ -68,8 +74,9 @@ def _run(args: argparse.Namespace) -> int:
     print(format_stats(stats))
     test_set = Open4DDataset(dataset, "test", n_points=None)
     first = window_item(test_set, 0)
-    preview = window_filmstrip(first, test_set.body.faces.numpy(), args.out / "preview.png",
-                               window_title(first, "test", 0))
+    preview = window_filmstrip(
+        first, test_set.body.faces.numpy(), args.out / "preview.png", window_title(first, "test", 0)
+    )
     print(f"h4d run: preview of test window 0 -> {preview}")
     import time
 
@@ -79,11 +86,18 @@ def _run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     report = args.out / "report"
     sections = showcase(model.network, model.stage, dataset, report, n_points=model.n_points)
-    intro = (f"H4D ({model.checkpoint.name}, stage {model.stage}) on the first evaluation window of each "
-             f"task of {dataset} (built from {kind}), scored against the ground truth. Each sequence opens in the "
-             f"3D viewer (viewer/, works offline); meshes are in meshes/. Full benchmark: h4d eval --tasks all.")
-    page = write_html_report(report, "h4d run: H4D on real motion", intro, sections,
-                             footer=f"written by h4d run in {time.perf_counter() - started:.0f} s of model time")
+    intro = (
+        f"H4D ({model.checkpoint.name}, stage {model.stage}) on the first evaluation window of each "
+        f"task of {dataset} (built from {kind}), scored against the ground truth. Each sequence opens in the "
+        f"3D viewer (viewer/, works offline); meshes are in meshes/. Full benchmark: h4d eval --tasks all."
+    )
+    page = write_html_report(
+        report,
+        "h4d run: H4D on real motion",
+        intro,
+        sections,
+        footer=f"written by h4d run in {time.perf_counter() - started:.0f} s of model time",
+    )
     headline = "; ".join(f"{s.title}: PVE {next(iter(s.metrics.values()))['pve_mm']:.0f} mm" for s in sections)
     print(f"h4d run: report -> {page} ({headline})")
     return 0
@@ -101,7 +115,11 @@ def _same_source(manifest: Path, data_root: Path | None) -> bool:
         built = json.loads(manifest.read_text())
         same_body = built["body"]["fingerprint"] == BodyModel.load("open-smpl").fingerprint
         same_points = built["points"]["per_frame"] == BuildConfig().n_points  # `h4d run` builds the default
-        return (same_body and same_points and built.get("format_version") == FORMAT_VERSION
-                and built["source"] == source_description(data_root))
+        return (
+            same_body
+            and same_points
+            and built.get("format_version") == FORMAT_VERSION
+            and built["source"] == source_description(data_root)
+        )
     except (OSError, ValueError, KeyError, TypeError):
         return False

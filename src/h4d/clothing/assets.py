@@ -12,8 +12,16 @@ from h4d.paths import find_shared_data
 HELD_OUT_SUITS = ("male_casualsuit06", "female_casualsuit02")
 HELD_OUT_HAIR = ("bob02", "short04")
 
-MH_SUITS_MALE = ("male_casualsuit01", "male_casualsuit02", "male_casualsuit03", "male_casualsuit04",
-                 "male_casualsuit05", "male_casualsuit06", "male_elegantsuit01", "male_worksuit01")
+MH_SUITS_MALE = (
+    "male_casualsuit01",
+    "male_casualsuit02",
+    "male_casualsuit03",
+    "male_casualsuit04",
+    "male_casualsuit05",
+    "male_casualsuit06",
+    "male_elegantsuit01",
+    "male_worksuit01",
+)
 MH_SUITS_FEMALE = ("female_casualsuit01", "female_casualsuit02", "female_elegantsuit01", "female_sportsuit01")
 MH_HAIR_MALE = ("short01", "short02", "short04", "afro01")
 MH_HAIR_FEMALE = ("bob01", "bob02", "braid01", "long01", "ponytail01", "short03")

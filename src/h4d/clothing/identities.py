@@ -143,13 +143,24 @@ def make_identities(
         outfit = choose_outfit(rng, split, source, feminine)
         jitter = rng.uniform(0.8, 1.25, size=2)  # thickness, looseness (procedural only)
         number = i if split == "train" else i - n_train
-        out.append(build_identity(f"{split}_{number:02d}", split, betas, outfit, body, source, root, mh_body,
-                                  proxies, jitter))
+        out.append(
+            build_identity(f"{split}_{number:02d}", split, betas, outfit, body, source, root, mh_body, proxies, jitter)
+        )
     return out
 
 
-def build_identity(ident: str, split: str, betas: np.ndarray, outfit: OutfitChoice, body, source: str,
-                   root: Path | None, mh_body, proxies: dict[str, Proxy], jitter: np.ndarray) -> Identity:
+def build_identity(
+    ident: str,
+    split: str,
+    betas: np.ndarray,
+    outfit: OutfitChoice,
+    body,
+    source: str,
+    root: Path | None,
+    mh_body,
+    proxies: dict[str, Proxy],
+    jitter: np.ndarray,
+) -> Identity:
     """Dress one body shape: offsets, coverage and the pose-term basis."""
     betas_t = torch.as_tensor(betas, dtype=torch.float32)[None]
     with torch.no_grad():
@@ -171,12 +182,26 @@ def build_identity(ident: str, split: str, betas: np.ndarray, outfit: OutfitChoi
         offsets, covered = field_.offsets, field_.covered
     else:
         catalogue = {**A.PROC_SUITS, **A.PROC_HAIR, **A.PROC_SHOES, **A.PROC_HATS}
-        pieces = [ProceduralGarment(g.kind, g.thickness * jitter[0], g.looseness * jitter[1], g.length, g.params)
-                  for name in names for g in catalogue[name]]
+        pieces = [
+            ProceduralGarment(g.kind, g.thickness * jitter[0], g.looseness * jitter[1], g.length, g.params)
+            for name in names
+            for g in catalogue[name]
+        ]
         offsets, covered = procedural_offsets(v_shaped, faces, seg, joints, pieces)
     basis = build_pose_basis(offsets, v_shaped, joints, seg, body.weights.numpy())
-    return Identity(ident, split, betas.astype(np.float32), outfit.suit, outfit.hair, outfit.shoes, outfit.hat,
-                    source, offsets.astype(np.float32), covered, basis)
+    return Identity(
+        ident,
+        split,
+        betas.astype(np.float32),
+        outfit.suit,
+        outfit.hair,
+        outfit.shoes,
+        outfit.hat,
+        source,
+        offsets.astype(np.float32),
+        covered,
+        basis,
+    )
 
 
 # ---------------------------------------------------------------------- files

@@ -69,7 +69,9 @@ def load_proxy(path: str | Path) -> Proxy:
         if _is_number(key):
             if section == "verts":
                 if len(words) != 9:
-                    raise InputError(f"vertex line needs 9 values (3 indices, 3 weights, 3 offsets), got {len(words)}", path, lineno)
+                    raise InputError(
+                        f"vertex line needs 9 values (3 indices, 3 weights, 3 offsets), got {len(words)}", path, lineno
+                    )
                 try:
                     rows.append([float(w) for w in words])
                 except ValueError:
@@ -112,7 +114,9 @@ def load_proxy(path: str | Path) -> Proxy:
             raise InputError(f"'{key}' distance must be positive, got {d}", path, lineno)
         for v in (a, b):
             if not 0 <= v < HM08_NUM_VERTICES:
-                raise InputError(f"'{key}' vertex {v} outside the hm08 base mesh (0..{HM08_NUM_VERTICES - 1})", path, lineno)
+                raise InputError(
+                    f"'{key}' vertex {v} outside the hm08 base mesh (0..{HM08_NUM_VERTICES - 1})", path, lineno
+                )
         scale_refs[axis] = (a, b)
         scale_dists[axis] = d
 
@@ -124,7 +128,9 @@ def load_proxy(path: str | Path) -> Proxy:
     ref_vertices = idx_f.astype(np.int64)
     bad_rows = np.nonzero((idx_f != ref_vertices) | (ref_vertices < 0) | (ref_vertices >= HM08_NUM_VERTICES))[0]
     if bad_rows.size:
-        raise InputError(f"vertex indices must be integers in 0..{HM08_NUM_VERTICES - 1}", path, row_lines[int(bad_rows[0])])
+        raise InputError(
+            f"vertex indices must be integers in 0..{HM08_NUM_VERTICES - 1}", path, row_lines[int(bad_rows[0])]
+        )
     deleted_arr = np.asarray(sorted(set(_parse_ranges(delete_tokens, path))), np.int64)
     if deleted_arr.size and (deleted_arr.max() >= HM08_NUM_VERTICES):
         raise InputError(f"delete_verts index {int(deleted_arr.max())} outside the hm08 base mesh", path)
@@ -146,9 +152,19 @@ def load_proxy(path: str | Path) -> Proxy:
             raise InputError("'z_depth' needs an integer", path, header["z_depth"][0]) from None
     name = " ".join(header["name"][1]) if "name" in header else path.stem
     return Proxy(
-        name=name, path=path, obj_path=obj_path, ref_vertices=ref_vertices, weights=table[:, 3:6].copy(),
-        offsets=table[:, 6:9].copy(), scale_refs=scale_refs, scale_dists=scale_dists, obj_vertices=obj_vertices,
-        faces=faces, delete_verts=deleted_arr, tags=tuple(tags), z_depth=z_depth,
+        name=name,
+        path=path,
+        obj_path=obj_path,
+        ref_vertices=ref_vertices,
+        weights=table[:, 3:6].copy(),
+        offsets=table[:, 6:9].copy(),
+        scale_refs=scale_refs,
+        scale_dists=scale_dists,
+        obj_vertices=obj_vertices,
+        faces=faces,
+        delete_verts=deleted_arr,
+        tags=tuple(tags),
+        z_depth=z_depth,
     )
 
 

@@ -35,10 +35,14 @@ from h4d.errors import InputError
 
 # flexing joint -> (child joint giving the bone axis, mirror joint on the other side)
 WRINKLE_JOINTS: dict[int, tuple[int, int]] = {
-    1: (4, 2), 2: (5, 1),  # hips: thigh axis
-    4: (7, 5), 5: (8, 4),  # knees: shin axis
-    16: (18, 17), 17: (19, 16),  # shoulders: upper-arm axis
-    18: (20, 19), 19: (21, 18),  # elbows: forearm axis
+    1: (4, 2),
+    2: (5, 1),  # hips: thigh axis
+    4: (7, 5),
+    5: (8, 4),  # knees: shin axis
+    16: (18, 17),
+    17: (19, 16),  # shoulders: upper-arm axis
+    18: (20, 19),
+    19: (21, 18),  # elbows: forearm axis
 }
 WRINKLE_SIGMA = 0.06
 WRINKLE_WAVELENGTH = 0.035
@@ -68,8 +72,10 @@ class PoseTermBasis:
             cache[key] = {
                 "wrinkle_ids": torch.as_tensor(self.wrinkle_ids, device=device),
                 # (8, Nw*3): one matmul with the (T, 8) flexion gives all bands
-                "wrinkle": torch.as_tensor(self.wrinkle, dtype=dtype, device=device).permute(1, 0, 2).reshape(
-                    len(WRINKLE_JOINTS), -1).contiguous(),
+                "wrinkle": torch.as_tensor(self.wrinkle, dtype=dtype, device=device)
+                .permute(1, 0, 2)
+                .reshape(len(WRINKLE_JOINTS), -1)
+                .contiguous(),
                 "sag_ids": torch.as_tensor(self.sag_ids, device=device),
                 "sag": torch.as_tensor(self.sag, dtype=dtype, device=device),
                 "sag_weights": torch.as_tensor(self.sag_weights, dtype=dtype, device=device),
@@ -84,8 +90,12 @@ def build_pose_basis(
     (24,3), segmentation (V,) part index, weights (V,24) skinning weights."""
     offsets = np.asarray(offsets, np.float64)
     num_vertices = offsets.shape[0]
-    for name, a, shape in (("v_shaped", v_shaped, (num_vertices, 3)), ("rest_joints", rest_joints, (NUM_JOINTS, 3)),
-                           ("segmentation", segmentation, (num_vertices,)), ("weights", weights, (num_vertices, NUM_JOINTS))):
+    for name, a, shape in (
+        ("v_shaped", v_shaped, (num_vertices, 3)),
+        ("rest_joints", rest_joints, (NUM_JOINTS, 3)),
+        ("segmentation", segmentation, (num_vertices,)),
+        ("weights", weights, (num_vertices, NUM_JOINTS)),
+    ):
         if np.shape(a) != shape:
             raise InputError(f"{name} must be {shape}, got {np.shape(a)}")
     if not np.isfinite(offsets).all():
@@ -102,15 +112,20 @@ def build_pose_basis(
         parent = SMPL_PARENTS[joint]
         in_parts = (segmentation == joint) | (segmentation == parent)
         # the parent part (pelvis, collar...) may span both sides: keep this side only
-        this_side = np.linalg.norm(v_shaped - rest_joints[joint], axis=1) < np.linalg.norm(v_shaped - rest_joints[mirror], axis=1)
+        this_side = np.linalg.norm(v_shaped - rest_joints[joint], axis=1) < np.linalg.norm(
+            v_shaped - rest_joints[mirror], axis=1
+        )
         band = np.exp(-((s / WRINKLE_SIGMA) ** 2)) * np.sin(2 * np.pi * s / WRINKLE_WAVELENGTH) * (in_parts & this_side)
         wrinkle[:, k] = (amplitude * band)[:, None] * direction
     sag = SAG_GAIN * np.maximum(thickness - SAG_SNUG, 0.0)
     wrinkle_ids = np.nonzero(np.abs(wrinkle).max(axis=(1, 2)) > 1e-6)[0]
     sag_ids = np.nonzero(sag > 0)[0]
     return PoseTermBasis(
-        num_vertices=num_vertices, wrinkle_ids=wrinkle_ids, wrinkle=wrinkle[wrinkle_ids].astype(np.float32),
-        sag_ids=sag_ids, sag=sag[sag_ids].astype(np.float32),
+        num_vertices=num_vertices,
+        wrinkle_ids=wrinkle_ids,
+        wrinkle=wrinkle[wrinkle_ids].astype(np.float32),
+        sag_ids=sag_ids,
+        sag=sag[sag_ids].astype(np.float32),
         sag_weights=np.asarray(weights, np.float32)[sag_ids],
     )
 

@@ -39,15 +39,21 @@ class ProceduralGarment:
 
 
 def procedural_offsets(
-    v_shaped: np.ndarray, faces: np.ndarray, segmentation: np.ndarray, rest_joints: np.ndarray,
-    garments: list[ProceduralGarment], smooth_iters: int = 3,
+    v_shaped: np.ndarray,
+    faces: np.ndarray,
+    segmentation: np.ndarray,
+    rest_joints: np.ndarray,
+    garments: list[ProceduralGarment],
+    smooth_iters: int = 3,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Offsets (V,3) float32 and covered mask (V,) for procedural garments on a canonical body."""
     v = np.asarray(v_shaped, np.float64)
     num_vertices = v.shape[0]
     if v.ndim != 2 or v.shape[1] != 3 or np.shape(segmentation) != (num_vertices,) or np.shape(rest_joints) != (24, 3):
-        raise InputError(f"need v_shaped (V,3), segmentation (V,), rest_joints (24,3); got {v.shape}, "
-                         f"{np.shape(segmentation)}, {np.shape(rest_joints)}")
+        raise InputError(
+            f"need v_shaped (V,3), segmentation (V,), rest_joints (24,3); got {v.shape}, "
+            f"{np.shape(segmentation)}, {np.shape(rest_joints)}"
+        )
     faces = np.asarray(faces, np.int64)
     _check_faces(faces, num_vertices, "body")
     seg = np.asarray(segmentation)
@@ -84,8 +90,10 @@ def _garment_depth(g: ProceduralGarment, v, seg, j) -> np.ndarray:
     depth = np.zeros(len(v))
     y = v[:, 1]
     pelvis_y = j[PELVIS, 1]
-    arms = [[(L_SHOULDER, L_SHOULDER, L_ELBOW), (L_ELBOW, L_ELBOW, L_WRIST)],
-            [(R_SHOULDER, R_SHOULDER, R_ELBOW), (R_ELBOW, R_ELBOW, R_WRIST)]]
+    arms = [
+        [(L_SHOULDER, L_SHOULDER, L_ELBOW), (L_ELBOW, L_ELBOW, L_WRIST)],
+        [(R_SHOULDER, R_SHOULDER, R_ELBOW), (R_ELBOW, R_ELBOW, R_WRIST)],
+    ]
     legs = [[(L_HIP, L_HIP, L_KNEE), (L_KNEE, L_KNEE, L_ANKLE)], [(R_HIP, R_HIP, R_KNEE), (R_KNEE, R_KNEE, R_ANKLE)]]
     if g.kind in ("shirt", "longshirt", "dress"):
         hem_y = pelvis_y - 0.04 if g.kind != "dress" else -np.inf

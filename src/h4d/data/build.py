@@ -22,7 +22,16 @@ import h4d
 from h4d.data import store
 from h4d.data.compose import BodyLike, pose_window, seed_for
 from h4d.data.pose_term import PoseOffsetsFn
-from h4d.data.windows import EVAL_SETS, FIRST_START, NOISE_SIGMAS_MM, WINDOW, EvalSet, draw_eval_set, enumerate_windows, split_validation
+from h4d.data.windows import (
+    EVAL_SETS,
+    FIRST_START,
+    NOISE_SIGMAS_MM,
+    WINDOW,
+    EvalSet,
+    draw_eval_set,
+    enumerate_windows,
+    split_validation,
+)
 from h4d.errors import InputError
 from h4d.geometry.sampling import sample_surface
 
@@ -40,10 +49,10 @@ class BuildInputs:
 
 @dataclass
 class BuildConfig:
-    window_seed: int = 0    # evaluation windows, identity pairing, completion masks
-    points_seed: int = 1    # stored evaluation point clouds
+    window_seed: int = 0  # evaluation windows, identity pairing, completion masks
+    points_seed: int = 1  # stored evaluation point clouds
     n_points: int = 8192
-    n_val: int = 100        # validation windows: at most 1 % of the training windows, at least 5
+    n_val: int = 100  # validation windows: at most 1 % of the training windows, at least 5
     eval_counts: dict = field(default_factory=lambda: {k: v[2] for k, v in EVAL_SETS.items()})
 
 
@@ -112,8 +121,11 @@ def check_replaceable(out: Path, force: bool = False) -> None:
     except (OSError, ValueError):
         is_dataset = False
     if not is_dataset:
-        raise InputError("holds files but is not an h4d dataset (no h4d manifest.json): refusing to replace it and "
-                         "delete what it holds; give a new or empty folder (or --force to replace it anyway)", out)
+        raise InputError(
+            "holds files but is not an h4d dataset (no h4d manifest.json): refusing to replace it and "
+            "delete what it holds; give a new or empty folder (or --force to replace it anyway)",
+            out,
+        )
 
 
 def check_build_config(config: BuildConfig) -> None:
@@ -124,8 +136,9 @@ def check_build_config(config: BuildConfig) -> None:
         raise InputError(f"validation windows must be >= 1, got {config.n_val}", "BuildConfig.n_val")
     for name, count in config.eval_counts.items():
         if count is not None and count < 1:
-            raise InputError(f"evaluation set '{name}' must have >= 1 windows or None (all), got {count}",
-                             "BuildConfig.eval_counts")
+            raise InputError(
+                f"evaluation set '{name}' must have >= 1 windows or None (all), got {count}", "BuildConfig.eval_counts"
+            )
 
 
 def _swap_in(staging: Path, out: Path) -> None:
@@ -177,7 +190,9 @@ def _build_into(inputs: BuildInputs, out: Path, config: BuildConfig) -> dict:
         arrays[f"{name}.retarget_pairs"] = es.retarget_pairs
     store.save_npz_atomic(out / "windows.npz", **arrays)
     for set_index, (name, es) in enumerate(eval_sets.items()):
-        points = render_points(inputs, es.windows, config.n_points, config.points_seed, set_index, desc=f"points {name}")
+        points = render_points(
+            inputs, es.windows, config.n_points, config.points_seed, set_index, desc=f"points {name}"
+        )
         store.save_points(out / "points" / f"{name}.npy", points)
 
     manifest = {
@@ -188,19 +203,30 @@ def _build_into(inputs: BuildInputs, out: Path, config: BuildConfig) -> dict:
         "created_unix": int(time.time()),
         "build_seconds": round(time.time() - t0, 1),
         "source": inputs.source,
-        "body": {"name": inputs.body_name, "fingerprint": inputs.body.fingerprint, "num_vertices": inputs.body.num_vertices},
+        "body": {
+            "name": inputs.body_name,
+            "fingerprint": inputs.body.fingerprint,
+            "num_vertices": inputs.body.num_vertices,
+        },
         "pose_offsets": inputs.pose_offsets_name,
         "fps": clips.fps,
         "window": WINDOW,
-        "seeds": {"windows": config.window_seed, "points": config.points_seed,
-                  "points_rule": "torch.Generator seeded with h4d.data.compose.seed_for(points, set_index, window)"},
-        "points": {"per_frame": config.n_points, "dtype": "float16", "frame": "v_posed - transl",
-                   "sampling": "area-weighted on the clothed posed mesh (h4d.geometry.sampling)"},
+        "seeds": {
+            "windows": config.window_seed,
+            "points": config.points_seed,
+            "points_rule": "torch.Generator seeded with h4d.data.compose.seed_for(points, set_index, window)",
+        },
+        "points": {
+            "per_frame": config.n_points,
+            "dtype": "float16",
+            "frame": "v_posed - transl",
+            "sampling": "area-weighted on the clothed posed mesh (h4d.geometry.sampling)",
+        },
         "noise_sigmas_mm": list(NOISE_SIGMAS_MM),
         "window_rules": {
             "train": f"every start from frame {FIRST_START} (stride 1) of the train clips, minus validation overlaps",
             "val": f"min({config.n_val}, max(5, 1% of training windows)) seeded training windows; training windows "
-                   "sharing a frame with one are dropped",
+            "sharing a frame with one are dropped",
             "test, test_id": "seeded draw of up to 200 windows (stride-1 pool); tasks on 100 or 50 use the first ones",
             "novel": f"all non-overlapping windows of the novel clips: starts {FIRST_START}, {FIRST_START + WINDOW}, ...",
         },
@@ -208,11 +234,20 @@ def _build_into(inputs: BuildInputs, out: Path, config: BuildConfig) -> dict:
             "clips": {s: len(c) for s, c in by_split.items()},
             "frames": {s: int(sum(lengths[c] for c in cs)) for s, cs in by_split.items()},
             "identities": {s: int(len(v)) for s, v in id_by_split.items()},
-            "windows": {"train": int(len(train)), "val": int(len(val)), **{k: int(len(e.windows)) for k, e in eval_sets.items()}},
+            "windows": {
+                "train": int(len(train)),
+                "val": int(len(val)),
+                **{k: int(len(e.windows)) for k, e in eval_sets.items()},
+            },
         },
         "eval_sets": {
-            name: {"motions": EVAL_SETS[name][0], "identities": EVAL_SETS[name][1], "windows": int(len(es.windows)),
-                   "tasks": es.tasks, "retarget_pairs": int(len(es.retarget_pairs))}
+            name: {
+                "motions": EVAL_SETS[name][0],
+                "identities": EVAL_SETS[name][1],
+                "windows": int(len(es.windows)),
+                "tasks": es.tasks,
+                "retarget_pairs": int(len(es.retarget_pairs)),
+            }
             for name, es in eval_sets.items()
         },
     }
@@ -229,7 +264,9 @@ def render_points(
     for w, (clip, start, identity) in enumerate(tqdm(windows, desc=desc, unit="window", leave=False)):
         poses, _ = inputs.clips.window(int(clip), int(start), WINDOW)
         meshes = pose_window(
-            inputs.body, inputs.pose_offsets_fn, int(identity),
+            inputs.body,
+            inputs.pose_offsets_fn,
+            int(identity),
             torch.from_numpy(inputs.identities.betas[identity]).float(),
             torch.from_numpy(inputs.identities.offsets[identity]).float(),
             torch.from_numpy(np.ascontiguousarray(poses)).float(),

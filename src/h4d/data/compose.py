@@ -19,22 +19,21 @@ from h4d.body.rotations import axis_angle_to_matrix
 from h4d.data.pose_term import PoseOffsetsFn
 
 
-
 class BodyLike(Protocol):
     """What posing needs of a body (h4d.body.model.BodyModel provides it)."""
 
-    faces: torch.Tensor            # (F, 3)
+    faces: torch.Tensor  # (F, 3)
     fingerprint: str
     num_joints: int
     parents: tuple[int, ...]
-    J_regressor: torch.Tensor      # (J, V)
-    weights: torch.Tensor          # (V, J)
-    posedirs: torch.Tensor         # (P, V*3)
+    J_regressor: torch.Tensor  # (J, V)
+    weights: torch.Tensor  # (V, J)
+    posedirs: torch.Tensor  # (P, V*3)
     has_posedirs: bool
     keypoint_vertex_ids: torch.Tensor  # (21,)
     keypoint_joint_ids: list[int]  # (24,) the joints among the 45 keypoints
-    segmentation: torch.Tensor     # (V,) part (joint) of each vertex
-    v_template: torch.Tensor       # (V, 3)
+    segmentation: torch.Tensor  # (V,) part (joint) of each vertex
+    v_template: torch.Tensor  # (V, 3)
 
     def full_pose(self, pose: torch.Tensor) -> torch.Tensor: ...
 

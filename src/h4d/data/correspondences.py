@@ -14,7 +14,9 @@ import torch
 from h4d.geometry.sampling import SurfaceSamples
 
 
-def pose_part_ids(segmentation: torch.Tensor, parents: tuple[int, ...] | list[int], pose_joints: list[int]) -> torch.Tensor:
+def pose_part_ids(
+    segmentation: torch.Tensor, parents: tuple[int, ...] | list[int], pose_joints: list[int]
+) -> torch.Tensor:
     """Per-vertex part ids (V,) of the body's own skeleton -> ids of the pose's joints, where
     `pose_joints[k]` is the body joint that pose joint k drives (SMPL: 0..23; SMPL-H: its
     first 22 and the index-finger roots for the hands, `BodyModel.keypoint_joint_ids`).

@@ -49,8 +49,14 @@ class Batch:
     point_canonical: torch.Tensor | None = None  # (B, T, N, 3) its position on the template body
 
     def to(self, device, non_blocking: bool = False) -> "Batch":
-        return Batch(**{f.name: None if getattr(self, f.name) is None
-                        else getattr(self, f.name).to(device, non_blocking=non_blocking) for f in fields(self)})
+        return Batch(
+            **{
+                f.name: None
+                if getattr(self, f.name) is None
+                else getattr(self, f.name).to(device, non_blocking=non_blocking)
+                for f in fields(self)
+            }
+        )
 
     def replace(self, **changes: torch.Tensor) -> "Batch":
         return replace(self, **changes)
@@ -62,6 +68,7 @@ class Batch:
 def collate(items: list[dict]) -> Batch:
     """Dataset items -> a Batch, each field stacked along a new dim 0 (an optional field is
     None unless every item has it)."""
+
     def stacked(name: str) -> torch.Tensor | None:
         values = [item.get(name) for item in items]
         return None if any(v is None for v in values) else torch.stack(values)
@@ -72,7 +79,9 @@ def collate(items: list[dict]) -> Batch:
 def window_item(dataset: "Open4DDataset", index: int) -> dict:
     """dataset[index], with an out-of-range index a clear InputError (not an IndexError)."""
     if not 0 <= index < len(dataset):
-        raise InputError(f"window {index} out of range: split '{dataset.split}' has {len(dataset)} windows", dataset.root)
+        raise InputError(
+            f"window {index} out of range: split '{dataset.split}' has {len(dataset)} windows", dataset.root
+        )
     return dataset[index]
 
 
@@ -106,7 +115,9 @@ class Open4DDataset(Dataset):
         self.epoch = 0
         self.frames_per_window = None if frames_per_window in (None, 0) else int(frames_per_window)
         if self.frames_per_window is not None and (split != "train" or not 1 <= self.frames_per_window <= WINDOW):
-            raise InputError(f"frames_per_window={frames_per_window}: 1..{WINDOW} frames of training windows only", root)
+            raise InputError(
+                f"frames_per_window={frames_per_window}: 1..{WINDOW} frames of training windows only", root
+            )
         self.manifest = store.load_manifest(self.root)
         if body is None:
             from h4d.body.model import BodyModel
@@ -137,19 +148,27 @@ class Open4DDataset(Dataset):
             if self.n_points is None:
                 self.n_points = int(self.points.shape[2])
             if self.points.shape[:2] != (len(self.windows), WINDOW):
-                raise InputError(f"stored points {self.points.shape} do not match {len(self.windows)} windows",
-                                 self.root / "points" / f"{split}.npy")
+                raise InputError(
+                    f"stored points {self.points.shape} do not match {len(self.windows)} windows",
+                    self.root / "points" / f"{split}.npy",
+                )
             if self.points.shape[2] < self.n_points:
-                raise InputError(f"{self.points.shape[2]} stored points per frame, {self.n_points} requested",
-                                 self.root / "points" / f"{split}.npy")
+                raise InputError(
+                    f"{self.points.shape[2]} stored points per frame, {self.n_points} requested",
+                    self.root / "points" / f"{split}.npy",
+                )
 
     def _check_windows(self) -> None:
         w, lengths = self.windows, np.diff(self.clips.frame_offsets)
         path = self.root / "windows.npz"
         if w.ndim != 2 or w.shape[1] != (2 if self.split == "train" else 3):
             raise InputError(f"windows of '{self.split}' have shape {w.shape}", path)
-        if len(w) and (w[:, 0].min() < 0 or w[:, 0].max() >= len(lengths) or (w[:, 1] < 0).any()
-                       or (w[:, 1] + WINDOW > lengths[w[:, 0]]).any()):
+        if len(w) and (
+            w[:, 0].min() < 0
+            or w[:, 0].max() >= len(lengths)
+            or (w[:, 1] < 0).any()
+            or (w[:, 1] + WINDOW > lengths[w[:, 0]]).any()
+        ):
             raise InputError(f"windows of '{self.split}' fall outside their clips", path)
         if w.shape[1] == 3 and len(w) and (w[:, 2].min() < 0 or w[:, 2].max() >= len(self.identities)):
             raise InputError(f"windows of '{self.split}' name unknown identities", path)

@@ -30,17 +30,17 @@ def _warp():
 
     @wp.kernel
     def sample_frames(
-        keep: wp.array(dtype=wp.float32),        # (F,) alias table of the proposal
-        alias: wp.array(dtype=wp.int32),         # (F,)
-        areas: wp.array2d(dtype=wp.float32),     # (F, B) face-major
-        proposal: wp.array(dtype=wp.float32),    # (F,) max over frames
-        faces: wp.array2d(dtype=wp.int32),       # (F, 3)
-        planes: wp.array3d(dtype=wp.float32),    # (3, V, B) coordinate planes
+        keep: wp.array(dtype=wp.float32),  # (F,) alias table of the proposal
+        alias: wp.array(dtype=wp.int32),  # (F,)
+        areas: wp.array2d(dtype=wp.float32),  # (F, B) face-major
+        proposal: wp.array(dtype=wp.float32),  # (F,) max over frames
+        faces: wp.array2d(dtype=wp.int32),  # (F, 3)
+        planes: wp.array3d(dtype=wp.float32),  # (3, V, B) coordinate planes
         seed: int,
         n: int,
-        points: wp.array3d(dtype=wp.float32),    # (B, n, 3) out
-        face_ids: wp.array2d(dtype=wp.int32),    # (B, n) out: the face of each point
-        bary: wp.array3d(dtype=wp.float32),      # (B, n, 3) out: its barycentric coordinates
+        points: wp.array3d(dtype=wp.float32),  # (B, n, 3) out
+        face_ids: wp.array2d(dtype=wp.int32),  # (B, n) out: the face of each point
+        bary: wp.array3d(dtype=wp.float32),  # (B, n, 3) out: its barycentric coordinates
     ):
         b = wp.tid()
         state = wp.rand_init(seed, b)
@@ -69,10 +69,10 @@ def _warp():
 
     @wp.kernel
     def face_areas_and_max(
-        faces: wp.array2d(dtype=wp.int32),       # (F, 3)
-        planes: wp.array3d(dtype=wp.float32),    # (3, V, B) coordinate planes
-        areas: wp.array2d(dtype=wp.float32),     # (F, B) out
-        proposal: wp.array(dtype=wp.float32),    # (F,) out: max over frames
+        faces: wp.array2d(dtype=wp.int32),  # (F, 3)
+        planes: wp.array3d(dtype=wp.float32),  # (3, V, B) coordinate planes
+        areas: wp.array2d(dtype=wp.float32),  # (F, B) out
+        proposal: wp.array(dtype=wp.float32),  # (F,) out: max over frames
     ):
         f = wp.tid()
         biggest = float(0.0)
@@ -96,8 +96,7 @@ def warp_available() -> bool:
 
 
 def sample_points(
-    vertices: torch.Tensor, faces: torch.Tensor, n: int, generator: torch.Generator | None = None,
-    backend: str = "auto",
+    vertices: torch.Tensor, faces: torch.Tensor, n: int, generator: torch.Generator | None = None, backend: str = "auto"
 ) -> torch.Tensor:
     """Area-weighted iid points, vertices (B, V, 3) constant meshes -> (B, n, 3) float32.
     backend: "auto" (warp when installed and the input is a float32 CPU tensor without
@@ -106,13 +105,12 @@ def sample_points(
 
 
 def sample_points_full(
-    vertices: torch.Tensor, faces: torch.Tensor, n: int, generator: torch.Generator | None = None,
-    backend: str = "auto",
+    vertices: torch.Tensor, faces: torch.Tensor, n: int, generator: torch.Generator | None = None, backend: str = "auto"
 ) -> SurfaceSamples:
     """`sample_points` with each point's face (B, n) and barycentric coordinates (B, n, 3)."""
     if backend not in ("auto", "warp", "torch"):
         raise ValueError(f"unknown backend {backend!r}")
-    usable = (vertices.device.type == "cpu" and vertices.dtype == torch.float32 and not vertices.requires_grad)
+    usable = vertices.device.type == "cpu" and vertices.dtype == torch.float32 and not vertices.requires_grad
     if backend == "torch" or (backend == "auto" and not (usable and warp_available())):
         return sample_surface_full(vertices, faces, n, generator)
     if not usable or not warp_available():
@@ -129,8 +127,12 @@ def sample_points_full(
         faces32, planes = wp.from_torch(faces_i32), wp.from_torch(planes_t)
         areas = torch.empty(F, B, dtype=torch.float32)  # face-major
         proposal = torch.empty(F, dtype=torch.float32)
-        wp.launch(face_areas_and_max, dim=F, device="cpu",
-                  inputs=[faces32, planes, wp.from_torch(areas), wp.from_torch(proposal)])
+        wp.launch(
+            face_areas_and_max,
+            dim=F,
+            device="cpu",
+            inputs=[faces32, planes, wp.from_torch(areas), wp.from_torch(proposal)],
+        )
         rate = (areas.sum(0, dtype=torch.float64) / proposal.sum(dtype=torch.float64)).min().item()
         if not rate >= MIN_ACCEPTANCE:  # unrelated meshes, or a zero-area frame (the reference raises)
             return sample_surface_full(vertices, faces, n, generator)
@@ -140,8 +142,22 @@ def sample_points_full(
         points = torch.empty(B, n, 3, dtype=torch.float32)
         face_ids = torch.empty(B, n, dtype=torch.int32)
         bary = torch.empty(B, n, 3, dtype=torch.float32)
-        wp.launch(sample_frames, dim=B, device="cpu", inputs=[
-            wp.from_torch(keep32), wp.from_torch(alias32), wp.from_torch(areas),
-            wp.from_torch(proposal), faces32, planes, seed, n, wp.from_torch(points),
-            wp.from_torch(face_ids), wp.from_torch(bary)])
+        wp.launch(
+            sample_frames,
+            dim=B,
+            device="cpu",
+            inputs=[
+                wp.from_torch(keep32),
+                wp.from_torch(alias32),
+                wp.from_torch(areas),
+                wp.from_torch(proposal),
+                faces32,
+                planes,
+                seed,
+                n,
+                wp.from_torch(points),
+                wp.from_torch(face_ids),
+                wp.from_torch(bary),
+            ],
+        )
     return SurfaceSamples(points=points, face_ids=face_ids.long(), barycentrics=bary)

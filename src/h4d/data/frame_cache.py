@@ -74,9 +74,17 @@ def _meta_path(root: Path) -> Path:
     return root / "cache.json"
 
 
-def build_frame_cache(dataset_root: str | Path, out: str | Path, frames: int = 60_000, points: int = 2048,
-                      seed: int = 0, frames_per_window: int = 4, force: bool = False,
-                      progress: bool = True, **dataset_options) -> Path:
+def build_frame_cache(
+    dataset_root: str | Path,
+    out: str | Path,
+    frames: int = 60_000,
+    points: int = 2048,
+    seed: int = 0,
+    frames_per_window: int = 4,
+    force: bool = False,
+    progress: bool = True,
+    **dataset_options,
+) -> Path:
     """Draw `frames` training frames (`frames_per_window` from each of frames / k random
     training windows, each with its own identity and surface sample) from the dataset at
     `dataset_root` into the folder `out`. A different `seed` draws different windows,
@@ -90,15 +98,18 @@ def build_frame_cache(dataset_root: str | Path, out: str | Path, frames: int = 6
 
     out = Path(out)
     if frames < frames_per_window or frames_per_window < 1 or points < 1:
-        raise InputError(f"a cache needs frames >= frames_per_window >= 1 and points >= 1, got "
-                         f"{frames}, {frames_per_window}, {points}")
+        raise InputError(
+            f"a cache needs frames >= frames_per_window >= 1 and points >= 1, got "
+            f"{frames}, {frames_per_window}, {points}"
+        )
     if out.exists():
         if not _meta_path(out).is_file():
             raise InputError("exists and is not a frame cache (no cache.json): refusing to replace it", out)
         if not force:
             raise InputError("a frame cache is already there (pass force to rebuild it)", out)
-    dataset = Open4DDataset(dataset_root, "train", n_points=points, seed=seed, frames_per_window=frames_per_window,
-                            **dataset_options)
+    dataset = Open4DDataset(
+        dataset_root, "train", n_points=points, seed=seed, frames_per_window=frames_per_window, **dataset_options
+    )
     ids = surface_landmark_ids(dataset.body)
     windows = frames // frames_per_window
     frames = windows * frames_per_window
@@ -108,9 +119,12 @@ def build_frame_cache(dataset_root: str | Path, out: str | Path, frames: int = 6
     if tmp.exists():
         shutil.rmtree(tmp)
     tmp.mkdir(parents=True)
-    arrays = {name: np.lib.format.open_memmap(tmp / f"{name}.npy", mode="w+", dtype=dtype,
-                                              shape=(frames, *shape(points, NUM_LANDMARKS)))
-              for name, (dtype, shape) in ARRAYS.items()}
+    arrays = {
+        name: np.lib.format.open_memmap(
+            tmp / f"{name}.npy", mode="w+", dtype=dtype, shape=(frames, *shape(points, NUM_LANDMARKS))
+        )
+        for name, (dtype, shape) in ARRAYS.items()
+    }
     k = frames_per_window
     for w, index in enumerate(tqdm(chosen, desc="frame cache", unit="window", disable=not progress)):
         dataset.set_epoch(w)  # a new identity and point draw for every pick, repeats included
@@ -127,9 +141,17 @@ def build_frame_cache(dataset_root: str | Path, out: str | Path, frames: int = 6
     for array in arrays.values():
         array.flush()
     del arrays
-    meta = {"version": CACHE_VERSION, "frames": frames, "points": points, "landmarks": NUM_LANDMARKS,
-            "seed": seed, "frames_per_window": k, "dataset": str(Path(dataset_root).resolve()),
-            "body": dataset.manifest["body"], "surface_landmark_ids": ids.tolist()}
+    meta = {
+        "version": CACHE_VERSION,
+        "frames": frames,
+        "points": points,
+        "landmarks": NUM_LANDMARKS,
+        "seed": seed,
+        "frames_per_window": k,
+        "dataset": str(Path(dataset_root).resolve()),
+        "body": dataset.manifest["body"],
+        "surface_landmark_ids": ids.tolist(),
+    }
     _meta_path(tmp).write_text(json.dumps(meta, indent=1))
     if out.exists():
         old = out.with_name(out.name + ".old")
@@ -156,8 +178,9 @@ class FrameCache:
         except (json.JSONDecodeError, UnicodeDecodeError) as error:
             raise InputError(f"cache.json is unreadable: {error}", meta_path) from None
         if self.meta.get("version") != CACHE_VERSION:
-            raise InputError(f"frame cache version {self.meta.get('version')}, this h4d reads {CACHE_VERSION}: "
-                             "rebuild it", meta_path)
+            raise InputError(
+                f"frame cache version {self.meta.get('version')}, this h4d reads {CACHE_VERSION}: rebuild it", meta_path
+            )
         self.arrays: dict[str, np.ndarray] = {}
         frames, points, marks = self.meta["frames"], self.meta["points"], self.meta["landmarks"]
         for name, (dtype, shape) in ARRAYS.items():
@@ -165,7 +188,9 @@ class FrameCache:
             array = load_npy(path, f"the frame cache's {name}", mmap=True)
             expected = (frames, *shape(points, marks))
             if array.shape != expected or array.dtype != dtype:
-                raise InputError(f"holds {array.dtype}{list(array.shape)}, expected {np.dtype(dtype)}{list(expected)}", path)
+                raise InputError(
+                    f"holds {array.dtype}{list(array.shape)}, expected {np.dtype(dtype)}{list(expected)}", path
+                )
             self.arrays[name] = array
 
     def __len__(self) -> int:
@@ -175,13 +200,20 @@ class FrameCache:
     def stored_points(self) -> int:
         return int(self.meta["points"])
 
-    def batch(self, indices: np.ndarray, n_points: int = 1024, generator: torch.Generator | None = None,
-              augment: FrameAugment | None = None) -> FrameBatch:
+    def batch(
+        self,
+        indices: np.ndarray,
+        n_points: int = 1024,
+        generator: torch.Generator | None = None,
+        augment: FrameAugment | None = None,
+    ) -> FrameBatch:
         """Frames `indices` (B,), each with `n_points` of its stored points drawn at random
         (without replacement), augmented by `augment` (None = none)."""
         indices = np.sort(np.asarray(indices, dtype=np.int64))  # sorted reads of the memory map
         if len(indices) == 0 or indices.min() < 0 or indices.max() >= len(self):
-            raise InputError(f"frame indices must be in [0, {len(self)}), got {indices.min()}..{indices.max()}", self.root)
+            raise InputError(
+                f"frame indices must be in [0, {len(self)}), got {indices.min()}..{indices.max()}", self.root
+            )
         if not 1 <= n_points <= self.stored_points:
             raise InputError(f"n_points must be in [1, {self.stored_points}], got {n_points}", self.root)
         g = generator if generator is not None else torch.Generator().manual_seed(0)
@@ -199,8 +231,9 @@ class FrameCache:
         return FrameBatch(points=points, landmarks=marks, poses=poses, betas=betas, point_parts=parts)
 
 
-def _augment(points: torch.Tensor, marks: torch.Tensor, poses: torch.Tensor, augment: FrameAugment,
-             g: torch.Generator) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def _augment(
+    points: torch.Tensor, marks: torch.Tensor, poses: torch.Tensor, augment: FrameAugment, g: torch.Generator
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     from h4d.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 
     batch = points.shape[0]

@@ -27,7 +27,8 @@ MARKERS_PER_PART = 2  # a front and a side vertex of each part
 NUM_LANDMARKS = NUM_JOINTS + len(VERTEX_KEYPOINT_NAMES) + MARKERS_PER_PART * NUM_JOINTS  # 93
 
 LANDMARK_NAMES: tuple[str, ...] = (
-    SMPL_JOINT_NAMES + VERTEX_KEYPOINT_NAMES
+    SMPL_JOINT_NAMES
+    + VERTEX_KEYPOINT_NAMES
     + tuple(f"{name}_{side}" for name in SMPL_JOINT_NAMES for side in ("front", "side"))
 )
 
@@ -46,13 +47,13 @@ def _bone_axis(joints: np.ndarray, joint: int) -> np.ndarray:
 
 def surface_landmark_ids(body) -> torch.Tensor:
     """(21 + 2 * 24,) vertex ids: the body's 21 vertex keypoints, then per part (SMPL's 24
-    joints, in order) the vertex furthest to the front and the one furthest to the side (outwards),
-    among the part's vertices in the middle half of its length.
+        joints, in order) the vertex furthest to the front and the one furthest to the side (outwards),
+        among the part's vertices in the middle half of its length.
 
-    Front is the body's +Z (it faces +Z in the T-pose) made perpendicular to the bone (+Y,
-    up, for a bone that points forward: the feet); side is bone x front, turned away from the
-midline. No vertex is picked twice. Deterministic:
-    the same body file gives the same ids."""
+        Front is the body's +Z (it faces +Z in the T-pose) made perpendicular to the bone (+Y,
+        up, for a bone that points forward: the feet); side is bone x front, turned away from the
+    midline. No vertex is picked twice. Deterministic:
+        the same body file gives the same ids."""
     template = body.v_template.detach().cpu().double().numpy()
     joints = body.rest_joints().detach().cpu().double().numpy()[0][body.keypoint_joint_ids]
     parts = pose_part_ids(body.segmentation, body.parents, body.keypoint_joint_ids).numpy()
@@ -60,8 +61,9 @@ midline. No vertex is picked twice. Deterministic:
     for joint in range(NUM_JOINTS):
         members = np.flatnonzero(parts == joint)
         if len(members) < 3:
-            raise InputError(f"body part {SMPL_JOINT_NAMES[joint]} has {len(members)} vertices; "
-                             "landmarks need at least 3 per part")
+            raise InputError(
+                f"body part {SMPL_JOINT_NAMES[joint]} has {len(members)} vertices; landmarks need at least 3 per part"
+            )
         axis = _bone_axis(joints, joint)
         front = np.array([0.0, 0.0, 1.0])
         if abs(front @ axis) > 0.8:

@@ -12,6 +12,7 @@ units look like millimetres, centimetres or inches.
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +31,9 @@ def person_problem(points: np.ndarray) -> str | None:
         with np.errstate(all="ignore"):
             swapped = np.asarray(points).byteswap().view(np.float32)
         if _problem(swapped.astype(np.float64)) is None:
-            return f"{problem}; with the bytes of each float swapped it is a person: floats read with the wrong byte order"
+            return (
+                f"{problem}; with the bytes of each float swapped it is a person: floats read with the wrong byte order"
+            )
     return problem
 
 
@@ -42,25 +45,33 @@ def _problem(points: np.ndarray) -> str | None:
         return f"{distinct} distinct point(s): too few to be a person (at least {MIN_DISTINCT_POINTS})"
     magnitude = float(np.abs(points).max())
     if 0.0 < magnitude < 1e-20:
-        return (f"coordinates of ~{magnitude:.0e}: not metres; floats read with the wrong byte order "
-                "(big- vs little-endian)?")
+        return (
+            f"coordinates of ~{magnitude:.0e}: not metres; floats read with the wrong byte order "
+            "(big- vs little-endian)?"
+        )
     low, high = np.percentile(points, [1, 99], axis=0)  # robust to a few stray points
     extent = float((high - low).max())
     if extent < MIN_EXTENT_M:
         return f"{extent * 1000:.3g} mm across: too small to be a person in metres"
     if extent > MAX_EXTENT_M:
-        fits = [(abs(np.log(extent * factor / 1.7)), factor, unit) for factor, unit in UNITS
-                if 0.4 <= extent * factor <= 2.5]
+        fits = [
+            (abs(np.log(extent * factor / 1.7)), factor, unit)
+            for factor, unit in UNITS
+            if 0.4 <= extent * factor <= 2.5
+        ]
         if fits:  # the unit that makes the most typical person (1.7 m)
             _, factor, unit = min(fits)
-            return (f"{extent:.3g} m across: too large for a person in metres; it looks like {unit} "
-                    f"(scale the points by {factor:g})")
+            return (
+                f"{extent:.3g} m across: too large for a person in metres; it looks like {unit} "
+                f"(scale the points by {factor:g})"
+            )
         return f"{extent:.3g} m across: too large to be a person in metres"
     return None
 
 
-def screen_frames(frames: list[np.ndarray | None], names: list[str], where: str | Path | None = None,
-                  warn=None) -> list[np.ndarray | None]:
+def screen_frames(
+    frames: Sequence[np.ndarray | None], names: Sequence[str], where: str | Path | None = None, warn=None
+) -> list[np.ndarray | None]:
     """Frames that cannot be a person become None (missing), each with a warning naming its
     file; raises InputError when none is left."""
     warn = warn or (lambda message: print(f"h4d: warning: {message}", file=sys.stderr))

@@ -37,8 +37,10 @@ class ClothingPoseTerm:
         missing = [PREFIX + n for n in names if PREFIX + n not in identities.extras]
         if missing:
             raise InputError(f"identities.npz lacks the pose-term basis {missing}")
-        self.bases = [PoseTermBasis(**{n: _plain(identities.extras[PREFIX + n][i]) for n in names})
-                      for i in range(len(identities))]
+        self.bases = [
+            PoseTermBasis(**{n: _plain(identities.extras[PREFIX + n][i]) for n in names})
+            for i in range(len(identities))
+        ]
 
     def __call__(self, identity: int, offsets: torch.Tensor, poses: torch.Tensor) -> torch.Tensor:
         from h4d.clothing.pose_term import pose_offsets

@@ -60,42 +60,73 @@ def source_description(data_root: Path | None) -> dict:
         from h4d.motion.clips import IMPORT_VERSION
 
         mh = sorted(p for p in (Path(data_root) / "makehuman").rglob("*") if p.is_file())
-        return {"kind": "shared data (CMU mocap + MakeHuman garments)", "data_root": str(data_root),
-                "input_hash": {"cmu": hash_files(cmu_files(data_root)), "makehuman": hash_files(mh)},
-                "motion_import": IMPORT_VERSION}
+        return {
+            "kind": "shared data (CMU mocap + MakeHuman garments)",
+            "data_root": str(data_root),
+            "input_hash": {"cmu": hash_files(cmu_files(data_root)), "makehuman": hash_files(mh)},
+            "motion_import": IMPORT_VERSION,
+        }
     embedded = load_npz(EMBEDDED_MOTION, "embedded motion")
     retargeted_to = str(embedded["body"]) if "body" in embedded else "unknown"
-    return {"kind": "embedded default (CMU clips shipped in h4d + procedural garments)",
-            "motion_retargeted_to": retargeted_to, "input_hash": {"embedded_motion": hash_files([EMBEDDED_MOTION])}}
+    return {
+        "kind": "embedded default (CMU clips shipped in h4d + procedural garments)",
+        "motion_retargeted_to": retargeted_to,
+        "input_hash": {"embedded_motion": hash_files([EMBEDDED_MOTION])},
+    }
 
 
 def embedded_clips(fps: float, path: Path = EMBEDDED_MOTION) -> Clips:
     """The CMU clips shipped in h4d (scripts/make_embedded_motion.py)."""
 
     if not Path(path).is_file():
-        raise InputError("the embedded motion asset is missing; regenerate it with scripts/make_embedded_motion.py",
-                         path)
+        raise InputError(
+            "the embedded motion asset is missing; regenerate it with scripts/make_embedded_motion.py", path
+        )
     z = load_npz(path, "embedded motion", ("names", "subjects", "splits", "frame_offsets", "poses", "trans", "fps"))
     if float(z["fps"]) != fps:
         raise InputError(f"the embedded motion is stored at {float(z['fps']):g} fps, {fps:g} requested", path)
     o, n = z["frame_offsets"], len(z["names"])
-    if (z["poses"].ndim != 2 or z["poses"].shape[1] != 72 or z["trans"].shape != (len(z["poses"]), 3)
-            or o.shape != (n + 1,) or o[0] != 0 or o[-1] != len(z["poses"]) or np.any(np.diff(o) < 0)):
-        raise InputError(f"inconsistent shapes: poses {z['poses'].shape}, trans {z['trans'].shape}, "
-                         f"frame_offsets {o.shape} for {n} clips", path)
-    cut = lambda a: [a[o[i]:o[i + 1]].astype(np.float32) for i in range(n)]  # noqa: E731
+    if (
+        z["poses"].ndim != 2
+        or z["poses"].shape[1] != 72
+        or z["trans"].shape != (len(z["poses"]), 3)
+        or o.shape != (n + 1,)
+        or o[0] != 0
+        or o[-1] != len(z["poses"])
+        or np.any(np.diff(o) < 0)
+    ):
+        raise InputError(
+            f"inconsistent shapes: poses {z['poses'].shape}, trans {z['trans'].shape}, "
+            f"frame_offsets {o.shape} for {n} clips",
+            path,
+        )
+    cut = lambda a: [a[o[i] : o[i + 1]].astype(np.float32) for i in range(n)]  # noqa: E731
     poses, trans = cut(z["poses"]), cut(z["trans"])
     if not all(np.isfinite(p).all() for p in poses + trans):
         raise InputError("poses or trans contain NaN or infinite values", path)
-    return _pack(list(z["names"]), list(z["subjects"]), list(z["splits"]),
-                 [f"embedded/{n}" for n in z["names"]], poses, trans, fps)
+    return _pack(
+        list(z["names"]),
+        list(z["subjects"]),
+        list(z["splits"]),
+        [f"embedded/{n}" for n in z["names"]],
+        poses,
+        trans,
+        fps,
+    )
 
 
 def _pack(names, subjects, splits, sources, poses, trans, fps) -> Clips:
     lengths = [len(p) for p in poses]
-    return Clips(np.array(names), np.array(subjects), np.array(splits), np.array(sources),
-                 np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
-                 np.concatenate(poses).astype(np.float32), np.concatenate(trans).astype(np.float32), float(fps))
+    return Clips(
+        np.array(names),
+        np.array(subjects),
+        np.array(splits),
+        np.array(sources),
+        np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
+        np.concatenate(poses).astype(np.float32),
+        np.concatenate(trans).astype(np.float32),
+        float(fps),
+    )
 
 
 def make_identity_table(body, data_root: Path | None) -> Identities:
@@ -108,10 +139,19 @@ def make_identity_table(body, data_root: Path | None) -> Identities:
     except ImportError as exc:
         raise InputError(f"clothed identities need h4d.clothing.identities ({exc})") from exc
     ids = make_identities(IDENTITY_SEED, N_IDENTITIES, N_TRAIN_IDENTITIES, data_root, body)
-    outfit = lambda i: json.dumps({"source": i.source, "suit": i.suit, "hair": i.hair,  # noqa: E731
-                                   "shoes": i.shoes, "hat": i.hat})
+    outfit = lambda i: json.dumps(
+        {
+            "source": i.source,
+            "suit": i.suit,
+            "hair": i.hair,  # noqa: E731
+            "shoes": i.shoes,
+            "hat": i.hat,
+        }
+    )
     return Identities(
-        np.array([str(i.id) for i in ids]), np.array([i.split for i in ids]), np.array([outfit(i) for i in ids]),
+        np.array([str(i.id) for i in ids]),
+        np.array([i.split for i in ids]),
+        np.array([outfit(i) for i in ids]),
         np.stack([np.asarray(i.betas, np.float32) for i in ids]),
         np.stack([np.asarray(i.offsets, np.float32) for i in ids]),
         basis_extras([i.pose_basis for i in ids]),
@@ -129,4 +169,6 @@ def gather_inputs(data_root: Path | None, fps: float, body_name: str) -> BuildIn
     clips = cmu_clips(data_root, fps, rest)[0] if data_root is not None else embedded_clips(fps)
     source = source_description(data_root)
     identities = make_identity_table(body, data_root)
-    return BuildInputs(clips, identities, body, body_name, ClothingPoseTerm(identities, body), CLOTHING_POSE_TERM, source)
+    return BuildInputs(
+        clips, identities, body, body_name, ClothingPoseTerm(identities, body), CLOTHING_POSE_TERM, source
+    )

@@ -1,14 +1,14 @@
 """The dataset folder on disk, and its validated readers.
 
-    DIR/manifest.json     versions, body fingerprint, seeds, counts, input hashes
-    DIR/clips.npz         names, subjects, splits, sources (C,); frame_offsets (C+1,);
-                          poses (F, 72), trans (F, 3) float32, all clips packed; fps
-    DIR/identities.npz    names, splits, outfits (I,); betas (I, 10), offsets (I, V, 3) float32
-    DIR/windows.npz       train (N, 2) [clip, start]; val (M, 3) [clip, start, identity];
-                          per eval set S: S (W, 3), S.completion_observed (<=100, 30) bool,
-                          S.retarget_pairs (P, 2)
-    DIR/points/S.npy      (W, 30, 8192, 3) float16, the stored evaluation inputs of set S
-                          (float16: ~0.5 mm steps at 1 m, 1.5 MB per window; memory-mapped)
+DIR/manifest.json     versions, body fingerprint, seeds, counts, input hashes
+DIR/clips.npz         names, subjects, splits, sources (C,); frame_offsets (C+1,);
+                      poses (F, 72), trans (F, 3) float32, all clips packed; fps
+DIR/identities.npz    names, splits, outfits (I,); betas (I, 10), offsets (I, V, 3) float32
+DIR/windows.npz       train (N, 2) [clip, start]; val (M, 3) [clip, start, identity];
+                      per eval set S: S (W, 3), S.completion_observed (<=100, 30) bool,
+                      S.retarget_pairs (P, 2)
+DIR/points/S.npy      (W, 30, 8192, 3) float16, the stored evaluation inputs of set S
+                      (float16: ~0.5 mm steps at 1 m, 1.5 MB per window; memory-mapped)
 """
 
 from __future__ import annotations
@@ -27,13 +27,13 @@ FORMAT_VERSION = 1
 
 @dataclass
 class Clips:
-    names: np.ndarray          # (C,) str
-    subjects: np.ndarray       # (C,) str
-    splits: np.ndarray         # (C,) str: train / test / novel
-    sources: np.ndarray        # (C,) str: where the motion came from
+    names: np.ndarray  # (C,) str
+    subjects: np.ndarray  # (C,) str
+    splits: np.ndarray  # (C,) str: train / test / novel
+    sources: np.ndarray  # (C,) str: where the motion came from
     frame_offsets: np.ndarray  # (C+1,) int64, clip c is frames [o[c], o[c+1])
-    poses: np.ndarray          # (F, 72) float32
-    trans: np.ndarray          # (F, 3) float32
+    poses: np.ndarray  # (F, 72) float32
+    trans: np.ndarray  # (F, 3) float32
     fps: float
 
     def __len__(self) -> int:
@@ -53,10 +53,10 @@ class Clips:
 
 @dataclass
 class Identities:
-    names: np.ndarray    # (I,) str
-    splits: np.ndarray   # (I,) str: train / test
+    names: np.ndarray  # (I,) str
+    splits: np.ndarray  # (I,) str: train / test
     outfits: np.ndarray  # (I,) str, JSON description of the outfit
-    betas: np.ndarray    # (I, 10) float32
+    betas: np.ndarray  # (I, 10) float32
     offsets: np.ndarray  # (I, V, 3) float32, canonical clothing offsets
     # per-identity arrays of any length (e.g. the clothing pose-term basis): name -> I arrays
     extras: dict[str, list[np.ndarray]] = field(default_factory=dict)
@@ -67,16 +67,26 @@ class Identities:
 
 def save_clips(path: Path, clips: Clips) -> None:
     save_npz_atomic(
-        path, names=clips.names.astype(str), subjects=clips.subjects.astype(str), splits=clips.splits.astype(str),
-        sources=clips.sources.astype(str), frame_offsets=clips.frame_offsets.astype(np.int64),
-        poses=clips.poses.astype(np.float32), trans=clips.trans.astype(np.float32), fps=np.float64(clips.fps),
+        path,
+        names=clips.names.astype(str),
+        subjects=clips.subjects.astype(str),
+        splits=clips.splits.astype(str),
+        sources=clips.sources.astype(str),
+        frame_offsets=clips.frame_offsets.astype(np.int64),
+        poses=clips.poses.astype(np.float32),
+        trans=clips.trans.astype(np.float32),
+        fps=np.float64(clips.fps),
     )
 
 
 def save_identities(path: Path, ids: Identities) -> None:
     save_npz_atomic(
-        path, names=ids.names.astype(str), splits=ids.splits.astype(str), outfits=ids.outfits.astype(str),
-        betas=ids.betas.astype(np.float32), offsets=ids.offsets.astype(np.float32),
+        path,
+        names=ids.names.astype(str),
+        splits=ids.splits.astype(str),
+        outfits=ids.outfits.astype(str),
+        betas=ids.betas.astype(np.float32),
+        offsets=ids.offsets.astype(np.float32),
         **_ragged(ids.extras),
     )
 
@@ -107,8 +117,9 @@ def save_json(path: Path, obj: dict) -> None:
 
 # ---------------------------------------------------------------------------- reading
 def _load_npz(path: Path, keys: tuple[str, ...]) -> dict[str, np.ndarray]:
-    return load_npz(path, f"dataset file {path.name}", keys,
-                    missing_hint="is this a dataset folder built by `h4d data build`?")
+    return load_npz(
+        path, f"dataset file {path.name}", keys, missing_hint="is this a dataset folder built by `h4d data build`?"
+    )
 
 
 def _check_finite(path: Path, **arrays: np.ndarray) -> None:
@@ -129,8 +140,16 @@ def load_clips(root: Path) -> Clips:
     if o.shape != (c + 1,) or o[0] != 0 or o[-1] != f or np.any(np.diff(o) < 0):
         raise InputError(f"frame_offsets must be ({c + 1},) increasing from 0 to {f}", path)
     _check_finite(path, poses=z["poses"], trans=z["trans"])
-    return Clips(z["names"], z["subjects"], z["splits"], z["sources"], o.astype(np.int64),
-                 z["poses"], z["trans"], float(z["fps"]))
+    return Clips(
+        z["names"],
+        z["subjects"],
+        z["splits"],
+        z["sources"],
+        o.astype(np.int64),
+        z["poses"],
+        z["trans"],
+        float(z["fps"]),
+    )
 
 
 def load_identities(root: Path, num_vertices: int | None = None) -> Identities:
@@ -147,15 +166,15 @@ def load_identities(root: Path, num_vertices: int | None = None) -> Identities:
     _check_finite(path, betas=z["betas"], offsets=off)
     extras = {}
     for key in [k for k in z if k.startswith("extra.")]:
-        name = key[len("extra."):]
+        name = key[len("extra.") :]
         rows, data = z.get(f"extra_rows.{name}"), z[key]
         if rows is None or rows.shape != (n + 1,) or rows[0] != 0 or rows[-1] != len(data) or np.any(np.diff(rows) < 0):
             raise InputError(f"'extra_rows.{name}' must be ({n + 1},) offsets into 'extra.{name}'", path)
-        extras[name] = [data[rows[i]:rows[i + 1]] for i in range(n)]
+        extras[name] = [data[rows[i] : rows[i + 1]] for i in range(n)]
     for key in [k for k in z if k.startswith("extra_scalar.")]:
         if z[key].shape != (n,):
             raise InputError(f"'{key}' must be ({n},)", path)
-        extras[key[len("extra_scalar."):]] = [z[key][i][()] for i in range(n)]
+        extras[key[len("extra_scalar.") :]] = [z[key][i][()] for i in range(n)]
     return Identities(z["names"], z["splits"], z["outfits"], z["betas"], off, extras)
 
 
@@ -227,7 +246,9 @@ def check_manifest_against_files(root: Path, manifest: dict, path: Path) -> None
         with open(points, "rb") as f:
             try:
                 version = np.lib.format.read_magic(f)
-                header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                header = (
+                    np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                )
                 shape, _, _ = header(f)
             except ValueError as exc:
                 raise InputError(f"not a readable .npy ({exc})", points) from None
@@ -260,7 +281,9 @@ HASHED_SUFFIXES = (".npz",)  # small files are hashed; the stored points (hundre
 def file_records(root: Path) -> dict[str, dict]:
     """{relative path: {"bytes": size, "sha256": prefix (npz only)}} of every data file of a build."""
     records = {}
-    for path in sorted(p for p in root.rglob("*") if p.is_file() and p.name != "manifest.json" and p.suffix in (".npz", ".npy")):
+    for path in sorted(
+        p for p in root.rglob("*") if p.is_file() and p.name != "manifest.json" and p.suffix in (".npz", ".npy")
+    ):
         entry = {"bytes": path.stat().st_size}
         if path.suffix in HASHED_SUFFIXES:
             entry["sha256"] = _sha256(path)
@@ -274,10 +297,15 @@ def verify_files(root: Path, records: dict[str, dict]) -> None:
     for name, entry in records.items():
         path = root / name
         if not path.is_file():
-            raise InputError(f"{name} is missing: the folder does not match its manifest (rebuild it)", root / "manifest.json")
+            raise InputError(
+                f"{name} is missing: the folder does not match its manifest (rebuild it)", root / "manifest.json"
+            )
         if path.stat().st_size != entry.get("bytes"):
-            raise InputError(f"{name} has {path.stat().st_size} bytes, the manifest says {entry.get('bytes')}: the "
-                             "folder does not match its manifest (rebuild it)", path)
+            raise InputError(
+                f"{name} has {path.stat().st_size} bytes, the manifest says {entry.get('bytes')}: the "
+                "folder does not match its manifest (rebuild it)",
+                path,
+            )
         if "sha256" in entry and _sha256(path) != entry["sha256"]:
             raise InputError(f"{name} differs from the file the manifest was written with (rebuild the folder)", path)
 
@@ -309,8 +337,12 @@ def training_pose_windows(root: str | Path) -> tuple[np.ndarray, float, str]:
     if train.ndim != 2 or train.shape[1] != 2 or len(train) == 0:
         raise InputError(f"training windows have shape {train.shape}, expected (W>0, 2)", root / "windows.npz")
     lengths = np.diff(clips.frame_offsets)
-    if train[:, 0].min() < 0 or train[:, 0].max() >= len(lengths) or (train[:, 1] < 0).any() \
-            or (train[:, 1] + WINDOW > lengths[train[:, 0]]).any():
+    if (
+        train[:, 0].min() < 0
+        or train[:, 0].max() >= len(lengths)
+        or (train[:, 1] < 0).any()
+        or (train[:, 1] + WINDOW > lengths[train[:, 0]]).any()
+    ):
         raise InputError("training windows fall outside their clips", root / "windows.npz")
     first = clips.frame_offsets[train[:, 0]] + train[:, 1]  # (W,) first frame in the packed poses
     poses = clips.poses[first[:, None] + np.arange(WINDOW)[None]]  # (W, 30, 72)

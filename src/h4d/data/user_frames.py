@@ -65,7 +65,9 @@ def load_frame(path: str | Path, points_per_mesh: int = 8192, seed: int = 0) -> 
 
         generator = torch.Generator().manual_seed(seed)
         try:
-            points = sample_surface(torch.as_tensor(vertices)[None], torch.as_tensor(faces).long(), points_per_mesh, generator)[0]
+            points = sample_surface(
+                torch.as_tensor(vertices)[None], torch.as_tensor(faces).long(), points_per_mesh, generator
+            )[0]
         except InputError as exc:
             raise InputError(f"cannot sample the mesh: {exc}", path) from None
         return points.numpy().astype(np.float32)

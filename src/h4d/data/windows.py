@@ -14,8 +14,8 @@ FIRST_START = 15  # training windows skip the first 15 frames of a clip (PROTOCO
 # The 100-window tasks use the first 100 of the set's 200 windows (a seeded random subset),
 # so every window needs stored points only once.
 EVAL_SETS = {
-    "test": ("test", "train", 200),      # main evaluation: unseen motions, seen identities
-    "test_id": ("test", "test", 200),    # unseen motions on held-out identities
+    "test": ("test", "train", 200),  # main evaluation: unseen motions, seen identities
+    "test_id": ("test", "test", 200),  # unseen motions on held-out identities
     # PROTOCOL's novel task scores "all" windows: taken non-overlapping (starts 15, 45, ...),
     # so every novel frame is scored once and the stored points stay small
     "novel": ("novel", "train", None),
@@ -26,9 +26,9 @@ NOISE_SIGMAS_MM = (0, 5, 10, 20, 30)
 @dataclass
 class EvalSet:
     name: str
-    windows: np.ndarray            # (W, 3) int64: clip index, start frame, identity index
+    windows: np.ndarray  # (W, 3) int64: clip index, start frame, identity index
     completion_observed: np.ndarray  # (min(W,100), 30) bool: 15 observed frames per window
-    retarget_pairs: np.ndarray     # (P, 2) int64: window A (identity), window B (motion)
+    retarget_pairs: np.ndarray  # (P, 2) int64: window A (identity), window B (motion)
     tasks: dict[str, list[int]] = field(default_factory=dict)  # task -> [first, last) windows
 
 
@@ -58,11 +58,7 @@ def split_validation(train: np.ndarray, n_val: int, rng: np.random.Generator) ->
 
 
 def draw_eval_set(
-    name: str,
-    pool: np.ndarray,
-    identity_ids: np.ndarray,
-    count: int | None,
-    rng: np.random.Generator,
+    name: str, pool: np.ndarray, identity_ids: np.ndarray, count: int | None, rng: np.random.Generator
 ) -> EvalSet:
     """Pair windows of `pool` (N, 2) with identities and fix each task's inputs."""
     if count is not None and len(pool) > count:

@@ -20,28 +20,45 @@ from h4d.eval.recovery import evaluate_model, evenly_spaced_frames
 from h4d.eval.scoring import mean_scores
 
 # (config field, value that switches the component off, the paper's row name)
-SWITCHES = (("use_lmm", False, "−LMM"), ("use_motion_comp", False, "−Motion c_a"),
-            ("temporal_encoder", "pointnet", "−GRU Enc."), ("use_shape_comp", False, "−Shape c_a"),
-            ("shape_comp_gru", False, "per-frame offset decoder"))
+SWITCHES = (
+    ("use_lmm", False, "−LMM"),
+    ("use_motion_comp", False, "−Motion c_a"),
+    ("temporal_encoder", "pointnet", "−GRU Enc."),
+    ("use_shape_comp", False, "−Shape c_a"),
+    ("shape_comp_gru", False, "per-frame offset decoder"),
+)
 
 
 def ablation_name(config) -> str:
     """The row name of a model config (h4d.model.config.H4DConfig): the switches it turns off,
     or "H4D (full)"."""
-    names = [label for key, off, label in SWITCHES if getattr(config, key) == off
-             and not (key == "shape_comp_gru" and not config.use_shape_comp)]  # no decoder: no decoder type
+    names = [
+        label
+        for key, off, label in SWITCHES
+        if getattr(config, key) == off and not (key == "shape_comp_gru" and not config.use_shape_comp)
+    ]  # no decoder: no decoder type
     return ", ".join(names) if names else "H4D (full)"
 
 
 def clothed_surface(model, stage: int, dataset, options: T.TaskOptions) -> dict:
     """The feed-forward clothed surface on the reconstruction windows, as the benchmark's
     reconstruction task scores it (`h4d.eval.tasks.true_centring_surface`)."""
-    return mean_scores([T.true_centring_surface(model, stage, dataset[index], index, options)[1]
-                        for index in T._bar(T._range(dataset, "reconstruction", options), "surface", options)])
+    return mean_scores(
+        [
+            T.true_centring_surface(model, stage, dataset[index], index, options)[1]
+            for index in T._bar(T._range(dataset, "reconstruction", options), "surface", options)
+        ]
+    )
 
 
-def ablation_study(models: dict[str, tuple], data: str | Path, split: str, options: T.TaskOptions,
-                   noise_levels: tuple[float, ...] = (), pose_offsets_fn=None) -> dict:
+def ablation_study(
+    models: dict[str, tuple],
+    data: str | Path,
+    split: str,
+    options: T.TaskOptions,
+    noise_levels: tuple[float, ...] = (),
+    pose_offsets_fn=None,
+) -> dict:
     """models: checkpoint path -> (model, stage), all on one body; `pose_offsets_fn` reads a
     dataset built with a clothing pose term other than h4d's (Open4DDataset). Returns
     {"split", "rows": {checkpoint: {"name", "stage", "recovery", "surface", "noise": {σ: scores}}}}."""
@@ -55,13 +72,26 @@ def ablation_study(models: dict[str, tuple], data: str | Path, split: str, optio
     rows = {}
     for path, (model, stage) in models.items():
         model.eval()
-        recovery = evaluate_model(model, stage, recovery_set, options.recovery_cap(),
-                                  offset_frames=evenly_spaced_frames(30, 4), progress=options.progress)
-        row = {"name": ablation_name(model.config), "stage": stage, "recovery": recovery,
-               "surface": clothed_surface(model, stage, stored, options)}
+        recovery = evaluate_model(
+            model,
+            stage,
+            recovery_set,
+            options.recovery_cap(),
+            offset_frames=evenly_spaced_frames(30, 4),
+            progress=options.progress,
+        )
+        row = {
+            "name": ablation_name(model.config),
+            "stage": stage,
+            "recovery": recovery,
+            "surface": clothed_surface(model, stage, stored, options),
+        }
         if noise_levels:
-            row["noise"] = {f"{sigma:g}": T.temporal_completion(model, stage, stored, options, noise_mm=float(sigma),
-                                                                 with_baselines=False, task="noise_robustness")["H4D fitting"]
-                            for sigma in noise_levels}
+            row["noise"] = {
+                f"{sigma:g}": T.temporal_completion(
+                    model, stage, stored, options, noise_mm=float(sigma), with_baselines=False, task="noise_robustness"
+                )["H4D fitting"]
+                for sigma in noise_levels
+            }
         rows[str(path)] = row
     return {"split": split, "rows": rows}

@@ -22,18 +22,37 @@ from h4d.errors import InputError
 from h4d.eval import tasks as T
 from h4d.eval.recovery import evaluate_mean_pose, evaluate_model, evenly_spaced_frames, mean_training_pose
 
-TASKS = ("recovery", "reconstruction", "retargeting", "completion", "prediction", "spatial", "noise", "sequences", "novel",
-         "runtime")
+TASKS = (
+    "recovery",
+    "reconstruction",
+    "retargeting",
+    "completion",
+    "prediction",
+    "spatial",
+    "noise",
+    "sequences",
+    "novel",
+    "runtime",
+)
 # which tasks PROTOCOL.md runs on which evaluation set: the novel-motion set is scored by
 # feed-forward recovery and by auto-decoding ("novel"); the run times are measured once
-SPLIT_TASKS = {"test": tuple(t for t in TASKS if t != "novel"),
-               "test_id": tuple(t for t in TASKS if t not in ("novel", "runtime", "sequences")),
-               "novel": ("recovery", "novel")}
+SPLIT_TASKS = {
+    "test": tuple(t for t in TASKS if t != "novel"),
+    "test_id": tuple(t for t in TASKS if t not in ("novel", "runtime", "sequences")),
+    "novel": ("recovery", "novel"),
+}
 
 
-def run_benchmark(model, stage: int, data: str | Path, tasks: tuple[str, ...] = TASKS, splits: tuple[str, ...] = ("test",),
-                  options: T.TaskOptions | None = None, noise_levels: tuple[float, ...] = NOISE_SIGMAS_MM,
-                  checkpoint: str = "") -> dict:
+def run_benchmark(
+    model,
+    stage: int,
+    data: str | Path,
+    tasks: tuple[str, ...] = TASKS,
+    splits: tuple[str, ...] = ("test",),
+    options: T.TaskOptions | None = None,
+    noise_levels: tuple[float, ...] = NOISE_SIGMAS_MM,
+    checkpoint: str = "",
+) -> dict:
     options = options or T.TaskOptions()
     unknown = sorted(set(tasks) - set(TASKS))
     if unknown:
@@ -41,8 +60,13 @@ def run_benchmark(model, stage: int, data: str | Path, tasks: tuple[str, ...] = 
     plan, notes = split_plan(tasks, splits)
     for note in notes:
         print(f"h4d eval: {note}", file=sys.stderr)
-    results: dict = {"checkpoint": checkpoint, "stage": stage, "machine": machine(), "options": _options(options),
-                     "splits": {}}
+    results: dict = {
+        "checkpoint": checkpoint,
+        "stage": stage,
+        "machine": machine(),
+        "options": _options(options),
+        "splits": {},
+    }
     for split, own in plan.items():
         dataset = Open4DDataset(data, split, n_points=None, body=model.body)
         out: dict = {}
@@ -68,8 +92,10 @@ def split_plan(tasks: tuple[str, ...], splits: tuple[str, ...]) -> tuple[dict[st
         if picked:
             plan[split] = picked
         else:
-            notes.append(f"split {split!r} left out: PROTOCOL.md runs none of {', '.join(tasks)} on it "
-                         f"(it runs {', '.join(own)})")
+            notes.append(
+                f"split {split!r} left out: PROTOCOL.md runs none of {', '.join(tasks)} on it "
+                f"(it runs {', '.join(own)})"
+            )
     if not plan:
         raise InputError("; ".join(notes) + ": nothing to run")
     return plan, notes
@@ -80,7 +106,11 @@ def _run_task(task, model, stage, dataset, options, noise_levels, data) -> dict:
         subset = options.recovery_cap()
         frames = evenly_spaced_frames(30, 4)
         ff = Open4DDataset(dataset.root, dataset.split, n_points=options.n_points, body=model.body)
-        rows = {f"H4D stage {stage}": evaluate_model(model, stage, ff, subset, offset_frames=frames, progress=options.progress)}
+        rows = {
+            f"H4D stage {stage}": evaluate_model(
+                model, stage, ff, subset, offset_frames=frames, progress=options.progress
+            )
+        }
         if stage == 2:
             rows["LMM only (stage-1 decode)"] = evaluate_model(model, 1, ff, subset, progress=options.progress)
         rows["mean pose"] = evaluate_mean_pose(model.body, ff, mean_training_pose(data), subset)
@@ -96,9 +126,12 @@ def _run_task(task, model, stage, dataset, options, noise_levels, data) -> dict:
     if task == "spatial":
         return T.spatial_completion(model, stage, dataset, options)
     if task == "noise":
-        return {f"{sigma:g}": T.temporal_completion(model, stage, dataset, options, noise_mm=float(sigma),
-                                                     task="noise_robustness")
-                for sigma in noise_levels}
+        return {
+            f"{sigma:g}": T.temporal_completion(
+                model, stage, dataset, options, noise_mm=float(sigma), task="noise_robustness"
+            )
+            for sigma in noise_levels
+        }
     if task == "sequences":
         return T.long_sequences(model, stage, dataset, options)
     if task == "novel":
@@ -126,11 +159,23 @@ def runtime(model, stage: int, dataset, options: T.TaskOptions) -> dict:
     for index in range(min(count, options.runtime_fit_windows)):
         item = dataset[index]
         start = time.perf_counter()
-        reconstruct_window(model, list(item["points"].numpy()), np.ones(30, bool), stage, refine=options.fit,
-                           n_points=options.n_points, known_translation=np.zeros((30, 3)), init=options.init)
+        reconstruct_window(
+            model,
+            list(item["points"].numpy()),
+            np.ones(30, bool),
+            stage,
+            refine=options.fit,
+            n_points=options.n_points,
+            known_translation=np.zeros((30, 3)),
+            init=options.init,
+        )
         fitting.append(time.perf_counter() - start)
-    return {"forward_s": float(np.median(forward)), "forward_windows": count,
-            "fitting_s": float(np.median(fitting)), "fitting_windows": len(fitting)}
+    return {
+        "forward_s": float(np.median(forward)),
+        "forward_windows": count,
+        "fitting_s": float(np.median(fitting)),
+        "fitting_windows": len(fitting),
+    }
 
 
 def machine() -> dict:
@@ -141,8 +186,13 @@ def machine() -> dict:
     for _ in range(reps):
         a @ b
     gflops = 2 * 1024**3 * reps / (time.perf_counter() - start) / 1e9
-    return {"device": "cpu", "processor": platform.processor() or platform.machine(), "threads": torch.get_num_threads(),
-            "matmul_gflops": round(gflops, 1), "torch": torch.__version__}
+    return {
+        "device": "cpu",
+        "processor": platform.processor() or platform.machine(),
+        "threads": torch.get_num_threads(),
+        "matmul_gflops": round(gflops, 1),
+        "torch": torch.__version__,
+    }
 
 
 def _options(options: T.TaskOptions) -> dict:

@@ -40,8 +40,10 @@ def heading_error_deg(predicted_root: torch.Tensor, target_root: torch.Tensor) -
     from h4d.body.rotations import axis_angle_to_matrix
 
     if predicted_root.shape != target_root.shape or predicted_root.shape[-1] != 3:
-        raise InputError(f"heading error: root rotations {tuple(predicted_root.shape)} and {tuple(target_root.shape)} "
-                         "must be equal (..., 3)")
+        raise InputError(
+            f"heading error: root rotations {tuple(predicted_root.shape)} and {tuple(target_root.shape)} "
+            "must be equal (..., 3)"
+        )
     forward_pred = axis_angle_to_matrix(predicted_root)[..., :, 2]
     forward_true = axis_angle_to_matrix(target_root)[..., :, 2]
     angle_pred = torch.atan2(forward_pred[..., 0], forward_pred[..., 2])
@@ -58,7 +60,9 @@ def offsets_l1_mm(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor
 
 def _check(predicted: torch.Tensor, target: torch.Tensor, name: str) -> None:
     if predicted.shape != target.shape or predicted.ndim != 4 or predicted.shape[-1] != 3:
-        raise InputError(f"{name}: prediction {tuple(predicted.shape)} and target {tuple(target.shape)} must be equal (B, T, K, 3)")
+        raise InputError(
+            f"{name}: prediction {tuple(predicted.shape)} and target {tuple(target.shape)} must be equal (B, T, K, 3)"
+        )
 
 
 def procrustes_align(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -106,8 +110,14 @@ SURFACE_POINTS = 100_000  # per surface, REFERENCE.md (Occupancy Networks / Flow
 BOX_PADDING = 0.1  # IoU points fill the union of both bounding boxes, widened by 10 % per side
 
 
-def volumetric_iou(predicted_vertices: np.ndarray, predicted_faces: np.ndarray, target_vertices: np.ndarray,
-                   target_faces: np.ndarray, n_points: int = SURFACE_POINTS, seed: int = 0) -> float:
+def volumetric_iou(
+    predicted_vertices: np.ndarray,
+    predicted_faces: np.ndarray,
+    target_vertices: np.ndarray,
+    target_faces: np.ndarray,
+    n_points: int = SURFACE_POINTS,
+    seed: int = 0,
+) -> float:
     """IoU of two closed meshes' volumes from `n_points` uniform points in the padded union of
     their bounding boxes (inside = generalised winding number > 0.5, robust where a posed
     body overlaps itself). Returns a fraction in [0, 1]."""
@@ -126,7 +136,9 @@ def volumetric_iou(predicted_vertices: np.ndarray, predicted_faces: np.ndarray, 
     return float(np.logical_and(inside_pred, inside_true).sum() / union)
 
 
-def surface_points(vertices: np.ndarray, faces: np.ndarray, n_points: int = SURFACE_POINTS, seed: int = 0) -> np.ndarray:
+def surface_points(
+    vertices: np.ndarray, faces: np.ndarray, n_points: int = SURFACE_POINTS, seed: int = 0
+) -> np.ndarray:
     """(n_points, 3) area-weighted samples of one mesh, seeded."""
     from h4d.geometry.sampling import sample_surface
 
@@ -135,16 +147,24 @@ def surface_points(vertices: np.ndarray, faces: np.ndarray, n_points: int = SURF
     return sample_surface(v, torch.as_tensor(np.asarray(faces)).long(), n_points, generator)[0].numpy()
 
 
-def surface_scores(predicted_vertices: np.ndarray, predicted_faces: np.ndarray, target_vertices: np.ndarray,
-                   target_faces: np.ndarray, n_points: int = SURFACE_POINTS, seed: int = 0,
-                   with_iou: bool = True) -> dict[str, float]:
+def surface_scores(
+    predicted_vertices: np.ndarray,
+    predicted_faces: np.ndarray,
+    target_vertices: np.ndarray,
+    target_faces: np.ndarray,
+    n_points: int = SURFACE_POINTS,
+    seed: int = 0,
+    with_iou: bool = True,
+) -> dict[str, float]:
     """One predicted mesh against the true one (metres in): iou, chamfer_l1_mm (mean of
     accuracy and completeness), chamfer_l2_cm2 (mean of the squared ones, in cm²),
     accuracy_mm (prediction -> truth) and completeness_mm (truth -> prediction)."""
     from h4d.geometry.chamfer import chamfer_scores
 
-    scores = chamfer_scores(surface_points(predicted_vertices, predicted_faces, n_points, seed),
-                            surface_points(target_vertices, target_faces, n_points, seed + 1))
+    scores = chamfer_scores(
+        surface_points(predicted_vertices, predicted_faces, n_points, seed),
+        surface_points(target_vertices, target_faces, n_points, seed + 1),
+    )
     out = {
         "chamfer_l1_mm": scores["chamfer_l1"] * 1000.0,
         "chamfer_l2_cm2": scores["chamfer_l2"] * 1e4,
@@ -152,5 +172,7 @@ def surface_scores(predicted_vertices: np.ndarray, predicted_faces: np.ndarray, 
         "completeness_mm": scores["completeness"] * 1000.0,
     }
     if with_iou:
-        out["iou"] = volumetric_iou(predicted_vertices, predicted_faces, target_vertices, target_faces, n_points, seed + 2)
+        out["iou"] = volumetric_iou(
+            predicted_vertices, predicted_faces, target_vertices, target_faces, n_points, seed + 2
+        )
     return out

@@ -10,8 +10,15 @@ import torch
 from torch.utils.data import DataLoader, Subset
 from tqdm import tqdm
 
-from h4d.eval.metrics import (acceleration_error_mm, acceleration_mm, heading_error_deg, mpjpe_mm, offsets_l1_mm,
-                              pa_mpjpe_mm, pve_mm)
+from h4d.eval.metrics import (
+    acceleration_error_mm,
+    acceleration_mm,
+    heading_error_deg,
+    mpjpe_mm,
+    offsets_l1_mm,
+    pa_mpjpe_mm,
+    pve_mm,
+)
 
 METRICS = ("pve_mm", "mpjpe_mm", "pa_mpjpe_mm", "accel_error_mm", "accel_mm", "heading_deg")
 
@@ -53,9 +60,16 @@ def evenly_spaced_frames(num_frames: int, count: int, device: torch.device | str
 
 
 @torch.no_grad()
-def evaluate_model(model, stage: int, dataset, windows: int = 0, batch_size: int = 4,
-                   offset_frames: torch.Tensor | None = None, device: torch.device | str = "cpu",
-                   progress: bool = True) -> dict[str, float]:
+def evaluate_model(
+    model,
+    stage: int,
+    dataset,
+    windows: int = 0,
+    batch_size: int = 4,
+    offset_frames: torch.Tensor | None = None,
+    device: torch.device | str = "cpu",
+    progress: bool = True,
+) -> dict[str, float]:
     """Feed-forward recovery: encode each window's points, decode the naked body, score it
     (METRICS, the median heading error) and, when Shape-Comp decodes, the canonical-offset L1
     (on `offset_frames`, all frames when None). Training's validation is this function."""

@@ -32,19 +32,32 @@ def ablation_markdown(study: dict) -> str:
     """The ablation table: one row per checkpoint (body recovery, clothed surface, noise)."""
     rows = study["rows"]
     sigmas = sorted({s for r in rows.values() for s in r.get("noise", {})}, key=float)
-    head = ["model", "checkpoint", "PVE", "MPJPE", "PA-MPJPE", "Accel err", "offsets L1", "IoU", "Chamfer-L1",
-            "clothed v. err"] + [f"PVE σ={s}" for s in sigmas]
+    head = [
+        "model",
+        "checkpoint",
+        "PVE",
+        "MPJPE",
+        "PA-MPJPE",
+        "Accel err",
+        "offsets L1",
+        "IoU",
+        "Chamfer-L1",
+        "clothed v. err",
+    ] + [f"PVE σ={s}" for s in sigmas]
     lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     for path, r in rows.items():
         rec, surf = r["recovery"], r["surface"]
-        cells = [r["name"], f"`{path}`"] + [_fmt(rec.get(k)) for k in ("pve_mm", "mpjpe_mm", "pa_mpjpe_mm",
-                                                                          "accel_error_mm", "offsets_mm")]
+        cells = [r["name"], f"`{path}`"] + [
+            _fmt(rec.get(k)) for k in ("pve_mm", "mpjpe_mm", "pa_mpjpe_mm", "accel_error_mm", "offsets_mm")
+        ]
         cells += [_fmt(surf.get(k)) for k in ("iou", "chamfer_l1_mm", "clothed_vertex_error_mm")]
         cells += [_fmt(r.get("noise", {}).get(s, {}).get("pve_mm")) for s in sigmas]
         lines.append("| " + " | ".join(cells) + " |")
     first = next(iter(rows.values()), {})
-    counts = (f"recovery on {first.get('recovery', {}).get('windows', 0)} windows, the surface on "
-              f"{first.get('surface', {}).get('windows', 0)}")
+    counts = (
+        f"recovery on {first.get('recovery', {}).get('windows', 0)} windows, the surface on "
+        f"{first.get('surface', {}).get('windows', 0)}"
+    )
     if sigmas:
         counts += f", noise (auto-decoding the completion input) on {first['noise'][sigmas[0]].get('windows', 0)} per σ"
     return "\n".join([f"### Ablations (split `{study['split']}`; {counts})", "", *lines, ""])
@@ -52,65 +65,124 @@ def ablation_markdown(study: dict) -> str:
 
 def markdown(results: dict) -> str:
     m = results["machine"]
-    parts = [f"# CMU-Open4D benchmark: `{results['checkpoint']}` (stage {results['stage']})", "",
-             f"Machine: {m['device']} ({m['processor']}), {m['threads']} torch thread(s), "
-             f"{m['matmul_gflops']} GFLOP/s fp32 matmul, torch {m['torch']}. Body metrics in mm; "
-             "Chamfer-L1 in mm, Chamfer-L2 in cm² (both halved sums, REFERENCE.md).", "",
-             f"Options: `{json.dumps(results['options'])}`", ""]
+    parts = [
+        f"# CMU-Open4D benchmark: `{results['checkpoint']}` (stage {results['stage']})",
+        "",
+        f"Machine: {m['device']} ({m['processor']}), {m['threads']} torch thread(s), "
+        f"{m['matmul_gflops']} GFLOP/s fp32 matmul, torch {m['torch']}. Body metrics in mm; "
+        "Chamfer-L1 in mm, Chamfer-L2 in cm² (both halved sums, REFERENCE.md).",
+        "",
+        f"Options: `{json.dumps(results['options'])}`",
+        "",
+    ]
     for split, tasks in results["splits"].items():
         if not tasks:
             continue
         parts += [f"## Split `{split}`", ""]
         if "reconstruction" in tasks:
             r = tasks["reconstruction"]
-            parts += ["### I. 4D reconstruction (clothed mesh)", "",
-                      _table({"H4D feed-forward": r["surface"]},
-                             [("IoU", "iou"), ("Chamfer-L1", "chamfer_l1_mm"), ("Chamfer-L2", "chamfer_l2_cm2"),
-                              ("accuracy", "accuracy_mm"), ("completeness", "completeness_mm")]), "",
-                      "Naked body with the true translation removed (the network's input frame) vs estimated "
-                      "from the points (world frame):", "",
-                      _table({"true centring": r["body_true_centring"], "estimated centring": r["body_estimated_centring"]},
-                             BODY + [("translation err", "translation_error_mm")], "input"), ""]
+            parts += [
+                "### I. 4D reconstruction (clothed mesh)",
+                "",
+                _table(
+                    {"H4D feed-forward": r["surface"]},
+                    [
+                        ("IoU", "iou"),
+                        ("Chamfer-L1", "chamfer_l1_mm"),
+                        ("Chamfer-L2", "chamfer_l2_cm2"),
+                        ("accuracy", "accuracy_mm"),
+                        ("completeness", "completeness_mm"),
+                    ],
+                ),
+                "",
+                "Naked body with the true translation removed (the network's input frame) vs estimated "
+                "from the points (world frame):",
+                "",
+                _table(
+                    {"true centring": r["body_true_centring"], "estimated centring": r["body_estimated_centring"]},
+                    BODY + [("translation err", "translation_error_mm")],
+                    "input",
+                ),
+                "",
+            ]
         rows = {}
         if "recovery" in tasks:
             rows.update({k: v for k, v in tasks["recovery"].items() if isinstance(v, dict)})
         if "retargeting" in tasks:
             rows.update({f"retargeting: {k}": v for k, v in tasks["retargeting"].items() if isinstance(v, dict)})
         if rows:
-            parts += ["### II. Shape & motion recovery (feed-forward) and motion retargeting", "",
-                      _table(rows, BODY + [("clothed v. err", "clothed_vertex_error_mm")]), ""]
+            parts += [
+                "### II. Shape & motion recovery (feed-forward) and motion retargeting",
+                "",
+                _table(rows, BODY + [("clothed v. err", "clothed_vertex_error_mm")]),
+                "",
+            ]
         rows = {}
         for task, label in (("completion", "temporal completion"), ("prediction", "future prediction")):
             if task in tasks:
                 rows.update({f"{label}: {k}": v for k, v in tasks[task].items() if isinstance(v, dict)})
         if rows:
-            parts += ["### III. Temporal completion (unobserved frames) and future prediction (frames 20-29)", "",
-                      _table(rows, BODY + [("Accel", "accel_mm")]), ""]
+            parts += [
+                "### III. Temporal completion (unobserved frames) and future prediction (frames 20-29)",
+                "",
+                _table(rows, BODY + [("Accel", "accel_mm")]),
+                "",
+            ]
         if "spatial" in tasks:
-            parts += ["### Spatial completion (one orbiting depth image per frame; full clothed mesh and naked body)", "",
-                      _table({k: v for k, v in tasks["spatial"].items() if isinstance(v, dict)},
-                             [("IoU", "iou"), ("Chamfer-L1", "chamfer_l1_mm")] + BODY), ""]
+            parts += [
+                "### Spatial completion (one orbiting depth image per frame; full clothed mesh and naked body)",
+                "",
+                _table(
+                    {k: v for k, v in tasks["spatial"].items() if isinstance(v, dict)},
+                    [("IoU", "iou"), ("Chamfer-L1", "chamfer_l1_mm")] + BODY,
+                ),
+                "",
+            ]
         if "noise" in tasks:
             noise = {k: v for k, v in tasks["noise"].items() if isinstance(v, dict)}
             methods = sorted({m for v in noise.values() for m in v})
-            lines = ["| σ (mm) | " + " | ".join(f"{m} PVE" for m in methods) + " |", "|" + " --- |" * (len(methods) + 1)]
+            lines = [
+                "| σ (mm) | " + " | ".join(f"{m} PVE" for m in methods) + " |",
+                "|" + " --- |" * (len(methods) + 1),
+            ]
             for sigma, by_method in noise.items():
-                lines.append(f"| {sigma} | " + " | ".join(_fmt(by_method.get(m, {}).get("pve_mm")) for m in methods) + " |")
-            parts += ["### Noise robustness (completion input + Gaussian noise; PVE on unobserved frames)", "",
-                      "\n".join(lines), ""]
+                lines.append(
+                    f"| {sigma} | " + " | ".join(_fmt(by_method.get(m, {}).get("pve_mm")) for m in methods) + " |"
+                )
+            parts += [
+                "### Noise robustness (completion input + Gaussian noise; PVE on unobserved frames)",
+                "",
+                "\n".join(lines),
+                "",
+            ]
         if "sequences" in tasks:
-            parts += ["### Sequences longer than a window (90 frames; windows cross-faded over the overlap, or cut)", "",
-                      _table({k: v for k, v in tasks["sequences"].items() if isinstance(v, dict)},
-                             BODY + [("Accel err at seams", "seam_accel_error_mm"), ("elsewhere", "other_accel_error_mm")]),
-                      ""]
+            parts += [
+                "### Sequences longer than a window (90 frames; windows cross-faded over the overlap, or cut)",
+                "",
+                _table(
+                    {k: v for k, v in tasks["sequences"].items() if isinstance(v, dict)},
+                    BODY + [("Accel err at seams", "seam_accel_error_mm"), ("elsewhere", "other_accel_error_mm")],
+                ),
+                "",
+            ]
         if "novel" in tasks:
-            parts += ["### Novel motions: auto-decoding against feed-forward and the per-frame fit", "",
-                      _table({k: v for k, v in tasks["novel"].items() if isinstance(v, dict)}, BODY), ""]
+            parts += [
+                "### Novel motions: auto-decoding against feed-forward and the per-frame fit",
+                "",
+                _table({k: v for k, v in tasks["novel"].items() if isinstance(v, dict)}, BODY),
+                "",
+            ]
         if "runtime" in tasks:
             r = tasks["runtime"]
-            parts += ["### Run time (Table 4)", "", "| forward s / window | fitting s / window |", "| --- | --- |",
-                      f"| {r['forward_s']:.3f} (median of {r['forward_windows']}) | {r['fitting_s']:.1f} "
-                      f"(median of {r['fitting_windows']}) |", ""]
+            parts += [
+                "### Run time (Table 4)",
+                "",
+                "| forward s / window | fitting s / window |",
+                "| --- | --- |",
+                f"| {r['forward_s']:.3f} (median of {r['forward_windows']}) | {r['fitting_s']:.1f} "
+                f"(median of {r['fitting_windows']}) |",
+                "",
+            ]
         seconds = {t: v.get("seconds") for t, v in tasks.items() if isinstance(v, dict)}
         parts += [f"Task wall times (s): `{json.dumps(seconds)}`", ""]
     if "ablations" in results:
@@ -136,8 +208,13 @@ def noise_plot(results: dict, path: Path) -> Path | None:
     for row in study.get("rows", {}).values():
         if row.get("noise"):
             sigmas = sorted(row["noise"], key=float)
-            series.append((f"{row['name']} ({study['split']})", [float(s) for s in sigmas],
-                           [row["noise"][s]["pve_mm"] for s in sigmas]))
+            series.append(
+                (
+                    f"{row['name']} ({study['split']})",
+                    [float(s) for s in sigmas],
+                    [row["noise"][s]["pve_mm"] for s in sigmas],
+                )
+            )
     if not series:
         return None
     fig, ax = plt.subplots(figsize=(5, 3.5), dpi=120)

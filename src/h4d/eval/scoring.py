@@ -9,8 +9,9 @@ import torch
 from h4d.eval.metrics import acceleration_error_mm, mpjpe_mm, pa_mpjpe_mm, pve_mm
 
 
-def body_scores(naked: np.ndarray, keypoints: np.ndarray, true_naked, true_keypoints,
-                frames: np.ndarray | None = None) -> dict[str, float]:
+def body_scores(
+    naked: np.ndarray, keypoints: np.ndarray, true_naked, true_keypoints, frames: np.ndarray | None = None
+) -> dict[str, float]:
     """One window: (T, V, 3) / (T, 45, 3) predictions and truths (arrays or tensors, same
     frame) -> PVE, MPJPE, PA-MPJPE on `frames` (all when None) and the acceleration error
     over the whole window (a scattered frame subset has no second difference)."""

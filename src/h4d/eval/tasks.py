@@ -46,8 +46,13 @@ class TaskOptions:
         """The window cap of a task (0 = the protocol's count). Task names are the benchmark's
         (recovery, reconstruction, retargeting, completion, prediction, spatial, noise,
         sequences, novel) or the dataset's (temporal_completion, ...)."""
-        aliases = {"temporal_completion": "completion", "future_prediction": "prediction",
-                   "spatial_completion": "spatial", "noise_robustness": "noise", "novel_motions": "novel"}
+        aliases = {
+            "temporal_completion": "completion",
+            "future_prediction": "prediction",
+            "spatial_completion": "spatial",
+            "noise_robustness": "noise",
+            "novel_motions": "novel",
+        }
         return int(self.task_windows.get(aliases.get(task, task), self.windows))
 
     def recovery_cap(self) -> int:
@@ -82,8 +87,14 @@ def dataset_tasks(dataset) -> dict[str, list[int]]:
     if tasks:
         return tasks
     n, small = len(dataset), min(len(dataset), 100)
-    return {"reconstruction": [0, n], "recovery": [0, n], "temporal_completion": [0, small],
-            "future_prediction": [0, small], "spatial_completion": [0, small], "noise_robustness": [0, min(n, 50)]}
+    return {
+        "reconstruction": [0, n],
+        "recovery": [0, n],
+        "temporal_completion": [0, small],
+        "future_prediction": [0, small],
+        "spatial_completion": [0, small],
+        "noise_robustness": [0, min(n, 50)],
+    }
 
 
 def _body(model, betas: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -109,11 +120,20 @@ def true_centring_surface(model, stage: int, item: dict, index: int, options: Ta
     Chamfer on `surface_frames` and the clothed-vertex error (same topology) on every frame.
     Without Shape-Comp the clothed mesh is the naked body."""
     faces = model.body.faces.numpy()
-    result = reconstruct_window(model, list(item["points"].numpy()), np.ones(30, bool), stage,
-                                n_points=options.n_points, seed=index, known_translation=np.zeros((30, 3)))
+    result = reconstruct_window(
+        model,
+        list(item["points"].numpy()),
+        np.ones(30, bool),
+        stage,
+        n_points=options.n_points,
+        seed=index,
+        known_translation=np.zeros((30, 3)),
+    )
     truth = item["vertices_clothed"].numpy()
-    scores = [surface_scores(result.vertices_clothed[t], faces, truth[t], faces, options.surface_points,
-                             seed=index * 31 + t) for t in surface_frames(options)]
+    scores = [
+        surface_scores(result.vertices_clothed[t], faces, truth[t], faces, options.surface_points, seed=index * 31 + t)
+        for t in surface_frames(options)
+    ]
     row = {k: float(np.mean([s[k] for s in scores])) for k in scores[0]}
     row["clothed_vertex_error_mm"] = float(np.linalg.norm(result.vertices_clothed - truth, axis=-1).mean() * 1000.0)
     return result, row
@@ -134,12 +154,22 @@ def reconstruction(model, stage: int, dataset, options: TaskOptions) -> dict:
         world = [p + t for p, t in zip(points, trans)]
         est = reconstruct_window(model, world, np.ones(30, bool), stage, n_points=options.n_points, seed=index)
         true_world = item["vertices_naked"].numpy() + trans[:, None]
-        estimated.append(body_scores(est.vertices_naked + est.translation[:, None], est.keypoints + est.translation[:, None],
-                                     true_world, item["keypoints"].numpy() + trans[:, None]))
+        estimated.append(
+            body_scores(
+                est.vertices_naked + est.translation[:, None],
+                est.keypoints + est.translation[:, None],
+                true_world,
+                item["keypoints"].numpy() + trans[:, None],
+            )
+        )
         transl.append(float(np.linalg.norm(est.translation - trans, axis=-1).mean() * 1000.0))
     est_scores = mean_scores(estimated)
     est_scores["translation_error_mm"] = float(np.mean(transl)) if transl else float("nan")
-    return {"surface": mean_scores(surface), "body_true_centring": mean_scores(known), "body_estimated_centring": est_scores}
+    return {
+        "surface": mean_scores(surface),
+        "body_true_centring": mean_scores(known),
+        "body_estimated_centring": est_scores,
+    }
 
 
 def retargeting(model, stage: int, dataset, options: TaskOptions) -> dict:
@@ -149,8 +179,10 @@ def retargeting(model, stage: int, dataset, options: TaskOptions) -> dict:
     pairs = load_windows(dataset.root)[f"{dataset.split}.retarget_pairs"]
     if options.cap("retargeting"):
         pairs = pairs[: options.cap("retargeting")]
-    rows = [retarget_pair(model, stage, dataset, int(a), int(b), options.n_points)[0]
-            for a, b in _bar(pairs, "retargeting", options)]
+    rows = [
+        retarget_pair(model, stage, dataset, int(a), int(b), options.n_points)[0]
+        for a, b in _bar(pairs, "retargeting", options)
+    ]
     return {"H4D (code swap)": mean_scores(rows)}
 
 
@@ -164,8 +196,14 @@ def retarget_pair(model, stage: int, dataset, a: int, b: int, n_points: int = 10
         d = model.decode(codes, stage=stage, shape_aux=shape_aux)
     identity = item_a["identity"]
     ids = dataset.identities
-    truth = pose_window(model.body, dataset.pose_offsets_fn, identity, torch.as_tensor(ids.betas[identity]),
-                        torch.as_tensor(ids.offsets[identity]), item_b["poses"])
+    truth = pose_window(
+        model.body,
+        dataset.pose_offsets_fn,
+        identity,
+        torch.as_tensor(ids.betas[identity]),
+        torch.as_tensor(ids.offsets[identity]),
+        item_b["poses"],
+    )
     row = body_scores(d.vertices_naked[0], d.keypoints[0], truth["vertices_naked"], truth["keypoints"])
     clothed = d.vertices_clothed if d.vertices_clothed is not None else d.vertices_naked
     row["clothed_vertex_error_mm"] = float((clothed[0] - truth["vertices_clothed"]).norm(dim=-1).mean() * 1000.0)
@@ -182,26 +220,48 @@ def _points(item: dict, options: TaskOptions) -> torch.Tensor:
 
 
 # ---------------------------------------------------------------------------- fitting
-def fit_window(model, stage: int, item: dict, observed: np.ndarray, options: TaskOptions, seed: int,
-                noise_mm: float = 0.0) -> tuple[dict, np.ndarray]:
+def fit_window(
+    model, stage: int, item: dict, observed: np.ndarray, options: TaskOptions, seed: int, noise_mm: float = 0.0
+) -> tuple[dict, np.ndarray]:
     """H4D auto-decoding of one window with the mask; returns the window result and the
     (possibly noisy) points it saw."""
     points = item["points"].numpy().astype(np.float64)
     if noise_mm:
         points = points + np.random.default_rng(seed).normal(scale=noise_mm / 1000.0, size=points.shape)
     fit = options.fit or FitConfig()
-    result = reconstruct_window(model, list(points), observed, stage, refine=fit, n_points=options.n_points, seed=seed,
-                                known_translation=np.zeros((30, 3)), init=options.init)
+    result = reconstruct_window(
+        model,
+        list(points),
+        observed,
+        stage,
+        refine=fit,
+        n_points=options.n_points,
+        seed=seed,
+        known_translation=np.zeros((30, 3)),
+        init=options.init,
+    )
     return result, points
 
 
 def _per_frame(model, points: np.ndarray, observed: np.ndarray, options: TaskOptions, seed: int):
-    return fit_per_frame(model.body, Observations(list(points), observed), iterations=options.per_frame_iterations,
-                         choose_after=min(40, options.per_frame_iterations // 2), seed=seed)
+    return fit_per_frame(
+        model.body,
+        Observations(list(points), observed),
+        iterations=options.per_frame_iterations,
+        choose_after=min(40, options.per_frame_iterations // 2),
+        seed=seed,
+    )
 
 
-def temporal_completion(model, stage: int, dataset, options: TaskOptions, noise_mm: float = 0.0,
-                        with_baselines: bool = True, task: str = "temporal_completion") -> dict:
+def temporal_completion(
+    model,
+    stage: int,
+    dataset,
+    options: TaskOptions,
+    noise_mm: float = 0.0,
+    with_baselines: bool = True,
+    task: str = "temporal_completion",
+) -> dict:
     """15 stored random frames of 30 observed; scored on the 15 others. H4D fitting with the
     frame mask, the feed-forward encoder (nearest observed frame in each gap), and the
     per-frame fit slerped between observed frames."""
@@ -216,8 +276,15 @@ def temporal_completion(model, stage: int, dataset, options: TaskOptions, noise_
         rows["H4D fitting"].append(body_scores(result.vertices_naked, result.keypoints, *truth, hidden))
         if not with_baselines:
             continue
-        ff = reconstruct_window(model, list(points), observed, stage, n_points=options.n_points, seed=index,
-                                known_translation=np.zeros((30, 3)))
+        ff = reconstruct_window(
+            model,
+            list(points),
+            observed,
+            stage,
+            n_points=options.n_points,
+            seed=index,
+            known_translation=np.zeros((30, 3)),
+        )
         rows["H4D feed-forward"].append(body_scores(ff.vertices_naked, ff.keypoints, *truth, hidden))
         per_frame = _per_frame(model, points, observed, options, index)
         poses = interpolate_poses(per_frame.poses, observed)
@@ -239,14 +306,14 @@ def future_prediction(model, stage: int, dataset, options: TaskOptions) -> dict:
         truth = (item["vertices_naked"], item["keypoints"])
         result, points = fit_window(model, stage, item, observed, options, index)
         row = body_scores(result.vertices_naked, result.keypoints, *truth, future)
-        row["accel_mm"] = float(acceleration_mm(torch.as_tensor(result.keypoints[None, PREDICTION_OBSERVED - 2:])))
+        row["accel_mm"] = float(acceleration_mm(torch.as_tensor(result.keypoints[None, PREDICTION_OBSERVED - 2 :])))
         rows["H4D fitting"].append(row)
         per_frame = _per_frame(model, points, observed, options, index)
         poses = extrapolate_poses(per_frame.poses, PREDICTION_OBSERVED - 1, 30)
         betas = np.repeat(np.nanmean(per_frame.betas, 0, keepdims=True), 30, 0)
         naked, keypoints = _body(model, betas, poses)
         row = body_scores(naked, keypoints, *truth, future)
-        row["accel_mm"] = float(acceleration_mm(torch.as_tensor(keypoints[None, PREDICTION_OBSERVED - 2:])))
+        row["accel_mm"] = float(acceleration_mm(torch.as_tensor(keypoints[None, PREDICTION_OBSERVED - 2 :])))
         rows["per-frame fit + constant velocity"].append(row)
     return {k: mean_scores(v) for k, v in rows.items()}
 
@@ -261,8 +328,15 @@ def novel_fitting(model, stage: int, dataset, options: TaskOptions) -> dict:
         truth = (item["vertices_naked"], item["keypoints"])
         result, points = fit_window(model, stage, item, observed, options, index)
         rows["H4D fitting"].append(body_scores(result.vertices_naked, result.keypoints, *truth))
-        ff = reconstruct_window(model, list(points), observed, stage, n_points=options.n_points, seed=index,
-                                known_translation=np.zeros((30, 3)))
+        ff = reconstruct_window(
+            model,
+            list(points),
+            observed,
+            stage,
+            n_points=options.n_points,
+            seed=index,
+            known_translation=np.zeros((30, 3)),
+        )
         rows["H4D feed-forward"].append(body_scores(ff.vertices_naked, ff.keypoints, *truth))
         per_frame = _per_frame(model, points, observed, options, index)
         rows["per-frame fit"].append(body_scores(*_body(model, per_frame.betas, per_frame.poses), *truth))
@@ -285,26 +359,51 @@ def spatial_completion(model, stage: int, dataset, options: TaskOptions) -> dict
     clothed mesh (surface_frames per window) and the naked body."""
     faces = model.body.faces.numpy()
     frames = surface_frames(options)
-    rows: dict[str, dict[str, list]] = {"H4D fitting (depth)": {"surface": [], "body": []},
-                                        "H4D feed-forward (depth)": {"surface": [], "body": []}}
+    rows: dict[str, dict[str, list]] = {
+        "H4D fitting (depth)": {"surface": [], "body": []},
+        "H4D feed-forward (depth)": {"surface": [], "body": []},
+    }
     observed = np.ones(30, bool)
     for index in _bar(_range(dataset, "spatial_completion", options), "spatial completion", options):
         item = dataset[index]
         true_clothed = item["vertices_clothed"].numpy()
         points = depth_points(true_clothed, faces, options.depth_size)
         fit = options.fit or FitConfig()
-        fitted = reconstruct_window(model, points, observed, stage, refine=fit, partial=True, n_points=options.n_points,
-                                    seed=index, known_translation=np.zeros((30, 3)), init=options.init)
-        ff = reconstruct_window(model, points, observed, stage, n_points=options.n_points, seed=index,
-                                known_translation=np.zeros((30, 3)))
+        fitted = reconstruct_window(
+            model,
+            points,
+            observed,
+            stage,
+            refine=fit,
+            partial=True,
+            n_points=options.n_points,
+            seed=index,
+            known_translation=np.zeros((30, 3)),
+            init=options.init,
+        )
+        ff = reconstruct_window(
+            model, points, observed, stage, n_points=options.n_points, seed=index, known_translation=np.zeros((30, 3))
+        )
         for name, result in (("H4D fitting (depth)", fitted), ("H4D feed-forward (depth)", ff)):
-            scores = [surface_scores(result.vertices_clothed[t], faces, true_clothed[t], faces, options.surface_points,
-                                     seed=index * 31 + t) for t in frames]
+            scores = [
+                surface_scores(
+                    result.vertices_clothed[t],
+                    faces,
+                    true_clothed[t],
+                    faces,
+                    options.surface_points,
+                    seed=index * 31 + t,
+                )
+                for t in frames
+            ]
             rows[name]["surface"].append({k: float(np.mean([s[k] for s in scores])) for k in scores[0]})
-            rows[name]["body"].append(body_scores(result.vertices_naked, result.keypoints, item["vertices_naked"],
-                                                  item["keypoints"]))
-    return {name: {**mean_scores(r["body"]), **{k: v for k, v in mean_scores(r["surface"]).items() if k != "windows"}}
-            for name, r in rows.items()}
+            rows[name]["body"].append(
+                body_scores(result.vertices_naked, result.keypoints, item["vertices_naked"], item["keypoints"])
+            )
+    return {
+        name: {**mean_scores(r["body"]), **{k: v for k, v in mean_scores(r["surface"]).items() if k != "windows"}}
+        for name, r in rows.items()
+    }
 
 
 def long_sequences(model, stage: int, dataset, options: TaskOptions, length: int = 90, overlaps=(10, 0)) -> dict:
@@ -333,12 +432,26 @@ def long_sequences(model, stage: int, dataset, options: TaskOptions, length: int
         poses, _ = dataset.clips.window(clip, start, length)
         poses = torch.from_numpy(np.ascontiguousarray(poses, dtype=np.float32))
         betas = torch.as_tensor(dataset.identities.betas[identity])
-        meshes = pose_window(model.body, dataset.pose_offsets_fn, identity, betas,
-                             torch.as_tensor(dataset.identities.offsets[identity]), poses)
+        meshes = pose_window(
+            model.body,
+            dataset.pose_offsets_fn,
+            identity,
+            betas,
+            torch.as_tensor(dataset.identities.offsets[identity]),
+            poses,
+        )
         points = sample_points(meshes["vertices_clothed"], model.body.faces, 8192, torch.Generator().manual_seed(clip))
         for overlap in overlaps:
-            rec = reconstruct(model, list(points.numpy()), stage=stage, overlap=overlap, n_points=options.n_points,
-                              seed=clip, known_translation=np.zeros((length, 3)), progress=False)
+            rec = reconstruct(
+                model,
+                list(points.numpy()),
+                stage=stage,
+                overlap=overlap,
+                n_points=options.n_points,
+                seed=clip,
+                known_translation=np.zeros((length, 3)),
+                progress=False,
+            )
             row = body_scores(rec.vertices_naked, rec.keypoints, meshes["vertices_naked"], meshes["keypoints"])
             starts = plan_windows(length, model.config.num_frames, overlap)
             boundaries = sorted({s for s in starts[1:]} | {s + model.config.num_frames - 1 for s in starts[:-1]})
@@ -346,8 +459,9 @@ def long_sequences(model, stage: int, dataset, options: TaskOptions, length: int
             near = np.zeros(len(centre), bool)
             for b in boundaries:
                 near |= np.abs(centre - b) <= 1
-            per_frame = acceleration_error_per_frame_mm(torch.as_tensor(rec.keypoints, dtype=torch.float64)[None],
-                                                        meshes["keypoints"].double()[None])[0]
+            per_frame = acceleration_error_per_frame_mm(
+                torch.as_tensor(rec.keypoints, dtype=torch.float64)[None], meshes["keypoints"].double()[None]
+            )[0]
             row["seam_accel_error_mm"] = float(per_frame[torch.as_tensor(near)].mean())
             row["other_accel_error_mm"] = float(per_frame[torch.as_tensor(~near)].mean())
             rows[f"overlap {overlap}"].append(row)

@@ -51,12 +51,20 @@ class FitConfig:
     pose_prior_weight: float = 0.1
     schedule: bool = True  # the reference's iteration-dependent weights (data up, priors down)
     fit_translation: bool = False  # also optimise a per-frame translation offset (user data: unknown centring)
-    patience: int = 0  # stop when the data term has not improved by `min_improvement` (relative) for this many iterations
+    patience: int = (
+        0  # stop when the data term has not improved by `min_improvement` (relative) for this many iterations
+    )
     min_improvement: float = 1e-3
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.iterations < 0 or self.coarse_iterations < 0 or self.surface_points < 1 or self.clothed_frames < 0 or self.lr_decay_every < 1:
+        if (
+            self.iterations < 0
+            or self.coarse_iterations < 0
+            or self.surface_points < 1
+            or self.clothed_frames < 0
+            or self.lr_decay_every < 1
+        ):
             raise InputError(f"invalid fit configuration: {self}")
         if self.stage not in (1, 2):
             raise InputError(f"fit stage must be 1 or 2, got {self.stage}")
@@ -73,9 +81,18 @@ class FitConfig:
         Chamfer term of ~1e-4 m² and pull the encoder's start toward the mean body (PVE 168 vs
         67 mm on novel windows, 251 vs 156 in completion, 260 vs 208 in prediction; RESULTS.md,
         scripts/compare_fit_priors.py); at 0 nothing keeps unobserved frames plausible."""
-        values = dict(coarse_iterations=30, iterations=10, lr=1.5e-2, surface_points=1024, observed_points=1024,
-                      clothed_frames=4, schedule=False, patience=10,
-                      shape_prior_weight=1e-3 * cls.shape_prior_weight, pose_prior_weight=1e-3 * cls.pose_prior_weight)
+        values = dict(
+            coarse_iterations=30,
+            iterations=10,
+            lr=1.5e-2,
+            surface_points=1024,
+            observed_points=1024,
+            clothed_frames=4,
+            schedule=False,
+            patience=10,
+            shape_prior_weight=1e-3 * cls.shape_prior_weight,
+            pose_prior_weight=1e-3 * cls.pose_prior_weight,
+        )
         values.update(changes)
         return cls(**values)
 
@@ -97,17 +114,24 @@ def random_codes(model: H4D, batch: int, std: float, generator: torch.Generator)
     return Codes(*(torch.randn(batch, n, generator=generator) * std for n in sizes))
 
 
-def fit_codes(model: H4D, observations: Observations, config: FitConfig = FitConfig(),
-              init: Codes | None = None, prior: GaussianPosePrior | None = None,
-              progress: bool = True) -> FitResult:
+def fit_codes(
+    model: H4D,
+    observations: Observations,
+    config: FitConfig = FitConfig(),
+    init: Codes | None = None,
+    prior: GaussianPosePrior | None = None,
+    progress: bool = True,
+) -> FitResult:
     """Optimise one window's codes against `observations` (model.config.num_frames frames).
 
     `init` starts from given codes (e.g. the encoder's); `config.coarse_iterations` first runs
     that many stage-1 iterations (the LMM body against the points: cheap, no clothing)."""
     frames = model.config.num_frames
     if observations.num_frames != frames:
-        raise InputError(f"a fit takes {frames} frames, got {observations.num_frames} (longer sequences: "
-                         "h4d.apps.sequences splits them into overlapping windows)")
+        raise InputError(
+            f"a fit takes {frames} frames, got {observations.num_frames} (longer sequences: "
+            "h4d.apps.sequences splits them into overlapping windows)"
+        )
     if config.stage == 2 and model.shape_comp is None and model.motion_comp is None:
         config = FitConfig(**{**asdict(config), "stage": 1})
     prior = prior or GaussianPosePrior.packaged()
@@ -115,7 +139,9 @@ def fit_codes(model: H4D, observations: Observations, config: FitConfig = FitCon
     start = time.perf_counter()
     for p in model.parameters():
         p.requires_grad_(False)
-    codes = (init.detach() if init is not None else random_codes(model, 1, config.init_std, generator)).to(torch.float32)
+    codes = (init.detach() if init is not None else random_codes(model, 1, config.init_std, generator)).to(
+        torch.float32
+    )
     codes = Codes(*(t.clone().requires_grad_(True) for t in codes.tensors()))
     translation = torch.zeros(frames, 3, requires_grad=config.fit_translation)
     variables = codes.tensors() + ([translation] if config.fit_translation else [])
@@ -152,12 +178,29 @@ def fit_codes(model: H4D, observations: Observations, config: FitConfig = FitCon
                     if stale >= config.patience:
                         break
     bar.close()
-    return FitResult(codes.detach(), history, translation.detach() if config.fit_translation else None,
-                     time.perf_counter() - start, it_global, asdict(config))
+    return FitResult(
+        codes.detach(),
+        history,
+        translation.detach() if config.fit_translation else None,
+        time.perf_counter() - start,
+        it_global,
+        asdict(config),
+    )
 
 
-def _objective(model: H4D, codes: Codes, translation: torch.Tensor, obs: Observations, trees: KDTrees, tree_of: dict[int, int], stage: int,
-               config: FitConfig, prior: GaussianPosePrior, generator: torch.Generator, it: int) -> dict[str, torch.Tensor]:
+def _objective(
+    model: H4D,
+    codes: Codes,
+    translation: torch.Tensor,
+    obs: Observations,
+    trees: KDTrees,
+    tree_of: dict[int, int],
+    stage: int,
+    config: FitConfig,
+    prior: GaussianPosePrior,
+    generator: torch.Generator,
+    it: int,
+) -> dict[str, torch.Tensor]:
     observed = obs.observed_frames
     chosen = observed
     if stage == 2 and config.clothed_frames and config.clothed_frames < len(observed):
@@ -166,14 +209,23 @@ def _objective(model: H4D, codes: Codes, translation: torch.Tensor, obs: Observa
     vertices, poses = decode_frames(model, codes, stage, chosen)
     vertices = vertices + translation[chosen][:, None]
     samples = sample_surface(vertices, model.body.faces, config.surface_points, generator)
-    data = chamfer_loss(samples, trees, [tree_of[t] for t in chosen],
-                        predicted_to_observed=not obs.partial, observed_to_predicted=True).mean()
+    data = chamfer_loss(
+        samples, trees, [tree_of[t] for t in chosen], predicted_to_observed=not obs.partial, observed_to_predicted=True
+    ).mean()
     shape_prior = codes.c_s.square().mean()
     pose_prior = prior.penalty(poses).mean()
     scale = float(1 + it) if config.schedule else 1.0
-    total = (config.data_weight * scale * data + config.shape_prior_weight / scale * shape_prior
-             + config.pose_prior_weight / scale * pose_prior)
-    return {"total": total, "data": data.detach(), "shape_prior": shape_prior.detach(), "pose_prior": pose_prior.detach()}
+    total = (
+        config.data_weight * scale * data
+        + config.shape_prior_weight / scale * shape_prior
+        + config.pose_prior_weight / scale * pose_prior
+    )
+    return {
+        "total": total,
+        "data": data.detach(),
+        "shape_prior": shape_prior.detach(),
+        "pose_prior": pose_prior.detach(),
+    }
 
 
 def decode_frames(model: H4D, codes: Codes, stage: int, frames: list[int]) -> tuple[torch.Tensor, torch.Tensor]:

@@ -18,7 +18,12 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from h4d.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle, matrix_to_quaternion, quaternion_to_axis_angle
+from h4d.body.rotations import (
+    axis_angle_to_matrix,
+    matrix_to_axis_angle,
+    matrix_to_quaternion,
+    quaternion_to_axis_angle,
+)
 from h4d.errors import InputError
 from h4d.fit.observations import Observations
 from h4d.fit.prior import GaussianPosePrior
@@ -34,9 +39,18 @@ class PerFrameFit:
     seconds: float
 
 
-def fit_per_frame(body, observations: Observations, iterations: int = 200, points: int = 1024,
-                  headings: int = 4, choose_after: int = 40, lr: float = 3e-2, prior: GaussianPosePrior | None = None,
-                  seed: int = 0, progress: bool = False) -> PerFrameFit:
+def fit_per_frame(
+    body,
+    observations: Observations,
+    iterations: int = 200,
+    points: int = 1024,
+    headings: int = 4,
+    choose_after: int = 40,
+    lr: float = 3e-2,
+    prior: GaussianPosePrior | None = None,
+    seed: int = 0,
+    progress: bool = False,
+) -> PerFrameFit:
     """Fit (β_t, θ_t) of the naked body to every observed frame independently.
 
     A zero pose faces +Z; a frame facing away would stay in that local minimum, so each frame
@@ -113,7 +127,9 @@ def extrapolate_poses(poses: np.ndarray, last_observed: int, num_frames: int) ->
     of each joint between frames last_observed - 1 and last_observed. -> (num_frames, 72)."""
     if last_observed < 1:
         raise InputError("constant-velocity extrapolation needs two observed frames")
-    rot = axis_angle_to_matrix(torch.as_tensor(poses[: last_observed + 1], dtype=torch.float64).reshape(last_observed + 1, -1, 3))
+    rot = axis_angle_to_matrix(
+        torch.as_tensor(poses[: last_observed + 1], dtype=torch.float64).reshape(last_observed + 1, -1, 3)
+    )
     step = rot[-1] @ rot[-2].transpose(-1, -2)  # (J, 3, 3) left-multiplied change per frame
     out = np.zeros((num_frames, poses.shape[-1]), np.float64)
     out[: last_observed + 1] = poses[: last_observed + 1]

@@ -56,6 +56,8 @@ class Observations:
         if count is None:
             return self
         rng = np.random.default_rng(seed)
-        frames = [f if (not o or len(f) <= count) else f[rng.choice(len(f), count, replace=False)]
-                  for f, o in zip(self.frames, self.observed)]
+        frames = [
+            f if (not o or len(f) <= count) else f[rng.choice(len(f), count, replace=False)]
+            for f, o in zip(self.frames, self.observed)
+        ]
         return Observations(frames, self.observed, self.partial)

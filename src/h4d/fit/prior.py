@@ -28,8 +28,10 @@ class GaussianPosePrior:
     def __init__(self, mean: np.ndarray, precision: np.ndarray, count: int):
         mean, precision = np.asarray(mean, np.float64), np.asarray(precision, np.float64)
         if mean.shape != (BODY_DIMS,) or precision.shape != (BODY_DIMS, BODY_DIMS):
-            raise InputError(f"pose prior must have mean ({BODY_DIMS},) and precision ({BODY_DIMS}, {BODY_DIMS}), "
-                             f"got {mean.shape} and {precision.shape}")
+            raise InputError(
+                f"pose prior must have mean ({BODY_DIMS},) and precision ({BODY_DIMS}, {BODY_DIMS}), "
+                f"got {mean.shape} and {precision.shape}"
+            )
         if not (np.isfinite(mean).all() and np.isfinite(precision).all()):
             raise InputError("pose prior contains NaN or infinite values")
         self.mean, self.precision, self.count = mean, precision, int(count)

@@ -33,8 +33,13 @@ def chamfer_scores(predicted, target) -> dict[str, float]:
     }
 
 
-def chamfer_loss(predicted: torch.Tensor, observed: KDTrees, frames: list[int] | torch.Tensor,
-                 predicted_to_observed: bool = True, observed_to_predicted: bool = True) -> torch.Tensor:
+def chamfer_loss(
+    predicted: torch.Tensor,
+    observed: KDTrees,
+    frames: list[int] | torch.Tensor,
+    predicted_to_observed: bool = True,
+    observed_to_predicted: bool = True,
+) -> torch.Tensor:
     """Mean squared nearest-neighbour distances between predicted points (F, N, 3) (with
     gradients) and the observed frames `frames` (F indices into `observed`) -> (F,) per frame.
 

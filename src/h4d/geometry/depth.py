@@ -33,8 +33,10 @@ class Camera:
         self.position = np.asarray(self.position, np.float64).reshape(3)
         self.rotation = np.asarray(self.rotation, np.float64).reshape(3, 3)
         if not (0 < self.fov_deg < 180) or self.width < 1 or self.height < 1:
-            raise InputError(f"camera needs 0 < fov < 180 degrees and a positive image size, got {self.fov_deg}, "
-                             f"{self.width} x {self.height}")
+            raise InputError(
+                f"camera needs 0 < fov < 180 degrees and a positive image size, got {self.fov_deg}, "
+                f"{self.width} x {self.height}"
+            )
         if not np.allclose(self.rotation.T @ self.rotation, np.eye(3), atol=1e-6):
             raise InputError("camera rotation is not orthonormal")
 
@@ -65,10 +67,21 @@ class Camera:
     def from_dict(cls, d: dict) -> "Camera":
         try:
             if "rotation" in d:
-                return cls(d["position"], d["rotation"], float(d.get("fov_deg", 60.0)), int(d.get("width", 512)),
-                           int(d.get("height", 512)))
-            return cls.look_at(d["position"], d["target"], d.get("up", (0, 1, 0)), fov_deg=float(d.get("fov_deg", 60.0)),
-                               width=int(d.get("width", 512)), height=int(d.get("height", 512)))
+                return cls(
+                    d["position"],
+                    d["rotation"],
+                    float(d.get("fov_deg", 60.0)),
+                    int(d.get("width", 512)),
+                    int(d.get("height", 512)),
+                )
+            return cls.look_at(
+                d["position"],
+                d["target"],
+                d.get("up", (0, 1, 0)),
+                fov_deg=float(d.get("fov_deg", 60.0)),
+                width=int(d.get("width", 512)),
+                height=int(d.get("height", 512)),
+            )
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"camera needs position and rotation (or target), fov_deg, width, height: {exc}") from None
 
@@ -91,7 +104,9 @@ def render_depth(vertices: np.ndarray, faces: np.ndarray, camera: Camera) -> np.
     rays = camera.pixel_rays()
     lengths = np.linalg.norm(rays, axis=1)
     origins = np.broadcast_to(camera.position, rays.shape)
-    hits, ray_ids, _ = RayMeshIntersector(mesh).intersects_location(origins, rays / lengths[:, None], multiple_hits=False)
+    hits, ray_ids, _ = RayMeshIntersector(mesh).intersects_location(
+        origins, rays / lengths[:, None], multiple_hits=False
+    )
     depth = np.zeros(len(rays))
     distance = np.linalg.norm(hits - camera.position, axis=1)
     depth[ray_ids] = distance / lengths[ray_ids]  # ray length -> distance along the viewing axis
@@ -108,8 +123,9 @@ def back_project(depth: np.ndarray, camera: Camera) -> np.ndarray:
     return camera.position + rays * depth.reshape(-1)[valid.reshape(-1), None]
 
 
-def orbit_cameras(vertices: np.ndarray, distance: float = 2.5, fov_deg: float = 60.0, size: int = 512,
-                  chest: float = 0.7) -> list[Camera]:
+def orbit_cameras(
+    vertices: np.ndarray, distance: float = 2.5, fov_deg: float = 60.0, size: int = 512, chest: float = 0.7
+) -> list[Camera]:
     """One camera per frame of (T, V, 3) meshes: `distance` m from the body centre (the
     middle of the frame's bounding box in X and Z) at chest height (`chest` of the way up
     its bounding box), looking horizontally at it, at azimuth 360° t / T."""

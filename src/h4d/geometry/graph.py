@@ -71,7 +71,9 @@ class ChebConv(nn.Module):
 
     def _check(self, features: torch.Tensor) -> None:
         if features.ndim != 3 or features.shape[-1] != self.in_channels:
-            raise ValueError(f"ChebConv expects 3-d features with {self.in_channels} channels, got {tuple(features.shape)}")
+            raise ValueError(
+                f"ChebConv expects 3-d features with {self.in_channels} channels, got {tuple(features.shape)}"
+            )
 
     def extra_repr(self) -> str:
         return f"{self.in_channels}, {self.out_channels}, order={self.order}"

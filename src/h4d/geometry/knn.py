@@ -19,7 +19,9 @@ from h4d.errors import InputError
 
 
 def _as_points(points, name: str) -> np.ndarray:
-    array = np.ascontiguousarray(points.detach().cpu().numpy() if hasattr(points, "detach") else points, dtype=np.float32)
+    array = np.ascontiguousarray(
+        points.detach().cpu().numpy() if hasattr(points, "detach") else points, dtype=np.float32
+    )
     if array.ndim != 2 or array.shape[1] != 3:
         raise InputError(f"{name} must be (N, 3), got {array.shape}")
     if len(array) == 0:

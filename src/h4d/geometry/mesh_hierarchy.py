@@ -191,8 +191,7 @@ def barycentric_upsampling(
     corner_ids = coarse_faces[candidate[first]]  # (Vf, 3)
     rows = np.arange(num_fine)
     matrix = sp.coo_matrix(
-        (weights.ravel(), (np.repeat(rows, 3), corner_ids.ravel())),
-        shape=(num_fine, coarse_vertices.shape[0]),
+        (weights.ravel(), (np.repeat(rows, 3), corner_ids.ravel())), shape=(num_fine, coarse_vertices.shape[0])
     ).tocsr()  # repeated corners of degenerate triangles are summed
     matrix.eliminate_zeros()
     return matrix

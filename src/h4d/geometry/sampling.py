@@ -23,8 +23,8 @@ from h4d.errors import InputError
 
 @dataclass
 class SurfaceSamples:
-    points: torch.Tensor        # (B, n, 3)
-    face_ids: torch.Tensor      # (B, n) long, index into faces
+    points: torch.Tensor  # (B, n, 3)
+    face_ids: torch.Tensor  # (B, n) long, index into faces
     barycentrics: torch.Tensor  # (B, n, 3), weights of the face's three vertices
 
 
@@ -190,10 +190,7 @@ def _draw_barycentrics(count: int, generator, dtype, device) -> torch.Tensor:
 
 
 def sample_surface_full(
-    vertices: torch.Tensor,
-    faces: torch.Tensor,
-    n: int,
-    generator: torch.Generator | None = None,
+    vertices: torch.Tensor, faces: torch.Tensor, n: int, generator: torch.Generator | None = None
 ) -> SurfaceSamples:
     """Draw n points per mesh, iid and uniform with respect to surface area.
 
@@ -218,10 +215,7 @@ def sample_surface_full(
 
 
 def sample_surface(
-    vertices: torch.Tensor,
-    faces: torch.Tensor,
-    n: int,
-    generator: torch.Generator | None = None,
+    vertices: torch.Tensor, faces: torch.Tensor, n: int, generator: torch.Generator | None = None
 ) -> torch.Tensor:
     """Area-weighted points on each mesh: vertices (B, V, 3), faces (F, 3) -> (B, n, 3)."""
     return sample_surface_full(vertices, faces, n, generator).points

@@ -29,8 +29,11 @@ _NOT_STORED = ("body.", "lmm.")  # prefixes of model state that the checkpoint k
 RESUMABLE_KEYS = tuple(f"train.stage{s}.{k}" for s in (0, 1, 2) for k in ("max_steps", "max_minutes"))
 # The learning-rate schedule may change when a run is resumed (e.g. decaying earlier than
 # planned); `check_config` returns those differences so the caller can say so.
-SCHEDULE_KEYS = tuple(f"train.stage{s}.{k}" for s in (0, 1, 2)
-                      for k in ("lr", "lr_decayed", "lr_decay_step", "encoder_lr_scale", "warmup_steps"))
+SCHEDULE_KEYS = tuple(
+    f"train.stage{s}.{k}"
+    for s in (0, 1, 2)
+    for k in ("lr", "lr_decayed", "lr_decay_step", "encoder_lr_scale", "warmup_steps")
+)
 
 
 # ------------------------------------------------------------------ LMM <-> tensors
@@ -42,7 +45,9 @@ def lmm_state(lmm: LinearMotionModel | None) -> dict | None:
         state[f"mean_{part}"] = getattr(lmm, f"mean_{part}").detach().cpu().double()
         state[f"components_{part}"] = getattr(lmm, f"components_{part}").detach().cpu().double()
         state[f"explained_variance_{part}"] = torch.from_numpy(getattr(lmm, f"explained_variance_{part}").copy())
-        state[f"explained_variance_ratio_{part}"] = torch.from_numpy(getattr(lmm, f"explained_variance_ratio_{part}").copy())
+        state[f"explained_variance_ratio_{part}"] = torch.from_numpy(
+            getattr(lmm, f"explained_variance_ratio_{part}").copy()
+        )
     return state
 
 
@@ -53,7 +58,8 @@ def lmm_from_state(state: dict | None, path: str | Path | None = None) -> Linear
         meta = json.loads(state["metadata"])
         parts = {
             part: PCA(
-                mean=state[f"mean_{part}"].numpy(), components=state[f"components_{part}"].numpy(),
+                mean=state[f"mean_{part}"].numpy(),
+                components=state[f"components_{part}"].numpy(),
                 explained_variance=state[f"explained_variance_{part}"].numpy(),
                 explained_variance_ratio=state[f"explained_variance_ratio_{part}"].numpy(),
             )
@@ -123,7 +129,9 @@ def load_checkpoint(path: str | Path) -> dict:
         raise CheckpointError(f"{path}: not an h4d training checkpoint")
     if payload.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(f"{path}: unsupported checkpoint format {payload.get('format')}")
-    missing = [k for k in ("stage", "step", "model", "optimizer", "config", "lmm", "body", "rng", "extra") if k not in payload]
+    missing = [
+        k for k in ("stage", "step", "model", "optimizer", "config", "lmm", "body", "rng", "extra") if k not in payload
+    ]
     if missing:
         raise CheckpointError(f"{path}: checkpoint is missing {missing}")
     try:
@@ -148,7 +156,9 @@ def check_body(payload: dict, body: torch.nn.Module) -> None:
         )
 
 
-def check_config(payload: dict, config: dict, section: str | None = None, schedule_may_change: bool = False) -> list[str]:
+def check_config(
+    payload: dict, config: dict, section: str | None = None, schedule_may_change: bool = False
+) -> list[str]:
     """The stored config (or one `section` of it) must equal `config`'s, stopping budgets
     aside (and, with `schedule_may_change`, the learning-rate schedule: the keys that differ
     there are returned)."""
@@ -185,8 +195,9 @@ def _stored_encoder(payload: dict, model: H4D):
     config = payload.get("config")
     if not hasattr(getattr(model.encoder, "temporal", None), "widening_segments") or not isinstance(config, dict):
         return None
-    return from_dict(EncoderConfig, config.get("model", {}).get("encoder", {}), source=payload["path"],
-                     prefix="model.encoder.")
+    return from_dict(
+        EncoderConfig, config.get("model", {}).get("encoder", {}), source=payload["path"], prefix="model.encoder."
+    )
 
 
 def _deepened(payload: dict, model: H4D):
@@ -205,8 +216,10 @@ def _deepened(payload: dict, model: H4D):
     try:
         deepened = deepen_layers(state, prefix, stored.frame_layers, new.frame_layers, stored.frame_hidden)
     except (KeyError, ValueError) as exc:
-        raise CheckpointError(f"{payload['path']}: cannot deepen the stored per-frame PointNet "
-                              f"({stored.frame_layers} -> {new.frame_layers} layers: {exc})") from None
+        raise CheckpointError(
+            f"{payload['path']}: cannot deepen the stored per-frame PointNet "
+            f"({stored.frame_layers} -> {new.frame_layers} layers: {exc})"
+        ) from None
     return {**state, **deepened}, replace(stored, frame_layers=new.frame_layers)
 
 
@@ -272,8 +285,12 @@ def load_trained_model(checkpoint: str | Path, device: str = "cpu") -> tuple[H4D
     model_config = from_dict(H4DConfig, config["model"], source=checkpoint, prefix="model.")
     body = BodyModel.load(config["body"])
     check_body(payload, body)
-    model = H4D(model_config, body, lmm_from_state(payload["lmm"], payload["path"]),
-                hierarchy_cache=Path.home() / ".cache" / "h4d")
+    model = H4D(
+        model_config,
+        body,
+        lmm_from_state(payload["lmm"], payload["path"]),
+        hierarchy_cache=Path.home() / ".cache" / "h4d",
+    )
     restore_model(payload, model)
     return model.to(device).eval(), decoded_stage(payload["stage"]), payload
 
@@ -287,8 +304,14 @@ def split_for_release(source: str | Path, release: str | Path, resume: str | Pat
     puts back, so a later run continues bitwise exactly from the shipped model)."""
     payload = load_checkpoint(source)
     info = export_model(source, release, half=half)
-    part = {"format": CHECKPOINT_FORMAT, "kind": RESUME_KIND, "stage": payload["stage"], "step": payload["step"],
-            "optimizer": payload["optimizer"], "rng": payload["rng"]}
+    part = {
+        "format": CHECKPOINT_FORMAT,
+        "kind": RESUME_KIND,
+        "stage": payload["stage"],
+        "step": payload["step"],
+        "optimizer": payload["optimizer"],
+        "rng": payload["rng"],
+    }
     with atomic_path(resume) as tmp:
         torch.save(part, tmp)
     return {**info, "resume": str(resume), "resume_bytes": Path(resume).stat().st_size}
@@ -305,8 +328,10 @@ def join_release(release: str | Path, resume: str | Path, target: str | Path) ->
     if not isinstance(part, dict) or part.get("kind") != RESUME_KIND:
         raise CheckpointError(f"{resume}: not an h4d resume-state file")
     if (part.get("stage"), part.get("step")) != (payload["stage"], payload["step"]):
-        raise CheckpointError(f"{resume}: resume state of stage {part.get('stage')} step {part.get('step')} does not "
-                              f"belong to {release} (stage {payload['stage']} step {payload['step']})")
+        raise CheckpointError(
+            f"{resume}: resume state of stage {part.get('stage')} step {part.get('step')} does not "
+            f"belong to {release} (stage {payload['stage']} step {payload['step']})"
+        )
     payload.pop("path")
     payload["optimizer"], payload["rng"] = part["optimizer"], part["rng"]
     payload["config"] = json.dumps(payload["config"])
@@ -333,5 +358,10 @@ def export_model(source: str | Path, target: str | Path, half: bool = False) -> 
     payload["extra"] = json.dumps({**payload["extra"], "exported_from": str(source)})
     with atomic_path(target) as tmp:
         torch.save(payload, tmp)
-    return {"source": str(source), "target": str(target), "bytes": Path(target).stat().st_size,
-            "stage": payload["stage"], "step": payload["step"]}
+    return {
+        "source": str(source),
+        "target": str(target),
+        "bytes": Path(target).stat().st_size,
+        "stage": payload["stage"],
+        "step": payload["step"],
+    }

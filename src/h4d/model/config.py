@@ -158,20 +158,29 @@ class H4DConfig:
         if self.encoder.landmarks and not (self.encoder.frame_pose_head and self.temporal_encoder == "gru"):
             raise InputError("encoder.landmarks needs encoder.frame_pose_head and the GRU temporal encoder")
         if self.encoder.landmarks and self.encoder.part_head:
-            raise InputError("encoder.landmarks and encoder.part_head are two ways to the per-frame rotations: pick one")
-        if self.encoder.landmark_fit_steps < 0 or self.encoder.landmark_shape_prior < 0 or self.encoder.landmark_code_steps < 0:
+            raise InputError(
+                "encoder.landmarks and encoder.part_head are two ways to the per-frame rotations: pick one"
+            )
+        if (
+            self.encoder.landmark_fit_steps < 0
+            or self.encoder.landmark_shape_prior < 0
+            or self.encoder.landmark_code_steps < 0
+        ):
             raise InputError("encoder.landmark_fit_steps, landmark_shape_prior and landmark_code_steps must be >= 0")
         if self.encoder.landmark_turns < 1 or not self.encoder.landmark_code_lr > 0:
             raise InputError("encoder.landmark_turns must be >= 1 and encoder.landmark_code_lr > 0")
         if self.encoder.landmark_turn_fusion not in ("mean", "precision"):
-            raise InputError(f"encoder.landmark_turn_fusion must be 'mean' or 'precision', "
-                             f"got {self.encoder.landmark_turn_fusion!r}")
+            raise InputError(
+                f"encoder.landmark_turn_fusion must be 'mean' or 'precision', got {self.encoder.landmark_turn_fusion!r}"
+            )
         if self.encoder.landmark_code_steps and not (self.use_lmm and self.encoder.motion_from_frames):
             raise InputError("encoder.landmark_code_steps fits the LMM codes: it needs use_lmm and motion_from_frames")
         if (self.encoder.part_head or self.encoder.pose_from_frames) and not self.encoder.frame_pose_head:
             raise InputError("encoder.part_head and encoder.pose_from_frames need encoder.frame_pose_head")
         if self.encoder.part_assignment not in ("classifier", "canonical"):
-            raise InputError(f"encoder.part_assignment must be 'classifier' or 'canonical', got {self.encoder.part_assignment!r}")
+            raise InputError(
+                f"encoder.part_assignment must be 'classifier' or 'canonical', got {self.encoder.part_assignment!r}"
+            )
         if (self.encoder.part_head or self.encoder.pose_from_frames) and self.temporal_encoder != "gru":
             raise InputError("encoder.part_head and encoder.pose_from_frames need the GRU temporal encoder")
         if self.temporal_encoder not in ("gru", "pointnet"):
@@ -188,8 +197,11 @@ class H4DConfig:
             encoder=EncoderConfig(spatial_hidden=32, frame_hidden=32, frame_feature=64, gru_hidden=128),
             motion_comp=MotionCompConfig(gru_hidden=128),
             shape_comp=ShapeCompConfig(
-                gru_hidden=128, latent_dim=64, coarse_channels=32,
-                block_widths=(128, 128, 64, 64, 32, 32, 32, 32), norm_groups=8,
+                gru_hidden=128,
+                latent_dim=64,
+                coarse_channels=32,
+                block_widths=(128, 128, 64, 64, 32, 32, 32, 32),
+                norm_groups=8,
             ),
         )
         for key, value in overrides.items():

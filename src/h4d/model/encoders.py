@@ -48,8 +48,10 @@ def check_points(points: torch.Tensor, num_frames: int) -> None:
         raise InputError("points contain NaN or infinite values")
     largest = float(points.detach().abs().max())
     if largest > MAX_COORDINATE_M:
-        raise InputError(f"points reach |coordinate| {largest:.3g}, far outside a body's range: H4D expects metres "
-                         f"with the global translation removed (millimetres? divide by 1000)")
+        raise InputError(
+            f"points reach |coordinate| {largest:.3g}, far outside a body's range: H4D expects metres "
+            f"with the global translation removed (millimetres? divide by 1000)"
+        )
 
 
 class PointEstimates(NamedTuple):
@@ -89,7 +91,7 @@ class PointPartHead(nn.Module):
         for layer in self.deeper:
             hidden = torch.relu(layer(hidden))
         out = self.out(hidden)
-        return out[..., : self.num_parts], out[..., self.num_parts:]
+        return out[..., : self.num_parts], out[..., self.num_parts :]
 
 
 class GRUTemporalEncoder(nn.Module):
@@ -97,12 +99,22 @@ class GRUTemporalEncoder(nn.Module):
     per-frame pose read-out whose rotations also feed the motion GRU, and a per-point
     part / canonical-position head those rotations are fitted from (encoder.part_head)."""
 
-    def __init__(self, config: H4DConfig, motion_dim: int, parents: tuple[int, ...] | None = None,
-                 part_template: tuple[torch.Tensor, torch.Tensor] | None = None):
+    def __init__(
+        self,
+        config: H4DConfig,
+        motion_dim: int,
+        parents: tuple[int, ...] | None = None,
+        part_template: tuple[torch.Tensor, torch.Tensor] | None = None,
+    ):
         super().__init__()
         enc = self.encoder_config = config.encoder
-        self.frame_pointnet = ShallowPointNet(enc.frame_feature, hidden=enc.frame_hidden, num_layers=enc.frame_layers,
-                                              pool_width=enc.frame_pool_width or None, local_k=enc.frame_local_k)
+        self.frame_pointnet = ShallowPointNet(
+            enc.frame_feature,
+            hidden=enc.frame_hidden,
+            num_layers=enc.frame_layers,
+            pool_width=enc.frame_pool_width or None,
+            local_k=enc.frame_local_k,
+        )
         self.num_joints = config.pose_dim // 3
         self.frame_pose = self.frame_pose_residual = self.part_head = None
         motion_in = enc.frame_feature
@@ -115,8 +127,13 @@ class GRUTemporalEncoder(nn.Module):
                 if part_template is None:
                     raise InputError("encoder.part_assignment=canonical needs the template body and its parts")
                 self.part_grid = TemplatePartGrid(*part_template)
-            self.part_head = PointPartHead(enc.frame_pool_width or enc.frame_hidden, enc.part_head_hidden,
-                                           self.num_joints, enc.part_head_layers, enc.part_head_global)
+            self.part_head = PointPartHead(
+                enc.frame_pool_width or enc.frame_hidden,
+                enc.part_head_hidden,
+                self.num_joints,
+                enc.part_head_layers,
+                enc.part_head_global,
+            )
             # a residual rotation per joint on top of the fit, exactly the identity at first
             self.frame_pose_residual = nn.Linear(enc.frame_feature, 6 * self.num_joints)
             with torch.no_grad():
@@ -130,8 +147,9 @@ class GRUTemporalEncoder(nn.Module):
         self.motion_gru = GRUHead(motion_in, motion_dim, enc.gru_hidden, enc.gru_layers, relu=True)
         self.aux_gru = GRUHead(enc.frame_feature, config.aux_dim, enc.gru_hidden, enc.gru_layers, relu=True)
 
-    def forward(self, points: torch.Tensor, rotations: torch.Tensor | None = None
-                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None, PointEstimates | None]:
+    def forward(
+        self, points: torch.Tensor, rotations: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None, PointEstimates | None]:
         """points (B, T, N, 3) -> c_m (B, K), c_a (B, A), per-frame rotations (B, T, J, 3, 3)
         or None, per-point estimates or None. Given `rotations` (B, T, J, 3, 3) (the landmark
         fit's) are used instead of the network's own per-frame read-out."""
@@ -141,8 +159,10 @@ class GRUTemporalEncoder(nn.Module):
         motion_in, estimates = frame_features, None
         if rotations is not None:
             if tuple(rotations.shape) != (batch, frames, self.num_joints, 3, 3):
-                raise InputError(f"per-frame rotations must be {(batch, frames, self.num_joints, 3, 3)}, "
-                                 f"got {tuple(rotations.shape)}")
+                raise InputError(
+                    f"per-frame rotations must be {(batch, frames, self.num_joints, 3, 3)}, "
+                    f"got {tuple(rotations.shape)}"
+                )
         elif self.part_head is not None:
             logits, canonical = self.part_head(per_point, flat)  # (BT, N, J), (BT, N, 3)
             # hard assignments: a soft one lets every point leak a little weight into every
@@ -186,8 +206,12 @@ class GRUTemporalEncoder(nn.Module):
         p0, p1 = stored.frame_pool_width or h0, new.frame_pool_width or h1
         f0, f1 = stored.frame_feature, new.frame_feature
         net = "frame_pointnet."
-        segments: dict[str, Segments | None] = {net + "fc_pos.weight": None, net + "fc_pos.bias": None,
-                                                net + "fc_c.weight": [(p0, p1)], net + "fc_c.bias": None}
+        segments: dict[str, Segments | None] = {
+            net + "fc_pos.weight": None,
+            net + "fc_pos.bias": None,
+            net + "fc_c.weight": [(p0, p1)],
+            net + "fc_c.bias": None,
+        }
         for i in range(new.frame_layers):
             segments[f"{net}layers.{i}.bias"] = None
             # layer 0 reads fc_pos; the others read [features, max-pool of the features]
@@ -234,21 +258,29 @@ class Rot6dPoseHead(nn.Module):
 
 
 class CompositionalEncoder(nn.Module):
-    def __init__(self, config: H4DConfig, motion_dim: int, parents: tuple[int, ...] | None = None,
-                 part_template: tuple[torch.Tensor, torch.Tensor] | None = None):
+    def __init__(
+        self,
+        config: H4DConfig,
+        motion_dim: int,
+        parents: tuple[int, ...] | None = None,
+        part_template: tuple[torch.Tensor, torch.Tensor] | None = None,
+    ):
         """`parents`: the kinematic tree of the pose's joints (encoder.part_head needs it);
         `part_template`: the template vertices (V, 3) and their parts among the pose's
         joints (V,) (encoder.part_assignment=canonical needs them)."""
         super().__init__()
         enc = config.encoder
         self.num_frames = config.num_frames
-        self.shape_encoder = (None if enc.landmarks else
-                              ResnetPointNet(config.shape_dim, 3, enc.spatial_hidden, enc.spatial_blocks))
+        self.shape_encoder = (
+            None if enc.landmarks else ResnetPointNet(config.shape_dim, 3, enc.spatial_hidden, enc.spatial_blocks)
+        )
         self.landmark_net = None
         if enc.landmarks:  # c_s and c_p come from the landmark fit (H4D.fit_frames)
             self.pose_encoder = None
-            self.landmark_net = LandmarkNet(LandmarkNetConfig(enc.landmark_point_widths, enc.landmark_global_width,
-                                                              enc.landmark_head_widths), NUM_LANDMARKS)
+            self.landmark_net = LandmarkNet(
+                LandmarkNetConfig(enc.landmark_point_widths, enc.landmark_global_width, enc.landmark_head_widths),
+                NUM_LANDMARKS,
+            )
         elif enc.pose_from_frames:
             self.pose_encoder = None  # c_p is frame 0 of the per-frame rotations
         elif enc.pose_head == "rot6d":

@@ -24,16 +24,24 @@ def group_norm_vertex_major(features: torch.Tensor, norm: nn.GroupNorm) -> torch
     return group_norm_with_constant(features, features.new_zeros(features.shape[1], 0), norm)[0]
 
 
-def group_norm_with_constant(features: torch.Tensor, constant: torch.Tensor, norm: nn.GroupNorm) -> tuple[torch.Tensor, torch.Tensor]:
+def group_norm_with_constant(
+    features: torch.Tensor, constant: torch.Tensor, norm: nn.GroupNorm
+) -> tuple[torch.Tensor, torch.Tensor]:
     """GroupNorm of the concatenation [features (V, B, C), constant (B, E) repeated on every
     vertex] over C + E channels, returned as its two parts (V, B, C) and (B, E), without
     building the (V, B, C + E) concatenation: the graph decoder's blocks append the pose
     embedding (the same for every vertex) to their input, and the constant part's statistics,
     normalisation and gradients cost (B, E) work instead of (V, B, E)."""
-    if features.ndim != 3 or constant.ndim != 2 or constant.shape[0] != features.shape[1] \
-            or features.shape[-1] + constant.shape[-1] != norm.num_channels:
-        raise ValueError(f"expected (V, B, C) features and (B, E) constant channels with C + E = {norm.num_channels}, "
-                         f"got {tuple(features.shape)} and {tuple(constant.shape)}")
+    if (
+        features.ndim != 3
+        or constant.ndim != 2
+        or constant.shape[0] != features.shape[1]
+        or features.shape[-1] + constant.shape[-1] != norm.num_channels
+    ):
+        raise ValueError(
+            f"expected (V, B, C) features and (B, E) constant channels with C + E = {norm.num_channels}, "
+            f"got {tuple(features.shape)} and {tuple(constant.shape)}"
+        )
     weight = norm.weight if norm.affine else None
     bias = norm.bias if norm.affine else None
     return _VertexMajorGroupNorm.apply(features, constant.to(features.dtype), weight, bias, norm.num_groups, norm.eps)
@@ -54,8 +62,15 @@ class _VertexMajorGroupNorm(torch.autograd.Function):
     """x (V, B, C) and c (B, E), c's channels standing for V identical copies each."""
 
     @staticmethod
-    def forward(ctx, x: torch.Tensor, c: torch.Tensor, weight: torch.Tensor | None, bias: torch.Tensor | None,
-                groups: int, eps: float):
+    def forward(
+        ctx,
+        x: torch.Tensor,
+        c: torch.Tensor,
+        weight: torch.Tensor | None,
+        bias: torch.Tensor | None,
+        groups: int,
+        eps: float,
+    ):
         num_vertices, batch, own = x.shape
         channels = own + c.shape[1]
         count = num_vertices * (channels // groups)

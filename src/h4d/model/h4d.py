@@ -87,13 +87,15 @@ class H4D(nn.Module):
             parts = pose_part_ids(body.segmentation, body.parents, body.keypoint_joint_ids)
             part_template = (body.v_template, parts)
         self.encoder: CompositionalEncoder | None = CompositionalEncoder(
-            config, self.motion_dim, SMPL_PARENTS if config.pose_dim == 72 else None, part_template)
+            config, self.motion_dim, SMPL_PARENTS if config.pose_dim == 72 else None, part_template
+        )
         if config.encoder.landmarks:  # the body's surface landmarks, placed by rule (h4d.data.landmarks)
             self.register_buffer("landmark_vertex_ids", surface_landmark_ids(body), persistent=False)
         mc = config.motion_comp
         self.motion_comp = (
             MotionComp(self.motion_dim, config.aux_dim, config.pose_dim, mc.gru_hidden, mc.gru_layers)
-            if config.use_motion_comp else None
+            if config.use_motion_comp
+            else None
         )
         self.shape_comp = None
         # Kept so checkpoints can store the exact hierarchy (MeshHierarchy.save): a rebuild
@@ -102,11 +104,15 @@ class H4D(nn.Module):
         if config.use_shape_comp:
             if hierarchy is None:
                 hierarchy = build_mesh_hierarchy(
-                    body.v_template.detach().cpu().double().numpy(), body.faces.cpu().numpy(),
-                    config.shape_comp.num_levels, hierarchy_cache,
+                    body.v_template.detach().cpu().double().numpy(),
+                    body.faces.cpu().numpy(),
+                    config.shape_comp.num_levels,
+                    hierarchy_cache,
                 )
             if hierarchy.level_sizes[0] != body.num_vertices:
-                raise InputError(f"mesh hierarchy has {hierarchy.level_sizes[0]} vertices, body has {body.num_vertices}")
+                raise InputError(
+                    f"mesh hierarchy has {hierarchy.level_sizes[0]} vertices, body has {body.num_vertices}"
+                )
             self.hierarchy = hierarchy
             self.shape_comp = ShapeComp(hierarchy, config.shape_comp, config.aux_dim, config.shape_comp_gru)
 
@@ -137,11 +143,22 @@ class H4D(nn.Module):
             frame_poses = matrix_to_axis_angle(smoothed).reshape(*rotations.shape[:2], -1)
             codes.c_m = codes.c_m + self.lmm.project(canonical_window(frame_poses))[1]
             if self.config.encoder.landmarks and self.config.encoder.landmark_code_steps:
-                fitted_codes = [fit_motion_codes(self.body, self.lmm, fits[b].betas, fits[b].transl, marks[b],
-                                                 self.landmark_vertex_ids, weights[b], codes.c_p[b], codes.c_m[b],
-                                                 steps=self.config.encoder.landmark_code_steps,
-                                                 lr=self.config.encoder.landmark_code_lr)
-                                for b in range(points.shape[0])]
+                fitted_codes = [
+                    fit_motion_codes(
+                        self.body,
+                        self.lmm,
+                        fits[b].betas,
+                        fits[b].transl,
+                        marks[b],
+                        self.landmark_vertex_ids,
+                        weights[b],
+                        codes.c_p[b],
+                        codes.c_m[b],
+                        steps=self.config.encoder.landmark_code_steps,
+                        lr=self.config.encoder.landmark_code_lr,
+                    )
+                    for b in range(points.shape[0])
+                ]
                 codes.c_p = torch.stack([c for c, _ in fitted_codes])
                 codes.c_m = torch.stack([c for _, c in fitted_codes])
         if not all(torch.isfinite(t).all() for t in codes.tensors()):
@@ -167,14 +184,22 @@ class H4D(nn.Module):
             turned.append(votes.landmarks @ rotation)
             variances.append(votes.spread.square())
         answers, spread2 = torch.stack(turned), torch.stack(variances)  # (K, M, L, 3), (K, M, L)
-        share = (1.0 / (spread2 + 1e-4) if enc.landmark_turn_fusion == "precision" else torch.ones_like(spread2))
+        share = 1.0 / (spread2 + 1e-4) if enc.landmark_turn_fusion == "precision" else torch.ones_like(spread2)
         share = share / share.sum(0, keepdim=True)
         marks = (share[..., None] * answers).sum(0).reshape(batch, frames, -1, 3)
         variance = spread2.mean(0)  # the fit's weights below: as with one turn, from the votes' spread
         weights = (1.0 / (variance + 1e-4)).reshape(batch, frames, -1)
-        fits = [fit_landmarks(self.body, marks[b], self.landmark_vertex_ids, weights[b],
-                              lm_steps=enc.landmark_fit_steps, shape_prior=enc.landmark_shape_prior)
-                for b in range(batch)]
+        fits = [
+            fit_landmarks(
+                self.body,
+                marks[b],
+                self.landmark_vertex_ids,
+                weights[b],
+                lm_steps=enc.landmark_fit_steps,
+                shape_prior=enc.landmark_shape_prior,
+            )
+            for b in range(batch)
+        ]
         return fits, marks, weights
 
     def drop_encoder(self) -> None:
@@ -227,9 +252,14 @@ class H4D(nn.Module):
         else:
             vertices_lmm = self._skin(codes.c_s, poses_lmm, None, vertex_ids).vertices if with_lmm_body else None
         return Decoded(
-            poses_lmm=poses_lmm, poses=poses, offsets=offsets,
-            vertices_naked=naked.vertices, vertices_clothed=clothed, vertices_lmm=vertices_lmm,
-            joints=naked.joints, keypoints=naked.keypoints,
+            poses_lmm=poses_lmm,
+            poses=poses,
+            offsets=offsets,
+            vertices_naked=naked.vertices,
+            vertices_clothed=clothed,
+            vertices_lmm=vertices_lmm,
+            joints=naked.joints,
+            keypoints=naked.keypoints,
             offset_frames=offset_frames if offsets is not None else None,
         )
 
@@ -238,8 +268,13 @@ class H4D(nn.Module):
         return codes, self.decode(codes, stage)
 
     # ------------------------------------------------------------------ helpers
-    def _skin(self, betas: torch.Tensor, poses: torch.Tensor, offsets: torch.Tensor | None,
-              vertex_ids: torch.Tensor | None = None):
+    def _skin(
+        self,
+        betas: torch.Tensor,
+        poses: torch.Tensor,
+        offsets: torch.Tensor | None,
+        vertex_ids: torch.Tensor | None = None,
+    ):
         """Run the body on every frame; returns tensors shaped (B, T, ...). With offsets the
         vertices are the clothed ones (keypoints always from the naked body); `vertex_ids`
         skins only those vertices."""

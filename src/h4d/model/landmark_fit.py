@@ -56,8 +56,9 @@ def _kabsch(source: torch.Tensor, target: torch.Tensor, weights: torch.Tensor) -
     return (v @ torch.diag_embed(fix) @ u.transpose(-1, -2)).to(source.dtype)
 
 
-def closed_form_poses(rest: torch.Tensor, observed: torch.Tensor, members: list[list[int]],
-                      weights: torch.Tensor | None = None) -> torch.Tensor:
+def closed_form_poses(
+    rest: torch.Tensor, observed: torch.Tensor, members: list[list[int]], weights: torch.Tensor | None = None
+) -> torch.Tensor:
     """rest (L, 3) landmarks of the shaped T-pose body, observed (T, L, 3) -> local
     rotations (T, 24, 3, 3). Each part is fitted about its own joint (its landmarks
     relative to the joint, the joint itself weighted out)."""
@@ -67,7 +68,7 @@ def closed_form_poses(rest: torch.Tensor, observed: torch.Tensor, members: list[
     for joint, ids in enumerate(members):
         ids_t = torch.as_tensor(ids[1:], device=observed.device)
         source = (rest[ids_t] - rest[joint])[None].expand(frames, -1, -1)
-        target = observed[:, ids_t] - observed[:, joint:joint + 1]
+        target = observed[:, ids_t] - observed[:, joint : joint + 1]
         global_rot.append(_kabsch(source, target, w[:, ids_t]))
     glob = torch.stack(global_rot, dim=1)  # (T, 24, 3, 3)
     eye = torch.eye(3, dtype=glob.dtype, device=glob.device).expand(frames, 3, 3)
@@ -81,8 +82,9 @@ def body_landmarks(body, betas: torch.Tensor, poses: torch.Tensor, surface_ids: 
     return torch.cat([out.joints[:, :, :NUM_JOINTS], out.vertices], dim=2)
 
 
-def solve_shape(body, poses: torch.Tensor, marks: torch.Tensor, surface_ids: torch.Tensor, weights: torch.Tensor,
-                shape_prior: float) -> tuple[torch.Tensor, torch.Tensor]:
+def solve_shape(
+    body, poses: torch.Tensor, marks: torch.Tensor, surface_ids: torch.Tensor, weights: torch.Tensor, shape_prior: float
+) -> tuple[torch.Tensor, torch.Tensor]:
     """With the rotations fixed, the landmarks are linear in (β, translation): a joint is its
     parent plus a rotated rest bone, a vertex a weighted sum of rotated rest offsets. Solve
     that least-squares problem exactly. poses (T, 72), marks and weights (T, L, ...) ->
@@ -100,7 +102,7 @@ def solve_shape(body, poses: torch.Tensor, marks: torch.Tensor, surface_ids: tor
     design[:, :s] = columns.reshape(rows, s)
     eye = torch.eye(3, dtype=marks.dtype).repeat(count, 1)  # (3L, 3)
     for f in range(frames):
-        design[f * count * 3:(f + 1) * count * 3, s + 3 * f:s + 3 * f + 3] = eye
+        design[f * count * 3 : (f + 1) * count * 3, s + 3 * f : s + 3 * f + 3] = eye
     sqrt_w = weights.sqrt().repeat_interleave(3, dim=1).reshape(rows, 1)
     rhs = (marks - base).reshape(rows, 1)
     a, b = design * sqrt_w, rhs * sqrt_w
@@ -110,9 +112,19 @@ def solve_shape(body, poses: torch.Tensor, marks: torch.Tensor, surface_ids: tor
     return solution[:s][None], solution[s:].reshape(frames, 3)
 
 
-def gauss_newton(body, betas: torch.Tensor, poses: torch.Tensor, transl: torch.Tensor, marks: torch.Tensor,
-                 surface_ids: torch.Tensor, weights: torch.Tensor, iterations: int = 8, damping: float = 1e-4,
-                 shape_prior: float = 1e-4, step: float = 1e-3) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def gauss_newton(
+    body,
+    betas: torch.Tensor,
+    poses: torch.Tensor,
+    transl: torch.Tensor,
+    marks: torch.Tensor,
+    surface_ids: torch.Tensor,
+    weights: torch.Tensor,
+    iterations: int = 8,
+    damping: float = 1e-4,
+    shape_prior: float = 1e-4,
+    step: float = 1e-3,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Levenberg-Marquardt on the window's shape and every frame's pose and translation
     together (shape and spine rotations trade off: fitting them in turn converges slowly).
     The Jacobian comes from central differences, all probes in one batched body evaluation;
@@ -149,12 +161,18 @@ def gauss_newton(body, betas: torch.Tensor, poses: torch.Tensor, transl: torch.T
         values_shape = evaluate(shape_probes, params[None].expand(2 * s + 1, -1, -1))  # (2S+1, T, 3L)
         residual = (values_shape[-1] - target) * sqrt_w  # (T, 3L)
         j_pose = ((values_pose[:n] - values_pose[n:]) / (2 * step)).permute(1, 2, 0) * sqrt_w[..., None]  # (T, 3L, n)
-        j_shape = ((values_shape[:s] - values_shape[s:2 * s]) / (2 * step)).permute(1, 2, 0) * sqrt_w[..., None]  # (T, 3L, S)
+        j_shape = ((values_shape[:s] - values_shape[s : 2 * s]) / (2 * step)).permute(1, 2, 0) * sqrt_w[
+            ..., None
+        ]  # (T, 3L, S)
         jj = lambda a, b: (a.transpose(1, 2) @ b).double()  # noqa: E731
         a_pp, a_ps, a_ss = jj(j_pose, j_pose), jj(j_pose, j_shape), jj(j_shape, j_shape).sum(0)
         g_p, g_s = jj(j_pose, residual[..., None]), jj(j_shape, residual[..., None]).sum(0)
         a_pp = a_pp + lam[:, None, None] * torch.diag_embed(a_pp.diagonal(dim1=1, dim2=2) + 1e-6)
-        a_ss = a_ss + float(lam.mean()) * torch.diag(a_ss.diagonal() + 1e-6) + prior * frames * torch.eye(s, dtype=torch.float64)
+        a_ss = (
+            a_ss
+            + float(lam.mean()) * torch.diag(a_ss.diagonal() + 1e-6)
+            + prior * frames * torch.eye(s, dtype=torch.float64)
+        )
         g_s = g_s + prior * frames * betas.double().reshape(s, 1)
         # Schur complement: eliminate every frame's block, solve for the shape, back-substitute
         inv_app_aps = torch.linalg.solve(a_pp, torch.cat([a_ps, g_p], dim=2))  # (T, n, S + 1)
@@ -176,9 +194,18 @@ def gauss_newton(body, betas: torch.Tensor, poses: torch.Tensor, transl: torch.T
     return betas, params[:, :72], params[:, 72:]
 
 
-def fit_landmarks(body, marks: torch.Tensor, surface_ids: torch.Tensor, weights: torch.Tensor | None = None,
-                  iterations: int = 0, lr: float = 0.005, shape_prior: float = 1e-5,
-                  betas_init: torch.Tensor | None = None, rounds: int = 2, lm_steps: int = 8) -> LandmarkFit:
+def fit_landmarks(
+    body,
+    marks: torch.Tensor,
+    surface_ids: torch.Tensor,
+    weights: torch.Tensor | None = None,
+    iterations: int = 0,
+    lr: float = 0.005,
+    shape_prior: float = 1e-5,
+    betas_init: torch.Tensor | None = None,
+    rounds: int = 2,
+    lm_steps: int = 8,
+) -> LandmarkFit:
     """marks (T, L, 3) observed landmarks of one window (translation removed or not),
     weights (T, L) non-negative (e.g. 1 / spread^2, normalised), None = equal.
     `rounds` alternations of the closed-form rotations and the exact shape solve, starting
@@ -190,8 +217,9 @@ def fit_landmarks(body, marks: torch.Tensor, surface_ids: torch.Tensor, weights:
         raise InputError(f"landmarks must be (T, {NUM_JOINTS + len(surface_ids)}, 3), got {tuple(marks.shape)}")
     if not torch.isfinite(marks).all():
         raise InputError("landmarks contain NaN or infinite values")
-    if weights is not None and (weights.shape != marks.shape[:2] or not torch.isfinite(weights).all()
-                                or (weights < 0).any()):
+    if weights is not None and (
+        weights.shape != marks.shape[:2] or not torch.isfinite(weights).all() or (weights < 0).any()
+    ):
         raise InputError(f"landmark weights must be finite, non-negative and {tuple(marks.shape[:2])}")
     marks = marks.float()
     frames = marks.shape[0]
@@ -209,8 +237,9 @@ def fit_landmarks(body, marks: torch.Tensor, surface_ids: torch.Tensor, weights:
                 betas, transl = solve_shape(body, poses, marks, surface_ids, w, shape_prior)
     with torch.no_grad():
         if lm_steps > 0:
-            betas, poses, transl = gauss_newton(body, betas, poses, transl, marks, surface_ids, w,
-                                                iterations=lm_steps, shape_prior=shape_prior)
+            betas, poses, transl = gauss_newton(
+                body, betas, poses, transl, marks, surface_ids, w, iterations=lm_steps, shape_prior=shape_prior
+            )
     if iterations > 0:
         poses = poses.clone().requires_grad_(True)
         transl = transl.clone().requires_grad_(True)
@@ -228,9 +257,20 @@ def fit_landmarks(body, marks: torch.Tensor, surface_ids: torch.Tensor, weights:
     return LandmarkFit(betas.detach()[0], poses.detach(), transl.detach(), error)
 
 
-def fit_motion_codes(body, lmm, betas: torch.Tensor, transl: torch.Tensor, marks: torch.Tensor,
-                     surface_ids: torch.Tensor, weights: torch.Tensor, c_p: torch.Tensor, c_m: torch.Tensor,
-                     steps: int = 60, lr: float = 0.02, code_prior: float = 1e-5) -> tuple[torch.Tensor, torch.Tensor]:
+def fit_motion_codes(
+    body,
+    lmm,
+    betas: torch.Tensor,
+    transl: torch.Tensor,
+    marks: torch.Tensor,
+    surface_ids: torch.Tensor,
+    weights: torch.Tensor,
+    c_p: torch.Tensor,
+    c_m: torch.Tensor,
+    steps: int = 60,
+    lr: float = 0.02,
+    code_prior: float = 1e-5,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """The LMM codes whose body follows the landmarks: Adam on (c_p, c_m) through the LMM's
     decode, from their projection of the per-frame fit. Projecting per-frame poses onto the
     LMM spreads each frame's error (a flipped twist, a jittery root) over the window; fitting

@@ -41,8 +41,12 @@ class LandmarkNetConfig:
     def __post_init__(self) -> None:
         self.point_widths = tuple(int(w) for w in self.point_widths)
         self.head_widths = tuple(int(w) for w in self.head_widths)
-        if not self.point_widths or not self.head_widths or min(self.point_widths + self.head_widths) < 1 \
-                or self.global_width < 1:
+        if (
+            not self.point_widths
+            or not self.head_widths
+            or min(self.point_widths + self.head_widths) < 1
+            or self.global_width < 1
+        ):
             raise InputError("landmark net widths must be positive and non-empty")
         if self.local_k < 0:
             raise InputError(f"landmark net local_k must be >= 0, got {self.local_k}")
@@ -66,8 +70,9 @@ class LandmarkNet(nn.Module):
         self.to_global = nn.Linear(widths[-1], config.global_width)
         # the head's first layer on cat([every point layer's output, pooled descriptor]),
         # as one matmul per part: the descriptor's part is one row per frame
-        self.head_from_points = nn.ModuleList(nn.Linear(w, config.head_widths[0], bias=False)
-                                              for w in config.point_widths)
+        self.head_from_points = nn.ModuleList(
+            nn.Linear(w, config.head_widths[0], bias=False) for w in config.point_widths
+        )
         self.head_from_global = nn.Linear(config.global_width, config.head_widths[0])
         hw = config.head_widths
         self.head_layers = nn.ModuleList(nn.Linear(a, b) for a, b in zip(hw[:-1], hw[1:]))
@@ -125,9 +130,15 @@ class LandmarkNet(nn.Module):
         return sum(layer.in_features * layer.out_features for layer in linear) + edges + 4 * self.num_landmarks
 
 
-def landmark_loss(votes: LandmarkVotes, points: torch.Tensor, target: torch.Tensor,
-                  dense_weight: float = 1.0, sigma_m: float = 0.1, nearest: int = 32,
-                  weight_loss: float = 0.0) -> tuple[torch.Tensor, dict[str, float]]:
+def landmark_loss(
+    votes: LandmarkVotes,
+    points: torch.Tensor,
+    target: torch.Tensor,
+    dense_weight: float = 1.0,
+    sigma_m: float = 0.1,
+    nearest: int = 32,
+    weight_loss: float = 0.0,
+) -> tuple[torch.Tensor, dict[str, float]]:
     """Mean landmark distance (m), plus `dense_weight` x the mean distance of the votes of
     each landmark's `nearest` points from it (weighted by a Gaussian of `sigma_m` on the
     point-landmark distance, normalised per landmark): the points near a landmark learn to
@@ -140,12 +151,15 @@ def landmark_loss(votes: LandmarkVotes, points: torch.Tensor, target: torch.Tens
     stats = {"landmark_mm": float(error.detach().mean()) * 1000.0}
     if dense_weight > 0:
         with torch.no_grad():
-            distance2 = (points.square().sum(-1)[:, :, None] + target.square().sum(-1)[:, None]
-                         - 2 * points @ target.transpose(1, 2)).clamp_min(0)  # (M, N, L)
+            distance2 = (
+                points.square().sum(-1)[:, :, None]
+                + target.square().sum(-1)[:, None]
+                - 2 * points @ target.transpose(1, 2)
+            ).clamp_min(0)  # (M, N, L)
             k = min(nearest, points.shape[1])
-            near_all = torch.softmax(-distance2 / (2 * sigma_m ** 2), dim=1) if weight_loss > 0 else None
+            near_all = torch.softmax(-distance2 / (2 * sigma_m**2), dim=1) if weight_loss > 0 else None
             near_d2, near_ids = distance2.topk(k, dim=1, largest=False)  # (M, k, L)
-            near = torch.softmax(-near_d2 / (2 * sigma_m ** 2), dim=1)
+            near = torch.softmax(-near_d2 / (2 * sigma_m**2), dim=1)
         m, _, l = near_ids.shape
         rows = torch.arange(m)[:, None, None]
         cols = torch.arange(l)[None, None, :]

@@ -87,7 +87,9 @@ def fit_pca(data_chunks, dim: int, num_samples: int, threshold: float, desc: str
     # Smallest m with Q(m) >= threshold (tolerating round-off at threshold = 1).
     num_components = int(np.searchsorted(cumulative, threshold - 1e-12) + 1) if variance_sum > 0 else 1
     num_components = min(num_components, dim)
-    return PCA(mean=mean, components=u[:, :num_components].T.copy(), explained_variance=s, explained_variance_ratio=ratio)
+    return PCA(
+        mean=mean, components=u[:, :num_components].T.copy(), explained_variance=s, explained_variance_ratio=ratio
+    )
 
 
 class LinearMotionModel(nn.Module):
@@ -182,9 +184,21 @@ class LinearMotionModel(nn.Module):
             return generate
 
         rot = fit_pca(chunks(slice(0, ROT_DIM)), ROT_DIM * steps, num_windows, threshold_rot, "LMM PCA (orientation)")
-        body = fit_pca(chunks(slice(ROT_DIM, POSE_DIM)), BODY_DIM * steps, num_windows, threshold_body, "LMM PCA (body)")
-        return cls(rot, body, length, fps, body_fingerprint, threshold_rot, threshold_body, num_windows,
-                   whiten=whiten, root_relative=root_relative)
+        body = fit_pca(
+            chunks(slice(ROT_DIM, POSE_DIM)), BODY_DIM * steps, num_windows, threshold_body, "LMM PCA (body)"
+        )
+        return cls(
+            rot,
+            body,
+            length,
+            fps,
+            body_fingerprint,
+            threshold_rot,
+            threshold_body,
+            num_windows,
+            whiten=whiten,
+            root_relative=root_relative,
+        )
 
     # ------------------------------------------------------------------ decode / project
     def decode(self, c_p: torch.Tensor, c_m: torch.Tensor) -> torch.Tensor:
@@ -213,7 +227,9 @@ class LinearMotionModel(nn.Module):
         deltas = pose_deltas(poses, self.root_relative)
         rot = deltas[..., :ROT_DIM].reshape(batch, -1) - self.mean_rot
         body = deltas[..., ROT_DIM:].reshape(batch, -1) - self.mean_body
-        c_m = torch.cat([(rot @ self.components_rot.T) / self.scale_rot, (body @ self.components_body.T) / self.scale_body], dim=1)
+        c_m = torch.cat(
+            [(rot @ self.components_rot.T) / self.scale_rot, (body @ self.components_body.T) / self.scale_body], dim=1
+        )
         return poses[:, 0], c_m
 
     # ------------------------------------------------------------------ files
@@ -252,9 +268,16 @@ class LinearMotionModel(nn.Module):
         if meta.get("format") not in (1, LMM_FORMAT):
             raise InputError(f"unsupported linear motion model format {meta.get('format')}", path)
         return cls(
-            rot, body, int(meta["window_length"]), float(meta["fps"]), str(meta["body_fingerprint"]),
-            float(meta["threshold_rot"]), float(meta["threshold_body"]), int(meta["num_windows"]),
-            whiten=bool(meta.get("whiten", False)), root_relative=bool(meta.get("root_relative", False)),
+            rot,
+            body,
+            int(meta["window_length"]),
+            float(meta["fps"]),
+            str(meta["body_fingerprint"]),
+            float(meta["threshold_rot"]),
+            float(meta["threshold_body"]),
+            int(meta["num_windows"]),
+            whiten=bool(meta.get("whiten", False)),
+            root_relative=bool(meta.get("root_relative", False)),
         )
 
     @classmethod
@@ -302,7 +325,10 @@ def pose_deltas(poses: torch.Tensor, root_relative: bool) -> torch.Tensor:
 def _check_pca(pca: PCA, path: Path, name: str) -> None:
     if pca.components.ndim != 2 or pca.mean.shape != (pca.components.shape[1],):
         raise InputError(f"{name} PCA: components {pca.components.shape} and mean {pca.mean.shape} disagree", path)
-    if pca.explained_variance.shape != (pca.components.shape[1],) or pca.explained_variance_ratio.shape != pca.explained_variance.shape:
+    if (
+        pca.explained_variance.shape != (pca.components.shape[1],)
+        or pca.explained_variance_ratio.shape != pca.explained_variance.shape
+    ):
         raise InputError(f"{name} PCA: explained-variance arrays have the wrong length", path)
     for key, a in (("mean", pca.mean), ("components", pca.components), ("explained variance", pca.explained_variance)):
         if not np.isfinite(a).all():

@@ -50,8 +50,10 @@ def rest_surface_l1(shapedirs: torch.Tensor, c_s: torch.Tensor, betas: torch.Ten
     the shape error weighted by what each component does to the surface (metres).
     shapedirs (V, 3, S), c_s / betas (B, S)."""
     if c_s.shape != betas.shape or shapedirs.shape[-1] != c_s.shape[-1]:
-        raise InputError(f"rest-surface loss: c_s {tuple(c_s.shape)}, betas {tuple(betas.shape)}, "
-                         f"shapedirs {tuple(shapedirs.shape)} do not fit")
+        raise InputError(
+            f"rest-surface loss: c_s {tuple(c_s.shape)}, betas {tuple(betas.shape)}, "
+            f"shapedirs {tuple(shapedirs.shape)} do not fit"
+        )
     difference = torch.einsum("vcs,bs->bvc", shapedirs, c_s - betas)
     return difference.abs().sum(dim=-1).mean()
 

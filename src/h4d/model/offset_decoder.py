@@ -39,12 +39,18 @@ class GraphResBlock(nn.Module):
         mid = max(out_channels // 2, 1)
         self.norms = nn.ModuleList([_norm(in_channels, groups), _norm(mid, groups), _norm(mid, groups)])
         self.convs = nn.ModuleList(
-            [ChebConv(in_channels, mid, orders[0]), ChebConv(mid, mid, orders[1]), ChebConv(mid, out_channels, orders[2])]
+            [
+                ChebConv(in_channels, mid, orders[0]),
+                ChebConv(mid, mid, orders[1]),
+                ChebConv(mid, out_channels, orders[2]),
+            ]
         )
         self.shortcut = None if in_channels == out_channels else ChebConv(in_channels, out_channels, 1)
         self.act = nn.ReLU()
 
-    def forward(self, features: torch.Tensor, laplacian: torch.Tensor, constant: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(
+        self, features: torch.Tensor, laplacian: torch.Tensor, constant: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """features (V, B, in), vertex-major -> (V, B, out). With `constant` (B, E), the input is
         [features (V, B, in − E), constant on every vertex] — the decoder's pose embedding —
         and, where the block's first conv and shortcut are per-vertex linear maps (the
@@ -92,14 +98,19 @@ class OffsetDecoder(nn.Module):
             self.register_buffer(f"upsample_{i}", up, persistent=False)
         emb = config.pose_embed_dim
         self.pose_embed = nn.Sequential(
-            nn.Linear(num_pose_features, config.pose_embed_hidden), nn.LeakyReLU(0.2),
-            nn.Linear(config.pose_embed_hidden, emb), nn.LeakyReLU(0.2),
+            nn.Linear(num_pose_features, config.pose_embed_hidden),
+            nn.LeakyReLU(0.2),
+            nn.Linear(config.pose_embed_hidden, emb),
+            nn.LeakyReLU(0.2),
         )
         coarsest = config.num_levels - 1
         self.fc = nn.Linear(config.latent_dim + emb, self.level_sizes[coarsest] * config.coarse_channels)
         widths = (config.coarse_channels,) + tuple(config.block_widths)
         self.blocks = nn.ModuleList(
-            [GraphResBlock(widths[b] + emb, widths[b + 1], config.cheb_orders, config.norm_groups) for b in range(len(config.block_widths))]
+            [
+                GraphResBlock(widths[b] + emb, widths[b + 1], config.cheb_orders, config.norm_groups)
+                for b in range(len(config.block_widths))
+            ]
         )
         self.out_conv = ChebConv(widths[-1], 3, config.output_order)
         self.vertex_bias = nn.Parameter(torch.zeros(self.level_sizes[0], 3))

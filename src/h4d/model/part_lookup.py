@@ -28,7 +28,9 @@ class TemplatePartGrid(nn.Module):
         _, index = nearest(centres, template)
         grid = part_ids.long()[torch.from_numpy(index)].reshape(*shape.tolist())
         # derived from the body, so not stored in checkpoints
-        self.register_buffer("grid", grid.to(torch.uint8 if int(part_ids.max()) < 256 else torch.long), persistent=False)
+        self.register_buffer(
+            "grid", grid.to(torch.uint8 if int(part_ids.max()) < 256 else torch.long), persistent=False
+        )
         self.register_buffer("low", low.float(), persistent=False)
         self.register_buffer("upper", (shape - 1).float(), persistent=False)
         self.cell = float(cell)

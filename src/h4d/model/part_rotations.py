@@ -35,15 +35,17 @@ def part_rotations(
     weight there moves that part's covariance as much as its own points do."""
     m, _, j = part_weights.shape
     if points.shape != canonical.shape or points.shape[:2] != part_weights.shape[:2] or len(parents) != j:
-        raise ValueError(f"points {tuple(points.shape)}, canonical {tuple(canonical.shape)}, "
-                         f"part_weights {tuple(part_weights.shape)} and {len(parents)} parents do not fit")
+        raise ValueError(
+            f"points {tuple(points.shape)}, canonical {tuple(canonical.shape)}, "
+            f"part_weights {tuple(part_weights.shape)} and {len(parents)} parents do not fit"
+        )
     weights = part_weights.float()
     points, canonical = points.float(), canonical.float()
     mass = weights.sum(1)  # (M, J)
     # per part: weighted means of u, x and of the outer products u x^T, as batched matmuls
     # (M, J, N) @ (M, N, 3 + 3 + 9); float32 is ample for body-sized coordinates
     outer = (canonical[..., :, None] * points[..., None, :]).reshape(m, -1, 9)
-    moments = (weights.transpose(1, 2) @ torch.cat([canonical, points, outer], dim=-1))
+    moments = weights.transpose(1, 2) @ torch.cat([canonical, points, outer], dim=-1)
     moments = (moments / mass.clamp_min(1e-9)[..., None]).double()
     centre_u, centre_x = moments[..., :3], moments[..., 3:6]
     # weighted cross-covariance sum_i w_i (u_i - u_bar)(x_i - x_bar)^T, per frame and part

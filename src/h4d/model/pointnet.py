@@ -82,8 +82,16 @@ class ShallowPointNet(nn.Module):
     descriptor a frame is summarised by: a wide final layer before the max is PointNet's
     own design, and it is cheap here because the pooled half of every layer is per cloud."""
 
-    def __init__(self, code_dim: int = 128, in_dim: int = 3, hidden: int = 128, num_layers: int = 3,
-                 pool_width: int | None = None, local_k: int = 0, local_width: int = 16):
+    def __init__(
+        self,
+        code_dim: int = 128,
+        in_dim: int = 3,
+        hidden: int = 128,
+        num_layers: int = 3,
+        pool_width: int | None = None,
+        local_k: int = 0,
+        local_width: int = 16,
+    ):
         super().__init__()
         pool_width = pool_width or hidden
         self.fc_pos = nn.Linear(in_dim, 2 * hidden)

@@ -37,14 +37,15 @@ def widen_tensor(stored: torch.Tensor, fresh: torch.Tensor, segments: Segments |
     for old_width, new_width in segments:
         if old_width > new_width:
             raise ValueError(f"input segment shrinks ({old_width} -> {new_width})")
-        out[:, new_at + old_width:new_at + new_width] = 0.0  # nobody reads a new unit yet
-        out[:rows, new_at:new_at + old_width] = stored[:, old_at:old_at + old_width]
+        out[:, new_at + old_width : new_at + new_width] = 0.0  # nobody reads a new unit yet
+        out[:rows, new_at : new_at + old_width] = stored[:, old_at : old_at + old_width]
         old_at, new_at = old_at + old_width, new_at + new_width
     return out
 
 
-def widen_state(stored: dict[str, torch.Tensor], fresh: dict[str, torch.Tensor],
-                segments: dict[str, Segments]) -> dict[str, torch.Tensor]:
+def widen_state(
+    stored: dict[str, torch.Tensor], fresh: dict[str, torch.Tensor], segments: dict[str, Segments]
+) -> dict[str, torch.Tensor]:
     """The widened tensors of every parameter present in both states whose shape grew
     (name -> tensor); `segments` names the weights whose input is a concatenation."""
     widened = {}
@@ -58,8 +59,9 @@ def widen_state(stored: dict[str, torch.Tensor], fresh: dict[str, torch.Tensor],
     return widened
 
 
-def deepen_layers(stored: dict[str, torch.Tensor], prefix: str, stored_layers: int, new_layers: int,
-                  hidden: int) -> dict[str, torch.Tensor]:
+def deepen_layers(
+    stored: dict[str, torch.Tensor], prefix: str, stored_layers: int, new_layers: int, hidden: int
+) -> dict[str, torch.Tensor]:
     """Function-preserving deepening of a ShallowPointNet's per-point layers (stored under
     `prefix`, e.g. "...frame_pointnet.layers."): layer i < stored_layers - 1 keeps its index,
     the stored last layer becomes the new last one, and every layer in between starts as the

@@ -80,8 +80,11 @@ def read_asf(path: str | Path) -> AsfSkeleton:
                 if key == "length":
                     length_unit = float(tokens[1])
                     if not (np.isfinite(length_unit) and 1e-3 <= length_unit <= 1e3):  # CMU: 0.45
-                        raise InputError(f":units length {tokens[1]} is not a plausible unit (1e-3 to 1e3 "
-                                         "inverse inches)", path, lineno)
+                        raise InputError(
+                            f":units length {tokens[1]} is not a plausible unit (1e-3 to 1e3 inverse inches)",
+                            path,
+                            lineno,
+                        )
                 elif key == "angle":
                     angle = tokens[1].lower()
             elif section == "root":
@@ -135,9 +138,14 @@ def read_asf(path: str | Path) -> AsfSkeleton:
     scale = 0.0254 / length_unit  # CMU: lengths are in (1/length) inches
     angle_scale = 1.0 if angle.startswith("deg") else 180.0 / np.pi
     return AsfSkeleton(
-        path=path, length_scale=scale, angle_scale=angle_scale, root_order=root_order,
+        path=path,
+        length_scale=scale,
+        angle_scale=angle_scale,
+        root_order=root_order,
         root_axis=_axis_matrix(root_orientation * angle_scale, root_axis_order),
-        root_position=root_position * scale, bones=bones, children=children,
+        root_position=root_position * scale,
+        bones=bones,
+        children=children,
     )
 
 
@@ -147,8 +155,9 @@ def _check_tree(children: dict[str, list[str]], path: Path) -> None:
     for parent, kids in children.items():
         for kid in kids:
             if kid == "root" or kid in parent_of:
-                raise InputError(f"hierarchy gives bone {kid!r} two parents ({parent_of.get(kid, '-')!r} and {parent!r})",
-                                 path)
+                raise InputError(
+                    f"hierarchy gives bone {kid!r} two parents ({parent_of.get(kid, '-')!r} and {parent!r})", path
+                )
             parent_of[kid] = parent
     seen, stack = set(), ["root"]
     while stack:
@@ -170,16 +179,21 @@ def _make_bone(d: dict, path: Path, angle: str) -> AsfBone:
         raise InputError(f"bone {d['name']!r} has a zero direction", path, d["line"])
     length = float(d["length"])
     if not (np.isfinite(length) and length >= 0):
-        raise InputError(f"bone {d['name']!r} has length {length:g}: a bone length is a finite number >= 0",
-                         path, d["line"])
+        raise InputError(
+            f"bone {d['name']!r} has length {length:g}: a bone length is a finite number >= 0", path, d["line"]
+        )
     angles, order = d.get("axis", (np.zeros(3), "XYZ"))
     scale = 1.0 if angle.startswith("deg") else 180.0 / np.pi
     dofs = d.get("dof", [])
     if any(x not in ("rx", "ry", "rz", "tx", "ty", "tz", "l") for x in dofs):
         raise InputError(f"bone {d['name']!r} has an unknown dof", path, d["line"])
     return AsfBone(
-        name=d["name"], direction=direction / norm, length=length,
-        axis=_axis_matrix(np.asarray(angles) * scale, order), dofs=dofs, line=d["line"],
+        name=d["name"],
+        direction=direction / norm,
+        length=length,
+        axis=_axis_matrix(np.asarray(angles) * scale, order),
+        dofs=dofs,
+        line=d["line"],
     )
 
 
@@ -238,9 +252,14 @@ def read_amc(amc_path: str | Path, skeleton: AsfSkeleton | str | Path, fps: floa
         m = euler_to_matrix(vals[:, cols[::-1]] * asf.angle_scale, "".join(rot_dofs[::-1]))
         rotations[:, k] = bone.axis @ m @ bone.axis.T
     return SourceMotion(
-        joint_names=names, parents=np.array(parents), offsets=np.array(offsets) * asf.length_scale,
-        rotations=rotations, root_translation=trans * asf.length_scale + asf.root_position, fps=fps,
-        path=amc_path, kind="asf/amc",
+        joint_names=names,
+        parents=np.array(parents),
+        offsets=np.array(offsets) * asf.length_scale,
+        rotations=rotations,
+        root_translation=trans * asf.length_scale + asf.root_position,
+        fps=fps,
+        path=amc_path,
+        kind="asf/amc",
         notes=[f"length scale {asf.length_scale:.6g} m per unit", f"{fps:g} fps (AMC stores none)"],
     )
 
@@ -281,7 +300,9 @@ def _parse_amc(path: Path, asf: AsfSkeleton) -> list[dict[str, list[float]]]:
         if name not in expected:
             raise InputError(f"joint {name!r} is not a bone with dofs in {asf.path.name}", path, i + 1)
         if len(tokens) - 1 != expected[name]:
-            raise InputError(f"joint {name!r} has {len(tokens) - 1} values, the ASF declares {expected[name]}", path, i + 1)
+            raise InputError(
+                f"joint {name!r} has {len(tokens) - 1} values, the ASF declares {expected[name]}", path, i + 1
+            )
         if name in current:
             raise InputError(f"joint {name!r} appears twice in frame {len(frames) + 1}", path, i + 1)
         try:

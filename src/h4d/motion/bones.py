@@ -71,8 +71,13 @@ def bone_specs(motion: SourceMotion, result: Retargeted) -> list[BoneSpec]:
     return specs
 
 
-def bone_errors(motion: SourceMotion, result: Retargeted, rest_joints: np.ndarray, joint_map: JointMap,
-                rotations: np.ndarray | None = None) -> dict[str, np.ndarray]:
+def bone_errors(
+    motion: SourceMotion,
+    result: Retargeted,
+    rest_joints: np.ndarray,
+    joint_map: JointMap,
+    rotations: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
     """Per bone label: angle (deg) per source frame between the SMPL bone and the source bone.
 
     rotations (T, J, 3, 3): the source rotations to compare against (default the motion's
@@ -87,9 +92,18 @@ def bone_errors(motion: SourceMotion, result: Retargeted, rest_joints: np.ndarra
     if ends:
         # The leaf's world rotation at the source's reference pose: the end bone's SMPL
         # direction in the leaf's frame is fixed there.
-        ref_motion = SourceMotion(motion.joint_names, motion.parents, motion.offsets, motion.reference[None],
-                                  np.zeros((1, 3)), motion.fps, motion.path, motion.reference,
-                                  reference_kind=motion.reference_kind, kind=motion.kind)
+        ref_motion = SourceMotion(
+            motion.joint_names,
+            motion.parents,
+            motion.offsets,
+            motion.reference[None],
+            np.zeros((1, 3)),
+            motion.fps,
+            motion.path,
+            motion.reference,
+            reference_kind=motion.reference_kind,
+            kind=motion.kind,
+        )
         ref_result = retarget(ref_motion, rest_joints, joint_map, ground=False, reference=result.reference)
         ref_smpl_rot, _ = smpl_forward_kinematics(ref_result.rotations, rest_joints, SMPL_PARENTS, ref_result.trans)
         _, ref_src = forward_kinematics(motion.reference[None], motion.offsets, motion.parents)

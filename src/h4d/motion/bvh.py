@@ -23,10 +23,7 @@ class _Joint:
 
 
 def read_bvh(
-    path: str | Path,
-    length_scale: float | None = None,
-    tpose_frame: bool | None = None,
-    fps: float | None = None,
+    path: str | Path, length_scale: float | None = None, tpose_frame: bool | None = None, fps: float | None = None
 ) -> SourceMotion:
     """Read a BVH file into a `SourceMotion` (metres).
 
@@ -44,9 +41,12 @@ def read_bvh(
     num_channels = sum(len(j.channels) for j in joints)
     frames, frame_time, first_data = _parse_motion_header(lines, motion_line, path)
     if fps is None and not MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME:
-        raise InputError(f"Frame Time {frame_time:g} s ({1 / frame_time:.3g} fps) is outside the plausible "
-                         f"{1 / MAX_FRAME_TIME:g}-{1 / MIN_FRAME_TIME:g} fps; give the real rate with --source-fps",
-                         path, motion_line + 3)
+        raise InputError(
+            f"Frame Time {frame_time:g} s ({1 / frame_time:.3g} fps) is outside the plausible "
+            f"{1 / MAX_FRAME_TIME:g}-{1 / MIN_FRAME_TIME:g} fps; give the real rate with --source-fps",
+            path,
+            motion_line + 3,
+        )
     values = _parse_frames(lines, first_data, frames, num_channels, path)
 
     names = [j.name for j in joints]
@@ -59,7 +59,7 @@ def read_bvh(
     col = 0
     for k, joint in enumerate(joints):
         chans = joint.channels
-        block = values[:, col:col + len(chans)]
+        block = values[:, col : col + len(chans)]
         col += len(chans)
         rot_axes = [c[0] for c in chans if c.endswith("rotation")]
         rot_cols = [i for i, c in enumerate(chans) if c.endswith("rotation")]
@@ -72,7 +72,9 @@ def read_bvh(
         # Rare: translation channels below the root. Fold them into per-frame offsets is not
         # representable in SourceMotion; refuse rather than silently drop them.
         bad = int(np.nonzero(np.any(local_translation[:, 1:] != 0, axis=(0, 2)))[0][0]) + 1
-        raise InputError(f"joint {names[bad]!r} has animated position channels; only the root may", path, joints[bad].line)
+        raise InputError(
+            f"joint {names[bad]!r} has animated position channels; only the root may", path, joints[bad].line
+        )
     root_translation = local_translation[:, 0] + offsets[0]
     offsets_root = offsets.copy()
     offsets_root[0] = 0.0
@@ -98,15 +100,28 @@ def read_bvh(
         rotations, root_translation = rotations[1:], root_translation[1:]
         notes.append("frame 0 is an added T-pose: used as reference and dropped")
     return SourceMotion(
-        joint_names=names, parents=parents, offsets=offsets_root * scale, rotations=rotations,
-        root_translation=root_translation * trans_scale, fps=float(fps or declared_fps), path=path,
-        reference=reference, reference_kind="tpose" if tpose_frame else "rest", kind="bvh", notes=notes,
+        joint_names=names,
+        parents=parents,
+        offsets=offsets_root * scale,
+        rotations=rotations,
+        root_translation=root_translation * trans_scale,
+        fps=float(fps or declared_fps),
+        path=path,
+        reference=reference,
+        reference_kind="tpose" if tpose_frame else "rest",
+        kind="bvh",
+        notes=notes,
     )
 
 
 def _translation_scale(
-    reference: np.ndarray, offsets: np.ndarray, parents: np.ndarray, root_position: np.ndarray,
-    scale: float, notes: list[str], path: Path,
+    reference: np.ndarray,
+    offsets: np.ndarray,
+    parents: np.ndarray,
+    root_position: np.ndarray,
+    scale: float,
+    notes: list[str],
+    path: Path,
 ) -> float:
     """Metres per unit of the root translation channels.
 
@@ -124,9 +139,14 @@ def _translation_scale(
     if 1 / 1.5 <= ratio <= 1.5:
         return scale
     if not 1e-3 <= ratio <= 1e3:  # unit mix-ups are 2.54x to 100x; 1e30x is not a unit
-        raise InputError(f"the T-pose frame's root stands {ratio:.3g} times the skeleton's hip height: "
-                         "the root positions are not in any length unit of the skeleton", path)
-    notes.append(f"root translation unit differs from the offsets' by {1 / ratio:.4g}x; rescaled to stand the T-pose on the floor")
+        raise InputError(
+            f"the T-pose frame's root stands {ratio:.3g} times the skeleton's hip height: "
+            "the root positions are not in any length unit of the skeleton",
+            path,
+        )
+    notes.append(
+        f"root translation unit differs from the offsets' by {1 / ratio:.4g}x; rescaled to stand the T-pose on the floor"
+    )
     return scale * standing / height
 
 
@@ -218,7 +238,7 @@ def _parse_motion_header(lines: list[str], motion_line: int, path: Path) -> tupl
         text = lines[i].strip()
         if not text.lower().startswith(label.lower()):
             raise InputError(f"expected '{label}'", path, i + 1)
-        return text[len(label):].strip()
+        return text[len(label) :].strip()
 
     frames_text = field(motion_line + 1, "Frames:")
     time_text = field(motion_line + 2, "Frame Time:")
@@ -275,7 +295,9 @@ def _floats(tokens: list[str], n: int, path: Path, line: int, what: str) -> list
     return values
 
 
-def write_bvh(motion: SourceMotion, path: str | Path, reference_frame: bool = False, units_per_m: float = 100.0) -> Path:
+def write_bvh(
+    motion: SourceMotion, path: str | Path, reference_frame: bool = False, units_per_m: float = 100.0
+) -> Path:
     """Write a `SourceMotion` as BVH (ZYX rotation channels, the root with position
     channels, joints named "<parent>_end" with no children as End Sites), atomically.
 
@@ -287,8 +309,11 @@ def write_bvh(motion: SourceMotion, path: str | Path, reference_frame: bool = Fa
 
     path = Path(path)
     children = {j: [c for c, p in enumerate(motion.parents) if p == j] for j in range(len(motion.joint_names))}
-    ends = {j for j, name in enumerate(motion.joint_names)
-            if name.endswith("_end") and not children[j] and motion.parents[j] >= 0}
+    ends = {
+        j
+        for j, name in enumerate(motion.joint_names)
+        if name.endswith("_end") and not children[j] and motion.parents[j] >= 0
+    }
     lines = ["HIERARCHY"]
 
     def emit(j: int, depth: int) -> None:

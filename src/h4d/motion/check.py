@@ -84,7 +84,9 @@ class TrialCheck:
     error: str | None = None
 
 
-def check_trial(entry, data_root, rest_joints: np.ndarray, fps_out: float = 30.0, source_fps: float | None = None) -> TrialCheck:
+def check_trial(
+    entry, data_root, rest_joints: np.ndarray, fps_out: float = 30.0, source_fps: float | None = None
+) -> TrialCheck:
     out = TrialCheck(entry.trial, entry.subject, entry.split, entry.format)
     try:
         motion, result, _, _ = import_motion(entry.trial, data_root, rest_joints, source_fps=source_fps)
@@ -132,7 +134,10 @@ def check_trial(entry, data_root, rest_joints: np.ndarray, fps_out: float = 30.0
     out.elbow_back_frac = float(np.mean([out.limbs[f"{s}_elbow"]["backwards_fraction"] for s in ("left", "right")]))
     step = rotation_angle(np.swapaxes(rot[:-1], -1, -2) @ rot[1:])  # (T-1, 24)
     out.jumps = int(np.sum(step > JUMP_DEG))
-    out.jump_list = [f"{SMPL_JOINT_NAMES[j]} at {f / fps_out:.2f} s ({step[f, j]:.0f} deg)" for f, j in zip(*np.nonzero(step > JUMP_DEG))]
+    out.jump_list = [
+        f"{SMPL_JOINT_NAMES[j]} at {f / fps_out:.2f} s ({step[f, j]:.0f} deg)"
+        for f, j in zip(*np.nonzero(step > JUMP_DEG))
+    ]
     # Speeds at the frame rate used, for the frame-rate decisions.
     out.root_speed = float(np.median(np.linalg.norm(np.diff(trans[:, [0, 2]], axis=0), axis=-1)) * fps_out)
     out.angular_speed_p95 = float(np.percentile(step[:, BODY_JOINTS], 95) * fps_out)
@@ -224,25 +229,32 @@ def _judge(c: TrialCheck) -> None:
         c.problems.append(f"bone {worst[0]} off by {worst[1][0]:.1f} deg on average")
     if c.jumps:
         shown = ", ".join(c.jump_list[:4]) + (", ..." if len(c.jump_list) > 4 else "")
-        c.problems.append(f"{c.jumps} joint rotations jump > {JUMP_DEG:g} deg between frames, in the source "
-                          f"and not a short spike ({shown})")
+        c.problems.append(
+            f"{c.jumps} joint rotations jump > {JUMP_DEG:g} deg between frames, in the source "
+            f"and not a short spike ({shown})"
+        )
     # twist (hinge axis, foot against knee); bending backwards is judged below, more strictly
     if c.limbs:
         c.problems.extend(p for p in limb_problems(c.limbs) if "backwards" not in p)
     if c.knee_back_frac > 0.01:
         c.problems.append(f"knee bends backwards > {HYPEREXTEND_DEG:g} deg in {100 * c.knee_back_frac:.1f}% of frames")
     if c.elbow_back_frac > 0.01:
-        c.problems.append(f"elbow bends backwards > {HYPEREXTEND_DEG:g} deg in {100 * c.elbow_back_frac:.1f}% of frames")
+        c.problems.append(
+            f"elbow bends backwards > {HYPEREXTEND_DEG:g} deg in {100 * c.elbow_back_frac:.1f}% of frames"
+        )
     if c.sunk_frac > 0.05:
         c.problems.append(f"feet below ground (< {100 * SINK_M:.0f} cm) in {100 * c.sunk_frac:.0f}% of frames")
     if np.isfinite(c.slide_source) and c.slide_target > c.slide_source + SLIDE_EXTRA_MPS:
-        c.problems.append(f"planted feet slide more than the source's ({c.slide_target:.3f} vs {c.slide_source:.3f} m/s)")
+        c.problems.append(
+            f"planted feet slide more than the source's ({c.slide_target:.3f} vs {c.slide_source:.3f} m/s)"
+        )
     if np.isfinite(c.height_p95) and c.height_p95 > HEIGHT_P95_M:
         c.problems.append(f"planted feet off their flat-foot height by {100 * c.height_p95:.1f} cm (p95)")
 
 
-def check_all(data_root=None, fps_out: float = 30.0, trials: list[str] | None = None,
-              rest_joints: np.ndarray | None = None) -> list[TrialCheck]:
+def check_all(
+    data_root=None, fps_out: float = 30.0, trials: list[str] | None = None, rest_joints: np.ndarray | None = None
+) -> list[TrialCheck]:
     rest = default_rest_joints() if rest_joints is None else rest_joints
     available = cmu_trials(data_root)
     if trials is not None:
@@ -251,8 +263,10 @@ def check_all(data_root=None, fps_out: float = 30.0, trials: list[str] | None = 
             from h4d.errors import InputError
 
             examples = ", ".join(e.trial for e in available[:3])
-            raise InputError(f"no such trial(s) {', '.join(unknown)} in the data ({len(available)} trials, e.g. "
-                             f"{examples})", data_root)
+            raise InputError(
+                f"no such trial(s) {', '.join(unknown)} in the data ({len(available)} trials, e.g. {examples})",
+                data_root,
+            )
     entries = [e for e in available if trials is None or e.trial in trials]
     if not entries:
         from h4d.errors import InputError
@@ -294,7 +308,9 @@ def bone_distribution(results: list[TrialCheck]) -> dict[str, BoneStats]:
     for label, (mean, mx, n) in table.items():
         hist = sum(r.bone_hist[label] for r in results if label in r.bone_hist)
         cdf = np.cumsum(hist) / max(1, hist.sum())
-        pct = [float(HIST_BINS[min(len(cdf) - 1, np.searchsorted(cdf, q))]) for q in (0.05, 0.5, 0.95)]  # bin lower edges
+        pct = [
+            float(HIST_BINS[min(len(cdf) - 1, np.searchsorted(cdf, q))]) for q in (0.05, 0.5, 0.95)
+        ]  # bin lower edges
         raw = sum(r.bone_raw_mean[label] * r.bone_error[label][2] for r in results if label in r.bone_raw_mean) / n
         kinds = {r.bone_kind[label] for r in results if label in r.bone_kind}
         out[label] = BoneStats("/".join(sorted(kinds)), mean, *pct, mx, raw, n)

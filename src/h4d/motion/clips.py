@@ -130,8 +130,12 @@ def _read_tsv(path: Path, required: tuple[str, ...]) -> list[dict[str, str]]:
 
 
 def read_motion(
-    path: str | Path, asf: str | Path | None = None, fps: float | None = None, pelvis: np.ndarray | None = None,
-    length_scale: float | None = None, tpose_frame: bool | None = None,
+    path: str | Path,
+    asf: str | Path | None = None,
+    fps: float | None = None,
+    pelvis: np.ndarray | None = None,
+    length_scale: float | None = None,
+    tpose_frame: bool | None = None,
 ) -> SourceMotion:
     """Any supported file -> SourceMotion: .bvh, .amc (+ its .asf), AMASS .npz, CAPE folder.
     tpose_frame: BVH only, see `read_bvh` (None: recognise cgspeed's added T-pose frame)."""
@@ -175,9 +179,15 @@ def default_rest_joints() -> np.ndarray:
 
 
 def import_motion(
-    path_or_trial: str | Path, data_root: str | Path | None = None, rest_joints: np.ndarray | None = None,
-    joint_map: JointMap | str | Path | None = None, source_fps: float | None = None, repair: bool = True,
-    reference_frame: int | None = None, tpose: str | Path | None = None, reference: str = "auto",
+    path_or_trial: str | Path,
+    data_root: str | Path | None = None,
+    rest_joints: np.ndarray | None = None,
+    joint_map: JointMap | str | Path | None = None,
+    source_fps: float | None = None,
+    repair: bool = True,
+    reference_frame: int | None = None,
+    tpose: str | Path | None = None,
+    reference: str = "auto",
 ) -> tuple[SourceMotion, Retargeted, str | None, str | None]:
     """Read and retarget at the source rate: (source, retargeted, trial, subject).
 
@@ -187,8 +197,10 @@ def import_motion(
     reference_frame / tpose: the source's T-pose is that frame / the first frame of that
     file (`h4d.motion.tpose`); reference: "auto", "pose" or "infer" (`retarget`)."""
     if source_fps is not None and not (np.isfinite(source_fps) and 0 < source_fps <= 10_000):
-        raise InputError(f"the source frame rate must be a positive number of frames per second (at most 10000), "
-                         f"got {source_fps}", path_or_trial)
+        raise InputError(
+            f"the source frame rate must be a positive number of frames per second (at most 10000), got {source_fps}",
+            path_or_trial,
+        )
     trial = subject = None
     text = str(path_or_trial)
     asf = None
@@ -221,15 +233,22 @@ def import_motion(
         motion.notes.extend(f"warning: {p}" for p in limb_problems(limb_report(result.rotations, posed)))
         frozen = frozen_joints(used)
         if frozen:
-            motion.notes.append(f"warning: joint map {used.name} leaves {', '.join(frozen)} unmapped: they keep their "
-                                "rest pose against their parent")
+            motion.notes.append(
+                f"warning: joint map {used.name} leaves {', '.join(frozen)} unmapped: they keep their "
+                "rest pose against their parent"
+            )
     return motion, result, trial, subject
 
 
 def load_clip(
-    path_or_trial: str | Path, data_root: str | Path | None = None, fps: float = 30.0,
-    rest_joints: np.ndarray | None = None, joint_map: JointMap | str | Path | None = None,
-    source_fps: float | None = None, reference_frame: int | None = None, tpose: str | Path | None = None,
+    path_or_trial: str | Path,
+    data_root: str | Path | None = None,
+    fps: float = 30.0,
+    rest_joints: np.ndarray | None = None,
+    joint_map: JointMap | str | Path | None = None,
+    source_fps: float | None = None,
+    reference_frame: int | None = None,
+    tpose: str | Path | None = None,
     reference: str = "auto",
 ) -> Clip:
     """Import a motion (file path or CMU trial id like "01_01") as an SMPL clip at `fps`.
@@ -239,15 +258,27 @@ def load_clip(
     source_fps overrides the source's frame rate (default: framerates.py for CMU trials,
     else the file's).
     """
-    motion, result, trial, subject = import_motion(path_or_trial, data_root, rest_joints, joint_map, source_fps,
-                                                   reference_frame=reference_frame, tpose=tpose, reference=reference)
+    motion, result, trial, subject = import_motion(
+        path_or_trial,
+        data_root,
+        rest_joints,
+        joint_map,
+        source_fps,
+        reference_frame=reference_frame,
+        tpose=tpose,
+        reference=reference,
+    )
     rotations, trans = resample(result.rotations, result.trans, result.fps, fps)
     # continuous over time (no jumps at pi), which the LMM's axis-angle deltas need
     poses = unwrap_axis_angle(matrix_to_axis_angle(rotations)).reshape(-1, 72)
     if not (np.all(np.isfinite(poses)) and np.all(np.isfinite(trans))):
         raise InputError("retargeted motion contains NaN", motion.path)
-    notes = [*motion.notes, f"joint map {result.joint_map}", f"translation scale {result.scale:.4f}",
-             f"resampled {result.fps:g} -> {fps:g} fps"]
+    notes = [
+        *motion.notes,
+        f"joint map {result.joint_map}",
+        f"translation scale {result.scale:.4f}",
+        f"resampled {result.fps:g} -> {fps:g} fps",
+    ]
     if trial is None and _TRIAL_ID.match(Path(path_or_trial).stem):
         trial, subject = trial_and_subject(Path(path_or_trial).stem)
     return Clip(poses.astype(np.float32), trans.astype(np.float32), float(fps), trial, subject, motion.path, notes)

@@ -21,9 +21,15 @@ def compare_poses(poses_a: np.ndarray, poses_b: np.ndarray, skip_root: bool = Fa
         raise InputError("a clip has no frames to compare")
     a, b = (np.asarray(p, dtype=np.float64).reshape(len(p), 24, 3) for p in (poses_a, poses_b))
     diff = rotation_angle(np.swapaxes(axis_angle_to_matrix(a[:frames]), -1, -2) @ axis_angle_to_matrix(b[:frames]))
-    return {name: {"median_deg": float(np.median(diff[:, j])), "p95_deg": float(np.percentile(diff[:, j], 95)),
-                   "max_deg": float(diff[:, j].max())}
-            for j, name in enumerate(SMPL_JOINT_NAMES) if not (skip_root and j == 0)}
+    return {
+        name: {
+            "median_deg": float(np.median(diff[:, j])),
+            "p95_deg": float(np.percentile(diff[:, j], 95)),
+            "max_deg": float(diff[:, j].max()),
+        }
+        for j, name in enumerate(SMPL_JOINT_NAMES)
+        if not (skip_root and j == 0)
+    }
 
 
 def format_table(rows: dict[str, dict[str, float]]) -> str:

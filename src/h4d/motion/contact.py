@@ -39,7 +39,9 @@ def landmark_heights(points: np.ndarray) -> np.ndarray:
 
 def source_contacts(source_landmarks: np.ndarray, fps: float) -> np.ndarray:
     """Scaled source landmarks (T, K, 3) -> contact mask (T, K)."""
-    return (landmark_heights(source_landmarks) < CONTACT_HEIGHT_M) & (horizontal_speed(source_landmarks, fps) < CONTACT_SPEED_MPS)
+    return (landmark_heights(source_landmarks) < CONTACT_HEIGHT_M) & (
+        horizontal_speed(source_landmarks, fps) < CONTACT_SPEED_MPS
+    )
 
 
 def anchor_shift(target_landmarks: np.ndarray, source_landmarks: np.ndarray, contacts: np.ndarray) -> np.ndarray:
@@ -59,8 +61,9 @@ def anchor_shift(target_landmarks: np.ndarray, source_landmarks: np.ndarray, con
     return shift
 
 
-def contact_metrics(target_landmarks: np.ndarray, source_landmarks: np.ndarray, fps: float,
-                    rest_heights: np.ndarray) -> dict[str, float]:
+def contact_metrics(
+    target_landmarks: np.ndarray, source_landmarks: np.ndarray, fps: float, rest_heights: np.ndarray
+) -> dict[str, float]:
     """Sliding and floating of the target's landmarks (T, K, 3) while the source's are in
     contact. rest_heights (K,): each target landmark's height above the sole when the foot
     stands flat. Returns contact_frac (of landmark-frames), slide_target / slide_source
@@ -69,11 +72,22 @@ def contact_metrics(target_landmarks: np.ndarray, source_landmarks: np.ndarray, 
     contacts = source_contacts(source_landmarks, fps)
     out = {"contact_frac": float(contacts.mean())}
     if not contacts.any():
-        return {**out, "slide_target": np.nan, "slide_source": np.nan, "slide_target_p95": np.nan,
-                "height_p95": np.nan, "height_mean": np.nan}
+        return {
+            **out,
+            "slide_target": np.nan,
+            "slide_source": np.nan,
+            "slide_target_p95": np.nan,
+            "height_p95": np.nan,
+            "height_mean": np.nan,
+        }
     v_t = horizontal_speed(target_landmarks, fps)[contacts]
     v_s = horizontal_speed(source_landmarks, fps)[contacts]
     h_t = (target_landmarks[..., 1] - rest_heights)[contacts]
-    return {**out, "slide_target": float(v_t.mean()), "slide_source": float(v_s.mean()),
-            "slide_target_p95": float(np.percentile(v_t, 95)), "height_p95": float(np.percentile(np.abs(h_t), 95)),
-            "height_mean": float(h_t.mean())}
+    return {
+        **out,
+        "slide_target": float(v_t.mean()),
+        "slide_source": float(v_s.mean()),
+        "slide_target_p95": float(np.percentile(v_t, 95)),
+        "height_p95": float(np.percentile(np.abs(h_t), 95)),
+        "height_mean": float(h_t.mean()),
+    }

@@ -41,8 +41,12 @@ def _fetch(url: str, timeout: float) -> bytes | None:
 
 
 def download_cmu(
-    subjects: list[str], dest: str | Path, trials: list[str] | None = None, base_url: str = DEFAULT_BASE_URL,
-    timeout: float = 30.0, overwrite: bool = False,
+    subjects: list[str],
+    dest: str | Path,
+    trials: list[str] | None = None,
+    base_url: str = DEFAULT_BASE_URL,
+    timeout: float = 30.0,
+    overwrite: bool = False,
 ) -> list[Path]:
     """Download the ASF and AMC files of `subjects` (e.g. ["01", "02"]) into dest/cmu/asfamc.
 
@@ -91,8 +95,9 @@ def _keep_if_valid(path: Path, body: bytes, url: str, skeleton: Path | None = No
         probe.write_bytes(body)
         read_asf(probe) if skeleton is None else read_amc(probe, skeleton)
     except InputError as exc:
-        raise DownloadError(f"{url}: the download is not a valid {'AMC' if skeleton else 'ASF'} file, not kept "
-                            f"({exc})") from None
+        raise DownloadError(
+            f"{url}: the download is not a valid {'AMC' if skeleton else 'ASF'} file, not kept ({exc})"
+        ) from None
     finally:
         probe.unlink(missing_ok=True)
     write_bytes_atomic(path, body)

@@ -12,7 +12,10 @@ from h4d.body.lbs import forward_kinematics as _forward_kinematics
 
 
 def forward_kinematics(
-    rotations: np.ndarray, offsets: np.ndarray, parents: Sequence[int], root_translation: np.ndarray | None = None,
+    rotations: np.ndarray,
+    offsets: np.ndarray,
+    parents: Sequence[int],
+    root_translation: np.ndarray | None = None,
     needed: Sequence[int] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Local rotations (T, J, 3, 3), offsets (J, 3) -> world rotations (T, J, 3, 3), positions (T, J, 3).
@@ -20,7 +23,9 @@ def forward_kinematics(
     `needed` limits the work to those joints and their ancestors (the others stay zero)."""
     as_t = lambda a: torch.from_numpy(np.ascontiguousarray(a, dtype=np.float64))  # noqa: E731
     world_rot, world_pos = _forward_kinematics(
-        as_t(rotations), as_t(offsets)[None], list(parents),
+        as_t(rotations),
+        as_t(offsets)[None],
+        list(parents),
         None if root_translation is None else as_t(root_translation).expand(rotations.shape[0], 3),
         None if needed is None else list(needed),
     )

@@ -40,12 +40,19 @@ class Glitch:
 
     def describe(self, fps: float) -> str:
         what = "repaired (slerp across)" if self.repaired else "not repaired (does not come back)"
-        return (f"{self.joint}: {self.jump_deg:.0f} deg turn at {self.start / fps:.2f} s over "
-                f"{self.stop - self.start} frame(s), {what}")
+        return (
+            f"{self.joint}: {self.jump_deg:.0f} deg turn at {self.start / fps:.2f} s over "
+            f"{self.stop - self.start} frame(s), {what}"
+        )
 
 
-def find_glitches(rotations: np.ndarray, fps: float, max_deg_per_s: float = MAX_DEG_PER_S,
-                  tolerance_deg: float = TOLERANCE_DEG, max_gap_s: float = MAX_GAP_S) -> list[tuple[int, int, float, bool]]:
+def find_glitches(
+    rotations: np.ndarray,
+    fps: float,
+    max_deg_per_s: float = MAX_DEG_PER_S,
+    tolerance_deg: float = TOLERANCE_DEG,
+    max_gap_s: float = MAX_GAP_S,
+) -> list[tuple[int, int, float, bool]]:
     """Suspect runs in one joint's local rotations (T, 3, 3): (start, stop, jump, repairable).
 
     A repairable run [start, stop) has good frames start-1 and stop on either side, close
@@ -74,7 +81,9 @@ def find_glitches(rotations: np.ndarray, fps: float, max_deg_per_s: float = MAX_
             back = rotation_angle(rotations[good].T @ rotations[m])
             # Came back: reachable from the good frame, and nearer to it than to the glitch
             # (a joint that stays in its new configuration is a sustained change).
-            if back <= per_frame * (m - good) + tolerance_deg and back < rotation_angle(rotations[start].T @ rotations[m]):
+            if back <= per_frame * (m - good) + tolerance_deg and back < rotation_angle(
+                rotations[start].T @ rotations[m]
+            ):
                 stop = m
                 break
         if stop is None:
@@ -103,7 +112,9 @@ def driving_joints(motion: SourceMotion, names: list[str]) -> list[int]:
     return sorted(keep)
 
 
-def repair_glitches(motion: SourceMotion, joints: list[int] | None = None, **limits: float) -> tuple[SourceMotion, list[Glitch]]:
+def repair_glitches(
+    motion: SourceMotion, joints: list[int] | None = None, **limits: float
+) -> tuple[SourceMotion, list[Glitch]]:
     """A copy of `motion` with short spikes in the local rotations of `joints` (default
     all) slerped across, and the list of every suspect run found."""
     if motion.num_frames < 3:
@@ -125,6 +136,8 @@ def repair_glitches(motion: SourceMotion, joints: list[int] | None = None, **lim
     if not found:
         return motion, []
     repaired = sum(g.stop - g.start for g in found if g.repaired)
-    notes = [*motion.notes, f"glitches: {repaired} joint-frames slerped across, "
-                            f"{sum(not g.repaired for g in found)} sustained jumps left"]
+    notes = [
+        *motion.notes,
+        f"glitches: {repaired} joint-frames slerped across, {sum(not g.repaired for g in found)} sustained jumps left",
+    ]
     return replace(motion, rotations=rotations, notes=notes, unrepaired=motion.rotations, glitches=found), found

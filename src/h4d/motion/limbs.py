@@ -20,8 +20,12 @@ from h4d.body.joints import SMPL_JOINT_NAMES, SMPL_PARENTS
 from h4d.body.rotations import angle_between, matrix_to_axis_angle
 
 J = {n: i for i, n in enumerate(SMPL_JOINT_NAMES)}
-HINGE_AXES = {"left_knee": (1.0, 0.0, 0.0), "right_knee": (1.0, 0.0, 0.0),
-              "left_elbow": (0.0, -1.0, 0.0), "right_elbow": (0.0, 1.0, 0.0)}
+HINGE_AXES = {
+    "left_knee": (1.0, 0.0, 0.0),
+    "right_knee": (1.0, 0.0, 0.0),
+    "left_elbow": (0.0, -1.0, 0.0),
+    "right_elbow": (0.0, 1.0, 0.0),
+}
 BENT_DEG = 30.0  # the hinge axis is measured on frames bent at least this much
 BACKWARDS_DEG = 15.0
 # Bounds `h4d motion check` and the importer's warnings hold limbs to.
@@ -46,8 +50,11 @@ def limb_report(rotations: np.ndarray, joints: np.ndarray | None = None) -> dict
         along = rotvec @ np.asarray(axis)  # signed bend about the hinge (radians)
         bent = angle > np.radians(BENT_DEG)
         deviation = angle_between(rotvec[bent], np.asarray(axis)[None]) if bent.any() else np.array([np.nan])
-        out[name] = {"hinge_axis_deg": float(np.median(deviation)), "bent_fraction": float(bent.mean()),
-                     "backwards_fraction": float(np.mean(along < -np.radians(BACKWARDS_DEG)))}
+        out[name] = {
+            "hinge_axis_deg": float(np.median(deviation)),
+            "bent_fraction": float(bent.mean()),
+            "backwards_fraction": float(np.mean(along < -np.radians(BACKWARDS_DEG))),
+        }
     world = _world_rotations(rotations)
     for side in ("left", "right"):
         knee_forward = world[:, J[f"{side}_knee"]] @ np.array([0.0, 0.0, 1.0])
@@ -70,18 +77,24 @@ def limb_problems(report: dict[str, dict[str, float]]) -> list[str]:
     for name in HINGE_AXES:
         row = report[name]
         if row["hinge_axis_deg"] > MAX_HINGE_AXIS_DEG:
-            problems.append(f"{name} bends about an axis {row['hinge_axis_deg']:.0f} deg off its hinge "
-                            "(the limb above it is twisted about its own axis)")
+            problems.append(
+                f"{name} bends about an axis {row['hinge_axis_deg']:.0f} deg off its hinge "
+                "(the limb above it is twisted about its own axis)"
+            )
         if row["backwards_fraction"] > MAX_BACKWARDS_FRACTION:
             problems.append(f"{name} bends backwards in {100 * row['backwards_fraction']:.0f}% of frames")
     for side in ("left", "right"):
         angle = report[f"{side}_ankle"]["foot_knee_deg"]
         if angle > MAX_FOOT_KNEE_DEG:
-            problems.append(f"{side} foot points {angle:.0f} deg away from where its knee faces (twisted shin or ankle)")
+            problems.append(
+                f"{side} foot points {angle:.0f} deg away from where its knee faces (twisted shin or ankle)"
+            )
         roll = report[f"{side}_ankle"].get("foot_roll_deg", 0.0)
         if abs(roll) > MAX_FOOT_ROLL_DEG:
-            problems.append(f"{side} foot stands rolled {abs(roll):.0f} deg on its {'outer' if roll < 0 else 'inner'} edge "
-                            "(an ankle twisted about the foot's long axis)")
+            problems.append(
+                f"{side} foot stands rolled {abs(roll):.0f} deg on its {'outer' if roll < 0 else 'inner'} edge "
+                "(an ankle twisted about the foot's long axis)"
+            )
     return problems
 
 

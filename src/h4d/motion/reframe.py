@@ -23,11 +23,20 @@ def random_frames(num_joints: int, seed: int = 0) -> np.ndarray:
     q = rng.normal(size=(num_joints, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     w, x, y, z = q.T
-    return np.stack([
-        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
-    ], axis=1).reshape(num_joints, 3, 3)
+    return np.stack(
+        [
+            1 - 2 * (y * y + z * z),
+            2 * (x * y - w * z),
+            2 * (x * z + w * y),
+            2 * (x * y + w * z),
+            1 - 2 * (x * x + z * z),
+            2 * (y * z - w * x),
+            2 * (x * z - w * y),
+            2 * (y * z + w * x),
+            1 - 2 * (x * x + y * y),
+        ],
+        axis=1,
+    ).reshape(num_joints, 3, 3)
 
 
 def reframe(motion: SourceMotion, frames: np.ndarray, keep_reference: bool = True) -> SourceMotion:
@@ -39,11 +48,18 @@ def reframe(motion: SourceMotion, frames: np.ndarray, keep_reference: bool = Tru
     frames = np.asarray(frames, dtype=np.float64)
     parent_frames = np.stack([np.eye(3) if p < 0 else frames[p] for p in motion.parents])  # (J, 3, 3)
     offsets = np.einsum("jki,jk->ji", parent_frames, motion.offsets)  # Q_parentᵀ o_j
+
     def local(rotations):
         return np.swapaxes(parent_frames, -1, -2) @ rotations @ frames
+
     reference = local(motion.reference) if keep_reference else np.broadcast_to(np.eye(3), frames.shape).copy()
     return dataclasses.replace(
-        motion, offsets=offsets, rotations=local(motion.rotations), reference=reference,
+        motion,
+        offsets=offsets,
+        rotations=local(motion.rotations),
+        reference=reference,
         reference_kind=motion.reference_kind if keep_reference else "rest",
-        unrepaired=None, glitches=[], notes=[*motion.notes, "re-expressed in other local joint frames"],
+        unrepaired=None,
+        glitches=[],
+        notes=[*motion.notes, "re-expressed in other local joint frames"],
     )

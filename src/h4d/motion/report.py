@@ -9,8 +9,16 @@ import numpy as np
 from h4d.body.joints import SMPL_JOINT_NAMES
 from h4d.io import write_text_atomic
 from h4d.motion import contact, glitches, limbs
-from h4d.motion.check import (FLOAT_M, HEIGHT_P95_M, HYPEREXTEND_DEG, JUMP_DEG, SINK_M, SLIDE_EXTRA_MPS, TrialCheck,
-                              bone_distribution)
+from h4d.motion.check import (
+    FLOAT_M,
+    HEIGHT_P95_M,
+    HYPEREXTEND_DEG,
+    JUMP_DEG,
+    SINK_M,
+    SLIDE_EXTRA_MPS,
+    TrialCheck,
+    bone_distribution,
+)
 from h4d.motion.framerates import FPS_DECISIONS
 from h4d.motion.rest_alignment import MEAN_POSTURE_JOINTS
 
@@ -63,29 +71,40 @@ def _fmt(v: float, digits: int = 2) -> str:
 def _invariance_by_group(results: list[TrialCheck], none: np.ndarray) -> str:
     """*none*'s per-joint median over the trials of each rig (joint map) and of the held-out
     splits (the trials the packaged mean posture is not fitted on)."""
-    groups = {f"{m} ({sum(r.joint_map == m for r in results)})": [r.joint_map == m for r in results]
-              for m in sorted({r.joint_map for r in results})}
+    groups = {
+        f"{m} ({sum(r.joint_map == m for r in results)})": [r.joint_map == m for r in results]
+        for m in sorted({r.joint_map for r in results})
+    }
     held_out = [r.split != "train" for r in results]
     groups[f"held-out splits ({sum(held_out)})"] = held_out
-    lines = ["\n*none*, median over the trials of each group of each trial's median (trials in brackets):\n",
-             "| SMPL joint | " + " | ".join(groups) + " |", "|---|" + "---|" * len(groups)]
+    lines = [
+        "\n*none*, median over the trials of each group of each trial's median (trials in brackets):\n",
+        "| SMPL joint | " + " | ".join(groups) + " |",
+        "|---|" + "---|" * len(groups),
+    ]
     for j, name in enumerate(SMPL_JOINT_NAMES):
-        lines.append(f"| {name} | " + " | ".join(f"{np.median(none[np.array(mask), j, 0]):.1f}"
-                                                  for mask in groups.values()) + " |")
+        lines.append(
+            f"| {name} | "
+            + " | ".join(f"{np.median(none[np.array(mask), j, 0]):.1f}" for mask in groups.values())
+            + " |"
+        )
     return "\n".join(lines)
 
 
 def _foot_roll_by_rig(results: list[TrialCheck]) -> str:
     """The planted feet's roll per rig: the median over its trials, left / right."""
     with_roll = [r for r in results if r.limbs and "foot_roll_deg" in r.limbs.get("left_ankle", {})]
-    lines = ["\n## Foot roll\n",
-             "A standing foot is flat. Planted-foot roll (deg, - on the outer edge) per rig, the median over\n"
-             "its trials of each trial's mean. Before motion import version 2 the ankles of a source with a T-pose were\n"
-             "aligned on that pose alone; CMU's ASF rest stands with each leg 20 deg out from the vertical\n"
-             "and the feet flat, so its feet lay rolled on their outer edges whenever the actor stood\n"
-             "(-19.0 / -18.3 on the ASF trials). Their twist now comes from the knee's hinge, with or\n"
-             "without a T-pose, as in cgspeed's BVH conversions of the same captures.\n",
-             "| rig | trials | roll L | roll R |", "|---|---|---|---|"]
+    lines = [
+        "\n## Foot roll\n",
+        "A standing foot is flat. Planted-foot roll (deg, - on the outer edge) per rig, the median over\n"
+        "its trials of each trial's mean. Before motion import version 2 the ankles of a source with a T-pose were\n"
+        "aligned on that pose alone; CMU's ASF rest stands with each leg 20 deg out from the vertical\n"
+        "and the feet flat, so its feet lay rolled on their outer edges whenever the actor stood\n"
+        "(-19.0 / -18.3 on the ASF trials). Their twist now comes from the knee's hinge, with or\n"
+        "without a T-pose, as in cgspeed's BVH conversions of the same captures.\n",
+        "| rig | trials | roll L | roll R |",
+        "|---|---|---|---|",
+    ]
     for rig in sorted({r.joint_map for r in with_roll}):
         rows = [r for r in with_roll if r.joint_map == rig]
         left, right = (np.median([r.limbs[f"{s}_ankle"]["foot_roll_deg"] for r in rows]) for s in ("left", "right"))
@@ -96,24 +115,39 @@ def _foot_roll_by_rig(results: list[TrialCheck]) -> str:
 def render(results: list[TrialCheck], fps_out: float) -> str:
     ok = [r for r in results if r.error is None]
     frames = sum(r.frames_in for r in ok)
-    parts = [_INTRO.format(n=len(results), frames=frames, fps=fps_out, limit=glitches.MAX_DEG_PER_S,
-                           tol=glitches.TOLERANCE_DEG, gap=glitches.MAX_GAP_S, ch=contact.CONTACT_HEIGHT_M,
-                           cv=contact.CONTACT_SPEED_MPS)]
+    parts = [
+        _INTRO.format(
+            n=len(results),
+            frames=frames,
+            fps=fps_out,
+            limit=glitches.MAX_DEG_PER_S,
+            tol=glitches.TOLERANCE_DEG,
+            gap=glitches.MAX_GAP_S,
+            ch=contact.CONTACT_HEIGHT_M,
+            cv=contact.CONTACT_SPEED_MPS,
+        )
+    ]
 
     parts.append("## Bone directions (all trials, every source frame)\n")
-    parts.append("Angle between each SMPL bone, from forward kinematics of the output rotations on the\n"
-                 "open-smpl rest skeleton, and the source bone from the source's own forward kinematics\n"
-                 "(after the glitch repair; `raw` against the file as read). Kind: `mapped` = both ends map\n"
-                 "to source joints; `via` = the source ends coincide, so the source segment runs to the next\n"
-                 "mapped joint down the chain (cgspeed's single chest for spine2/spine3, ASF's lowerback at\n"
-                 "the root); `end` = leaf joints (head, feet, hands), the source's end segment carried by the\n"
-                 "leaf's world rotation. Bones the retarget aims are exact up to float error; the others\n"
-                 "(hip and collar offsets, pelvis->spine1, via and end bones) carry the rest-pose difference\n"
-                 "between the skeletons, which is constant when p5 = p95.\n")
-    parts.append("| SMPL bone | kind | mean (deg) | p5 | p50 | p95 | max | raw mean | frames |\n|---|---|---|---|---|---|---|---|---|")
+    parts.append(
+        "Angle between each SMPL bone, from forward kinematics of the output rotations on the\n"
+        "open-smpl rest skeleton, and the source bone from the source's own forward kinematics\n"
+        "(after the glitch repair; `raw` against the file as read). Kind: `mapped` = both ends map\n"
+        "to source joints; `via` = the source ends coincide, so the source segment runs to the next\n"
+        "mapped joint down the chain (cgspeed's single chest for spine2/spine3, ASF's lowerback at\n"
+        "the root); `end` = leaf joints (head, feet, hands), the source's end segment carried by the\n"
+        "leaf's world rotation. Bones the retarget aims are exact up to float error; the others\n"
+        "(hip and collar offsets, pelvis->spine1, via and end bones) carry the rest-pose difference\n"
+        "between the skeletons, which is constant when p5 = p95.\n"
+    )
+    parts.append(
+        "| SMPL bone | kind | mean (deg) | p5 | p50 | p95 | max | raw mean | frames |\n|---|---|---|---|---|---|---|---|---|"
+    )
     for label, b in bone_distribution(ok).items():
-        parts.append(f"| {label} | {b.kind} | {b.mean:.3f} | {b.p5:.1f} | {b.p50:.1f} | {b.p95:.1f} | {b.max:.1f} | "
-                     f"{b.raw_mean:.3f} | {b.frames} |")
+        parts.append(
+            f"| {label} | {b.kind} | {b.mean:.3f} | {b.p5:.1f} | {b.p50:.1f} | {b.p95:.1f} | {b.max:.1f} | "
+            f"{b.raw_mean:.3f} | {b.frames} |"
+        )
 
     with_contact = [r for r in ok if np.isfinite(r.slide_target)]
     if with_contact:
@@ -122,22 +156,28 @@ def render(results: list[TrialCheck], fps_out: float) -> str:
         ss = np.average([r.slide_source for r in with_contact], weights=w)
         extra = max(r.slide_target - r.slide_source for r in with_contact)
         hp = max(r.height_p95 for r in with_contact)
-        parts.append(f"\n## Foot contact\n\nBounds: planted landmarks move at most {SLIDE_EXTRA_MPS:g} m/s faster (mean, "
-                     f"horizontal) than the source's in the same frames, and stay within {100 * HEIGHT_P95_M:g} cm of "
-                     f"their flat-foot height (95th percentile). Over {len(with_contact)} trials (contact-weighted): "
-                     f"target {st:.3f} m/s, source {ss:.3f} m/s; worst trial excess {extra:+.3f} m/s; worst height "
-                     f"p95 {100 * hp:.1f} cm. The source's own planted landmarks move too (toe pivots, heel roll "
-                     f"under the {contact.CONTACT_SPEED_MPS:g} m/s contact threshold).")
+        parts.append(
+            f"\n## Foot contact\n\nBounds: planted landmarks move at most {SLIDE_EXTRA_MPS:g} m/s faster (mean, "
+            f"horizontal) than the source's in the same frames, and stay within {100 * HEIGHT_P95_M:g} cm of "
+            f"their flat-foot height (95th percentile). Over {len(with_contact)} trials (contact-weighted): "
+            f"target {st:.3f} m/s, source {ss:.3f} m/s; worst trial excess {extra:+.3f} m/s; worst height "
+            f"p95 {100 * hp:.1f} cm. The source's own planted landmarks move too (toe pivots, heel roll "
+            f"under the {contact.CONTACT_SPEED_MPS:g} m/s contact threshold)."
+        )
 
     parts.append("\n## Per trial\n")
-    parts.append(f"Sole = estimated lowest sole height (m) at p5/p50/p95 over frames; air = frames with both\n"
-                 f"feet > {FLOAT_M:g} m up; sunk = frames with a sole < {SINK_M:g} m; contact = share of landmark-frames\n"
-                 f"planted in the source; slide = mean horizontal speed (m/s) of planted landmarks, target / source;\n"
-                 f"h95 = 95th percentile of |planted landmark height - flat-foot height| (cm); knee/elbow = frames\n"
-                 f"bending backwards > {HYPEREXTEND_DEG:g} deg; fixed = joint-frames slerped across by the glitch repair;\n"
-                 f"jumps = joint rotations changing > {JUMP_DEG:g} deg between output frames. Cadence (steps/s) and\n"
-                 f"flight acceleration (m/s^2) at the rate used.\n")
-    parts.append("| trial | split | map | fps | frames in→out | sole p5/p50/p95 | air | sunk | contact | slide t/s | h95 | knee | elbow | fixed | jumps | NaN | cadence | flight acc | problems |")
+    parts.append(
+        f"Sole = estimated lowest sole height (m) at p5/p50/p95 over frames; air = frames with both\n"
+        f"feet > {FLOAT_M:g} m up; sunk = frames with a sole < {SINK_M:g} m; contact = share of landmark-frames\n"
+        f"planted in the source; slide = mean horizontal speed (m/s) of planted landmarks, target / source;\n"
+        f"h95 = 95th percentile of |planted landmark height - flat-foot height| (cm); knee/elbow = frames\n"
+        f"bending backwards > {HYPEREXTEND_DEG:g} deg; fixed = joint-frames slerped across by the glitch repair;\n"
+        f"jumps = joint rotations changing > {JUMP_DEG:g} deg between output frames. Cadence (steps/s) and\n"
+        f"flight acceleration (m/s^2) at the rate used.\n"
+    )
+    parts.append(
+        "| trial | split | map | fps | frames in→out | sole p5/p50/p95 | air | sunk | contact | slide t/s | h95 | knee | elbow | fixed | jumps | NaN | cadence | flight acc | problems |"
+    )
     parts.append("|" + "---|" * 19)
     for r in results:
         if r.error:
@@ -154,78 +194,100 @@ def render(results: list[TrialCheck], fps_out: float) -> str:
         )
 
     parts.append("\n## Limb twist\n")
-    parts.append(f"Bone directions cannot show a limb turned about its own axis; these can (`h4d.motion.limbs`):\n"
-                 f"hinge = median angle (deg) between the knee's / elbow's rotation axis and SMPL's hinge (+X for\n"
-                 f"knees, -Y / +Y for the left / right elbow) over frames bent > {limbs.BENT_DEG:g} deg; foot = median\n"
-                 f"horizontal angle between where the foot points and where the knee faces (toe-out); roll = mean\n"
-                 f"angle (deg) a planted foot (the {limbs.PLANTED_SHARE:.0%} of frames its ankle is lowest) is turned about its\n"
-                 f"long axis, - on its outer edge. Bounds: hinge <= {limbs.MAX_HINGE_AXIS_DEG:g}, foot <= {limbs.MAX_FOOT_KNEE_DEG:g},\n"
-                 f"|roll| <= {limbs.MAX_FOOT_ROLL_DEG:g}. Alignment: `pose` = from the source's T-pose (knee and elbow limbs\n"
-                 f"and ankles from their hinges), `infer` = from the skeleton and the motion (`h4d.motion.rest_alignment`).\n")
-    parts.append("| trial | alignment | knee hinge L/R | elbow hinge L/R | foot vs knee L/R | foot roll L/R |\n"
-                 "|---|---|---|---|---|---|")
+    parts.append(
+        f"Bone directions cannot show a limb turned about its own axis; these can (`h4d.motion.limbs`):\n"
+        f"hinge = median angle (deg) between the knee's / elbow's rotation axis and SMPL's hinge (+X for\n"
+        f"knees, -Y / +Y for the left / right elbow) over frames bent > {limbs.BENT_DEG:g} deg; foot = median\n"
+        f"horizontal angle between where the foot points and where the knee faces (toe-out); roll = mean\n"
+        f"angle (deg) a planted foot (the {limbs.PLANTED_SHARE:.0%} of frames its ankle is lowest) is turned about its\n"
+        f"long axis, - on its outer edge. Bounds: hinge <= {limbs.MAX_HINGE_AXIS_DEG:g}, foot <= {limbs.MAX_FOOT_KNEE_DEG:g},\n"
+        f"|roll| <= {limbs.MAX_FOOT_ROLL_DEG:g}. Alignment: `pose` = from the source's T-pose (knee and elbow limbs\n"
+        f"and ankles from their hinges), `infer` = from the skeleton and the motion (`h4d.motion.rest_alignment`).\n"
+    )
+    parts.append(
+        "| trial | alignment | knee hinge L/R | elbow hinge L/R | foot vs knee L/R | foot roll L/R |\n"
+        "|---|---|---|---|---|---|"
+    )
     for r in ok:
         if not r.limbs:
             continue
         pair = lambda key, field: "/".join(_fmt(r.limbs[f"{s}_{key}"][field], 0) for s in ("left", "right"))  # noqa: E731
-        parts.append(f"| {r.trial} | {r.reference} | {pair('knee', 'hinge_axis_deg')} | {pair('elbow', 'hinge_axis_deg')} | "
-                     f"{pair('ankle', 'foot_knee_deg')} | {pair('ankle', 'foot_roll_deg')} |")
+        parts.append(
+            f"| {r.trial} | {r.reference} | {pair('knee', 'hinge_axis_deg')} | {pair('elbow', 'hinge_axis_deg')} | "
+            f"{pair('ankle', 'foot_knee_deg')} | {pair('ankle', 'foot_roll_deg')} |"
+        )
 
     parts.append(_foot_roll_by_rig(ok))
 
     parts.append("\n## Rig invariance\n")
     with_inv = [r for r in ok if r.invariance]
-    parts.append(f"Every trial re-expressed in random local joint frames (`h4d.motion.reframe`: the same world\n"
-                 f"motion, a contorted zero-rotation pose, as a character tool's rig would give) and imported again;\n"
-                 f"degrees between the SMPL local rotations of the two imports, per joint: the median over the\n"
-                 f"{len(with_inv)} trials of each trial's median and 95th percentile, and the worst trial's median.\n"
-                 f"*kept*: the T-pose is re-expressed too (a kept T-pose frame); *none*: no T-pose anywhere, the\n"
-                 f"alignment is inferred from the skeleton and the motion and compared with the T-pose import.\n"
-                 f"Joints without a cue of their own are carried from their parent so that the clip's mean posture\n"
-                 f"is CMU's training motions' ({', '.join(MEAN_POSTURE_JOINTS)}: `rest_alignment.MEAN_POSTURE_JOINTS`)\n"
-                 f"or the rest pose (head, wrists, hands, whose mean posture differs by rig convention and by clip);\n"
-                 f"a head with two eye joints takes its left-right axis from them and its pitch from the world's up\n"
-                 f"(a clip's mean head is upright), a pelvis whose rig gives no trunk segment its up from the world's\n"
-                 f"up too, a wrist whose hand has index and little finger joints its twist from the line across\n"
-                 f"the knuckles; the ankles take their twist from the knee's hinge in both imports. The wrists,\n"
-                 f"hands and head are where *none* differs most; the second table splits *none* by rig and by split.\n")
-    parts.append("| SMPL joint | kept: median | kept: p95 | none: median | none: p95 | none: worst trial |\n"
-                 "|---|---|---|---|---|---|")
+    parts.append(
+        f"Every trial re-expressed in random local joint frames (`h4d.motion.reframe`: the same world\n"
+        f"motion, a contorted zero-rotation pose, as a character tool's rig would give) and imported again;\n"
+        f"degrees between the SMPL local rotations of the two imports, per joint: the median over the\n"
+        f"{len(with_inv)} trials of each trial's median and 95th percentile, and the worst trial's median.\n"
+        f"*kept*: the T-pose is re-expressed too (a kept T-pose frame); *none*: no T-pose anywhere, the\n"
+        f"alignment is inferred from the skeleton and the motion and compared with the T-pose import.\n"
+        f"Joints without a cue of their own are carried from their parent so that the clip's mean posture\n"
+        f"is CMU's training motions' ({', '.join(MEAN_POSTURE_JOINTS)}: `rest_alignment.MEAN_POSTURE_JOINTS`)\n"
+        f"or the rest pose (head, wrists, hands, whose mean posture differs by rig convention and by clip);\n"
+        f"a head with two eye joints takes its left-right axis from them and its pitch from the world's up\n"
+        f"(a clip's mean head is upright), a pelvis whose rig gives no trunk segment its up from the world's\n"
+        f"up too, a wrist whose hand has index and little finger joints its twist from the line across\n"
+        f"the knuckles; the ankles take their twist from the knee's hinge in both imports. The wrists,\n"
+        f"hands and head are where *none* differs most; the second table splits *none* by rig and by split.\n"
+    )
+    parts.append(
+        "| SMPL joint | kept: median | kept: p95 | none: median | none: p95 | none: worst trial |\n"
+        "|---|---|---|---|---|---|"
+    )
     if with_inv:
         kept = np.stack([r.invariance["kept"] for r in with_inv])  # (trials, 24, 2)
         none = np.stack([r.invariance["none"] for r in with_inv])
         for j, name in enumerate(SMPL_JOINT_NAMES):
-            parts.append(f"| {name} | {np.median(kept[:, j, 0]):.2f} | {np.median(kept[:, j, 1]):.2f} | "
-                         f"{np.median(none[:, j, 0]):.1f} | {np.median(none[:, j, 1]):.1f} | {none[:, j, 0].max():.1f} |")
+            parts.append(
+                f"| {name} | {np.median(kept[:, j, 0]):.2f} | {np.median(kept[:, j, 1]):.2f} | "
+                f"{np.median(none[:, j, 0]):.1f} | {np.median(none[:, j, 1]):.1f} | {none[:, j, 0].max():.1f} |"
+            )
         parts.append(_invariance_by_group(with_inv, none))
 
     as_bvh = [r for r in ok if r.as_bvh is not None]
     parts.append("\n## ASF/AMC against BVH\n")
-    parts.append(f"Each of the {len(as_bvh)} ASF/AMC trials written as a BVH file (`h4d.motion.bvh.write_bvh`: ZYX\n"
-                 f"Euler channels, centimetres) and imported again through the BVH reader: degrees between the two\n"
-                 f"imports' SMPL local rotations per joint, the median over trials of each trial's median and 95th\n"
-                 f"percentile, and the worst trial's p95 (`h4d motion compare A B` does the same for any two files).\n")
+    parts.append(
+        f"Each of the {len(as_bvh)} ASF/AMC trials written as a BVH file (`h4d.motion.bvh.write_bvh`: ZYX\n"
+        f"Euler channels, centimetres) and imported again through the BVH reader: degrees between the two\n"
+        f"imports' SMPL local rotations per joint, the median over trials of each trial's median and 95th\n"
+        f"percentile, and the worst trial's p95 (`h4d motion compare A B` does the same for any two files).\n"
+    )
     parts.append("| SMPL joint | median | p95 | worst trial p95 |\n|---|---|---|---|")
     if as_bvh:
         table = np.stack([r.as_bvh for r in as_bvh])
         for j, name in enumerate(SMPL_JOINT_NAMES):
-            parts.append(f"| {name} | {np.median(table[:, j, 0]):.3f} | {np.median(table[:, j, 1]):.3f} | "
-                         f"{table[:, j, 1].max():.3f} |")
+            parts.append(
+                f"| {name} | {np.median(table[:, j, 0]):.3f} | {np.median(table[:, j, 1]):.3f} | "
+                f"{table[:, j, 1].max():.3f} |"
+            )
 
     parts.append("\n## Frame rates\n")
-    parts.append("Decisions used by the importer (`h4d.motion.framerates.FPS_DECISIONS`); the evidence was\n"
-                 "measured with the functions in `h4d.motion.check` (cadence, flight_accelerations).\n")
+    parts.append(
+        "Decisions used by the importer (`h4d.motion.framerates.FPS_DECISIONS`); the evidence was\n"
+        "measured with the functions in `h4d.motion.check` (cadence, flight_accelerations).\n"
+    )
     parts.append("| trial | fps used | evidence |\n|---|---|---|")
     for trial, (fps, why) in FPS_DECISIONS.items():
         parts.append(f"| {trial} | {fps:g} | {why} |")
     trusted = [r for r in ok if r.format == "asf/amc" and r.trial not in FPS_DECISIONS]
     accs = [a for r in trusted for a in r.flight_accel]
     if accs:
-        parts.append(f"\nTrusted 120 fps ASF/AMC trials: {len(accs)} flight phases, acceleration median "
-                     f"{np.median(accs):.1f} m/s^2 (range {min(accs):.1f} to {max(accs):.1f}).")
+        parts.append(
+            f"\nTrusted 120 fps ASF/AMC trials: {len(accs)} flight phases, acceleration median "
+            f"{np.median(accs):.1f} m/s^2 (range {min(accs):.1f} to {max(accs):.1f})."
+        )
     walks = [r.cadence for r in trusted if np.isfinite(r.cadence) and r.cadence > 0.8]
     if walks:
-        parts.append(f"Trusted trials with stepping (> 0.8 steps/s): cadence {min(walks):.2f}–{max(walks):.2f} steps/s.")
+        parts.append(
+            f"Trusted trials with stepping (> 0.8 steps/s): cadence {min(walks):.2f}–{max(walks):.2f} steps/s."
+        )
 
     bad = [r for r in results if r.problems]
     parts.append("\n## Trials with problems\n")
@@ -235,9 +297,11 @@ def render(results: list[TrialCheck], fps_out: float) -> str:
         parts.append(f"- **{r.trial}** ({r.format}, {r.joint_map or 'not imported'}): {'; '.join(r.problems)}")
     sustained = [(r.trial, s) for r in ok for s in r.sustained]
     parts.append("\n## Source jumps the repair leaves alone\n")
-    parts.append("Jumps faster than a joint can turn that do not come back within the repair window (source\n"
-                 "rate). Most are in joints whose output change stays under the flag (they are slower than the\n"
-                 "limit at 30 fps); the ones that remain as output jumps are listed above with their trial.\n")
+    parts.append(
+        "Jumps faster than a joint can turn that do not come back within the repair window (source\n"
+        "rate). Most are in joints whose output change stays under the flag (they are slower than the\n"
+        "limit at 30 fps); the ones that remain as output jumps are listed above with their trial.\n"
+    )
     parts.append("\n".join(f"- {t}: {s}" for t, s in sustained) or "None.")
     return "\n".join(parts) + "\n"
 

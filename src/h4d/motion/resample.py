@@ -23,8 +23,10 @@ def sample_times(num_frames: int, fps_in: float, fps_out: float) -> np.ndarray:
     duration = (num_frames - 1) / fps_in
     frames_out = duration * fps_out + 1
     if frames_out > MAX_OUTPUT_FRAMES:  # bounded before anything is allocated
-        raise InputError(f"{num_frames} frames at {fps_in:g} fps resampled to {fps_out:g} fps would be "
-                         f"{frames_out:.3g} frames (at most {MAX_OUTPUT_FRAMES:,}): check the frame rates")
+        raise InputError(
+            f"{num_frames} frames at {fps_in:g} fps resampled to {fps_out:g} fps would be "
+            f"{frames_out:.3g} frames (at most {MAX_OUTPUT_FRAMES:,}): check the frame rates"
+        )
     count = int(np.floor(duration * fps_out + 1e-9)) + 1
     return np.arange(count) * (fps_in / fps_out)
 

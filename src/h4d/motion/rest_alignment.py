@@ -75,9 +75,13 @@ Pair = tuple[str, int, int, int, int]  # (label, smpl_from, smpl_to, source_from
 # SMPL's end joints (no child joint) and the direction their segment points in SMPL's
 # T-pose (Y up, facing +Z, the body's left at +X): the head up, the hands out, the toes
 # forward.
-LEAF_AXES = {"head": np.array([0.0, 1.0, 0.0]), "left_hand": np.array([1.0, 0.0, 0.0]),
-             "right_hand": np.array([-1.0, 0.0, 0.0]), "left_foot": np.array([0.0, 0.0, 1.0]),
-             "right_foot": np.array([0.0, 0.0, 1.0])}
+LEAF_AXES = {
+    "head": np.array([0.0, 1.0, 0.0]),
+    "left_hand": np.array([1.0, 0.0, 0.0]),
+    "right_hand": np.array([-1.0, 0.0, 0.0]),
+    "left_foot": np.array([0.0, 0.0, 1.0]),
+    "right_foot": np.array([0.0, 0.0, 1.0]),
+}
 LEFT = np.array([1.0, 0.0, 0.0])  # SMPL's T-pose: the body's left
 UP = np.array([0.0, 1.0, 0.0])  # SMPL's (and every source world's, after reading) up
 # The world's up stands for a joint's mean up (the pelvis's, the head's) only in a clip that is
@@ -93,8 +97,12 @@ MEAN_POSTURE_JOINTS = ("spine1", "spine2", "spine3", "neck", "left_collar", "rig
 # The wrist and hand of a rig whose hand has index and little finger joints take their twist
 # from the line across the knuckles (index minus little finger), which in SMPL's T-pose
 # (palms down) runs forward: SMPL joint -> the SMPL joint whose source joint holds the fingers.
-KNUCKLE_JOINTS = {"left_wrist": "left_wrist", "left_hand": "left_wrist",
-                  "right_wrist": "right_wrist", "right_hand": "right_wrist"}
+KNUCKLE_JOINTS = {
+    "left_wrist": "left_wrist",
+    "left_hand": "left_wrist",
+    "right_wrist": "right_wrist",
+    "right_hand": "right_wrist",
+}
 KNUCKLES = np.array([0.0, 0.0, 1.0])
 MIN_SEGMENT = 0.2  # a first segment shorter than this fraction of its chain gives no direction
 MAX_LEAF_TURN = 45.0  # degrees an end joint's child may turn from the bone into it (mean posture)
@@ -118,9 +126,11 @@ class Skeleton:
     def knuckles(self, hand: int) -> np.ndarray | None:
         """The line across a hand's knuckles in its own frame (index finger's base minus the
         little finger's), when both are children of the hand (rigid in its frame)."""
+
         def child(*words):
             found = [c for c in self.children[hand] if any(w in self.names[c].lower() for w in words)]
             return found[0] if len(found) == 1 else None
+
         index, pinky = child("index"), child("pinky", "little", "pinkie")
         if index is None or pinky is None:
             return None
@@ -169,8 +179,15 @@ def pairs_for(name: str, src: dict[str, int], aim: dict[str, int]) -> list[Pair]
     return [(f"{name}->{child}", j, kids[0], src[name], far)]
 
 
-def from_reference(ref_rot: np.ndarray, ref_pos: np.ndarray, src: dict[str, int], aim: dict[str, int],
-                   rest_joints: np.ndarray, names: list[str], path=None) -> dict[int, np.ndarray]:
+def from_reference(
+    ref_rot: np.ndarray,
+    ref_pos: np.ndarray,
+    src: dict[str, int],
+    aim: dict[str, int],
+    rest_joints: np.ndarray,
+    names: list[str],
+    path=None,
+) -> dict[int, np.ndarray]:
     """C_j for every mapped SMPL joint from a T-pose reference: world rotations (J, 3, 3)
     and positions (J, 3) of the source in that pose."""
     out = {}
@@ -181,9 +198,17 @@ def from_reference(ref_rot: np.ndarray, ref_pos: np.ndarray, src: dict[str, int]
     return out
 
 
-def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], aim: dict[str, int],
-             rest_joints: np.ndarray, hinges: dict, path=None, skeleton: Skeleton | None = None,
-             mean_posture: np.ndarray | None = None) -> dict[int, np.ndarray]:
+def inferred(
+    world_rot: np.ndarray,
+    world_pos: np.ndarray,
+    src: dict[str, int],
+    aim: dict[str, int],
+    rest_joints: np.ndarray,
+    hinges: dict,
+    path=None,
+    skeleton: Skeleton | None = None,
+    mean_posture: np.ndarray | None = None,
+) -> dict[int, np.ndarray]:
     """C_j for every mapped SMPL joint without a reference pose, from the clip itself:
     world rotations (T, J, 3, 3) and positions (T, J, 3), the clip's `hinge_axes`, when given
     the rig's `Skeleton` (its offsets and names: the straight-chain, end-joint and eye cues),
@@ -199,8 +224,11 @@ def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], 
         hinge = hinges.get(HINGED_BONES.get(name, HINGE_CARRIED.get(name, "")))
         leaf = _leaf_directions(name, s, j, skeleton, local, world_pos, src) if not pairs else []
         directions = len(pairs) + len(leaf)
-        carried = None if directions >= 2 or (pairs and hinge is not None) else \
-            _carried_from_parent(j, s, world_rot, src, out, mean_posture)
+        carried = (
+            None
+            if directions >= 2 or (pairs and hinge is not None)
+            else _carried_from_parent(j, s, world_rot, src, out, mean_posture)
+        )
         eyes = None if skeleton is None or name != "head" or carried is None else skeleton.eyes(s)
         if eyes is not None and not pairs:  # the eyes set the head's left-right axis
             lateral = _unit(skeleton.offsets[eyes[0]] - skeleton.offsets[eyes[1]])
@@ -210,8 +238,11 @@ def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], 
             # pitch was 9 deg off)
             parent = SMPL_JOINT_NAMES[SMPL_PARENTS[j]]
             up = None if parent not in src else _mean_world_up(local, world_pos[:, s] - world_pos[:, src[parent]])
-            out[j] = rotation_between(carried @ LEFT, lateral) @ carried if up is None else \
-                _frame_alignment(LEFT, UP, lateral, up)
+            out[j] = (
+                rotation_between(carried @ LEFT, lateral) @ carried
+                if up is None
+                else _frame_alignment(LEFT, UP, lateral, up)
+            )
             continue
         directions_of = lambda pair: _directions(j, pair, skeleton, local, world_pos, rest_joints, mean_posture)  # noqa: E731
         if len(pairs) >= 2:
@@ -231,14 +262,19 @@ def inferred(world_rot: np.ndarray, world_pos: np.ndarray, src: dict[str, int], 
             elif carried is not None:
                 out[j] = rotation_between(carried @ bone_smpl, bone_own) @ carried
             else:
-                raise InputError(f"cannot infer the rest alignment of SMPL {name}: it needs two directions "
-                                 "(map both hips or both shoulders)", path)
+                raise InputError(
+                    f"cannot infer the rest alignment of SMPL {name}: it needs two directions "
+                    "(map both hips or both shoulders)",
+                    path,
+                )
         else:
             out[j] = np.eye(3) if carried is None else carried
     return out
 
 
-def _knuckle_line(name: str, skeleton: Skeleton | None, world_rot: np.ndarray, src: dict[str, int]) -> np.ndarray | None:
+def _knuckle_line(
+    name: str, skeleton: Skeleton | None, world_rot: np.ndarray, src: dict[str, int]
+) -> np.ndarray | None:
     """The knuckle line (T, 3) in world coordinates for SMPL joint `name` (KNUCKLE_JOINTS),
     if the rig's hand has the finger joints that give it."""
     holder = KNUCKLE_JOINTS.get(name)
@@ -248,8 +284,15 @@ def _knuckle_line(name: str, skeleton: Skeleton | None, world_rot: np.ndarray, s
     return None if line is None else np.einsum("tij,j->ti", world_rot[:, src[holder]], line)
 
 
-def _directions(j: int, pair: Pair, skeleton: Skeleton | None, local, world_pos: np.ndarray, rest_joints: np.ndarray,
-                mean_posture: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+def _directions(
+    j: int,
+    pair: Pair,
+    skeleton: Skeleton | None,
+    local,
+    world_pos: np.ndarray,
+    rest_joints: np.ndarray,
+    mean_posture: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray]:
     """(SMPL direction, own direction) of one pair of SMPL joint j, in j's frame and in its
     source joint's. The own direction is the chain's first segment where the skeleton gives
     one (a straight T-pose chain: SMPL's rest direction); else, for the pelvis's "up" in a clip
@@ -269,7 +312,9 @@ def _directions(j: int, pair: Pair, skeleton: Skeleton | None, local, world_pos:
     own = _unit(local(chain).mean(0))
     if mean_posture is None:
         return _unit(rest_joints[b] - rest_joints[a]), own
-    smpl = mean_posture_position(b, j, rest_joints, mean_posture) - mean_posture_position(a, j, rest_joints, mean_posture)
+    smpl = mean_posture_position(b, j, rest_joints, mean_posture) - mean_posture_position(
+        a, j, rest_joints, mean_posture
+    )
     return _unit(smpl), own
 
 
@@ -329,8 +374,12 @@ def tpose_deviation(pos: np.ndarray, src: dict[str, int]) -> dict[str, float]:
             break
     down, up = np.array([0.0, -1.0, 0.0]), np.array([0.0, 1.0, 0.0])
     for side, sign in (("left", 1.0), ("right", -1.0)):
-        for a, b, target in ((f"{side}_hip", f"{side}_knee", down), (f"{side}_knee", f"{side}_ankle", down),
-                             (f"{side}_shoulder", f"{side}_elbow", None), (f"{side}_elbow", f"{side}_wrist", None)):
+        for a, b, target in (
+            (f"{side}_hip", f"{side}_knee", down),
+            (f"{side}_knee", f"{side}_ankle", down),
+            (f"{side}_shoulder", f"{side}_elbow", None),
+            (f"{side}_elbow", f"{side}_wrist", None),
+        ):
             if a in src and b in src and (target is not None or lateral is not None):
                 target = sign * lateral if target is None else target
                 out[f"{a}->{b}"] = float(angle_between(pos[src[b]] - pos[src[a]], target))
@@ -382,8 +431,13 @@ def hinged_bones(hinges: dict, src: dict[str, int]) -> list[str]:
     return [name for name, hinge in bones.items() if name in src and hinge in hinges]
 
 
-def with_hinge_twist(posed: dict[int, np.ndarray], inferred: dict[int, np.ndarray], hinged: list[str],
-                     ref_rot: np.ndarray, src: dict[str, int]) -> dict[int, np.ndarray]:
+def with_hinge_twist(
+    posed: dict[int, np.ndarray],
+    inferred: dict[int, np.ndarray],
+    hinged: list[str],
+    ref_rot: np.ndarray,
+    src: dict[str, int],
+) -> dict[int, np.ndarray]:
     """The reference pose's alignments `posed` with the `hinged` joints' taken from the clip
     (`inferred`), and the joints that turn with them (`TURNS_WITH_PARENT`) turned by their
     parent's change in the reference pose (world rotations `ref_rot` (J, 3, 3)), so that their
@@ -397,8 +451,14 @@ def with_hinge_twist(posed: dict[int, np.ndarray], inferred: dict[int, np.ndarra
     return out
 
 
-def _carried_from_parent(j: int, s: int, world_rot: np.ndarray, src: dict[str, int],
-                         done: dict[int, np.ndarray], mean_posture: np.ndarray | None = None) -> np.ndarray | None:
+def _carried_from_parent(
+    j: int,
+    s: int,
+    world_rot: np.ndarray,
+    src: dict[str, int],
+    done: dict[int, np.ndarray],
+    mean_posture: np.ndarray | None = None,
+) -> np.ndarray | None:
     """The parent's alignment carried into s's frame by their mean relative rotation, so the
     clip's mean SMPL local rotation of j is `mean_posture[j]` (the identity when not given)."""
     parent = SMPL_PARENTS[j]
@@ -424,8 +484,9 @@ def packaged_mean_posture() -> np.ndarray:
 
     rotations = load_npz(packaged("motion", "assets", "mean_posture.npz"), "mean posture", ("rotations",))["rotations"]
     if rotations.shape != (len(SMPL_JOINT_NAMES), 3, 3) or not np.isfinite(rotations).all():
-        raise InputError(f"the packaged mean posture must be finite ({len(SMPL_JOINT_NAMES)}, 3, 3), "
-                         f"got {rotations.shape}")
+        raise InputError(
+            f"the packaged mean posture must be finite ({len(SMPL_JOINT_NAMES)}, 3, 3), got {rotations.shape}"
+        )
     rotations.setflags(write=False)  # one cached array for every import
     return rotations
 
@@ -433,9 +494,11 @@ def packaged_mean_posture() -> np.ndarray:
 def mean_rotation(rotations: np.ndarray) -> np.ndarray:
     """Robust chordal mean of rotations (T, 3, 3): the rotation nearest their average, then
     again over the frames within TRIM_DEG of it (source glitches flip joints by 180 deg)."""
+
     def chordal(r):
         u, _, vt = np.linalg.svd(r.mean(0))
         return u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))]) @ vt
+
     mean = chordal(rotations)
     for _ in range(2):
         near = rotation_angle(np.swapaxes(rotations, -1, -2) @ mean) <= TRIM_DEG
@@ -460,9 +523,11 @@ TRIM_DEG = 60.0
 
 def _frame_alignment(a_smpl, b_smpl, a_own, b_own) -> np.ndarray:
     """The rotation taking a_smpl exactly onto a_own and b_smpl as near b_own as that allows."""
+
     def frame(a, b):
         b = _unit(b - np.dot(b, a) * a)
         return np.stack([a, b, np.cross(a, b)], axis=1)
+
     return frame(a_own, b_own) @ frame(a_smpl, b_smpl).T
 
 

@@ -59,8 +59,13 @@ class Retargeted:
 
 
 def retarget(
-    motion: SourceMotion, rest_joints: np.ndarray, joint_map: JointMap | None = None,
-    foot_heights: np.ndarray | None = None, ground: bool = True, anchor_feet: bool = True, reference: str = "auto",
+    motion: SourceMotion,
+    rest_joints: np.ndarray,
+    joint_map: JointMap | None = None,
+    foot_heights: np.ndarray | None = None,
+    ground: bool = True,
+    anchor_feet: bool = True,
+    reference: str = "auto",
 ) -> Retargeted:
     """SourceMotion -> SMPL poses (T, 72) and translation (T, 3) for a target with T-pose
     joints `rest_joints` (24, 3) (Y up, facing +Z).
@@ -99,14 +104,28 @@ def retarget(
         src, aim = _swap_sides(src), _swap_sides(aim)
     hinges, hinge_notes = rest_alignment.hinge_axes(world_rot, world_pos, src)
     skeleton = rest_alignment.Skeleton(motion.parents, motion.offsets, motion.joint_names)
-    alignment = rest_alignment.inferred(world_rot, world_pos, src, aim, rest_joints, hinges, motion.path, skeleton,
-                                        rest_alignment.packaged_mean_posture())
+    alignment = rest_alignment.inferred(
+        world_rot,
+        world_pos,
+        src,
+        aim,
+        rest_joints,
+        hinges,
+        motion.path,
+        skeleton,
+        rest_alignment.packaged_mean_posture(),
+    )
     hinged = rest_alignment.hinged_bones(hinges, src)
-    used, notes, posed = _choose_reference(reference, motion, ref_rot, ref_pos, src, aim, rest_joints, alignment, hinged)
+    used, notes, posed = _choose_reference(
+        reference, motion, ref_rot, ref_pos, src, aim, rest_joints, alignment, hinged
+    )
     notes += hinge_notes
     if mirrored:
-        notes.insert(0, "the source's left and right joint names are the other way round (its toes point backwards "
-                        "from the left-right axis they give): sides swapped")
+        notes.insert(
+            0,
+            "the source's left and right joint names are the other way round (its toes point backwards "
+            "from the left-right axis they give): sides swapped",
+        )
     if used == "pose":
         # The reference sets every joint but the knees' and elbows' limbs and the ankles, whose
         # twist is their hinge's in both cases (SMPL's knees and elbows bend about fixed rest
@@ -132,7 +151,7 @@ def retarget(
             pairs.append(BonePair(label, a, b, world_pos[:, sb] - world_pos[:, sa]))
         if len(joint_pairs) == 1:
             _, a, b, sa, sb = joint_pairs[0]
-            current = (world @ (rest_joints[b] - rest_joints[a]))
+            current = world @ (rest_joints[b] - rest_joints[a])
             target = world_pos[:, sb] - world_pos[:, sa]
             world = rotation_between(current, target) @ world
         smpl_world[:, j] = world
@@ -154,7 +173,9 @@ def retarget(
         root_shift = anchor_shift(joints[:, FOOT_JOINTS], feet, contacts)
         trans = trans + root_shift
     if ground:
-        heights = default_foot_heights(rest_joints) if foot_heights is None else np.asarray(foot_heights, dtype=np.float64)
+        heights = (
+            default_foot_heights(rest_joints) if foot_heights is None else np.asarray(foot_heights, dtype=np.float64)
+        )
         _, joints = smpl_forward_kinematics(local, rest_joints, SMPL_PARENTS, trans)
         # (A median of the planted landmarks' heights was tried: it sinks dancers who stay
         # on the balls of their feet, 61_11 55 % of frames below -3 cm.)
@@ -162,9 +183,20 @@ def retarget(
         trans[:, 1] -= shift
         feet[..., 1] -= shift
     return Retargeted(
-        rotations=local, poses=matrix_to_axis_angle(local).reshape(t, 72), trans=trans, fps=motion.fps,
-        pairs=pairs, source_feet=feet, scale=scale, joint_map=jm.name, ground_shift=shift,
-        source_joints=src, aim_joints=aim, root_shift=root_shift, reference=used, notes=notes,
+        rotations=local,
+        poses=matrix_to_axis_angle(local).reshape(t, 72),
+        trans=trans,
+        fps=motion.fps,
+        pairs=pairs,
+        source_feet=feet,
+        scale=scale,
+        joint_map=jm.name,
+        ground_shift=shift,
+        source_joints=src,
+        aim_joints=aim,
+        root_shift=root_shift,
+        reference=used,
+        notes=notes,
     )
 
 
@@ -198,16 +230,28 @@ def _choose_reference(mode, motion, ref_rot, ref_pos, src, aim, rest_joints, inf
         return "pose", ["rest alignment: the source's T-pose"], None
     is_tpose, worst = rest_alignment.looks_like_tpose(ref_pos, src)
     if not is_tpose:
-        return "infer", [f"the source's reference pose is not a T-pose ({worst}): rest alignment inferred from the "
-                         "skeleton and the motion (give a T-pose with --reference-frame or --tpose if it has one)"], None
+        return (
+            "infer",
+            [
+                f"the source's reference pose is not a T-pose ({worst}): rest alignment inferred from the "
+                "skeleton and the motion (give a T-pose with --reference-frame or --tpose if it has one)"
+            ],
+            None,
+        )
     posed = _from_reference(ref_rot, ref_pos, src, aim, rest_joints, motion)
     # the knees' and elbows' limbs only: an ASF rest's ankles are 19 deg off their hinge by design
     limbs = [name for name in hinged if name in rest_alignment.HINGED_BONES]
     disagreement = {name: float(rotation_angle(posed[_SMPL[name]].T @ inferred[_SMPL[name]])) for name in limbs}
     worst_limb = max(disagreement, key=disagreement.get, default=None)
     if worst_limb is not None and disagreement[worst_limb] > MAX_HINGE_DISAGREEMENT_DEG:
-        return "infer", [f"the source's rest pose looks like a T-pose but its {worst_limb} is twisted "
-                         f"{disagreement[worst_limb]:.0f} deg against how the limb bends: rest alignment inferred"], None
+        return (
+            "infer",
+            [
+                f"the source's rest pose looks like a T-pose but its {worst_limb} is twisted "
+                f"{disagreement[worst_limb]:.0f} deg against how the limb bends: rest alignment inferred"
+            ],
+            None,
+        )
     return "pose", ["rest alignment: the source's rest pose (a T-pose)"], posed
 
 
@@ -230,8 +274,9 @@ def _swap_sides(mapping: dict[str, int]) -> dict[str, int]:
     def other(name: str) -> str:
         for a, b in (("left_", "right_"), ("right_", "left_")):
             if name.startswith(a):
-                return b + name[len(a):]
+                return b + name[len(a) :]
         return name
+
     return {other(k): v for k, v in mapping.items()}
 
 
@@ -239,8 +284,9 @@ def _from_reference(ref_rot, ref_pos, src, aim, rest_joints, motion) -> dict[int
     """rest_alignment.from_reference with the reference turned to face +Z like SMPL's rest:
     the Kabsch alignment of the bones is only twist-neutral between poses that face alike."""
     turn = _facing_correction(ref_pos, src, motion)
-    return rest_alignment.from_reference(turn @ ref_rot, ref_pos @ turn.T, src, aim, rest_joints, motion.joint_names,
-                                         motion.path)
+    return rest_alignment.from_reference(
+        turn @ ref_rot, ref_pos @ turn.T, src, aim, rest_joints, motion.joint_names, motion.path
+    )
 
 
 def _facing_correction(ref_pos: np.ndarray, src: dict[str, int], motion: SourceMotion) -> np.ndarray:
@@ -276,7 +322,12 @@ def _leg_scale(ref_pos: np.ndarray, src: dict[str, int], rest_joints: np.ndarray
 def _passthrough(motion: SourceMotion) -> Retargeted:
     t = motion.num_frames
     return Retargeted(
-        rotations=motion.rotations, poses=matrix_to_axis_angle(motion.rotations).reshape(t, 72),
-        trans=motion.root_translation, fps=motion.fps, pairs=[], source_feet=np.full((t, 4, 3), np.nan),
-        scale=1.0, joint_map="smpl",
+        rotations=motion.rotations,
+        poses=matrix_to_axis_angle(motion.rotations).reshape(t, 72),
+        trans=motion.root_translation,
+        fps=motion.fps,
+        pairs=[],
+        source_feet=np.full((t, 4, 3), np.nan),
+        scale=1.0,
+        joint_map="smpl",
     )

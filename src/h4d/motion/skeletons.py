@@ -37,59 +37,176 @@ def _limbs(l: str, r: str, names: dict[str, str]) -> tuple[dict[str, str], dict[
     return ({k: v.format(s=l) for k, v in names.items()}, {k: v.format(s=r) for k, v in names.items()})
 
 
-_ASF_LIMBS = _limbs("l", "r", {
-    "hip": "{s}femur", "knee": "{s}tibia", "ankle": "{s}foot", "foot": "{s}toes",
-    "collar": "{s}clavicle", "shoulder": "{s}humerus", "elbow": "{s}radius", "wrist": "{s}wrist", "hand": "{s}hand",
-})
-CMU_ASF = JointMap("cmu-asf", _sided(
-    {"pelvis": "root", "spine1": "lowerback", "spine2": "upperback", "spine3": "thorax", "neck": "lowerneck", "head": "head"},
-    *_ASF_LIMBS,
-))
+_ASF_LIMBS = _limbs(
+    "l",
+    "r",
+    {
+        "hip": "{s}femur",
+        "knee": "{s}tibia",
+        "ankle": "{s}foot",
+        "foot": "{s}toes",
+        "collar": "{s}clavicle",
+        "shoulder": "{s}humerus",
+        "elbow": "{s}radius",
+        "wrist": "{s}wrist",
+        "hand": "{s}hand",
+    },
+)
+CMU_ASF = JointMap(
+    "cmu-asf",
+    _sided(
+        {
+            "pelvis": "root",
+            "spine1": "lowerback",
+            "spine2": "upperback",
+            "spine3": "thorax",
+            "neck": "lowerneck",
+            "head": "head",
+        },
+        *_ASF_LIMBS,
+    ),
+)
 
-_DAZ_LIMBS = _limbs("l", "r", {
-    "hip": "{s}Thigh", "knee": "{s}Shin", "ankle": "{s}Foot", "foot": "{s}Foot_end",
-    "collar": "{s}Collar", "shoulder": "{s}Shldr", "elbow": "{s}ForeArm", "wrist": "{s}Hand", "hand": "{s}Mid1",
-})
-CGSPEED_DAZ = JointMap("cgspeed-daz", _sided(
-    {"pelvis": "hip", "spine1": "abdomen", "spine2": "chest", "spine3": "chest", "neck": "neck", "head": "head"},
-    *_DAZ_LIMBS,
-), aim={"spine2": "neck"})
+_DAZ_LIMBS = _limbs(
+    "l",
+    "r",
+    {
+        "hip": "{s}Thigh",
+        "knee": "{s}Shin",
+        "ankle": "{s}Foot",
+        "foot": "{s}Foot_end",
+        "collar": "{s}Collar",
+        "shoulder": "{s}Shldr",
+        "elbow": "{s}ForeArm",
+        "wrist": "{s}Hand",
+        "hand": "{s}Mid1",
+    },
+)
+CGSPEED_DAZ = JointMap(
+    "cgspeed-daz",
+    _sided(
+        {"pelvis": "hip", "spine1": "abdomen", "spine2": "chest", "spine3": "chest", "neck": "neck", "head": "head"},
+        *_DAZ_LIMBS,
+    ),
+    aim={"spine2": "neck"},
+)
 
-_MB_LIMBS = _limbs("Left", "Right", {
-    "hip": "{s}UpLeg", "knee": "{s}Leg", "ankle": "{s}Foot", "foot": "{s}ToeBase",
-    "collar": "{s}Shoulder", "shoulder": "{s}Arm", "elbow": "{s}ForeArm", "wrist": "{s}Hand", "hand": "{s}FingerBase",
-})
-CGSPEED_MB = JointMap("cgspeed-motionbuilder", _sided(
-    {"pelvis": "Hips", "spine1": "LowerBack", "spine2": "Spine", "spine3": "Spine1", "neck": "Neck", "head": "Head"},
-    *_MB_LIMBS,
-), aim={"spine3": "Neck1"})
+_MB_LIMBS = _limbs(
+    "Left",
+    "Right",
+    {
+        "hip": "{s}UpLeg",
+        "knee": "{s}Leg",
+        "ankle": "{s}Foot",
+        "foot": "{s}ToeBase",
+        "collar": "{s}Shoulder",
+        "shoulder": "{s}Arm",
+        "elbow": "{s}ForeArm",
+        "wrist": "{s}Hand",
+        "hand": "{s}FingerBase",
+    },
+)
+CGSPEED_MB = JointMap(
+    "cgspeed-motionbuilder",
+    _sided(
+        {
+            "pelvis": "Hips",
+            "spine1": "LowerBack",
+            "spine2": "Spine",
+            "spine3": "Spine1",
+            "neck": "Neck",
+            "head": "Head",
+        },
+        *_MB_LIMBS,
+    ),
+    aim={"spine3": "Neck1"},
+)
 
-_MB_LOWER_LIMBS = _limbs("l", "r", {
-    "hip": "{s}hip", "knee": "{s}knee", "ankle": "{s}foot", "collar": "{s}collar", "shoulder": "{s}shoulder",
-    "elbow": "{s}elbow", "wrist": "{s}hand",
-})
-CGSPEED_MB_LOWER = JointMap("cgspeed-motionbuilder-lowercase", _sided(
-    {"pelvis": "hip", "spine1": "lowerback", "spine2": "abdomen", "spine3": "chest", "neck": "neck", "head": "head",
-     "left_foot": "lefttoebase", "right_foot": "righttoebase", "left_hand": "lefthandindex1", "right_hand": "righthandindex1"},
-    *_MB_LOWER_LIMBS,
-), aim={"spine3": "neck1"})
+_MB_LOWER_LIMBS = _limbs(
+    "l",
+    "r",
+    {
+        "hip": "{s}hip",
+        "knee": "{s}knee",
+        "ankle": "{s}foot",
+        "collar": "{s}collar",
+        "shoulder": "{s}shoulder",
+        "elbow": "{s}elbow",
+        "wrist": "{s}hand",
+    },
+)
+CGSPEED_MB_LOWER = JointMap(
+    "cgspeed-motionbuilder-lowercase",
+    _sided(
+        {
+            "pelvis": "hip",
+            "spine1": "lowerback",
+            "spine2": "abdomen",
+            "spine3": "chest",
+            "neck": "neck",
+            "head": "head",
+            "left_foot": "lefttoebase",
+            "right_foot": "righttoebase",
+            "left_hand": "lefthandindex1",
+            "right_hand": "righthandindex1",
+        },
+        *_MB_LOWER_LIMBS,
+    ),
+    aim={"spine3": "neck1"},
+)
 
-_MAX_LIMBS = _limbs("Left", "Right", {
-    "hip": "{s}Hip", "knee": "{s}Knee", "ankle": "{s}Ankle", "foot": "{s}Toe",
-    "collar": "{s}Collar", "shoulder": "{s}Shoulder", "elbow": "{s}Elbow", "wrist": "{s}Wrist",
-})
-CGSPEED_3DSMAX = JointMap("cgspeed-3dsmax", _sided(
-    {"pelvis": "Hips", "spine1": "lowerback", "spine2": "Chest", "spine3": "Chest2", "neck": "lowerneck", "head": "Head",
-     "left_hand": "LFingers", "right_hand": "RFingers"},
-    *_MAX_LIMBS,
-), aim={"spine3": "Neck"})
+_MAX_LIMBS = _limbs(
+    "Left",
+    "Right",
+    {
+        "hip": "{s}Hip",
+        "knee": "{s}Knee",
+        "ankle": "{s}Ankle",
+        "foot": "{s}Toe",
+        "collar": "{s}Collar",
+        "shoulder": "{s}Shoulder",
+        "elbow": "{s}Elbow",
+        "wrist": "{s}Wrist",
+    },
+)
+CGSPEED_3DSMAX = JointMap(
+    "cgspeed-3dsmax",
+    _sided(
+        {
+            "pelvis": "Hips",
+            "spine1": "lowerback",
+            "spine2": "Chest",
+            "spine3": "Chest2",
+            "neck": "lowerneck",
+            "head": "Head",
+            "left_hand": "LFingers",
+            "right_hand": "RFingers",
+        },
+        *_MAX_LIMBS,
+    ),
+    aim={"spine3": "Neck"},
+)
 
 _MH_LIMBS = _MB_LOWER_LIMBS  # the MakeHuman-style files name their limbs like the lower-case MotionBuilder ones
-MAKEHUMAN_165 = JointMap("makehuman-165", _sided(
-    {"pelvis": "hip", "spine1": "abdomen", "spine2": "chest", "spine3": "chest", "neck": "neck", "head": "head",
-     "left_foot": "toe3-1.l", "right_foot": "toe3-1.r", "left_hand": "finger3-1.l", "right_hand": "finger3-1.r"},
-    *_MH_LIMBS,
-), aim={"spine2": "neck"})
+MAKEHUMAN_165 = JointMap(
+    "makehuman-165",
+    _sided(
+        {
+            "pelvis": "hip",
+            "spine1": "abdomen",
+            "spine2": "chest",
+            "spine3": "chest",
+            "neck": "neck",
+            "head": "head",
+            "left_foot": "toe3-1.l",
+            "right_foot": "toe3-1.r",
+            "left_hand": "finger3-1.l",
+            "right_hand": "finger3-1.r",
+        },
+        *_MH_LIMBS,
+    ),
+    aim={"spine2": "neck"},
+)
 
 # Order matters: the first map whose joints all exist wins (makehuman before the
 # lower-case MotionBuilder map, which lacks only lowerback/lefttoebase there).
@@ -103,7 +220,9 @@ def detect_joint_map(joint_names: list[str], path: str | Path | None = None) -> 
         if all(v.lower() in have for v in jm.joints.values()) and all(v.lower() in have for v in jm.aim.values()):
             return jm
     raise InputError(
-        "unknown skeleton (joints " + ", ".join(joint_names[:8]) + ", ...): pass a joint-map file (YAML/JSON, SMPL joint -> source joint)",
+        "unknown skeleton (joints "
+        + ", ".join(joint_names[:8])
+        + ", ...): pass a joint-map file (YAML/JSON, SMPL joint -> source joint)",
         path,
     )
 
@@ -116,8 +235,11 @@ def frozen_joints(joint_map: JointMap) -> list[str]:
     pose against the parent (a frozen wrist, a stiff neck). The importer says so."""
     from h4d.body.joints import SMPL_PARENTS
 
-    return [name for j, name in enumerate(SMPL_JOINT_NAMES)
-            if name not in joint_map.joints and j > 0 and SMPL_JOINT_NAMES[SMPL_PARENTS[j]] in joint_map.joints]
+    return [
+        name
+        for j, name in enumerate(SMPL_JOINT_NAMES)
+        if name not in joint_map.joints and j > 0 and SMPL_JOINT_NAMES[SMPL_PARENTS[j]] in joint_map.joints
+    ]
 
 
 def load_joint_map(path: str | Path) -> JointMap:
@@ -131,7 +253,9 @@ def load_joint_map(path: str | Path) -> JointMap:
         raise InputError(f"cannot read joint map: {exc}", path) from None
     except (json.JSONDecodeError, yaml.YAMLError) as exc:
         line = getattr(exc, "lineno", None) or (getattr(getattr(exc, "problem_mark", None), "line", -1) + 1 or None)
-        raise InputError(f"joint map is not valid {'JSON' if path.suffix.lower() == '.json' else 'YAML'}: {exc}", path, line) from None
+        raise InputError(
+            f"joint map is not valid {'JSON' if path.suffix.lower() == '.json' else 'YAML'}: {exc}", path, line
+        ) from None
     if not isinstance(data, dict):
         raise InputError("joint map must be a mapping of SMPL joint names to source joint names", path)
     aim = data.pop("aim", {}) or {}
@@ -145,6 +269,11 @@ def load_joint_map(path: str | Path) -> JointMap:
                 raise InputError(f"source joint for {key!r} must be a name", path)
     missing = [n for n in REQUIRED_JOINTS if n not in data]
     if missing:
-        raise InputError(f"joint map must map {', '.join(repr(n) for n in missing)} (required: "
-                         f"{', '.join(REQUIRED_JOINTS)}: the root, and the legs that set the facing and the scale)", path)
-    return JointMap(f"file:{path.name}", {str(k): str(v) for k, v in data.items()}, {str(k): str(v) for k, v in aim.items()})
+        raise InputError(
+            f"joint map must map {', '.join(repr(n) for n in missing)} (required: "
+            f"{', '.join(REQUIRED_JOINTS)}: the root, and the legs that set the facing and the scale)",
+            path,
+        )
+    return JointMap(
+        f"file:{path.name}", {str(k): str(v) for k, v in data.items()}, {str(k): str(v) for k, v in aim.items()}
+    )

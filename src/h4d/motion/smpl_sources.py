@@ -31,11 +31,16 @@ POSE_WIDTHS = (72, 156, 165)
 
 
 def _smpl_pose_matrices(poses: np.ndarray, path: Path) -> np.ndarray:
-    if not isinstance(poses, np.ndarray) or poses.ndim != 2 or poses.shape[1] not in POSE_WIDTHS \
-            or not np.issubdtype(poses.dtype, np.number):
+    if (
+        not isinstance(poses, np.ndarray)
+        or poses.ndim != 2
+        or poses.shape[1] not in POSE_WIDTHS
+        or not np.issubdtype(poses.dtype, np.number)
+    ):
         shape = getattr(poses, "shape", type(poses).__name__)
-        raise InputError(f"'poses' must be (T, 72) SMPL, (T, 156) SMPL-H or (T, 165) SMPL-X axis-angle numbers, "
-                         f"got {shape}", path)
+        raise InputError(
+            f"'poses' must be (T, 72) SMPL, (T, 156) SMPL-H or (T, 165) SMPL-X axis-angle numbers, got {shape}", path
+        )
     if poses.shape[0] == 0:
         raise InputError("no frames", path)
     body = np.zeros((poses.shape[0], 24, 3))
@@ -44,10 +49,20 @@ def _smpl_pose_matrices(poses: np.ndarray, path: Path) -> np.ndarray:
     return axis_angle_to_matrix(body)
 
 
-def _smpl_motion(rotations: np.ndarray, trans: np.ndarray, fps: float, path: Path, kind: str, notes: list[str]) -> SourceMotion:
+def _smpl_motion(
+    rotations: np.ndarray, trans: np.ndarray, fps: float, path: Path, kind: str, notes: list[str]
+) -> SourceMotion:
     return SourceMotion(
-        joint_names=list(SMPL_JOINT_NAMES), parents=np.array(SMPL_PARENTS), offsets=np.zeros((24, 3)),
-        rotations=rotations, root_translation=trans, fps=fps, path=path, smpl_native=True, kind=kind, notes=notes,
+        joint_names=list(SMPL_JOINT_NAMES),
+        parents=np.array(SMPL_PARENTS),
+        offsets=np.zeros((24, 3)),
+        rotations=rotations,
+        root_translation=trans,
+        fps=fps,
+        path=path,
+        smpl_native=True,
+        kind=kind,
+        notes=notes,
     )
 
 
@@ -98,12 +113,18 @@ def check_pose_magnitudes(poses: np.ndarray, trans: np.ndarray, path: Path) -> N
     angles = np.linalg.norm(poses.reshape(len(poses), -1, 3), axis=-1)
     if angles.size and angles.max() > MAX_ROTATION_RAD:
         frame, joint = np.unravel_index(int(angles.argmax()), angles.shape)
-        raise InputError(f"frame {frame}, joint {joint}: a rotation of {angles.max():.3g} rad (at most "
-                         f"{MAX_ROTATION_RAD:.3g}): not axis-angle radians", path)
+        raise InputError(
+            f"frame {frame}, joint {joint}: a rotation of {angles.max():.3g} rad (at most "
+            f"{MAX_ROTATION_RAD:.3g}): not axis-angle radians",
+            path,
+        )
     if trans.size and np.abs(trans).max() > MAX_TRANSLATION_M:
         frame = int(np.abs(trans).max(axis=1).argmax())
-        raise InputError(f"frame {frame}: a translation of {np.abs(trans).max():.3g} m (at most "
-                         f"{MAX_TRANSLATION_M:g} m): not metres", path)
+        raise InputError(
+            f"frame {frame}: a translation of {np.abs(trans).max():.3g} m (at most "
+            f"{MAX_TRANSLATION_M:g} m): not metres",
+            path,
+        )
 
 
 def read_cape(folder: str | Path, fps: float = CAPE_DEFAULT_FPS) -> SourceMotion:

@@ -21,13 +21,17 @@ def _magnitude_problems(motion: "SourceMotion") -> list[str]:
     problems = []
     if motion.root_translation.size and np.abs(motion.root_translation).max() > MAX_TRANSLATION_M:
         frame = int(np.abs(motion.root_translation).max(axis=1).argmax())
-        problems.append(f"frame {frame}: the root is {np.abs(motion.root_translation).max():.3g} m from the origin "
-                        f"(at most {MAX_TRANSLATION_M:g} m): not metres")
+        problems.append(
+            f"frame {frame}: the root is {np.abs(motion.root_translation).max():.3g} m from the origin "
+            f"(at most {MAX_TRANSLATION_M:g} m): not metres"
+        )
     lengths = np.linalg.norm(motion.offsets, axis=-1)
     if lengths.size and lengths.max() > MAX_OFFSET_M:
         joint = motion.joint_names[int(lengths.argmax())]
-        problems.append(f"joint {joint!r} is {lengths.max():.3g} m from its parent (at most {MAX_OFFSET_M:g} m): "
-                        "not a person in metres")
+        problems.append(
+            f"joint {joint!r} is {lengths.max():.3g} m from its parent (at most {MAX_OFFSET_M:g} m): "
+            "not a person in metres"
+        )
     for name, r in (("rotations", motion.rotations), ("reference", motion.reference)):
         error = np.abs(np.swapaxes(r, -1, -2) @ r - np.eye(3)).max(axis=(-1, -2))
         if error.size and error.max() > ROTATION_TOLERANCE:
@@ -84,7 +88,9 @@ class SourceMotion:
         problems = []
         if self.parents.shape != (j,):
             problems.append(f"parents has shape {self.parents.shape}, expected ({j},)")
-        elif j and (self.parents[0] != -1 or np.any(self.parents[1:] >= np.arange(1, j)) or np.any(self.parents[1:] < 0)):
+        elif j and (
+            self.parents[0] != -1 or np.any(self.parents[1:] >= np.arange(1, j)) or np.any(self.parents[1:] < 0)
+        ):
             problems.append("parents must list the root first and every parent before its children")
         if self.offsets.shape != (j, 3):
             problems.append(f"offsets has shape {self.offsets.shape}, expected ({j}, 3)")
@@ -93,14 +99,20 @@ class SourceMotion:
         elif self.rotations.shape[0] == 0:
             problems.append("no frames")
         elif self.root_translation.shape != (self.rotations.shape[0], 3):
-            problems.append(f"root_translation has shape {self.root_translation.shape}, expected ({self.rotations.shape[0]}, 3)")
+            problems.append(
+                f"root_translation has shape {self.root_translation.shape}, expected ({self.rotations.shape[0]}, 3)"
+            )
         if self.reference.shape != (j, 3, 3):
             problems.append(f"reference has shape {self.reference.shape}, expected ({j}, 3, 3)")
         if not (np.isfinite(self.fps) and self.fps > 0):
             problems.append(f"frame rate {self.fps} is not a positive number")
         if not problems:
-            for name, arr in (("offsets", self.offsets), ("rotations", self.rotations),
-                              ("root_translation", self.root_translation), ("reference", self.reference)):
+            for name, arr in (
+                ("offsets", self.offsets),
+                ("rotations", self.rotations),
+                ("root_translation", self.root_translation),
+                ("reference", self.reference),
+            ):
                 if not np.all(np.isfinite(arr)):
                     problems.append(f"{name} contains NaN or infinite values")
         if not problems:

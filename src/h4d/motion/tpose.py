@@ -26,15 +26,18 @@ from h4d.motion.source import SourceMotion
 ADDED_FRAME_LIMIT_DEG = 22.0
 
 
-def with_reference(motion: SourceMotion, joint_map: JointMap, reference_frame: int | None = None,
-                   tpose: str | Path | None = None) -> SourceMotion:
+def with_reference(
+    motion: SourceMotion, joint_map: JointMap, reference_frame: int | None = None, tpose: str | Path | None = None
+) -> SourceMotion:
     """The motion with its T-pose reference set: from `tpose` (a file of the same skeleton
     whose first frame is the T-pose), from frame `reference_frame` (kept in the motion), or,
     when neither is given and the reader found none, from an added T-pose frame 0 (dropped)."""
     if motion.smpl_native:
         if reference_frame is not None or tpose is not None:
-            raise InputError("SMPL-native motion (AMASS, CAPE) has SMPL's own rest pose: --reference-frame and "
-                             "--tpose do not apply", motion.path)
+            raise InputError(
+                "SMPL-native motion (AMASS, CAPE) has SMPL's own rest pose: --reference-frame and --tpose do not apply",
+                motion.path,
+            )
         return motion
     if reference_frame is not None and tpose is not None:
         raise InputError("give --reference-frame or --tpose, not both", motion.path)
@@ -42,10 +45,15 @@ def with_reference(motion: SourceMotion, joint_map: JointMap, reference_frame: i
         return _from_file(motion, Path(tpose))
     if reference_frame is not None:
         if not 0 <= reference_frame < motion.num_frames:
-            raise InputError(f"--reference-frame {reference_frame} is outside the clip's {motion.num_frames} frames",
-                             motion.path)
-        return dataclasses.replace(motion, reference=motion.rotations[reference_frame].copy(), reference_kind="tpose",
-                                   notes=[*motion.notes, f"frame {reference_frame} is the T-pose (asked)"])
+            raise InputError(
+                f"--reference-frame {reference_frame} is outside the clip's {motion.num_frames} frames", motion.path
+            )
+        return dataclasses.replace(
+            motion,
+            reference=motion.rotations[reference_frame].copy(),
+            reference_kind="tpose",
+            notes=[*motion.notes, f"frame {reference_frame} is the T-pose (asked)"],
+        )
     if motion.reference_kind == "tpose" or motion.num_frames < 2:
         return motion
     src = {smpl: motion.index(name) for smpl, name in joint_map.joints.items()}
@@ -53,10 +61,17 @@ def with_reference(motion: SourceMotion, joint_map: JointMap, reference_frame: i
     first, second = (max(tpose_deviation(p, src).values(), default=np.inf) for p in pos)
     if first <= ADDED_FRAME_LIMIT_DEG < second:
         return dataclasses.replace(
-            motion, reference=motion.rotations[0].copy(), reference_kind="tpose",
-            rotations=motion.rotations[1:], root_translation=motion.root_translation[1:], unrepaired=None,
-            notes=[*motion.notes, f"frame 0 is an added T-pose (every limb within {first:.0f} deg): used as "
-                                  "reference and dropped"])
+            motion,
+            reference=motion.rotations[0].copy(),
+            reference_kind="tpose",
+            rotations=motion.rotations[1:],
+            root_translation=motion.root_translation[1:],
+            unrepaired=None,
+            notes=[
+                *motion.notes,
+                f"frame 0 is an added T-pose (every limb within {first:.0f} deg): used as reference and dropped",
+            ],
+        )
     return motion
 
 
@@ -67,7 +82,12 @@ def _from_file(motion: SourceMotion, path: Path) -> SourceMotion:
     other = read_bvh(path, tpose_frame=False) if path.suffix.lower() == ".bvh" else read_motion(path)
     if [n.lower() for n in other.joint_names] != [n.lower() for n in motion.joint_names]:
         missing = sorted(set(motion.joint_names) - set(other.joint_names))[:4]
-        raise InputError(f"--tpose file has another skeleton (joints differ{': ' + ', '.join(missing) if missing else ''})",
-                         path)
-    return dataclasses.replace(motion, reference=other.rotations[0].copy(), reference_kind="tpose",
-                               notes=[*motion.notes, f"T-pose from the first frame of {path.name}"])
+        raise InputError(
+            f"--tpose file has another skeleton (joints differ{': ' + ', '.join(missing) if missing else ''})", path
+        )
+    return dataclasses.replace(
+        motion,
+        reference=other.rotations[0].copy(),
+        reference_kind="tpose",
+        notes=[*motion.notes, f"T-pose from the first frame of {path.name}"],
+    )

@@ -30,6 +30,5 @@ def detect_length_scale(rest_positions: np.ndarray, path: str | Path | None = No
         if lo <= extent < hi:
             return scale
     raise InputError(
-        f"cannot tell the length unit: the rest skeleton is {extent:g} units tall; pass length_scale",
-        path,
+        f"cannot tell the length unit: the rest skeleton is {extent:g} units tall; pass length_scale", path
     )

@@ -46,8 +46,12 @@ class BatchPlan:
 
     def epoch_indices(self, epoch: int) -> list[int]:
         sampler = DistributedSampler(
-            _Sized(self.dataset_size), num_replicas=self.world_size, rank=self.rank,
-            shuffle=True, seed=self.seed, drop_last=True,
+            _Sized(self.dataset_size),
+            num_replicas=self.world_size,
+            rank=self.rank,
+            shuffle=True,
+            seed=self.seed,
+            drop_last=True,
         )
         sampler.set_epoch(epoch)
         return list(sampler)
@@ -75,8 +79,13 @@ def iterate_batches(
     while True:
         if hasattr(dataset, "set_epoch"):
             dataset.set_epoch(epoch)  # before the loader forks its workers
-        loader = DataLoader(dataset, batch_sampler=plan.batches(epoch, start), collate_fn=collate,
-                            num_workers=num_workers, persistent_workers=False)
+        loader = DataLoader(
+            dataset,
+            batch_sampler=plan.batches(epoch, start),
+            collate_fn=collate,
+            num_workers=num_workers,
+            persistent_workers=False,
+        )
         for batch in loader:
             yield batch_number, batch
             batch_number += 1

@@ -52,7 +52,12 @@ class StageConfig:
         for name in ("batch_size", "steps_per_batch", "lr_decay_step"):
             if getattr(self, name) < 1:
                 raise InputError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.offset_frames < 0 or self.supervised_vertices < 0 or (self.max_steps or 0) < 0 or (self.max_minutes or 0) < 0:
+        if (
+            self.offset_frames < 0
+            or self.supervised_vertices < 0
+            or (self.max_steps or 0) < 0
+            or (self.max_minutes or 0) < 0
+        ):
             raise InputError("offset_frames, max_steps and max_minutes must be >= 0")
         if not (self.lr > 0 and self.lr_decayed > 0):
             raise InputError("learning rates must be positive")
@@ -70,9 +75,11 @@ class StageConfig:
 class TrainConfig:
     # Stage 0 (beyond the paper, encoder.part_head only): the per-frame PointNet and the
     # per-point head alone, on their per-point terms, before stage 1 (h4d.train.objective).
-    stage0: StageConfig = field(default_factory=lambda: StageConfig(batch_size=32, lr=1e-3, lr_decayed=3e-4,
-                                                                      lr_decay_step=3000, steps_per_batch=1,
-                                                                      frames_per_window=4))
+    stage0: StageConfig = field(
+        default_factory=lambda: StageConfig(
+            batch_size=32, lr=1e-3, lr_decayed=3e-4, lr_decay_step=3000, steps_per_batch=1, frames_per_window=4
+        )
+    )
     stage1: StageConfig = field(default_factory=lambda: StageConfig(batch_size=16))
     stage2: StageConfig = field(default_factory=lambda: StageConfig(batch_size=4))
     val_every: int = 5000  # optimizer steps between validations (and best.pt updates)

@@ -63,11 +63,19 @@ class LandmarkTrainConfig:
         return self.lr_final + 0.5 * (self.lr - self.lr_final) * (1 + math.cos(math.pi * progress))
 
 
-def landmark_payload(net: LandmarkNet, config: LandmarkTrainConfig, surface_ids: list[int], body: dict,
-                     **extra) -> dict:
-    return {"kind": CHECKPOINT_KIND, "version": CHECKPOINT_VERSION, "config": asdict(config),
-            "num_landmarks": net.num_landmarks, "surface_landmark_ids": list(surface_ids), "body": body,
-            "state": net.state_dict(), **extra}
+def landmark_payload(
+    net: LandmarkNet, config: LandmarkTrainConfig, surface_ids: list[int], body: dict, **extra
+) -> dict:
+    return {
+        "kind": CHECKPOINT_KIND,
+        "version": CHECKPOINT_VERSION,
+        "config": asdict(config),
+        "num_landmarks": net.num_landmarks,
+        "surface_landmark_ids": list(surface_ids),
+        "body": body,
+        "state": net.state_dict(),
+        **extra,
+    }
 
 
 def stored_train_config(run: str | Path, steps: int | None = None) -> LandmarkTrainConfig:
@@ -99,7 +107,9 @@ def load_landmark_net(path: str | Path) -> tuple[LandmarkNet, dict]:
     if not isinstance(payload, dict) or payload.get("kind") != CHECKPOINT_KIND:
         raise InputError("not an h4d landmark-estimator checkpoint", path)
     if payload.get("version") != CHECKPOINT_VERSION:
-        raise InputError(f"landmark checkpoint version {payload.get('version')}, this h4d reads {CHECKPOINT_VERSION}", path)
+        raise InputError(
+            f"landmark checkpoint version {payload.get('version')}, this h4d reads {CHECKPOINT_VERSION}", path
+        )
     for key in ("config", "num_landmarks", "surface_landmark_ids", "state"):
         if key not in payload:
             raise InputError(f"landmark checkpoint lacks '{key}'", path)
@@ -112,8 +122,9 @@ def load_landmark_net(path: str | Path) -> tuple[LandmarkNet, dict]:
     return net.eval(), payload
 
 
-def val_frames(dataset_root: str | Path, windows: int, n_points: int, split: str = "val",
-               **dataset_options) -> tuple[torch.Tensor, torch.Tensor]:
+def val_frames(
+    dataset_root: str | Path, windows: int, n_points: int, split: str = "val", **dataset_options
+) -> tuple[torch.Tensor, torch.Tensor]:
     """The first `windows` windows of `split` as frames: points (W*30, n, 3) and landmarks
     (W*30, L, 3); the val split's points are drawn with its fixed seed, evaluation sets use
     their stored points. `dataset_options` go to Open4DDataset (body, pose_offsets_fn)."""
@@ -133,7 +144,7 @@ def val_frames(dataset_root: str | Path, windows: int, n_points: int, split: str
 @torch.no_grad()
 def predict_landmarks(net: LandmarkNet, points: torch.Tensor, chunk: int = 64) -> tuple[torch.Tensor, torch.Tensor]:
     """points (M, N, 3) -> landmarks (M, L, 3), spread (M, L), in chunks of frames."""
-    out = [net(points[i:i + chunk]) for i in range(0, len(points), chunk)]
+    out = [net(points[i : i + chunk]) for i in range(0, len(points), chunk)]
     return torch.cat([o.landmarks for o in out]), torch.cat([o.spread for o in out])
 
 
@@ -141,13 +152,23 @@ def joint_errors_mm(predicted: torch.Tensor, target: torch.Tensor) -> dict[str, 
     """(M, L, 3) pair -> mean landmark error, and 24-joint pelvis-relative MPJPE, in mm."""
     joints_p = predicted[:, :24] - predicted[:, :1]
     joints_t = target[:, :24] - target[:, :1]
-    return {"landmark_mm": float((predicted - target).norm(dim=-1).mean()) * 1000.0,
-            "mpjpe24_mm": float((joints_p - joints_t).norm(dim=-1).mean()) * 1000.0}
+    return {
+        "landmark_mm": float((predicted - target).norm(dim=-1).mean()) * 1000.0,
+        "mpjpe24_mm": float((joints_p - joints_t).norm(dim=-1).mean()) * 1000.0,
+    }
 
 
-def train_landmarks(config: LandmarkTrainConfig, cache_root: str | Path, dataset_root: str | Path, out: str | Path,
-                    resume: bool = False, minutes: float | None = None, progress: bool = True,
-                    until: int | None = None, **dataset_options) -> dict:
+def train_landmarks(
+    config: LandmarkTrainConfig,
+    cache_root: str | Path,
+    dataset_root: str | Path,
+    out: str | Path,
+    resume: bool = False,
+    minutes: float | None = None,
+    progress: bool = True,
+    until: int | None = None,
+    **dataset_options,
+) -> dict:
     """Train (or resume) into `out`; returns the last validation and the best so far.
     `until` stops this invocation at that step (the schedule still spans `config.steps`);
     `dataset_options` go to Open4DDataset for the validation windows (body, pose_offsets_fn)."""
@@ -170,9 +191,14 @@ def train_landmarks(config: LandmarkTrainConfig, cache_root: str | Path, dataset
             raise InputError("--resume: no last.pt to resume from", out)
         payload = torch.load(last_path, map_location="cpu", weights_only=True)
         stored = {k: v for k, v in payload.get("config", {}).items() if k != "steps"}
-        if payload.get("kind") != CHECKPOINT_KIND or stored != {k: v for k, v in asdict(config).items() if k != "steps"}:
-            raise InputError("--resume: last.pt was written with another config (only --steps may change; "
-                             "or train into a new --out)", last_path)
+        if payload.get("kind") != CHECKPOINT_KIND or stored != {
+            k: v for k, v in asdict(config).items() if k != "steps"
+        }:
+            raise InputError(
+                "--resume: last.pt was written with another config (only --steps may change; "
+                "or train into a new --out)",
+                last_path,
+            )
         net.load_state_dict(payload["state"])
         optimiser.load_state_dict(payload["optimiser"])
         step, best, history = payload["step"], payload["best"], payload["history"]
@@ -200,11 +226,13 @@ def train_landmarks(config: LandmarkTrainConfig, cache_root: str | Path, dataset
         net.train()
         for group in optimiser.param_groups:
             group["lr"] = config.lr_at(step)
-        batch = cache.batch(order_rng.integers(0, len(cache), config.batch_size), config.n_points, generator,
-                            config.augment)
+        batch = cache.batch(
+            order_rng.integers(0, len(cache), config.batch_size), config.n_points, generator, config.augment
+        )
         votes = net(batch.points)
-        loss, stats = landmark_loss(votes, batch.points, batch.landmarks, config.dense_weight,
-                                    weight_loss=config.weight_loss)
+        loss, stats = landmark_loss(
+            votes, batch.points, batch.landmarks, config.dense_weight, weight_loss=config.weight_loss
+        )
         optimiser.zero_grad(set_to_none=True)
         loss.backward()
         optimiser.step()
@@ -223,27 +251,48 @@ def train_landmarks(config: LandmarkTrainConfig, cache_root: str | Path, dataset
             predicted, _ = predict_landmarks(net, val_points)
             scores = joint_errors_mm(predicted, val_marks)
             elapsed = base_seconds + time.monotonic() - started
-            record = {"step": step, "frames": frames_seen, "seconds": elapsed, **scores,
-                      "train_landmark_mm": running.get("landmark_mm")}
+            record = {
+                "step": step,
+                "frames": frames_seen,
+                "seconds": elapsed,
+                **scores,
+                "train_landmark_mm": running.get("landmark_mm"),
+            }
             history.append(record)
             for key, value in scores.items():
                 writer.add_scalar(f"val/{key}", value, step)
             if scores["landmark_mm"] < best:
                 best = scores["landmark_mm"]
                 save(best_path, step=step, scores=scores)
-            save(last_path, step=step, best=best, history=history, optimiser=optimiser.state_dict(),
-                 generator=generator.get_state(), order_rng=order_rng.bit_generator.state, running=running)
+            save(
+                last_path,
+                step=step,
+                best=best,
+                history=history,
+                optimiser=optimiser.state_dict(),
+                generator=generator.get_state(),
+                order_rng=order_rng.bit_generator.state,
+                running=running,
+            )
             with atomic_path(out / "history.json") as tmp:
                 Path(tmp).write_text(json.dumps(history, indent=1))
-            bar.write(f"step {step}: val landmarks {scores['landmark_mm']:.1f} mm, joints {scores['mpjpe24_mm']:.1f} mm "
-                      f"(best {best:.1f})")
+            bar.write(
+                f"step {step}: val landmarks {scores['landmark_mm']:.1f} mm, joints {scores['mpjpe24_mm']:.1f} mm "
+                f"(best {best:.1f})"
+            )
     bar.close()
     writer.close()
     return {"step": step, "best_landmark_mm": best, "history": history}
 
 
-def evaluate_landmark_net(checkpoint: str | Path, dataset_root: str | Path, split: str = "test", windows: int = 100,
-                          n_points: int = 1024, **dataset_options) -> dict:
+def evaluate_landmark_net(
+    checkpoint: str | Path,
+    dataset_root: str | Path,
+    split: str = "test",
+    windows: int = 100,
+    n_points: int = 1024,
+    **dataset_options,
+) -> dict:
     """The estimator alone on the first `windows` stored windows of `split` (all 30 frames):
     mean landmark error and 24-joint pelvis-relative MPJPE / PA-MPJPE in mm."""
     from h4d.eval.metrics import pa_mpjpe_mm
@@ -253,12 +302,24 @@ def evaluate_landmark_net(checkpoint: str | Path, dataset_root: str | Path, spli
     predicted, spread = predict_landmarks(net, points)
     scores = joint_errors_mm(predicted, target)
     pa = pa_mpjpe_mm(predicted[None, :, :24], target[None, :, :24])
-    return {"split": split, "windows": int(len(points) // 30), "frames": int(len(points)), "n_points": n_points,
-            **scores, "pa_mpjpe24_mm": float(pa[0]), "step": payload.get("step")}
+    return {
+        "split": split,
+        "windows": int(len(points) // 30),
+        "frames": int(len(points)),
+        "n_points": n_points,
+        **scores,
+        "pa_mpjpe24_mm": float(pa[0]),
+        "step": payload.get("step"),
+    }
 
 
-def attach_landmarks(model_checkpoint: str | Path, landmark_checkpoint: str | Path, out: str | Path,
-                     lmm_path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = ()) -> dict:
+def attach_landmarks(
+    model_checkpoint: str | Path,
+    landmark_checkpoint: str | Path,
+    out: str | Path,
+    lmm_path: str | Path | None = None,
+    overrides: list[str] | tuple[str, ...] = (),
+) -> dict:
     """A trained H4D checkpoint with the landmark estimator as its per-frame read-out
     (model.encoder.landmarks): every weight of the H4D network whose name and shape still
     fit is kept, the estimator's weights are put in, and `lmm_path` (optional) replaces the
@@ -287,10 +348,15 @@ def attach_landmarks(model_checkpoint: str | Path, landmark_checkpoint: str | Pa
     body = BodyModel.load(run.body)
     check_body(payload, body)
     if lm_payload.get("body", {}).get("fingerprint") not in (None, body.fingerprint):
-        raise CheckpointError(f"{landmark_checkpoint}: the estimator was trained on another body "
-                              f"({lm_payload['body'].get('name')}) than the model's ({run.body})")
-    lmm = (LinearMotionModel.load(lmm_path, body.fingerprint) if lmm_path is not None
-           else lmm_from_state(payload["lmm"], payload["path"]))
+        raise CheckpointError(
+            f"{landmark_checkpoint}: the estimator was trained on another body "
+            f"({lm_payload['body'].get('name')}) than the model's ({run.body})"
+        )
+    lmm = (
+        LinearMotionModel.load(lmm_path, body.fingerprint)
+        if lmm_path is not None
+        else lmm_from_state(payload["lmm"], payload["path"])
+    )
     if lmm_path is not None:  # the config records the file's thresholds, not the old ones
         run.lmm.variance_rot, run.lmm.variance_body = lmm.threshold_rot, lmm.threshold_body
         run.lmm.whiten, run.lmm.root_relative = lmm.whiten, lmm.root_relative
@@ -298,8 +364,20 @@ def attach_landmarks(model_checkpoint: str | Path, landmark_checkpoint: str | Pa
     kept, untrained = restore_matching(payload, model)
     model.encoder.landmark_net.load_state_dict(net.state_dict())
     untrained = [name for name in untrained if not name.startswith("encoder.landmark_net.")]
-    extra = {**payload["extra"], "landmarks_from": str(landmark_checkpoint), "attached_to": str(model_checkpoint),
-             "untrained": untrained}
-    save_checkpoint(out, model, None, stage=payload["stage"], step=payload["step"], config=to_dict(run),
-                    body_name=run.body, extra=extra)
+    extra = {
+        **payload["extra"],
+        "landmarks_from": str(landmark_checkpoint),
+        "attached_to": str(model_checkpoint),
+        "untrained": untrained,
+    }
+    save_checkpoint(
+        out,
+        model,
+        None,
+        stage=payload["stage"],
+        step=payload["step"],
+        config=to_dict(run),
+        body_name=run.body,
+        extra=extra,
+    )
     return {"out": str(out), "kept": kept, "untrained": untrained, "code_dim": model.motion_dim}

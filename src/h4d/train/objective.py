@@ -28,8 +28,9 @@ def trained_in_stage0(name: str) -> bool:
     """Stage 0 (encoder.part_head) trains the per-frame PointNet's per-point layers and the
     per-point head (not the pooled read-out fc_c, which no per-point term reaches: DDP needs
     every trained parameter to get a gradient)."""
-    return (name.startswith(("encoder.temporal.frame_pointnet.", "encoder.temporal.part_head."))
-            and not name.startswith("encoder.temporal.frame_pointnet.fc_c."))
+    return name.startswith(("encoder.temporal.frame_pointnet.", "encoder.temporal.part_head.")) and not name.startswith(
+        "encoder.temporal.frame_pointnet.fc_c."
+    )
 
 
 def trained_in_stage1(name: str) -> bool:
@@ -56,9 +57,13 @@ class TrainingObjective(nn.Module):
         self.stage = stage
         # stage 0 uses stage 1's per-point weights and nothing else
         self.weights = model.config.stage2_loss if stage == 2 else model.config.stage1_loss
-        if stage == 0 and not (model.config.encoder.part_head and (self.weights.point_parts or self.weights.point_canonical)):
-            raise InputError("stage 0 pretrains the per-point head: it needs model.encoder.part_head and "
-                             "model.stage1_loss.point_parts or point_canonical > 0")
+        if stage == 0 and not (
+            model.config.encoder.part_head and (self.weights.point_parts or self.weights.point_canonical)
+        ):
+            raise InputError(
+                "stage 0 pretrains the per-point head: it needs model.encoder.part_head and "
+                "model.stage1_loss.point_parts or point_canonical > 0"
+            )
         if stage == 1 and (self.weights.motion_vertices or self.weights.offsets):
             raise InputError("stage 1 has no Motion-Comp or offset terms; set model.stage1_loss accordingly")
         if stage == 2 and self.weights.lmm_vertices:
@@ -77,8 +82,9 @@ class TrainingObjective(nn.Module):
         point_canonical: torch.Tensor | None = None,  # (B, T, N, 3) its GT template position
     ) -> dict[str, torch.Tensor]:
         if self.stage == 0:
-            terms, monitors = self._point_terms(self.model.encoder.temporal.point_estimates(points), point_parts,
-                                                point_canonical)
+            terms, monitors = self._point_terms(
+                self.model.encoder.temporal.point_estimates(points), point_parts, point_canonical
+            )
             return {**terms, "total": self._total(terms), **monitors}
         codes, encoded = self.model.encode_with_frames(points)
         per_frame = encoded.frame_rotations
@@ -86,8 +92,9 @@ class TrainingObjective(nn.Module):
         body_weight = w.lmm_vertices if self.stage == 1 else w.motion_vertices
         decoded = None  # e.g. pretraining the per-point head alone needs no body
         if w.rotations or w.root_rotation or body_weight or (self.stage == 2 and w.offsets):
-            decoded = self.model.decode(codes, self.stage, with_clothed=False, offset_frames=offset_frames,
-                                        vertex_ids=vertex_ids)
+            decoded = self.model.decode(
+                codes, self.stage, with_clothed=False, offset_frames=offset_frames, vertex_ids=vertex_ids
+            )
         if vertex_ids is not None:
             vertices = vertices[:, :, vertex_ids]
         terms: dict[str, torch.Tensor] = {}
@@ -103,7 +110,9 @@ class TrainingObjective(nn.Module):
             if per_frame is None:
                 raise InputError("the frame-rotation term needs model.encoder.frame_pose_head")
             # the root counts as much as all other joints together: it is the heading
-            terms["frame_rotations"] = rotation_l2(per_frame, target) + rotation_l2(per_frame[:, :, :1], target[:, :, :1])
+            terms["frame_rotations"] = rotation_l2(per_frame, target) + rotation_l2(
+                per_frame[:, :, :1], target[:, :, :1]
+            )
         monitors: dict[str, torch.Tensor] = {}  # logged, not optimised
         if w.point_parts or w.point_canonical:
             point_terms, monitors = self._point_terms(encoded.point_estimates, point_parts, point_canonical)
@@ -120,7 +129,9 @@ class TrainingObjective(nn.Module):
             _, target_code = self.model.lmm.project(poses)
             terms["motion_code"] = ((codes.c_m - target_code) ** 2).mean()
         if body_weight:
-            terms["lmm_vertices" if self.stage == 1 else "motion_vertices"] = vertex_l1(decoded.vertices_naked, vertices)
+            terms["lmm_vertices" if self.stage == 1 else "motion_vertices"] = vertex_l1(
+                decoded.vertices_naked, vertices
+            )
         if self.stage == 2 and w.offsets:
             if decoded.offsets is None or offsets is None:
                 raise InputError("the offset term needs Shape-Comp (use_shape_comp) and target offsets")
@@ -133,8 +144,9 @@ class TrainingObjective(nn.Module):
     def _total(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
         return sum(getattr(self.weights, name) * value for name, value in terms.items())
 
-    def _point_terms(self, estimates, point_parts: torch.Tensor | None,
-                     point_canonical: torch.Tensor | None) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:
+    def _point_terms(
+        self, estimates, point_parts: torch.Tensor | None, point_canonical: torch.Tensor | None
+    ) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:
         """The per-point terms, and the part accuracy (a monitor) when parts are classified."""
         w = self.weights
         if estimates is None:
@@ -144,8 +156,12 @@ class TrainingObjective(nn.Module):
         terms: dict[str, torch.Tensor] = {}
         if w.point_parts:
             logits = estimates.part_logits
-            terms["point_parts"] = nn.functional.cross_entropy(logits.reshape(-1, logits.shape[-1]), point_parts.reshape(-1))
+            terms["point_parts"] = nn.functional.cross_entropy(
+                logits.reshape(-1, logits.shape[-1]), point_parts.reshape(-1)
+            )
         if w.point_canonical:
             terms["point_canonical"] = (estimates.canonical - point_canonical).norm(dim=-1).mean()
-        accuracy = {"point_part_accuracy": (logits.detach().argmax(-1) == point_parts).float().mean()} if w.point_parts else {}
+        accuracy = (
+            {"point_part_accuracy": (logits.detach().argmax(-1) == point_parts).float().mean()} if w.point_parts else {}
+        )
         return terms, accuracy

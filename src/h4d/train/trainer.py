@@ -30,7 +30,15 @@ from h4d.model import checkpoint as ckpt
 from h4d.train.augment import augment_yaw
 from h4d.train.batches import BatchPlan, iterate_batches
 from h4d.train.config import RunConfig
-from h4d.train.distributed import DistInfo, any_true, barrier, cleanup, init_distributed, local_rank_from_env, pick_device
+from h4d.train.distributed import (
+    DistInfo,
+    any_true,
+    barrier,
+    cleanup,
+    init_distributed,
+    local_rank_from_env,
+    pick_device,
+)
 from h4d.train.objective import TrainingObjective, stage_parameters, trained_in_stage1
 from h4d.train.validate import validate
 
@@ -112,8 +120,10 @@ class Trainer:
             self.resume_payload = ckpt.load_checkpoint(self.out / "last.pt")
             ckpt.check_body(self.resume_payload, body)
             if self.resume_payload["stage"] != stage:
-                raise CheckpointError(f"{self.resume_payload['path']}: a stage-{self.resume_payload['stage']} "
-                                      f"checkpoint cannot resume stage {stage}")
+                raise CheckpointError(
+                    f"{self.resume_payload['path']}: a stage-{self.resume_payload['stage']} "
+                    f"checkpoint cannot resume stage {stage}"
+                )
             changed = ckpt.check_config(_with_defaults(self.resume_payload), self.config_dict, schedule_may_change=True)
             if changed and info.is_main:
                 print(f"h4d train: resuming with a changed learning-rate schedule ({', '.join(changed)})")
@@ -122,10 +132,12 @@ class Trainer:
             if stored is not None and stored != current:
                 raise CheckpointError(
                     f"{self.resume_payload['path']}: the run was trained on another dataset (fingerprint {stored}, "
-                    f"{self.resume_payload['extra']['dataset'].get('root')}); --data {request.data_root} is {current}")
+                    f"{self.resume_payload['extra']['dataset'].get('root')}); --data {request.data_root} is {current}"
+                )
         elif (self.out / "last.pt").exists():
-            raise InputError("the run folder already holds last.pt; pass --resume to continue it or choose a new --out",
-                             self.out)
+            raise InputError(
+                "the run folder already holds last.pt; pass --resume to continue it or choose a new --out", self.out
+            )
         if request.init is not None:
             if stage != 2:
                 raise InputError("--init initialises stage 2 from a stage-1 checkpoint", request.init)
@@ -141,8 +153,10 @@ class Trainer:
         if init_payload is not None and self.resume_payload is None:
             fresh = _restore_trained(model, init_payload, lambda: ckpt.restore_model(init_payload, model))
             if fresh and info.is_main:
-                print(f"h4d train: {request.init} is a stage-1 checkpoint: the {len(fresh)} tensors of the networks "
-                      "stage 1 does not train keep their initialisation")
+                print(
+                    f"h4d train: {request.init} is a stage-1 checkpoint: the {len(fresh)} tensors of the networks "
+                    "stage 1 does not train keep their initialisation"
+                )
         if request.warm_start is not None and self.resume_payload is None:
             warm = ckpt.load_checkpoint(request.warm_start)
             ckpt.check_body(warm, body)
@@ -150,34 +164,54 @@ class Trainer:
             fresh = _restore_trained(model, warm, lambda: restored.extend(ckpt.restore_matching(warm, model)))
             copied, kept = restored[0] - len(fresh), sorted(set(restored[1]) | set(fresh))
             if info.is_main:
-                print(f"h4d train: warm start from {request.warm_start}: {copied} tensors copied, {len(kept)} kept "
-                      "their initialisation" + (f" ({', '.join(kept[:6])}{' ...' if len(kept) > 6 else ''})" if kept else "")
-                      + (" (a stage-1 checkpoint: the networks stage 1 does not train are not copied)" if fresh else ""))
+                print(
+                    f"h4d train: warm start from {request.warm_start}: {copied} tensors copied, {len(kept)} kept "
+                    "their initialisation"
+                    + (f" ({', '.join(kept[:6])}{' ...' if len(kept) > 6 else ''})" if kept else "")
+                    + (" (a stage-1 checkpoint: the networks stage 1 does not train are not copied)" if fresh else "")
+                )
         model.to(self.device)
         self.model = model
         self.named = stage_parameters(model, stage)
         trainable = {id(p) for _, p in self.named}
         for p in model.parameters():
             p.requires_grad_(id(p) in trainable)
-        self.optimizer = torch.optim.Adam(_param_groups(self.named, self.stage_cfg.encoder_lr_scale if stage == 2 else 1.0),
-                                          lr=self.stage_cfg.lr_at(0))
+        self.optimizer = torch.optim.Adam(
+            _param_groups(self.named, self.stage_cfg.encoder_lr_scale if stage == 2 else 1.0),
+            lr=self.stage_cfg.lr_at(0),
+        )
 
         from h4d.data.dataset import Open4DDataset
 
-        self.train_set = Open4DDataset(request.data_root, "train", cfg.data.n_points, cfg.data.seed, body=body,
-                                       pose_offsets_fn=request.pose_offsets_fn,
-                                       frames_per_window=self.stage_cfg.frames_per_window)
-        self.val_set = Open4DDataset(request.data_root, "val", cfg.data.n_points, cfg.data.seed, body=body,
-                                     pose_offsets_fn=request.pose_offsets_fn)
+        self.train_set = Open4DDataset(
+            request.data_root,
+            "train",
+            cfg.data.n_points,
+            cfg.data.seed,
+            body=body,
+            pose_offsets_fn=request.pose_offsets_fn,
+            frames_per_window=self.stage_cfg.frames_per_window,
+        )
+        self.val_set = Open4DDataset(
+            request.data_root,
+            "val",
+            cfg.data.n_points,
+            cfg.data.seed,
+            body=body,
+            pose_offsets_fn=request.pose_offsets_fn,
+        )
         self.plan = BatchPlan(len(self.train_set), self.stage_cfg.batch_size, info.world_size, info.rank, cfg.data.seed)
         if cfg.train.augment_yaw and model.lmm is not None and not model.lmm.root_relative:
-            raise InputError("train.augment_yaw needs a root-relative LMM (lmm.root_relative=true): world axis-angle "
-                             "deltas are not the same motion after a turn")
+            raise InputError(
+                "train.augment_yaw needs a root-relative LMM (lmm.root_relative=true): world axis-angle "
+                "deltas are not the same motion after a turn"
+            )
         objective = TrainingObjective(model, stage)
         self.runner: torch.nn.Module = objective
         if info.enabled:
             self.runner = DistributedDataParallel(
-                objective, device_ids=[self.device.index] if self.device.type == "cuda" else None,
+                objective,
+                device_ids=[self.device.index] if self.device.type == "cuda" else None,
                 # the buffers (body, LMM) never change, and some are sparse, which DDP cannot
                 # broadcast: forward_sync_buffers=False (torch's suggested replacement) still
                 # broadcasts them once at start and fails ("No support for sparse tensors")
@@ -201,8 +235,10 @@ class Trainer:
             state.best_pve = float(extra.get("best_pve_mm", math.inf))
             state.last_val_step = _last_val_step(state.history)
             if extra.get("world_size", 1) != self.info.world_size:
-                print(f"h4d train: warning: resuming a {extra.get('world_size')}-process run on "
-                      f"{self.info.world_size} processes: the batch order changes")
+                print(
+                    f"h4d train: warning: resuming a {extra.get('world_size')}-process run on "
+                    f"{self.info.world_size} processes: the batch order changes"
+                )
         if self.info.is_main:
             self.out.mkdir(parents=True, exist_ok=True)
             save_yaml(self.out / "config.yaml", self.cfg)
@@ -218,19 +254,37 @@ class Trainer:
         cfg, state, info, device = self.cfg, self.state, self.info, self.device
         for group in self.optimizer.param_groups:
             group["lr"] = self.stage_cfg.lr_at(state.step) * group.get("lr_scale", 1.0)
-        offset_frames = _offset_frames(self.stage, self.stage_cfg.offset_frames, cfg.model.num_frames, cfg.train.seed,
-                                       state.step, info.rank, device)
+        offset_frames = _offset_frames(
+            self.stage,
+            self.stage_cfg.offset_frames,
+            cfg.model.num_frames,
+            cfg.train.seed,
+            state.step,
+            info.rank,
+            device,
+        )
         seen = batch
         if cfg.train.augment_yaw:
             seen = augment_yaw(batch, _yaw_angles(len(batch), cfg.train.seed, state.step, info.rank, device))
-        vertex_ids = _vertex_subset(self.stage_cfg.supervised_vertices, self.body.num_vertices, cfg.train.seed,
-                                    state.step, info.rank, device)
-        losses = self.runner(seen.points, seen.betas, seen.vertices_naked,
-                             seen.offsets if self.stage == 2 else None, offset_frames, seen.poses, vertex_ids,
-                             seen.point_parts, seen.point_canonical)
+        vertex_ids = _vertex_subset(
+            self.stage_cfg.supervised_vertices, self.body.num_vertices, cfg.train.seed, state.step, info.rank, device
+        )
+        losses = self.runner(
+            seen.points,
+            seen.betas,
+            seen.vertices_naked,
+            seen.offsets if self.stage == 2 else None,
+            offset_frames,
+            seen.poses,
+            vertex_ids,
+            seen.point_parts,
+            seen.point_canonical,
+        )
         if not torch.isfinite(losses["total"]):
-            raise H4DError(f"non-finite training loss at step {state.step}: "
-                           + ", ".join(f"{k}={v.item():.4g}" for k, v in losses.items()))
+            raise H4DError(
+                f"non-finite training loss at step {state.step}: "
+                + ", ".join(f"{k}={v.item():.4g}" for k, v in losses.items())
+            )
         self.optimizer.zero_grad(set_to_none=True)
         losses["total"].backward()
         if cfg.train.grad_clip:
@@ -242,16 +296,30 @@ class Trainer:
     # ------------------------------------------------------------------ validation and files
     def save(self, name: str) -> None:
         state = self.state
-        extra = {"history": state.history, "best_pve_mm": state.best_pve, "world_size": self.info.world_size,
-                 "dataset": {"root": str(self.request.data_root), "train_windows": len(self.train_set),
-                             "fingerprint": dataset_fingerprint(self.request.data_root)}}
+        extra = {
+            "history": state.history,
+            "best_pve_mm": state.best_pve,
+            "world_size": self.info.world_size,
+            "dataset": {
+                "root": str(self.request.data_root),
+                "train_windows": len(self.train_set),
+                "fingerprint": dataset_fingerprint(self.request.data_root),
+            },
+        }
         ckpt.save_checkpoint(self.out / name, self.model, self.optimizer, step=state.step, extra=extra, **self.meta)
 
     def validate(self) -> dict[str, float]:
         """Score the validation slice, keep best.pt / last.pt, history and curves (main process)."""
         cfg, state = self.cfg, self.state
-        metrics = validate(self.model, self.val_set, ckpt.decoded_stage(self.stage), cfg.train.val_windows,
-                           cfg.train.val_batch, self.stage_cfg.offset_frames, self.device)
+        metrics = validate(
+            self.model,
+            self.val_set,
+            ckpt.decoded_stage(self.stage),
+            cfg.train.val_windows,
+            cfg.train.val_batch,
+            self.stage_cfg.offset_frames,
+            self.device,
+        )
         state.history["val"].append({"step": state.step, **metrics})
         state.last_val_step = state.step
         for key, value in metrics.items():
@@ -265,10 +333,12 @@ class Trainer:
         from h4d.train.curves import plot_training_curves
 
         plot_training_curves(state.history, self.out / "curves.png", f"H4D stage {self.stage} ({self.out.name})")
-        tqdm.write(f"step {state.step}: val PVE {metrics['pve_mm']:.1f} mm, MPJPE {metrics['mpjpe_mm']:.1f} mm, "
-                   f"heading {metrics['heading_deg']:.1f} deg"
-                   + (f", offsets {metrics['offsets_mm']:.2f} mm" if "offsets_mm" in metrics else "")
-                   + (" (best)" if improved else ""))
+        tqdm.write(
+            f"step {state.step}: val PVE {metrics['pve_mm']:.1f} mm, MPJPE {metrics['mpjpe_mm']:.1f} mm, "
+            f"heading {metrics['heading_deg']:.1f} deg"
+            + (f", offsets {metrics['offsets_mm']:.2f} mm" if "offsets_mm" in metrics else "")
+            + (" (best)" if improved else "")
+        )
         return metrics
 
     # ------------------------------------------------------------------ the loop
@@ -279,8 +349,14 @@ class Trainer:
         if max_steps is None and max_minutes is None:
             max_steps, max_minutes = self.stage_cfg.max_steps, self.stage_cfg.max_minutes
         start_time = time.perf_counter()
-        bar = tqdm(total=max_steps, initial=state.step, desc=f"stage {self.stage}", unit="step",
-                   disable=not (request.progress and info.is_main), dynamic_ncols=True)
+        bar = tqdm(
+            total=max_steps,
+            initial=state.step,
+            desc=f"stage {self.stage}",
+            unit="step",
+            disable=not (request.progress and info.is_main),
+            dynamic_ncols=True,
+        )
         log = _LossLog(cfg.train.log_every)
         spb = self.stage_cfg.steps_per_batch
         self.model.train()
@@ -307,9 +383,15 @@ class Trainer:
                         for key, value in row.items():
                             if key != "step":
                                 self.writer.add_scalar(f"train/{key}", value, state.step)
-                        bar.set_postfix(loss=f"{row['total']:.4g}", win_s=f"{row['windows_per_s']:.2f}",
-                                        **({"left_min": f"{_minutes_left(start_time, max_minutes):.1f}"}
-                                           if max_minutes is not None else {}))
+                        bar.set_postfix(
+                            loss=f"{row['total']:.4g}",
+                            win_s=f"{row['windows_per_s']:.2f}",
+                            **(
+                                {"left_min": f"{_minutes_left(start_time, max_minutes):.1f}"}
+                                if max_minutes is not None
+                                else {}
+                            ),
+                        )
                     if state.step % cfg.train.val_every == 0:
                         if info.is_main:
                             self.validate()
@@ -326,8 +408,14 @@ class Trainer:
             bar.close()
             if self.writer is not None:
                 self.writer.close()
-        return TrainResult(step=state.step, best_pve_mm=state.best_pve, last=self.out / "last.pt",
-                           best=self.out / "best.pt", history=state.history, model=self.model)
+        return TrainResult(
+            step=state.step,
+            best_pve_mm=state.best_pve,
+            last=self.out / "last.pt",
+            best=self.out / "best.pt",
+            history=state.history,
+            model=self.model,
+        )
 
 
 class _LossLog:
@@ -349,8 +437,13 @@ class _LossLog:
 
     def row(self, step: int, lr: float) -> dict[str, float]:
         interval = max(time.perf_counter() - self.clock, 1e-9)
-        row = {"step": step, "lr": lr, "windows_per_s": self.windows / interval,
-               **{k: v / max(self.count, 1) for k, v in self.sums.items()}, "_interval_s": interval}
+        row = {
+            "step": step,
+            "lr": lr,
+            "windows_per_s": self.windows / interval,
+            **{k: v / max(self.count, 1) for k, v in self.sums.items()},
+            "_interval_s": interval,
+        }
         self._reset()
         return row
 
@@ -363,8 +456,9 @@ class _LoopState:
     last_val_step: int
 
 
-def _motion_model(request: TrainRequest, cfg: RunConfig, body, payload: dict | None, out: Path,
-                  info: DistInfo) -> LinearMotionModel | None:
+def _motion_model(
+    request: TrainRequest, cfg: RunConfig, body, payload: dict | None, out: Path, info: DistInfo
+) -> LinearMotionModel | None:
     """The LMM: from the checkpoint being resumed or initialised from, a given file, or
     fitted on the dataset's training windows (every run folder gets a copy as lmm.npz)."""
     if not cfg.model.use_lmm:
@@ -373,15 +467,18 @@ def _motion_model(request: TrainRequest, cfg: RunConfig, body, payload: dict | N
         lmm = ckpt.lmm_from_state(payload["lmm"], payload["path"])
         if request.lmm_path is not None:
             given = LinearMotionModel.load(request.lmm_path, body.fingerprint)
-            if not torch.equal(given.components_body, lmm.components_body) or not torch.equal(given.components_rot, lmm.components_rot):
+            if not torch.equal(given.components_body, lmm.components_body) or not torch.equal(
+                given.components_rot, lmm.components_rot
+            ):
                 raise CheckpointError(f"{payload['path']}: its LMM differs from --lmm {request.lmm_path}")
         return lmm
     if request.lmm_path is not None:
         return LinearMotionModel.load(request.lmm_path, body.fingerprint)
     from h4d.train.lmm_fit import fit_lmm_from_dataset
 
-    return fit_lmm_from_dataset(request.data_root, cfg.lmm.variance_rot, cfg.lmm.variance_body,
-                                cfg.lmm.whiten, cfg.lmm.root_relative)
+    return fit_lmm_from_dataset(
+        request.data_root, cfg.lmm.variance_rot, cfg.lmm.variance_body, cfg.lmm.whiten, cfg.lmm.root_relative
+    )
 
 
 def _check_dataset_body(root: Path, body, body_name: str) -> None:
@@ -394,7 +491,8 @@ def _check_dataset_body(root: Path, body, body_name: str) -> None:
         raise InputError(
             f"the dataset was built with body '{built.get('name')}' (fingerprint {str(built.get('fingerprint'))[:12]}), "
             f"the config's body '{body_name}' has fingerprint {body.fingerprint[:12]}; set body={built.get('name')} "
-            "or rebuild the dataset", root / "manifest.json",
+            "or rebuild the dataset",
+            root / "manifest.json",
         )
 
 
@@ -418,13 +516,16 @@ def _param_groups(named: list[tuple[str, torch.nn.Parameter]], encoder_lr_scale:
     second (lr x scale, `lr_scale`)."""
     if encoder_lr_scale == 1.0:
         return [{"params": [p for _, p in named]}]
-    groups = ({"params": [p for n, p in named if not trained_in_stage1(n)], "lr_scale": 1.0},
-              {"params": [p for n, p in named if trained_in_stage1(n)], "lr_scale": encoder_lr_scale})
+    groups = (
+        {"params": [p for n, p in named if not trained_in_stage1(n)], "lr_scale": 1.0},
+        {"params": [p for n, p in named if trained_in_stage1(n)], "lr_scale": encoder_lr_scale},
+    )
     return [g for g in groups if g["params"]]
 
 
-def _offset_frames(stage: int, count: int, frames: int, seed: int, step: int, rank: int,
-                   device: torch.device) -> torch.Tensor | None:
+def _offset_frames(
+    stage: int, count: int, frames: int, seed: int, step: int, rank: int, device: torch.device
+) -> torch.Tensor | None:
     """The frames whose offsets this step supervises: a fresh seeded draw per step and rank."""
     if stage != 2 or count <= 0 or count >= frames:
         return None
@@ -432,8 +533,9 @@ def _offset_frames(stage: int, count: int, frames: int, seed: int, step: int, ra
     return torch.randperm(frames, generator=generator)[:count].sort().values.to(device)
 
 
-def _vertex_subset(count: int, num_vertices: int, seed: int, step: int, rank: int,
-                   device: torch.device) -> torch.Tensor | None:
+def _vertex_subset(
+    count: int, num_vertices: int, seed: int, step: int, rank: int, device: torch.device
+) -> torch.Tensor | None:
     """The vertices whose L1 this step supervises (None = all): a seeded draw per step and rank."""
     if count <= 0 or count >= num_vertices:
         return None
@@ -451,9 +553,12 @@ def _minutes_left(start: float, max_minutes: float) -> float:
     return max(max_minutes - (time.perf_counter() - start) / 60.0, 0.0)
 
 
-def _should_stop(step: int, max_steps: int | None, start: float, max_minutes: float | None, info: DistInfo,
-                 device: torch.device) -> bool:
-    local = (max_steps is not None and step >= max_steps) or (max_minutes is not None and _minutes_left(start, max_minutes) <= 0)
+def _should_stop(
+    step: int, max_steps: int | None, start: float, max_minutes: float | None, info: DistInfo, device: torch.device
+) -> bool:
+    local = (max_steps is not None and step >= max_steps) or (
+        max_minutes is not None and _minutes_left(start, max_minutes) <= 0
+    )
     return any_true(local, info, device)
 
 

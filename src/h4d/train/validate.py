@@ -12,8 +12,13 @@ from h4d.model.h4d import H4D
 
 @torch.no_grad()
 def validate(
-    model: H4D, dataset: Dataset, stage: int, windows: int, batch_size: int,
-    offset_frames: int, device: torch.device | str = "cpu",
+    model: H4D,
+    dataset: Dataset,
+    stage: int,
+    windows: int,
+    batch_size: int,
+    offset_frames: int,
+    device: torch.device | str = "cpu",
 ) -> dict[str, float]:
     """PVE, MPJPE, PA-MPJPE, acceleration, heading error and (stage 2) offset L1 over the
     first `windows` validation windows (all when 0); the network's train/eval mode is kept."""

@@ -23,8 +23,14 @@ from h4d.io import save_npz_atomic
 Y_UP_TO_Z_UP = axis_rotation("x", np.array(np.pi / 2))
 
 
-def write_amass_npz(path: str | Path, poses: np.ndarray, trans: np.ndarray, betas: np.ndarray, fps: float,
-                    pelvis: np.ndarray | None = None) -> Path:
+def write_amass_npz(
+    path: str | Path,
+    poses: np.ndarray,
+    trans: np.ndarray,
+    betas: np.ndarray,
+    fps: float,
+    pelvis: np.ndarray | None = None,
+) -> Path:
     poses, trans, betas = (np.asarray(a, np.float64) for a in (poses, trans, betas))
     if poses.ndim != 2 or poses.shape[1] != 72 or trans.shape != (len(poses), 3):
         raise InputError(f"AMASS export needs poses (T, 72) and trans (T, 3), got {poses.shape} and {trans.shape}")
@@ -39,6 +45,13 @@ def write_amass_npz(path: str | Path, poses: np.ndarray, trans: np.ndarray, beta
     padded = np.zeros(16)
     padded[: min(16, betas.size)] = betas.reshape(-1)[:16]
     path = Path(path)
-    save_npz_atomic(path, poses=out, trans=trans_z, betas=padded, mocap_framerate=np.float64(fps),
-                    gender=np.array("neutral"), compressed=False)
+    save_npz_atomic(
+        path,
+        poses=out,
+        trans=trans_z,
+        betas=padded,
+        mocap_framerate=np.float64(fps),
+        gender=np.array("neutral"),
+        compressed=False,
+    )
     return path

@@ -20,8 +20,9 @@ def load_clip_arrays(path: str | Path) -> tuple[np.ndarray, np.ndarray, float]:
     data = load_npz(path, "motion clip", keys=("poses", "trans"))
     poses, trans = np.asarray(data["poses"], np.float64), np.asarray(data["trans"], np.float64)
     if poses.ndim != 2 or poses.shape[1] != 72 or trans.shape != (poses.shape[0], 3) or len(poses) == 0:
-        raise InputError(f"clip needs poses (T, 72) and trans (T, 3) with T > 0, got {poses.shape} and {trans.shape}",
-                         path)
+        raise InputError(
+            f"clip needs poses (T, 72) and trans (T, 3) with T > 0, got {poses.shape} and {trans.shape}", path
+        )
     if not (np.all(np.isfinite(poses)) and np.all(np.isfinite(trans))):
         raise InputError("clip poses or trans contain NaN or infinite values", path)
     fps = float(data["fps"]) if "fps" in data else 30.0
@@ -31,8 +32,11 @@ def load_clip_arrays(path: str | Path) -> tuple[np.ndarray, np.ndarray, float]:
 def pose_clip(body, poses: np.ndarray, trans: np.ndarray) -> np.ndarray:
     """`body` at mean shape posed with poses (T, 72) and translation (T, 3) -> vertices (T, V, 3)."""
     with torch.no_grad():
-        return body(torch.zeros(len(poses), body.num_betas), torch.as_tensor(poses, dtype=torch.float32),
-                    torch.as_tensor(trans, dtype=torch.float32)).vertices.numpy()
+        return body(
+            torch.zeros(len(poses), body.num_betas),
+            torch.as_tensor(poses, dtype=torch.float32),
+            torch.as_tensor(trans, dtype=torch.float32),
+        ).vertices.numpy()
 
 
 def clip_filmstrip(path: str | Path, out: str | Path, body, n_frames: int = 8) -> Path:

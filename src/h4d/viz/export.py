@@ -32,8 +32,9 @@ def check_result_arrays(result: dict, where) -> None:
     poses, (T, B) betas and (T, 3) translation."""
     clothed, naked = np.asarray(result["vertices_clothed"]), np.asarray(result["vertices_naked"])
     if clothed.ndim != 3 or clothed.shape[-1] != 3 or clothed.shape != naked.shape:
-        raise InputError(f"vertices_clothed and vertices_naked must both be (T, V, 3), got {clothed.shape} and "
-                         f"{naked.shape}", where)
+        raise InputError(
+            f"vertices_clothed and vertices_naked must both be (T, V, 3), got {clothed.shape} and {naked.shape}", where
+        )
     frames = len(clothed)
     if frames == 0:
         raise InputError("the result has no frames", where)
@@ -45,7 +46,9 @@ def check_result_arrays(result: dict, where) -> None:
     for key in ("vertices_clothed", "vertices_naked", "poses", "betas", "translation"):
         value = np.asarray(result[key])
         if not np.issubdtype(value.dtype, np.floating) or not np.isfinite(value).all():
-            bad = int((~np.isfinite(value)).any(axis=tuple(range(1, value.ndim))).sum()) if value.dtype.kind == "f" else 0
+            bad = (
+                int((~np.isfinite(value)).any(axis=tuple(range(1, value.ndim))).sum()) if value.dtype.kind == "f" else 0
+            )
             raise InputError(f"{key} holds NaN or infinite values ({bad} of {frames} frames): nothing written", where)
     check_mesh_arrays(clothed[0], result["faces"], where)
 

@@ -45,15 +45,24 @@ def filmstrip(
                 draw_points(ax, np.asarray(data[0]), bounds=bounds, yaw_deg=yaw_deg)
             elif kind == "mesh":
                 colors = np.asarray(data[2]) if len(data) > 2 else None
-                draw_mesh(ax, np.asarray(data[0]), np.asarray(data[1]), face_colors=colors, bounds=bounds,
-                          yaw_deg=yaw_deg)
+                draw_mesh(
+                    ax, np.asarray(data[0]), np.asarray(data[1]), face_colors=colors, bounds=bounds, yaw_deg=yaw_deg
+                )
             else:
                 raise ValueError(f"unknown panel kind {kind!r}")
             if r == 0 and c < len(col_titles):
                 ax.set_title(col_titles[c], fontsize=8)
         if r < len(row_titles):
-            axes[r, 0].text(-0.05, 0.5, row_titles[r], transform=axes[r, 0].transAxes, rotation=90,
-                            ha="right", va="center", fontsize=9)
+            axes[r, 0].text(
+                -0.05,
+                0.5,
+                row_titles[r],
+                transform=axes[r, 0].transAxes,
+                rotation=90,
+                ha="right",
+                va="center",
+                fontsize=9,
+            )
     fig.subplots_adjust(left=0.04, right=1, bottom=0, top=0.93, wspace=0.02, hspace=0.02)
     out = Path(out)
     with atomic_path(out) as tmp:

@@ -12,10 +12,26 @@ import torch
 GALLERY_POSES: dict[str, dict[int, tuple[float, float, float]]] = {
     "T-pose": {},
     "arms down": {16: (0.0, 0.0, -1.2), 17: (0.0, 0.0, 1.2)},
-    "stride": {1: (-0.6, 0.0, 0.1), 2: (0.35, 0.0, -0.1), 4: (1.0, 0.0, 0.0), 5: (0.2, 0.0, 0.0),
-               16: (0.0, 0.0, -1.2), 17: (0.0, 0.0, 1.2), 18: (0.0, -1.2, 0.0), 19: (0.0, 0.3, 0.0)},
-    "sit / reach": {1: (-1.4, 0.0, 0.1), 2: (-1.4, 0.0, -0.1), 4: (1.5, 0.0, 0.0), 5: (1.5, 0.0, 0.0),
-                    3: (0.3, 0.0, 0.0), 16: (0.0, 0.9, -0.3), 17: (0.0, -0.2, 1.1), 19: (0.0, 1.4, 0.0)},
+    "stride": {
+        1: (-0.6, 0.0, 0.1),
+        2: (0.35, 0.0, -0.1),
+        4: (1.0, 0.0, 0.0),
+        5: (0.2, 0.0, 0.0),
+        16: (0.0, 0.0, -1.2),
+        17: (0.0, 0.0, 1.2),
+        18: (0.0, -1.2, 0.0),
+        19: (0.0, 0.3, 0.0),
+    },
+    "sit / reach": {
+        1: (-1.4, 0.0, 0.1),
+        2: (-1.4, 0.0, -0.1),
+        4: (1.5, 0.0, 0.0),
+        5: (1.5, 0.0, 0.0),
+        3: (0.3, 0.0, 0.0),
+        16: (0.0, 0.9, -0.3),
+        17: (0.0, -0.2, 1.1),
+        19: (0.0, 1.4, 0.0),
+    },
 }
 
 
@@ -34,15 +50,20 @@ def render_grid(path: str | Path, panels, yaw_deg: float, size: float, suptitle:
 
     row = []
     for vertices, faces, vertex_colors, _ in panels:
-        colors = np.broadcast_to(np.asarray(SKIN, np.float64), (len(faces), 3)) if vertex_colors is None \
+        colors = (
+            np.broadcast_to(np.asarray(SKIN, np.float64), (len(faces), 3))
+            if vertex_colors is None
             else np.asarray(vertex_colors)[faces].mean(axis=1)
+        )
         row.append(("mesh", vertices, faces, colors))
     titles = [title for *_, title in panels]
     titles[0] = f"{suptitle}\n{titles[0]}"
     return filmstrip([row], path, col_titles=titles, panel_size=size, yaw_deg=yaw_deg)
 
 
-def render_identities(identities, body, out_dir: str | Path, poses=tuple(GALLERY_POSES), yaw_deg: float = 20.0) -> list[Path]:
+def render_identities(
+    identities, body, out_dir: str | Path, poses=tuple(GALLERY_POSES), yaw_deg: float = 20.0
+) -> list[Path]:
     """One PNG per identity: naked and clothed in each pose (clothed vertices tinted)."""
     out_dir = Path(out_dir)
     faces = body.faces.numpy()
@@ -67,8 +88,9 @@ def render_identities(identities, body, out_dir: str | Path, poses=tuple(GALLERY
     return paths
 
 
-def render_pose_term(identity, body, path: str | Path, poses=("stride", "sit / reach"), yaw_deg: float = 20.0,
-                     scale: float = 0.01) -> Path:
+def render_pose_term(
+    identity, body, path: str | Path, poses=("stride", "sit / reach"), yaw_deg: float = 20.0, scale: float = 0.01
+) -> Path:
     """Posed clothed meshes coloured by the pose term's size |offsets_t - offsets| (0 to `scale` m)."""
     import matplotlib
 
@@ -86,6 +108,5 @@ def render_pose_term(identity, body, path: str | Path, poses=("stride", "sit / r
         with torch.no_grad():
             verts = body(betas, pose, offsets=offsets_t).vertices[0].numpy()
         panels.append((verts, faces, color, f"{name}: pose term, max {delta.max() * 100:.1f} cm"))
-    render_grid(path, panels, yaw_deg=yaw_deg, size=3.2,
-                suptitle=f"{identity.id}: pose term, 0-{scale * 100:g} cm")
+    render_grid(path, panels, yaw_deg=yaw_deg, size=3.2, suptitle=f"{identity.id}: pose term, 0-{scale * 100:g} cm")
     return Path(path)

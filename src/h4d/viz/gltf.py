@@ -40,8 +40,12 @@ class GlbBuffer:
         if target is not None:
             view["target"] = target
         self.views.append(view)
-        accessor = {"bufferView": len(self.views) - 1, "componentType": component, "count": int(array.shape[0]),
-                    "type": kind}
+        accessor = {
+            "bufferView": len(self.views) - 1,
+            "componentType": component,
+            "count": int(array.shape[0]),
+            "type": kind,
+        }
         if bounds:
             flat = array.reshape(array.shape[0], -1)
             accessor["min"], accessor["max"] = flat.min(0).astype(float).tolist(), flat.max(0).astype(float).tolist()
@@ -52,8 +56,12 @@ class GlbBuffer:
 def write_glb(path: str | Path, gltf: dict, buffer: GlbBuffer) -> Path:
     """The glTF JSON and its buffer as one .glb file, written atomically."""
     binary = b"".join(buffer.blobs)
-    gltf = {**gltf, "buffers": [{"byteLength": len(binary)}], "bufferViews": buffer.views,
-            "accessors": buffer.accessors}
+    gltf = {
+        **gltf,
+        "buffers": [{"byteLength": len(binary)}],
+        "bufferViews": buffer.views,
+        "accessors": buffer.accessors,
+    }
     text = json.dumps(gltf, separators=(",", ":")).encode()
     text += b" " * (-len(text) % 4)
     body = struct.pack("<II", len(text), 0x4E4F534A) + text + struct.pack("<II", len(binary), 0x004E4942) + binary
@@ -74,12 +82,19 @@ def write_glb_sequence(path: str | Path, vertices: np.ndarray, faces: np.ndarray
     buf = GlbBuffer()
     base = buf.add(vertices[0], FLOAT, "VEC3", ARRAY_BUFFER, bounds=True)
     indices = buf.add(faces.astype(np.uint32).reshape(-1), UINT32, "SCALAR", ELEMENT_ARRAY_BUFFER)
-    targets = [{"POSITION": buf.add(vertices[t] - vertices[0], FLOAT, "VEC3", ARRAY_BUFFER, bounds=True)}
-               for t in range(1, frames)]
+    targets = [
+        {"POSITION": buf.add(vertices[t] - vertices[0], FLOAT, "VEC3", ARRAY_BUFFER, bounds=True)}
+        for t in range(1, frames)
+    ]
     primitive = {"attributes": {"POSITION": base}, "indices": indices, "mode": 4}
     mesh = {"primitives": [primitive], "name": "h4d sequence"}
-    gltf = {"asset": {"version": "2.0", "generator": "h4d"}, "scene": 0, "scenes": [{"nodes": [0]}],
-            "nodes": [{"mesh": 0, "name": "h4d"}], "meshes": [mesh]}
+    gltf = {
+        "asset": {"version": "2.0", "generator": "h4d"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0, "name": "h4d"}],
+        "meshes": [mesh],
+    }
     if targets:
         primitive["targets"] = targets
         mesh["weights"] = [0.0] * len(targets)
@@ -88,8 +103,13 @@ def write_glb_sequence(path: str | Path, vertices: np.ndarray, faces: np.ndarray
         weights = np.zeros((frames, len(targets)), np.float32)
         weights[np.arange(1, frames), np.arange(frames - 1)] = 1.0  # frame t shows target t - 1
         output = buf.add(weights.reshape(-1), FLOAT, "SCALAR")
-        gltf["animations"] = [{"name": "sequence", "samplers": [{"input": times, "output": output, "interpolation": "STEP"}],
-                               "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}]}]
+        gltf["animations"] = [
+            {
+                "name": "sequence",
+                "samplers": [{"input": times, "output": output, "interpolation": "STEP"}],
+                "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}],
+            }
+        ]
     return write_glb(path, gltf, buf)
 
 

@@ -24,9 +24,19 @@ from h4d.viz.gltf import ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, FLOAT, UINT16, UINT
 INFLUENCES_PER_SET = 4
 
 
-def write_glb_skinned(path: str | Path, rest_vertices: np.ndarray, faces: np.ndarray, weights: np.ndarray,
-                      parents, rest_joints: np.ndarray, rotations: np.ndarray, trans: np.ndarray, fps: float = 30.0,
-                      rest_offsets: np.ndarray | None = None, joint_names: list[str] | None = None) -> Path:
+def write_glb_skinned(
+    path: str | Path,
+    rest_vertices: np.ndarray,
+    faces: np.ndarray,
+    weights: np.ndarray,
+    parents,
+    rest_joints: np.ndarray,
+    rotations: np.ndarray,
+    trans: np.ndarray,
+    fps: float = 30.0,
+    rest_offsets: np.ndarray | None = None,
+    joint_names: list[str] | None = None,
+) -> Path:
     from scipy.spatial.transform import Rotation
 
     rest_vertices, weights = np.asarray(rest_vertices, np.float64), np.asarray(weights, np.float64)
@@ -35,8 +45,10 @@ def write_glb_skinned(path: str | Path, rest_vertices: np.ndarray, faces: np.nda
     v, j, t = len(rest_vertices), len(parents), len(rotations)
     problems = []
     if rest_vertices.shape != (v, 3) or weights.shape != (v, j) or rest_joints.shape != (j, 3):
-        problems.append(f"rest vertices {rest_vertices.shape}, weights {weights.shape}, rest joints {rest_joints.shape} "
-                        f"do not agree with {j} joints")
+        problems.append(
+            f"rest vertices {rest_vertices.shape}, weights {weights.shape}, rest joints {rest_joints.shape} "
+            f"do not agree with {j} joints"
+        )
     if rotations.shape != (t, j, 3, 3) or trans.shape != (t, 3) or t == 0:
         problems.append(f"rotations must be (T, {j}, 3, 3) and trans (T, 3), got {rotations.shape}, {trans.shape}")
     if rest_offsets is not None and np.shape(rest_offsets) != (t, v, 3):
@@ -58,8 +70,11 @@ def write_glb_skinned(path: str | Path, rest_vertices: np.ndarray, faces: np.nda
     order = np.argsort(-weights, axis=1)  # strongest influences first
     used = int(max(1, (weights > 0).sum(1).max()))
     sets = -(-used // INFLUENCES_PER_SET)
-    top = order[:, : sets * INFLUENCES_PER_SET] if order.shape[1] >= sets * INFLUENCES_PER_SET else \
-        np.pad(order, ((0, 0), (0, sets * INFLUENCES_PER_SET - order.shape[1])))
+    top = (
+        order[:, : sets * INFLUENCES_PER_SET]
+        if order.shape[1] >= sets * INFLUENCES_PER_SET
+        else np.pad(order, ((0, 0), (0, sets * INFLUENCES_PER_SET - order.shape[1])))
+    )
     top_weights = np.take_along_axis(weights, top, 1) * (np.arange(top.shape[1]) < j)
     top_weights /= top_weights.sum(1, keepdims=True)
     top = np.where(top_weights > 0, top, 0)  # glTF: an unused influence slot is joint 0 with weight 0
@@ -67,8 +82,11 @@ def write_glb_skinned(path: str | Path, rest_vertices: np.ndarray, faces: np.nda
         cols = slice(k * INFLUENCES_PER_SET, (k + 1) * INFLUENCES_PER_SET)
         attributes[f"JOINTS_{k}"] = buf.add(top[:, cols].astype(np.uint16), UINT16, "VEC4", ARRAY_BUFFER)
         attributes[f"WEIGHTS_{k}"] = buf.add(top_weights[:, cols].astype(np.float32), FLOAT, "VEC4", ARRAY_BUFFER)
-    primitive = {"attributes": attributes, "mode": 4,
-                 "indices": buf.add(faces.astype(np.uint32).reshape(-1), UINT32, "SCALAR", ELEMENT_ARRAY_BUFFER)}
+    primitive = {
+        "attributes": attributes,
+        "mode": 4,
+        "indices": buf.add(faces.astype(np.uint32).reshape(-1), UINT32, "SCALAR", ELEMENT_ARRAY_BUFFER),
+    }
     mesh = {"primitives": [primitive], "name": "body"}
 
     names = joint_names or [f"joint_{i}" for i in range(j)]
@@ -89,8 +107,9 @@ def write_glb_skinned(path: str | Path, rest_vertices: np.ndarray, faces: np.nda
     samplers, channels = [], []
 
     def animate(node: int, path_name: str, values: np.ndarray, kind: str, interpolation: str = "LINEAR") -> None:
-        samplers.append({"input": times, "output": buf.add(values.astype(np.float32), FLOAT, kind),
-                         "interpolation": interpolation})
+        samplers.append(
+            {"input": times, "output": buf.add(values.astype(np.float32), FLOAT, kind), "interpolation": interpolation}
+        )
         channels.append({"sampler": len(samplers) - 1, "target": {"node": node, "path": path_name}})
 
     quats = Rotation.from_matrix(rotations.reshape(-1, 3, 3)).as_quat().reshape(t, j, 4)  # x, y, z, w as glTF
@@ -98,17 +117,28 @@ def write_glb_skinned(path: str | Path, rest_vertices: np.ndarray, faces: np.nda
         animate(1 + i, "rotation", quats[:, i], "VEC4")
     animate(1, "translation", rest_joints[0] + trans, "VEC3")
     if rest_offsets is not None and t > 1:
-        primitive["targets"] = [{"POSITION": buf.add((rest_offsets[k] - rest_offsets[0]).astype(np.float32), FLOAT,
-                                                     "VEC3", ARRAY_BUFFER, bounds=True)} for k in range(1, t)]
+        primitive["targets"] = [
+            {
+                "POSITION": buf.add(
+                    (rest_offsets[k] - rest_offsets[0]).astype(np.float32), FLOAT, "VEC3", ARRAY_BUFFER, bounds=True
+                )
+            }
+            for k in range(1, t)
+        ]
         mesh["weights"] = [0.0] * (t - 1)
         one_hot = np.zeros((t, t - 1), np.float32)
         one_hot[np.arange(1, t), np.arange(t - 1)] = 1.0
         animate(0, "weights", one_hot.reshape(-1), "SCALAR", "STEP")
 
-    gltf = {"asset": {"version": "2.0", "generator": "h4d"}, "scene": 0, "scenes": [{"nodes": [0, 1]}],
-            "nodes": [{"mesh": 0, "skin": 0, "name": "body"}] + joint_nodes, "meshes": [mesh],
-            "skins": [{"joints": list(range(1, j + 1)), "inverseBindMatrices": ibm, "skeleton": 1}],
-            "animations": [{"name": "motion", "samplers": samplers, "channels": channels}]}
+    gltf = {
+        "asset": {"version": "2.0", "generator": "h4d"},
+        "scene": 0,
+        "scenes": [{"nodes": [0, 1]}],
+        "nodes": [{"mesh": 0, "skin": 0, "name": "body"}] + joint_nodes,
+        "meshes": [mesh],
+        "skins": [{"joints": list(range(1, j + 1)), "inverseBindMatrices": ibm, "skeleton": 1}],
+        "animations": [{"name": "motion", "samplers": samplers, "channels": channels}],
+    }
     return write_glb(path, gltf, buf)
 
 

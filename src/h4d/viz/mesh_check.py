@@ -21,7 +21,9 @@ def check_mesh_arrays(vertices: np.ndarray, faces: np.ndarray, where=None, what:
         raise InputError(f"{what}faces must be integer vertex indices, got {faces.dtype}", where)
     if len(faces) and (faces.min() < 0 or faces.max() >= count):
         bad = int(faces.min()) if faces.min() < 0 else int(faces.max())
-        raise InputError(f"{what}faces must index the {count} vertices: index {bad} is outside 0..{count - 1}; "
-                         "nothing written", where)
+        raise InputError(
+            f"{what}faces must index the {count} vertices: index {bad} is outside 0..{count - 1}; nothing written",
+            where,
+        )
     if not np.issubdtype(vertices.dtype, np.number) or not np.isfinite(vertices).all():
         raise InputError(f"{what}the vertices hold NaN or infinite values: nothing written", where)

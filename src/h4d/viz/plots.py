@@ -23,8 +23,13 @@ def _save(fig, out: str | Path) -> Path:
     return out
 
 
-def per_frame_errors(curves: dict[str, np.ndarray], out: str | Path, title: str = "",
-                     unobserved: np.ndarray | None = None, ylabel: str = "error (mm)") -> Path:
+def per_frame_errors(
+    curves: dict[str, np.ndarray],
+    out: str | Path,
+    title: str = "",
+    unobserved: np.ndarray | None = None,
+    ylabel: str = "error (mm)",
+) -> Path:
     """One line per curve (T,) over frames; `unobserved` (T,) bool shades the frames the
     method did not see (completion, prediction)."""
     fig, ax = plt.subplots(figsize=(6.4, 2.6))
@@ -48,8 +53,15 @@ def per_frame_errors(curves: dict[str, np.ndarray], out: str | Path, title: str 
     return _save(fig, out)
 
 
-def vertex_error_map(vertices: np.ndarray, faces: np.ndarray, errors_m: np.ndarray, out: str | Path,
-                     yaw_deg: float = 0.0, title: str = "", top_mm: float | None = None) -> Path:
+def vertex_error_map(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    errors_m: np.ndarray,
+    out: str | Path,
+    yaw_deg: float = 0.0,
+    title: str = "",
+    top_mm: float | None = None,
+) -> Path:
     """The mesh (V, 3) from the front and the side, each face coloured by its vertices' mean
     error (V,) in metres; colour bar in mm up to `top_mm` (default: the 99th percentile)."""
     errors_mm = np.asarray(errors_m, np.float64) * 1000.0

@@ -13,12 +13,7 @@ from h4d.viz.show import cloth_colors, facing_yaw
 
 
 def reconstruction_filmstrip(
-    item: dict,
-    predicted: dict,
-    faces: np.ndarray,
-    out_png: Path,
-    title: str = "",
-    n_frames: int = 6,
+    item: dict, predicted: dict, faces: np.ndarray, out_png: Path, title: str = "", n_frames: int = 6
 ) -> Path:
     """item: the window's `points` (T, N, 3), `vertices_clothed` / `offsets` (T, V, 3) and
     `poses` (T, 72); predicted: `vertices_clothed`, `vertices_naked`, `offsets` (T, V, 3; the
@@ -38,5 +33,10 @@ def reconstruction_filmstrip(
     cols = [f"t={t}" for t in frames]
     if title:
         cols[0] = f"{title}\nt={frames[0]}"
-    return filmstrip(rows, out_png, row_titles=["input points", "ground truth", "H4D clothed", "H4D naked"],
-                     col_titles=cols, yaw_deg=facing_yaw(item["poses"][0, :3]))
+    return filmstrip(
+        rows,
+        out_png,
+        row_titles=["input points", "ground truth", "H4D clothed", "H4D naked"],
+        col_titles=cols,
+        yaw_deg=facing_yaw(item["poses"][0, :3]),
+    )

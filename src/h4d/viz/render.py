@@ -23,8 +23,15 @@ def _rotate(vertices: np.ndarray, yaw_deg: float) -> np.ndarray:
     return vertices @ rot.T
 
 
-def draw_mesh(ax, vertices: np.ndarray, faces: np.ndarray, color=SKIN, yaw_deg: float = 0.0,
-              face_colors: np.ndarray | None = None, bounds: Bounds | None = None) -> None:
+def draw_mesh(
+    ax,
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    color=SKIN,
+    yaw_deg: float = 0.0,
+    face_colors: np.ndarray | None = None,
+    bounds: Bounds | None = None,
+) -> None:
     """vertices (V, 3), faces (F, 3) -> flat-shaded triangles on `ax`; face_colors (F, 3)
     overrides the single `color` per face (e.g. cloth against skin)."""
     v = _rotate(np.asarray(vertices, np.float64), yaw_deg)

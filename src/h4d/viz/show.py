@@ -22,8 +22,9 @@ def facing_yaw(global_orient: np.ndarray) -> float:
     return -float(np.degrees(np.arctan2(forward[0], forward[2])))
 
 
-def window_filmstrip(item: dict, faces: np.ndarray, out: Path, title: str = "", n_frames: int = 6,
-                     yaw_deg: float | None = None) -> Path:
+def window_filmstrip(
+    item: dict, faces: np.ndarray, out: Path, title: str = "", n_frames: int = 6, yaw_deg: float | None = None
+) -> Path:
     """item: a window's `points` (T, N, 3), `vertices_naked` / `vertices_clothed` / `offsets`
     (T, V, 3) and `poses` (T, 72), as tensors or arrays; faces (F, 3). yaw_deg None: view the
     body from the front of its frame-0 heading."""

@@ -30,8 +30,14 @@ from h4d.errors import InputError
 from h4d.io import atomic_path, write_text_atomic
 from h4d.viz.mesh_check import check_mesh_arrays
 
-LAYER_COLOURS = {"clothed": "#c9a27e", "naked": "#8fa8d8", "truth": "#9aa0a6", "points": "#2b6cb0",
-                 "input": "#2b6cb0", "body": "#8fa8d8"}
+LAYER_COLOURS = {
+    "clothed": "#c9a27e",
+    "naked": "#8fa8d8",
+    "truth": "#9aa0a6",
+    "points": "#2b6cb0",
+    "input": "#2b6cb0",
+    "body": "#8fa8d8",
+}
 
 
 @dataclass
@@ -119,12 +125,18 @@ def _encode_layer(layer: Layer) -> dict:
             raise InputError(f"mesh layer {layer.name!r} needs frames (T, V, 3) and faces, got {frames.shape}")
         faces = np.asarray(layer.faces)
         check_mesh_arrays(frames, faces, what=f"mesh layer {layer.name!r}: ")
-        out.update(frames=int(frames.shape[0]), vertices=int(frames.shape[1]), faces=_b64(faces.astype(np.uint32)),
-                   **_quantised(frames.reshape(-1, 3)))
+        out.update(
+            frames=int(frames.shape[0]),
+            vertices=int(frames.shape[1]),
+            faces=_b64(faces.astype(np.uint32)),
+            **_quantised(frames.reshape(-1, 3)),
+        )
         if layer.errors is not None:
             errors = np.asarray(layer.errors, dtype=np.float64)
             if errors.shape != frames.shape[:2]:
-                raise InputError(f"layer {layer.name!r}: errors must be (T, V) = {frames.shape[:2]}, got {errors.shape}")
+                raise InputError(
+                    f"layer {layer.name!r}: errors must be (T, V) = {frames.shape[:2]}, got {errors.shape}"
+                )
             top = float(np.percentile(errors, 99)) or 1e-3
             out.update(errors=_b64(np.clip(errors / top * 255, 0, 255).astype(np.uint8)), error_max_m=top)
     else:
