@@ -130,3 +130,18 @@ def load_npy(path: str | Path, what: str, mmap: bool = False) -> np.ndarray:
         raise InputError(f"cannot read {what} ({exc})", path) from None
     except Exception as exc:
         raise InputError(f"cannot read {what} ({type(exc).__name__}: {exc})", path) from None
+
+
+def own_version() -> str:
+    """This h4d's version (what files it writes record as `h4d_version`)."""
+    from h4d import __version__
+
+    return __version__
+
+
+def written_by(record: dict) -> str:
+    """'written by h4d X' for a checkpoint, cache or manifest that records its writer, else
+    that it predates the record (h4d 0.3.0 or earlier): for messages about a format this h4d
+    does not read."""
+    version = record.get("h4d_version") if isinstance(record, dict) else None
+    return f"written by h4d {version}" if version else "written by h4d 0.3.0 or earlier"

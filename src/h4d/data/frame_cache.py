@@ -32,7 +32,7 @@ import torch
 
 from h4d.body.rotations import yaw_matrices
 from h4d.errors import InputError
-from h4d.io import load_npy
+from h4d.io import load_npy, own_version, written_by
 
 CACHE_VERSION = 1
 ARRAYS = {  # name -> (dtype, per-frame shape given points P and landmarks L)
@@ -143,6 +143,7 @@ def build_frame_cache(
     del arrays
     meta = {
         "version": CACHE_VERSION,
+        "h4d_version": own_version(),
         "frames": frames,
         "points": points,
         "landmarks": NUM_LANDMARKS,
@@ -179,7 +180,9 @@ class FrameCache:
             raise InputError(f"cache.json is unreadable: {error}", meta_path) from None
         if self.meta.get("version") != CACHE_VERSION:
             raise InputError(
-                f"frame cache version {self.meta.get('version')}, this h4d reads {CACHE_VERSION}: rebuild it", meta_path
+                f"frame cache version {self.meta.get('version')} ({written_by(self.meta)}); this h4d "
+                f"({own_version()}) reads version {CACHE_VERSION}: rebuild it with `h4d landmarks cache`",
+                meta_path,
             )
         self.arrays: dict[str, np.ndarray] = {}
         frames, points, marks = self.meta["frames"], self.meta["points"], self.meta["landmarks"]

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from h4d.errors import InputError
-from h4d.io import atomic_path, load_npz, save_npz_atomic, write_json_atomic
+from h4d.io import atomic_path, load_npz, own_version, save_npz_atomic, write_json_atomic, written_by
 
 FORMAT_VERSION = 1
 
@@ -208,7 +208,11 @@ def load_manifest(root: Path) -> dict:
         if key not in manifest:
             raise InputError(f"missing key '{key}'", path)
     if manifest["format_version"] != FORMAT_VERSION:
-        raise InputError(f"format_version {manifest['format_version']}, this h4d reads {FORMAT_VERSION}", path)
+        raise InputError(
+            f"format_version {manifest['format_version']} ({written_by(manifest)}); this h4d ({own_version()}) "
+            f"reads format {FORMAT_VERSION}: rebuild the dataset with `h4d data build`, or read it with that h4d",
+            path,
+        )
     if "files" in manifest:  # builds before the file records have none to check
         verify_files(root, manifest["files"])
     check_manifest_against_files(root, manifest, path)

@@ -18,7 +18,7 @@ import torch
 
 from h4d.config import diff_configs
 from h4d.errors import CheckpointError, InputError
-from h4d.io import atomic_path
+from h4d.io import atomic_path, own_version, written_by
 from h4d.model.h4d import H4D
 from h4d.model.lmm import PCA, LinearMotionModel
 
@@ -101,6 +101,7 @@ def save_checkpoint(
     payload = {
         "format": CHECKPOINT_FORMAT,
         "kind": CHECKPOINT_KIND,
+        "h4d_version": own_version(),  # which h4d wrote it: named when a later h4d cannot read it
         "stage": int(stage),
         "step": int(step),
         "model": model_state(model),
@@ -128,7 +129,10 @@ def load_checkpoint(path: str | Path) -> dict:
     if not isinstance(payload, dict) or payload.get("kind") != CHECKPOINT_KIND:
         raise CheckpointError(f"{path}: not an h4d training checkpoint")
     if payload.get("format") != CHECKPOINT_FORMAT:
-        raise CheckpointError(f"{path}: unsupported checkpoint format {payload.get('format')}")
+        raise CheckpointError(
+            f"{path}: checkpoint format {payload.get('format')} ({written_by(payload)}); "
+            f"this h4d ({own_version()}) reads format {CHECKPOINT_FORMAT}"
+        )
     missing = [
         k for k in ("stage", "step", "model", "optimizer", "config", "lmm", "body", "rng", "extra") if k not in payload
     ]
@@ -307,6 +311,7 @@ def split_for_release(source: str | Path, release: str | Path, resume: str | Pat
     part = {
         "format": CHECKPOINT_FORMAT,
         "kind": RESUME_KIND,
+        "h4d_version": own_version(),
         "stage": payload["stage"],
         "step": payload["step"],
         "optimizer": payload["optimizer"],

@@ -24,7 +24,7 @@ import torch
 
 from h4d.data.frame_cache import FrameAugment, FrameCache
 from h4d.errors import InputError
-from h4d.io import atomic_path
+from h4d.io import atomic_path, own_version, written_by
 from h4d.model.landmark_net import LandmarkNet, LandmarkNetConfig, landmark_loss
 
 CHECKPOINT_KIND = "h4d-landmarks"
@@ -69,6 +69,7 @@ def landmark_payload(
     return {
         "kind": CHECKPOINT_KIND,
         "version": CHECKPOINT_VERSION,
+        "h4d_version": own_version(),
         "config": asdict(config),
         "num_landmarks": net.num_landmarks,
         "surface_landmark_ids": list(surface_ids),
@@ -108,7 +109,9 @@ def load_landmark_net(path: str | Path) -> tuple[LandmarkNet, dict]:
         raise InputError("not an h4d landmark-estimator checkpoint", path)
     if payload.get("version") != CHECKPOINT_VERSION:
         raise InputError(
-            f"landmark checkpoint version {payload.get('version')}, this h4d reads {CHECKPOINT_VERSION}", path
+            f"landmark checkpoint version {payload.get('version')} ({written_by(payload)}); "
+            f"this h4d ({own_version()}) reads version {CHECKPOINT_VERSION}",
+            path,
         )
     for key in ("config", "num_landmarks", "surface_landmark_ids", "state"):
         if key not in payload:
