@@ -40,7 +40,9 @@ TARGETS = (
     Target("lbs", "src/h4d/body/lbs.py", ("tests/test_body_lbs.py",)),
     Target("rotations", "src/h4d/body/rotations.py", ("tests/test_body_lbs.py", "tests/test_body_rotations.py")),
     Target(
-        "metrics", "src/h4d/eval/metrics.py", ("tests/test_eval_metrics.py", "tests/test_eval_metrics_reference.py")
+        "metrics",
+        "src/h4d/eval/metrics.py",
+        ("tests/test_eval_metrics.py", "tests/test_eval_metrics_reference.py", "tests/test_eval_metrics_mutants.py"),
     ),
     Target(
         "chamfer",
