@@ -9,7 +9,7 @@
 #   differentiated), times a learned residual rotation that starts at the identity; c_m is
 #   projected from them as in `cpu`, and c_p is their frame 0 (no initial-pose PointNet).
 # - With true per-point estimates the read-out reaches PVE 35.6 / MPJPE 39.3 mm on `val`
-#   (scripts/part_fit_ceiling.py, docs/results/part_fit_ceiling.json); RESULTS.md
+#   (scripts/part_fit_ceiling.py, docs/results/v0.1.0/part_fit_ceiling.json); docs/notes/results-h4d-cpu-v1.md
 #   "A part-based encoder" has what the trained head reaches.
 # Train it in three stages: stage 0 trains the per-frame PointNet and the per-point head
 # alone on 4 frames of each window (nothing decoded; ~9 windows/s on one core here, against
