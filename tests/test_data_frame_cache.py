@@ -103,3 +103,84 @@ def test_bad_requests_and_folders(toy_cache, toy_dataset, TOY, tmp_path):
     (broken / "cache.json").write_text(json.dumps({"version": 1, "frames": 4, "points": 8, "landmarks": 93}))
     with pytest.raises(InputError, match="points.npy"):
         FrameCache(broken)
+
+
+def test_mirror_reflects_points_and_swaps_the_partnered_landmarks(toy_cache, toy_body):
+    from h4d.data.landmarks import mirror_partners
+
+    cache = FrameCache(toy_cache, body=toy_body)
+    partners = mirror_partners(toy_body, torch.as_tensor(cache.meta["surface_landmark_ids"]))
+    assert torch.equal(cache.mirror_partners(), partners)
+    plain = cache.batch(np.arange(8), 64, torch.Generator().manual_seed(5), None)
+    assert plain.landmark_mask is None
+    flipped = cache.batch(np.arange(8), 64, torch.Generator().manual_seed(5), FrameAugment(yaw=False, mirror=1.0))
+    reflect = torch.tensor([-1.0, 1.0, 1.0])
+    assert torch.equal(flipped.points, plain.points * reflect)
+    valid = partners >= 0
+    assert torch.equal(flipped.landmark_mask, valid[None].expand(8, -1))
+    assert torch.equal(flipped.landmarks[:, valid], (plain.landmarks[:, partners[valid]] * reflect))
+    # the joints swap sides: the left hip (1) of the mirror image is the reflected right hip (2)
+    assert torch.equal(flipped.landmarks[:, 1], plain.landmarks[:, 2] * reflect)
+    assert torch.equal(flipped.landmarks[:, 0], plain.landmarks[:, 0] * reflect)
+    # the pose's exactness is tested on open-smpl-lite below (the toy body's shape is not symmetric)
+    # half the frames at 0.5, each frame flipped whole
+    half = cache.batch(np.arange(40), 64, torch.Generator().manual_seed(2), FrameAugment(yaw=False, mirror=0.5))
+    flipped_rows = ~half.landmark_mask.all(dim=1) if not bool(valid.all()) else None
+    if flipped_rows is not None:
+        assert 8 <= int(flipped_rows.sum()) <= 32
+
+
+def test_the_mirrored_pose_poses_the_mirror_image_of_open_smpl():
+    """The augmentation is exact where it claims to be: on open-smpl-lite the body posed by the
+    mirrored pose has the reflected joints (to float precision) and the reflected partnered
+    surface landmarks (within the partner tolerance)."""
+    from h4d.body.model import BodyModel
+    from h4d.data.landmarks import MIRROR_TOLERANCE_M, mirror_partners
+
+    body = BodyModel.load("open-smpl-lite")
+    ids = surface_landmark_ids(body)
+    partners = mirror_partners(body, ids)
+    assert int((partners >= 0).sum()) >= 50  # the joints and most keypoints and markers
+    assert torch.equal(
+        partners[:24],
+        torch.as_tensor([0, 2, 1, 3, 5, 4, 6, 8, 7, 9, 11, 10, 12, 14, 13, 15, 17, 16, 19, 18, 21, 20, 23, 22]),
+    )
+    g = torch.Generator().manual_seed(0)
+    betas = torch.randn(4, 10, generator=g)
+    poses = torch.randn(4, 72, generator=g) * 0.4
+    mirrored = (poses.reshape(4, 24, 3)[:, partners[:24]] * torch.tensor([1.0, -1.0, -1.0])).reshape(4, 72)
+    out, out_m = body(betas, poses), body(betas, mirrored)
+    marks = landmarks(out.joints[:, :24], out.vertices, ids)
+    marks_m = landmarks(out_m.joints[:, :24], out_m.vertices, ids)
+    valid = partners >= 0
+    expected = marks[:, partners.clamp_min(0)] * torch.tensor([-1.0, 1.0, 1.0])
+    rel = lambda m: m - m[:, :1]  # noqa: E731 - the pelvis of a mirrored shape moves by its own asymmetry
+    error = (rel(marks_m) - rel(expected)).norm(dim=-1)[:, valid]
+    assert float(error[:, :24].max()) < 1e-3
+    assert float(error.max()) < 2.5 * MIRROR_TOLERANCE_M
+    # and a wrongly mirrored pose (axis not flipped) is far from it: the test can fail
+    wrong = poses.reshape(4, 24, 3)[:, partners[:24]].reshape(4, 72)
+    out_w = body(betas, wrong)
+    error_w = (rel(out_w.joints[:, :24]) - rel(expected[:, :24])).norm(dim=-1)
+    assert float(error_w.max()) > 0.05
+
+
+def test_tilt_turns_about_a_horizontal_axis(toy_cache):
+    cache = FrameCache(toy_cache)
+    plain = cache.batch(np.arange(8), 64, torch.Generator().manual_seed(5), None)
+    tilted = cache.batch(np.arange(8), 64, torch.Generator().manual_seed(5), FrameAugment(yaw=False, tilt_deg=30.0))
+    angles = []
+    for b in range(8):
+        rotation, *_ = np.linalg.lstsq(plain.points[b].numpy(), tilted.points[b].numpy(), rcond=None)
+        rotation = torch.from_numpy(rotation).T.float()
+        assert torch.allclose(rotation @ rotation.T, torch.eye(3), atol=1e-3)
+        angle = torch.rad2deg(torch.arccos(rotation[1, 1].clamp(-1, 1)))  # how far up moved
+        angles.append(float(angle))
+        assert torch.allclose(tilted.landmarks[b], plain.landmarks[b] @ rotation.T, atol=1e-4)
+        root = axis_angle_to_matrix(tilted.poses[b, :3])
+        assert torch.allclose(root, rotation @ axis_angle_to_matrix(plain.poses[b, :3]), atol=1e-4)
+    assert max(angles) <= 30.0 + 0.1 and max(angles) > 5.0
+    with pytest.raises(InputError, match="tilt"):
+        FrameAugment(tilt_deg=120.0)
+    with pytest.raises(InputError, match="mirror"):
+        FrameAugment(mirror=1.5)

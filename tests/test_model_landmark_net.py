@@ -59,3 +59,22 @@ def test_a_few_dozen_steps_on_a_tiny_cache_lower_the_error(toy_dataset, toy_body
     after = error()
     assert after < 0.6 * before, (before, after)
     assert set(stats) == {"landmark_mm", "vote_mm", "weight_ce"}
+
+
+def test_the_mask_drops_landmarks_from_every_term():
+    torch.manual_seed(0)
+    net = LandmarkNet(LandmarkNetConfig(point_widths=(16, 32), global_width=32, head_widths=(32, 16)), 5)
+    points = torch.randn(2, 40, 3) * 0.3
+    target = torch.randn(2, 5, 3) * 0.3
+    votes = net(points)
+    full, stats = landmark_loss(votes, points, target, weight_loss=1.0)
+    same, _ = landmark_loss(votes, points, target, weight_loss=1.0, mask=torch.ones(2, 5, dtype=torch.bool))
+    assert torch.allclose(full, same)
+    mask = torch.ones(2, 5, dtype=torch.bool)
+    mask[:, 3] = False
+    moved = target.clone()
+    moved[:, 3] += 10.0  # a masked target may be anything
+    masked, _ = landmark_loss(votes, points, moved, weight_loss=1.0, mask=mask)
+    kept, _ = landmark_loss(net(points), points, target, weight_loss=1.0, mask=mask)
+    assert torch.allclose(masked, kept, atol=1e-6)
+    assert not torch.allclose(masked, full)

@@ -91,3 +91,61 @@ def test_checkpoints_load_and_evaluate(toy_frames, toy_body, tmp_path):
         load_landmark_net(tmp_path / "junk.pt")
     with pytest.raises(InputError, match="no such"):
         load_landmark_net(tmp_path / "missing.pt")
+
+
+def test_init_starts_from_a_checkpoint_and_old_runs_still_resume(toy_frames, toy_body, tmp_path):
+    from h4d.data.frame_cache import FrameAugment
+
+    root, cache = toy_frames
+    options = {"body": toy_body, "pose_offsets_fn": toy_pose_offsets, "progress": False}
+    train_landmarks(_config(3), cache, root, tmp_path / "a", **options)
+    start = torch.load(tmp_path / "a" / "last.pt", weights_only=False)["state"]
+    # a warm restart with a learning rate too small to move: its weights are the start's
+    warm = _config(3)
+    warm.lr, warm.lr_final, warm.init = 1e-12, 1e-12, str(tmp_path / "a" / "last.pt")
+    warm.augment = FrameAugment(yaw=True, mirror=1.0, tilt_deg=10.0)
+    train_landmarks(warm, cache, root, tmp_path / "b", **options)
+    b = torch.load(tmp_path / "b" / "last.pt", weights_only=False)
+    assert b["config"]["init"] == warm.init and b["config"]["augment"]["mirror"] == 1.0
+    for name, tensor in start.items():
+        assert torch.allclose(tensor, b["state"][name], atol=1e-6), name
+    cold = _config(3)
+    cold.lr, cold.lr_final = 1e-12, 1e-12
+    train_landmarks(cold, cache, root, tmp_path / "c", **options)
+    c = torch.load(tmp_path / "c" / "last.pt", weights_only=False)["state"]
+    assert any(not torch.allclose(start[n], c[n], atol=1e-3) for n in start)  # the test can fail
+    other = _config(3)
+    other.net = LandmarkNetConfig(point_widths=(8, 16), global_width=16, head_widths=(16, 8))
+    other.init = str(tmp_path / "a" / "last.pt")
+    with pytest.raises(InputError, match="another network"):
+        train_landmarks(other, cache, root, tmp_path / "d", **options)
+    # a run written before `init`, `mirror` and `tilt_deg` existed resumes with their defaults
+    last = tmp_path / "a" / "last.pt"
+    payload = torch.load(last, weights_only=False)
+    del payload["config"]["init"]
+    del payload["config"]["augment"]["mirror"], payload["config"]["augment"]["tilt_deg"]
+    torch.save(payload, last)
+    resumed = train_landmarks(_config(6), cache, root, tmp_path / "a", resume=True, **options)
+    assert resumed["step"] == 6
+
+
+def test_the_cli_refuses_config_changes_on_resume(tmp_path, capsys):
+    from h4d.cli.main import main
+
+    code = main(
+        [
+            "landmarks",
+            "train",
+            "--cache",
+            str(tmp_path),
+            "--data",
+            str(tmp_path),
+            "--out",
+            str(tmp_path / "r"),
+            "--resume",
+            "--mirror",
+            "0.5",
+        ]
+    )
+    assert code != 0
+    assert "--mirror" in capsys.readouterr().err

@@ -49,6 +49,21 @@ def register(subparsers) -> None:
     p.add_argument("--batch", type=count(1, 65_536), default=None, help="frames per step (default 32)")
     p.add_argument("--lr", type=positive(10.0), default=None, help="Adam learning rate before the decay (default 3e-3)")
     p.add_argument(
+        "--init",
+        type=Path,
+        default=None,
+        help="start from this estimator checkpoint's weights (a new optimiser and schedule: a warm restart)",
+    )
+    p.add_argument(
+        "--mirror",
+        type=float,
+        default=None,
+        help="probability of a frame's left-right mirror image (default 0; 0.5 doubles the poses)",
+    )
+    p.add_argument(
+        "--tilt", type=float, default=None, help="turn each frame about a random horizontal axis by up to this (deg)"
+    )
+    p.add_argument(
         "--resume",
         action="store_true",
         help="continue the run in --out from its last.pt, with its own config (only --steps may change)",
@@ -93,18 +108,39 @@ def _train(args: argparse.Namespace) -> int:
     import torch
 
     from h4d.errors import InputError
+    from h4d.data.frame_cache import FrameAugment
     from h4d.train.landmarks import LandmarkTrainConfig, stored_train_config, train_landmarks
 
     torch.set_num_threads(args.threads)
     if args.resume:
-        if args.batch is not None or args.lr is not None:
-            raise InputError("--resume continues the run's own config: only --steps may change (not --batch or --lr)")
+        fixed = {
+            "--batch": args.batch,
+            "--lr": args.lr,
+            "--init": args.init,
+            "--mirror": args.mirror,
+            "--tilt": args.tilt,
+        }
+        given = [name for name, value in fixed.items() if value is not None]
+        if given:
+            raise InputError(
+                f"--resume continues the run's own config: only --steps may change (not {', '.join(given)})"
+            )
         config = stored_train_config(args.out, args.steps)
     else:
         changes = {
             k: v for k, v in (("steps", args.steps), ("batch_size", args.batch), ("lr", args.lr)) if v is not None
         }
         config = LandmarkTrainConfig(**changes)
+        if args.init is not None:
+            config.init = str(args.init)
+        if args.mirror is not None or args.tilt is not None:
+            config.augment = FrameAugment(
+                yaw=config.augment.yaw,
+                scale=config.augment.scale,
+                noise_m=config.augment.noise_m,
+                mirror=config.augment.mirror if args.mirror is None else args.mirror,
+                tilt_deg=config.augment.tilt_deg if args.tilt is None else args.tilt,
+            )
     result = train_landmarks(config, args.cache, args.data, args.out, resume=args.resume, minutes=args.minutes)
     print(
         f"stopped at step {result['step']}; best val landmark error {result['best_landmark_mm']:.1f} mm; "

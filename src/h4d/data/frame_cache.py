@@ -15,13 +15,19 @@ motions are never read: only the `train` split's windows.
 
 Augmentations are applied at load where they are exact: a turn about the vertical axis
 (points and landmarks turn together; the root rotation turns with them), a uniform scale
-(a taller or shorter person with the same pose), a random subset of the stored points and
-Gaussian sensor noise on the points (the targets stay on the body).
+(a taller or shorter person with the same pose), a left-right mirror image (points and
+landmarks reflected through the body's sagittal plane, each left landmark swapped with its right
+one, the pose mirrored joint by joint: the mirror image of a person doing a motion is a person
+doing the mirrored motion, so the training poses double; a landmark whose reflection is not
+another landmark gets no target in a mirrored frame), a tilt about a random horizontal axis,
+a random subset of the stored points and Gaussian sensor noise on the points (the targets stay
+on the body).
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 from dataclasses import dataclass
@@ -53,8 +59,14 @@ class FrameAugment:
     yaw: bool = True  # a uniform turn about the vertical (Y) axis
     scale: float = 0.0  # uniform scale drawn from [1 - scale, 1 + scale]
     noise_m: float = 0.0  # Gaussian noise of this sigma (metres) on the points only
+    mirror: float = 0.0  # probability of the left-right mirror image (x -> -x, left <-> right)
+    tilt_deg: float = 0.0  # a turn about a random horizontal axis by up to this angle
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.mirror <= 1.0:
+            raise InputError(f"augment mirror is a probability in [0, 1], got {self.mirror}")
+        if not 0.0 <= self.tilt_deg <= 90.0:
+            raise InputError(f"augment tilt must be in [0, 90] degrees, got {self.tilt_deg}")
         if not 0.0 <= self.scale < 0.5:
             raise InputError(f"augment scale must be in [0, 0.5), got {self.scale}")
         if not 0.0 <= self.noise_m < 0.1:
@@ -68,6 +80,7 @@ class FrameBatch:
     poses: torch.Tensor  # (B, 72) axis-angle (the root turned with the yaw augmentation)
     betas: torch.Tensor  # (B, 10)
     point_parts: torch.Tensor  # (B, N) long
+    landmark_mask: torch.Tensor | None = None  # (B, L) bool: landmarks with a target (None = all)
 
 
 def _meta_path(root: Path) -> Path:
@@ -169,8 +182,9 @@ def build_frame_cache(
 class FrameCache:
     """A built cache, memory-mapped read-only; `batch` gathers and augments frames."""
 
-    def __init__(self, root: str | Path):
+    def __init__(self, root: str | Path, body=None):
         self.root = Path(root)
+        self.body = body  # the body the cache was drawn on (loaded by name when None and needed)
         meta_path = _meta_path(self.root)
         if not meta_path.is_file():
             raise InputError("not a frame cache (no cache.json): build it with `h4d landmarks cache`", self.root)
@@ -185,6 +199,7 @@ class FrameCache:
                 meta_path,
             )
         self.arrays: dict[str, np.ndarray] = {}
+        self._partners: torch.Tensor | None = None
         frames, points, marks = self.meta["frames"], self.meta["points"], self.meta["landmarks"]
         for name, (dtype, shape) in ARRAYS.items():
             path = self.root / f"{name}.npy"
@@ -229,9 +244,34 @@ class FrameCache:
         marks = torch.from_numpy(np.array(self.arrays["landmarks"][indices]))
         poses = torch.from_numpy(np.array(self.arrays["poses"][indices]))
         betas = torch.from_numpy(np.array(self.arrays["betas"][indices]))
+        mask = None
         if augment is not None:
+            if augment.mirror > 0:
+                points, marks, poses, parts, mask = _mirror(
+                    points, marks, poses, parts, self.mirror_partners(), augment.mirror, g
+                )
             points, marks, poses = _augment(points, marks, poses, augment, g)
-        return FrameBatch(points=points, landmarks=marks, poses=poses, betas=betas, point_parts=parts)
+        return FrameBatch(
+            points=points, landmarks=marks, poses=poses, betas=betas, point_parts=parts, landmark_mask=mask
+        )
+
+    def mirror_partners(self) -> torch.Tensor:
+        """(L,) each landmark's mirror partner on the cache's body, -1 where it has none
+        (`h4d.data.landmarks.mirror_partners`); computed once from the body file."""
+        if self._partners is None:
+            from h4d.body.model import BodyModel
+            from h4d.data.landmarks import mirror_partners
+
+            stored = self.meta["body"]
+            body = self.body if self.body is not None else BodyModel.load(stored["name"])
+            if body.fingerprint != stored["fingerprint"]:
+                raise InputError(
+                    f"the cache was drawn on body {stored['name']} ({stored['fingerprint']}), not {body.name} "
+                    f"({body.fingerprint}): pass the cache's body",
+                    self.root,
+                )
+            self._partners = mirror_partners(body, torch.as_tensor(self.meta["surface_landmark_ids"]))
+        return self._partners
 
 
 def _augment(
@@ -240,8 +280,16 @@ def _augment(
     from h4d.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 
     batch = points.shape[0]
+    turn = None
+    if augment.tilt_deg > 0:
+        heading = torch.rand(batch, generator=g) * (2 * torch.pi)  # the horizontal axis
+        axis = torch.stack([torch.cos(heading), torch.zeros(batch), torch.sin(heading)], dim=1)
+        angle = (torch.rand(batch, generator=g) * 2 - 1) * math.radians(augment.tilt_deg)
+        turn = axis_angle_to_matrix(axis * angle[:, None])
     if augment.yaw:
-        turn = yaw_matrices(torch.rand(batch, generator=g) * (2 * torch.pi))  # (B, 3, 3)
+        yaw = yaw_matrices(torch.rand(batch, generator=g) * (2 * torch.pi))  # (B, 3, 3)
+        turn = yaw if turn is None else turn @ yaw
+    if turn is not None:
         # about the origin (the root's translation is removed): points, landmarks and the
         # root's world rotation turn together; every other joint's rotation is local
         points = points @ turn.transpose(1, 2)
@@ -254,3 +302,35 @@ def _augment(
     if augment.noise_m > 0:
         points = points + torch.randn(points.shape, generator=g) * augment.noise_m
     return points, marks, poses
+
+
+def _mirror(
+    points: torch.Tensor,
+    marks: torch.Tensor,
+    poses: torch.Tensor,
+    parts: torch.Tensor,
+    partners: torch.Tensor,
+    probability: float,
+    g: torch.Generator,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Reflect the chosen frames through x = 0 (the body's sagittal plane in its rest frame,
+    here any vertical plane: the root's turn is arbitrary). The reflection of a body's
+    landmarks is the reflected body's landmarks with left and right swapped, where each has
+    a mirror partner (`h4d.data.landmarks.mirror_partners`); the others get no target in a
+    mirrored frame (mask False). A rotation R reflected by M = diag(-1, 1, 1) is M R M, in
+    axis-angle (x, y, z) -> (x, -y, -z), and each joint swaps with its partner.
+    Returns points, landmarks, poses, parts and the (B, L) mask of supervised landmarks."""
+    flip = torch.rand(points.shape[0], generator=g) < probability
+    valid = partners >= 0  # (L,)
+    mask = torch.where(flip[:, None], valid[None], torch.ones_like(valid)[None])
+    if not bool(flip.any()):
+        return points, marks, poses, parts, mask
+    reflect = torch.tensor([-1.0, 1.0, 1.0])
+    joint_perm = partners[:24]
+    source = partners.clamp_min(0)  # masked landmarks copy any row: they are not scored
+    points = torch.where(flip[:, None, None], points * reflect, points)
+    marks = torch.where(flip[:, None, None], marks[:, source] * reflect, marks)
+    mirrored = (poses.reshape(-1, 24, 3)[:, joint_perm] * torch.tensor([1.0, -1.0, -1.0])).reshape(-1, 72)
+    poses = torch.where(flip[:, None], mirrored, poses)
+    parts = torch.where(flip[:, None], joint_perm[parts.clamp(0, 23)], parts)
+    return points, marks, poses, parts, mask

@@ -90,3 +90,34 @@ def surface_landmark_ids(body) -> torch.Tensor:
 def landmarks(joints: torch.Tensor, vertices: torch.Tensor, surface_ids: torch.Tensor) -> torch.Tensor:
     """joints (..., >=24, 3) and posed naked vertices (..., V, 3) -> landmarks (..., 24 + S, 3)."""
     return torch.cat([joints[..., :NUM_JOINTS, :], vertices[..., surface_ids, :]], dim=-2)
+
+
+MIRROR_TOLERANCE_M = 0.01  # a reflected landmark this close to its named partner counts as its mirror
+
+
+def _swapped_side(name: str) -> str:
+    for a, b in (("left_", "right_"), ("right_", "left_")):
+        if name.startswith(a):
+            return b + name[len(a) :]
+    return name
+
+
+def mirror_partners(body, surface_ids: torch.Tensor, tolerance_m: float = MIRROR_TOLERANCE_M) -> torch.Tensor:
+    """(24 + S,) for each landmark the index of its mirror partner (left_* <-> right_*, the
+    midline's to themselves), or -1 where the partner is not its mirror image on this body:
+    the T-pose template's landmark reflected through x = 0 lies further than `tolerance_m`
+    from the partner. The joints are always partners (their rule is symmetric); vertex
+    landmarks picked one side of the midline, or on a template that is not exactly
+    symmetric, may not be. A mirrored frame supervises only the landmarks with a partner."""
+    names = LANDMARK_NAMES if len(surface_ids) == len(LANDMARK_NAMES) - NUM_JOINTS else None
+    if names is None:
+        raise InputError(f"mirror partners need the standard {len(LANDMARK_NAMES) - NUM_JOINTS} surface landmarks")
+    index = {name: k for k, name in enumerate(names)}
+    partner = torch.as_tensor([index[_swapped_side(name)] for name in names], dtype=torch.long)
+    with torch.no_grad():
+        rest = body.rest_joints()[0, :NUM_JOINTS]
+        marks = landmarks(rest, body.v_template, torch.as_tensor(surface_ids, dtype=torch.long)).double()
+    reflected = marks[partner] * torch.tensor([-1.0, 1.0, 1.0], dtype=marks.dtype)
+    far = (reflected - marks).norm(dim=-1) > tolerance_m
+    far[:NUM_JOINTS] = False
+    return torch.where(far, torch.full_like(partner, -1), partner)

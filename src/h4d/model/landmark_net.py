@@ -138,6 +138,7 @@ def landmark_loss(
     sigma_m: float = 0.1,
     nearest: int = 32,
     weight_loss: float = 0.0,
+    mask: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, dict[str, float]]:
     """Mean landmark distance (m), plus `dense_weight` x the mean distance of the votes of
     each landmark's `nearest` points from it (weighted by a Gaussian of `sigma_m` on the
@@ -145,10 +146,15 @@ def landmark_loss(
     point at it directly, not only through the weighted mean; plus `weight_loss` x the
     cross-entropy of the vote weights against that Gaussian over all points (m-scaled by
     0.01): the network learns where to look, not only what to say.
-    points (M, N, 3), target (M, L, 3)."""
+    points (M, N, 3), target (M, L, 3); `mask` (M, L) bool keeps only the landmarks that have
+    a target (None = all): every term is a mean over the kept landmarks."""
     error = (votes.landmarks - target).norm(dim=-1)  # (M, L)
-    loss = error.mean()
-    stats = {"landmark_mm": float(error.detach().mean()) * 1000.0}
+    keep = torch.ones_like(error) if mask is None else mask.to(error.dtype)
+    if not bool(keep.any()):
+        raise ValueError("landmark_loss: the mask keeps no landmark")
+    count = keep.sum()
+    loss = (error * keep).sum() / count
+    stats = {"landmark_mm": float(loss.detach()) * 1000.0}
     if dense_weight > 0:
         with torch.no_grad():
             distance2 = (
@@ -166,11 +172,11 @@ def landmark_loss(
         near_offsets = votes.offsets[rows, near_ids, cols]  # (M, k, L, 3)
         near_points = points[rows, near_ids]  # (M, k, L, 3)
         vote_error = (near_points + near_offsets - target[:, None]).norm(dim=-1)
-        dense = (near * vote_error).sum(1).mean()
+        dense = ((near * vote_error).sum(1) * keep).sum() / count
         loss = loss + dense_weight * dense
         stats["vote_mm"] = float(dense.detach()) * 1000.0
         if weight_loss > 0:
-            cross_entropy = -(near_all * votes.log_weights).sum(1).mean()
+            cross_entropy = (-(near_all * votes.log_weights).sum(1) * keep).sum() / count
             loss = loss + weight_loss * 0.01 * cross_entropy
             stats["weight_ce"] = float(cross_entropy.detach())
     return loss, stats

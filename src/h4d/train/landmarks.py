@@ -48,6 +48,9 @@ class LandmarkTrainConfig:
     val_every: int = 250
     val_windows: int = 25  # first windows of the fixed val split (x 30 frames)
     seed: int = 0
+    # an estimator checkpoint whose weights start this run (a new optimiser and schedule: a
+    # warm restart, e.g. with new augmentations or a newly drawn cache); "" = random init
+    init: str = ""
 
     def __post_init__(self) -> None:
         if self.steps < 1 or self.batch_size < 1 or self.n_points < 1 or self.val_every < 1 or self.val_windows < 1:
@@ -179,7 +182,7 @@ def train_landmarks(
     from tqdm import tqdm
 
     out = Path(out)
-    cache = FrameCache(cache_root)
+    cache = FrameCache(cache_root, body=dataset_options.get("body"))
     surface_ids = cache.meta["surface_landmark_ids"]
     torch.manual_seed(config.seed)  # the initialisation is part of the run
     net = LandmarkNet(config.net, cache.meta["landmarks"])
@@ -192,9 +195,17 @@ def train_landmarks(
     if resume:
         if not last_path.is_file():
             raise InputError("--resume: no last.pt to resume from", out)
+        from h4d.config import from_dict
+
         payload = torch.load(last_path, map_location="cpu", weights_only=True)
-        stored = {k: v for k, v in payload.get("config", {}).items() if k != "steps"}
-        if payload.get("kind") != CHECKPOINT_KIND or stored != {
+        # through the dataclass: a run written before a field existed stored no value for it
+        # and keeps that field's default
+        stored = (
+            asdict(from_dict(LandmarkTrainConfig, payload.get("config", {}), source=last_path))
+            if payload.get("kind") == CHECKPOINT_KIND
+            else None
+        )
+        if stored is None or {k: v for k, v in stored.items() if k != "steps"} != {
             k: v for k, v in asdict(config).items() if k != "steps"
         }:
             raise InputError(
@@ -210,6 +221,17 @@ def train_landmarks(
         order_rng.bit_generator.state = payload["order_rng"]
     elif last_path.exists():
         raise InputError("already holds a run (pass --resume to continue it, or another --out)", out)
+    elif config.init:
+        start, start_payload = load_landmark_net(config.init)
+        if start_payload["config"].get("net") != asdict(config.net) or start.num_landmarks != net.num_landmarks:
+            raise InputError(
+                f"--init: another network ({start_payload['config'].get('net')}, {start.num_landmarks} landmarks) "
+                f"than this run's ({asdict(config.net)}, {net.num_landmarks})",
+                config.init,
+            )
+        if list(start_payload["surface_landmark_ids"]) != list(surface_ids):
+            raise InputError("--init: its landmarks are other vertices than the cache's", config.init)
+        net.load_state_dict(start.state_dict())
     out.mkdir(parents=True, exist_ok=True)
     val_points, val_marks = val_frames(dataset_root, config.val_windows, config.n_points, **dataset_options)
     writer = SummaryWriter(str(out / "tensorboard"), purge_step=step)
@@ -234,7 +256,12 @@ def train_landmarks(
         )
         votes = net(batch.points)
         loss, stats = landmark_loss(
-            votes, batch.points, batch.landmarks, config.dense_weight, weight_loss=config.weight_loss
+            votes,
+            batch.points,
+            batch.landmarks,
+            config.dense_weight,
+            weight_loss=config.weight_loss,
+            mask=batch.landmark_mask,
         )
         optimiser.zero_grad(set_to_none=True)
         loss.backward()
