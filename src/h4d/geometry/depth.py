@@ -97,6 +97,12 @@ class Camera:
 
 def render_depth(vertices: np.ndarray, faces: np.ndarray, camera: Camera) -> np.ndarray:
     """(H, W) depth in metres of the nearest surface along each pixel's ray; 0 where none."""
+    return render_depth_faces(vertices, faces, camera)[0]
+
+
+def render_depth_faces(vertices: np.ndarray, faces: np.ndarray, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
+    """(H, W) depth in metres (0 where nothing is hit) and (H, W) index of the face hit (-1 = none):
+    which surface each pixel sees, e.g. the person or the room of one combined mesh."""
     import trimesh
     from trimesh.ray.ray_pyembree import RayMeshIntersector
 
@@ -104,13 +110,15 @@ def render_depth(vertices: np.ndarray, faces: np.ndarray, camera: Camera) -> np.
     rays = camera.pixel_rays()
     lengths = np.linalg.norm(rays, axis=1)
     origins = np.broadcast_to(camera.position, rays.shape)
-    hits, ray_ids, _ = RayMeshIntersector(mesh).intersects_location(
+    hits, ray_ids, face_ids = RayMeshIntersector(mesh).intersects_location(
         origins, rays / lengths[:, None], multiple_hits=False
     )
     depth = np.zeros(len(rays))
+    face = np.full(len(rays), -1, dtype=np.int64)
     distance = np.linalg.norm(hits - camera.position, axis=1)
     depth[ray_ids] = distance / lengths[ray_ids]  # ray length -> distance along the viewing axis
-    return depth.reshape(camera.height, camera.width)
+    face[ray_ids] = face_ids
+    return depth.reshape(camera.height, camera.width), face.reshape(camera.height, camera.width)
 
 
 def back_project(depth: np.ndarray, camera: Camera) -> np.ndarray:

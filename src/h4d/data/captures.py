@@ -1,0 +1,347 @@
+"""Depth recordings of a moving person, as sensors give them, and reading them back.
+
+    cameras = capture_cameras(world_vertices, CaptureConfig(views=4), rng)
+    room = make_room(world_vertices, rng)                       # floor, walls, furniture: (V, 3), (F, 3)
+    depth, person = render_capture_frame(vertices_t, faces, room, camera, config, rng)
+    write_capture(folder, depths, masks, cameras, fps=30, source={...})
+    capture = read_capture(folder)                              # Capture: depth (C, T, H, W) m, cameras
+    frames, pixels = capture_points(capture)                    # per frame the world points of every camera
+
+The layout is what a user's recording looks like once exported from the sensor SDK:
+
+    CAPTURE/cameras.json      {"format": "h4d-capture", "version": 1, "fps": 30, "frames": T,
+                               "depth_unit_m": 0.001, "cameras": [{"name", "position", "rotation"
+                               (3x3 camera-to-world, looking along -z), "fov_deg" (vertical),
+                               "width", "height"}, ...]}
+    CAPTURE/depth/<camera>/<frame>.png   16-bit depth in millimetres, 0 = no measurement
+    CAPTURE/mask/<camera>/<frame>.png    8-bit, 255 where the pixel sees the person (rendered
+                                         captures only: the ground truth of the segmentation)
+
+Rendering (`h4d data captures`) puts a stored window's clothed person into a room (a floor
+at the person's lowest point, walls, boxes away from the person's path), sees it with 1-4
+depth cameras (Kinect v2 512 x 424 or Azure Kinect NFOV 640 x 576 intrinsics, mounted 0.8-2 m
+high at 2.2-3.2 m), then adds what sensors add: axial noise growing with the square of the
+depth (1.2 mm + 1.9 mm (z - 0.4 m)^2, the Kinect model of Nguyen et al. 2012), flying pixels
+at silhouette edges (a depth between the foreground and the background), dropped pixels, and
+millimetre quantisation. Seeded: the same window and seed give the same recording.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from h4d.errors import InputError
+from h4d.geometry.depth import Camera, back_project, render_depth_faces
+
+FORMAT = "h4d-capture"
+VERSION = 1
+DEPTH_UNIT_M = 0.001
+# name -> (width, height, vertical field of view in degrees)
+SENSORS = {"kinect-v2": (512, 424, 60.0), "azure-nfov": (640, 576, 65.0)}
+
+
+@dataclass
+class CaptureConfig:
+    views: int = 4
+    sensor: str = "azure-nfov"
+    room: bool = True  # floor, walls and furniture; False = the person alone (the clean case)
+    noise: bool = True
+    flying_pixels: float = 0.5  # share of the silhouette-edge pixels that become a blend
+    dropout: float = 0.01  # share of pixels with no measurement
+    size_scale: float = 1.0  # image size factor (0.5 halves both sides: faster tests)
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.views <= 8:
+            raise InputError(f"a capture has 1 to 8 cameras, got {self.views}")
+        if self.sensor not in SENSORS:
+            raise InputError(f"unknown sensor '{self.sensor}' (known: {', '.join(SENSORS)})")
+        if not 0 <= self.flying_pixels <= 1 or not 0 <= self.dropout < 0.5 or not 0.05 <= self.size_scale <= 2:
+            raise InputError("flying_pixels must be in [0, 1], dropout in [0, 0.5), size_scale in [0.05, 2]")
+
+
+@dataclass
+class Capture:
+    depth: np.ndarray  # (C, T, H, W) metres, 0 = no measurement
+    cameras: list[Camera]
+    fps: float
+    names: list[str]
+    mask: np.ndarray | None = None  # (C, T, H, W) bool person pixels, when the capture has them
+    meta: dict | None = None
+
+
+def _box(low, high) -> tuple[np.ndarray, np.ndarray]:
+    import trimesh
+
+    box = trimesh.creation.box(bounds=np.array([low, high], np.float64))
+    return np.asarray(box.vertices), np.asarray(box.faces)
+
+
+def make_room(world_vertices: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """A room around the person of (T, V, 3) world meshes (Y up): a floor at their lowest
+    point, three walls 3.8-4.5 m from the path's centre, 2-3 boxes at least 1.2 m from the path."""
+    low = world_vertices.reshape(-1, 3).min(0)
+    path = world_vertices.mean(1)[:, [0, 2]]  # (T, 2) the body's centre over the floor
+    centre = path.mean(0)
+    floor_y = float(low[1])
+    parts = [_box((centre[0] - 6, floor_y - 0.1, centre[1] - 6), (centre[0] + 6, floor_y, centre[1] + 6))]
+    height = floor_y + rng.uniform(2.5, 3.0)
+    for side in rng.permutation(4)[:3]:
+        d = rng.uniform(3.8, 4.5)
+        if side == 0:
+            parts.append(_box((centre[0] - 6, floor_y, centre[1] - d - 0.1), (centre[0] + 6, height, centre[1] - d)))
+        elif side == 1:
+            parts.append(_box((centre[0] - 6, floor_y, centre[1] + d), (centre[0] + 6, height, centre[1] + d + 0.1)))
+        elif side == 2:
+            parts.append(_box((centre[0] - d - 0.1, floor_y, centre[1] - 6), (centre[0] - d, height, centre[1] + 6)))
+        else:
+            parts.append(_box((centre[0] + d, floor_y, centre[1] - 6), (centre[0] + d + 0.1, height, centre[1] + 6)))
+    placed = 0
+    for _ in range(200):
+        if placed == 3:
+            break
+        size = rng.uniform([0.3, 0.4, 0.3], [1.0, 1.1, 0.8])
+        angle, radius = rng.uniform(0, 2 * np.pi), rng.uniform(1.6, 3.2)
+        xz = centre + radius * np.array([np.cos(angle), np.sin(angle)])
+        if np.linalg.norm(path - xz, axis=1).min() < 1.2 + 0.5 * np.linalg.norm(size[[0, 2]]):
+            continue
+        parts.append(
+            _box(
+                (xz[0] - size[0] / 2, floor_y, xz[1] - size[2] / 2),
+                (xz[0] + size[0] / 2, floor_y + size[1], xz[1] + size[2] / 2),
+            )
+        )
+        placed += 1
+    vertices, faces, offset = [], [], 0
+    for v, f in parts:
+        vertices.append(v)
+        faces.append(f + offset)
+        offset += len(v)
+    return np.concatenate(vertices), np.concatenate(faces)
+
+
+def capture_cameras(world_vertices: np.ndarray, config: CaptureConfig, rng: np.random.Generator) -> list[Camera]:
+    """`config.views` cameras around the person's path, evenly spaced in azimuth (a random
+    start), 2.2-3.2 m from its centre, 0.8-2.0 m above the floor, aimed at the body's middle."""
+    width, height, fov = SENSORS[config.sensor]
+    width, height = (max(8, int(round(s * config.size_scale))) for s in (width, height))
+    low, high = world_vertices.reshape(-1, 3).min(0), world_vertices.reshape(-1, 3).max(0)
+    centre = world_vertices.mean(1).mean(0)
+    target = np.array([centre[0], low[1] + 0.5 * (high[1] - low[1]), centre[2]])
+    start = rng.uniform(0, 2 * np.pi)
+    cameras = []
+    for k in range(config.views):
+        angle = start + 2 * np.pi * k / config.views
+        distance = rng.uniform(2.2, 3.2)
+        position = np.array(
+            [centre[0] + distance * np.sin(angle), low[1] + rng.uniform(0.8, 2.0), centre[2] + distance * np.cos(angle)]
+        )
+        cameras.append(Camera.look_at(position, target, fov_deg=fov, width=width, height=height))
+    return cameras
+
+
+def render_capture_frame(
+    person_vertices: np.ndarray,
+    person_faces: np.ndarray,
+    room: tuple[np.ndarray, np.ndarray] | None,
+    camera: Camera,
+    config: CaptureConfig,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One camera's view of one frame: (H, W) depth in metres as the sensor reports it
+    (noise, flying pixels, drop-outs, 1 mm steps) and (H, W) bool: the pixel measures the person."""
+    if room is not None:
+        vertices = np.concatenate([person_vertices, room[0]])
+        faces = np.concatenate([person_faces, room[1] + len(person_vertices)])
+    else:
+        vertices, faces = person_vertices, person_faces
+    depth, face = render_depth_faces(vertices, faces, camera)
+    person = (face >= 0) & (face < len(person_faces))
+    hit = depth > 0
+    if config.noise:
+        sigma = 0.0012 + 0.0019 * np.square(np.maximum(depth - 0.4, 0.0))
+        depth = np.where(hit, depth + rng.normal(0.0, 1.0, depth.shape) * sigma, 0.0)
+    if config.flying_pixels > 0:
+        # a pixel whose 4-neighbour is 10 cm further sits on a silhouette edge: with this
+        # probability it reports a blend of the two depths (the sensor's mixed pixel)
+        far = np.zeros_like(depth)
+        for axis in (0, 1):
+            for step in (-1, 1):
+                neighbour = np.roll(depth, step, axis=axis)
+                far = np.maximum(far, np.where(neighbour > 0, neighbour, depth + 1.0))
+        edge = hit & (far - depth > 0.1)
+        flying = edge & (rng.random(depth.shape) < config.flying_pixels)
+        alpha = rng.uniform(0.2, 0.8, depth.shape)
+        depth = np.where(flying, (1 - alpha) * depth + alpha * np.minimum(far, depth + 3.0), depth)
+        person &= ~flying
+    if config.dropout > 0:
+        dropped = rng.random(depth.shape) < config.dropout
+        depth = np.where(dropped, 0.0, depth)
+        person &= ~dropped
+    depth = np.round(np.clip(depth, 0.0, 65.535) / DEPTH_UNIT_M) * DEPTH_UNIT_M
+    person &= depth > 0
+    return depth, person
+
+
+def _camera_names(count: int) -> list[str]:
+    return [f"cam{k}" for k in range(count)]
+
+
+def write_capture(
+    folder: str | Path,
+    depth: np.ndarray,
+    cameras: list[Camera],
+    fps: float,
+    mask: np.ndarray | None = None,
+    source: dict | None = None,
+) -> Path:
+    """Write (C, T, H, W) depth (metres) and optional person masks in the capture layout,
+    into a staging folder renamed into place (an existing capture is replaced whole; a folder
+    that is not a capture is refused)."""
+    import os
+    import shutil
+
+    from PIL import Image
+
+    folder = Path(folder)
+    depth = np.asarray(depth)
+    if depth.ndim != 4 or depth.shape[0] != len(cameras):
+        raise InputError(f"depth must be (cameras, frames, H, W) with {len(cameras)} cameras, got {depth.shape}")
+    if folder.exists() and not (folder / "cameras.json").is_file():
+        raise InputError("exists and is not a capture folder (no cameras.json): refusing to replace it", folder)
+    names = _camera_names(len(cameras))
+    staging = folder.with_name(f".{folder.name}.writing-{os.getpid()}")
+    if staging.exists():
+        shutil.rmtree(staging)
+    for c, name in enumerate(names):
+        (staging / "depth" / name).mkdir(parents=True)
+        if mask is not None:
+            (staging / "mask" / name).mkdir(parents=True)
+        for t in range(depth.shape[1]):
+            millimetres = np.round(depth[c, t] / DEPTH_UNIT_M).astype(np.uint16)
+            Image.fromarray(millimetres).save(staging / "depth" / name / f"{t:06d}.png")
+            if mask is not None:
+                Image.fromarray(np.where(mask[c, t], 255, 0).astype(np.uint8)).save(
+                    staging / "mask" / name / f"{t:06d}.png"
+                )
+    meta = {
+        "format": FORMAT,
+        "version": VERSION,
+        "fps": float(fps),
+        "frames": int(depth.shape[1]),
+        "depth_unit_m": DEPTH_UNIT_M,
+        "cameras": [{"name": n, **cam.to_dict()} for n, cam in zip(names, cameras)],
+        "source": source or {},
+    }
+    (staging / "cameras.json").write_text(json.dumps(meta, indent=1))
+    if folder.exists():
+        old = folder.with_name(f".{folder.name}.old-{os.getpid()}")
+        os.replace(folder, old)
+        os.replace(staging, folder)
+        shutil.rmtree(old)
+    else:
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(staging, folder)
+    return folder
+
+
+def is_capture(folder: str | Path) -> bool:
+    """True when `folder/cameras.json` describes a multi-camera capture (this layout)."""
+    path = Path(folder) / "cameras.json"
+    if not path.is_file():
+        return False
+    try:
+        meta = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(meta, dict) and meta.get("format") == FORMAT
+
+
+def read_capture(folder: str | Path) -> Capture:
+    """A capture folder -> Capture (every camera's depth, in metres). Each missing, unreadable
+    or mis-sized image is an error naming the file."""
+    from PIL import Image, UnidentifiedImageError
+
+    folder = Path(folder)
+    path = folder / "cameras.json"
+    try:
+        meta = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError("not a capture: no cameras.json", folder) from None
+    except (OSError, ValueError) as exc:
+        raise InputError(f"cannot read the cameras ({exc})", path) from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise InputError(
+            f"not an {FORMAT} file (format {meta.get('format') if isinstance(meta, dict) else None})", path
+        )
+    if meta.get("version") != VERSION:
+        raise InputError(f"capture version {meta.get('version')}; this h4d reads version {VERSION}", path)
+    try:
+        unit = float(meta.get("depth_unit_m", DEPTH_UNIT_M))
+        fps = float(meta["fps"])
+        frames = int(meta["frames"])
+        specs = list(meta["cameras"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(f"cameras.json needs fps, frames and cameras ({exc})", path) from None
+    if not (np.isfinite(unit) and unit > 0 and np.isfinite(fps) and fps > 0 and frames >= 1 and specs):
+        raise InputError(f"cameras.json: depth_unit_m {unit}, fps {fps}, frames {frames}, {len(specs)} cameras", path)
+    cameras, names = [], []
+    for spec in specs:
+        try:
+            cameras.append(Camera.from_dict(spec))
+            names.append(str(spec["name"]))
+        except (InputError, KeyError, TypeError) as exc:
+            raise InputError(f"camera {len(cameras)}: {exc}", path) from None
+
+    def load(kind: str, c: int, t: int, dtype) -> np.ndarray:
+        image_path = folder / kind / names[c] / f"{t:06d}.png"
+        try:
+            with Image.open(image_path) as image:
+                array = np.asarray(image)
+        except FileNotFoundError:
+            raise InputError(f"missing {kind} image (cameras.json says {frames} frames)", image_path) from None
+        except (OSError, UnidentifiedImageError) as exc:
+            raise InputError(f"unreadable {kind} image ({exc})", image_path) from None
+        cam = cameras[c]
+        if array.shape != (cam.height, cam.width):
+            raise InputError(f"image is {array.shape}, camera {names[c]} is {(cam.height, cam.width)}", image_path)
+        return array.astype(dtype)
+
+    shape = (len(cameras), frames, cameras[0].height, cameras[0].width)
+    if any((c.height, c.width) != shape[2:] for c in cameras):
+        raise InputError("the cameras of a capture must share one image size", path)
+    depth = np.zeros(shape, np.float32)
+    for c in range(len(cameras)):
+        for t in range(frames):
+            depth[c, t] = load("depth", c, t, np.float64) * unit
+    mask = None
+    if (folder / "mask").is_dir():
+        mask = np.zeros(shape, bool)
+        for c in range(len(cameras)):
+            for t in range(frames):
+                mask[c, t] = load("mask", c, t, np.uint8) > 127
+    return Capture(depth=depth, cameras=cameras, fps=fps, names=names, mask=mask, meta=meta)
+
+
+def capture_points(capture: Capture, flying_pixels: bool = True) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Every camera back-projected and merged per frame: T x (N_t, 3) world points and T x (N_t,)
+    flat pixel ids (camera * H * W + row * W + column); flying pixels dropped first (optional)."""
+    from h4d.geometry.segment import drop_flying_pixels
+
+    cameras, (count, frames, height, width) = capture.cameras, capture.depth.shape
+    points, pixels = [], []
+    for t in range(frames):
+        frame_points, frame_pixels = [], []
+        for c in range(count):
+            depth = capture.depth[c, t].astype(np.float64)
+            if flying_pixels:
+                depth = drop_flying_pixels(depth)
+            valid = (depth > 0).reshape(-1)
+            frame_points.append(back_project(depth, cameras[c]))
+            frame_pixels.append(c * height * width + np.flatnonzero(valid))
+        points.append(np.concatenate(frame_points).astype(np.float32))
+        pixels.append(np.concatenate(frame_pixels))
+    return points, pixels

@@ -1,0 +1,305 @@
+"""The person in a depth recording: floor, walls and furniture removed, flying pixels dropped.
+
+    depth = drop_flying_pixels(depth)                        # (H, W) metres, 0 = no measurement
+    result = segment_person(frames)                          # frames: T x (N_t, 3) world points
+    person_t = frames[t][result.masks[t]]                    # the person's points in frame t
+    result.floor, result.up                                  # the floor plane, the up it implies
+
+A recording of a person holds the room too. The steps, each one robust on its own:
+
+1. **Planes.** The large planes of the scene (floor, walls; found by RANSAC on the points of a
+   few frames, each holding at least `min_plane_fraction` of them and spread at least
+   `min_plane_spread_m` (standard deviation) along both of its axes, so a person's back or a
+   table top is not one) are removed from every frame, with a band of `plane_threshold_m`
+   (depth noise at 3-4 m is 1-3 cm).
+2. **Clusters.** What is left is split, per frame, into connected components of
+   `voxel_m` voxels (26-neighbourhood); the person is the component with the most points
+   that move: points in voxels that are empty in at least `1 - static_fraction` of the frames
+   (furniture and what is left of the walls are occupied in every frame). A still person
+   stays whole (the component is kept, not its moving voxels), a still object not touching
+   the person is dropped; inside `bbox` (when given) only components that reach into it count.
+   A frame whose choice lies further than `track_m` from the median centre of the choices of
+   its 7-frame neighbourhood takes the largest component near that median instead.
+   A background-only recording (`background`), when there is one, is removed first (voxels it
+   occupies, grown by one).
+3. **Outliers.** Points of the person with fewer than `min_neighbours` others within
+   `radius_m` (stray flying pixels that touch the silhouette) are dropped.
+4. **Floor and up.** The floor is the removed plane that the person stands on (the person on
+   one side of it, its lowest point within `floor_gap_m`); its normal towards the person is
+   the up direction, so a recording whose extrinsics are not Y-up is still read correctly.
+   `up` (when given) only picks among the planes within 30 degrees of it.
+
+Flying pixels (a depth between the foreground and the background at a silhouette edge) are
+dropped in the image before back-projection: a pixel whose depth is further than
+`max(edge_m, edge_ratio * depth)` from every one of its 8 neighbours is on no surface.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from h4d.errors import InputError
+from h4d.geometry.plane import Plane, fit_plane
+
+
+@dataclass
+class SegmentConfig:
+    plane_threshold_m: float = 0.05
+    min_plane_fraction: float = 0.05  # a plane removed as room holds at least this share of the points
+    min_plane_spread_m: float = 0.5  # ... and its inliers spread this far (std) both ways: a wall, not a back
+    max_planes: int = 6
+    voxel_m: float = 0.05
+    static_fraction: float = 0.8  # occupied in at least this share of the frames = does not move
+    min_neighbours: int = 3
+    radius_m: float = 0.04
+    floor_gap_m: float = 0.25  # the person's lowest point is at most this far above the floor
+    track_m: float = 0.6  # a frame's person is within this of the median of its neighbours' (7 frames)
+    up: tuple[float, float, float] | None = None  # world up if known (planes within 30 degrees)
+    bbox: tuple[float, float, float, float, float, float] | None = None  # xmin ymin zmin xmax ymax zmax
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        positive = {
+            "plane_threshold_m": self.plane_threshold_m,
+            "voxel_m": self.voxel_m,
+            "radius_m": self.radius_m,
+            "floor_gap_m": self.floor_gap_m,
+            "track_m": self.track_m,
+        }
+        bad = [name for name, value in positive.items() if not (np.isfinite(value) and value > 0)]
+        if bad:
+            raise InputError(f"segmentation settings must be positive: {', '.join(bad)}")
+        if not 0 < self.min_plane_fraction < 1 or not 0 < self.static_fraction <= 1:
+            raise InputError("min_plane_fraction must be in (0, 1) and static_fraction in (0, 1]")
+        if self.bbox is not None:
+            box = np.asarray(self.bbox, np.float64)
+            if box.shape != (6,) or not np.isfinite(box).all() or (box[3:] <= box[:3]).any():
+                raise InputError(f"bbox must be xmin ymin zmin xmax ymax zmax with max > min, got {self.bbox}")
+
+
+@dataclass
+class Segmentation:
+    masks: list[np.ndarray]  # per frame (N_t,) bool: the person's points
+    planes: list[Plane]  # the room's planes that were removed
+    floor: Plane | None  # the plane the person stands on (normal = up), None if none was found
+    up: np.ndarray | None  # (3,) unit
+    stats: dict = field(default_factory=dict)
+
+
+def drop_flying_pixels(depth: np.ndarray, edge_ratio: float = 0.03, edge_m: float = 0.03) -> np.ndarray:
+    """(H, W) depth in metres (0 or NaN = none) -> the same with flying pixels set to 0: a pixel
+    further than max(edge_m, edge_ratio * depth) from all 8 neighbours (missing ones count as far)."""
+    depth = np.asarray(depth, np.float64)
+    if depth.ndim != 2:
+        raise InputError(f"a depth image must be (H, W), got {depth.shape}")
+    valid = np.isfinite(depth) & (depth > 0)
+    d = np.where(valid, depth, np.inf)
+    padded = np.pad(d, 1, constant_values=np.inf)
+    height, width = depth.shape
+    closest = np.full(depth.shape, np.inf)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy == 0 and dx == 0:
+                continue
+            neighbour = padded[1 + dy : 1 + dy + height, 1 + dx : 1 + dx + width]
+            with np.errstate(invalid="ignore"):
+                closest = np.minimum(closest, np.abs(np.where(np.isfinite(neighbour), neighbour - d, np.inf)))
+    tolerance = np.maximum(edge_m, edge_ratio * np.where(valid, depth, 0.0))
+    flying = valid & ~(closest <= tolerance)
+    return np.where(valid & ~flying, depth, 0.0)
+
+
+def _room_planes(sample: np.ndarray, config: SegmentConfig) -> list[Plane]:
+    planes, rest = [], sample
+    need = config.min_plane_fraction * len(sample)
+    for k in range(config.max_planes):
+        plane = fit_plane(rest, config.plane_threshold_m, iterations=300, seed=config.seed + k)
+        if plane is None:
+            break
+        near = np.abs(plane.distance(rest)) < config.plane_threshold_m
+        if near.sum() < need:
+            break
+        rest_near = rest[near]
+        spread = np.linalg.svd(rest_near - rest_near.mean(0), full_matrices=False, compute_uv=False)
+        if spread[1] / np.sqrt(len(rest_near)) >= config.min_plane_spread_m:  # the 2nd principal std
+            planes.append(plane)
+        rest = rest[~near]
+        if len(rest) < 3:
+            break
+    return planes
+
+
+def _voxel_keys(points: np.ndarray, origin: np.ndarray, size: float) -> np.ndarray:
+    return np.floor((points - origin) / size).astype(np.int64)
+
+
+def _pack(keys: np.ndarray) -> np.ndarray:
+    """(N, 3) non-negative voxel indices -> (N,) int64 ids (21 bits per axis)."""
+    return (keys[:, 0] << 42) | (keys[:, 1] << 21) | keys[:, 2]
+
+
+def _grown(ids: np.ndarray) -> np.ndarray:
+    """Packed voxel ids and their 26 neighbours."""
+    keys = np.stack([(ids >> 42) & 0x1FFFFF, (ids >> 21) & 0x1FFFFF, ids & 0x1FFFFF], 1)
+    steps = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"), -1).reshape(-1, 3)
+    around = (keys[:, None] + steps[None]).reshape(-1, 3)
+    around = around[(around >= 0).all(1)]
+    return np.unique(_pack(around))
+
+
+def _components(keys: np.ndarray) -> np.ndarray:
+    """(N, 3) voxel indices -> (N,) component label of each point (26-connected voxels)."""
+    from scipy import ndimage
+
+    low = keys.min(0)
+    shifted = keys - low
+    grid = np.zeros(tuple(shifted.max(0) + 1), dtype=bool)
+    grid[shifted[:, 0], shifted[:, 1], shifted[:, 2]] = True
+    labels, _ = ndimage.label(grid, structure=np.ones((3, 3, 3), dtype=bool))
+    return labels[shifted[:, 0], shifted[:, 1], shifted[:, 2]]
+
+
+def _outliers(points: np.ndarray, radius: float, need: int) -> np.ndarray:
+    """(N,) True for points with fewer than `need` other points within `radius`."""
+    from scipy.spatial import cKDTree
+
+    if len(points) == 0:
+        return np.zeros(0, dtype=bool)
+    tree = cKDTree(points)
+    counts = np.asarray(tree.query_ball_point(points, radius, return_length=True)) - 1
+    return counts < need
+
+
+def _check_frames(frames) -> list[np.ndarray]:
+    if len(frames) == 0:
+        raise InputError("segmentation needs at least one frame")
+    out = []
+    for t, frame in enumerate(frames):
+        frame = np.asarray(frame, np.float64)
+        if frame.ndim != 2 or frame.shape[1] != 3:
+            raise InputError(f"frame {t}: points must be (N, 3), got {frame.shape}")
+        if not np.isfinite(frame).all():
+            raise InputError(f"frame {t}: the points contain NaN or infinite values")
+        out.append(frame)
+    if sum(len(f) for f in out) < 3:
+        raise InputError("the recording holds fewer than 3 points")
+    return out
+
+
+def segment_person(frames, config: SegmentConfig | None = None, background: np.ndarray | None = None) -> Segmentation:
+    """T frames of world points (N_t, 3) of a scene -> which points are the person (see the
+    module's docstring); `background` (M, 3): points of the same scene without the person."""
+    config = config or SegmentConfig()
+    frames = _check_frames(frames)
+    rng = np.random.default_rng(config.seed)
+    every = np.concatenate(frames)
+    origin = every.min(0) - 2 * config.voxel_m
+    if background is not None:
+        background = _check_frames([background])[0]
+        origin = np.minimum(origin, background.min(0) - 2 * config.voxel_m)
+    # the room's planes, from the points of up to 5 frames spread over the recording
+    picks = np.unique(np.linspace(0, len(frames) - 1, min(5, len(frames))).round().astype(int))
+    sample = np.concatenate([frames[t] for t in picks])
+    if len(sample) > 200_000:
+        sample = sample[rng.choice(len(sample), 200_000, replace=False)]
+    planes = _room_planes(sample, config)
+
+    def off_planes(points: np.ndarray) -> np.ndarray:
+        keep = np.ones(len(points), dtype=bool)
+        for plane in planes:
+            keep &= np.abs(plane.distance(points)) >= config.plane_threshold_m
+        return keep
+
+    keys = [_voxel_keys(f, origin, config.voxel_m) for f in frames]
+    ids = [_pack(k) for k in keys]
+    # how many frames each voxel is occupied in: what does not move (grown by one voxel, so
+    # noise flickering across a voxel boundary of a still surface is not motion)
+    unique, counts = np.unique(np.concatenate([np.unique(i) for i in ids]), return_counts=True)
+    static_ids = _grown(unique[counts >= config.static_fraction * len(frames)]) if len(frames) > 1 else unique[:0]
+    removed = (
+        _grown(np.unique(_pack(_voxel_keys(background, origin, config.voxel_m)))) if background is not None else None
+    )
+    box = None if config.bbox is None else np.asarray(config.bbox, np.float64)
+    # pass 1: every frame's components, each with its moving points, size and centre
+    parts = []
+    for frame, frame_keys, frame_ids in zip(frames, keys, ids):
+        candidate = off_planes(frame)
+        if removed is not None:
+            candidate &= ~np.isin(frame_ids, removed)
+        index = np.flatnonzero(candidate)
+        if len(index) == 0:
+            parts.append(None)
+            continue
+        labels = _components(frame_keys[index])
+        inside = np.ones(len(index), dtype=bool)
+        if box is not None:
+            inside = ((frame[index] >= box[:3]) & (frame[index] <= box[3:])).all(1)
+        moving = ~np.isin(frame_ids[index], static_ids) & inside
+        size = np.bincount(labels, weights=inside.astype(np.float64))
+        score = np.bincount(labels, weights=moving.astype(np.float64), minlength=len(size))
+        centre = np.stack([np.bincount(labels, weights=frame[index, k], minlength=len(size)) for k in range(3)], 1)
+        centre /= np.maximum(np.bincount(labels, minlength=len(size)), 1)[:, None]
+        size[0] = score[0] = 0  # label 0 is the empty grid
+        parts.append((index, labels, size, score, centre))
+    # the component that moves most in each frame; where nothing moves, the largest
+    first = []
+    for part in parts:
+        if part is None or part[2].max() <= 0:
+            first.append(None)
+            continue
+        _, _, size, score, centre = part
+        first.append(int(score.argmax()) if score.max() > 0 else int(size.argmax()))
+    # pass 2: a frame whose choice is far from what most of its neighbours chose (a box whose
+    # occluded back flickered more than a slow person moved) takes the component nearest to it
+    centres = np.array([parts[t][4][k] if k is not None else np.full(3, np.nan) for t, k in enumerate(first)])
+    sizes = np.array([parts[t][2][k] if k is not None else 0.0 for t, k in enumerate(first)])
+    masks = []
+    for t, (frame, part, k) in enumerate(zip(frames, parts, first)):
+        mask = np.zeros(len(frame), dtype=bool)
+        if part is not None and k is not None:
+            index, labels, size, score, centre = part
+            window = [u for u in range(max(0, t - 3), min(len(frames), t + 4)) if first[u] is not None]
+            support = {
+                u: sum(np.linalg.norm(centres[u] - centres[v]) <= config.track_m for v in window) for u in window
+            }
+            best = max(window, key=lambda u: (support[u], u == t))  # the local mode; ties keep this frame's
+            if support[best] > support[t]:
+                distance = np.linalg.norm(centre - centres[best], axis=1)
+                fits = (distance <= config.track_m) & (size >= 0.25 * sizes[best])
+                fits[0] = False
+                if fits.any():
+                    k = int(np.where(fits, -distance, -np.inf).argmax())
+            chosen = index[labels == k]
+            chosen = chosen[~_outliers(frame[chosen], config.radius_m, config.min_neighbours)]
+            mask[chosen] = True
+        masks.append(mask)
+    person = np.concatenate([f[m] for f, m in zip(frames, masks)]) if any(m.any() for m in masks) else None
+    floor, up = _floor(planes, person, config)
+    stats = {
+        "frames": len(frames),
+        "planes": len(planes),
+        "points": int(sum(len(f) for f in frames)),
+        "person_points": int(sum(int(m.sum()) for m in masks)),
+        "empty_frames": [t for t, m in enumerate(masks) if not m.any()],
+    }
+    return Segmentation(masks=masks, planes=planes, floor=floor, up=up, stats=stats)
+
+
+def _floor(
+    planes: list[Plane], person: np.ndarray | None, config: SegmentConfig
+) -> tuple[Plane | None, np.ndarray | None]:
+    if person is None or not planes:
+        return None, None
+    hint = None if config.up is None else np.asarray(config.up, np.float64) / np.linalg.norm(config.up)
+    best, best_inliers = None, -1
+    for plane in planes:
+        oriented = plane if np.median(plane.distance(person)) > 0 else plane.flipped()
+        if hint is not None and oriented.normal @ hint < np.cos(np.radians(30)):
+            continue
+        height = oriented.distance(person)
+        stands = (height > -config.plane_threshold_m).mean() > 0.99 and np.quantile(height, 0.001) < config.floor_gap_m
+        if stands and oriented.inliers > best_inliers:
+            best, best_inliers = oriented, oriented.inliers
+    return best, None if best is None else best.normal.copy()

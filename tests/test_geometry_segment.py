@@ -1,0 +1,131 @@
+"""h4d.geometry.plane and h4d.geometry.segment on scenes with a known answer: a floor, walls,
+a box and a moving person-sized body; flying pixels between two surfaces."""
+
+import numpy as np
+import pytest
+
+from h4d.errors import InputError
+from h4d.geometry.plane import fit_plane
+from h4d.geometry.segment import SegmentConfig, drop_flying_pixels, segment_person
+
+
+def _grid(low, high, step, rng, noise=0.0):
+    """Points on an axis-aligned rectangle (one of low/high's coordinates equal)."""
+    low, high = np.asarray(low, float), np.asarray(high, float)
+    axes = [np.arange(a, b + 1e-9, step) if b > a else np.array([a]) for a, b in zip(low, high)]
+    points = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    return points + rng.normal(0, noise, points.shape)
+
+
+def _person(centre, rng, n=4000):
+    """A 1.7 m standing capsule-ish body (a cylinder of radius 0.18 m) with an arm that moves."""
+    angle = rng.uniform(0, 2 * np.pi, n)
+    height = rng.uniform(0.0, 1.7, n)
+    body = np.stack([0.18 * np.cos(angle), height, 0.18 * np.sin(angle)], 1)
+    return body + np.asarray(centre)
+
+
+def _scene(frames=10, seed=0, tilt=None):
+    rng = np.random.default_rng(seed)
+    floor = _grid((-3, 0, -3), (3, 0, 3), 0.04, rng, 0.005)
+    wall = _grid((-3, 0, -3), (3, 2.5, -3), 0.04, rng, 0.005)
+    side = _grid((3, 0, -3), (3, 2.5, 3), 0.04, rng, 0.005)
+    box = np.concatenate(
+        [_grid((1.5, 0, 1.5), (2.1, 0.7, 1.5), 0.03, rng), _grid((1.5, 0.7, 1.5), (2.1, 0.7, 2.1), 0.03, rng)]
+    )
+    room = np.concatenate([floor, wall, side, box])
+    scenes, truths = [], []
+    for t in range(frames):
+        person = _person((-0.8 + 0.12 * t, 0.0, 0.2), rng)
+        person = person[person[:, 1] > 0.02]  # the soles are in the floor's band anyway
+        stray = rng.uniform(-3, 3, (20, 3)) * [1, 0.4, 1] + [0, 1.2, 0]  # isolated outliers in the air
+        points = np.concatenate([room + rng.normal(0, 0.003, room.shape), person, stray])
+        truth = np.zeros(len(points), bool)
+        truth[len(room) : len(room) + len(person)] = True
+        if tilt is not None:
+            points = points @ tilt.T
+        scenes.append(points)
+        truths.append(truth)
+    return scenes, truths
+
+
+def _precision_recall(masks, truths):
+    tp = sum(int((m & t).sum()) for m, t in zip(masks, truths))
+    return tp / max(1, sum(int(m.sum()) for m in masks)), tp / sum(int(t.sum()) for t in truths)
+
+
+def test_fit_plane_finds_the_dominant_plane_and_respects_a_normal_hint():
+    rng = np.random.default_rng(1)
+    floor = _grid((-2, 0.3, -2), (2, 0.3, 2), 0.05, rng, 0.002)
+    wall = _grid((-2, 0.3, -2), (2, 1.3, -2), 0.05, rng, 0.002)
+    plane = fit_plane(np.concatenate([floor, wall[: len(wall) // 3]]), threshold=0.01)
+    assert abs(abs(plane.normal[1]) - 1) < 1e-3 and abs(abs(plane.offset) - 0.3) < 2e-3
+    # the wall is the larger set here; the hint keeps the floor
+    points = np.concatenate([floor[::8], wall])
+    assert abs(fit_plane(points, threshold=0.01).normal[2]) > 0.999
+    hinted = fit_plane(points, threshold=0.01, near_normal=(0, 1, 0), max_angle_deg=20)
+    assert hinted.normal[1] > 0.999 and abs(hinted.distance(np.array([[0, 0.3, 0]]))[0]) < 2e-3
+    assert fit_plane(np.zeros((2, 3))) is None
+    with pytest.raises(InputError, match="NaN"):
+        fit_plane(np.full((5, 3), np.nan))
+
+
+def test_the_person_is_kept_and_the_room_removed():
+    scenes, truths = _scene()
+    result = segment_person(scenes)
+    precision, recall = _precision_recall(result.masks, truths)
+    assert precision > 0.99 and recall > 0.97, (precision, recall)
+    assert result.up is not None and result.up[1] > 0.999  # the floor's normal, towards the person
+    assert result.stats["planes"] >= 3 and not result.stats["empty_frames"]
+
+
+def test_up_is_found_when_the_world_is_not_y_up():
+    # the same scene with Z up (a 90 degree turn about X): the floor's normal is the answer
+    turn = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
+    scenes, truths = _scene(tilt=turn)
+    result = segment_person(scenes)
+    precision, recall = _precision_recall(result.masks, truths)
+    assert precision > 0.99 and recall > 0.97
+    assert result.up[2] > 0.999
+
+
+def test_a_background_recording_and_a_box_limit_what_is_kept():
+    scenes, truths = _scene(frames=1)  # one frame: nothing moves, the largest component wins
+    rng = np.random.default_rng(7)
+    # a second, larger object than the person: without help it is chosen
+    big = _grid((-2.5, 0.05, 1.0), (-1.2, 1.9, 1.0), 0.02, rng)
+    frame = np.concatenate([scenes[0], big])
+    truth = np.concatenate([truths[0], np.zeros(len(big), bool)])
+    alone = segment_person([frame])
+    assert _precision_recall(alone.masks, [truth])[0] < 0.5
+    boxed = segment_person([frame], SegmentConfig(bbox=(-1.5, -0.1, -0.5, 0.0, 2.0, 1.0)))
+    assert min(_precision_recall(boxed.masks, [truth])) > 0.95
+    empty_room = np.concatenate([scenes[0][~truths[0]], big])
+    cleared = segment_person([frame], background=empty_room)
+    assert min(_precision_recall(cleared.masks, [truth])) > 0.9
+
+
+def test_flying_pixels_between_two_surfaces_are_dropped():
+    depth = np.full((40, 40), 3.0)
+    depth[10:30, 10:30] = 1.5  # a near square in front of a far wall
+    flying = depth.copy()
+    flying[20, 9] = 2.2  # between the two, on the silhouette edge
+    flying[5, 5] = 2.9  # a lone pixel off the wall by 10 cm
+    cleaned = drop_flying_pixels(flying)
+    assert cleaned[20, 9] == 0 and cleaned[5, 5] == 0
+    # the true surfaces keep every pixel, edges included
+    kept = drop_flying_pixels(depth)
+    assert np.array_equal(kept, depth)
+    with pytest.raises(InputError, match="H, W"):
+        drop_flying_pixels(np.zeros(5))
+
+
+def test_bad_input_is_refused():
+    with pytest.raises(InputError, match="at least one frame"):
+        segment_person([])
+    with pytest.raises(InputError, match="frame 1"):
+        segment_person([np.zeros((10, 3)), np.zeros((4, 2))])
+    with pytest.raises(InputError, match="bbox"):
+        SegmentConfig(bbox=(0, 0, 0, -1, 1, 1))
+    with pytest.raises(InputError, match="voxel_m"):
+        SegmentConfig(voxel_m=0)
