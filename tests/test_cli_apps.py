@@ -133,3 +133,33 @@ def test_app_errors(scans, tmp_path, capsys):
     assert main(["reconstruct", str(scans), "-o", str(tmp_path / "s"), "--seed", "-1"]) == 2
     err = capsys.readouterr().err
     assert "--seed" in err and "must be in [0, 4294967295]" in err
+
+
+def test_reconstruct_a_capture_of_a_person_in_a_room(tmp_path):
+    """Two depth cameras in a room: the room is removed, the person reconstructed where it stood."""
+    import torch
+
+    from h4d.body.model import BodyModel
+    from h4d.data.captures import CaptureConfig, render_window, write_capture
+
+    body = BodyModel.load("open-smpl")
+    poses = torch.zeros(8, 72)
+    poses[:, 3 * 16 + 2] = -1.2 + 0.1 * torch.arange(8)  # the left arm lowering
+    with torch.no_grad():
+        out = body(torch.zeros(8, 10), poses)
+    world = out.vertices.numpy()
+    world = world + np.array([1.0, -world[..., 1].min(), 0.5]) + np.linspace(0, 0.4, 8)[:, None, None] * [1, 0, 0]
+    depth, mask, cameras = render_window(world, body.faces.numpy(), CaptureConfig(views=2, size_scale=0.5), seed=3)
+    capture = write_capture(tmp_path / "capture", depth, cameras, 30.0, mask)
+    result = tmp_path / "rec"
+    assert main(["reconstruct", str(capture), "--depth", "-o", str(result), "--no-meshes"]) == 0
+    summary = json.loads((result / "summary.json").read_text())
+    assert summary["input_kind"] == "depth" and summary["segmentation"]["up"][1] > 0.99
+    kept = sorted((result / "segmentation").glob("person_*.ply"))
+    assert len(kept) == 8
+    with np.load(result / "result.npz") as r:
+        centre = world.mean(1)
+        # reconstructed where the person stood (partial views: a few centimetres)
+        assert np.abs(r["vertices_clothed"].mean(1) - centre).max() < 0.15
+    # without --depth the folder is not a set of point files
+    assert main(["reconstruct", str(capture), "-o", str(tmp_path / "no")]) == 2

@@ -85,6 +85,13 @@ def register(subparsers) -> None:
         default="none",
         help="refine the feed-forward codes by fitting (default none)",
     )
+    p.add_argument(
+        "--depth",
+        action="store_true",
+        help="FOLDER is a depth recording: depth images (.npy, metres) with cameras.json, or a capture of "
+        "several cameras (`h4d data captures` layout; the room is removed, what was kept goes to "
+        "OUT/segmentation/); partial points, the observed-to-surface data term when refining",
+    )
     p.set_defaults(func=_reconstruct)
 
     p = subparsers.add_parser(
@@ -114,8 +121,10 @@ def register(subparsers) -> None:
     p.add_argument(
         "--depth",
         action="store_true",
-        help="FOLDER holds depth images (.npy, metres) and cameras.json: back-projected, fitted with the "
-        "one-directional observed-point-to-surface term (spatial completion)",
+        help="FOLDER holds depth images (.npy, metres) and cameras.json, or is a capture of several depth "
+        "cameras (`h4d data captures` layout: the room is removed first, what was kept is written to "
+        "OUT/segmentation/): back-projected, fitted with the one-directional observed-point-to-surface "
+        "term (spatial completion)",
     )
     p.set_defaults(func=_fit)
 
@@ -229,12 +238,26 @@ def _reconstruct(args: argparse.Namespace) -> int:
     from h4d.apps.reconstruct import reconstruct
 
     model, stage, n_points = _load(args)
-    frames, names = _frames(args.folder, args)
+    segmentation = None
+    if args.depth:
+        frames, names, segmentation = _depth_frames(args.folder)
+    else:
+        frames, names = _frames(args.folder, args)
     refine = refine_config(args.refine)
     rec = reconstruct(
-        model, frames, stage=stage, refine=refine, overlap=args.overlap, n_points=n_points, seed=args.seed
+        model,
+        frames,
+        stage=stage,
+        refine=refine,
+        partial=args.depth,
+        overlap=args.overlap,
+        n_points=n_points,
+        seed=args.seed,
     )
-    return _write(args, rec, frames, names, "reconstruct")
+    extra = {"input_kind": "depth" if args.depth else "points"}
+    if segmentation is not None:
+        extra["segmentation"] = _write_segmentation(args.out, frames, segmentation)
+    return _write(args, rec, frames, names, "reconstruct", extra)
 
 
 def _retarget(args: argparse.Namespace) -> int:
@@ -270,12 +293,9 @@ def _fit(args: argparse.Namespace) -> int:
     from h4d.apps.reconstruct import reconstruct
 
     model, stage, n_points = _load(args)
+    segmentation = None
     if args.depth:
-        from h4d.data.plausibility import screen_frames
-        from h4d.data.user_frames import load_depth_frames
-
-        frames, names = load_depth_frames(args.folder)
-        frames = screen_frames(frames, names, args.folder)
+        frames, names, segmentation = _depth_frames(args.folder)
     else:
         frames, names = _frames(args.folder, args)
     observed = np.ones(len(frames), bool)
@@ -295,14 +315,43 @@ def _fit(args: argparse.Namespace) -> int:
         seed=args.seed,
         init=init,
     )
-    return _write(
-        args,
-        rec,
-        [f if o else None for f, o in zip(frames, observed)],
-        names,
-        "fit",
-        {"input_kind": "depth" if args.depth else "points"},
-    )
+    extra = {"input_kind": "depth" if args.depth else "points"}
+    if segmentation is not None:
+        extra["segmentation"] = _write_segmentation(args.out, frames, segmentation)
+    return _write(args, rec, [f if o else None for f, o in zip(frames, observed)], names, "fit", extra)
+
+
+def _depth_frames(folder):
+    """--depth input: a capture of several cameras (segmented) or depth images of the person alone."""
+    from h4d.data.captures import is_capture
+    from h4d.data.plausibility import screen_frames
+    from h4d.data.user_frames import load_capture_frames, load_depth_frames
+
+    segmentation = None
+    if is_capture(folder):
+        frames, names, segmentation = load_capture_frames(folder)
+    else:
+        frames, names = load_depth_frames(folder)
+    return screen_frames(frames, names, folder), names, segmentation
+
+
+def _write_segmentation(out, frames, segmentation) -> dict:
+    """What the room removal kept, per frame (OUT/segmentation/*.ply), and its summary."""
+    from h4d.viz.export import export_points
+
+    for name, points in zip(segmentation_names(len(frames)), frames):
+        export_points(out / "segmentation" / name, points)
+    summary = dict(segmentation.stats)
+    summary["up"] = None if segmentation.up is None else [float(v) for v in segmentation.up]
+    summary["planes"] = [
+        {"normal": [float(v) for v in p.normal], "offset": float(p.offset), "inliers": p.inliers}
+        for p in segmentation.planes
+    ]
+    return summary
+
+
+def segmentation_names(count: int) -> list[str]:
+    return [f"person_{t:04d}.ply" for t in range(count)]
 
 
 def frame_indices(names: list[str]) -> list[int]:

@@ -1,11 +1,11 @@
-"""`h4d data build|stats|show|download`: the CMU-Open4D dataset folder."""
+"""`h4d data build|stats|show|captures|download`: the CMU-Open4D dataset folder and its renderings."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from h4d.cli.checks import FRAME_RATE, THREADS, between, count, output_path, positive
+from h4d.cli.checks import FRAME_RATE, SEED, THREADS, between, count, output_path, positive
 
 
 def register(subparsers) -> None:
@@ -59,6 +59,23 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--out", type=output_path, required=True)
     p.set_defaults(func=_show)
 
+    p = sub.add_parser(
+        "captures",
+        help="render stored windows as depth recordings: a room, 1-4 depth cameras, sensor noise (16-bit PNGs)",
+    )
+    p.add_argument("root", type=Path, help="dataset folder written by `h4d data build`")
+    p.add_argument("--split", default="test", choices=("test", "test_id", "novel", "val"))
+    p.add_argument("--windows", type=count(1), default=4, help="the first N windows of the split (default 4)")
+    p.add_argument("--views", type=count(1, 8), default=4, help="depth cameras around the person (default 4)")
+    p.add_argument("--sensor", default="azure-nfov", choices=("azure-nfov", "kinect-v2"))
+    p.add_argument("--no-room", action="store_true", help="the person alone: no floor, walls or furniture")
+    p.add_argument("--scale", type=between(0.05, 2.0), default=1.0, help="image size factor (default 1)")
+    p.add_argument("--seed", type=SEED, default=0)
+    p.add_argument(
+        "-o", "--out", type=output_path, required=True, help="folder of capture folders, one per window (SPLIT-INDEX)"
+    )
+    p.set_defaults(func=_captures)
+
     download = sub.add_parser("download", help="fetch raw motion capture (needs internet)")
     download.set_defaults(func=lambda args: download.print_help())
     _add_download_cmu(download.add_subparsers(dest="download_source", metavar="SOURCE"))
@@ -101,6 +118,42 @@ def _stats(args: argparse.Namespace) -> int:
     stats = dataset_stats(args.root)
     print(format_stats(stats))
     save_json(args.root / "stats.json", stats)
+    return 0
+
+
+def _captures(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from h4d.data.captures import CaptureConfig, render_window, write_capture
+    from h4d.data.dataset import Open4DDataset
+    from h4d.errors import InputError
+
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError("-o must be a folder (it holds one capture folder per window)", args.out)
+    config = CaptureConfig(views=args.views, sensor=args.sensor, room=not args.no_room, size_scale=args.scale)
+    dataset = Open4DDataset(args.root, args.split, n_points=None)
+    windows = min(args.windows, len(dataset))
+    faces = dataset.body.faces.numpy()
+    fps = float(dataset.manifest.get("fps", 30.0))
+    bar = tqdm(total=windows * 30, desc="captures", unit="frame")
+    for index in range(windows):
+        item = dataset[index]
+        world = (item["vertices_clothed"] + item["trans"][:, None]).numpy()
+        depth, mask, cameras = render_window(
+            world, faces, config, seed=args.seed * 100_003 + index, progress=lambda: bar.update(1)
+        )
+        source = {
+            "dataset": str(args.root.resolve()),
+            "split": args.split,
+            "window": index,
+            "seed": args.seed,
+            "views": args.views,
+            "sensor": args.sensor,
+            "room": not args.no_room,
+        }
+        write_capture(args.out / f"{args.split}-{index:04d}", depth, cameras, fps, mask, source)
+    bar.close()
+    print(f"wrote {windows} captures of {args.views} cameras into {args.out}")
     return 0
 
 

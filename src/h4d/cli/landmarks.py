@@ -12,7 +12,7 @@ import argparse
 import json
 from pathlib import Path
 
-from h4d.cli.checks import SEED, THREADS, count, output_path, positive
+from h4d.cli.checks import SEED, THREADS, between, count, output_path, positive
 
 
 def register(subparsers) -> None:
@@ -56,12 +56,12 @@ def register(subparsers) -> None:
     )
     p.add_argument(
         "--mirror",
-        type=float,
+        type=between(0.0, 1.0),
         default=None,
         help="probability of a frame's left-right mirror image (default 0; 0.5 doubles the poses)",
     )
     p.add_argument(
-        "--tilt", type=float, default=None, help="turn each frame about a random horizontal axis by up to this (deg)"
+        "--tilt", type=between(0.0, 90.0), default=None, help="turn each frame about a random horizontal axis by up to this (deg)"
     )
     p.add_argument(
         "--resume",

@@ -20,8 +20,9 @@ The layout is what a user's recording looks like once exported from the sensor S
 Rendering (`h4d data captures`) puts a stored window's clothed person into a room (a floor
 at the person's lowest point, walls, boxes away from the person's path), sees it with 1-4
 depth cameras (Kinect v2 512 x 424 or Azure Kinect NFOV 640 x 576 intrinsics, mounted 0.8-2 m
-high at 2.2-3.2 m), then adds what sensors add: axial noise growing with the square of the
-depth (1.2 mm + 1.9 mm (z - 0.4 m)^2, the Kinect model of Nguyen et al. 2012), flying pixels
+high at 2.2-3.2 m; nothing measured outside the sensor's range: 0.5-4.5 m, 0.5-3.86 m), then adds
+what sensors add: axial noise growing with the square of the depth (1.2 mm + 1.9 mm
+(z - 0.4 m)^2, the Kinect model of Nguyen et al. 2012, at most 17 mm), flying pixels
 at silhouette edges (a depth between the foreground and the background), dropped pixels, and
 millimetre quantisation. Seeded: the same window and seed give the same recording.
 """
@@ -40,8 +41,9 @@ from h4d.geometry.depth import Camera, back_project, render_depth_faces
 FORMAT = "h4d-capture"
 VERSION = 1
 DEPTH_UNIT_M = 0.001
-# name -> (width, height, vertical field of view in degrees)
-SENSORS = {"kinect-v2": (512, 424, 60.0), "azure-nfov": (640, 576, 65.0)}
+# name -> (width, height, vertical field of view in degrees, nearest and furthest depth in metres)
+SENSORS = {"kinect-v2": (512, 424, 60.0, 0.5, 4.5), "azure-nfov": (640, 576, 65.0, 0.5, 3.86)}
+MAX_NOISE_M = 0.017  # the random error the time-of-flight sensors' specifications allow at the far end
 
 
 @dataclass
@@ -126,7 +128,7 @@ def make_room(world_vertices: np.ndarray, rng: np.random.Generator) -> tuple[np.
 def capture_cameras(world_vertices: np.ndarray, config: CaptureConfig, rng: np.random.Generator) -> list[Camera]:
     """`config.views` cameras around the person's path, evenly spaced in azimuth (a random
     start), 2.2-3.2 m from its centre, 0.8-2.0 m above the floor, aimed at the body's middle."""
-    width, height, fov = SENSORS[config.sensor]
+    width, height, fov = SENSORS[config.sensor][:3]
     width, height = (max(8, int(round(s * config.size_scale))) for s in (width, height))
     low, high = world_vertices.reshape(-1, 3).min(0), world_vertices.reshape(-1, 3).max(0)
     centre = world_vertices.mean(1).mean(0)
@@ -159,10 +161,12 @@ def render_capture_frame(
     else:
         vertices, faces = person_vertices, person_faces
     depth, face = render_depth_faces(vertices, faces, camera)
-    person = (face >= 0) & (face < len(person_faces))
+    near, far_range = SENSORS[config.sensor][3:]
+    depth = np.where((depth >= near) & (depth <= far_range), depth, 0.0)  # outside the sensor's range
+    person = (face >= 0) & (face < len(person_faces)) & (depth > 0)
     hit = depth > 0
     if config.noise:
-        sigma = 0.0012 + 0.0019 * np.square(np.maximum(depth - 0.4, 0.0))
+        sigma = np.minimum(0.0012 + 0.0019 * np.square(np.maximum(depth - 0.4, 0.0)), MAX_NOISE_M)
         depth = np.where(hit, depth + rng.normal(0.0, 1.0, depth.shape) * sigma, 0.0)
     if config.flying_pixels > 0:
         # a pixel whose 4-neighbour is 10 cm further sits on a silhouette edge: with this
@@ -176,6 +180,7 @@ def render_capture_frame(
         flying = edge & (rng.random(depth.shape) < config.flying_pixels)
         alpha = rng.uniform(0.2, 0.8, depth.shape)
         depth = np.where(flying, (1 - alpha) * depth + alpha * np.minimum(far, depth + 3.0), depth)
+        depth = np.where(depth <= far_range, depth, 0.0)
         person &= ~flying
     if config.dropout > 0:
         dropped = rng.random(depth.shape) < config.dropout
@@ -345,3 +350,25 @@ def capture_points(capture: Capture, flying_pixels: bool = True) -> tuple[list[n
         points.append(np.concatenate(frame_points).astype(np.float32))
         pixels.append(np.concatenate(frame_pixels))
     return points, pixels
+
+
+def render_window(
+    world_vertices: np.ndarray, faces: np.ndarray, config: CaptureConfig, seed: int = 0, progress=None
+) -> tuple[np.ndarray, np.ndarray, list[Camera]]:
+    """(T, V, 3) clothed world meshes -> (C, T, H, W) depth (m), (C, T, H, W) person masks and
+    the cameras: the recording of `config`, seeded. `progress` (callable, optional) is called
+    once per rendered frame."""
+    world_vertices = np.asarray(world_vertices, np.float64)
+    if world_vertices.ndim != 3 or world_vertices.shape[-1] != 3 or not np.isfinite(world_vertices).all():
+        raise InputError(f"render_window needs finite (T, V, 3) vertices, got {world_vertices.shape}")
+    rng = np.random.default_rng(seed)
+    cameras = capture_cameras(world_vertices, config, rng)
+    room = make_room(world_vertices, rng) if config.room else None
+    shape = (len(cameras), len(world_vertices), cameras[0].height, cameras[0].width)
+    depth, mask = np.zeros(shape, np.float32), np.zeros(shape, bool)
+    for t, vertices in enumerate(world_vertices):
+        for c, camera in enumerate(cameras):
+            depth[c, t], mask[c, t] = render_capture_frame(vertices, faces, room, camera, config, rng)
+        if progress is not None:
+            progress()
+    return depth, mask, cameras

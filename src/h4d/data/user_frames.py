@@ -162,3 +162,23 @@ def load_depth_frames(folder: str | Path) -> tuple[list[np.ndarray], list[str]]:
             raise InputError("the depth image has no valid pixel", path)
         frames.append(points.astype(np.float32))
     return frames, [p.name for p in files]
+
+
+def load_capture_frames(folder: str | Path, config=None, progress: bool = True):
+    """A capture folder (`h4d.data.captures`: several depth cameras, 16-bit PNGs) -> the
+    person's world points per frame, the frame names and the Segmentation that found them
+    (floor, walls and furniture removed, flying pixels dropped; `config`: SegmentConfig)."""
+    from h4d.data.captures import capture_points, read_capture
+    from h4d.geometry.segment import segment_person
+
+    capture = read_capture(folder)
+    points, _ = capture_points(capture)
+    segmentation = segment_person(points, config)
+    frames = [p[m].astype(np.float32) for p, m in zip(points, segmentation.masks)]
+    if segmentation.stats["empty_frames"]:
+        raise InputError(
+            f"no person found in frames {segmentation.stats['empty_frames']} of the capture (is someone in view? "
+            "--bbox limits the search to a box)",
+            folder,
+        )
+    return frames, [f"frame_{t:06d}" for t in range(len(frames))], segmentation

@@ -14,7 +14,8 @@ A recording of a person holds the room too. The steps, each one robust on its ow
    (depth noise at 3-4 m is 1-3 cm).
 2. **Clusters.** What is left is split, per frame, into connected components of
    `voxel_m` voxels (26-neighbourhood); the person is the component with the most points
-   that move: points in voxels that are empty in at least `1 - static_fraction` of the frames
+   that move: points in voxels that (with their 26 neighbours) are empty in at least
+   `1 - static_fraction` of the frames
    (furniture and what is left of the walls are occupied in every frame). A still person
    stays whole (the component is kept, not its moving voxels), a still object not touching
    the person is dropped; inside `bbox` (when given) only components that reach into it count.
@@ -214,10 +215,11 @@ def segment_person(frames, config: SegmentConfig | None = None, background: np.n
 
     keys = [_voxel_keys(f, origin, config.voxel_m) for f in frames]
     ids = [_pack(k) for k in keys]
-    # how many frames each voxel is occupied in: what does not move (grown by one voxel, so
-    # noise flickering across a voxel boundary of a still surface is not motion)
-    unique, counts = np.unique(np.concatenate([np.unique(i) for i in ids]), return_counts=True)
-    static_ids = _grown(unique[counts >= config.static_fraction * len(frames)]) if len(frames) > 1 else unique[:0]
+    # how many frames each voxel is occupied in: what does not move
+    # a voxel counts as occupied in a frame when it or a neighbour is: depth noise that moves a
+    # still wall's points across voxel boundaries from frame to frame is not motion
+    unique, counts = np.unique(np.concatenate([_grown(np.unique(i)) for i in ids]), return_counts=True)
+    static_ids = unique[counts >= config.static_fraction * len(frames)] if len(frames) > 1 else unique[:0]
     removed = (
         _grown(np.unique(_pack(_voxel_keys(background, origin, config.voxel_m)))) if background is not None else None
     )

@@ -1,0 +1,119 @@
+"""h4d.data.captures: a rendered recording holds the person where the masks say, survives the
+16-bit PNG layout to the millimetre, and the segmentation finds the person in it; bad capture
+folders are refused with the file named."""
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from h4d.data.captures import CaptureConfig, capture_points, is_capture, read_capture, render_window, write_capture
+from h4d.errors import InputError
+from h4d.geometry.segment import segment_person
+
+
+def _walker(frames: int = 8):
+    """A 1.7 m capsule that walks 0.6 m along x and swings sideways: (T, V, 3), faces."""
+    capsule = trimesh.creation.capsule(height=1.3, radius=0.2, count=[16, 16])
+    vertices = np.asarray(capsule.vertices)[:, [0, 2, 1]] + [0.0, 0.85, 0.0]  # Y up, feet at 0
+    path = [vertices + [0.6 * t / frames, 0.0, 0.15 * np.sin(t)] for t in range(frames)]
+    return np.stack(path), np.asarray(capsule.faces)
+
+
+@pytest.fixture(scope="module")
+def capture(tmp_path_factory):
+    world, faces = _walker()
+    config = CaptureConfig(views=3, size_scale=0.3)
+    depth, mask, cameras = render_window(world, faces, config, seed=4)
+    folder = tmp_path_factory.mktemp("captures") / "walk"
+    write_capture(folder, depth, cameras, 30.0, mask, {"what": "a walking capsule"})
+    return folder, depth, mask, cameras
+
+
+def test_the_recording_sees_the_person_where_the_masks_say(capture):
+    folder, depth, mask, cameras = capture
+    assert depth.shape == (3, 8, cameras[0].height, cameras[0].width) and cameras[0].width == 192
+    assert mask.any(axis=(2, 3)).all()  # every camera sees the person in every frame
+    # the room fills much of the image (the far walls lie beyond the sensor's 3.86 m)
+    assert 0.03 < mask.mean() < 0.5 and (depth > 0).mean() > 0.3
+    assert depth.max() <= 3.86 + 0.05 and depth[depth > 0].min() >= 0.5 - 0.05
+    # a mask pixel's depth back-projects onto the capsule: within the noise and mm steps
+    from h4d.geometry.depth import back_project
+
+    world, _ = _walker()
+    for c in range(3):
+        points = back_project(np.where(mask[c, 2], depth[c, 2], 0.0), cameras[c])
+        axis = world[2].mean(0)
+        radial = np.linalg.norm((points - axis)[:, [0, 2]], axis=1)
+        assert np.quantile(radial, 0.98) < 0.26  # radius 0.2 (+ the caps' top view, noise)
+
+
+def test_the_layout_round_trips_to_the_millimetre(capture):
+    folder, depth, mask, cameras = capture
+    assert is_capture(folder) and not is_capture(folder / "depth")
+    back = read_capture(folder)
+    assert back.depth.shape == depth.shape and back.fps == 30.0 and back.names == ["cam0", "cam1", "cam2"]
+    assert np.abs(back.depth - depth).max() < 1e-6 + 5e-4  # stored in whole millimetres
+    assert np.array_equal(back.mask, mask)
+    assert np.allclose(back.cameras[1].rotation, cameras[1].rotation)
+    meta = json.loads((folder / "cameras.json").read_text())
+    assert meta["format"] == "h4d-capture" and meta["source"] == {"what": "a walking capsule"}
+
+
+def test_the_segmentation_finds_the_person_in_the_room(capture):
+    folder, *_ = capture
+    back = read_capture(folder)
+    points, pixels = capture_points(back)
+    result = segment_person(points)
+    truth = [back.mask[:, t].reshape(-1)[pixels[t]] for t in range(back.depth.shape[1])]
+    tp = sum(int((m & g).sum()) for m, g in zip(result.masks, truth))
+    precision = tp / sum(int(m.sum()) for m in result.masks)
+    recall = tp / sum(int(g.sum()) for g in truth)
+    assert precision > 0.97 and recall > 0.9, (precision, recall)
+    assert result.up is not None and result.up[1] > 0.99
+
+
+def test_without_a_room_only_the_person_is_measured():
+    world, faces = _walker(2)
+    depth, mask, _ = render_window(world, faces, CaptureConfig(views=1, size_scale=0.2, room=False), seed=1)
+    measured = depth > 0
+    # the measured pixels that are not the person are flying pixels: on its silhouette's edge
+    from scipy import ndimage
+
+    near_person = ndimage.binary_dilation(mask, structure=np.ones((1, 1, 3, 3), bool))
+    assert not (measured & ~mask & ~near_person).any() and not (mask & ~measured).any()
+    assert (mask & measured).sum() / measured.sum() > 0.8
+
+
+def test_bad_capture_folders_are_refused(capture, tmp_path):
+    import shutil
+
+    folder, *_ = capture
+    broken = tmp_path / "broken"
+    shutil.copytree(folder, broken)
+    (broken / "depth" / "cam1" / "000003.png").unlink()
+    with pytest.raises(InputError, match="000003.png"):
+        read_capture(broken)
+    (broken / "depth" / "cam1" / "000003.png").write_bytes(b"not a png")
+    with pytest.raises(InputError, match="unreadable"):
+        read_capture(broken)
+    meta = json.loads((broken / "cameras.json").read_text())
+    meta["fps"] = 0
+    (broken / "cameras.json").write_text(json.dumps(meta))
+    with pytest.raises(InputError, match="fps"):
+        read_capture(broken)
+    with pytest.raises(InputError, match="no cameras.json"):
+        read_capture(tmp_path)
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep me")
+    world, faces = _walker(1)
+    depth, mask, cameras = render_window(world, faces, CaptureConfig(views=1, size_scale=0.1), seed=0)
+    with pytest.raises(InputError, match="not a capture folder"):
+        write_capture(mine, depth, cameras, 30.0)
+    assert (mine / "notes.txt").read_text() == "keep me"
+    with pytest.raises(InputError, match="cameras"):
+        CaptureConfig(views=0)
+    with pytest.raises(InputError, match="sensor"):
+        CaptureConfig(sensor="lidar")
