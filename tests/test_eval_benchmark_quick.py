@@ -28,7 +28,7 @@ def test_quick_benchmark(tmp_path):
                 "--data",
                 str(data),
                 "--tasks",
-                "all",
+                "all,captures",
                 "--quick",
                 "--split",
                 "test,novel",
@@ -50,6 +50,7 @@ def test_quick_benchmark(tmp_path):
         "noise",
         "sequences",
         "runtime",
+        "captures",
     }
     assert set(novel) == {"recovery", "novel"}
 
@@ -75,6 +76,13 @@ def test_quick_benchmark(tmp_path):
     if seams["overlap 10"]["windows"]:  # the embedded clips may be too short for 90-frame sequences
         assert seams["overlap 10"]["pve_mm"] < 250.0
     assert 0.0 < test["runtime"]["forward_s"] < 30.0
+    captures = test["captures"]
+    assert set(captures) == {"clean points", "4 cameras, room", "1 camera, room"}  # --quick's setups
+    assert captures["clean points"]["windows"] == 1 and captures["clean points"]["pve_mm"] < 250.0
+    for setup in ("4 cameras, room", "1 camera, room"):
+        # quarter-size images (--quick): the person is still found and reconstructed
+        assert captures[setup]["precision"] > 0.9 and captures[setup]["recall"] > 0.8, setup
+        assert captures[setup]["reconstructed_windows"] == 1 and captures[setup]["pve_mm"] < 300.0
 
     text = (out / "benchmark.md").read_text()
     for heading in (
@@ -85,6 +93,7 @@ def test_quick_benchmark(tmp_path):
         "Novel motions",
         "Run time",
         "Sequences longer",
+        "Depth recordings",
     ):
         assert heading in text
     assert (out / "noise.png").read_bytes()[:4] == b"\x89PNG"
@@ -97,6 +106,7 @@ def test_task_caps_parse_and_apply():
     from h4d.eval.tasks import TaskOptions
 
     assert _tasks("all") == TASKS and _tasks("recovery, noise") == ("recovery", "noise")
+    assert _tasks("all,captures") == (*TASKS, "captures") and _tasks("noise,all")[0] == "noise"
     assert _tasks("ablations,noise") == ("ablations", "noise")
     with pytest.raises(InputError, match="unknown tasks"):
         _tasks("recovery,dance")

@@ -24,12 +24,15 @@ QUICK = {
     "per_frame_iterations": 40,
     "runtime_windows": 4,
     "runtime_fit_windows": 1,
+    "capture_scale": 0.25,
+    "capture_setups": ("4 cameras, room", "1 camera, room"),
+    "task_windows": {"captures": 1},
 }
 QUICK_FIT = {"coarse_iterations": 20, "iterations": 5}  # on top of FitConfig.fast()
 
 
 def register(subparsers) -> None:
-    from h4d.eval.benchmark import TASKS
+    from h4d.eval.benchmark import EXTRA_TASKS, TASKS
 
     parser = subparsers.add_parser(
         "eval",
@@ -37,7 +40,9 @@ def register(subparsers) -> None:
         description="Scores checkpoints on a dataset folder built by `h4d data build`. The default task, "
         "recovery (feed-forward shape & motion: PVE, MPJPE, PA-MPJPE, acceleration in mm, heading error in "
         "degrees), takes several checkpoints and --mean-pose and prints JSON. Any other task list runs the "
-        f"benchmark of PROTOCOL.md on one checkpoint ({', '.join(TASKS)}; 'all' = every one) and writes "
+        f"benchmark of PROTOCOL.md on one checkpoint ({', '.join(TASKS)}; 'all' = every one; beyond it, by "
+        f"name: {', '.join(EXTRA_TASKS)}: the windows rendered as depth recordings with a room, segmented and "
+        "reconstructed) and writes "
         "benchmark.json, benchmark.md (the paper's tables) and noise.png into the -o folder. The task 'ablations' "
         "takes several checkpoints (the full model first, then models trained with one switch off: -LMM, "
         "-Motion c_a, -GRU Enc., -Shape c_a, the per-frame offset decoder) and scores each on the first split: "
@@ -124,12 +129,16 @@ def _eval(args: argparse.Namespace) -> int:
 
 def _tasks(text: str) -> tuple[str, ...]:
     from h4d.errors import InputError
-    from h4d.eval.benchmark import TASKS
+    from h4d.eval.benchmark import EXTRA_TASKS, TASKS
 
-    names = TASKS if text.strip() == "all" else tuple(t.strip() for t in text.split(",") if t.strip())
-    unknown = sorted(set(names) - set(TASKS) - {"ablations"})
+    names: tuple[str, ...] = ()
+    for name in (t.strip() for t in text.split(",") if t.strip()):  # 'all' may sit beside a named task
+        names += tuple(t for t in (TASKS if name == "all" else (name,)) if t not in names)
+    unknown = sorted(set(names) - set(TASKS) - set(EXTRA_TASKS) - {"ablations"})
     if unknown or not names:
-        raise InputError(f"unknown tasks {unknown or text!r}; choose from {', '.join(TASKS)}, ablations or 'all'")
+        raise InputError(
+            f"unknown tasks {unknown or text!r}; choose from {', '.join(TASKS + EXTRA_TASKS)}, ablations or 'all'"
+        )
     return names
 
 
@@ -167,7 +176,7 @@ def _benchmark(args: argparse.Namespace, tasks: tuple[str, ...]) -> int:
             setattr(options, key, value)
     if args.windows:
         options.windows = options.recovery_windows = args.windows
-    options.task_windows = _task_windows(args.task_windows)
+    options.task_windows = {**options.task_windows, **_task_windows(args.task_windows)}
     noise = (20,) if args.quick else None
     results = run_benchmark(
         model,
@@ -196,13 +205,15 @@ def _benchmark(args: argparse.Namespace, tasks: tuple[str, ...]) -> int:
 
 def _task_windows(text: str) -> dict[str, int]:
     from h4d.errors import InputError
-    from h4d.eval.benchmark import TASKS
+    from h4d.eval.benchmark import EXTRA_TASKS, TASKS
 
     caps = {}
     for part in filter(None, (p.strip() for p in text.split(","))):
         name, _, value = part.partition("=")
-        if name not in TASKS or not value.isdigit():
-            raise InputError(f"--task-windows: '{part}' is not TASK=N with TASK one of {', '.join(TASKS)}")
+        if name not in TASKS + EXTRA_TASKS or not value.isdigit():
+            raise InputError(
+                f"--task-windows: '{part}' is not TASK=N with TASK one of {', '.join(TASKS + EXTRA_TASKS)}"
+            )
         caps[name] = int(value)
     return caps
 

@@ -61,7 +61,10 @@ def register(subparsers) -> None:
         help="probability of a frame's left-right mirror image (default 0; 0.5 doubles the poses)",
     )
     p.add_argument(
-        "--tilt", type=between(0.0, 90.0), default=None, help="turn each frame about a random horizontal axis by up to this (deg)"
+        "--tilt",
+        type=between(0.0, 90.0),
+        default=None,
+        help="turn each frame about a random horizontal axis by up to this (deg)",
     )
     p.add_argument(
         "--resume",

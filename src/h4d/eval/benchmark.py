@@ -34,11 +34,13 @@ TASKS = (
     "novel",
     "runtime",
 )
+# beyond PROTOCOL.md (asked by name, not part of 'all'): recordings with a room and depth cameras
+EXTRA_TASKS = ("captures",)
 # which tasks PROTOCOL.md runs on which evaluation set: the novel-motion set is scored by
 # feed-forward recovery and by auto-decoding ("novel"); the run times are measured once
 SPLIT_TASKS = {
-    "test": tuple(t for t in TASKS if t != "novel"),
-    "test_id": tuple(t for t in TASKS if t not in ("novel", "runtime", "sequences")),
+    "test": tuple(t for t in TASKS if t != "novel") + EXTRA_TASKS,
+    "test_id": tuple(t for t in TASKS if t not in ("novel", "runtime", "sequences")) + EXTRA_TASKS,
     "novel": ("recovery", "novel"),
 }
 
@@ -54,9 +56,9 @@ def run_benchmark(
     checkpoint: str = "",
 ) -> dict:
     options = options or T.TaskOptions()
-    unknown = sorted(set(tasks) - set(TASKS))
+    unknown = sorted(set(tasks) - set(TASKS) - set(EXTRA_TASKS))
     if unknown:
-        raise InputError(f"unknown tasks {unknown}; choose from {', '.join(TASKS)} or 'all'")
+        raise InputError(f"unknown tasks {unknown}; choose from {', '.join(TASKS + EXTRA_TASKS)} or 'all'")
     plan, notes = split_plan(tasks, splits)
     for note in notes:
         print(f"h4d eval: {note}", file=sys.stderr)
@@ -125,6 +127,8 @@ def _run_task(task, model, stage, dataset, options, noise_levels, data) -> dict:
         return T.future_prediction(model, stage, dataset, options)
     if task == "spatial":
         return T.spatial_completion(model, stage, dataset, options)
+    if task == "captures":
+        return T.captures(model, stage, dataset, options)
     if task == "noise":
         return {
             f"{sigma:g}": T.temporal_completion(

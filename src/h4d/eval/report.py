@@ -172,6 +172,17 @@ def markdown(results: dict) -> str:
                 _table({k: v for k, v in tasks["novel"].items() if isinstance(v, dict)}, BODY),
                 "",
             ]
+        if "captures" in tasks:
+            parts += [
+                "### Depth recordings (a room, 1-4 depth cameras, sensor noise): segmentation and reconstruction",
+                "",
+                _table(
+                    {k: v for k, v in tasks["captures"].items() if isinstance(v, dict)},
+                    [("precision", "precision"), ("recall", "recall"), ("segment s / frame", "segment_s_per_frame")]
+                    + BODY,
+                ),
+                "",
+            ]
         if "runtime" in tasks:
             r = tasks["runtime"]
             parts += [

@@ -40,6 +40,8 @@ class TaskOptions:
     depth_size: int = 512  # spatial completion's depth images (PROTOCOL.md: 512 x 512)
     runtime_windows: int = 20  # PROTOCOL.md: medians over 20 windows
     runtime_fit_windows: int = 3  # fitting is timed on fewer (the reference takes ~30 min per window here)
+    capture_scale: float = 1.0  # the captures task's image size factor (the sensors' own sizes at 1)
+    capture_setups: tuple[str, ...] = ()  # labels of CAPTURE_SETUPS to run (empty = all)
     progress: bool = True
 
     def cap(self, task: str) -> int:
@@ -466,3 +468,74 @@ def long_sequences(model, stage: int, dataset, options: TaskOptions, length: int
             row["other_accel_error_mm"] = float(per_frame[torch.as_tensor(~near)].mean())
             rows[f"overlap {overlap}"].append(row)
     return {k: mean_scores(v) for k, v in rows.items()}
+
+
+# (label, cameras, room): the recordings scored by the captures task, beside the clean points
+CAPTURE_SETUPS = (
+    ("4 cameras, room", 4, True),
+    ("2 cameras, room", 2, True),
+    ("1 camera, room", 1, True),
+    ("4 cameras, no room", 4, False),
+)
+CAPTURE_WINDOWS = 4  # the task's default window count (each window is rendered 4 times: minutes)
+
+
+def captures(model, stage: int, dataset, options: TaskOptions, sensor: str = "azure-nfov") -> dict:
+    """The stored windows rendered as depth recordings (`h4d.data.captures`: a room, 1-4
+    cameras, sensor noise, flying pixels), the person segmented (`h4d.geometry.segment`) and
+    reconstructed feed-forward in the world (translation estimated), beside the same windows'
+    clean stored points placed in the world the same way. Scores: the segmentation's
+    person-point precision and recall against the rendered masks, its seconds per frame, and
+    PVE / MPJPE / PA-MPJPE / acceleration of the reconstruction."""
+    import time
+
+    from h4d.apps.reconstruct import reconstruct
+    from h4d.data.captures import Capture, CaptureConfig, capture_points, render_window
+    from h4d.geometry.segment import segment_person
+
+    faces = model.body.faces.numpy()
+    count = options.cap("captures") or CAPTURE_WINDOWS
+    windows = range(min(count, len(dataset)))
+    setups = [s for s in CAPTURE_SETUPS if not options.capture_setups or s[0] in options.capture_setups]
+    rows: dict[str, list] = {"clean points": []} | {label: [] for label, _, _ in setups}
+    for index in _bar(windows, "captures", options):
+        item = dataset[index]
+        trans = item["trans"].numpy()[:, None]
+        world = item["vertices_clothed"].numpy() + trans
+        truth = (item["vertices_naked"].numpy() + trans, item["keypoints"].numpy() + trans)
+        clean = [p + t for p, t in zip(item["points"].numpy(), trans)]
+        rec = reconstruct(model, clean, stage=stage, n_points=options.n_points, seed=index, progress=False)
+        rows["clean points"].append(body_scores(rec.vertices_naked, rec.keypoints, *truth))
+        for label, views, room in setups:
+            config = CaptureConfig(views=views, sensor=sensor, room=room, size_scale=options.capture_scale)
+            depth, mask, cameras = render_window(world, faces, config, seed=index)
+            capture = Capture(depth=depth, cameras=cameras, fps=30.0, names=[], mask=mask)
+            start = time.perf_counter()
+            points, pixels = capture_points(capture)
+            segmentation = segment_person(points)
+            seconds = (time.perf_counter() - start) / len(points)
+            found = [p[m] for p, m in zip(points, segmentation.masks)]
+            person = [mask[:, t].reshape(-1)[pixels[t]] for t in range(len(points))]
+            kept = sum(int(m.sum()) for m in segmentation.masks)
+            right = sum(int((m & g).sum()) for m, g in zip(segmentation.masks, person))
+            row = {
+                "precision": right / max(1, kept),
+                "recall": right / max(1, sum(int(g.sum()) for g in person)),
+                "segment_s_per_frame": seconds,
+            }
+            if all(len(f) >= 16 for f in found):
+                rec = reconstruct(
+                    model, found, stage=stage, partial=True, n_points=options.n_points, seed=index, progress=False
+                )
+                row |= body_scores(rec.vertices_naked, rec.keypoints, *truth)
+            rows[label].append(row)
+    return {name: _mean_rows(r) for name, r in rows.items()}
+
+
+def _mean_rows(rows: list[dict]) -> dict:
+    """Means over windows of every score a row has (a window without a person has no body scores)."""
+    keys = sorted({k for r in rows for k in r})
+    out = {k: float(np.mean([r[k] for r in rows if k in r])) for k in keys}
+    out["windows"] = len(rows)
+    out["reconstructed_windows"] = sum("pve_mm" in r for r in rows)
+    return out
