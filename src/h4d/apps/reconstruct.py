@@ -139,11 +139,13 @@ def reconstruct_window(
         centres = interpolate_translation(point_centres(frames), observed)
         translation, passes = centres - rest, ENCODE_PASSES
     sampled = [resample_points(np.asarray(f, np.float32), n_points, rng) for f in frames]
-    codes = None
+    codes, landmarks = None, None
     for _ in range(passes if init != "random" or refine is None else 0):
         points = torch.from_numpy(np.stack([p - t for p, t in zip(sampled, translation)]).astype(np.float32))
         with torch.no_grad():
-            codes = model.encode(points[None])
+            # a landmark encoder's fit does not depend on the centring: computed once, reused
+            codes, encoded = model.encode_with_frames(points[None], landmarks)
+            landmarks = encoded.landmarks
         if known_translation is None:
             clothed = _decode(model, codes, stage)[0]
             translation = centres - surface_centroids(clothed, faces).double().numpy()

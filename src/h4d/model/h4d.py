@@ -60,6 +60,16 @@ class Decoded:
     offset_frames: torch.Tensor | None = None  # (F,) frames of `offsets` when decoded for a subset
 
 
+@dataclass
+class LandmarkEncoding:
+    """What the landmark path of the encoder found for a batch of windows (the same for any
+    per-frame translation of the points): the fitted shape and rotations, and c_p, c_m."""
+
+    fitted: tuple[torch.Tensor, torch.Tensor]  # betas (B, 10), rotations (B, T, J, 3, 3)
+    c_p: torch.Tensor  # (B, 72)
+    c_m: torch.Tensor  # (B, K)
+
+
 class H4D(nn.Module):
     def __init__(
         self,
@@ -117,32 +127,48 @@ class H4D(nn.Module):
             self.shape_comp = ShapeComp(hierarchy, config.shape_comp, config.aux_dim, config.shape_comp_gru)
 
     # ------------------------------------------------------------------ encoder
-    def encode(self, points: torch.Tensor) -> Codes:
+    def encode(self, points: torch.Tensor, landmarks: "LandmarkEncoding | None" = None) -> Codes:
         """points (B, T, N, 3), global translation removed -> Codes."""
-        return self.encode_with_frames(points)[0]
+        return self.encode_with_frames(points, landmarks)[0]
 
-    def encode_with_frames(self, points: torch.Tensor) -> tuple[Codes, Encoded]:
+    def encode_with_frames(
+        self, points: torch.Tensor, landmarks: "LandmarkEncoding | None" = None
+    ) -> tuple[Codes, Encoded]:
         """`encode`, plus what the encoder read on the way, training signals: the per-frame
         rotations (B, T, J, 3, 3) of its per-frame pose head (config.encoder.frame_pose_head,
-        else None) and the per-point part / canonical estimates (encoder.part_head, else None)."""
+        else None), the per-point part / canonical estimates (encoder.part_head, else None) and,
+        with encoder.landmarks, the landmark fit's results (`Encoded.landmarks`).
+
+        The landmark path (the votes, the body fit, the code fit) is exactly equivariant to a
+        translation of each frame: its answer for the same points centred another way is the
+        same shape, rotations and codes. `landmarks` = that answer from an earlier call on the
+        same points (e.g. before a better translation estimate) skips it; only the networks that
+        read the centred points (c_a, ...) run again."""
         if self.encoder is None:
             raise InputError("this H4D model has no encoder (dropped for auto-decoding)")
+        lm = self.config.encoder.landmarks
+        if landmarks is not None and not lm:
+            raise InputError("landmarks were given to a model without encoder.landmarks")
         fitted = None
-        if self.config.encoder.landmarks:
+        if lm and landmarks is None:
             fits, marks, weights = self.fit_frames(points)
             betas = torch.stack([f.betas for f in fits])
             poses = torch.stack([f.poses for f in fits]).reshape(*points.shape[:2], -1, 3)
             fitted = (betas, axis_angle_to_matrix(poses))
+        elif lm:
+            fitted = landmarks.fitted
         encoded = self.encoder(points, fitted)
         codes = Codes(encoded.c_s, encoded.c_p, encoded.c_m, encoded.c_a)
         rotations = encoded.frame_rotations
-        if self.config.encoder.landmarks and not self.config.encoder.landmark_motion_residual:
+        if lm and not self.config.encoder.landmark_motion_residual:
             codes.c_m = torch.zeros_like(codes.c_m)  # c_m = the LMM projection alone (below)
         if self.config.encoder.motion_from_frames:
             smoothed = smooth_rotations(rotations, self.config.encoder.frame_smoothing)
             frame_poses = matrix_to_axis_angle(smoothed).reshape(*rotations.shape[:2], -1)
             codes.c_m = codes.c_m + self.lmm.project(canonical_window(frame_poses))[1]
-            if self.config.encoder.landmarks and self.config.encoder.landmark_code_steps:
+            if lm and self.config.encoder.landmark_code_steps and landmarks is not None:
+                codes.c_p, codes.c_m = landmarks.c_p, landmarks.c_m
+            elif lm and self.config.encoder.landmark_code_steps:
                 fitted_codes = [
                     fit_motion_codes(
                         self.body,
@@ -163,6 +189,8 @@ class H4D(nn.Module):
                 codes.c_m = torch.stack([c for _, c in fitted_codes])
         if not all(torch.isfinite(t).all() for t in codes.tensors()):
             raise InputError("the encoder produced non-finite codes (are the network weights damaged?)")
+        if lm:
+            encoded = encoded._replace(landmarks=LandmarkEncoding(fitted, codes.c_p, codes.c_m))
         return codes, encoded
 
     @torch.no_grad()
