@@ -12,6 +12,11 @@ fi
 ruff check src tests scripts benchmarks examples
 ruff format --check src tests scripts benchmarks examples
 mypy  # the public API ([tool.mypy] in pyproject.toml)
-python -m pytest -q -ra --durations=30 "$@"
-# the built wheel in a clean virtualenv: h4d run --embedded and the examples from an empty folder
-if [ $# -eq 0 ]; then bash scripts/wheel_check.sh; fi  # with the whole suite only
+if [ $# -eq 0 ]; then
+  # the whole suite; the tests that run h4d as a user does (`h4d run`, the examples) run once,
+  # on the built wheel in a clean virtualenv from an empty folder (scripts/wheel_check.sh)
+  python -m pytest -q -ra --durations=30 $(bash scripts/wheel_check.sh --list | sed 's/^/--deselect /')
+  bash scripts/wheel_check.sh
+else
+  python -m pytest -q -ra --durations=30 "$@"
+fi

@@ -20,6 +20,14 @@ if str(REPO_ROOT / "src") not in sys.path:
     sys.path.insert(0, str(REPO_ROOT / "src"))
 
 
+def wheel_bin() -> Path | None:
+    """$H4D_WHEEL_BIN: the bin/ folder of a clean virtualenv with the built wheel installed
+    (scripts/wheel_check.sh). Tests that run h4d as a user does (the examples, `h4d run`) then
+    run that installation's `python` and `h4d` instead of this checkout's."""
+    env = os.environ.get("H4D_WHEEL_BIN")
+    return Path(env) if env else None
+
+
 def find_shared_data() -> Path | None:
     env = os.environ.get("H4D_SHARED_DATA")
     # an explicit $H4D_SHARED_DATA is the only candidate: a typo must not fall back silently

@@ -161,5 +161,11 @@ def test_reconstruct_a_capture_of_a_person_in_a_room(tmp_path):
         centre = world.mean(1)
         # reconstructed where the person stood (partial views: a few centimetres)
         assert np.abs(r["vertices_clothed"].mean(1) - centre).max() < 0.15
+    # the frames after the recording's, from the segmented person
+    future = tmp_path / "future"
+    assert main(["predict", str(capture), "--depth", "--future", "3", "-o", str(future), "--no-meshes"]) == 0
+    with np.load(future / "result.npz") as r:
+        assert r["vertices_clothed"].shape == (11, 6890, 3) and r["observed"].sum() == 8
+    assert len(list((future / "segmentation").glob("person_*.ply"))) == 8
     # without --depth the folder is not a set of point files
     assert main(["reconstruct", str(capture), "-o", str(tmp_path / "no")]) == 2

@@ -101,6 +101,23 @@ def test_train_then_eval(built, tmp_path, capsys):
     assert "unknown split" in capsys.readouterr().err
 
 
+def _h4d(argv: list[str], cwd, capsys) -> tuple[int, str, str]:
+    """Run the h4d command: in this process, or with $H4D_WHEEL_BIN the installed wheel's
+    `h4d` as a user runs it (scripts/wheel_check.sh). -> (exit code, stdout, stderr)."""
+    import os
+    import subprocess
+
+    from conftest import wheel_bin
+
+    if wheel_bin() is None:
+        code = main(argv)
+        captured = capsys.readouterr()
+        return code, captured.out, captured.err
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    done = subprocess.run([str(wheel_bin() / "h4d"), *argv], cwd=cwd, capture_output=True, text=True, env=env)
+    return done.returncode, done.stdout, done.stderr
+
+
 @pytest.mark.slow
 def test_run_main_job_on_the_embedded_default(tmp_path, capsys):
     """`h4d run`: builds the embedded dataset, previews it, runs every application with the
@@ -111,8 +128,8 @@ def test_run_main_job_on_the_embedded_default(tmp_path, capsys):
     from h4d.viz.gltf import read_glb_sequence
 
     out = tmp_path / "out"
-    assert main(["run", "--embedded", "--out", str(out)]) == 0
-    text = capsys.readouterr().out
+    code, text, _ = _h4d(["run", "--embedded", "--out", str(out)], tmp_path, capsys)
+    assert code == 0
     assert "h4d run: report ->" in text
     for name in ("preview.png", "open4d/stats.json", "open4d/manifest.json", "report/index.html"):
         assert (out / name).is_file(), name
@@ -130,8 +147,10 @@ def test_run_main_job_on_the_embedded_default(tmp_path, capsys):
     # a missing model is an error before any work: the main job never quietly does less
     manifest = out / "open4d" / "manifest.json"
     before = manifest.stat().st_mtime_ns
-    assert main(["run", "--embedded", "--out", str(out), "--checkpoint", str(tmp_path / "none.pt")]) == 2
-    err = capsys.readouterr().err
+    code, _, err = _h4d(
+        ["run", "--embedded", "--out", str(out), "--checkpoint", str(tmp_path / "none.pt")], tmp_path, capsys
+    )
+    assert code == 2
     assert "none.pt" in err and "checkpoint not found" in err
     assert manifest.stat().st_mtime_ns == before
     # the dataset is reused while its manifest matches its inputs, rebuilt when it no longer does

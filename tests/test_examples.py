@@ -1,5 +1,6 @@
 """The scripts in examples/ run as a user runs them (a subprocess, from another folder) and
-write what they say."""
+write what they say. With $H4D_WHEEL_BIN (scripts/wheel_check.sh) they run on the installed
+wheel instead of this checkout."""
 
 from __future__ import annotations
 
@@ -13,16 +14,15 @@ import pytest
 from h4d.paths import shipped_checkpoint
 from h4d.viz.gltf import read_glb_sequence
 
-from conftest import find_shared_data
+from conftest import find_shared_data, wheel_bin
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 needs_model = pytest.mark.skipif(shipped_checkpoint() is None, reason="no shipped checkpoint")
 
 
 def run(script: str, *args: str, cwd: Path) -> str:
-    done = subprocess.run(
-        [sys.executable, str(EXAMPLES / script), *args], cwd=cwd, capture_output=True, text=True, timeout=900
-    )
+    python = str(wheel_bin() / "python") if wheel_bin() else sys.executable
+    done = subprocess.run([python, str(EXAMPLES / script), *args], cwd=cwd, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
     return done.stdout
 

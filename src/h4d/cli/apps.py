@@ -151,6 +151,12 @@ def register(subparsers) -> None:
     p.add_argument(
         "--future", type=count(1, 100_000), default=10, help="frames to predict after the last given one (default 10)"
     )
+    p.add_argument(
+        "--depth",
+        action="store_true",
+        help="FOLDER is a depth recording (depth images with cameras.json, or a multi-camera capture: the room "
+        "is removed, what was kept goes to OUT/segmentation/); its frames are the given ones",
+    )
     p.set_defaults(func=_predict)
 
 
@@ -401,11 +407,21 @@ def _predict(args: argparse.Namespace) -> int:
     from h4d.errors import InputError
 
     model, stage, n_points = _load(args)
-    sequence, names = _numbered(args, None)
+    segmentation = None
+    if args.depth:
+        sequence, names, segmentation = _depth_frames(args.folder)
+        sequence = list(sequence)
+    else:
+        sequence, names = _numbered(args, None)
     window = model.config.num_frames
     if len(sequence) + args.future > window:  # (--future >= 1: the parser's range)
         raise InputError(f"{len(sequence)} given + {args.future} future frames must fit one {window}-frame window")
     sequence = sequence + [None] * args.future
     config, init = _fit_config(args)
-    rec = reconstruct(model, sequence, stage=stage, refine=config, n_points=n_points, seed=args.seed, init=init)
-    return _write(args, rec, sequence, names, "predict")
+    rec = reconstruct(
+        model, sequence, stage=stage, refine=config, partial=args.depth, n_points=n_points, seed=args.seed, init=init
+    )
+    extra = {"input_kind": "depth" if args.depth else "points"}
+    if segmentation is not None:
+        extra["segmentation"] = _write_segmentation(args.out, [f for f in sequence if f is not None], segmentation)
+    return _write(args, rec, sequence, names, "predict", extra)
