@@ -147,3 +147,25 @@ def test_precision_fusion_trusts_the_turn_whose_votes_agree(toy_dataset, toy_bod
         with torch.no_grad():
             _, marks, _ = model.fit_frames(points)
         assert torch.allclose(marks[..., 1], torch.full_like(marks[..., 1], expected), atol=1e-5), fusion
+
+
+@pytest.mark.parametrize("code_steps", [0, 5])
+def test_a_reused_landmark_fit_gives_the_codes_of_a_new_one(toy_dataset, toy_body, code_steps):
+    """What reconstruct's translation passes rely on: the landmark answer of an earlier call on
+    the same points is reused exactly (shape, rotations, c_p, c_m), and the networks that read
+    the centred points (c_a) still see the new centring."""
+    model = _model(toy_dataset, toy_body, landmark_motion_residual=False, landmark_code_steps=code_steps)
+    points = torch.randn(1, 30, 64, 3) * 0.3 + torch.tensor([0.0, 0.9, 0.0])
+    with torch.no_grad():
+        codes, encoded = model.encode_with_frames(points)
+        again, encoded_again = model.encode_with_frames(points, encoded.landmarks)
+        shifted = points + torch.tensor([0.05, -0.02, 0.03])
+        moved, _ = model.encode_with_frames(shifted, encoded.landmarks)
+    assert encoded.landmarks is not None and encoded_again.landmarks is not None
+    for name in ("c_s", "c_p", "c_m", "c_a"):
+        assert torch.equal(getattr(codes, name), getattr(again, name)), name
+    for name in ("c_s", "c_p", "c_m"):
+        assert torch.equal(getattr(codes, name), getattr(moved, name)), name
+    assert not torch.allclose(codes.c_a, moved.c_a)  # c_a reads the points as centred now
+    with pytest.raises(InputError, match="without encoder.landmarks"):
+        H4D(H4DConfig.narrow(), toy_body, model.lmm).encode(points, encoded.landmarks)
