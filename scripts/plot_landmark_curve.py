@@ -4,6 +4,11 @@ one or more `h4d landmarks train` runs against frames seen and training hours, a
 
     python scripts/plot_landmark_curve.py runs/lm --labels "3e-3, weight loss" \
         -o docs/results/landmark_curve.png --json docs/results/landmark_curve.json
+    python scripts/plot_landmark_curve.py runs/lm runs/lm4 --chain --labels "one run, restarts" ...
+
+A run folder holds `history.json`; a resume checkpoint (`last.pt`) may stand in for it. With
+`--chain` the runs are one training history, each started from the one before (`--init`): their
+steps, frames and hours are added after the previous run's last row, drawn as one curve.
 """
 
 from __future__ import annotations
@@ -16,6 +21,13 @@ from h4d.errors import InputError
 
 
 def history(run: Path) -> list[dict]:
+    if run.suffix == ".pt":  # a landmark training checkpoint with its history (last.pt)
+        import torch
+
+        payload = torch.load(run, map_location="cpu", weights_only=True)
+        if not isinstance(payload, dict) or not payload.get("history"):
+            raise InputError("holds no training history (a last.pt of `h4d landmarks train` does)", run)
+        return list(payload["history"])
     path = run / "history.json"
     if not path.is_file():
         raise InputError("no history.json (is this an `h4d landmarks train` run folder?)", run)
@@ -31,10 +43,11 @@ def main() -> int:
     parser.add_argument("--labels", nargs="*", default=None)
     parser.add_argument("-o", "--output", type=Path, required=True)
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--chain", action="store_true", help="the runs continue one another: one curve")
     args = parser.parse_args()
     labels = args.labels or [r.name for r in args.runs]
-    if len(labels) != len(args.runs):
-        parser.error("give one label per run")
+    if len(labels) != (1 if args.chain else len(args.runs)):
+        parser.error("give one label per run (one in all with --chain)")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -44,8 +57,22 @@ def main() -> int:
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     table = {}
-    for run, label in zip(args.runs, labels):
-        rows = history(run)
+    runs = [history(r) for r in args.runs]
+    if args.chain:
+        chained: list[dict] = []
+        for rows in runs:
+            last = chained[-1] if chained else {"step": 0, "frames": 0, "seconds": 0.0}
+            chained += [
+                {
+                    **r,
+                    "step": r["step"] + last["step"],
+                    "frames": r["frames"] + last["frames"],
+                    "seconds": r["seconds"] + last["seconds"],
+                }
+                for r in rows
+            ]
+        runs = [chained]
+    for rows, label in zip(runs, labels):
         frames = [r["frames"] / 1000 for r in rows]
         hours = [r["seconds"] / 3600 for r in rows]
         for ax, x in zip(axes, (frames, hours)):
