@@ -265,10 +265,11 @@ def is_capture(folder: str | Path) -> bool:
     return isinstance(meta, dict) and meta.get("format") == FORMAT
 
 
-def read_capture(folder: str | Path) -> Capture:
+def read_capture(folder: str | Path, progress: bool = False) -> Capture:
     """A capture folder -> Capture (every camera's depth, in metres). Each missing, unreadable
     or mis-sized image is an error naming the file."""
     from PIL import Image, UnidentifiedImageError
+    from tqdm import tqdm
 
     folder = Path(folder)
     path = folder / "cameras.json"
@@ -319,7 +320,7 @@ def read_capture(folder: str | Path) -> Capture:
     if any((c.height, c.width) != shape[2:] for c in cameras):
         raise InputError("the cameras of a capture must share one image size", path)
     depth = np.zeros(shape, np.float32)
-    for c in range(len(cameras)):
+    for c in tqdm(range(len(cameras)), desc="reading depth", unit="camera", disable=not progress, leave=False):
         for t in range(frames):
             depth[c, t] = load("depth", c, t, np.float64) * unit
     mask = None
@@ -331,14 +332,18 @@ def read_capture(folder: str | Path) -> Capture:
     return Capture(depth=depth, cameras=cameras, fps=fps, names=names, mask=mask, meta=meta)
 
 
-def capture_points(capture: Capture, flying_pixels: bool = True) -> tuple[list[np.ndarray], list[np.ndarray]]:
+def capture_points(
+    capture: Capture, flying_pixels: bool = True, progress: bool = False
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Every camera back-projected and merged per frame: T x (N_t, 3) world points and T x (N_t,)
     flat pixel ids (camera * H * W + row * W + column); flying pixels dropped first (optional)."""
+    from tqdm import tqdm
+
     from h4d.geometry.segment import drop_flying_pixels
 
     cameras, (count, frames, height, width) = capture.cameras, capture.depth.shape
     points, pixels = [], []
-    for t in range(frames):
+    for t in tqdm(range(frames), desc="back-projection", unit="frame", disable=not progress, leave=False):
         frame_points, frame_pixels = [], []
         for c in range(count):
             depth = capture.depth[c, t].astype(np.float64)

@@ -171,9 +171,9 @@ def load_capture_frames(folder: str | Path, config=None, progress: bool = True):
     from h4d.data.captures import capture_points, read_capture
     from h4d.geometry.segment import segment_person
 
-    capture = read_capture(folder)
-    points, _ = capture_points(capture)
-    segmentation = segment_person(points, config)
+    capture = read_capture(folder, progress=progress)
+    points, _ = capture_points(capture, progress=progress)
+    segmentation = segment_person(points, config, progress=progress)
     frames = [p[m].astype(np.float32) for p, m in zip(points, segmentation.masks)]
     if segmentation.stats["empty_frames"]:
         raise InputError(

@@ -189,9 +189,12 @@ def _check_frames(frames) -> list[np.ndarray]:
     return out
 
 
-def segment_person(frames, config: SegmentConfig | None = None, background: np.ndarray | None = None) -> Segmentation:
+def segment_person(
+    frames, config: SegmentConfig | None = None, background: np.ndarray | None = None, progress: bool = False
+) -> Segmentation:
     """T frames of world points (N_t, 3) of a scene -> which points are the person (see the
-    module's docstring); `background` (M, 3): points of the same scene without the person."""
+    module's docstring); `background` (M, 3): points of the same scene without the person;
+    `progress`: a tqdm bar over the frames."""
     config = config or SegmentConfig()
     frames = _check_frames(frames)
     rng = np.random.default_rng(config.seed)
@@ -226,7 +229,11 @@ def segment_person(frames, config: SegmentConfig | None = None, background: np.n
     box = None if config.bbox is None else np.asarray(config.bbox, np.float64)
     # pass 1: every frame's components, each with its moving points, size and centre
     parts = []
-    for frame, frame_keys, frame_ids in zip(frames, keys, ids):
+    from tqdm import tqdm
+
+    for frame, frame_keys, frame_ids in tqdm(
+        list(zip(frames, keys, ids)), desc="segmentation", unit="frame", disable=not progress, leave=False
+    ):
         candidate = off_planes(frame)
         if removed is not None:
             candidate &= ~np.isin(frame_ids, removed)
