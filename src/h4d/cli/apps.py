@@ -205,7 +205,9 @@ def _write(args, rec, frames, names, command: str, extra: dict | None = None) ->
     out.mkdir(parents=True, exist_ok=True)
     rec.save(out / "result.npz")
     if not args.no_meshes:
-        for t in range(rec.num_frames):
+        from tqdm import tqdm
+
+        for t in tqdm(range(rec.num_frames), desc="meshes", unit="frame", disable=rec.num_frames < 30, leave=False):
             export_mesh(out / "meshes" / f"clothed_{t:04d}.obj", rec.vertices_clothed[t], rec.faces)
             export_mesh(out / "meshes" / f"naked_{t:04d}.obj", rec.vertices_naked[t], rec.faces)
     png = sequence_filmstrip(

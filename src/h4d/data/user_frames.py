@@ -106,7 +106,10 @@ def _read(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
 def load_frames(folder: str | Path, points_per_mesh: int = 8192, seed: int = 0) -> tuple[list[np.ndarray], list[str]]:
     """Every frame file of `folder` -> (points per frame, file names)."""
     files = frame_files(folder)
-    return [load_frame(p, points_per_mesh, seed + i) for i, p in enumerate(files)], [p.name for p in files]
+    from tqdm import tqdm
+
+    bar = tqdm(files, desc="reading frames", unit="file", disable=len(files) < 30, leave=False)
+    return [load_frame(p, points_per_mesh, seed + i) for i, p in enumerate(bar)], [p.name for p in files]
 
 
 DEPTH_FILES = (".npy", ".npz")
