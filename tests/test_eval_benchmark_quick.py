@@ -77,7 +77,7 @@ def test_quick_benchmark(tmp_path):
         assert seams["overlap 10"]["pve_mm"] < 250.0
     assert 0.0 < test["runtime"]["forward_s"] < 30.0
     captures = test["captures"]
-    assert set(captures) == {"clean points", "4 cameras, room", "1 camera, room"}  # --quick's setups
+    assert set(captures) - {"seconds"} == {"clean points", "4 cameras, room", "1 camera, room"}  # --quick's setups
     assert captures["clean points"]["windows"] == 1 and captures["clean points"]["pve_mm"] < 250.0
     for setup in ("4 cameras, room", "1 camera, room"):
         # quarter-size images (--quick): the person is still found and reconstructed

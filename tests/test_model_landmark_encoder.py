@@ -157,15 +157,15 @@ def test_a_reused_landmark_fit_gives_the_codes_of_a_new_one(toy_dataset, toy_bod
     model = _model(toy_dataset, toy_body, landmark_motion_residual=False, landmark_code_steps=code_steps)
     points = torch.randn(1, 30, 64, 3) * 0.3 + torch.tensor([0.0, 0.9, 0.0])
     with torch.no_grad():
-        codes, encoded = model.encode_with_frames(points)
-        again, encoded_again = model.encode_with_frames(points, encoded.landmarks)
+        codes, found = model.encode_with_landmarks(points)
+        again, found_again = model.encode_with_landmarks(points, found)
         shifted = points + torch.tensor([0.05, -0.02, 0.03])
-        moved, _ = model.encode_with_frames(shifted, encoded.landmarks)
-    assert encoded.landmarks is not None and encoded_again.landmarks is not None
+        moved, _ = model.encode_with_landmarks(shifted, found)
+    assert found is not None and found_again is not None
     for name in ("c_s", "c_p", "c_m", "c_a"):
         assert torch.equal(getattr(codes, name), getattr(again, name)), name
     for name in ("c_s", "c_p", "c_m"):
         assert torch.equal(getattr(codes, name), getattr(moved, name)), name
     assert not torch.allclose(codes.c_a, moved.c_a)  # c_a reads the points as centred now
     with pytest.raises(InputError, match="without encoder.landmarks"):
-        H4D(H4DConfig.narrow(), toy_body, model.lmm).encode(points, encoded.landmarks)
+        H4D(H4DConfig.narrow(), toy_body, model.lmm).encode(points, found)

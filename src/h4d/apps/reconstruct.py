@@ -144,8 +144,7 @@ def reconstruct_window(
         points = torch.from_numpy(np.stack([p - t for p, t in zip(sampled, translation)]).astype(np.float32))
         with torch.no_grad():
             # a landmark encoder's fit does not depend on the centring: computed once, reused
-            codes, encoded = model.encode_with_frames(points[None], landmarks)
-            landmarks = encoded.landmarks
+            codes, landmarks = model.encode_with_landmarks(points[None], landmarks)
         if known_translation is None:
             clothed = _decode(model, codes, stage)[0]
             translation = centres - surface_centroids(clothed, faces).double().numpy()

@@ -7,7 +7,7 @@ step. No correspondences between frames are needed, and N may be any number of p
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import torch
 from torch import nn
@@ -317,4 +317,3 @@ class Encoded(NamedTuple):
     c_a: torch.Tensor
     frame_rotations: torch.Tensor | None  # (B, T, J, 3, 3), with encoder.frame_pose_head
     point_estimates: PointEstimates | None = None  # with encoder.part_head
-    landmarks: Any = None  # h4d.model.h4d.LandmarkEncoding, with encoder.landmarks (set by H4D)

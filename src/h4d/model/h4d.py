@@ -129,21 +129,31 @@ class H4D(nn.Module):
     # ------------------------------------------------------------------ encoder
     def encode(self, points: torch.Tensor, landmarks: "LandmarkEncoding | None" = None) -> Codes:
         """points (B, T, N, 3), global translation removed -> Codes."""
-        return self.encode_with_frames(points, landmarks)[0]
+        return self._encode(points, landmarks)[0]
 
-    def encode_with_frames(
-        self, points: torch.Tensor, landmarks: "LandmarkEncoding | None" = None
-    ) -> tuple[Codes, Encoded]:
+    def encode_with_frames(self, points: torch.Tensor) -> tuple[Codes, Encoded]:
         """`encode`, plus what the encoder read on the way, training signals: the per-frame
         rotations (B, T, J, 3, 3) of its per-frame pose head (config.encoder.frame_pose_head,
-        else None), the per-point part / canonical estimates (encoder.part_head, else None) and,
-        with encoder.landmarks, the landmark fit's results (`Encoded.landmarks`).
+        else None) and the per-point part / canonical estimates (encoder.part_head, else None)."""
+        codes, encoded, _ = self._encode(points, None)
+        return codes, encoded
 
-        The landmark path (the votes, the body fit, the code fit) is exactly equivariant to a
+    def encode_with_landmarks(
+        self, points: torch.Tensor, landmarks: "LandmarkEncoding | None" = None
+    ) -> tuple[Codes, "LandmarkEncoding | None"]:
+        """`encode`, and with encoder.landmarks what its landmark path found (else None).
+
+        That path (the votes, the body fit, the code fit) is exactly equivariant to a
         translation of each frame: its answer for the same points centred another way is the
         same shape, rotations and codes. `landmarks` = that answer from an earlier call on the
         same points (e.g. before a better translation estimate) skips it; only the networks that
         read the centred points (c_a, ...) run again."""
+        codes, _, found = self._encode(points, landmarks)
+        return codes, found
+
+    def _encode(
+        self, points: torch.Tensor, landmarks: "LandmarkEncoding | None"
+    ) -> tuple[Codes, Encoded, "LandmarkEncoding | None"]:
         if self.encoder is None:
             raise InputError("this H4D model has no encoder (dropped for auto-decoding)")
         lm = self.config.encoder.landmarks
@@ -189,9 +199,8 @@ class H4D(nn.Module):
                 codes.c_m = torch.stack([c for _, c in fitted_codes])
         if not all(torch.isfinite(t).all() for t in codes.tensors()):
             raise InputError("the encoder produced non-finite codes (are the network weights damaged?)")
-        if lm:
-            encoded = encoded._replace(landmarks=LandmarkEncoding(fitted, codes.c_p, codes.c_m))
-        return codes, encoded
+        found = LandmarkEncoding(fitted, codes.c_p, codes.c_m) if lm else None
+        return codes, encoded, found
 
     @torch.no_grad()
     def fit_frames(self, points: torch.Tensor) -> tuple[list[LandmarkFit], torch.Tensor, torch.Tensor]:
