@@ -134,7 +134,13 @@ def test_run_main_job_on_the_embedded_default(tmp_path, capsys):
     for name in ("preview.png", "open4d/stats.json", "open4d/manifest.json", "report/index.html"):
         assert (out / name).is_file(), name
     page = (out / "report" / "index.html").read_text()
-    for heading in ("4D reconstruction (test)", "Motion retargeting", "Temporal completion", "Future prediction"):
+    for heading in (
+        "4D reconstruction (test)",
+        "Motion retargeting",
+        "Temporal completion",
+        "Future prediction",
+        "Depth recording with a room",
+    ):
         assert heading in page, heading
     targets = re.findall(r"(?:src|href)='([^'#]+)'", page)
     assert len([t for t in targets if t.endswith(".png")]) >= 8 and any(t.endswith(".html") for t in targets)

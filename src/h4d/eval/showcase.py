@@ -6,7 +6,9 @@ person looks at, not the benchmark: `h4d eval --tasks all` is that).
 
 Reconstruction (feed-forward), retargeting (code swap), temporal completion and future
 prediction (auto-decoding, the fast protocol), on the first window of each task's stored
-evaluation set of `test` (and reconstruction on `novel` too when the set has one).
+evaluation set of `test` (and reconstruction on `novel` too when the set has one); and the first
+`test` window as a depth recording with a room (two cameras, half the sensor's image size),
+segmented and reconstructed.
 """
 
 from __future__ import annotations
@@ -58,6 +60,7 @@ def showcase(
         ("retargeting", lambda: _retargeting(model, stage, test, out_dir, n_points)),
         ("temporal completion", lambda: _completion(model, stage, test, out_dir, fit, n_points)),
         ("future prediction", lambda: _prediction(model, stage, test, out_dir, fit, n_points)),
+        ("depth recording", lambda: _capture(model, stage, test, out_dir, n_points)),
     ]
     sections = []
     bar = tqdm(steps, desc="report", unit="step", disable=not progress)
@@ -190,6 +193,69 @@ def _reconstruction(model, stage: int, dataset, out_dir: Path, n_points: int) ->
             "animated glTF (clothed)": glb,
             "OBJ frame 0": out_dir / "meshes" / f"{name}_clothed_00.obj",
         },
+    )
+
+
+def _capture(model, stage: int, dataset, out_dir: Path, n_points: int) -> Section:
+    from h4d.apps.reconstruct import reconstruct
+    from h4d.data.captures import Capture, CaptureConfig, capture_points, render_window
+    from h4d.geometry.segment import segment_person
+    from h4d.viz.sequence import sequence_filmstrip
+
+    index = 0
+    item = dataset[index]
+    title = window_title(item, dataset.split, index)
+    trans = item["trans"].numpy()[:, None]
+    faces = model.body.faces.numpy()
+    config = CaptureConfig(views=2, size_scale=0.5)
+    depth, mask, cameras = render_window(item["vertices_clothed"].numpy() + trans, faces, config, seed=index)
+    started = time.perf_counter()
+    points, pixels = capture_points(Capture(depth=depth, cameras=cameras, fps=30.0, names=[], mask=mask))
+    segmentation = segment_person(points)
+    kept = [p[m] for p, m in zip(points, segmentation.masks)]
+    result = reconstruct(model, kept, stage=stage, partial=True, n_points=n_points, seed=index, progress=False)
+    seconds = time.perf_counter() - started
+    truth = [mask[:, t].reshape(-1)[pixels[t]] for t in range(len(points))]
+    right = sum(int((m & g).sum()) for m, g in zip(segmentation.masks, truth))
+    true_naked, true_keypoints = item["vertices_naked"].numpy() + trans, item["keypoints"].numpy() + trans
+    scores = body_scores(result.vertices_naked, result.keypoints, true_naked, true_keypoints)
+    scores = {
+        "precision": right / max(1, sum(int(m.sum()) for m in segmentation.masks)),
+        "recall": right / max(1, sum(int(g.sum()) for g in truth)),
+        **scores,
+        "seconds": seconds,
+    }
+    strip = sequence_filmstrip(
+        kept,
+        result.vertices_clothed,
+        result.vertices_naked,
+        faces,
+        result.poses[0, :3],
+        out_dir / "capture_test.png",
+        title=f"{title}: the points kept from a 2-camera recording, and the reconstruction",
+    )
+    viewer = _window_viewer(
+        out_dir / "viewer" / "capture_test.html",
+        title,
+        item,
+        result.vertices_clothed,
+        result.vertices_naked,
+        faces,
+        truth_clothed=item["vertices_clothed"].numpy() + trans,
+        truth_naked=true_naked,
+        points=kept,
+    )
+    width, height = cameras[0].width, cameras[0].height
+    return Section(
+        "Depth recording with a room",
+        f"{title} rendered as two depth cameras' recording ({width} x {height}, a floor, walls and boxes, "
+        f"sensor noise, flying pixels): {sum(len(p) for p in points) // len(points):,} back-projected points per "
+        f"frame, the room removed and the person kept (precision / recall of the person's points against the "
+        f"rendering's masks), then reconstructed in the world ({seconds:.1f} s for segmentation and "
+        "reconstruction). `h4d reconstruct CAPTURE --depth` does the same on a recording.",
+        {"H4D feed-forward from the recording": scores},
+        [strip],
+        {"open in the viewer": viewer},
     )
 
 
