@@ -135,7 +135,7 @@ def test_app_errors(scans, tmp_path, capsys):
     assert "--seed" in err and "must be in [0, 4294967295]" in err
 
 
-def test_reconstruct_a_capture_of_a_person_in_a_room(tmp_path):
+def test_reconstruct_a_capture_of_a_person_in_a_room(tmp_path, capsys):
     """Two depth cameras in a room: the room is removed, the person reconstructed where it stood."""
     import torch
 
@@ -169,3 +169,12 @@ def test_reconstruct_a_capture_of_a_person_in_a_room(tmp_path):
     assert len(list((future / "segmentation").glob("person_*.ply"))) == 8
     # without --depth the folder is not a set of point files
     assert main(["reconstruct", str(capture), "-o", str(tmp_path / "no")]) == 2
+    # a box away from the person: nobody is found, and the message says what to do
+    far = ["--bbox", "20,0,20,21,2,21"]
+    assert main(["reconstruct", str(capture), "--depth", *far, "-o", str(tmp_path / "far")]) == 2
+    assert "--bbox limits the search" in capsys.readouterr().err
+    assert main(["reconstruct", str(capture), "--bbox", "0,0,0,1,1,1", "-o", str(tmp_path / "nd")]) == 2
+    assert "need --depth" in capsys.readouterr().err
+    assert main(["reconstruct", str(capture), "--depth", "--bbox", "0,0,0,1,nan,1", "-o", str(tmp_path / "b")]) == 2
+    assert main(["reconstruct", str(capture), "--depth", "--bbox", "1,0,0,0,1,1", "-o", str(tmp_path / "b")]) == 2
+    assert not (tmp_path / "far").exists() and not (tmp_path / "b").exists()  # nothing written on refusal

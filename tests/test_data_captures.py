@@ -117,3 +117,14 @@ def test_bad_capture_folders_are_refused(capture, tmp_path):
         CaptureConfig(views=0)
     with pytest.raises(InputError, match="sensor"):
         CaptureConfig(sensor="lidar")
+
+
+def test_a_background_recording_is_removed_first(capture):
+    from h4d.data.user_frames import load_capture_frames
+
+    folder, *_ = capture
+    frames, names, segmentation = load_capture_frames(folder, progress=False)
+    assert len(frames) == 8 and names[0] == "frame_000000" and min(len(f) for f in frames) > 1000
+    # the recording as its own background: what it holds everywhere is removed, the person with it
+    with pytest.raises(InputError, match="no person found"):
+        load_capture_frames(folder, progress=False, background=folder)

@@ -12,7 +12,7 @@ import argparse
 import re
 from pathlib import Path
 
-from h4d.cli.checks import SEED, count, output_path
+from h4d.cli.checks import SEED, box, count, output_path
 
 
 def _common(p: argparse.ArgumentParser, folder_help: str = "folder of per-frame .ply/.obj/.npy/.npz files") -> None:
@@ -38,6 +38,22 @@ def _common(p: argparse.ArgumentParser, folder_help: str = "folder of per-frame 
     )
     p.add_argument("--no-meshes", action="store_true", help="do not write per-frame OBJ meshes")
     p.add_argument("--seed", type=SEED, default=0)
+
+
+def _capture_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--bbox",
+        type=box,
+        default=None,
+        help="with --depth on a capture: keep only the person reaching into this box "
+        "'xmin,ymin,zmin,xmax,ymax,zmax' (metres, the capture's world frame)",
+    )
+    p.add_argument(
+        "--background",
+        type=Path,
+        default=None,
+        help="with --depth on a capture: a capture of the same cameras without the person, removed first",
+    )
 
 
 def _fitting(p: argparse.ArgumentParser, default: str) -> None:
@@ -92,6 +108,7 @@ def register(subparsers) -> None:
         "several cameras (`h4d data captures` layout; the room is removed, what was kept goes to "
         "OUT/segmentation/); partial points, the observed-to-surface data term when refining",
     )
+    _capture_options(p)
     p.set_defaults(func=_reconstruct)
 
     p = subparsers.add_parser(
@@ -126,6 +143,7 @@ def register(subparsers) -> None:
         "OUT/segmentation/): back-projected, fitted with the one-directional observed-point-to-surface "
         "term (spatial completion)",
     )
+    _capture_options(p)
     p.set_defaults(func=_fit)
 
     p = subparsers.add_parser(
@@ -157,6 +175,7 @@ def register(subparsers) -> None:
         help="FOLDER is a depth recording (depth images with cameras.json, or a multi-camera capture: the room "
         "is removed, what was kept goes to OUT/segmentation/); its frames are the given ones",
     )
+    _capture_options(p)
     p.set_defaults(func=_predict)
 
 
@@ -170,6 +189,8 @@ def _load(args):
     torch.set_num_threads(1)
     if args.out.exists() and not args.out.is_dir():
         raise InputError("-o must be a folder", args.out)
+    if not getattr(args, "depth", False) and (getattr(args, "bbox", None) or getattr(args, "background", None)):
+        raise InputError("--bbox and --background need --depth (they apply to a capture folder)")
     model = load_model(args.checkpoint)
     args.checkpoint = model.checkpoint  # the file used, for summary.json
     return model.network, model.stage, model.n_points
@@ -248,7 +269,7 @@ def _reconstruct(args: argparse.Namespace) -> int:
     model, stage, n_points = _load(args)
     segmentation = None
     if args.depth:
-        frames, names, segmentation = _depth_frames(args.folder)
+        frames, names, segmentation = _depth_frames(args)
     else:
         frames, names = _frames(args.folder, args)
     refine = refine_config(args.refine)
@@ -303,7 +324,7 @@ def _fit(args: argparse.Namespace) -> int:
     model, stage, n_points = _load(args)
     segmentation = None
     if args.depth:
-        frames, names, segmentation = _depth_frames(args.folder)
+        frames, names, segmentation = _depth_frames(args)
     else:
         frames, names = _frames(args.folder, args)
     observed = np.ones(len(frames), bool)
@@ -329,16 +350,21 @@ def _fit(args: argparse.Namespace) -> int:
     return _write(args, rec, [f if o else None for f, o in zip(frames, observed)], names, "fit", extra)
 
 
-def _depth_frames(folder):
+def _depth_frames(args):
     """--depth input: a capture of several cameras (segmented) or depth images of the person alone."""
     from h4d.data.captures import is_capture
     from h4d.data.plausibility import screen_frames
     from h4d.data.user_frames import load_capture_frames, load_depth_frames
+    from h4d.errors import InputError
+    from h4d.geometry.segment import SegmentConfig
 
-    segmentation = None
+    folder, segmentation = args.folder, None
     if is_capture(folder):
-        frames, names, segmentation = load_capture_frames(folder)
+        config = SegmentConfig(bbox=args.bbox)
+        frames, names, segmentation = load_capture_frames(folder, config, background=args.background)
     else:
+        if args.bbox is not None or args.background is not None:
+            raise InputError("--bbox and --background apply to a capture folder (cameras.json of h4d-capture)", folder)
         frames, names = load_depth_frames(folder)
     return screen_frames(frames, names, folder), names, segmentation
 
@@ -411,7 +437,7 @@ def _predict(args: argparse.Namespace) -> int:
     model, stage, n_points = _load(args)
     segmentation = None
     if args.depth:
-        sequence, names, segmentation = _depth_frames(args.folder)
+        sequence, names, segmentation = _depth_frames(args)
         sequence = list(sequence)
     else:
         sequence, names = _numbered(args, None)

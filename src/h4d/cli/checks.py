@@ -90,3 +90,17 @@ def output_path(text: str) -> Path:
     if not text.strip():
         raise argparse.ArgumentTypeError("an empty path; name the file or folder to write")
     return Path(text)
+
+
+def box(text: str) -> tuple[float, float, float, float, float, float]:
+    """An argparse `type` for a box in metres: 'xmin,ymin,zmin,xmax,ymax,zmax', finite, max > min."""
+    parts = [t.strip() for t in text.split(",")]
+    try:
+        values = [float(t) for t in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected six numbers xmin,ymin,zmin,xmax,ymax,zmax, got {text!r}") from None
+    if len(values) != 6 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected six finite numbers xmin,ymin,zmin,xmax,ymax,zmax, got {text!r}")
+    if any(values[k + 3] <= values[k] for k in range(3)):
+        raise argparse.ArgumentTypeError(f"each max must exceed its min, got {text!r}")
+    return (values[0], values[1], values[2], values[3], values[4], values[5])

@@ -167,21 +167,31 @@ def load_depth_frames(folder: str | Path) -> tuple[list[np.ndarray], list[str]]:
     return frames, [p.name for p in files]
 
 
-def load_capture_frames(folder: str | Path, config=None, progress: bool = True):
+def load_capture_frames(folder: str | Path, config=None, progress: bool = True, background=None):
     """A capture folder (`h4d.data.captures`: several depth cameras, 16-bit PNGs) -> the
     person's world points per frame, the frame names and the Segmentation that found them
-    (floor, walls and furniture removed, flying pixels dropped; `config`: SegmentConfig)."""
+    (floor, walls and furniture removed, flying pixels dropped; `config`: SegmentConfig).
+    `background`: a capture folder of the same scene without the person (all its frames'
+    points are removed first)."""
     from h4d.data.captures import capture_points, read_capture
     from h4d.geometry.segment import segment_person
 
     capture = read_capture(folder, progress=progress)
     points, _ = capture_points(capture, progress=progress)
-    segmentation = segment_person(points, config, progress=progress)
+    room = None
+    if background is not None:
+        empty = read_capture(background)
+        picks = np.unique(np.linspace(0, empty.depth.shape[1] - 1, min(5, empty.depth.shape[1])).round().astype(int))
+        empty.depth = empty.depth[:, picks]  # a few frames: the room does not move
+        room = np.concatenate(capture_points(empty)[0])
+        if len(room) < 3:
+            raise InputError("the background capture holds no measured points", background)
+    segmentation = segment_person(points, config, background=room, progress=progress)
     frames = [p[m].astype(np.float32) for p, m in zip(points, segmentation.masks)]
     if segmentation.stats["empty_frames"]:
         raise InputError(
             f"no person found in frames {segmentation.stats['empty_frames']} of the capture (is someone in view? "
-            "--bbox limits the search to a box)",
+            "--bbox limits the search to a box, --background removes an empty-room recording first)",
             folder,
         )
     return frames, [f"frame_{t:06d}" for t in range(len(frames))], segmentation
