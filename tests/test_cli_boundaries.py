@@ -67,6 +67,7 @@ EXPECTED = {
     ("landmarks train", "--batch"): (int, 1, 65_536, False),
     ("landmarks train", "--lr"): (float, 0.0, 10.0, True),
     ("landmarks train", "--threads"): (int, 1, 1024, False),
+    ("landmarks train", "--global-width"): (int, 1, 65_536, False),
     ("landmarks train", "--mirror"): (float, 0.0, 1.0, False),
     ("landmarks train", "--tilt"): (float, 0.0, 90.0, False),
     ("landmarks eval", "--windows"): (int, 1, I31, False),

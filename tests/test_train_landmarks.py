@@ -117,8 +117,17 @@ def test_init_starts_from_a_checkpoint_and_old_runs_still_resume(toy_frames, toy
     other = _config(3)
     other.net = LandmarkNetConfig(point_widths=(8, 16), global_width=16, head_widths=(16, 8))
     other.init = str(tmp_path / "a" / "last.pt")
-    with pytest.raises(InputError, match="another network"):
+    with pytest.raises(InputError, match="cannot widen"):  # narrower than the start
         train_landmarks(other, cache, root, tmp_path / "d", **options)
+    # wider than the start: it begins as the start's function, so with a rate too small to
+    # move it validates exactly as the start did
+    wide = _config(3)
+    wide.net = LandmarkNetConfig(point_widths=(24, 48), global_width=64, head_widths=(64, 32))
+    wide.lr, wide.lr_final, wide.init = 1e-12, 1e-12, str(tmp_path / "a" / "last.pt")
+    widened = train_landmarks(wide, cache, root, tmp_path / "e", **options)
+    before = torch.load(tmp_path / "a" / "last.pt", weights_only=False)["history"][-1]
+    assert widened["history"][-1]["landmark_mm"] == pytest.approx(before["landmark_mm"], abs=1e-3)
+    assert torch.load(tmp_path / "e" / "last.pt", weights_only=False)["state"]["out.weight"].shape[1] == 32
     # a run written before `init`, `mirror` and `tilt_deg` existed resumes with their defaults
     last = tmp_path / "a" / "last.pt"
     payload = torch.load(last, weights_only=False)
@@ -149,3 +158,25 @@ def test_the_cli_refuses_config_changes_on_resume(tmp_path, capsys):
     )
     assert code != 0
     assert "--mirror" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("bad", ["0,64", "64,x", "", "64,,32", "70000"])
+def test_the_cli_refuses_bad_widths(tmp_path, capsys, bad):
+    from h4d.cli.main import main
+
+    code = main(
+        [
+            "landmarks",
+            "train",
+            "--cache",
+            str(tmp_path),
+            "--data",
+            str(tmp_path),
+            "--out",
+            str(tmp_path / "r"),
+            "--head-widths",
+            bad,
+        ]
+    )
+    assert code == 2
+    assert "--head-widths" in capsys.readouterr().err

@@ -67,6 +67,14 @@ def register(subparsers) -> None:
         help="turn each frame about a random horizontal axis by up to this (deg)",
     )
     p.add_argument(
+        "--point-widths",
+        type=widths,
+        default=None,
+        help="the per-point layers' widths before the pool, comma-separated (default 64,128)",
+    )
+    p.add_argument("--global-width", type=count(1, 65_536), default=None, help="the pooled descriptor (default 256)")
+    p.add_argument("--head-widths", type=widths, default=None, help="the per-point head's widths (default 256,128)")
+    p.add_argument(
         "--resume",
         action="store_true",
         help="continue the run in --out from its last.pt, with its own config (only --steps may change)",
@@ -94,6 +102,17 @@ def register(subparsers) -> None:
     p.set_defaults(func=_attach)
 
 
+def widths(text: str) -> tuple[int, ...]:
+    """'64,128' -> (64, 128): layer widths, each 1..65536."""
+    try:
+        values = tuple(int(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"widths are comma-separated integers, got {text!r}") from None
+    if not values or min(values) < 1 or max(values) > 65_536:
+        raise argparse.ArgumentTypeError(f"widths must be 1..65536, got {text!r}")
+    return values
+
+
 def _cache(args: argparse.Namespace) -> int:
     from h4d.data.frame_cache import build_frame_cache
     from h4d.errors import InputError
@@ -112,6 +131,7 @@ def _train(args: argparse.Namespace) -> int:
 
     from h4d.errors import InputError
     from h4d.data.frame_cache import FrameAugment
+    from h4d.model.landmark_net import LandmarkNetConfig
     from h4d.train.landmarks import LandmarkTrainConfig, stored_train_config, train_landmarks
 
     torch.set_num_threads(args.threads)
@@ -122,6 +142,9 @@ def _train(args: argparse.Namespace) -> int:
             "--init": args.init,
             "--mirror": args.mirror,
             "--tilt": args.tilt,
+            "--point-widths": args.point_widths,
+            "--global-width": args.global_width,
+            "--head-widths": args.head_widths,
         }
         given = [name for name, value in fixed.items() if value is not None]
         if given:
@@ -136,6 +159,14 @@ def _train(args: argparse.Namespace) -> int:
         config = LandmarkTrainConfig(**changes)
         if args.init is not None:
             config.init = str(args.init)
+        if args.point_widths is not None or args.global_width is not None or args.head_widths is not None:
+            # a wider network than --init's starts as its exact function (h4d.model.widen)
+            config.net = LandmarkNetConfig(
+                point_widths=args.point_widths or config.net.point_widths,
+                global_width=args.global_width or config.net.global_width,
+                head_widths=args.head_widths or config.net.head_widths,
+                local_k=config.net.local_k,
+            )
         if args.mirror is not None or args.tilt is not None:
             config.augment = FrameAugment(
                 yaw=config.augment.yaw,

@@ -123,6 +123,37 @@ class LandmarkNet(nn.Module):
         local = F.linear(edges, layer.weight[:, 3:]).max(dim=2).values  # relu is monotone: max first
         return F.relu(own + local)
 
+    def widened_state(self, stored_state: dict[str, torch.Tensor], stored: LandmarkNetConfig) -> dict:
+        """A trained narrower estimator's weights as this network's state, computing exactly the
+        stored function (h4d.model.widen: the new units start with zero outgoing weights and
+        learn from there). Every layer reads one block, so no layer needs input segments.
+        Raises InputError when the two differ in anything but widths that grew."""
+        from h4d.model.widen import widen_state
+
+        new = self.config
+        same_layout = (
+            len(stored.point_widths) == len(new.point_widths)
+            and len(stored.head_widths) == len(new.head_widths)
+            and stored.local_k == new.local_k
+        )
+        grown = all(
+            a <= b
+            for a, b in zip(
+                (*stored.point_widths, stored.global_width, *stored.head_widths),
+                (*new.point_widths, new.global_width, *new.head_widths),
+            )
+        )
+        if not (same_layout and grown):
+            raise InputError(f"cannot widen a landmark net {stored} into {new}: only widths may grow")
+        fresh = self.state_dict()
+        if set(stored_state) != set(fresh):
+            raise InputError("the stored landmark net has other layers than this one")
+        try:
+            widened = widen_state(stored_state, fresh, {})
+        except ValueError as error:
+            raise InputError(f"cannot widen the stored landmark net: {error}") from None
+        return {name: widened.get(name, tensor) for name, tensor in stored_state.items()}
+
     def macs_per_point(self) -> int:
         """Multiply-accumulates of one point's forward pass (the pooled row per frame aside)."""
         linear = [*self.point_layers, self.to_global, *self.head_from_points, *self.head_layers, self.out]

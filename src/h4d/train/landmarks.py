@@ -223,15 +223,19 @@ def train_landmarks(
         raise InputError("already holds a run (pass --resume to continue it, or another --out)", out)
     elif config.init:
         start, start_payload = load_landmark_net(config.init)
-        if start_payload["config"].get("net") != asdict(config.net) or start.num_landmarks != net.num_landmarks:
+        if start.num_landmarks != net.num_landmarks:
             raise InputError(
-                f"--init: another network ({start_payload['config'].get('net')}, {start.num_landmarks} landmarks) "
-                f"than this run's ({asdict(config.net)}, {net.num_landmarks})",
-                config.init,
+                f"--init: {start.num_landmarks} landmarks, this run's cache has {net.num_landmarks}", config.init
             )
         if list(start_payload["surface_landmark_ids"]) != list(surface_ids):
             raise InputError("--init: its landmarks are other vertices than the cache's", config.init)
-        net.load_state_dict(start.state_dict())
+        if start.config == config.net:
+            net.load_state_dict(start.state_dict())
+        else:  # a wider network warm-started from a narrower one, computing its function at step 0
+            try:
+                net.load_state_dict(net.widened_state(start.state_dict(), start.config))
+            except InputError as error:
+                raise InputError(f"--init: {error}", config.init) from None
     out.mkdir(parents=True, exist_ok=True)
     val_points, val_marks = val_frames(dataset_root, config.val_windows, config.n_points, **dataset_options)
     writer = SummaryWriter(str(out / "tensorboard"), purge_step=step)
