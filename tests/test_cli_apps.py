@@ -167,6 +167,25 @@ def test_reconstruct_a_capture_of_a_person_in_a_room(tmp_path, capsys):
     with np.load(future / "result.npz") as r:
         assert r["vertices_clothed"].shape == (11, 6890, 3) and r["observed"].sum() == 8
     assert len(list((future / "segmentation").glob("person_*.ply"))) == 8
+    # temporal completion of a recording: frames where nobody is in view are completed
+    gap = depth.copy()
+    gap[:, 3:5][mask[:, 3:5]] = 0.0  # the person unmeasured in frames 3 and 4: only the room is left
+    holes = write_capture(tmp_path / "holes", gap, cameras, 30.0, mask)
+    assert main(["reconstruct", str(holes), "--depth", "-o", str(tmp_path / "refused"), "--no-meshes"]) == 2
+    assert "no person found in frames [3, 4]" in capsys.readouterr().err
+    done = tmp_path / "completed"
+    args = ["complete", str(holes), "--depth", "--frames", "10", "--iterations", "5", "-o", str(done), "--no-meshes"]
+    assert main(args) == 0
+    assert "frames [3, 4]" in capsys.readouterr().err
+    kept = sorted(p.name for p in (done / "segmentation").glob("person_*.ply"))
+    assert kept == [f"person_{t:04d}.ply" for t in (0, 1, 2, 5, 6, 7)]
+    with np.load(done / "result.npz") as r:
+        assert r["vertices_clothed"].shape == (10, 6890, 3)
+        assert r["observed"].tolist() == [True] * 3 + [False] * 2 + [True] * 3 + [False] * 2
+        # the completed frames lie between their neighbours, where the person stood
+        assert np.abs(r["vertices_clothed"][3:5].mean(1) - world[3:5].mean(1)).max() < 0.2
+    assert main(["complete", str(holes), "--depth", "--frames", "5", "-o", str(tmp_path / "short")]) == 2
+    assert "shorter than the recording" in capsys.readouterr().err
     # without --depth the folder is not a set of point files
     assert main(["reconstruct", str(capture), "-o", str(tmp_path / "no")]) == 2
     # a box away from the person: nobody is found, and the message says what to do

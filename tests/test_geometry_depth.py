@@ -43,3 +43,30 @@ def test_orbit_turns_once_around_the_body():
         Camera.look_at((0, 0, 0), (0, 0, 0))
     again = Camera.from_dict(cams[3].to_dict())
     np.testing.assert_allclose(again.rotation, cams[3].rotation)
+
+
+def test_a_depth_folder_reads_back_and_an_empty_image_is_missing_only_when_allowed(tmp_path):
+    import json
+
+    from h4d.cli.apps import _placed
+    from h4d.data.user_frames import load_depth_frames
+
+    sphere = trimesh.creation.icosphere(subdivisions=4)
+    camera = Camera.look_at((0, 0, 4.0), (0, 0, 0), fov_deg=40, width=64, height=64)
+    depth = render_depth(sphere.vertices, sphere.faces, camera)
+    (tmp_path / "cameras.json").write_text(json.dumps(camera.to_dict()))
+    for index in (0, 1, 4):  # frames 2 and 3 were never written
+        np.save(tmp_path / f"depth_{index:04d}.npy", depth.astype(np.float32))
+    np.save(tmp_path / "depth_0005.npy", np.zeros_like(depth))  # nothing measured
+    with pytest.raises(InputError, match="depth_0005.npy.*no valid pixel|no valid pixel.*depth_0005.npy"):
+        load_depth_frames(tmp_path)
+    frames, names = load_depth_frames(tmp_path, missing_ok=True)
+    assert names == ["depth_0000.npy", "depth_0001.npy", "depth_0004.npy", "depth_0005.npy"]
+    assert frames[3] is None
+    np.testing.assert_allclose(np.linalg.norm(frames[0], axis=1), 1.0, atol=3e-3)  # on the sphere, in metres
+    sequence = _placed(frames, names, 8)
+    assert [f is not None for f in sequence] == [True, True, False, False, True, False, False, False]
+    for name in names:
+        np.save(tmp_path / name, np.zeros_like(depth))
+    with pytest.raises(InputError, match="no depth image has a valid pixel"):
+        load_depth_frames(tmp_path, missing_ok=True)

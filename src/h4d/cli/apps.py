@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import sys
 from pathlib import Path
 
 from h4d.cli.checks import SEED, box, count, output_path
@@ -157,6 +158,14 @@ def register(subparsers) -> None:
     p.add_argument(
         "--frames", type=count(1, 1_000_000), default=None, help="sequence length (default: the largest index + 1)"
     )
+    p.add_argument(
+        "--depth",
+        action="store_true",
+        help="FOLDER is a depth recording (depth images with cameras.json, or a multi-camera capture: the room "
+        "is removed, what was kept goes to OUT/segmentation/); its frames in order, those where no person is "
+        "found (or no pixel measured) and those past its end up to --frames are completed",
+    )
+    _capture_options(p)
     p.set_defaults(func=_complete)
 
     p = subparsers.add_parser(
@@ -350,8 +359,9 @@ def _fit(args: argparse.Namespace) -> int:
     return _write(args, rec, [f if o else None for f, o in zip(frames, observed)], names, "fit", extra)
 
 
-def _depth_frames(args):
-    """--depth input: a capture of several cameras (segmented) or depth images of the person alone."""
+def _depth_frames(args, missing_ok: bool = False):
+    """--depth input: a capture of several cameras (segmented) or depth images of the person alone.
+    `missing_ok`: a frame with no person (or no measured pixel) is None, to be completed."""
     from h4d.data.captures import is_capture
     from h4d.data.plausibility import screen_frames
     from h4d.data.user_frames import load_capture_frames, load_depth_frames
@@ -361,11 +371,13 @@ def _depth_frames(args):
     folder, segmentation = args.folder, None
     if is_capture(folder):
         config = SegmentConfig(bbox=args.bbox)
-        frames, names, segmentation = load_capture_frames(folder, config, background=args.background)
+        frames, names, segmentation = load_capture_frames(
+            folder, config, background=args.background, missing_ok=missing_ok
+        )
     else:
         if args.bbox is not None or args.background is not None:
             raise InputError("--bbox and --background apply to a capture folder (cameras.json of h4d-capture)", folder)
-        frames, names = load_depth_frames(folder)
+        frames, names = load_depth_frames(folder, missing_ok=missing_ok)
     return screen_frames(frames, names, folder), names, segmentation
 
 
@@ -374,7 +386,8 @@ def _write_segmentation(out, frames, segmentation) -> dict:
     from h4d.viz.export import export_points
 
     for name, points in zip(segmentation_names(len(frames)), frames):
-        export_points(out / "segmentation" / name, points)
+        if points is not None:  # a frame with no person in it (missing) has no file
+            export_points(out / "segmentation" / name, points)
     summary = dict(segmentation.stats)
     summary["up"] = None if segmentation.up is None else [float(v) for v in segmentation.up]
     summary["planes"] = [
@@ -404,9 +417,15 @@ def frame_indices(names: list[str]) -> list[int]:
 
 
 def _numbered(args, length: int | None):
+    frames, names = _frames(args.folder, args)
+    return _placed(frames, names, length), names
+
+
+def _placed(frames, names: list[str], length: int | None) -> list:
+    """Frames at the index their file name carries (the last number; the first file's is frame
+    0), None where no file is: a sequence of `length` (default: up to the last file)."""
     from h4d.errors import InputError
 
-    frames, names = _frames(args.folder, args)
     indices = frame_indices(names)
     first = min(indices)
     length = length if length is not None else max(indices) - first + 1
@@ -415,19 +434,45 @@ def _numbered(args, length: int | None):
     sequence = [None] * length
     for index, points in zip(indices, frames):
         sequence[index - first] = points
-    return sequence, names
+    return sequence
 
 
 def _complete(args: argparse.Namespace) -> int:
     from h4d.apps.reconstruct import reconstruct
+    from h4d.errors import InputError
 
     model, stage, n_points = _load(args)
-    sequence, names = _numbered(args, args.frames)
+    segmentation, extra = None, {"input_kind": "depth" if args.depth else "points"}
+    if args.depth:
+        # a recording's frames in order; those where nobody was found (or no pixel measured),
+        # and those past its end up to --frames, are the ones completed
+        sequence, names, segmentation = _depth_frames(args, missing_ok=True)
+        sequence = list(sequence)
+        if segmentation is None:  # depth images: a frame number missing from the names is a gap
+            sequence = _placed(sequence, names, args.frames)
+        elif args.frames is not None:
+            if args.frames < len(sequence):
+                raise InputError(f"--frames {args.frames} is shorter than the recording ({len(sequence)} frames)")
+            sequence += [None] * (args.frames - len(sequence))
+        if all(f is not None for f in sequence):
+            print("h4d: note: every frame of the recording holds the person; nothing to complete", file=sys.stderr)
+    else:
+        sequence, names = _numbered(args, args.frames)
     config, init = _fit_config(args)
     rec = reconstruct(
-        model, sequence, stage=stage, refine=config, overlap=args.overlap, n_points=n_points, seed=args.seed, init=init
+        model,
+        sequence,
+        stage=stage,
+        refine=config,
+        partial=args.depth,
+        overlap=args.overlap,
+        n_points=n_points,
+        seed=args.seed,
+        init=init,
     )
-    return _write(args, rec, sequence, names, "complete")
+    if segmentation is not None:
+        extra["segmentation"] = _write_segmentation(args.out, sequence, segmentation)
+    return _write(args, rec, sequence, names, "complete", extra)
 
 
 def _predict(args: argparse.Namespace) -> int:
@@ -451,5 +496,5 @@ def _predict(args: argparse.Namespace) -> int:
     )
     extra = {"input_kind": "depth" if args.depth else "points"}
     if segmentation is not None:
-        extra["segmentation"] = _write_segmentation(args.out, [f for f in sequence if f is not None], segmentation)
+        extra["segmentation"] = _write_segmentation(args.out, sequence[: len(names)], segmentation)
     return _write(args, rec, sequence, names, "predict", extra)

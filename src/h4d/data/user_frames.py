@@ -13,6 +13,7 @@ used as they are, so frames may hold different numbers of points. Units are metr
 from __future__ import annotations
 
 import re
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -115,14 +116,15 @@ def load_frames(folder: str | Path, points_per_mesh: int = 8192, seed: int = 0) 
 DEPTH_FILES = (".npy", ".npz")
 
 
-def load_depth_frames(folder: str | Path) -> tuple[list[np.ndarray], list[str]]:
+def load_depth_frames(folder: str | Path, missing_ok: bool = False) -> tuple[list[np.ndarray | None], list[str]]:
     """A folder of depth images and their cameras -> back-projected points per frame.
 
     Depth: one `.npy` (H, W) array per frame (or `.npz` with a `depth` array), metres along
     the camera's viewing axis, 0 or NaN where nothing was measured. Cameras: `cameras.json`,
     a list with one camera per frame or a single camera for all, each
     {"position": [x, y, z], "target": [x, y, z] (or "rotation": 3x3 camera-to-world, the camera
-    looking along its -z), "fov_deg": vertical field of view, "width": W, "height": H}."""
+    looking along its -z), "fov_deg": vertical field of view, "width": W, "height": H}.
+    `missing_ok`: an image with no valid pixel is None (a missing frame) instead of an error."""
     import json
 
     from h4d.geometry.depth import Camera, back_project
@@ -162,17 +164,25 @@ def load_depth_frames(folder: str | Path) -> tuple[list[np.ndarray], list[str]]:
         except InputError as exc:
             raise InputError(str(exc), path) from None
         if len(points) == 0:
-            raise InputError("the depth image has no valid pixel", path)
+            if not missing_ok:
+                raise InputError("the depth image has no valid pixel", path)
+            frames.append(None)
+            continue
         frames.append(points.astype(np.float32))
+    if all(f is None for f in frames):
+        raise InputError("no depth image has a valid pixel", folder)
     return frames, [p.name for p in files]
 
 
-def load_capture_frames(folder: str | Path, config=None, progress: bool = True, background=None):
+def load_capture_frames(
+    folder: str | Path, config=None, progress: bool = True, background=None, missing_ok: bool = False
+):
     """A capture folder (`h4d.data.captures`: several depth cameras, 16-bit PNGs) -> the
     person's world points per frame, the frame names and the Segmentation that found them
     (floor, walls and furniture removed, flying pixels dropped; `config`: SegmentConfig).
     `background`: a capture folder of the same scene without the person (all its frames'
-    points are removed first)."""
+    points are removed first). `missing_ok`: a frame where no person is found is None (a
+    missing frame, named in a warning) instead of an error, unless it is every frame."""
     from h4d.data.captures import capture_points, read_capture
     from h4d.geometry.segment import segment_person
 
@@ -187,8 +197,12 @@ def load_capture_frames(folder: str | Path, config=None, progress: bool = True, 
         if len(room) < 3:
             raise InputError("the background capture holds no measured points", background)
     segmentation = segment_person(points, config, background=room, progress=progress)
-    frames = [p[m].astype(np.float32) for p, m in zip(points, segmentation.masks)]
-    if segmentation.stats["empty_frames"]:
+    frames: list[np.ndarray | None] = [p[m].astype(np.float32) for p, m in zip(points, segmentation.masks)]
+    empty = segmentation.stats["empty_frames"]
+    if empty and missing_ok and len(empty) < len(frames):
+        print(f"h4d: warning: no person found in frames {empty} of the capture; completed", file=sys.stderr)
+        frames = [None if t in set(empty) else f for t, f in enumerate(frames)]
+    elif empty:
         raise InputError(
             f"no person found in frames {segmentation.stats['empty_frames']} of the capture (is someone in view? "
             "--bbox limits the search to a box, --background removes an empty-room recording first)",
