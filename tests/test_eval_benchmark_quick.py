@@ -79,6 +79,10 @@ def test_quick_benchmark(tmp_path):
     captures = test["captures"]
     assert set(captures) - {"seconds"} == {"clean points", "4 cameras, room", "1 camera, room"}  # --quick's setups
     assert captures["clean points"]["windows"] == 1 and captures["clean points"]["pve_mm"] < 250.0
+    for setup in ("clean points", "4 cameras, room"):  # the fit from the feed-forward start, and the surface
+        row = captures[setup]
+        assert row["fit_pve_mm"] < row["pve_mm"] + 25.0 and 0.2 < row["fit_iou"] <= 1.0, setup
+        assert 0.2 < row["iou"] <= 1.0, setup
     for setup in ("4 cameras, room", "1 camera, room"):
         # quarter-size images (--quick): the person is still found and reconstructed
         assert captures[setup]["precision"] > 0.9 and captures[setup]["recall"] > 0.8, setup

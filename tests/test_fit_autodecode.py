@@ -122,3 +122,85 @@ def test_a_per_frame_translation_is_recovered(toy_model):
     found = moved.translation.numpy()
     assert np.abs((found - found.mean(0)) - (shift - shift.mean(0))).max() < 0.03
     assert np.mean([h["data"] for h in moved.history[-10:]]) < np.mean([h["data"] for h in fixed.history[-10:]])
+
+
+def _decoded_landmarks(model, codes):
+    from h4d.data.landmarks import landmarks, surface_landmark_ids
+
+    with torch.no_grad():
+        decoded = model.decode(codes, stage=2, with_clothed=False)
+    return landmarks(decoded.joints[0], decoded.vertices_naked[0], surface_landmark_ids(model.body))
+
+
+def test_the_landmark_term_is_the_weighted_distance_about_each_frames_mean(toy_model):
+    from h4d.data.landmarks import surface_landmark_ids
+    from h4d.fit.autodecode import landmark_term
+
+    ids = surface_landmark_ids(toy_model.body)
+
+    codes, vertices = _target(toy_model)
+    with torch.no_grad():
+        decoded = toy_model.decode(codes, stage=2, with_clothed=False)
+    joints, naked = decoded.joints[0], decoded.vertices_naked[0]
+    marks = _decoded_landmarks(toy_model, codes).numpy()
+    frames, count = marks.shape[:2]
+    rng = np.random.default_rng(0)
+    weights = rng.uniform(0.5, 2.0, (frames, count))
+    # the body's own landmarks, each frame moved anywhere: nothing to pay
+    moved = marks + rng.normal(size=(frames, 1, 3))
+    obs = Observations(list(vertices), np.ones(frames, bool), landmarks=moved, landmark_weights=weights)
+    assert float(landmark_term(ids, joints, naked, obs)) == pytest.approx(0.0, abs=1e-12)
+    # one landmark 3 cm off in one frame: the term is that, computed by hand about the means
+    shifted = moved.copy()
+    shifted[4, 7] += [0.03, 0.0, 0.0]
+    obs = Observations(list(vertices), np.ones(frames, bool), landmarks=shifted, landmark_weights=weights)
+    error = (marks[4] - marks[4].mean(0)) - (shifted[4] - shifted[4].mean(0))
+    w = weights[4] / weights[4].mean()
+    expected = (w * (error**2).sum(-1)).sum() / (frames * count)
+    assert float(landmark_term(ids, joints, naked, obs)) == pytest.approx(expected, rel=1e-4)  # float32 body
+    # only observed frames count
+    observed = np.ones(frames, bool)
+    observed[4] = False
+    obs = Observations(list(vertices), observed, landmarks=shifted, landmark_weights=weights)
+    assert float(landmark_term(ids, joints, naked, obs)) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_a_fit_with_landmarks_is_pulled_to_them(toy_model):
+    true_codes, vertices = _target(toy_model)
+    other, _ = _target(toy_model, seed=5)
+    marks = _decoded_landmarks(toy_model, other).numpy()  # landmarks of another body
+    weights = np.ones(marks.shape[:2])
+    config = FitConfig(iterations=40, surface_points=256, clothed_frames=3, lr=3e-2, schedule=False)
+    plain = fit_codes(toy_model, Observations.full(vertices), config, progress=False)
+    anchored_obs = Observations(list(vertices), np.ones(len(vertices), bool), landmarks=marks, landmark_weights=weights)
+    anchored = fit_codes(
+        toy_model, anchored_obs, FitConfig(**{**config.__dict__, "landmark_weight": 30.0}), progress=False
+    )
+    assert "landmarks" in anchored.history[0] and "landmarks" not in plain.history[0]
+    distance = lambda codes: float(  # noqa: E731
+        np.linalg.norm(
+            (_decoded_landmarks(toy_model, codes).numpy() - marks)
+            - (_decoded_landmarks(toy_model, codes).numpy() - marks).mean(1, keepdims=True),
+            axis=-1,
+        ).mean()
+    )
+    assert distance(anchored.codes) < 0.7 * distance(plain.codes)
+    assert anchored.history[-1]["landmarks"] < 0.5 * anchored.history[0]["landmarks"]
+
+
+def test_bad_landmarks_are_refused():
+    points = [np.zeros((5, 3))] * 3
+    with pytest.raises(InputError, match="come together"):
+        Observations(points, np.ones(3, bool), landmarks=np.zeros((3, 4, 3)))
+    with pytest.raises(InputError, match=r"\(3, L, 3\)"):
+        Observations(points, np.ones(3, bool), landmarks=np.zeros((2, 4, 3)), landmark_weights=np.ones((2, 4)))
+    with pytest.raises(InputError, match="do not match"):
+        Observations(points, np.ones(3, bool), landmarks=np.zeros((3, 4, 3)), landmark_weights=np.ones((3, 5)))
+    bad = np.zeros((3, 4, 3))
+    bad[1, 2, 0] = np.nan
+    with pytest.raises(InputError, match="finite"):
+        Observations(points, np.ones(3, bool), landmarks=bad, landmark_weights=np.ones((3, 4)))
+    with pytest.raises(InputError, match="positive"):
+        Observations(points, np.ones(3, bool), landmarks=np.zeros((3, 4, 3)), landmark_weights=np.zeros((3, 4)))
+    with pytest.raises(InputError):
+        FitConfig(landmark_weight=-1.0)

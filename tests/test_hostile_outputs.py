@@ -91,7 +91,7 @@ def test_ctrl_c_during_a_build_leaves_nothing(tmp_path):
             "--body",
             "open-smpl-lite",
             "--points",
-            "8",
+            "4096",  # seconds of sampling after the staging folder appears: time to interrupt it, even under load
             "--out",
             str(out),
         ],

@@ -151,7 +151,11 @@ def reconstruct_window(
     result = None
     if refine is not None:
         local = [np.asarray(f, np.float64) - t for f, t in zip(frames, translation)]
-        obs = Observations(local, observed, partial)
+        anchors = {}
+        if refine.landmark_weight > 0 and landmarks is not None and landmarks.marks is not None:
+            # the fit keeps the body on the encoder's landmarks (h4d.fit.autodecode.landmark_term)
+            anchors = {"landmarks": landmarks.marks[0].numpy(), "landmark_weights": landmarks.weights[0].numpy()}
+        obs = Observations(local, observed, partial, **anchors)
         if init == "per-frame":
             codes = per_frame_codes(model, obs, codes, seed)
         result = fit_codes(model, obs, refine, init=None if init == "random" else codes, progress=progress)

@@ -174,6 +174,7 @@ def _benchmark(args: argparse.Namespace, tasks: tuple[str, ...]) -> int:
     if args.quick:
         for key, value in QUICK.items():
             setattr(options, key, value)
+        options.capture_fit = options.fit  # the quick fast fit there too
     if args.windows:
         options.windows = options.recovery_windows = args.windows
     options.task_windows = {**options.task_windows, **_task_windows(args.task_windows)}

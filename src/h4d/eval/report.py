@@ -179,7 +179,14 @@ def markdown(results: dict) -> str:
                 _table(
                     {k: v for k, v in tasks["captures"].items() if isinstance(v, dict)},
                     [("precision", "precision"), ("recall", "recall"), ("segment s / frame", "segment_s_per_frame")]
-                    + BODY,
+                    + BODY
+                    + [
+                        ("IoU", "iou"),
+                        ("fitted PVE", "fit_pve_mm"),
+                        ("fitted MPJPE", "fit_mpjpe_mm"),
+                        ("fitted PA-MPJPE", "fit_pa_mpjpe_mm"),
+                        ("fitted IoU", "fit_iou"),
+                    ],
                 ),
                 "",
             ]

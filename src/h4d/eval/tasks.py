@@ -42,6 +42,7 @@ class TaskOptions:
     runtime_fit_windows: int = 3  # fitting is timed on fewer (the reference takes ~30 min per window here)
     capture_scale: float = 1.0  # the captures task's image size factor (the sensors' own sizes at 1)
     capture_setups: tuple[str, ...] = ()  # labels of CAPTURE_SETUPS to run (empty = all)
+    capture_fit: FitConfig | None = None  # the captures task's fit (None: FitConfig.fast(), from the encoder)
     progress: bool = True
 
     def cap(self, task: str) -> int:
@@ -485,8 +486,10 @@ def captures(model, stage: int, dataset, options: TaskOptions, sensor: str = "az
     cameras, sensor noise, flying pixels), the person segmented (`h4d.geometry.segment`) and
     reconstructed feed-forward in the world (translation estimated), beside the same windows'
     clean stored points placed in the world the same way. Scores: the segmentation's
-    person-point precision and recall against the rendered masks, its seconds per frame, and
-    PVE / MPJPE / PA-MPJPE / acceleration of the reconstruction."""
+    person-point precision and recall against the rendered masks, its seconds per frame,
+    PVE / MPJPE / PA-MPJPE / acceleration and the clothed surface's IoU (`surface_frames`
+    per window) of the feed-forward reconstruction, and the same of the fit from it
+    (`options.capture_fit`, the fast fit by default; `fit_*`)."""
     import time
 
     from h4d.apps.reconstruct import reconstruct
@@ -494,6 +497,8 @@ def captures(model, stage: int, dataset, options: TaskOptions, sensor: str = "az
     from h4d.geometry.segment import segment_person
 
     faces = model.body.faces.numpy()
+    fit = options.capture_fit or FitConfig.fast()
+    surface_at = surface_frames(options)
     count = options.cap("captures") or CAPTURE_WINDOWS
     windows = range(min(count, len(dataset)))
     setups = [s for s in CAPTURE_SETUPS if not options.capture_setups or s[0] in options.capture_setups]
@@ -504,8 +509,36 @@ def captures(model, stage: int, dataset, options: TaskOptions, sensor: str = "az
         world = item["vertices_clothed"].numpy() + trans
         truth = (item["vertices_naked"].numpy() + trans, item["keypoints"].numpy() + trans)
         clean = [p + t for p, t in zip(item["points"].numpy(), trans)]
-        rec = reconstruct(model, clean, stage=stage, n_points=options.n_points, seed=index, progress=False)
-        rows["clean points"].append(body_scores(rec.vertices_naked, rec.keypoints, *truth))
+
+        def scored(frames: list, partial: bool) -> dict:
+            """Feed-forward and fitted reconstruction of the window's world frames."""
+            row = {}
+            for prefix, refine in (("", None), ("fit_", fit)):
+                rec = reconstruct(
+                    model,
+                    frames,
+                    stage=stage,
+                    refine=refine,
+                    partial=partial,
+                    n_points=options.n_points,
+                    seed=index,
+                    progress=False,
+                )
+                scores = body_scores(rec.vertices_naked, rec.keypoints, *truth)
+                scores["iou"] = float(
+                    np.mean(
+                        [
+                            surface_scores(
+                                rec.vertices_clothed[t], faces, world[t], faces, options.surface_points, index * 31 + t
+                            )["iou"]
+                            for t in surface_at
+                        ]
+                    )
+                )
+                row |= {prefix + k: v for k, v in scores.items()}
+            return row
+
+        rows["clean points"].append(scored(clean, partial=False))
         for label, views, room in setups:
             config = CaptureConfig(views=views, sensor=sensor, room=room, size_scale=options.capture_scale)
             depth, mask, cameras = render_window(world, faces, config, seed=index)
@@ -524,10 +557,7 @@ def captures(model, stage: int, dataset, options: TaskOptions, sensor: str = "az
                 "segment_s_per_frame": seconds,
             }
             if all(len(f) >= 16 for f in found):
-                rec = reconstruct(
-                    model, found, stage=stage, partial=True, n_points=options.n_points, seed=index, progress=False
-                )
-                row |= body_scores(rec.vertices_naked, rec.keypoints, *truth)
+                row |= scored(found, partial=True)
             rows[label].append(row)
     return {name: _mean_rows(r) for name, r in rows.items()}
 

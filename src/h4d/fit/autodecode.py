@@ -54,6 +54,10 @@ class FitConfig:
     patience: int = (
         0  # stop when the data term has not improved by `min_improvement` (relative) for this many iterations
     )
+    # the body's landmarks held to the encoder's estimate (Observations.landmarks; per frame,
+    # each set about its own mean, weighted by the votes' precision): the points refine what
+    # the landmarks leave open without pulling the joints off them. 0 = off (the reference).
+    landmark_weight: float = 0.0
     min_improvement: float = 1e-3
     seed: int = 0
 
@@ -64,6 +68,7 @@ class FitConfig:
             or self.surface_points < 1
             or self.clothed_frames < 0
             or self.lr_decay_every < 1
+            or not self.landmark_weight >= 0
         ):
             raise InputError(f"invalid fit configuration: {self}")
         if self.stage not in (1, 2):
@@ -146,6 +151,7 @@ def fit_codes(
     translation = torch.zeros(frames, 3, requires_grad=config.fit_translation)
     variables = codes.tensors() + ([translation] if config.fit_translation else [])
     obs = observations.subsampled(config.observed_points, config.seed)
+    ids = landmark_ids(model, obs) if config.landmark_weight > 0 and obs.landmarks is not None else None
     trees = KDTrees([obs.frames[t] for t in obs.observed_frames])
     tree_of = {t: i for i, t in enumerate(obs.observed_frames)}
     history: list[dict] = []
@@ -160,7 +166,7 @@ def fit_codes(
         best, stale = float("inf"), 0
         for it in range(iterations):
             optimizer.zero_grad(set_to_none=True)
-            terms = _objective(model, codes, translation, obs, trees, tree_of, stage, config, prior, generator, it)
+            terms = _objective(model, codes, translation, obs, trees, tree_of, stage, config, prior, generator, it, ids)
             terms["total"].backward()
             optimizer.step()
             scheduler.step()
@@ -200,13 +206,15 @@ def _objective(
     prior: GaussianPosePrior,
     generator: torch.Generator,
     it: int,
+    landmark_ids: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
     observed = obs.observed_frames
     chosen = observed
     if stage == 2 and config.clothed_frames and config.clothed_frames < len(observed):
         pick = torch.randperm(len(observed), generator=generator)[: config.clothed_frames]
         chosen = sorted(observed[int(i)] for i in pick)
-    vertices, poses = decode_frames(model, codes, stage, chosen)
+    anchored = landmark_ids is not None
+    vertices, poses, body = _decode_frames(model, codes, stage, chosen, with_body=anchored)
     vertices = vertices + translation[chosen][:, None]
     samples = sample_surface(vertices, model.body.faces, config.surface_points, generator)
     data = chamfer_loss(
@@ -220,21 +228,60 @@ def _objective(
         + config.shape_prior_weight / scale * shape_prior
         + config.pose_prior_weight / scale * pose_prior
     )
-    return {
-        "total": total,
-        "data": data.detach(),
-        "shape_prior": shape_prior.detach(),
-        "pose_prior": pose_prior.detach(),
-    }
+    terms = {"data": data.detach(), "shape_prior": shape_prior.detach(), "pose_prior": pose_prior.detach()}
+    if anchored:
+        joints, naked = body
+        term = landmark_term(landmark_ids, joints, naked, obs)
+        total = total + config.landmark_weight * term
+        terms["landmarks"] = term.detach()
+    return {"total": total, **terms}
+
+
+def landmark_ids(model: H4D, obs: Observations) -> torch.Tensor:
+    """The surface landmarks' vertex ids that `obs.landmarks` (after the 24 joints) estimate."""
+    from h4d.data.landmarks import NUM_JOINTS, surface_landmark_ids
+
+    ids = getattr(model, "landmark_vertex_ids", None)
+    ids = surface_landmark_ids(model.body) if ids is None else ids
+    if obs.landmarks is not None and obs.landmarks.shape[1] != NUM_JOINTS + len(ids):
+        raise InputError(
+            f"{obs.landmarks.shape[1]} landmarks per frame; this body has {NUM_JOINTS} joints + {len(ids)} surface ones"
+        )
+    return torch.as_tensor(ids, dtype=torch.long)
+
+
+def landmark_term(ids: torch.Tensor, joints: torch.Tensor, naked: torch.Tensor, obs: Observations) -> torch.Tensor:
+    """Mean weighted squared distance (m²) of the decoded body's landmarks (the 24 joints, then
+    the vertices `ids`) from the observed frames' estimated ones, each frame's set about its
+    own mean (so the term ignores where the frame sits: the points decide that).
+    joints (T, 24, 3), naked (T, V, 3)."""
+    from h4d.data.landmarks import landmarks
+
+    frames = torch.as_tensor(obs.observed_frames, dtype=torch.long)
+    decoded = landmarks(joints[frames], naked[frames], ids)  # (F, L, 3)
+    target = torch.as_tensor(obs.landmarks, dtype=decoded.dtype)[frames]
+    weights = torch.as_tensor(obs.landmark_weights, dtype=decoded.dtype)[frames]
+    weights = weights / weights.mean(-1, keepdim=True).clamp_min(1e-12)  # each frame counts the same
+    error = (decoded - decoded.mean(-2, keepdim=True)) - (target - target.mean(-2, keepdim=True))
+    return (weights * error.square().sum(-1)).mean()
 
 
 def decode_frames(model: H4D, codes: Codes, stage: int, frames: list[int]) -> tuple[torch.Tensor, torch.Tensor]:
     """The predicted surface of `frames` (F, V, 3) (clothed in stage 2 when the model has
     Shape-Comp, else the naked body) and every frame's final poses (T, 72)."""
+    vertices, poses, _ = _decode_frames(model, codes, stage, frames)
+    return vertices, poses
+
+
+def _decode_frames(model: H4D, codes: Codes, stage: int, frames: list[int], with_body: bool = False):
+    """decode_frames, and with `with_body` every frame's joints (T, 24, 3) and naked body (T, V, 3)."""
     index = torch.as_tensor(frames, dtype=torch.long)
     if stage == 1 or model.shape_comp is None:
         decoded = model.decode(codes, stage=stage, with_clothed=False)
-        return decoded.vertices_naked[0, index], decoded.poses[0]
-    decoded = model.decode(codes, stage=2, with_clothed=False, offset_frames=index)
-    clothed = model.body.forward_sequence(codes.c_s, decoded.poses[:, index], decoded.offsets, with_naked=False)
-    return clothed.vertices_clothed[0], decoded.poses[0]
+        vertices = decoded.vertices_naked[0, index]
+    else:
+        decoded = model.decode(codes, stage=2, with_clothed=False, offset_frames=index)
+        clothed = model.body.forward_sequence(codes.c_s, decoded.poses[:, index], decoded.offsets, with_naked=False)
+        vertices = clothed.vertices_clothed[0]
+    body = (decoded.joints[0], decoded.vertices_naked[0]) if with_body else None
+    return vertices, decoded.poses[0], body

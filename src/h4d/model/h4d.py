@@ -68,6 +68,8 @@ class LandmarkEncoding:
     fitted: tuple[torch.Tensor, torch.Tensor]  # betas (B, 10), rotations (B, T, J, 3, 3)
     c_p: torch.Tensor  # (B, 72)
     c_m: torch.Tensor  # (B, K)
+    marks: torch.Tensor | None = None  # (B, T, L, 3) the voted landmarks (in the points' centring)
+    weights: torch.Tensor | None = None  # (B, T, L) their weights in the body fit
 
 
 class H4D(nn.Module):
@@ -159,14 +161,14 @@ class H4D(nn.Module):
         lm = self.config.encoder.landmarks
         if landmarks is not None and not lm:
             raise InputError("landmarks were given to a model without encoder.landmarks")
-        fitted = None
+        fitted, marks, weights = None, None, None
         if lm and landmarks is None:
             fits, marks, weights = self.fit_frames(points)
             betas = torch.stack([f.betas for f in fits])
             poses = torch.stack([f.poses for f in fits]).reshape(*points.shape[:2], -1, 3)
             fitted = (betas, axis_angle_to_matrix(poses))
         elif lm:
-            fitted = landmarks.fitted
+            fitted, marks, weights = landmarks.fitted, landmarks.marks, landmarks.weights
         encoded = self.encoder(points, fitted)
         codes = Codes(encoded.c_s, encoded.c_p, encoded.c_m, encoded.c_a)
         rotations = encoded.frame_rotations
@@ -199,7 +201,7 @@ class H4D(nn.Module):
                 codes.c_m = torch.stack([c for _, c in fitted_codes])
         if not all(torch.isfinite(t).all() for t in codes.tensors()):
             raise InputError("the encoder produced non-finite codes (are the network weights damaged?)")
-        found = LandmarkEncoding(fitted, codes.c_p, codes.c_m) if lm else None
+        found = LandmarkEncoding(fitted, codes.c_p, codes.c_m, marks, weights) if lm else None
         return codes, encoded, found
 
     @torch.no_grad()
