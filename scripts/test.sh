@@ -15,7 +15,8 @@ mypy  # the public API ([tool.mypy] in pyproject.toml)
 if [ $# -eq 0 ]; then
   # the whole suite; the tests that run h4d as a user does (`h4d run`, the examples) run once,
   # on the built wheel in a clean virtualenv from an empty folder (scripts/wheel_check.sh)
-  python -m pytest -q -ra --durations=30 $(bash scripts/wheel_check.sh --list | sed 's/^/--deselect /')
+  # two workers (pytest-xdist), each test module on one of them (its fixtures built once)
+  python -m pytest -q -ra --durations=30 -n 2 --dist loadscope $(bash scripts/wheel_check.sh --list | sed 's/^/--deselect /')
   bash scripts/wheel_check.sh
 else
   python -m pytest -q -ra --durations=30 "$@"

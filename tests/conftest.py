@@ -44,7 +44,14 @@ def _missing_reason() -> str:
     return f"shared data not found ({where}); set H4D_SHARED_DATA to run these tests"
 
 
+# The modules that take longest (minutes each) run first: with `pytest -n 2` (scripts/test.sh)
+# one worker starts on them while the other takes the rest, so both finish together.
+LONGEST_FIRST = ("test_eval_benchmark_quick.py", "test_body_build.py")
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest keep their order
     if find_shared_data() is not None or os.environ.get("CI"):
         return
     for item in items:
