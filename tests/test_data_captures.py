@@ -128,3 +128,80 @@ def test_a_background_recording_is_removed_first(capture):
     # the recording as its own background: what it holds everywhere is removed, the person with it
     with pytest.raises(InputError, match="no person found"):
         load_capture_frames(folder, progress=False, background=folder)
+
+
+def test_a_handheld_camera_moves_and_its_poses_make_the_points_world_consistent(tmp_path):
+    from h4d.data.captures import render_recording
+
+    world, faces = _walker()
+    config = CaptureConfig(views=2, size_scale=0.3, handheld=True)
+    with pytest.raises(InputError, match="render_recording"):
+        render_window(world, faces, config)
+    recording = render_recording(world, faces, config, seed=4)
+    for path in recording.paths:
+        positions = np.array([c.position for c in path])
+        travelled = np.linalg.norm(positions[-1] - positions[0])
+        steps = np.linalg.norm(np.diff(positions, axis=0), axis=1)
+        assert 0.15 < travelled < 0.6 and steps.max() < 0.12  # a slow walk, not jumps
+        assert path[0].width == recording.cameras[0].width
+    # capture_points back-projects each frame through that frame's pose: a path moved by a
+    # known offset moves the points by exactly that offset
+    from dataclasses import replace
+
+    from h4d.geometry.depth import Camera
+
+    shift = np.array([0.7, -0.2, 0.3])
+    moved = [[Camera(c.position + shift, c.rotation, c.fov_deg, c.width, c.height) for c in p] for p in recording.paths]
+    plain, _ = capture_points(recording, flying_pixels=False)
+    shifted, _ = capture_points(replace(recording, paths=moved), flying_pixels=False)
+    for a, b in zip(plain, shifted):
+        np.testing.assert_allclose(b - a, np.broadcast_to(shift, a.shape), atol=1e-5)
+    still, _ = capture_points(replace(recording, paths=None), flying_pixels=False)  # the mounts only
+    assert np.abs(still[-1] - plain[-1]).max() > 0.05
+    # the layout keeps every pose; a version-2 file, read back exactly
+    folder = write_capture(
+        tmp_path / "hand", recording.depth, recording.cameras, 30.0, recording.mask, paths=recording.paths
+    )
+    meta = json.loads((folder / "cameras.json").read_text())
+    assert meta["version"] == 2 and len(meta["cameras"][1]["path"]) == len(world)
+    back = read_capture(folder)
+    assert np.allclose(back.camera(1, 5).position, recording.camera(1, 5).position)
+    assert np.allclose(back.camera(0, 7).rotation, recording.camera(0, 7).rotation)
+    # the room stays still in the world, so the segmentation still finds the moving person
+    points, pixels = capture_points(back)
+    result = segment_person(points)
+    truth = [back.mask[:, t].reshape(-1)[pixels[t]] for t in range(len(world))]
+    tp = sum(int((m & g).sum()) for m, g in zip(result.masks, truth))
+    precision = tp / sum(int(m.sum()) for m in result.masks)
+    recall = tp / sum(int(g.sum()) for g in truth)
+    assert precision > 0.95 and recall > 0.9, (precision, recall)
+    # a path that does not list every frame is refused, naming the file
+    meta["cameras"][1]["path"] = meta["cameras"][1]["path"][:3]
+    (folder / "cameras.json").write_text(json.dumps(meta))
+    with pytest.raises(InputError, match="one pose per frame.*|cameras.json"):
+        read_capture(folder)
+
+
+def test_a_static_capture_is_written_as_version_1(capture):
+    folder, *_ = capture
+    assert json.loads((folder / "cameras.json").read_text())["version"] == 1
+    assert read_capture(folder).paths is None
+
+
+def test_the_captures_command_writes_mounted_and_handheld_recordings(tmp_path):
+    """`h4d data captures` on a built dataset (the embedded default): one folder per window."""
+    from h4d.cli.main import main
+
+    data = tmp_path / "open4d"
+    assert main(["data", "build", "--embedded", "--body", "open-smpl-lite", "--points", "64", "--out", str(data)]) == 0
+    out = tmp_path / "captures"
+    args = ["data", "captures", str(data), "--windows", "1", "--views", "2", "--scale", "0.1"]
+    assert main([*args, "-o", str(out / "mounted")]) == 0
+    assert main([*args, "--handheld", "-o", str(out / "handheld")]) == 0
+    mounted = read_capture(out / "mounted" / "test-0000")
+    handheld = read_capture(out / "handheld" / "test-0000")
+    assert mounted.paths is None and mounted.depth.shape[:2] == (2, 30)
+    assert handheld.meta["source"]["handheld"] is True and len(handheld.paths[1]) == 30
+    travelled = np.linalg.norm(handheld.camera(0, 29).position - handheld.camera(0, 0).position)
+    assert travelled > 0.1
+    assert (handheld.mask.any(axis=(2, 3))).mean() > 0.9  # the person stays in view while the camera moves

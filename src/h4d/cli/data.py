@@ -69,6 +69,11 @@ def register(subparsers) -> None:
     p.add_argument("--views", type=count(1, 8), default=4, help="depth cameras around the person (default 4)")
     p.add_argument("--sensor", default="azure-nfov", choices=("azure-nfov", "kinect-v2"))
     p.add_argument("--no-room", action="store_true", help="the person alone: no floor, walls or furniture")
+    p.add_argument(
+        "--handheld",
+        action="store_true",
+        help="the cameras are carried, not mounted: a slow sideways walk, bob, tremor (per-frame poses)",
+    )
     p.add_argument("--scale", type=between(0.05, 2.0), default=1.0, help="image size factor (default 1)")
     p.add_argument("--seed", type=SEED, default=0)
     p.add_argument(
@@ -124,13 +129,15 @@ def _stats(args: argparse.Namespace) -> int:
 def _captures(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from h4d.data.captures import CaptureConfig, render_window, write_capture
+    from h4d.data.captures import CaptureConfig, render_recording, write_capture
     from h4d.data.dataset import Open4DDataset
     from h4d.errors import InputError
 
     if args.out.exists() and not args.out.is_dir():
         raise InputError("-o must be a folder (it holds one capture folder per window)", args.out)
-    config = CaptureConfig(views=args.views, sensor=args.sensor, room=not args.no_room, size_scale=args.scale)
+    config = CaptureConfig(
+        views=args.views, sensor=args.sensor, room=not args.no_room, size_scale=args.scale, handheld=args.handheld
+    )
     dataset = Open4DDataset(args.root, args.split, n_points=None)
     windows = min(args.windows, len(dataset))
     faces = dataset.body.faces.numpy()
@@ -139,8 +146,8 @@ def _captures(args: argparse.Namespace) -> int:
     for index in range(windows):
         item = dataset[index]
         world = (item["vertices_clothed"] + item["trans"][:, None]).numpy()
-        depth, mask, cameras = render_window(
-            world, faces, config, seed=args.seed * 100_003 + index, progress=lambda: bar.update(1)
+        capture = render_recording(
+            world, faces, config, seed=args.seed * 100_003 + index, fps=fps, progress=lambda: bar.update(1)
         )
         source = {
             "dataset": str(args.root.resolve()),
@@ -150,8 +157,17 @@ def _captures(args: argparse.Namespace) -> int:
             "views": args.views,
             "sensor": args.sensor,
             "room": not args.no_room,
+            "handheld": args.handheld,
         }
-        write_capture(args.out / f"{args.split}-{index:04d}", depth, cameras, fps, mask, source)
+        write_capture(
+            args.out / f"{args.split}-{index:04d}",
+            capture.depth,
+            capture.cameras,
+            fps,
+            capture.mask,
+            source,
+            paths=capture.paths,
+        )
     bar.close()
     print(f"wrote {windows} captures of {args.views} cameras into {args.out}")
     return 0

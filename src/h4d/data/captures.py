@@ -12,7 +12,8 @@ The layout is what a user's recording looks like once exported from the sensor S
     CAPTURE/cameras.json      {"format": "h4d-capture", "version": 1, "fps": 30, "frames": T,
                                "depth_unit_m": 0.001, "cameras": [{"name", "position", "rotation"
                                (3x3 camera-to-world, looking along -z), "fov_deg" (vertical),
-                               "width", "height"}, ...]}
+                               "width", "height", and for a moving camera (version 2)
+                               "path": [{"position", "rotation"} per frame]}, ...]}
     CAPTURE/depth/<camera>/<frame>.png   16-bit depth in millimetres, 0 = no measurement
     CAPTURE/mask/<camera>/<frame>.png    8-bit, 255 where the pixel sees the person (rendered
                                          captures only: the ground truth of the segmentation)
@@ -24,7 +25,9 @@ high at 2.2-3.2 m; nothing measured outside the sensor's range: 0.5-4.5 m, 0.5-3
 what sensors add: axial noise growing with the square of the depth (1.2 mm + 1.9 mm
 (z - 0.4 m)^2, the Kinect model of Nguyen et al. 2012, at most 17 mm), flying pixels
 at silhouette edges (a depth between the foreground and the background), dropped pixels, and
-millimetre quantisation. Seeded: the same window and seed give the same recording.
+millimetre quantisation. `handheld` cameras move: an operator stepping sideways along an arc
+(up to 0.5 m over the window), the gait's vertical bob, hand tremor and aim jitter, every
+frame's pose in `cameras.json`. Seeded: the same window and seed give the same recording.
 """
 
 from __future__ import annotations
@@ -39,7 +42,8 @@ from h4d.errors import InputError
 from h4d.geometry.depth import Camera, back_project, render_depth_faces
 
 FORMAT = "h4d-capture"
-VERSION = 1
+VERSION = 2  # 2: a camera may carry a per-frame "path" (a moving camera); 1 (static cameras) still reads
+READS = (1, 2)
 DEPTH_UNIT_M = 0.001
 # name -> (width, height, vertical field of view in degrees, nearest and furthest depth in metres)
 SENSORS = {"kinect-v2": (512, 424, 60.0, 0.5, 4.5), "azure-nfov": (640, 576, 65.0, 0.5, 3.86)}
@@ -55,6 +59,7 @@ class CaptureConfig:
     flying_pixels: float = 0.5  # share of the silhouette-edge pixels that become a blend
     dropout: float = 0.01  # share of pixels with no measurement
     size_scale: float = 1.0  # image size factor (0.5 halves both sides: faster tests)
+    handheld: bool = False  # the cameras move (an operator walking with them), not mounted
 
     def __post_init__(self) -> None:
         if not 1 <= self.views <= 8:
@@ -73,6 +78,11 @@ class Capture:
     names: list[str]
     mask: np.ndarray | None = None  # (C, T, H, W) bool person pixels, when the capture has them
     meta: dict | None = None
+    paths: list[list[Camera]] | None = None  # per camera, its pose in every frame (moving cameras)
+
+    def camera(self, c: int, t: int) -> Camera:
+        """Camera c as it was in frame t."""
+        return self.cameras[c] if self.paths is None else self.paths[c][t]
 
 
 def _box(low, high) -> tuple[np.ndarray, np.ndarray]:
@@ -145,6 +155,36 @@ def capture_cameras(world_vertices: np.ndarray, config: CaptureConfig, rng: np.r
     return cameras
 
 
+def handheld_paths(
+    cameras: list[Camera], target: np.ndarray, frames: int, rng: np.random.Generator, fps: float = 30.0
+) -> list[list[Camera]]:
+    """Each camera carried by someone walking with it: a sideways step along the arc about the
+    target (0.2-0.5 m over the window, either way), the gait's bob (1.5-2 Hz, 1-2 cm), hand
+    tremor (a smoothed random walk, ~3 mm) and aim jitter (~1 degree): every frame's pose."""
+    time = np.arange(frames) / fps
+    paths = []
+    for camera in cameras:
+        offset = camera.position - target
+        radius, height = np.hypot(offset[0], offset[2]), offset[1]
+        start = np.arctan2(offset[0], offset[2])
+        sweep = rng.uniform(0.2, 0.5) * rng.choice([-1.0, 1.0]) / radius  # radians over the window
+        angle = start + sweep * np.linspace(0.0, 1.0, frames)
+        bob = rng.uniform(0.01, 0.02) * np.sin(2 * np.pi * rng.uniform(1.5, 2.0) * time + rng.uniform(0, 2 * np.pi))
+        tremor = np.cumsum(rng.normal(0.0, 0.0015, (frames, 3)), axis=0)
+        tremor -= np.linspace(0.0, 1.0, frames)[:, None] * tremor[-1]  # a wander, not a drift
+        aim = np.cumsum(rng.normal(0.0, 0.004, (frames, 3)), axis=0)  # ~1 degree at 2.5 m
+        path = []
+        for t in range(frames):
+            position = target + [radius * np.sin(angle[t]), height + bob[t], radius * np.cos(angle[t])] + tremor[t]
+            path.append(
+                Camera.look_at(
+                    position, target + aim[t], fov_deg=camera.fov_deg, width=camera.width, height=camera.height
+                )
+            )
+        paths.append(path)
+    return paths
+
+
 def render_capture_frame(
     person_vertices: np.ndarray,
     person_faces: np.ndarray,
@@ -202,10 +242,12 @@ def write_capture(
     fps: float,
     mask: np.ndarray | None = None,
     source: dict | None = None,
+    paths: list[list[Camera]] | None = None,
 ) -> Path:
     """Write (C, T, H, W) depth (metres) and optional person masks in the capture layout,
     into a staging folder renamed into place (an existing capture is replaced whole; a folder
-    that is not a capture is refused)."""
+    that is not a capture is refused). `paths`: per camera its pose in every frame (moving
+    cameras; `cameras` then give the intrinsics and frame 0)."""
     import os
     import shutil
 
@@ -217,6 +259,8 @@ def write_capture(
         raise InputError(f"depth must be (cameras, frames, H, W) with {len(cameras)} cameras, got {depth.shape}")
     if folder.exists() and not (folder / "cameras.json").is_file():
         raise InputError("exists and is not a capture folder (no cameras.json): refusing to replace it", folder)
+    if paths is not None and (len(paths) != len(cameras) or any(len(p) != depth.shape[1] for p in paths)):
+        raise InputError(f"paths must hold {len(cameras)} cameras x {depth.shape[1]} frames")
     names = _camera_names(len(cameras))
     staging = folder.with_name(f".{folder.name}.writing-{os.getpid()}")
     if staging.exists():
@@ -241,6 +285,11 @@ def write_capture(
         "cameras": [{"name": n, **cam.to_dict()} for n, cam in zip(names, cameras)],
         "source": source or {},
     }
+    if paths is not None:
+        for spec, path in zip(meta["cameras"], paths):
+            spec["path"] = [{"position": p.position.tolist(), "rotation": p.rotation.tolist()} for p in path]
+    else:
+        meta["version"] = 1  # static cameras: what every h4d that reads captures reads
     (staging / "cameras.json").write_text(json.dumps(meta, indent=1))
     if folder.exists():
         old = folder.with_name(f".{folder.name}.old-{os.getpid()}")
@@ -283,8 +332,10 @@ def read_capture(folder: str | Path, progress: bool = False) -> Capture:
         raise InputError(
             f"not an {FORMAT} file (format {meta.get('format') if isinstance(meta, dict) else None})", path
         )
-    if meta.get("version") != VERSION:
-        raise InputError(f"capture version {meta.get('version')}; this h4d reads version {VERSION}", path)
+    if meta.get("version") not in READS:
+        raise InputError(
+            f"capture version {meta.get('version')}; this h4d reads versions {', '.join(map(str, READS))}", path
+        )
     try:
         unit = float(meta.get("depth_unit_m", DEPTH_UNIT_M))
         fps = float(meta["fps"])
@@ -294,11 +345,12 @@ def read_capture(folder: str | Path, progress: bool = False) -> Capture:
         raise InputError(f"cameras.json needs fps, frames and cameras ({exc})", path) from None
     if not (np.isfinite(unit) and unit > 0 and np.isfinite(fps) and fps > 0 and frames >= 1 and specs):
         raise InputError(f"cameras.json: depth_unit_m {unit}, fps {fps}, frames {frames}, {len(specs)} cameras", path)
-    cameras, names = [], []
+    cameras, names, paths = [], [], []
     for spec in specs:
         try:
             cameras.append(Camera.from_dict(spec))
             names.append(str(spec["name"]))
+            paths.append(_camera_path(spec, cameras[-1], frames))
         except (InputError, KeyError, TypeError) as exc:
             raise InputError(f"camera {len(cameras)}: {exc}", path) from None
 
@@ -329,7 +381,27 @@ def read_capture(folder: str | Path, progress: bool = False) -> Capture:
         for c in range(len(cameras)):
             for t in range(frames):
                 mask[c, t] = load("mask", c, t, np.uint8) > 127
-    return Capture(depth=depth, cameras=cameras, fps=fps, names=names, mask=mask, meta=meta)
+    moving = None if all(p is None for p in paths) else [p or [c] * frames for p, c in zip(paths, cameras)]
+    return Capture(depth=depth, cameras=cameras, fps=fps, names=names, mask=mask, meta=meta, paths=moving)
+
+
+def _camera_path(spec: dict, camera: Camera, frames: int) -> list[Camera] | None:
+    """A moving camera's per-frame poses (its "path"), with its own intrinsics; None if static."""
+    if "path" not in spec:
+        return None
+    path = spec["path"]
+    if not isinstance(path, list) or len(path) != frames:
+        raise InputError(f"its path must list one pose per frame ({frames})")
+    intrinsics = {"fov_deg": camera.fov_deg, "width": camera.width, "height": camera.height}
+    poses = []
+    for t, pose in enumerate(path):
+        if not isinstance(pose, dict) or "rotation" not in pose:
+            raise InputError(f"path frame {t} needs position and rotation")
+        try:
+            poses.append(Camera.from_dict({**pose, **intrinsics}))
+        except InputError as exc:
+            raise InputError(f"path frame {t}: {exc}") from None
+    return poses
 
 
 def capture_points(
@@ -341,7 +413,7 @@ def capture_points(
 
     from h4d.geometry.segment import drop_flying_pixels
 
-    cameras, (count, frames, height, width) = capture.cameras, capture.depth.shape
+    count, frames, height, width = capture.depth.shape
     points, pixels = [], []
     for t in tqdm(range(frames), desc="back-projection", unit="frame", disable=not progress, leave=False):
         frame_points, frame_pixels = [], []
@@ -350,7 +422,7 @@ def capture_points(
             if flying_pixels:
                 depth = drop_flying_pixels(depth)
             valid = (depth > 0).reshape(-1)
-            frame_points.append(back_project(depth, cameras[c]))
+            frame_points.append(back_project(depth, capture.camera(c, t)))
             frame_pixels.append(c * height * width + np.flatnonzero(valid))
         points.append(np.concatenate(frame_points).astype(np.float32))
         pixels.append(np.concatenate(frame_pixels))
@@ -361,19 +433,50 @@ def render_window(
     world_vertices: np.ndarray, faces: np.ndarray, config: CaptureConfig, seed: int = 0, progress=None
 ) -> tuple[np.ndarray, np.ndarray, list[Camera]]:
     """(T, V, 3) clothed world meshes -> (C, T, H, W) depth (m), (C, T, H, W) person masks and
-    the cameras: the recording of `config`, seeded. `progress` (callable, optional) is called
-    once per rendered frame."""
+    the cameras: the recording of `config` (mounted cameras; `render_recording` for handheld
+    ones), seeded. `progress` (callable, optional) is called once per rendered frame."""
+    if config.handheld:
+        raise InputError("handheld cameras move: render_recording returns their per-frame poses")
+    capture = render_recording(world_vertices, faces, config, seed, progress=progress)
+    return capture.depth, capture.mask, capture.cameras
+
+
+def render_recording(
+    world_vertices: np.ndarray,
+    faces: np.ndarray,
+    config: CaptureConfig,
+    seed: int = 0,
+    fps: float = 30.0,
+    progress=None,
+) -> Capture:
+    """(T, V, 3) clothed world meshes -> the Capture of `config` (depth, person masks, cameras
+    and, for handheld ones, every frame's pose), seeded."""
     world_vertices = np.asarray(world_vertices, np.float64)
     if world_vertices.ndim != 3 or world_vertices.shape[-1] != 3 or not np.isfinite(world_vertices).all():
         raise InputError(f"render_window needs finite (T, V, 3) vertices, got {world_vertices.shape}")
     rng = np.random.default_rng(seed)
     cameras = capture_cameras(world_vertices, config, rng)
     room = make_room(world_vertices, rng) if config.room else None
-    shape = (len(cameras), len(world_vertices), cameras[0].height, cameras[0].width)
-    depth, mask = np.zeros(shape, np.float32), np.zeros(shape, bool)
+    frames = len(world_vertices)
+    paths = None
+    if config.handheld:  # drawn after the room, so a mounted recording of the same seed is unchanged
+        low, high = world_vertices.reshape(-1, 3).min(0), world_vertices.reshape(-1, 3).max(0)
+        centre = world_vertices.mean(1).mean(0)
+        target = np.array([centre[0], low[1] + 0.5 * (high[1] - low[1]), centre[2]])
+        paths = handheld_paths(cameras, target, frames, rng, fps)
+    capture = Capture(
+        depth=np.zeros((len(cameras), frames, cameras[0].height, cameras[0].width), np.float32),
+        cameras=cameras,
+        fps=fps,
+        names=_camera_names(len(cameras)),
+        mask=np.zeros((len(cameras), frames, cameras[0].height, cameras[0].width), bool),
+        paths=paths,
+    )
     for t, vertices in enumerate(world_vertices):
-        for c, camera in enumerate(cameras):
-            depth[c, t], mask[c, t] = render_capture_frame(vertices, faces, room, camera, config, rng)
+        for c in range(len(cameras)):
+            capture.depth[c, t], capture.mask[c, t] = render_capture_frame(
+                vertices, faces, room, capture.camera(c, t), config, rng
+            )
         if progress is not None:
             progress()
-    return depth, mask, cameras
+    return capture

@@ -471,12 +471,13 @@ def long_sequences(model, stage: int, dataset, options: TaskOptions, length: int
     return {k: mean_scores(v) for k, v in rows.items()}
 
 
-# (label, cameras, room): the recordings scored by the captures task, beside the clean points
+# (label, cameras, room, handheld): the recordings scored by the captures task, beside the clean points
 CAPTURE_SETUPS = (
-    ("4 cameras, room", 4, True),
-    ("2 cameras, room", 2, True),
-    ("1 camera, room", 1, True),
-    ("4 cameras, no room", 4, False),
+    ("4 cameras, room", 4, True, False),
+    ("2 cameras, room", 2, True, False),
+    ("1 camera, room", 1, True, False),
+    ("1 handheld camera, room", 1, True, True),
+    ("4 cameras, no room", 4, False, False),
 )
 CAPTURE_WINDOWS = 4  # the task's default window count (each window is rendered 4 times: minutes)
 
@@ -493,7 +494,7 @@ def captures(model, stage: int, dataset, options: TaskOptions, sensor: str = "az
     import time
 
     from h4d.apps.reconstruct import reconstruct
-    from h4d.data.captures import Capture, CaptureConfig, capture_points, render_window
+    from h4d.data.captures import CaptureConfig, capture_points, render_recording
     from h4d.geometry.segment import segment_person
 
     faces = model.body.faces.numpy()
@@ -502,7 +503,7 @@ def captures(model, stage: int, dataset, options: TaskOptions, sensor: str = "az
     count = options.cap("captures") or CAPTURE_WINDOWS
     windows = range(min(count, len(dataset)))
     setups = [s for s in CAPTURE_SETUPS if not options.capture_setups or s[0] in options.capture_setups]
-    rows: dict[str, list] = {"clean points": []} | {label: [] for label, _, _ in setups}
+    rows: dict[str, list] = {"clean points": []} | {label: [] for label, *_ in setups}
     for index in _bar(windows, "captures", options):
         item = dataset[index]
         trans = item["trans"].numpy()[:, None]
@@ -539,10 +540,12 @@ def captures(model, stage: int, dataset, options: TaskOptions, sensor: str = "az
             return row
 
         rows["clean points"].append(scored(clean, partial=False))
-        for label, views, room in setups:
-            config = CaptureConfig(views=views, sensor=sensor, room=room, size_scale=options.capture_scale)
-            depth, mask, cameras = render_window(world, faces, config, seed=index)
-            capture = Capture(depth=depth, cameras=cameras, fps=30.0, names=[], mask=mask)
+        for label, views, room, handheld in setups:
+            config = CaptureConfig(
+                views=views, sensor=sensor, room=room, size_scale=options.capture_scale, handheld=handheld
+            )
+            capture = render_recording(world, faces, config, seed=index)
+            mask = capture.mask
             start = time.perf_counter()
             points, pixels = capture_points(capture)
             segmentation = segment_person(points)
