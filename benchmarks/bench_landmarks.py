@@ -1,6 +1,7 @@
 """The per-frame landmark estimator's training rate against the compute limit of its FLOPs.
 
     python benchmarks/bench_landmarks.py --cache out/open4d-frames [--batch 32] [--reps 10] [--threads 1]
+        [--point-widths 128,256 --global-width 512 --head-widths 512,256]   # another network size
 
 Times one training step of `h4d landmarks train` (cache read + augmentation, forward, loss,
 backward, Adam) and its parts, median over --reps steps after two warm-up steps, and the
@@ -30,7 +31,7 @@ sys.path.insert(0, str(REPO / "src"))
 
 from h4d.data.frame_cache import FrameCache  # noqa: E402
 from h4d.train.landmarks import LandmarkTrainConfig  # noqa: E402
-from h4d.model.landmark_net import LandmarkNet, landmark_loss  # noqa: E402
+from h4d.model.landmark_net import LandmarkNet, LandmarkNetConfig, landmark_loss  # noqa: E402
 
 
 def gemm_gflops(rows: int, inner: int, cols: int, reps: int = 20) -> float:
@@ -49,10 +50,19 @@ def main() -> int:
     parser.add_argument("--batch", type=int, default=32)
     parser.add_argument("--reps", type=int, default=10)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--point-widths", default=None, help="e.g. 128,256 (default: the shipped 64,128)")
+    parser.add_argument("--global-width", type=int, default=None)
+    parser.add_argument("--head-widths", default=None, help="e.g. 512,256 (default: the shipped 256,128)")
     parser.add_argument("-o", "--output", type=Path, default=None, help="JSON results")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     config = LandmarkTrainConfig(batch_size=args.batch, lr=3e-3, weight_loss=1.0)
+    widths = lambda text: tuple(int(w) for w in text.split(","))  # noqa: E731
+    config.net = LandmarkNetConfig(
+        point_widths=widths(args.point_widths) if args.point_widths else config.net.point_widths,
+        global_width=args.global_width or config.net.global_width,
+        head_widths=widths(args.head_widths) if args.head_widths else config.net.head_widths,
+    )
     cache = FrameCache(args.cache)
     torch.manual_seed(0)
     net = LandmarkNet(config.net, cache.meta["landmarks"])
@@ -80,7 +90,8 @@ def main() -> int:
     median = {name: statistics.median(values) for name, values in parts.items()}
     step = sum(median.values())
     rows = args.batch * config.n_points
-    rate = gemm_gflops(rows, 128, 256)
+    head = net.head_layers[0] if len(net.head_layers) else net.out  # a layer of the network's own size
+    rate = gemm_gflops(rows, head.in_features, head.out_features)
     flops_per_frame = 3 * 2 * net.macs_per_point() * config.n_points  # forward + backward (2x)
     limit_s = flops_per_frame * args.batch / (rate * 1e9)
     result = {
@@ -88,6 +99,12 @@ def main() -> int:
         "threads": args.threads,
         "batch": args.batch,
         "points": config.n_points,
+        "net": {
+            "point_widths": config.net.point_widths,
+            "global_width": config.net.global_width,
+            "head_widths": config.net.head_widths,
+        },
+        "parameters": sum(p.numel() for p in net.parameters()),
         "macs_per_point": net.macs_per_point(),
         "step_s": step,
         "parts_s": median,

@@ -41,6 +41,8 @@ def test_orbit_turns_once_around_the_body():
     assert angles[-1] - angles[0] == pytest.approx(2 * np.pi * 29 / 30)
     with pytest.raises(InputError):
         Camera.look_at((0, 0, 0), (0, 0, 0))
+    with pytest.raises(InputError, match="finite"):
+        Camera((0, float("nan"), 0), np.eye(3))
     again = Camera.from_dict(cams[3].to_dict())
     np.testing.assert_allclose(again.rotation, cams[3].rotation)
 

@@ -32,6 +32,8 @@ class Camera:
     def __post_init__(self) -> None:
         self.position = np.asarray(self.position, np.float64).reshape(3)
         self.rotation = np.asarray(self.rotation, np.float64).reshape(3, 3)
+        if not (np.isfinite(self.position).all() and np.isfinite(self.rotation).all()):
+            raise InputError("camera position and rotation must be finite")
         if not (0 < self.fov_deg < 180) or self.width < 1 or self.height < 1:
             raise InputError(
                 f"camera needs 0 < fov < 180 degrees and a positive image size, got {self.fov_deg}, "
