@@ -129,3 +129,37 @@ def test_bad_input_is_refused():
         SegmentConfig(bbox=(0, 0, 0, -1, 1, 1))
     with pytest.raises(InputError, match="voxel_m"):
         SegmentConfig(voxel_m=0)
+
+
+def test_furniture_a_moving_camera_turns_to_is_not_motion():
+    """A handheld camera pans from the person alone onto a box beside it: the box is measured
+    only from frame 10 on. Counted against every frame, its voxels look like motion and the
+    bigger box wins; counted against the frames the camera looked at them, they are still."""
+    from h4d.geometry.depth import Camera
+
+    rng = np.random.default_rng(3)
+    cube = lambda low, high, step: np.concatenate(  # noqa: E731  (its six faces)
+        [_grid((low[0], low[1], z), (high[0], high[1], z), step, rng) for z in (low[2], high[2])]
+        + [_grid((x, low[1], low[2]), (x, high[1], high[2]), step, rng) for x in (low[0], high[0])]
+        + [_grid((low[0], y, low[2]), (high[0], y, high[2]), step, rng) for y in (low[1], high[1])]
+    )
+    box = cube((1.3, 0.1, -0.4), (2.1, 0.9, 0.4), 0.02)  # ~9,600 points, more than the person's
+    frames, scenes, truths, views = 30, [], [], []
+    for t in range(frames):
+        person = _person((-0.6 + 0.02 * t, 0.0, 0.0), rng)
+        aim = (-1.0, 1.0, 0.0) if t < 10 else (0.6, 1.0, 0.0)  # the pan: before it the box is out of view
+        camera = Camera.look_at((aim[0], 1.0, 3.5), aim, fov_deg=50, width=200, height=200)
+        seen = box if t >= 10 else box[:0]
+        scenes.append(np.concatenate([person, seen + rng.normal(0, 0.002, seen.shape)]))
+        truths.append(np.arange(len(scenes[-1])) < len(person))
+        views.append([camera])
+    # the box really is out of the first camera's image and in the second's
+    local = (box.mean(0) - views[0][0].position) @ views[0][0].rotation
+    assert abs(views[0][0].focal * local[0] / -local[2]) > 100
+    blind = segment_person(scenes)
+    assert _precision_recall(blind.masks, truths)[0] < 0.5  # the box taken for the person
+    looked = segment_person(scenes, views=views)
+    precision, recall = _precision_recall(looked.masks, truths)
+    assert precision > 0.99 and recall > 0.95, (precision, recall)
+    with pytest.raises(InputError, match="frames of cameras"):
+        segment_person(scenes, views=views[:5])

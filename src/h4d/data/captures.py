@@ -84,6 +84,12 @@ class Capture:
         """Camera c as it was in frame t."""
         return self.cameras[c] if self.paths is None else self.paths[c][t]
 
+    def views(self) -> list[list[Camera]] | None:
+        """Per frame every camera's pose (for h4d.geometry.segment), None when they are mounted."""
+        if self.paths is None:
+            return None
+        return [[self.camera(c, t) for c in range(len(self.cameras))] for t in range(self.depth.shape[1])]
+
 
 def _box(low, high) -> tuple[np.ndarray, np.ndarray]:
     import trimesh

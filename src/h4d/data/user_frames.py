@@ -196,7 +196,8 @@ def load_capture_frames(
         room = np.concatenate(capture_points(empty)[0])
         if len(room) < 3:
             raise InputError("the background capture holds no measured points", background)
-    segmentation = segment_person(points, config, background=room, progress=progress)
+    # moving cameras: what a camera turned away from is not motion
+    segmentation = segment_person(points, config, background=room, progress=progress, views=capture.views())
     frames: list[np.ndarray | None] = [p[m].astype(np.float32) for p, m in zip(points, segmentation.masks)]
     empty = segmentation.stats["empty_frames"]
     if empty and missing_ok and len(empty) < len(frames):

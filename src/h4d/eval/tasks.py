@@ -548,7 +548,7 @@ def captures(model, stage: int, dataset, options: TaskOptions, sensor: str = "az
             mask = capture.mask
             start = time.perf_counter()
             points, pixels = capture_points(capture)
-            segmentation = segment_person(points)
+            segmentation = segment_person(points, views=capture.views())  # handheld: per-frame poses
             seconds = (time.perf_counter() - start) / len(points)
             found = [p[m] for p, m in zip(points, segmentation.masks)]
             person = [mask[:, t].reshape(-1)[pixels[t]] for t in range(len(points))]

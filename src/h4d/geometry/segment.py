@@ -15,7 +15,8 @@ A recording of a person holds the room too. The steps, each one robust on its ow
 2. **Clusters.** What is left is split, per frame, into connected components of
    `voxel_m` voxels (26-neighbourhood); the person is the component with the most points
    that move: points in voxels that (with their 26 neighbours) are empty in at least
-   `1 - static_fraction` of the frames
+   `1 - static_fraction` of the frames (of the frames a camera looked at them, when moving
+   cameras' poses are given)
    (furniture and what is left of the walls are occupied in every frame). A still person
    stays whole (the component is kept, not its moving voxels), a still object not touching
    the person is dropped; inside `bbox` (when given) only components that reach into it count.
@@ -189,12 +190,38 @@ def _check_frames(frames) -> list[np.ndarray]:
     return out
 
 
+def _observed_counts(ids: np.ndarray, origin: np.ndarray, size: float, views) -> np.ndarray:
+    """In how many frames each packed voxel's centre lies in the image of one of that frame's
+    cameras (in front of it): `views` T lists of h4d.geometry.depth.Camera."""
+    keys = np.stack([(ids >> 42) & 0x1FFFFF, (ids >> 21) & 0x1FFFFF, ids & 0x1FFFFF], 1)
+    centres = origin + (keys + 0.5) * size
+    counts = np.zeros(len(ids), np.int64)
+    for cameras in views:
+        seen = np.zeros(len(ids), dtype=bool)
+        for camera in cameras:
+            local = (centres - camera.position) @ camera.rotation  # camera axes: right, up, backward
+            depth = -local[:, 2]
+            ahead = depth > 1e-6
+            u = camera.focal * local[:, 0] / np.where(ahead, depth, 1.0) + 0.5 * camera.width
+            v = -camera.focal * local[:, 1] / np.where(ahead, depth, 1.0) + 0.5 * camera.height
+            seen |= ahead & (u >= 0) & (u < camera.width) & (v >= 0) & (v < camera.height)
+        counts += seen
+    return counts
+
+
 def segment_person(
-    frames, config: SegmentConfig | None = None, background: np.ndarray | None = None, progress: bool = False
+    frames,
+    config: SegmentConfig | None = None,
+    background: np.ndarray | None = None,
+    progress: bool = False,
+    views=None,
 ) -> Segmentation:
     """T frames of world points (N_t, 3) of a scene -> which points are the person (see the
     module's docstring); `background` (M, 3): points of the same scene without the person;
-    `progress`: a tqdm bar over the frames."""
+    `progress`: a tqdm bar over the frames; `views` (moving cameras): per frame the cameras
+    that saw it (h4d.geometry.depth.Camera), so that furniture a camera turned away from is
+    not taken for motion: a voxel is still when occupied in `static_fraction` of the frames
+    in which a camera looked at it."""
     config = config or SegmentConfig()
     frames = _check_frames(frames)
     rng = np.random.default_rng(config.seed)
@@ -222,7 +249,13 @@ def segment_person(
     # a voxel counts as occupied in a frame when it or a neighbour is: depth noise that moves a
     # still wall's points across voxel boundaries from frame to frame is not motion
     unique, counts = np.unique(np.concatenate([_grown(np.unique(i)) for i in ids]), return_counts=True)
-    static_ids = unique[counts >= config.static_fraction * len(frames)] if len(frames) > 1 else unique[:0]
+    looked_at = np.full(len(unique), len(frames))
+    if views is not None:
+        if len(views) != len(frames):
+            raise InputError(f"{len(views)} frames of cameras for {len(frames)} frames of points")
+        # (at least the frames it was occupied in: a voxel at an image's edge)
+        looked_at = np.maximum(_observed_counts(unique, origin, config.voxel_m, views), counts)
+    static_ids = unique[counts >= config.static_fraction * looked_at] if len(frames) > 1 else unique[:0]
     removed = (
         _grown(np.unique(_pack(_voxel_keys(background, origin, config.voxel_m)))) if background is not None else None
     )
