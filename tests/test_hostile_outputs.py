@@ -99,6 +99,9 @@ def test_ctrl_c_during_a_build_leaves_nothing(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
         env=env,
+        # a test run started in the background (`cmd &`, a CI runner) ignores SIGINT, and a child
+        # inherits that: give the build the default disposition, as a terminal's Ctrl-C finds it
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.time() + 120
     while not list(tmp_path.glob(".open4d.building-*")) and time.time() < deadline and build.poll() is None:
