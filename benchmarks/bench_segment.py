@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from h4d.body.model import BodyModel
-from h4d.data.captures import Capture, CaptureConfig, capture_points, render_window
+from h4d.data.captures import CaptureConfig, capture_points, render_recording, segmentation_scores
 from h4d.geometry.segment import segment_person
 
 
@@ -38,22 +38,20 @@ def main(frames: int = 10) -> None:
     world, faces = walking_body(frames)
     rows = {}
     for views in (1, 2, 4):
-        depth, mask, cameras = render_window(world, faces, CaptureConfig(views=views), seed=0)
-        capture = Capture(depth=depth, cameras=cameras, fps=30.0, names=[], mask=mask)
+        capture = render_recording(world, faces, CaptureConfig(views=views), seed=0)
         t0 = time.process_time()
         points, pixels = capture_points(capture)
         t1 = time.process_time()
         result = segment_person(points)
         t2 = time.process_time()
-        truth = [mask[:, t].reshape(-1)[pixels[t]] for t in range(frames)]
-        right = sum(int((m & g).sum()) for m, g in zip(result.masks, truth))
+        scores = segmentation_scores(capture, pixels, result.masks)
         rows[f"{views} camera(s)"] = {
             "points per frame": int(np.mean([len(p) for p in points])),
             "back-projection s CPU / frame": round((t1 - t0) / frames, 3),
             "segmentation s CPU / frame": round((t2 - t1) / frames, 3),
             "total s CPU / frame": round((t2 - t0) / frames, 3),
-            "precision": round(right / max(1, sum(int(m.sum()) for m in result.masks)), 4),
-            "recall": round(right / sum(int(g.sum()) for g in truth), 4),
+            "precision": round(scores["precision"], 4),
+            "recall": round(scores["recall"], 4),
         }
     print(json.dumps(rows, indent=2))
 

@@ -138,45 +138,22 @@ def test_init_starts_from_a_checkpoint_and_old_runs_still_resume(toy_frames, toy
     assert resumed["step"] == 6
 
 
-def test_the_cli_refuses_config_changes_on_resume(tmp_path, capsys):
+def _train_cli(tmp_path, *options: str) -> int:
     from h4d.cli.main import main
 
-    code = main(
-        [
-            "landmarks",
-            "train",
-            "--cache",
-            str(tmp_path),
-            "--data",
-            str(tmp_path),
-            "--out",
-            str(tmp_path / "r"),
-            "--resume",
-            "--mirror",
-            "0.5",
-        ]
+    return main(
+        ["landmarks", "train", "--cache", str(tmp_path), "--data", str(tmp_path), "--out", str(tmp_path / "r")]
+        + list(options)
     )
-    assert code != 0
-    assert "--mirror" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("change", [["--mirror", "0.5"], ["--head-widths", "512,256"], ["--global-width", "512"]])
+def test_the_cli_refuses_config_changes_on_resume(tmp_path, capsys, change):
+    assert _train_cli(tmp_path, "--resume", *change) != 0
+    assert change[0] in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("bad", ["0,64", "64,x", "", "64,,32", "70000"])
 def test_the_cli_refuses_bad_widths(tmp_path, capsys, bad):
-    from h4d.cli.main import main
-
-    code = main(
-        [
-            "landmarks",
-            "train",
-            "--cache",
-            str(tmp_path),
-            "--data",
-            str(tmp_path),
-            "--out",
-            str(tmp_path / "r"),
-            "--head-widths",
-            bad,
-        ]
-    )
-    assert code == 2
+    assert _train_cli(tmp_path, "--head-widths", bad) == 2
     assert "--head-widths" in capsys.readouterr().err

@@ -41,7 +41,16 @@ def _common(p: argparse.ArgumentParser, folder_help: str = "folder of per-frame 
     p.add_argument("--seed", type=SEED, default=0)
 
 
-def _capture_options(p: argparse.ArgumentParser) -> None:
+DEPTH_HELP = (
+    "FOLDER is a depth recording: depth images (.npy, metres) with cameras.json, or a capture of several "
+    "depth cameras (`h4d data captures` layout: the room is removed first, what was kept goes to "
+    "OUT/segmentation/)"
+)
+
+
+def _capture_options(p: argparse.ArgumentParser, depth_help: str) -> None:
+    """--depth (`depth_help` says what the command does with the recording), --bbox, --background."""
+    p.add_argument("--depth", action="store_true", help=f"{DEPTH_HELP}; {depth_help}")
     p.add_argument(
         "--bbox",
         type=box,
@@ -102,14 +111,7 @@ def register(subparsers) -> None:
         default="none",
         help="refine the feed-forward codes by fitting (default none)",
     )
-    p.add_argument(
-        "--depth",
-        action="store_true",
-        help="FOLDER is a depth recording: depth images (.npy, metres) with cameras.json, or a capture of "
-        "several cameras (`h4d data captures` layout; the room is removed, what was kept goes to "
-        "OUT/segmentation/); partial points, the observed-to-surface data term when refining",
-    )
-    _capture_options(p)
+    _capture_options(p, "partial points: the observed-to-surface data term when refining")
     p.set_defaults(func=_reconstruct)
 
     p = subparsers.add_parser(
@@ -136,15 +138,7 @@ def register(subparsers) -> None:
         default=None,
         help="frames to fit, e.g. '0-9,15,20-29' (default all; the others are decoded, not looked at)",
     )
-    p.add_argument(
-        "--depth",
-        action="store_true",
-        help="FOLDER holds depth images (.npy, metres) and cameras.json, or is a capture of several depth "
-        "cameras (`h4d data captures` layout: the room is removed first, what was kept is written to "
-        "OUT/segmentation/): back-projected, fitted with the one-directional observed-point-to-surface "
-        "term (spatial completion)",
-    )
-    _capture_options(p)
+    _capture_options(p, "fitted with the one-directional observed-point-to-surface term (spatial completion)")
     p.set_defaults(func=_fit)
 
     p = subparsers.add_parser(
@@ -158,14 +152,11 @@ def register(subparsers) -> None:
     p.add_argument(
         "--frames", type=count(1, 1_000_000), default=None, help="sequence length (default: the largest index + 1)"
     )
-    p.add_argument(
-        "--depth",
-        action="store_true",
-        help="FOLDER is a depth recording (depth images with cameras.json, or a multi-camera capture: the room "
-        "is removed, what was kept goes to OUT/segmentation/); its frames in order, those where no person is "
-        "found (or no pixel measured) and those past its end up to --frames are completed",
+    _capture_options(
+        p,
+        "its frames in order; those where no person is found (or no pixel measured) and those past its end "
+        "up to --frames are completed",
     )
-    _capture_options(p)
     p.set_defaults(func=_complete)
 
     p = subparsers.add_parser(
@@ -178,13 +169,7 @@ def register(subparsers) -> None:
     p.add_argument(
         "--future", type=count(1, 100_000), default=10, help="frames to predict after the last given one (default 10)"
     )
-    p.add_argument(
-        "--depth",
-        action="store_true",
-        help="FOLDER is a depth recording (depth images with cameras.json, or a multi-camera capture: the room "
-        "is removed, what was kept goes to OUT/segmentation/); its frames are the given ones",
-    )
-    _capture_options(p)
+    _capture_options(p, "its frames are the given ones")
     p.set_defaults(func=_predict)
 
 
@@ -276,11 +261,7 @@ def _reconstruct(args: argparse.Namespace) -> int:
     from h4d.apps.reconstruct import reconstruct
 
     model, stage, n_points = _load(args)
-    segmentation = None
-    if args.depth:
-        frames, names, segmentation = _depth_frames(args)
-    else:
-        frames, names = _frames(args.folder, args)
+    frames, names, segmentation = _input_frames(args)
     refine = refine_config(args.refine)
     rec = reconstruct(
         model,
@@ -292,10 +273,7 @@ def _reconstruct(args: argparse.Namespace) -> int:
         n_points=n_points,
         seed=args.seed,
     )
-    extra = {"input_kind": "depth" if args.depth else "points"}
-    if segmentation is not None:
-        extra["segmentation"] = _write_segmentation(args.out, frames, segmentation)
-    return _write(args, rec, frames, names, "reconstruct", extra)
+    return _write(args, rec, frames, names, "reconstruct", _input_summary(args, frames, segmentation))
 
 
 def _retarget(args: argparse.Namespace) -> int:
@@ -331,11 +309,7 @@ def _fit(args: argparse.Namespace) -> int:
     from h4d.apps.reconstruct import reconstruct
 
     model, stage, n_points = _load(args)
-    segmentation = None
-    if args.depth:
-        frames, names, segmentation = _depth_frames(args)
-    else:
-        frames, names = _frames(args.folder, args)
+    frames, names, segmentation = _input_frames(args)
     observed = np.ones(len(frames), bool)
     if args.observed:
         observed[:] = False
@@ -353,10 +327,25 @@ def _fit(args: argparse.Namespace) -> int:
         seed=args.seed,
         init=init,
     )
+    extra = _input_summary(args, frames, segmentation)
+    return _write(args, rec, [f if o else None for f, o in zip(frames, observed)], names, "fit", extra)
+
+
+def _input_frames(args, missing_ok: bool = False):
+    """FOLDER's frames, their names and, for a capture, the Segmentation that found the person:
+    point files, or with --depth a depth recording."""
+    if args.depth:
+        frames, names, segmentation = _depth_frames(args, missing_ok)
+        return list(frames), names, segmentation
+    return (*_frames(args.folder, args), None)
+
+
+def _input_summary(args, frames, segmentation) -> dict:
+    """summary.json's record of the input (and OUT/segmentation/ for a capture)."""
     extra = {"input_kind": "depth" if args.depth else "points"}
     if segmentation is not None:
         extra["segmentation"] = _write_segmentation(args.out, frames, segmentation)
-    return _write(args, rec, [f if o else None for f, o in zip(frames, observed)], names, "fit", extra)
+    return extra
 
 
 def _depth_frames(args, missing_ok: bool = False):
@@ -442,12 +431,11 @@ def _complete(args: argparse.Namespace) -> int:
     from h4d.errors import InputError
 
     model, stage, n_points = _load(args)
-    segmentation, extra = None, {"input_kind": "depth" if args.depth else "points"}
+    segmentation = None
     if args.depth:
         # a recording's frames in order; those where nobody was found (or no pixel measured),
         # and those past its end up to --frames, are the ones completed
-        sequence, names, segmentation = _depth_frames(args, missing_ok=True)
-        sequence = list(sequence)
+        sequence, names, segmentation = _input_frames(args, missing_ok=True)
         if segmentation is None:  # depth images: a frame number missing from the names is a gap
             sequence = _placed(sequence, names, args.frames)
         elif args.frames is not None:
@@ -470,9 +458,7 @@ def _complete(args: argparse.Namespace) -> int:
         seed=args.seed,
         init=init,
     )
-    if segmentation is not None:
-        extra["segmentation"] = _write_segmentation(args.out, sequence, segmentation)
-    return _write(args, rec, sequence, names, "complete", extra)
+    return _write(args, rec, sequence, names, "complete", _input_summary(args, sequence, segmentation))
 
 
 def _predict(args: argparse.Namespace) -> int:
@@ -480,12 +466,10 @@ def _predict(args: argparse.Namespace) -> int:
     from h4d.errors import InputError
 
     model, stage, n_points = _load(args)
-    segmentation = None
     if args.depth:
-        sequence, names, segmentation = _depth_frames(args)
-        sequence = list(sequence)
+        sequence, names, segmentation = _input_frames(args)
     else:
-        sequence, names = _numbered(args, None)
+        (sequence, names), segmentation = _numbered(args, None), None
     window = model.config.num_frames
     if len(sequence) + args.future > window:  # (--future >= 1: the parser's range)
         raise InputError(f"{len(sequence)} given + {args.future} future frames must fit one {window}-frame window")
@@ -494,7 +478,5 @@ def _predict(args: argparse.Namespace) -> int:
     rec = reconstruct(
         model, sequence, stage=stage, refine=config, partial=args.depth, n_points=n_points, seed=args.seed, init=init
     )
-    extra = {"input_kind": "depth" if args.depth else "points"}
-    if segmentation is not None:
-        extra["segmentation"] = _write_segmentation(args.out, sequence[: len(names)], segmentation)
+    extra = _input_summary(args, sequence[: len(names)], segmentation)
     return _write(args, rec, sequence, names, "predict", extra)

@@ -435,6 +435,19 @@ def capture_points(
     return points, pixels
 
 
+def segmentation_scores(capture: Capture, pixels: list[np.ndarray], masks: list[np.ndarray]) -> dict[str, float]:
+    """Person-point precision and recall of per-frame kept-point `masks` (over the points of
+    `capture_points`, whose flat pixel ids are `pixels`) against the capture's rendered masks."""
+    if capture.mask is None:
+        raise InputError("the capture has no person masks to score against (rendered captures have them)")
+    truth = [capture.mask[:, t].reshape(-1)[pixels[t]] for t in range(len(pixels))]
+    right = sum(int((m & g).sum()) for m, g in zip(masks, truth))
+    return {
+        "precision": right / max(1, sum(int(m.sum()) for m in masks)),
+        "recall": right / max(1, sum(int(g.sum()) for g in truth)),
+    }
+
+
 def render_window(
     world_vertices: np.ndarray, faces: np.ndarray, config: CaptureConfig, seed: int = 0, progress=None
 ) -> tuple[np.ndarray, np.ndarray, list[Camera]]:

@@ -198,7 +198,7 @@ def _reconstruction(model, stage: int, dataset, out_dir: Path, n_points: int) ->
 
 def _capture(model, stage: int, dataset, out_dir: Path, n_points: int) -> Section:
     from h4d.apps.reconstruct import reconstruct
-    from h4d.data.captures import Capture, CaptureConfig, capture_points, render_window
+    from h4d.data.captures import CaptureConfig, capture_points, render_recording, segmentation_scores
     from h4d.geometry.segment import segment_person
     from h4d.viz.sequence import sequence_filmstrip
 
@@ -208,21 +208,17 @@ def _capture(model, stage: int, dataset, out_dir: Path, n_points: int) -> Sectio
     trans = item["trans"].numpy()[:, None]
     faces = model.body.faces.numpy()
     config = CaptureConfig(views=2, size_scale=0.5)
-    depth, mask, cameras = render_window(item["vertices_clothed"].numpy() + trans, faces, config, seed=index)
+    capture = render_recording(item["vertices_clothed"].numpy() + trans, faces, config, seed=index)
     started = time.perf_counter()
-    points, pixels = capture_points(Capture(depth=depth, cameras=cameras, fps=30.0, names=[], mask=mask))
+    points, pixels = capture_points(capture)
     segmentation = segment_person(points)
     kept = [p[m] for p, m in zip(points, segmentation.masks)]
     result = reconstruct(model, kept, stage=stage, partial=True, n_points=n_points, seed=index, progress=False)
     seconds = time.perf_counter() - started
-    truth = [mask[:, t].reshape(-1)[pixels[t]] for t in range(len(points))]
-    right = sum(int((m & g).sum()) for m, g in zip(segmentation.masks, truth))
     true_naked, true_keypoints = item["vertices_naked"].numpy() + trans, item["keypoints"].numpy() + trans
-    scores = body_scores(result.vertices_naked, result.keypoints, true_naked, true_keypoints)
     scores = {
-        "precision": right / max(1, sum(int(m.sum()) for m in segmentation.masks)),
-        "recall": right / max(1, sum(int(g.sum()) for g in truth)),
-        **scores,
+        **segmentation_scores(capture, pixels, segmentation.masks),
+        **body_scores(result.vertices_naked, result.keypoints, true_naked, true_keypoints),
         "seconds": seconds,
     }
     strip = sequence_filmstrip(
@@ -245,7 +241,7 @@ def _capture(model, stage: int, dataset, out_dir: Path, n_points: int) -> Sectio
         truth_naked=true_naked,
         points=kept,
     )
-    width, height = cameras[0].width, cameras[0].height
+    width, height = capture.cameras[0].width, capture.cameras[0].height
     return Section(
         "Depth recording with a room",
         f"{title} rendered as two depth cameras' recording ({width} x {height}, a floor, walls and boxes, "

@@ -494,7 +494,7 @@ def captures(model, stage: int, dataset, options: TaskOptions, sensor: str = "az
     import time
 
     from h4d.apps.reconstruct import reconstruct
-    from h4d.data.captures import CaptureConfig, capture_points, render_recording
+    from h4d.data.captures import CaptureConfig, capture_points, render_recording, segmentation_scores
     from h4d.geometry.segment import segment_person
 
     faces = model.body.faces.numpy()
@@ -545,20 +545,12 @@ def captures(model, stage: int, dataset, options: TaskOptions, sensor: str = "az
                 views=views, sensor=sensor, room=room, size_scale=options.capture_scale, handheld=handheld
             )
             capture = render_recording(world, faces, config, seed=index)
-            mask = capture.mask
             start = time.perf_counter()
             points, pixels = capture_points(capture)
             segmentation = segment_person(points, views=capture.views())  # handheld: per-frame poses
             seconds = (time.perf_counter() - start) / len(points)
             found = [p[m] for p, m in zip(points, segmentation.masks)]
-            person = [mask[:, t].reshape(-1)[pixels[t]] for t in range(len(points))]
-            kept = sum(int(m.sum()) for m in segmentation.masks)
-            right = sum(int((m & g).sum()) for m, g in zip(segmentation.masks, person))
-            row = {
-                "precision": right / max(1, kept),
-                "recall": right / max(1, sum(int(g.sum()) for g in person)),
-                "segment_s_per_frame": seconds,
-            }
+            row = {**segmentation_scores(capture, pixels, segmentation.masks), "segment_s_per_frame": seconds}
             if all(len(f) >= 16 for f in found):
                 row |= scored(found, partial=True)
             rows[label].append(row)

@@ -62,13 +62,15 @@ class Decoded:
 
 @dataclass
 class LandmarkEncoding:
-    """What the landmark path of the encoder found for a batch of windows (the same for any
-    per-frame translation of the points): the fitted shape and rotations, and c_p, c_m."""
+    """What the landmark path of the encoder found for a batch of windows: the fitted shape and
+    rotations, and c_p, c_m (the same for any per-frame translation of the points), and the
+    voted landmarks (which move with it: the fit's landmark term compares each frame's set
+    about its own mean, so the centring of the call that voted them serves every later one)."""
 
     fitted: tuple[torch.Tensor, torch.Tensor]  # betas (B, 10), rotations (B, T, J, 3, 3)
     c_p: torch.Tensor  # (B, 72)
     c_m: torch.Tensor  # (B, K)
-    marks: torch.Tensor | None = None  # (B, T, L, 3) the voted landmarks (in the points' centring)
+    marks: torch.Tensor | None = None  # (B, T, L, 3) the voted landmarks, in the voting call's centring
     weights: torch.Tensor | None = None  # (B, T, L) their weights in the body fit
 
 
