@@ -35,6 +35,12 @@ def register(subparsers) -> None:
         "--frames-per-window", type=count(1, 30), default=4, help="frames drawn from each random training window"
     )
     p.add_argument("--seed", type=SEED, default=0, help="a new seed draws new windows, identities and points")
+    p.add_argument(
+        "--recombine",
+        type=between(0.0, 1.0),
+        default=0.0,
+        help="probability of each limb (legs, arms, head) taking another training frame's rotations (default 0)",
+    )
     p.add_argument("--force", action="store_true", help="replace an existing cache")
     p.set_defaults(func=_cache)
 
@@ -120,7 +126,14 @@ def _cache(args: argparse.Namespace) -> int:
     if not (args.data / "manifest.json").is_file():
         raise InputError("not a built dataset folder (no manifest.json); run `h4d data build` first", args.data)
     out = build_frame_cache(
-        args.data, args.out, args.frames, args.points, args.seed, args.frames_per_window, force=args.force
+        args.data,
+        args.out,
+        args.frames,
+        args.points,
+        args.seed,
+        args.frames_per_window,
+        force=args.force,
+        recombine=args.recombine,
     )
     print(f"wrote {out}")
     return 0

@@ -26,6 +26,7 @@ from torch.utils.data import Dataset
 from h4d.data import store
 from h4d.data.compose import BodyLike, pose_window, seed_for
 from h4d.data.pose_term import PoseOffsetsFn, stored_pose_term
+from h4d.data.recombine import limb_chains, recombine_limbs
 from h4d.data.windows import EVAL_SETS, WINDOW
 from h4d.errors import InputError
 from h4d.data.correspondences import point_correspondences, pose_part_ids
@@ -100,9 +101,13 @@ class Open4DDataset(Dataset):
         body: BodyLike | None = None,
         pose_offsets_fn: PoseOffsetsFn | None = None,
         frames_per_window: int | None = None,
+        recombine: float = 0.0,
     ):
         """`frames_per_window` (training windows only): K frames of each window, drawn at
-        random and in order, instead of all 30 (per-frame training: stage 0)."""
+        random and in order, instead of all 30 (per-frame training: stage 0). `recombine`
+        (training windows only): the probability of each limb (legs, arms, head) taking its
+        local rotations from a random frame of another training window (`h4d.data.recombine`;
+        the frames of a window are then no longer a motion)."""
         if split not in SPLITS:
             raise InputError(f"unknown split '{split}', expected one of {SPLITS}", root)
         self.root = Path(root)
@@ -114,6 +119,9 @@ class Open4DDataset(Dataset):
         self.seed = int(seed)
         self.epoch = 0
         self.frames_per_window = None if frames_per_window in (None, 0) else int(frames_per_window)
+        self.recombine = float(recombine)
+        if not 0.0 <= self.recombine <= 1.0 or (self.recombine > 0 and split != "train"):
+            raise InputError(f"recombine={recombine}: a probability in [0, 1], for training windows only", root)
         if self.frames_per_window is not None and (split != "train" or not 1 <= self.frames_per_window <= WINDOW):
             raise InputError(
                 f"frames_per_window={frames_per_window}: 1..{WINDOW} frames of training windows only", root
@@ -133,6 +141,7 @@ class Open4DDataset(Dataset):
         self.part_ids = pose_part_ids(body.segmentation, body.parents, body.keypoint_joint_ids)  # (V,) of 24 parts
         self.clips = store.load_clips(self.root)
         self.identities = store.load_identities(self.root, body.num_vertices)
+        self.limb_chains = limb_chains(body.parents) if self.recombine > 0 else []
         self.pose_offsets_fn = pose_offsets_fn or stored_pose_term(self.manifest["pose_offsets"], self.identities, body)
         windows = store.load_windows(self.root)
         if split not in windows:
@@ -187,6 +196,17 @@ class Open4DDataset(Dataset):
             return identity, torch.Generator().manual_seed(seed_for(self.seed, self.epoch, index, 1))
         return int(self.windows[index, 2]), torch.Generator().manual_seed(seed_for(self.seed, index, 1))
 
+    def _recombined(self, poses: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+        """poses (K, 72) with each limb, at probability `recombine`, from a random frame of a
+        random training window (its local rotations only: the root is the frame's own)."""
+        k, c = len(poses), len(self.limb_chains)
+        take = torch.rand(k, c, generator=generator) < self.recombine
+        windows = torch.randint(len(self.windows), (k, c), generator=generator).numpy()
+        frames = torch.randint(WINDOW, (k, c), generator=generator).numpy()
+        rows = self.clips.frame_offsets[self.windows[windows, 0]] + self.windows[windows, 1] + frames
+        donors = torch.from_numpy(np.ascontiguousarray(self.clips.poses[rows], dtype=np.float32))
+        return recombine_limbs(poses, donors, take, self.limb_chains)
+
     def __getitem__(self, index: int) -> dict:
         if not 0 <= index < len(self):
             raise IndexError(index)
@@ -197,6 +217,8 @@ class Open4DDataset(Dataset):
             frames = torch.randperm(WINDOW, generator=generator)[: self.frames_per_window].sort().values.numpy()
             poses, trans = poses[frames], trans[frames]
         poses_t = torch.from_numpy(np.ascontiguousarray(poses, dtype=np.float32))
+        if self.recombine > 0:
+            poses_t = self._recombined(poses_t, generator)
         betas = torch.from_numpy(np.ascontiguousarray(self.identities.betas[identity], dtype=np.float32))
         offsets = torch.from_numpy(np.ascontiguousarray(self.identities.offsets[identity], dtype=np.float32))
         meshes = pose_window(self.body, self.pose_offsets_fn, identity, betas, offsets, poses_t)

@@ -96,12 +96,14 @@ def build_frame_cache(
     frames_per_window: int = 4,
     force: bool = False,
     progress: bool = True,
+    recombine: float = 0.0,
     **dataset_options,
 ) -> Path:
     """Draw `frames` training frames (`frames_per_window` from each of frames / k random
     training windows, each with its own identity and surface sample) from the dataset at
     `dataset_root` into the folder `out`. A different `seed` draws different windows,
-    identities and points. Written into a temporary folder and renamed, so a stopped build
+    identities and points. `recombine` > 0 gives each frame's limbs, at that probability
+    each, the local rotations of another training frame (`h4d.data.recombine`). Written into a temporary folder and renamed, so a stopped build
     leaves no half cache; an existing cache is replaced only with `force`. `dataset_options`
     go to Open4DDataset (body, pose_offsets_fn: for a dataset built with other parts)."""
     from tqdm import tqdm
@@ -121,7 +123,13 @@ def build_frame_cache(
         if not force:
             raise InputError("a frame cache is already there (pass force to rebuild it)", out)
     dataset = Open4DDataset(
-        dataset_root, "train", n_points=points, seed=seed, frames_per_window=frames_per_window, **dataset_options
+        dataset_root,
+        "train",
+        n_points=points,
+        seed=seed,
+        frames_per_window=frames_per_window,
+        recombine=recombine,
+        **dataset_options,
     )
     ids = surface_landmark_ids(dataset.body)
     windows = frames // frames_per_window
@@ -162,6 +170,7 @@ def build_frame_cache(
         "landmarks": NUM_LANDMARKS,
         "seed": seed,
         "frames_per_window": k,
+        "recombine": recombine,
         "dataset": str(Path(dataset_root).resolve()),
         "body": dataset.manifest["body"],
         "surface_landmark_ids": ids.tolist(),
