@@ -52,6 +52,30 @@ def test_long_and_short_sequences(toy_dataset, toy_body, toy_model):
     assert not gaps.observed[10:15].any() and gaps.observed[:10].all()
 
 
+def test_a_fit_keeps_the_feed_forward_answer_it_started_from(toy_dataset, toy_body, toy_model):
+    from h4d.data.dataset import Open4DDataset
+    from h4d.fit.autodecode import FitConfig
+    from conftest import toy_pose_offsets
+
+    root, _, _ = toy_dataset
+    ds = Open4DDataset(root, "test", n_points=None, body=toy_body, pose_offsets_fn=toy_pose_offsets)
+    frames = _frames(ds[0]) + _frames(ds[1])[:15]  # 45 frames: two windows, cross-faded
+    fit = FitConfig(iterations=3, surface_points=64, clothed_frames=2)
+    fitted = reconstruct(toy_model, frames, refine=fit, seed=4, progress=False)
+    plain = reconstruct(toy_model, frames, seed=4, progress=False)
+    assert plain.feed_forward is None and fitted.feed_forward is not None
+    ff = fitted.feed_forward
+    for name in ("translation", "vertices_clothed", "vertices_naked", "keypoints", "poses", "betas"):
+        np.testing.assert_array_equal(getattr(ff, name), getattr(plain, name), err_msg=name)
+    assert [w.start for w in ff.windows] == [w.start for w in plain.windows] == [0, 15]
+    for a, b in zip(ff.windows, plain.windows):
+        assert torch.equal(a.codes.c_m, b.codes.c_m) and torch.equal(a.codes.c_s, b.codes.c_s)
+    # and the fit moved away from it
+    assert np.abs(fitted.vertices_naked - ff.vertices_naked).max() > 1e-5
+    random_start = reconstruct(toy_model, frames[:30], refine=fit, init="random", progress=False)
+    assert random_start.feed_forward is None  # no encoder answer to keep
+
+
 def test_retargeting_swaps_the_codes_as_the_paper(toy_dataset, toy_body, toy_model):
     g = torch.Generator().manual_seed(0)
     make = lambda: Codes(*(torch.randn(1, n, generator=g) for n in (10, 72, toy_model.motion_dim, 128)))  # noqa: E731

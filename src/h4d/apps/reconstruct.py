@@ -35,6 +35,9 @@ class WindowResult:
     keypoints: np.ndarray  # (W, 45, 3)
     poses: np.ndarray  # (W, 72)
     fit: FitResult | None = None
+    # the encoder's answer the fit started from (a fit from the encoder only): what the
+    # same call without `refine` returns, so a comparison needs no second encoding
+    feed_forward: WindowResult | None = None
 
 
 @dataclass
@@ -49,6 +52,7 @@ class Reconstruction:
     faces: np.ndarray  # (F, 3)
     observed: np.ndarray  # (T,) bool
     extra: dict = field(default_factory=dict)
+    feed_forward: Reconstruction | None = None  # the windows' `feed_forward`, assembled the same way
 
     @property
     def num_frames(self) -> int:
@@ -148,7 +152,10 @@ def reconstruct_window(
         if known_translation is None:
             clothed = _decode(model, codes, stage)[0]
             translation = centres - surface_centroids(clothed, faces).double().numpy()
-    result = None
+    result, feed_forward = None, None
+    if refine is not None and codes is not None:
+        arrays = (x.numpy() for x in _decode(model, codes, stage))
+        feed_forward = WindowResult(0, codes, translation.astype(np.float32), *arrays)
     if refine is not None:
         local = [np.asarray(f, np.float64) - t for f, t in zip(frames, translation)]
         anchors = {}
@@ -166,7 +173,9 @@ def reconstruct_window(
             clothed = _decode(model, codes, stage)[0]
             translation = centres - surface_centroids(clothed, faces).double().numpy()
     clothed, naked, keypoints, poses = (x.numpy() for x in _decode(model, codes, stage))
-    return WindowResult(0, codes, translation.astype(np.float32), clothed, naked, keypoints, poses, result)
+    return WindowResult(
+        0, codes, translation.astype(np.float32), clothed, naked, keypoints, poses, result, feed_forward
+    )
 
 
 def per_frame_codes(
@@ -232,7 +241,21 @@ def reconstruct(
             model, chosen, seen, stage, refine, partial, n_points, seed + start, known, init, progress=progress
         )
         result.start = start
+        if result.feed_forward is not None:
+            result.feed_forward.start = start
         results.append(result)
+    rec = _assemble(model, results, starts, num_frames, observed)
+    if all(r.feed_forward is not None for r in results):
+        rec.feed_forward = _assemble(model, [r.feed_forward for r in results], starts, num_frames, observed)
+    return rec
+
+
+def _assemble(
+    model: H4D, results: list[WindowResult], starts: list[int], num_frames: int, observed: np.ndarray
+) -> Reconstruction:
+    """The windows' outputs as one sequence: cross-faded at the seams, poses and β from the
+    window with the larger blend weight."""
+    window = model.config.num_frames
     pick = blend_weights(starts, num_frames, window).argmax(0)  # the window owning each frame's pose
 
     def take(name):  # noqa: E306

@@ -279,7 +279,7 @@ def temporal_completion(
         rows["H4D fitting"].append(body_scores(result.vertices_naked, result.keypoints, *truth, hidden))
         if not with_baselines:
             continue
-        ff = reconstruct_window(
+        ff = result.feed_forward or reconstruct_window(  # (a fit from a random start has none)
             model,
             list(points),
             observed,
@@ -331,7 +331,7 @@ def novel_fitting(model, stage: int, dataset, options: TaskOptions) -> dict:
         truth = (item["vertices_naked"], item["keypoints"])
         result, points = fit_window(model, stage, item, observed, options, index)
         rows["H4D fitting"].append(body_scores(result.vertices_naked, result.keypoints, *truth))
-        ff = reconstruct_window(
+        ff = result.feed_forward or reconstruct_window(  # (a fit from a random start has none)
             model,
             list(points),
             observed,
@@ -384,7 +384,7 @@ def spatial_completion(model, stage: int, dataset, options: TaskOptions) -> dict
             known_translation=np.zeros((30, 3)),
             init=options.init,
         )
-        ff = reconstruct_window(
+        ff = fitted.feed_forward or reconstruct_window(
             model, points, observed, stage, n_points=options.n_points, seed=index, known_translation=np.zeros((30, 3))
         )
         for name, result in (("H4D fitting (depth)", fitted), ("H4D feed-forward (depth)", ff)):
@@ -514,17 +514,21 @@ def captures(model, stage: int, dataset, options: TaskOptions, sensor: str = "az
         def scored(frames: list, partial: bool) -> dict:
             """Feed-forward and fitted reconstruction of the window's world frames."""
             row = {}
-            for prefix, refine in (("", None), ("fit_", fit)):
-                rec = reconstruct(
-                    model,
-                    frames,
-                    stage=stage,
-                    refine=refine,
-                    partial=partial,
-                    n_points=options.n_points,
-                    seed=index,
-                    progress=False,
+            fitted = reconstruct(
+                model,
+                frames,
+                stage=stage,
+                refine=fit,
+                partial=partial,
+                n_points=options.n_points,
+                seed=index,
+                progress=False,
+            )
+            if fitted.feed_forward is None:  # a fit from a random start: encode on its own
+                fitted.feed_forward = reconstruct(
+                    model, frames, stage=stage, partial=partial, n_points=options.n_points, seed=index, progress=False
                 )
+            for prefix, rec in (("", fitted.feed_forward), ("fit_", fitted)):
                 scores = body_scores(rec.vertices_naked, rec.keypoints, *truth)
                 scores["iou"] = float(
                     np.mean(

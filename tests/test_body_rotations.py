@@ -1,0 +1,235 @@
+"""h4d.body.rotations against an independent implementation (scipy.spatial.transform), on
+random rotations and on the cases each formula treats apart: tiny angles, half turns, the
+four branches of the matrix-to-quaternion conversion, opposite directions."""
+
+import numpy as np
+import pytest
+import torch
+from scipy.spatial.transform import Rotation, Slerp
+
+from h4d.body import rotations as R
+
+RNG = np.random.default_rng(11)
+
+
+def random_rotvecs(n: int) -> np.ndarray:
+    """Axis-angle vectors with angles spread over (0, pi)."""
+    axes = RNG.normal(size=(n, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    return axes * RNG.uniform(0.05, np.pi - 0.05, (n, 1))
+
+
+def half_turns_and_branches() -> np.ndarray:
+    """Rotations near and at pi about each axis (each picks another quaternion branch), a
+    generic near-pi one, and near-identity ones."""
+    axes = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [1.0, 2.0, -2.0]]) / np.array([[1], [1], [1], [3.0]])
+    out = [axes * np.pi, axes * (np.pi - 1e-3), axes * 1e-4, axes * 0.7]
+    return np.concatenate(out)
+
+
+def test_axis_angle_to_matrix_equals_scipy_for_arrays_and_tensors():
+    v = np.concatenate([random_rotvecs(200), half_turns_and_branches()])
+    expected = Rotation.from_rotvec(v).as_matrix()
+    got = R.axis_angle_to_matrix(v)
+    assert isinstance(got, np.ndarray) and got.dtype == np.float64 and got.shape == (len(v), 3, 3)
+    np.testing.assert_allclose(got, expected, atol=1e-12)
+    got32 = R.axis_angle_to_matrix(torch.from_numpy(v).float())
+    assert got32.dtype == torch.float32
+    np.testing.assert_allclose(got32.numpy(), expected, atol=2e-6)
+    batched = R.axis_angle_to_matrix(torch.from_numpy(v[:12]).reshape(3, 4, 3))
+    assert batched.shape == (3, 4, 3, 3)
+    np.testing.assert_allclose(batched.reshape(12, 3, 3).numpy(), expected[:12], atol=1e-12)
+
+
+def test_axis_angle_to_matrix_near_zero_is_exact_and_has_the_exact_gradient():
+    tiny = np.array([[1e-7, -2e-7, 3e-8], [0.0, 0.0, 0.0], [4e-7, 0, 0]])
+    np.testing.assert_allclose(R.axis_angle_to_matrix(tiny), Rotation.from_rotvec(tiny).as_matrix(), atol=1e-15)
+    # dR/dv at the identity is the skew generator of each axis
+    zero = torch.zeros(3, dtype=torch.float64, requires_grad=True)
+    jac = torch.autograd.functional.jacobian(R.axis_angle_to_matrix, zero)  # (3, 3, 3)
+    for axis in range(3):
+        e = np.zeros(3)
+        e[axis] = 1.0
+        np.testing.assert_allclose(jac[..., axis].numpy(), R._skew(e), atol=1e-12)
+    v = torch.tensor([[0.3, -0.2, 0.5]], dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(R.axis_angle_to_matrix, (v,))
+
+
+def test_matrix_to_quaternion_equals_scipy_on_every_branch():
+    v = np.concatenate([random_rotvecs(200), half_turns_and_branches()])
+    m = Rotation.from_rotvec(v).as_matrix()
+    xyzw = Rotation.from_matrix(m).as_quat()
+    expected = np.concatenate([xyzw[:, 3:], xyzw[:, :3]], axis=1)
+    expected *= np.where(expected[:, :1] < 0, -1.0, 1.0)  # the w >= 0 representative
+    got = R.matrix_to_quaternion(m)
+    assert got.shape == (len(v), 4)
+    # at exactly pi (w = 0) q and -q are both w >= 0: compare as rotations there
+    half = np.abs(expected[:, 0]) < 1e-9
+    np.testing.assert_allclose(got[~half], expected[~half], atol=1e-9)
+    np.testing.assert_allclose(np.abs((got[half] * expected[half]).sum(1)), 1.0, atol=1e-9)
+    assert (got[:, 0] >= 0).all()
+    np.testing.assert_allclose(np.linalg.norm(got, axis=1), 1.0, atol=1e-12)
+
+
+def test_matrix_to_axis_angle_equals_scipy_with_angles_up_to_pi():
+    v = np.concatenate([random_rotvecs(200), half_turns_and_branches()])
+    m = Rotation.from_rotvec(v).as_matrix()
+    got = R.matrix_to_axis_angle(m)
+    angles = np.linalg.norm(got, axis=1)
+    assert angles.max() <= np.pi + 1e-9
+    # the vectors themselves wherever the angle is below pi (unique there)
+    below = np.linalg.norm(v, axis=1) < np.pi - 1e-6
+    np.testing.assert_allclose(got[below], v[below], atol=1e-7)
+    np.testing.assert_allclose(Rotation.from_rotvec(got).as_matrix(), m, atol=1e-7)
+    tensor = R.matrix_to_axis_angle(torch.from_numpy(m[:5]))
+    assert isinstance(tensor, torch.Tensor)
+    np.testing.assert_allclose(tensor.numpy(), got[:5], atol=1e-12)
+
+
+def test_quaternion_to_axis_angle_takes_either_sign_and_tiny_angles():
+    v = np.concatenate([random_rotvecs(50), [[2e-7, 0.0, -1e-7], [0.0, 0.0, 0.0]]])
+    xyzw = Rotation.from_rotvec(v).as_quat()
+    q = torch.from_numpy(np.concatenate([xyzw[:, 3:], xyzw[:, :3]], axis=1))
+    np.testing.assert_allclose(R.quaternion_to_axis_angle(q).numpy(), v, atol=1e-9)
+    np.testing.assert_allclose(R.quaternion_to_axis_angle(-q).numpy(), v, atol=1e-9)  # -q: the same rotation
+
+
+def test_rotation_6d_is_gram_schmidt_of_two_columns():
+    m = Rotation.from_rotvec(random_rotvecs(20)).as_matrix()
+    six = torch.from_numpy(np.concatenate([m[:, :, 0], m[:, :, 1]], axis=1))
+    np.testing.assert_allclose(R.rotation_6d_to_matrix(six).numpy(), m, atol=1e-12)
+    a = RNG.normal(size=(20, 6))  # not orthonormal: Gram-Schmidt by hand
+    b1 = a[:, :3] / np.linalg.norm(a[:, :3], axis=1, keepdims=True)
+    b2 = a[:, 3:] - (b1 * a[:, 3:]).sum(1, keepdims=True) * b1
+    b2 /= np.linalg.norm(b2, axis=1, keepdims=True)
+    expected = np.stack([b1, b2, np.cross(b1, b2)], axis=-1)
+    np.testing.assert_allclose(R.rotation_6d_to_matrix(torch.from_numpy(a)).numpy(), expected, atol=1e-12)
+
+
+@pytest.mark.parametrize("axis", ["x", "y", "z"])
+def test_axis_rotation_and_yaw_equal_scipy(axis):
+    angles = RNG.uniform(-4, 4, (3, 5))
+    expected = Rotation.from_euler(axis, angles.ravel()[:, None]).as_matrix().reshape(3, 5, 3, 3)
+    np.testing.assert_allclose(R.axis_rotation(axis, angles), expected, atol=1e-12)
+    if axis == "y":
+        got = R.yaw_matrices(torch.from_numpy(angles.ravel()))
+        np.testing.assert_allclose(got.numpy(), expected.reshape(15, 3, 3), atol=1e-12)
+
+
+def test_axis_rotation_names_an_unknown_axis():
+    with pytest.raises(ValueError, match="unknown axis 'w'"):
+        R.axis_rotation("w", np.zeros(2))
+
+
+@pytest.mark.parametrize("order", ["zxy", "XYZ", "yzx", "zy"])
+def test_euler_angles_are_intrinsic_like_bvh(order):
+    angles = RNG.uniform(-170, 170, (7, len(order)))
+    expected = Rotation.from_euler(order.upper(), angles, degrees=True).as_matrix()  # upper case: intrinsic
+    np.testing.assert_allclose(R.euler_to_matrix(angles, order), expected, atol=1e-12)
+
+
+def test_rotation_between_is_the_smallest_rotation_onto_the_target():
+    u, v = RNG.normal(size=(100, 3)), RNG.normal(size=(100, 3))
+    rot = R.rotation_between(u, v)
+    un, vn = u / np.linalg.norm(u, axis=1, keepdims=True), v / np.linalg.norm(v, axis=1, keepdims=True)
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", rot, un), vn, atol=1e-12)
+    np.testing.assert_allclose(np.einsum("nij,nkj->nik", rot, rot), np.broadcast_to(np.eye(3), (100, 3, 3)), atol=1e-12)
+    # smallest: its angle is the angle between the two directions
+    np.testing.assert_allclose(R.rotation_angle(rot), R.angle_between(u, v), atol=1e-7)
+    same = R.rotation_between(u[:3], 2.5 * u[:3])
+    np.testing.assert_allclose(same, np.broadcast_to(np.eye(3), (3, 3, 3)), atol=1e-12)
+
+
+@pytest.mark.parametrize("u", [[1.0, 0, 0], [0, 1.0, 0], [0.3, -0.5, 0.8]])
+def test_rotation_between_opposite_directions_is_a_half_turn(u):
+    u = np.array([u])
+    rot = R.rotation_between(u, -3.0 * u)[0]
+    un = u[0] / np.linalg.norm(u[0])
+    np.testing.assert_allclose(rot @ un, -un, atol=1e-12)
+    np.testing.assert_allclose(rot @ rot.T, np.eye(3), atol=1e-12)
+    assert np.linalg.det(rot) == pytest.approx(1.0, abs=1e-12)
+    assert R.rotation_angle(rot) == pytest.approx(180.0, abs=1e-6)
+
+
+def test_kabsch_recovers_a_rotation_and_never_reflects():
+    true = Rotation.from_rotvec([0.4, -1.1, 0.7]).as_matrix()
+    s = RNG.normal(size=(6, 3))
+    t = (true @ s.T).T * RNG.uniform(0.5, 2.0, (6, 1))  # directions only: lengths do not matter
+    np.testing.assert_allclose(R.kabsch(s, t), true, atol=1e-12)
+    noisy = t + RNG.normal(0, 0.05, t.shape)
+    tn = noisy / np.linalg.norm(noisy, axis=1, keepdims=True)
+    sn = s / np.linalg.norm(s, axis=1, keepdims=True)
+    reference, _ = Rotation.align_vectors(tn, sn)  # minimises sum |t - R s|^2
+    np.testing.assert_allclose(R.kabsch(s, noisy), reference.as_matrix(), atol=1e-9)
+    mirrored = s * np.array([-1.0, 1, 1])  # a reflection fits best: the answer stays a rotation
+    fit = R.kabsch(s, mirrored)
+    assert np.linalg.det(fit) == pytest.approx(1.0, abs=1e-12)
+    reference, _ = Rotation.align_vectors(mirrored / np.linalg.norm(mirrored, axis=1, keepdims=True), sn)
+    np.testing.assert_allclose(fit, reference.as_matrix(), atol=1e-9)
+    one = R.kabsch(s[:1], t[:1])
+    np.testing.assert_allclose(one, R.rotation_between(s[0], t[0]), atol=1e-12)
+
+
+def test_angles_between_vectors_and_of_rotations():
+    a, b = np.array([[2.0, 0, 0], [0, 3, 0], [1, 1, 0]]), np.array([[0, 5.0, 0], [0, -1, 0], [1, 1, 0]])
+    np.testing.assert_allclose(R.angle_between(a, b), [90.0, 180.0, 0.0], atol=1e-5)  # arccos near 1: ~sqrt(eps)
+    v = random_rotvecs(50)
+    expected = np.degrees(np.linalg.norm(v, axis=1))
+    np.testing.assert_allclose(R.rotation_angle(Rotation.from_rotvec(v).as_matrix()), expected, atol=1e-6)
+
+
+def test_quaternion_to_matrix_equals_scipy_at_any_norm():
+    q = RNG.normal(size=(40, 4)) * RNG.uniform(0.1, 5, (40, 1))
+    expected = Rotation.from_quat(np.concatenate([q[:, 1:], q[:, :1]], axis=1)).as_matrix()
+    np.testing.assert_allclose(R.quaternion_to_matrix(q), expected, atol=1e-12)
+
+
+def test_slerp_equals_scipy_and_takes_the_short_way():
+    ends = Rotation.from_rotvec(random_rotvecs(2))
+    times = np.linspace(0, 1, 9)
+    reference = Slerp([0.0, 1.0], ends)(times).as_matrix()
+    xyzw = ends.as_quat()
+    wxyz = np.concatenate([xyzw[:, 3:], xyzw[:, :3]], axis=1)
+    q0, q1 = np.broadcast_to(wxyz[0], (9, 4)), np.broadcast_to(wxyz[1], (9, 4))
+    for flipped in (q1, -q1):  # -q1 is the same end rotation: the same path
+        got = R.quaternion_to_matrix(R.slerp(q0, flipped, times))
+        np.testing.assert_allclose(got, reference, atol=1e-9)
+    # constant angular speed: each step turns by the same angle
+    steps = [R.rotation_angle(reference[i].T @ reference[i + 1]) for i in range(8)]
+    np.testing.assert_allclose(steps, steps[0], atol=1e-6)
+    # nearly equal ends (sin theta < 1e-6): the normalised linear blend
+    a, b = np.array([[1.0, 0, 0, 0]]), np.array([[1.0, 4e-7, 0, 0]]) / np.linalg.norm([1.0, 4e-7, 0, 0])
+    blend = 0.75 * a + 0.25 * b
+    np.testing.assert_allclose(R.slerp(a, b, np.array([0.25])), blend / np.linalg.norm(blend), atol=1e-15)
+
+
+def test_unwrap_makes_a_turn_through_pi_continuous():
+    angles = np.linspace(2.5, 4.0, 16)  # a joint turning through pi about one axis
+    axis = np.array([0.0, 0.6, 0.8])
+    true = angles[:, None] * axis
+    wrapped = R.matrix_to_axis_angle(Rotation.from_rotvec(true).as_matrix())  # jumps to the antipode past pi
+    assert np.abs(np.diff(wrapped, axis=0)).max() > 1.0
+    got = R.unwrap_axis_angle(wrapped)
+    np.testing.assert_allclose(got, true, atol=1e-7)
+    np.testing.assert_allclose(Rotation.from_rotvec(got).as_matrix(), Rotation.from_rotvec(true).as_matrix(), atol=1e-7)
+    # an identity frame in the middle carries on along the previous frame's axis
+    with_rest = np.stack([axis * 1.0, np.zeros(3), axis * (1.0 - 2 * np.pi)])
+    np.testing.assert_allclose(R.unwrap_axis_angle(with_rest), [axis * 1.0, np.zeros(3), axis * 1.0], atol=1e-12)
+    t = R.unwrap_axis_angle(torch.from_numpy(wrapped))
+    assert isinstance(t, torch.Tensor)
+    np.testing.assert_allclose(t.numpy(), true, atol=1e-7)
+
+
+def test_canonical_window_wraps_frame_zero_and_keeps_the_rest_continuous():
+    axis = np.array([0.0, 0.6, 0.8])
+    angles = np.linspace(2 * np.pi + 0.5, 2 * np.pi + 3.5, 30)  # frame 0 at 2 pi + 0.5: the rotation of 0.5
+    poses = np.zeros((30, 72), np.float32)
+    poses[:, 3:6] = angles[:, None] * axis
+    poses[:, 0:3] = np.array([0.1, -0.2, 0.3])
+    got = R.canonical_window(poses)
+    assert got.dtype == np.float32
+    np.testing.assert_allclose(got[:, 3:6], (angles - 2 * np.pi)[:, None] * axis, atol=1e-5)
+    np.testing.assert_allclose(got[:, 0:3], poses[:, 0:3], atol=1e-7)
+    np.testing.assert_allclose(np.linalg.norm(got.reshape(30, 24, 3)[0], axis=-1).max(), 0.5, atol=1e-5)
+    batched = R.canonical_window(torch.from_numpy(np.stack([poses, poses])))
+    np.testing.assert_allclose(batched[1].numpy(), got, atol=1e-6)
