@@ -54,6 +54,7 @@ TARGETS = (
     Target("checks", "src/h4d/cli/checks.py", ("tests/test_cli_boundaries.py", "tests/test_cli_checks.py")),
     Target("landmark_fit", "src/h4d/model/landmark_fit.py", ("tests/test_model_landmark_fit.py",)),
     Target("frame_cache", "src/h4d/data/frame_cache.py", ("tests/test_data_frame_cache.py",)),
+    Target("recombine", "src/h4d/data/recombine.py", ("tests/test_data_recombine.py",)),
 )
 
 EXIT_STATES = (
