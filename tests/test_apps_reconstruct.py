@@ -43,9 +43,17 @@ def test_long_and_short_sequences(toy_dataset, toy_body, toy_model):
     assert [w.start for w in long.windows] == [0, 20] and long.vertices_naked.shape[0] == 50
     short = reconstruct(toy_model, frames[:12], progress=False)
     assert short.vertices_clothed.shape[0] == 12 and len(short.windows) == 1
-    # frame 5 lies in the first window only: the long and short reconstructions agree there
-    # only if the windows see the same points, which they do not (the first is 30 frames)
-    assert np.isfinite(long.vertices_clothed).all() and np.isfinite(short.vertices_clothed).all()
+    # frames only one window covers are that window's output, moved to the world; the overlap
+    # 20-29 lies between the two windows' answers (a cross-fade)
+    first, second = long.windows
+    world = [w.vertices_clothed + w.translation[:, None] for w in long.windows]
+    np.testing.assert_allclose(long.vertices_clothed[:20], world[0][:20], atol=1e-6)
+    np.testing.assert_allclose(long.vertices_clothed[30:], world[1][10:], atol=1e-6)
+    np.testing.assert_array_equal(long.poses[:20], first.poses[:20])
+    np.testing.assert_array_equal(long.poses[30:], second.poses[10:])
+    low, high = np.minimum(world[0][20:], world[1][:10]), np.maximum(world[0][20:], world[1][:10])
+    assert ((long.vertices_clothed[20:30] >= low - 1e-6) & (long.vertices_clothed[20:30] <= high + 1e-6)).all()
+    assert np.isfinite(short.vertices_clothed).all()
     missing = list(frames[:30])
     missing[10:15] = [None] * 5
     gaps = reconstruct(toy_model, missing, progress=False)

@@ -78,8 +78,13 @@ def test_eval_split_returns_stored_points(toy_dataset, toy_body):
 
 def test_collates_in_a_dataloader(toy_dataset, toy_body):
     root, _, _ = toy_dataset
-    batch = next(iter(DataLoader(_ds(root, toy_body, "novel", n_points=256), batch_size=2)))
+    dataset = _ds(root, toy_body, "novel", n_points=256)
+    batch = next(iter(DataLoader(dataset, batch_size=2)))
     assert batch["points"].shape == (2, 30, 256, 3) and len(batch["clip_name"]) == 2
+    for b in range(2):  # the items themselves, in order
+        item = dataset[b]
+        assert torch.equal(batch["points"][b], item["points"]) and torch.equal(batch["poses"][b], item["poses"])
+        assert batch["clip_name"][b] == item["clip_name"]
 
 
 def test_rejects_wrong_body_and_split(toy_dataset):

@@ -184,3 +184,39 @@ def test_tilt_turns_about_a_horizontal_axis(toy_cache):
         FrameAugment(tilt_deg=120.0)
     with pytest.raises(InputError, match="mirror"):
         FrameAugment(mirror=1.5)
+
+
+def test_a_one_camera_view_draws_stored_points_with_their_parts(toy_cache):
+    cache = FrameCache(toy_cache)
+    stored = cache.arrays["points"][:8].astype(np.float32)
+    plain = cache.batch(np.arange(8), 48, torch.Generator().manual_seed(2), FrameAugment(yaw=False))
+    viewed = cache.batch(np.arange(8), 48, torch.Generator().manual_seed(2), FrameAugment(yaw=False, view=1.0))
+    assert viewed.points.shape == plain.points.shape and torch.equal(viewed.landmarks, plain.landmarks)
+    assert not torch.equal(viewed.points, plain.points)
+    for b in range(8):  # every point is a stored point of its own frame, with its own part
+        match = np.abs(viewed.points[b].numpy()[:, None] - stored[b][None]).max(-1) < 1e-6  # (48, 64)
+        assert match.any(1).all()
+        assert np.array_equal(viewed.point_parts[b].numpy(), cache.arrays["point_parts"][b][match.argmax(1)])
+    with pytest.raises(InputError, match="view"):
+        FrameAugment(view=2.0)
+
+
+def test_a_one_camera_view_of_a_ball_is_one_cap():
+    from h4d.data.frame_cache import _one_view_picks
+
+    rng = np.random.default_rng(4)
+    ball = rng.normal(size=(6, 2000, 3))
+    ball = 0.5 * ball / np.linalg.norm(ball, axis=-1, keepdims=True) + np.array([0.0, 1.0, 0.0])
+    pick = np.stack([rng.permutation(2000)[:1024] for _ in range(6)])
+    viewed = _one_view_picks(ball.astype(np.float32), pick, 1.0, torch.Generator().manual_seed(0))
+    for b in range(6):
+        unique = np.unique(viewed[b])
+        directions = ball[b, unique] - [0.0, 1.0, 0.0]
+        axis = directions.mean(0) / np.linalg.norm(directions.mean(0))
+        # a ball of radius 0.5 seen from 1.5-4 m shows a cap of 16-35 % of its surface
+        assert 0.15 * 2000 < len(unique) < 0.4 * 2000
+        assert (directions @ axis).min() > 0.0  # all on the side the view faces
+        assert len(viewed[b]) == 1024  # fewer seen than asked: drawn with repeats
+    assert np.array_equal(_one_view_picks(ball.astype(np.float32), pick, 0.0, torch.Generator()), pick)
+    half = _one_view_picks(ball.astype(np.float32), pick, 0.5, torch.Generator().manual_seed(1))
+    assert 0 < sum(not np.array_equal(half[b], pick[b]) for b in range(6)) < 6

@@ -73,6 +73,12 @@ def register(subparsers) -> None:
         help="turn each frame about a random horizontal axis by up to this (deg)",
     )
     p.add_argument(
+        "--view",
+        type=between(0.0, 1.0),
+        default=None,
+        help="probability of a frame seen by one depth camera only: the points a random viewpoint sees (default 0)",
+    )
+    p.add_argument(
         "--point-widths",
         type=widths,
         default=None,
@@ -155,6 +161,7 @@ def _train(args: argparse.Namespace) -> int:
             "--init": args.init,
             "--mirror": args.mirror,
             "--tilt": args.tilt,
+            "--view": args.view,
             "--point-widths": args.point_widths,
             "--global-width": args.global_width,
             "--head-widths": args.head_widths,
@@ -180,13 +187,14 @@ def _train(args: argparse.Namespace) -> int:
                 head_widths=args.head_widths or config.net.head_widths,
                 local_k=config.net.local_k,
             )
-        if args.mirror is not None or args.tilt is not None:
+        if args.mirror is not None or args.tilt is not None or args.view is not None:
             config.augment = FrameAugment(
                 yaw=config.augment.yaw,
                 scale=config.augment.scale,
                 noise_m=config.augment.noise_m,
                 mirror=config.augment.mirror if args.mirror is None else args.mirror,
                 tilt_deg=config.augment.tilt_deg if args.tilt is None else args.tilt,
+                view=config.augment.view if args.view is None else args.view,
             )
     result = train_landmarks(config, args.cache, args.data, args.out, resume=args.resume, minutes=args.minutes)
     print(

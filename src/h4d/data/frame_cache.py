@@ -61,8 +61,13 @@ class FrameAugment:
     noise_m: float = 0.0  # Gaussian noise of this sigma (metres) on the points only
     mirror: float = 0.0  # probability of the left-right mirror image (x -> -x, left <-> right)
     tilt_deg: float = 0.0  # a turn about a random horizontal axis by up to this angle
+    # probability of a frame as one depth camera gives it: only the points a random viewpoint
+    # sees (h4d.geometry.visibility), drawn with repeats when fewer than asked
+    view: float = 0.0
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.view <= 1.0:
+            raise InputError(f"augment view is a probability in [0, 1], got {self.view}")
         if not 0.0 <= self.mirror <= 1.0:
             raise InputError(f"augment mirror is a probability in [0, 1], got {self.mirror}")
         if not 0.0 <= self.tilt_deg <= 90.0:
@@ -246,10 +251,11 @@ class FrameCache:
         g = generator if generator is not None else torch.Generator().manual_seed(0)
         batch = len(indices)
         pick = torch.rand(batch, self.stored_points, generator=g).argsort(dim=1)[:, :n_points].numpy()
-        rows = indices[:, None]
-        points = torch.from_numpy(self.arrays["points"][indices][np.arange(batch)[:, None], pick].astype(np.float32))
+        stored = self.arrays["points"][indices].astype(np.float32)  # (B, P, 3)
+        if augment is not None and augment.view > 0:
+            pick = _one_view_picks(stored, pick, augment.view, g)
+        points = torch.from_numpy(stored[np.arange(batch)[:, None], pick])
         parts = torch.from_numpy(self.arrays["point_parts"][indices][np.arange(batch)[:, None], pick].astype(np.int64))
-        del rows
         marks = torch.from_numpy(np.array(self.arrays["landmarks"][indices]))
         poses = torch.from_numpy(np.array(self.arrays["poses"][indices]))
         betas = torch.from_numpy(np.array(self.arrays["betas"][indices]))
@@ -311,6 +317,33 @@ def _augment(
     if augment.noise_m > 0:
         points = points + torch.randn(points.shape, generator=g) * augment.noise_m
     return points, marks, poses
+
+
+def _one_view_picks(stored: np.ndarray, pick: np.ndarray, probability: float, g: torch.Generator) -> np.ndarray:
+    """pick (B, n) stored-point indices; at `probability` per frame replaced by n of the points a
+    random viewpoint sees (1.5-4 m from the points' centre, any heading, -10..30 degrees of
+    elevation: where people put depth cameras), with repeats when it sees fewer than n."""
+    from h4d.geometry.visibility import visible_points
+
+    batch, n = pick.shape
+    chosen = (torch.rand(batch, generator=g) < probability).numpy()
+    draws = torch.rand(batch, 3, generator=g).double().numpy()
+    pick = pick.copy()
+    for b in np.flatnonzero(chosen):
+        heading, elevation = draws[b, 0] * 2 * np.pi, np.radians(-10.0 + 40.0 * draws[b, 1])
+        direction = np.array(
+            [np.cos(elevation) * np.sin(heading), np.sin(elevation), np.cos(elevation) * np.cos(heading)]
+        )
+        camera = stored[b].mean(0) + (1.5 + 2.5 * draws[b, 2]) * direction
+        seen = np.flatnonzero(visible_points(stored[b], camera))
+        if len(seen) == 0:
+            continue
+        if len(seen) >= n:
+            order = torch.randperm(len(seen), generator=g)[:n].numpy()
+        else:
+            order = torch.randint(len(seen), (n,), generator=g).numpy()
+        pick[b] = seen[order]
+    return pick
 
 
 def _mirror(
