@@ -13,7 +13,6 @@ nearer than 1 cm before it (Embree through trimesh). Scores: precision and recal
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 import numpy as np
