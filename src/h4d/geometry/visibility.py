@@ -9,7 +9,9 @@ the hull are the visible ones. The radius R = max |p| · 10^exponent sets how fa
 curved surface the view reaches: larger sees more. No mesh is needed, so it runs on the
 frame cache's stored points (a one-camera view of a training frame, `FrameAugment.view`).
 The default exponent was chosen against ray casting on clothed bodies
-(`scripts/calibrate_visibility.py`).
+(`scripts/calibrate_visibility.py`, `docs/results/visibility_calibration.json`: on 40
+clothed training frames, precision 0.91 and recall 0.85 of the seen points, 36.9 % seen against
+39.3 % by ray casting; exponent 1.5 sees 29 %, 2.5 sees 47 %).
 """
 
 from __future__ import annotations
