@@ -202,13 +202,13 @@ def test_a_one_camera_view_draws_stored_points_with_their_parts(toy_cache):
 
 
 def test_a_one_camera_view_of_a_ball_is_one_cap():
-    from h4d.data.frame_cache import _one_view_picks
+    from h4d.data.frame_cache import one_view_picks
 
     rng = np.random.default_rng(4)
     ball = rng.normal(size=(6, 2000, 3))
     ball = 0.5 * ball / np.linalg.norm(ball, axis=-1, keepdims=True) + np.array([0.0, 1.0, 0.0])
     pick = np.stack([rng.permutation(2000)[:1024] for _ in range(6)])
-    viewed = _one_view_picks(ball.astype(np.float32), pick, 1.0, torch.Generator().manual_seed(0))
+    viewed = one_view_picks(ball.astype(np.float32), pick, 1.0, torch.Generator().manual_seed(0))
     for b in range(6):
         unique = np.unique(viewed[b])
         directions = ball[b, unique] - [0.0, 1.0, 0.0]
@@ -217,6 +217,6 @@ def test_a_one_camera_view_of_a_ball_is_one_cap():
         assert 0.15 * 2000 < len(unique) < 0.4 * 2000
         assert (directions @ axis).min() > 0.0  # all on the side the view faces
         assert len(viewed[b]) == 1024  # fewer seen than asked: drawn with repeats
-    assert np.array_equal(_one_view_picks(ball.astype(np.float32), pick, 0.0, torch.Generator()), pick)
-    half = _one_view_picks(ball.astype(np.float32), pick, 0.5, torch.Generator().manual_seed(1))
+    assert np.array_equal(one_view_picks(ball.astype(np.float32), pick, 0.0, torch.Generator()), pick)
+    half = one_view_picks(ball.astype(np.float32), pick, 0.5, torch.Generator().manual_seed(1))
     assert 0 < sum(not np.array_equal(half[b], pick[b]) for b in range(6)) < 6

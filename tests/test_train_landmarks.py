@@ -85,7 +85,30 @@ def test_checkpoints_load_and_evaluate(toy_frames, toy_body, tmp_path):
         body=toy_body,
         pose_offsets_fn=toy_pose_offsets,
     )
-    assert scores["frames"] == 60 and scores["mpjpe24_mm"] > 0
+    assert scores["frames"] == 60 and scores["mpjpe24_mm"] > 0 and not scores["one_view"]
+    one_view = evaluate_landmark_net(
+        tmp_path / "run" / "best.pt",
+        root,
+        "test",
+        2,
+        32,
+        one_view=True,
+        body=toy_body,
+        pose_offsets_fn=toy_pose_offsets,
+    )
+    assert one_view["frames"] == 60 and one_view["one_view"]
+    assert abs(one_view["mpjpe24_mm"] - scores["mpjpe24_mm"]) > 0.01  # other points: other answers
+    with pytest.raises(InputError, match="stored points per frame"):
+        evaluate_landmark_net(
+            tmp_path / "run" / "best.pt",
+            root,
+            "test",
+            2,
+            10**6,
+            one_view=True,
+            body=toy_body,
+            pose_offsets_fn=toy_pose_offsets,
+        )
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
     with pytest.raises(InputError, match="junk.pt"):
         load_landmark_net(tmp_path / "junk.pt")
@@ -147,7 +170,9 @@ def _train_cli(tmp_path, *options: str) -> int:
     )
 
 
-@pytest.mark.parametrize("change", [["--mirror", "0.5"], ["--head-widths", "512,256"], ["--global-width", "512"]])
+@pytest.mark.parametrize(
+    "change", [["--mirror", "0.5"], ["--view", "0.3"], ["--head-widths", "512,256"], ["--global-width", "512"]]
+)
 def test_the_cli_refuses_config_changes_on_resume(tmp_path, capsys, change):
     assert _train_cli(tmp_path, "--resume", *change) != 0
     assert change[0] in capsys.readouterr().err

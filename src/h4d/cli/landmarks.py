@@ -100,6 +100,11 @@ def register(subparsers) -> None:
     p.add_argument("--split", default="test", choices=("val", "test", "test_id", "novel"))
     p.add_argument("--windows", type=count(1), default=100)
     p.add_argument("--points", type=count(1, 1_000_000), default=1024)
+    p.add_argument(
+        "--one-view",
+        action="store_true",
+        help="score each frame as one depth camera sees it (the points a seeded random viewpoint sees)",
+    )
     p.add_argument("-o", "--output", type=output_path, default=None, help="JSON file for the scores")
     p.set_defaults(func=_eval)
 
@@ -210,7 +215,9 @@ def _eval(args: argparse.Namespace) -> int:
 
     if args.output is not None:
         check_output_path(args.output)
-    scores = evaluate_landmark_net(args.checkpoint, args.data, args.split, args.windows, args.points)
+    scores = evaluate_landmark_net(
+        args.checkpoint, args.data, args.split, args.windows, args.points, one_view=args.one_view
+    )
     print(json.dumps(scores, indent=1))
     if args.output is not None:
         write_json_atomic(args.output, scores)

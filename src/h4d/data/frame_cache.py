@@ -253,7 +253,7 @@ class FrameCache:
         pick = torch.rand(batch, self.stored_points, generator=g).argsort(dim=1)[:, :n_points].numpy()
         stored = self.arrays["points"][indices].astype(np.float32)  # (B, P, 3)
         if augment is not None and augment.view > 0:
-            pick = _one_view_picks(stored, pick, augment.view, g)
+            pick = one_view_picks(stored, pick, augment.view, g)
         points = torch.from_numpy(stored[np.arange(batch)[:, None], pick])
         parts = torch.from_numpy(self.arrays["point_parts"][indices][np.arange(batch)[:, None], pick].astype(np.int64))
         marks = torch.from_numpy(np.array(self.arrays["landmarks"][indices]))
@@ -319,7 +319,7 @@ def _augment(
     return points, marks, poses
 
 
-def _one_view_picks(stored: np.ndarray, pick: np.ndarray, probability: float, g: torch.Generator) -> np.ndarray:
+def one_view_picks(stored: np.ndarray, pick: np.ndarray, probability: float, g: torch.Generator) -> np.ndarray:
     """pick (B, n) stored-point indices; at `probability` per frame replaced by n of the points a
     random viewpoint sees (1.5-4 m from the points' centre, any heading, -10..30 degrees of
     elevation: where people put depth cameras), with repeats when it sees fewer than n."""

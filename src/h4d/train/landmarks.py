@@ -129,7 +129,7 @@ def load_landmark_net(path: str | Path) -> tuple[LandmarkNet, dict]:
 
 
 def val_frames(
-    dataset_root: str | Path, windows: int, n_points: int, split: str = "val", **dataset_options
+    dataset_root: str | Path, windows: int, n_points: int | None, split: str = "val", **dataset_options
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The first `windows` windows of `split` as frames: points (W*30, n, 3) and landmarks
     (W*30, L, 3); the val split's points are drawn with its fixed seed, evaluation sets use
@@ -325,14 +325,27 @@ def evaluate_landmark_net(
     split: str = "test",
     windows: int = 100,
     n_points: int = 1024,
+    one_view: bool = False,
     **dataset_options,
 ) -> dict:
     """The estimator alone on the first `windows` stored windows of `split` (all 30 frames):
-    mean landmark error and 24-joint pelvis-relative MPJPE / PA-MPJPE in mm."""
+    mean landmark error and 24-joint pelvis-relative MPJPE / PA-MPJPE in mm. `one_view`: each
+    frame as one depth camera sees it (`n_points` of the stored points a seeded random viewpoint
+    sees, as `FrameAugment.view` draws them in training)."""
+    from h4d.data.frame_cache import one_view_picks
     from h4d.eval.metrics import pa_mpjpe_mm
 
     net, payload = load_landmark_net(checkpoint)
-    points, target = val_frames(dataset_root, windows, n_points, split, **dataset_options)
+    if one_view:
+        stored, target = val_frames(dataset_root, windows, None, split, **dataset_options)
+        if stored.shape[1] < n_points:
+            raise InputError(f"{stored.shape[1]} stored points per frame, {n_points} requested", dataset_root)
+        g = torch.Generator().manual_seed(0)
+        pick = torch.rand(stored.shape[:2], generator=g).argsort(dim=1)[:, :n_points].numpy()
+        pick = one_view_picks(stored.numpy(), pick, 1.0, g)
+        points = stored[torch.arange(len(stored))[:, None], torch.from_numpy(pick)]
+    else:
+        points, target = val_frames(dataset_root, windows, n_points, split, **dataset_options)
     predicted, spread = predict_landmarks(net, points)
     scores = joint_errors_mm(predicted, target)
     pa = pa_mpjpe_mm(predicted[None, :, :24], target[None, :, :24])
@@ -341,6 +354,7 @@ def evaluate_landmark_net(
         "windows": int(len(points) // 30),
         "frames": int(len(points)),
         "n_points": n_points,
+        "one_view": one_view,
         **scores,
         "pa_mpjpe24_mm": float(pa[0]),
         "step": payload.get("step"),
