@@ -182,6 +182,9 @@ def test_bad_arguments_are_clear_errors(built, tmp_path, capsys):
     assert "argument --points: must be in [1, 1000000]" in capsys.readouterr().err
     assert main(["eval", "--mean-pose", "--data", str(built), "--task-windows", "reconstruction=3"]) == 2
     assert "--task-windows caps the benchmark's tasks" in capsys.readouterr().err  # not silently ignored
+    setups = ["eval", "--tasks", "captures", "--data", str(built), "--capture-setups", "1 camera, room; 3 cameras"]
+    assert main(setups) == 2
+    assert "unknown setups ['3 cameras']; choose from 4 cameras, room; 2 cameras" in capsys.readouterr().err
     run = tmp_path / "never"  # NaN minutes would train forever: refused before the run folder exists
     assert main(["train", "--stage", "1", "--data", str(built), "--out", str(run), "--minutes", "nan"]) == 2
     assert "argument --minutes: must be in (0, inf)" in capsys.readouterr().err and not run.exists()

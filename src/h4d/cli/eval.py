@@ -76,6 +76,12 @@ def register(subparsers) -> None:
         action="store_true",
         help=f"a reduced benchmark: {QUICK['windows']} windows per task, the fast fit, fewer points",
     )
+    parser.add_argument(
+        "--capture-setups",
+        default="",
+        help="captures: the camera setups to score, ';'-separated (default all: '4 cameras, room; "
+        "2 cameras, room; 1 camera, room; 1 handheld camera, room; 4 cameras, no room')",
+    )
     parser.add_argument("--mean-pose", action="store_true", help="recovery: also score the mean-training-pose baseline")
     parser.add_argument(
         "--decode-stages",
@@ -127,6 +133,18 @@ def _eval(args: argparse.Namespace) -> int:
     return _benchmark(args, tasks)
 
 
+def _capture_setups(text: str) -> tuple[str, ...]:
+    from h4d.errors import InputError
+    from h4d.eval.tasks import CAPTURE_SETUPS
+
+    known = [label for label, *_ in CAPTURE_SETUPS]
+    names = tuple(n.strip() for n in text.split(";") if n.strip())
+    unknown = [n for n in names if n not in known]
+    if unknown or not names:
+        raise InputError(f"--capture-setups: unknown setups {unknown}; choose from {'; '.join(known)}")
+    return names
+
+
 def _tasks(text: str) -> tuple[str, ...]:
     from h4d.errors import InputError
     from h4d.eval.benchmark import EXTRA_TASKS, TASKS
@@ -152,6 +170,7 @@ def _benchmark(args: argparse.Namespace, tasks: tuple[str, ...]) -> int:
 
     if args.mean_pose or args.decode_stages:
         raise InputError("--mean-pose / --decode-stages belong to recovery; the benchmark has its own baselines")
+    setups = _capture_setups(args.capture_setups) if args.capture_setups.strip() else None  # before any loading
     ablations = "ablations" in tasks
     tasks = tuple(t for t in tasks if t != "ablations")
     if len(args.checkpoints) != 1 and not ablations or not args.checkpoints:
@@ -178,6 +197,8 @@ def _benchmark(args: argparse.Namespace, tasks: tuple[str, ...]) -> int:
     if args.windows:
         options.windows = options.recovery_windows = args.windows
     options.task_windows = {**options.task_windows, **_task_windows(args.task_windows)}
+    if setups:
+        options.capture_setups = setups
     noise = (20,) if args.quick else None
     results = run_benchmark(
         model,
