@@ -105,7 +105,7 @@ def _matrix_to_quaternion(matrix: torch.Tensor) -> torch.Tensor:
         ],
         dim=-2,
     )
-    candidates = candidates / (2.0 * q_abs.clamp(min=0.1)[..., None])
+    # each candidate row is its quaternion times 2 |q_i|: the normalisation below removes it
     best = q_abs.argmax(dim=-1)
     quat = torch.gather(candidates, -2, best[..., None, None].expand(*best.shape, 1, 4)).squeeze(-2)
     quat = F.normalize(quat, dim=-1)
