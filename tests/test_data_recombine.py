@@ -19,10 +19,13 @@ SMPL_LIMBS = [[1, 4, 7, 10], [2, 5, 8, 11], [13, 16, 18, 20, 22], [14, 17, 19, 2
 def test_the_chains_of_smpl_are_its_legs_arms_and_head():
     chains = limb_chains(SMPL_PARENTS)
     assert [c.tolist() for c in chains] == SMPL_LIMBS
-    with pytest.raises(InputError, match="overlap"):
-        limb_chains(SMPL_PARENTS, roots=(13, 16))  # the elbow's chain lies inside the collar's
-    with pytest.raises(InputError, match="non-root"):
-        limb_chains(SMPL_PARENTS, roots=(0,))
+    with pytest.raises(InputError, match=r"overlap at joints \[16, 18, 20, 22\]"):
+        limb_chains(SMPL_PARENTS, roots=(13, 16))  # the shoulder's chain lies inside the collar's
+    with pytest.raises(InputError, match=r"overlap at joints \[16, 18, 20, 22\]"):
+        limb_chains(SMPL_PARENTS, roots=(13, 1, 16))  # with another chain between them
+    for roots in ((0,), (24,), (1, 30)):
+        with pytest.raises(InputError, match="non-root"):
+            limb_chains(SMPL_PARENTS, roots=roots)
 
 
 def test_recombine_takes_whole_chains_from_their_donors():
@@ -43,8 +46,14 @@ def test_recombine_takes_whole_chains_from_their_donors():
     assert torch.equal(out, expected)
     assert torch.equal(out[0], poses[0].reshape(24, 3))  # nothing taken: the frame's own pose
     assert torch.equal(out[:, [0, 3, 6, 9]], poses.reshape(k, 24, 3)[:, [0, 3, 6, 9]])  # root and spine stay
-    with pytest.raises(InputError, match="donors"):
-        recombine_limbs(poses, donors[:, :4], take, chains)
+    for bad in (
+        (poses, donors[:, :4], take, chains),  # a donor per chain
+        (poses, donors[..., :69], take, chains),  # donors of another body
+        (poses[:5], donors, take, chains),  # a take row per frame
+        (poses, donors, take, chains[:4]),  # as many chains as take columns
+    ):
+        with pytest.raises(InputError, match="donors"):
+            recombine_limbs(*bad)
 
 
 def _donor_frame(clip_poses: np.ndarray, joints: np.ndarray, rotations: np.ndarray) -> np.ndarray:
