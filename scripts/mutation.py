@@ -86,7 +86,11 @@ def prepare(target: Target, work: Path) -> Path:
         f'only_mutate = ["{target.module}"]\n'
         f"pytest_add_cli_args_test_selection = {json.dumps(tests)}\n"
         'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q"]\n'
-        "timeout_multiplier = 5.0\n"
+        # CPU-time limit per mutant = (estimated test time + constant) x multiplier x 2: with 5 and
+        # mutmut's 1 s, the LMM tests' untouched mutants (a tqdm label) ran out of CPU at ~10 s and
+        # were counted as killed, so the limit leaves room for a module fixture and torch's import
+        "timeout_multiplier = 15.0\n"
+        "timeout_constant = 5.0\n"
     )
     (root / "pyproject.toml").write_text(config)
     return root
