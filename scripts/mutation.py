@@ -93,7 +93,26 @@ def prepare(target: Target, work: Path) -> Path:
         "timeout_constant = 5.0\n"
     )
     (root / "pyproject.toml").write_text(config)
+    with open(root / "tests" / "conftest.py", "a") as conftest:  # mutmut runs the tests from its copy of tests/
+        conftest.write(FORK_SAFE_CONFTEST)
     return root
+
+
+# mutmut forks one child per mutant from a process that has already run the tests. tqdm's
+# monitor thread holds tqdm's class lock for a moment every 10 s; a fork in that moment leaves
+# the lock held for good in the child, whose next progress bar then waits forever (seen on the
+# LMM's PCA: 0 CPU seconds, blocked on a futex). No monitor thread, and a fresh lock per child.
+FORK_SAFE_CONFTEST = '''
+
+# scripts/mutation.py: tqdm's lock must not be inherited held from the parent (see there)
+import tqdm as _tqdm
+
+_tqdm.tqdm.monitor_interval = 0
+
+
+def pytest_sessionstart(session):
+    _tqdm.tqdm.set_lock(_tqdm.std.TRLock())
+'''
 
 
 def results(root: Path, mutmut: str) -> dict[str, str]:

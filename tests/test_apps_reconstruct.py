@@ -2,6 +2,7 @@
 sequences in cross-faded windows, and the retargeting code swap."""
 
 import numpy as np
+import pytest
 import torch
 
 from h4d.apps.reconstruct import reconstruct
@@ -112,3 +113,33 @@ def test_retarget_end_to_end(toy_dataset, toy_body, toy_model):
         reconstruct(toy_model, _frames(ds[1]) + _frames(ds[2])[:10], progress=False).translation,
         atol=1e-5,
     )
+
+
+def test_a_one_sided_view_is_placed_against_the_part_its_camera_sees(toy_dataset, toy_body, toy_model):
+    from h4d.apps.translation import seen_surface_centroids
+    from h4d.data.dataset import Open4DDataset
+    from h4d.errors import InputError
+    from h4d.geometry.visibility import visible_points
+    from conftest import toy_pose_offsets
+
+    root, _, _ = toy_dataset
+    item = Open4DDataset(root, "test", n_points=None, body=toy_body, pose_offsets_fn=toy_pose_offsets)[0]
+    frames = _frames(item)
+    cameras = np.stack([f.mean(0) + [0.0, 0.3, 2.5] for f in frames])[:, None]  # one camera in front
+    seen = [f[visible_points(f, c[0])] for f, c in zip(frames, cameras)]
+    placed = reconstruct(toy_model, seen, partial=True, viewpoints=cameras, progress=False)
+    # the translation puts the centroid of the part the camera sees on the points' mean
+    local = torch.as_tensor(placed.vertices_clothed - placed.translation[:, None])
+    centroid = seen_surface_centroids(local, toy_body.faces, cameras - placed.translation[:, None]).numpy()
+    means = np.stack([f.mean(0) for f in seen])
+    gap = np.linalg.norm(centroid + placed.translation - means, axis=1)  # (the estimate's 3 rounds
+    assert np.median(gap) < 2e-3 and gap.max() < 3e-2  # move the camera too: not every frame settles)
+    # without the camera the whole surface's centroid goes to the seen points' mean: the body
+    # moves towards the camera, by about the gap between the two centroids
+    unplaced = reconstruct(toy_model, seen, partial=True, progress=False)
+    whole = surface_centroids(torch.as_tensor(unplaced.vertices_clothed), toy_body.faces).numpy()
+    np.testing.assert_allclose(whole, means, atol=5e-3)
+    towards = (placed.translation - unplaced.translation)[:, 2]
+    assert np.median(towards) < -0.04 and (towards < 0).all()  # the placed body sits further from the camera (+z)
+    with pytest.raises(InputError, match=r"viewpoints must be \(30, cameras, 3\)"):
+        reconstruct(toy_model, seen, partial=True, viewpoints=cameras[:, 0], progress=False)

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from h4d.apps.sequences import blend, blend_weights, plan_windows, window_frames
-from h4d.apps.translation import ENCODE_PASSES, point_centres, surface_centroids
+from h4d.apps.translation import ENCODE_PASSES, point_centres, seen_surface_centroids, surface_centroids
 from h4d.errors import InputError
 from h4d.fit.autodecode import FitConfig, FitResult, fit_codes
 from h4d.fit.observations import Observations
@@ -122,6 +122,7 @@ def reconstruct_window(
     known_translation: np.ndarray | None = None,
     init: str = "encoder",
     progress: bool = False,
+    viewpoints: np.ndarray | None = None,
 ) -> WindowResult:
     """One window of model.config.num_frames frames (world points; observed (W,) bool).
 
@@ -129,7 +130,14 @@ def reconstruct_window(
     `init`: the codes a fit starts from: "encoder" (the feed-forward codes), "random"
     (N(0, 0.01), the reference protocol) or "per-frame" (the per-frame body fit of
     h4d.fit.baselines, slerped over unobserved frames and projected onto the LMM: c_s its
-    mean β, c_p its frame 0, c_m the LMM coefficients; c_a the encoder's)."""
+    mean β, c_p its frame 0, c_m the LMM coefficients; c_a the encoder's).
+    `viewpoints` (W, C, 3): the world positions of the depth cameras that recorded the
+    points; the translation is then estimated against the part of the surface they see
+    (`seen_surface_centroids`) instead of the whole surface."""
+    if viewpoints is not None:
+        viewpoints = np.asarray(viewpoints, np.float64)
+        if viewpoints.ndim != 3 or viewpoints.shape[0] != len(frames) or viewpoints.shape[2] != 3:
+            raise InputError(f"viewpoints must be ({len(frames)}, cameras, 3), got {viewpoints.shape}")
     if init not in ("encoder", "random", "per-frame"):
         raise InputError(f"unknown fit initialisation '{init}' (encoder, random or per-frame)")
     rng = np.random.default_rng(seed)
@@ -150,8 +158,7 @@ def reconstruct_window(
             # a landmark encoder's fit does not depend on the centring: computed once, reused
             codes, landmarks = model.encode_with_landmarks(points[None], landmarks)
         if known_translation is None:
-            clothed = _decode(model, codes, stage)[0]
-            translation = centres - surface_centroids(clothed, faces).double().numpy()
+            translation = centres - _centroids(_decode(model, codes, stage)[0], faces, viewpoints, translation)
     result, feed_forward = None, None
     if refine is not None and codes is not None:
         arrays = (x.numpy() for x in _decode(model, codes, stage))
@@ -169,13 +176,24 @@ def reconstruct_window(
         codes = result.codes
         if result.translation is not None:  # the fit moved every frame: keep its offset
             translation = translation + result.translation.double().numpy()
-        elif known_translation is None and not partial:  # (a partial view's mean is not the surface's centroid)
-            clothed = _decode(model, codes, stage)[0]
-            translation = centres - surface_centroids(clothed, faces).double().numpy()
+        elif known_translation is None and (viewpoints is not None or not partial):
+            # (a partial view's mean is the centroid of the part seen: without the cameras, keep the estimate)
+            translation = centres - _centroids(_decode(model, codes, stage)[0], faces, viewpoints, translation)
     clothed, naked, keypoints, poses = (x.numpy() for x in _decode(model, codes, stage))
     return WindowResult(
         0, codes, translation.astype(np.float32), clothed, naked, keypoints, poses, result, feed_forward
     )
+
+
+def _centroids(
+    clothed: torch.Tensor, faces: torch.Tensor, viewpoints: np.ndarray | None, translation: np.ndarray
+) -> np.ndarray:
+    """(W, 3) where the window's points should average to on the decoded surfaces (network
+    frame): the whole surface's centroid, or with world `viewpoints` the seen part's (the
+    cameras moved into the network frame by the current translation estimate)."""
+    if viewpoints is None:
+        return surface_centroids(clothed, faces).double().numpy()
+    return seen_surface_centroids(clothed, faces, viewpoints - translation[:, None]).numpy()
 
 
 def per_frame_codes(
@@ -208,9 +226,12 @@ def reconstruct(
     known_translation: np.ndarray | None = None,
     init: str = "encoder",
     progress: bool = True,
+    viewpoints: np.ndarray | None = None,
 ) -> Reconstruction:
     """A whole sequence (T frames of world points, None where missing): windows planned by
-    h4d.apps.sequences, each reconstructed, the per-frame outputs cross-faded at the seams."""
+    h4d.apps.sequences, each reconstructed, the per-frame outputs cross-faded at the seams.
+    `viewpoints` (T, C, 3): world positions of the depth cameras that recorded each frame
+    (`reconstruct_window`)."""
     from tqdm import tqdm
 
     num_frames = len(frames)
@@ -225,20 +246,37 @@ def reconstruct(
     starts = plan_windows(num_frames, window, overlap)
     # frames never seen by any window's fit still need points for the encoder
     filled = fill_missing(frames, observed)
+    if viewpoints is not None:
+        viewpoints = np.asarray(viewpoints, np.float64)
+        if viewpoints.ndim != 3 or viewpoints.shape[0] != num_frames or viewpoints.shape[2] != 3:
+            raise InputError(f"viewpoints must be ({num_frames}, cameras, 3), got {viewpoints.shape}")
     results = []
     for start in tqdm(starts, desc="windows", unit="window", disable=not progress or len(starts) == 1, leave=False):
         chosen, real = window_frames(filled, start, window)
+        cameras = None if viewpoints is None else np.stack(window_frames(list(viewpoints), start, window)[0])
         seen = np.zeros(window, bool)
         seen[: real.sum()] = observed[start : start + window]
         if not seen.any():  # a window of unobserved frames only: look at its nearest observed frame
             nearest = int(np.flatnonzero(observed)[np.abs(np.flatnonzero(observed) - start).argmin()])
             chosen, seen = [filled[nearest]] * window, np.eye(window, dtype=bool)[0]
+            cameras = None if viewpoints is None else np.repeat(viewpoints[nearest : nearest + 1], window, 0)
         known = None
         if known_translation is not None:
             known, _ = window_frames(list(np.asarray(known_translation)), start, window)
             known = np.stack(known)
         result = reconstruct_window(
-            model, chosen, seen, stage, refine, partial, n_points, seed + start, known, init, progress=progress
+            model,
+            chosen,
+            seen,
+            stage,
+            refine,
+            partial,
+            n_points,
+            seed + start,
+            known,
+            init,
+            progress=progress,
+            viewpoints=cameras,
         )
         result.start = start
         if result.feed_forward is not None:

@@ -261,7 +261,7 @@ def _reconstruct(args: argparse.Namespace) -> int:
     from h4d.apps.reconstruct import reconstruct
 
     model, stage, n_points = _load(args)
-    frames, names, segmentation = _input_frames(args)
+    frames, names, segmentation, viewpoints = _input_frames(args)
     refine = refine_config(args.refine)
     rec = reconstruct(
         model,
@@ -272,6 +272,7 @@ def _reconstruct(args: argparse.Namespace) -> int:
         overlap=args.overlap,
         n_points=n_points,
         seed=args.seed,
+        viewpoints=viewpoints,
     )
     return _write(args, rec, frames, names, "reconstruct", _input_summary(args, frames, segmentation))
 
@@ -309,7 +310,7 @@ def _fit(args: argparse.Namespace) -> int:
     from h4d.apps.reconstruct import reconstruct
 
     model, stage, n_points = _load(args)
-    frames, names, segmentation = _input_frames(args)
+    frames, names, segmentation, viewpoints = _input_frames(args)
     observed = np.ones(len(frames), bool)
     if args.observed:
         observed[:] = False
@@ -326,18 +327,20 @@ def _fit(args: argparse.Namespace) -> int:
         n_points=n_points,
         seed=args.seed,
         init=init,
+        viewpoints=viewpoints,
     )
     extra = _input_summary(args, frames, segmentation)
     return _write(args, rec, [f if o else None for f, o in zip(frames, observed)], names, "fit", extra)
 
 
 def _input_frames(args, missing_ok: bool = False):
-    """FOLDER's frames, their names and, for a capture, the Segmentation that found the person:
-    point files, or with --depth a depth recording."""
+    """FOLDER's frames, their names, for a capture the Segmentation that found the person, and
+    for --depth every frame's camera positions (T, C, 3; None for point files): point files,
+    or with --depth a depth recording."""
     if args.depth:
-        frames, names, segmentation = _depth_frames(args, missing_ok)
-        return list(frames), names, segmentation
-    return (*_frames(args.folder, args), None)
+        frames, names, segmentation, viewpoints = _depth_frames(args, missing_ok)
+        return list(frames), names, segmentation, viewpoints
+    return (*_frames(args.folder, args), None, None)
 
 
 def _input_summary(args, frames, segmentation) -> dict:
@@ -360,14 +363,34 @@ def _depth_frames(args, missing_ok: bool = False):
     folder, segmentation = args.folder, None
     if is_capture(folder):
         config = SegmentConfig(bbox=args.bbox)
-        frames, names, segmentation = load_capture_frames(
-            folder, config, background=args.background, missing_ok=missing_ok
+        frames, names, segmentation, viewpoints = load_capture_frames(
+            folder, config, background=args.background, missing_ok=missing_ok, with_viewpoints=True
         )
     else:
         if args.bbox is not None or args.background is not None:
             raise InputError("--bbox and --background apply to a capture folder (cameras.json of h4d-capture)", folder)
-        frames, names = load_depth_frames(folder, missing_ok=missing_ok)
-    return screen_frames(frames, names, folder), names, segmentation
+        frames, names, viewpoints = load_depth_frames(folder, missing_ok=missing_ok, with_viewpoints=True)
+    return screen_frames(frames, names, folder), names, segmentation, viewpoints
+
+
+def _nearest_filled(viewpoints: list):
+    """Per-frame camera positions with None at frames no image was given for -> (T, C, 3), each
+    gap taking the nearest given frame's cameras."""
+    import numpy as np
+
+    given = [t for t, v in enumerate(viewpoints) if v is not None]
+    return np.stack([viewpoints[min(given, key=lambda g: abs(g - t))] for t in range(len(viewpoints))])
+
+
+def _padded_viewpoints(viewpoints, length: int):
+    """Camera positions for `length` frames: frames past the recording (to complete or predict)
+    keep its last frame's cameras."""
+    import numpy as np
+
+    if viewpoints is None:
+        return None
+    extra = max(length - len(viewpoints), 0)
+    return np.concatenate([viewpoints, np.repeat(viewpoints[-1:], extra, 0)])[:length]
 
 
 def _write_segmentation(out, frames, segmentation) -> dict:
@@ -431,13 +454,14 @@ def _complete(args: argparse.Namespace) -> int:
     from h4d.errors import InputError
 
     model, stage, n_points = _load(args)
-    segmentation = None
+    segmentation, viewpoints = None, None
     if args.depth:
         # a recording's frames in order; those where nobody was found (or no pixel measured),
         # and those past its end up to --frames, are the ones completed
-        sequence, names, segmentation = _input_frames(args, missing_ok=True)
+        sequence, names, segmentation, viewpoints = _input_frames(args, missing_ok=True)
         if segmentation is None:  # depth images: a frame number missing from the names is a gap
             sequence = _placed(sequence, names, args.frames)
+            viewpoints = _nearest_filled(_placed(list(viewpoints), names, args.frames))
         elif args.frames is not None:
             if args.frames < len(sequence):
                 raise InputError(f"--frames {args.frames} is shorter than the recording ({len(sequence)} frames)")
@@ -457,6 +481,7 @@ def _complete(args: argparse.Namespace) -> int:
         n_points=n_points,
         seed=args.seed,
         init=init,
+        viewpoints=_padded_viewpoints(viewpoints, len(sequence)),
     )
     return _write(args, rec, sequence, names, "complete", _input_summary(args, sequence, segmentation))
 
@@ -467,16 +492,24 @@ def _predict(args: argparse.Namespace) -> int:
 
     model, stage, n_points = _load(args)
     if args.depth:
-        sequence, names, segmentation = _input_frames(args)
+        sequence, names, segmentation, viewpoints = _input_frames(args)
     else:
-        (sequence, names), segmentation = _numbered(args, None), None
+        (sequence, names), segmentation, viewpoints = _numbered(args, None), None, None
     window = model.config.num_frames
     if len(sequence) + args.future > window:  # (--future >= 1: the parser's range)
         raise InputError(f"{len(sequence)} given + {args.future} future frames must fit one {window}-frame window")
     sequence = sequence + [None] * args.future
     config, init = _fit_config(args)
     rec = reconstruct(
-        model, sequence, stage=stage, refine=config, partial=args.depth, n_points=n_points, seed=args.seed, init=init
+        model,
+        sequence,
+        stage=stage,
+        refine=config,
+        partial=args.depth,
+        n_points=n_points,
+        seed=args.seed,
+        init=init,
+        viewpoints=_padded_viewpoints(viewpoints, len(sequence)),
     )
     extra = _input_summary(args, sequence[: len(names)], segmentation)
     return _write(args, rec, sequence, names, "predict", extra)

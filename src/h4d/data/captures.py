@@ -84,6 +84,11 @@ class Capture:
         """Camera c as it was in frame t."""
         return self.cameras[c] if self.paths is None else self.paths[c][t]
 
+    def viewpoints(self) -> np.ndarray:
+        """(T, C, 3) every camera's world position in every frame."""
+        frames = self.depth.shape[1]
+        return np.array([[self.camera(c, t).position for c in range(len(self.cameras))] for t in range(frames)])
+
     def views(self) -> list[list[Camera]] | None:
         """Per frame every camera's pose (for h4d.geometry.segment), None when they are mounted."""
         if self.paths is None:

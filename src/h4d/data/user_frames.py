@@ -116,7 +116,7 @@ def load_frames(folder: str | Path, points_per_mesh: int = 8192, seed: int = 0) 
 DEPTH_FILES = (".npy", ".npz")
 
 
-def load_depth_frames(folder: str | Path, missing_ok: bool = False) -> tuple[list[np.ndarray | None], list[str]]:
+def load_depth_frames(folder: str | Path, missing_ok: bool = False, with_viewpoints: bool = False):
     """A folder of depth images and their cameras -> back-projected points per frame.
 
     Depth: one `.npy` (H, W) array per frame (or `.npz` with a `depth` array), metres along
@@ -124,7 +124,9 @@ def load_depth_frames(folder: str | Path, missing_ok: bool = False) -> tuple[lis
     a list with one camera per frame or a single camera for all, each
     {"position": [x, y, z], "target": [x, y, z] (or "rotation": 3x3 camera-to-world, the camera
     looking along its -z), "fov_deg": vertical field of view, "width": W, "height": H}.
-    `missing_ok`: an image with no valid pixel is None (a missing frame) instead of an error."""
+    `missing_ok`: an image with no valid pixel is None (a missing frame) instead of an error.
+    Returns the frames (list of (N, 3) or None) and the file names, and with `with_viewpoints`
+    each frame's camera position (T, 1, 3) too."""
     import json
 
     from h4d.geometry.depth import Camera, back_project
@@ -143,7 +145,7 @@ def load_depth_frames(folder: str | Path, missing_ok: bool = False) -> tuple[lis
     specs = spec if isinstance(spec, list) else [spec] * len(files)
     if len(specs) != len(files):
         raise InputError(f"{len(specs)} cameras for {len(files)} depth images", camera_file)
-    frames = []
+    frames, positions = [], []
     for path, camera_spec in zip(files, specs):
         if path.suffix.lower() == ".npy":
             from h4d.io import load_npy
@@ -157,6 +159,7 @@ def load_depth_frames(folder: str | Path, missing_ok: bool = False) -> tuple[lis
             camera = Camera.from_dict(camera_spec)
         except InputError as exc:
             raise InputError(str(exc), camera_file) from None
+        positions.append(camera.position)
         if depth.ndim != 2:
             raise InputError(f"a depth image must be (H, W), got {depth.shape}", path)
         try:
@@ -171,18 +174,26 @@ def load_depth_frames(folder: str | Path, missing_ok: bool = False) -> tuple[lis
         frames.append(points.astype(np.float32))
     if all(f is None for f in frames):
         raise InputError("no depth image has a valid pixel", folder)
+    if with_viewpoints:
+        return frames, [p.name for p in files], np.stack(positions)[:, None]
     return frames, [p.name for p in files]
 
 
 def load_capture_frames(
-    folder: str | Path, config=None, progress: bool = True, background=None, missing_ok: bool = False
+    folder: str | Path,
+    config=None,
+    progress: bool = True,
+    background=None,
+    missing_ok: bool = False,
+    with_viewpoints: bool = False,
 ):
     """A capture folder (`h4d.data.captures`: several depth cameras, 16-bit PNGs) -> the
     person's world points per frame, the frame names and the Segmentation that found them
     (floor, walls and furniture removed, flying pixels dropped; `config`: SegmentConfig).
     `background`: a capture folder of the same scene without the person (all its frames'
     points are removed first). `missing_ok`: a frame where no person is found is None (a
-    missing frame, named in a warning) instead of an error, unless it is every frame."""
+    missing frame, named in a warning) instead of an error, unless it is every frame.
+    `with_viewpoints`: every camera's position per frame (T, C, 3) as a fourth value."""
     from h4d.data.captures import capture_points, read_capture
     from h4d.geometry.segment import segment_person
 
@@ -209,4 +220,7 @@ def load_capture_frames(
             "--bbox limits the search to a box, --background removes an empty-room recording first)",
             folder,
         )
-    return frames, [f"frame_{t:06d}" for t in range(len(frames))], segmentation
+    names = [f"frame_{t:06d}" for t in range(len(frames))]
+    if with_viewpoints:
+        return frames, names, segmentation, capture.viewpoints()
+    return frames, names, segmentation

@@ -213,7 +213,16 @@ def _capture(model, stage: int, dataset, out_dir: Path, n_points: int) -> Sectio
     points, pixels = capture_points(capture)
     segmentation = segment_person(points)
     kept = [p[m] for p, m in zip(points, segmentation.masks)]
-    result = reconstruct(model, kept, stage=stage, partial=True, n_points=n_points, seed=index, progress=False)
+    result = reconstruct(
+        model,
+        kept,
+        stage=stage,
+        partial=True,
+        n_points=n_points,
+        seed=index,
+        progress=False,
+        viewpoints=capture.viewpoints(),
+    )
     seconds = time.perf_counter() - started
     true_naked, true_keypoints = item["vertices_naked"].numpy() + trans, item["keypoints"].numpy() + trans
     scores = {

@@ -511,23 +511,14 @@ def captures(model, stage: int, dataset, options: TaskOptions, sensor: str = "az
         truth = (item["vertices_naked"].numpy() + trans, item["keypoints"].numpy() + trans)
         clean = [p + t for p, t in zip(item["points"].numpy(), trans)]
 
-        def scored(frames: list, partial: bool) -> dict:
-            """Feed-forward and fitted reconstruction of the window's world frames."""
+        def scored(frames: list, partial: bool, viewpoints: np.ndarray | None = None) -> dict:
+            """Feed-forward and fitted reconstruction of the window's world frames (recorded by
+            depth cameras at `viewpoints` (T, C, 3), if given)."""
             row = {}
-            fitted = reconstruct(
-                model,
-                frames,
-                stage=stage,
-                refine=fit,
-                partial=partial,
-                n_points=options.n_points,
-                seed=index,
-                progress=False,
-            )
+            common = dict(stage=stage, partial=partial, n_points=options.n_points, seed=index, progress=False)
+            fitted = reconstruct(model, frames, refine=fit, viewpoints=viewpoints, **common)
             if fitted.feed_forward is None:  # a fit from a random start: encode on its own
-                fitted.feed_forward = reconstruct(
-                    model, frames, stage=stage, partial=partial, n_points=options.n_points, seed=index, progress=False
-                )
+                fitted.feed_forward = reconstruct(model, frames, viewpoints=viewpoints, **common)
             for prefix, rec in (("", fitted.feed_forward), ("fit_", fitted)):
                 scores = body_scores(rec.vertices_naked, rec.keypoints, *truth)
                 scores["iou"] = float(
@@ -556,7 +547,7 @@ def captures(model, stage: int, dataset, options: TaskOptions, sensor: str = "az
             found = [p[m] for p, m in zip(points, segmentation.masks)]
             row = {**segmentation_scores(capture, pixels, segmentation.masks), "segment_s_per_frame": seconds}
             if all(len(f) >= 16 for f in found):
-                row |= scored(found, partial=True)
+                row |= scored(found, partial=True, viewpoints=capture.viewpoints())
             rows[label].append(row)
     return {name: _mean_rows(r) for name, r in rows.items()}
 

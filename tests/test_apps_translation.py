@@ -1,0 +1,71 @@
+"""Where a depth camera's points average to on a surface (the translation estimate of a
+one-sided view), against closed forms on a sphere."""
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from h4d.apps.translation import seen_surface_centroids, surface_centroids
+from h4d.errors import InputError
+
+RADIUS = 0.2
+
+
+@pytest.fixture(scope="module")
+def sphere():
+    mesh = trimesh.creation.icosphere(subdivisions=4, radius=RADIUS)
+    centre = np.array([0.3, 1.1, -0.4])
+    vertices = torch.as_tensor(mesh.vertices + centre)[None]
+    return vertices, torch.as_tensor(mesh.faces), centre
+
+
+def test_a_far_camera_sees_the_near_hemisphere_weighted_by_its_projected_area(sphere):
+    vertices, faces, centre = sphere
+    # pixels sample the surface with density cos(theta): over the near hemisphere the mean
+    # height towards the camera is R * (1/3) / (1/2) = 2R/3 (the whole surface's centroid is 0)
+    for direction in (np.array([0.0, 0.0, 1.0]), np.array([1.0, -2.0, 0.5]) / np.sqrt(5.25)):
+        got = seen_surface_centroids(vertices, faces, (centre + 1000.0 * direction)[None, None]).numpy()[0]
+        np.testing.assert_allclose(got - centre, 2 * RADIUS / 3 * direction, atol=2e-3 * RADIUS)
+
+
+def test_a_near_camera_sees_less_than_a_hemisphere_and_weights_by_distance(sphere):
+    vertices, faces, centre = sphere
+    # at distance D from the centre the camera sees the cap cos(theta) > R/D, with density
+    # cos(angle to the ray) / distance^2: integrated numerically on a fine grid of the cap
+    distance = 0.5
+    theta = np.linspace(0, np.arccos(RADIUS / distance), 20001)
+    point_height = RADIUS * np.cos(theta)
+    ray = np.sqrt(distance**2 + RADIUS**2 - 2 * distance * RADIUS * np.cos(theta))
+    facing = (distance * np.cos(theta) - RADIUS) / ray
+    weight = facing / ray**2 * np.sin(theta)
+    expected = (weight * point_height).sum() / weight.sum()
+    got = seen_surface_centroids(vertices, faces, (centre + [0.0, 0.0, distance])[None, None]).numpy()[0]
+    np.testing.assert_allclose(got - centre, [0.0, 0.0, expected], atol=4e-3 * RADIUS)
+    assert expected > 2 * RADIUS / 3  # nearer than the far camera's hemisphere
+
+
+def test_cameras_on_both_sides_see_the_whole_centroid_and_none_falls_back(sphere):
+    vertices, faces, centre = sphere
+    whole = surface_centroids(vertices, faces).numpy()
+    both = np.stack([centre + [0, 0, 500.0], centre - [0, 0, 500.0]])[None]
+    np.testing.assert_allclose(seen_surface_centroids(vertices, faces, both).numpy(), whole, atol=1e-3 * RADIUS)
+    # a camera inside sees only back faces: no weight anywhere, the whole surface's centroid
+    inside = centre[None, None]
+    np.testing.assert_allclose(seen_surface_centroids(vertices, faces, inside).numpy(), whole, atol=1e-12)
+
+
+def test_every_frame_has_its_own_cameras(sphere):
+    vertices, faces, centre = sphere
+    two = torch.cat([vertices, vertices + torch.tensor([2.0, 0.0, 0.0], dtype=vertices.dtype)])
+    views = np.stack([centre + [0, 0, 1000.0], centre + [2.0, 1000.0, 0.0]])[:, None]
+    got = seen_surface_centroids(two, faces, views).numpy()
+    np.testing.assert_allclose(got[0] - centre, [0, 0, 2 * RADIUS / 3], atol=2e-3 * RADIUS)
+    np.testing.assert_allclose(got[1] - centre, [2.0, 2 * RADIUS / 3, 0], atol=2e-3 * RADIUS)
+
+
+def test_viewpoints_of_the_wrong_shape_are_refused(sphere):
+    vertices, faces, _ = sphere
+    for bad in (np.zeros((1, 3)), np.zeros((2, 1, 3)), np.zeros((1, 1, 2))):
+        with pytest.raises(InputError, match=r"viewpoints must be \(1, C, 3\)"):
+            seen_surface_centroids(vertices, faces, bad)
