@@ -49,7 +49,7 @@ TARGETS = (
         "src/h4d/geometry/chamfer.py",
         ("tests/test_geometry_chamfer.py", "tests/test_eval_metrics_reference.py"),
     ),
-    Target("lmm", "src/h4d/model/lmm.py", ("tests/test_lmm.py",)),
+    Target("lmm", "src/h4d/model/lmm.py", ("tests/test_lmm.py", "tests/test_lmm_mutants.py")),
     Target("trainer", "src/h4d/train/trainer.py", ("tests/test_train_loop.py",)),
     Target("checks", "src/h4d/cli/checks.py", ("tests/test_cli_boundaries.py", "tests/test_cli_checks.py")),
     Target("landmark_fit", "src/h4d/model/landmark_fit.py", ("tests/test_model_landmark_fit.py",)),
@@ -102,7 +102,7 @@ def prepare(target: Target, work: Path) -> Path:
 # monitor thread holds tqdm's class lock for a moment every 10 s; a fork in that moment leaves
 # the lock held for good in the child, whose next progress bar then waits forever (seen on the
 # LMM's PCA: 0 CPU seconds, blocked on a futex). No monitor thread, and a fresh lock per child.
-FORK_SAFE_CONFTEST = '''
+FORK_SAFE_CONFTEST = """
 
 # scripts/mutation.py: tqdm's lock must not be inherited held from the parent (see there)
 import tqdm as _tqdm
@@ -112,7 +112,7 @@ _tqdm.tqdm.monitor_interval = 0
 
 def pytest_sessionstart(session):
     _tqdm.tqdm.set_lock(_tqdm.std.TRLock())
-'''
+"""
 
 
 def results(root: Path, mutmut: str) -> dict[str, str]:
