@@ -373,3 +373,24 @@ def test_canonical_window_with_a_generic_axis():
     got = R.canonical_window(poses)
     np.testing.assert_allclose(got[:, 6:9], (angles - 2 * np.pi)[:, None] * axis, atol=1e-9, rtol=0)
     np.testing.assert_allclose(np.delete(got, [6, 7, 8], axis=1), 0.0, atol=0, rtol=0)
+
+
+def test_an_identity_frame_continues_each_joint_along_its_own_previous_axis():
+    # joint 0 had turned 6 rad about z; an identity frame after it is the full turn 2 pi z (the
+    # representative nearest the previous frame), judged per joint, not over all joints at once
+    from h4d.body.rotations import unwrap_axis_angle
+
+    sequence = np.array([[[0.0, 0.0, 6.0], [0.5, 0.0, 0.0]], [[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]]])
+    np.testing.assert_allclose(
+        unwrap_axis_angle(sequence)[1], [[0.0, 0.0, 2 * np.pi], [0.5, 0.0, 0.0]], rtol=0, atol=1e-12
+    )
+
+
+def test_the_angle_of_a_half_turn_survives_a_trace_rounded_below_minus_one():
+    from h4d.body.rotations import rotation_angle
+
+    axes = np.random.default_rng(0).normal(size=(2000, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    matrices = R.axis_angle_to_matrix(np.pi * axes)
+    assert ((np.trace(matrices, axis1=-2, axis2=-1) - 1) / 2 < -1).any()  # the case this guards
+    np.testing.assert_allclose(rotation_angle(matrices), 180.0, rtol=0, atol=1e-5)
