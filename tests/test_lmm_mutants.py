@@ -52,11 +52,14 @@ def test_small_and_zero_variance(num_samples):
     small = 1e-3 * rng.normal(size=(num_samples, 8))  # total variance ~1e-5, well below one
     pca = fit_pca(_chunks(small), 8, num_samples, 0.9, "t")
     assert pca.explained_variance_ratio.sum() == pytest.approx(1.0, rel=1e-12)
+    # the component count does not depend on the units
+    assert pca.components.shape[0] == fit_pca(_chunks(1e3 * small), 8, num_samples, 0.9, "t").components.shape[0] > 1
     assert pca.explained_variance_ratio.dtype == np.float64 and pca.explained_variance_ratio.shape == (8,)
     flat = np.tile(np.arange(-3.0, 5.0)[None], (num_samples, 1))  # no variance at all (exactly): one component, no NaN
     with np.errstate(all="raise"):
         pca = fit_pca(_chunks(flat), 8, num_samples, 0.9, "t")
     np.testing.assert_array_equal(pca.explained_variance_ratio, np.zeros(8))
+    assert pca.explained_variance_ratio.shape == (8,) and pca.explained_variance_ratio.dtype == np.float64
     assert pca.components.shape == (1, 8)
 
 
@@ -81,7 +84,8 @@ def test_codes_are_the_plain_projection_when_not_whitened(lmm):
 
 
 def test_defaults_metadata_and_dtypes(lmm):
-    assert not lmm.whiten and not lmm.root_relative and lmm.body_fingerprint == "abc123"
+    fitted = LinearMotionModel.fit(_windows(4), 30.0, "fingerprint-7")  # (fitted here: mutmut maps calls to tests)
+    assert not fitted.whiten and not fitted.root_relative and fitted.body_fingerprint == "fingerprint-7"
     meta = lmm.metadata()
     assert meta["num_rot"] == lmm.num_rot and meta["num_body"] == lmm.num_body
     rot, body = (
@@ -122,7 +126,7 @@ def test_the_shortest_windows_and_fewest_windows_are_accepted():
         LinearMotionModel.fit(_windows(1), 30.0, "x")
     bad = _windows(3)
     bad[1, 2, 3] = np.inf
-    with pytest.raises(InputError, match=re.escape("pose windows contain NaN or infinite values")):
+    with pytest.raises(InputError, match="^pose windows contain NaN or infinite values$"):
         LinearMotionModel.fit(bad, 30.0, "x")
 
 
