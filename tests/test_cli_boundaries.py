@@ -69,6 +69,8 @@ EXPECTED = {
     ("landmarks train", "--threads"): (int, 1, 1024, False),
     ("landmarks train", "--global-width"): (int, 1, 65_536, False),
     ("landmarks train", "--mirror"): (float, 0.0, 1.0, False),
+    ("landmarks train", "--view"): (float, 0.0, 1.0, False),
+    ("landmarks cache", "--recombine"): (float, 0.0, 1.0, False),
     ("landmarks train", "--tilt"): (float, 0.0, 90.0, False),
     ("landmarks eval", "--windows"): (int, 1, I31, False),
     ("landmarks eval", "--points"): (int, 1, 1_000_000, False),
