@@ -1,12 +1,14 @@
 """Where a depth camera's points average to on a surface (the translation estimate of a
 one-sided view), against closed forms on a sphere."""
 
+import re
+
 import numpy as np
 import pytest
 import torch
 import trimesh
 
-from h4d.apps.translation import seen_surface_centroids, surface_centroids
+from h4d.apps.translation import seen_surface_centroids, surface_centroids, viewpoint_array
 from h4d.errors import InputError
 
 RADIUS = 0.2
@@ -67,5 +69,18 @@ def test_every_frame_has_its_own_cameras(sphere):
 def test_viewpoints_of_the_wrong_shape_are_refused(sphere):
     vertices, faces, _ = sphere
     for bad in (np.zeros((1, 3)), np.zeros((2, 1, 3)), np.zeros((1, 1, 2))):
-        with pytest.raises(InputError, match=r"viewpoints must be \(1, C, 3\)"):
+        with pytest.raises(InputError, match=r"viewpoints must be \(1, cameras, 3\)"):
             seen_surface_centroids(vertices, faces, bad)
+
+
+def test_frames_without_cameras_take_the_nearest_frame_s():
+    """Frames no camera recorded (a gap in a depth folder's numbering, frames to predict) take
+    the cameras of the nearest frame that has them, as the points of a missing frame do."""
+    a, b, c = (np.full((2, 3), v, float) for v in (1.0, 2.0, 3.0))
+    filled = viewpoint_array([a, None, None, b, None, c, None], 7)
+    np.testing.assert_array_equal(filled[:, 0, 0], [1, 1, 2, 2, 2, 3, 3])  # frame 4, as near to both: the earlier
+    assert filled.shape == (7, 2, 3) and filled.dtype == np.float64
+    with pytest.raises(InputError, match="no frame has a camera"):
+        viewpoint_array([None, None], 2)
+    with pytest.raises(InputError, match=re.escape("viewpoints must be (3, cameras, 3), got (2, 2, 3)")):
+        viewpoint_array([a, b], 3)

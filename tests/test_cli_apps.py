@@ -197,20 +197,3 @@ def test_reconstruct_a_capture_of_a_person_in_a_room(tmp_path, capsys):
     assert main(["reconstruct", str(capture), "--depth", "--bbox", "0,0,0,1,nan,1", "-o", str(tmp_path / "b")]) == 2
     assert main(["reconstruct", str(capture), "--depth", "--bbox", "1,0,0,0,1,1", "-o", str(tmp_path / "b")]) == 2
     assert not (tmp_path / "far").exists() and not (tmp_path / "b").exists()  # nothing written on refusal
-
-
-def test_depth_inputs_give_every_frame_cameras():
-    """Frames a recording has no image for (a gap in the numbering, or past its end) take the
-    nearest recorded frame's cameras, for the translation estimate of a one-sided view."""
-    import numpy as np
-
-    from h4d.cli.apps import _nearest_filled, _padded_viewpoints
-
-    a, b, c = (np.full((2, 3), v, float) for v in (1.0, 2.0, 3.0))
-    filled = _nearest_filled([a, None, None, b, None, c])
-    np.testing.assert_array_equal(filled[:, 0, 0], [1, 1, 2, 2, 2, 3])  # frame 4, as near to both, the earlier
-    assert filled.shape == (6, 2, 3)
-    padded = _padded_viewpoints(np.stack([a, b]), 4)
-    np.testing.assert_array_equal(padded[:, 0, 0], [1, 2, 2, 2])
-    np.testing.assert_array_equal(_padded_viewpoints(np.stack([a, b, c]), 2)[:, 0, 0], [1, 2])
-    assert _padded_viewpoints(None, 5) is None

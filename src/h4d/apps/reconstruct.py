@@ -18,7 +18,13 @@ import numpy as np
 import torch
 
 from h4d.apps.sequences import blend, blend_weights, plan_windows, window_frames
-from h4d.apps.translation import ENCODE_PASSES, point_centres, seen_surface_centroids, surface_centroids
+from h4d.apps.translation import (
+    ENCODE_PASSES,
+    point_centres,
+    seen_surface_centroids,
+    surface_centroids,
+    viewpoint_array,
+)
 from h4d.errors import InputError
 from h4d.fit.autodecode import FitConfig, FitResult, fit_codes
 from h4d.fit.observations import Observations
@@ -135,9 +141,7 @@ def reconstruct_window(
     points; the translation is then estimated against the part of the surface they see
     (`seen_surface_centroids`) instead of the whole surface."""
     if viewpoints is not None:
-        viewpoints = np.asarray(viewpoints, np.float64)
-        if viewpoints.ndim != 3 or viewpoints.shape[0] != len(frames) or viewpoints.shape[2] != 3:
-            raise InputError(f"viewpoints must be ({len(frames)}, cameras, 3), got {viewpoints.shape}")
+        viewpoints = viewpoint_array(viewpoints, len(frames))
     if init not in ("encoder", "random", "per-frame"):
         raise InputError(f"unknown fit initialisation '{init}' (encoder, random or per-frame)")
     rng = np.random.default_rng(seed)
@@ -230,8 +234,8 @@ def reconstruct(
 ) -> Reconstruction:
     """A whole sequence (T frames of world points, None where missing): windows planned by
     h4d.apps.sequences, each reconstructed, the per-frame outputs cross-faded at the seams.
-    `viewpoints` (T, C, 3): world positions of the depth cameras that recorded each frame
-    (`reconstruct_window`)."""
+    `viewpoints` (T, C, 3), or a list with None for frames no camera recorded: world positions
+    of the depth cameras that recorded each frame (`reconstruct_window`, `viewpoint_array`)."""
     from tqdm import tqdm
 
     num_frames = len(frames)
@@ -247,9 +251,7 @@ def reconstruct(
     # frames never seen by any window's fit still need points for the encoder
     filled = fill_missing(frames, observed)
     if viewpoints is not None:
-        viewpoints = np.asarray(viewpoints, np.float64)
-        if viewpoints.ndim != 3 or viewpoints.shape[0] != num_frames or viewpoints.shape[2] != 3:
-            raise InputError(f"viewpoints must be ({num_frames}, cameras, 3), got {viewpoints.shape}")
+        viewpoints = viewpoint_array(viewpoints, num_frames)
     results = []
     for start in tqdm(starts, desc="windows", unit="window", disable=not progress or len(starts) == 1, leave=False):
         chosen, real = window_frames(filled, start, window)

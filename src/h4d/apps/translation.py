@@ -46,23 +46,15 @@ def seen_surface_centroids(vertices: torch.Tensor, faces: torch.Tensor, viewpoin
     scan) would pull the body that far towards the camera. Visibility per vertex by hidden
     point removal (`h4d.geometry.visibility`); each vertex weighted by its share of the face
     areas. A frame whose cameras see no vertex falls back to the whole surface's centroid."""
+    from h4d.clothing.surface import vertex_areas, vertex_normals
     from h4d.geometry.visibility import visible_points
 
     vertices64 = vertices.detach().double().cpu().numpy()
-    viewpoints = np.asarray(viewpoints, np.float64)
-    if viewpoints.ndim != 3 or viewpoints.shape[0] != vertices64.shape[0] or viewpoints.shape[2] != 3:
-        raise InputError(f"viewpoints must be ({vertices64.shape[0]}, C, 3), got {viewpoints.shape}")
-    faces = faces.long().cpu().numpy()
-    out = surface_centroids(vertices.detach().double().cpu(), torch.as_tensor(faces)).numpy()
+    viewpoints = viewpoint_array(viewpoints, vertices64.shape[0])
+    faces64 = faces.long().cpu().numpy()
+    out = np.zeros((len(vertices64), 3))
     for t, verts in enumerate(vertices64):
-        a, b, c = verts[faces[:, 0]], verts[faces[:, 1]], verts[faces[:, 2]]
-        face_normals = np.cross(b - a, c - a)  # length = 2 x area
-        normals = np.zeros_like(verts)
-        areas = np.zeros(len(verts))
-        for k in range(3):
-            np.add.at(normals, faces[:, k], face_normals)
-            np.add.at(areas, faces[:, k], np.linalg.norm(face_normals, axis=1) / 6.0)
-        normals /= np.linalg.norm(normals, axis=1, keepdims=True).clip(1e-12)
+        normals, areas = vertex_normals(verts, faces64), vertex_areas(verts, faces64)
         weights = np.zeros(len(verts))
         for viewpoint in viewpoints[t]:
             ray = viewpoint - verts
@@ -72,4 +64,21 @@ def seen_surface_centroids(vertices: torch.Tensor, faces: torch.Tensor, viewpoin
             weights += np.where(seen, areas * facing / distance**2, 0.0)
         if weights.sum() > 0:
             out[t] = (weights[:, None] * verts).sum(0) / weights.sum()
+        else:  # nothing seen: the whole surface's centroid
+            out[t] = surface_centroids(torch.from_numpy(verts), torch.from_numpy(faces64)).numpy()
     return torch.from_numpy(out)
+
+
+def viewpoint_array(viewpoints, num_frames: int) -> np.ndarray:
+    """Camera positions per frame -> (T, C, 3) float64: an array, or a list whose entries are
+    (C, 3) arrays or None for frames no camera recorded (frames to complete or predict), which
+    take the cameras of the nearest frame that has them, as `fill_missing` does for points."""
+    if not isinstance(viewpoints, np.ndarray) and any(v is None for v in viewpoints):
+        given = [t for t, v in enumerate(viewpoints) if v is not None]
+        if not given:
+            raise InputError("viewpoints: no frame has a camera")
+        viewpoints = [viewpoints[min(given, key=lambda g: abs(g - t))] for t in range(len(viewpoints))]
+    array = np.asarray(viewpoints, np.float64)
+    if array.ndim != 3 or array.shape[0] != num_frames or array.shape[2] != 3:
+        raise InputError(f"viewpoints must be ({num_frames}, cameras, 3), got {array.shape}")
+    return array

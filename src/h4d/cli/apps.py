@@ -373,26 +373,6 @@ def _depth_frames(args, missing_ok: bool = False):
     return screen_frames(frames, names, folder), names, segmentation, viewpoints
 
 
-def _nearest_filled(viewpoints: list):
-    """Per-frame camera positions with None at frames no image was given for -> (T, C, 3), each
-    gap taking the nearest given frame's cameras."""
-    import numpy as np
-
-    given = [t for t, v in enumerate(viewpoints) if v is not None]
-    return np.stack([viewpoints[min(given, key=lambda g: abs(g - t))] for t in range(len(viewpoints))])
-
-
-def _padded_viewpoints(viewpoints, length: int):
-    """Camera positions for `length` frames: frames past the recording (to complete or predict)
-    keep its last frame's cameras."""
-    import numpy as np
-
-    if viewpoints is None:
-        return None
-    extra = max(length - len(viewpoints), 0)
-    return np.concatenate([viewpoints, np.repeat(viewpoints[-1:], extra, 0)])[:length]
-
-
 def _write_segmentation(out, frames, segmentation) -> dict:
     """What the room removal kept, per frame (OUT/segmentation/*.ply), and its summary."""
     from h4d.viz.export import export_points
@@ -461,10 +441,11 @@ def _complete(args: argparse.Namespace) -> int:
         sequence, names, segmentation, viewpoints = _input_frames(args, missing_ok=True)
         if segmentation is None:  # depth images: a frame number missing from the names is a gap
             sequence = _placed(sequence, names, args.frames)
-            viewpoints = _nearest_filled(_placed(list(viewpoints), names, args.frames))
+            viewpoints = _placed(list(viewpoints), names, args.frames)  # gaps: None, as the frames
         elif args.frames is not None:
             if args.frames < len(sequence):
                 raise InputError(f"--frames {args.frames} is shorter than the recording ({len(sequence)} frames)")
+            viewpoints = list(viewpoints) + [None] * (args.frames - len(sequence))  # reconstruct fills them
             sequence += [None] * (args.frames - len(sequence))
         if all(f is not None for f in sequence):
             print("h4d: note: every frame of the recording holds the person; nothing to complete", file=sys.stderr)
@@ -481,7 +462,7 @@ def _complete(args: argparse.Namespace) -> int:
         n_points=n_points,
         seed=args.seed,
         init=init,
-        viewpoints=_padded_viewpoints(viewpoints, len(sequence)),
+        viewpoints=viewpoints,
     )
     return _write(args, rec, sequence, names, "complete", _input_summary(args, sequence, segmentation))
 
@@ -499,6 +480,8 @@ def _predict(args: argparse.Namespace) -> int:
     if len(sequence) + args.future > window:  # (--future >= 1: the parser's range)
         raise InputError(f"{len(sequence)} given + {args.future} future frames must fit one {window}-frame window")
     sequence = sequence + [None] * args.future
+    if viewpoints is not None:  # the future frames take the last recorded frame's cameras (reconstruct)
+        viewpoints = list(viewpoints) + [None] * args.future
     config, init = _fit_config(args)
     rec = reconstruct(
         model,
@@ -509,7 +492,7 @@ def _predict(args: argparse.Namespace) -> int:
         n_points=n_points,
         seed=args.seed,
         init=init,
-        viewpoints=_padded_viewpoints(viewpoints, len(sequence)),
+        viewpoints=viewpoints,
     )
     extra = _input_summary(args, sequence[: len(names)], segmentation)
     return _write(args, rec, sequence, names, "predict", extra)

@@ -18,10 +18,17 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals (V, 3)."""
     v0, v1, v2 = (vertices[faces[:, k]] for k in range(3))
     n_area = np.cross(v1 - v0, v2 - v0)  # (F, 3), length = 2 * area
-    out = np.zeros_like(vertices, dtype=np.float64)
-    for k in range(3):
-        np.add.at(out, faces[:, k], n_area)
+    corners, count = faces.reshape(-1), len(vertices)
+    per_corner = np.repeat(n_area, 3, axis=0)  # each face's vector at its 3 corners (np.add.at is ~20x slower)
+    out = np.stack([np.bincount(corners, per_corner[:, k], count) for k in range(3)], axis=1)
     return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-12)
+
+
+def vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(V,) a third of the area of every face around each vertex (they sum to the mesh's area)."""
+    v0, v1, v2 = (vertices[faces[:, k]] for k in range(3))
+    area = 0.5 * np.linalg.norm(np.cross(v1 - v0, v2 - v0), axis=1)
+    return np.bincount(faces.reshape(-1), np.repeat(area / 3.0, 3), len(vertices))
 
 
 def sample_surface(
