@@ -143,3 +143,28 @@ def test_a_one_sided_view_is_placed_against_the_part_its_camera_sees(toy_dataset
     assert np.median(towards) < -0.04 and (towards < 0).all()  # the placed body sits further from the camera (+z)
     with pytest.raises(InputError, match=r"viewpoints must be \(30, cameras, 3\)"):
         reconstruct(toy_model, seen, partial=True, viewpoints=cameras[:, 0], progress=False)
+
+
+@pytest.mark.parametrize(
+    ("options", "one_sided"), [({}, False), ({"partial": True}, True), ({"viewpoints": "front"}, True)]
+)
+def test_one_sided_input_reaches_the_encoder_as_such(toy_dataset, toy_body, toy_model, monkeypatch, options, one_sided):
+    """partial points or known cameras: every encode pass is told the input is one-sided (the
+    model then reads it with its view estimator, if it has one)."""
+    from h4d.data.dataset import Open4DDataset
+    from conftest import toy_pose_offsets
+
+    root, _, _ = toy_dataset
+    item = Open4DDataset(root, "test", n_points=None, body=toy_body, pose_offsets_fn=toy_pose_offsets)[0]
+    frames = _frames(item)
+    if options.get("viewpoints") == "front":
+        options = {"viewpoints": np.stack([f.mean(0) + [0.0, 0.3, 2.5] for f in frames])[:, None]}
+    seen, real = [], toy_model.encode_with_landmarks
+
+    def recording(points, landmarks=None, one_sided=False):
+        seen.append(one_sided)
+        return real(points, landmarks, one_sided)
+
+    monkeypatch.setattr(toy_model, "encode_with_landmarks", recording)
+    reconstruct(toy_model, frames, progress=False, **options)
+    assert len(seen) == 3 and seen == [one_sided] * 3  # the translation estimate's three passes

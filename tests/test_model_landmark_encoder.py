@@ -169,3 +169,52 @@ def test_a_reused_landmark_fit_gives_the_codes_of_a_new_one(toy_dataset, toy_bod
     assert not torch.allclose(codes.c_a, moved.c_a)  # c_a reads the points as centred now
     with pytest.raises(InputError, match="without encoder.landmarks"):
         H4D(H4DConfig.narrow(), toy_body, model.lmm).encode(points, found)
+
+
+def test_one_sided_input_is_read_by_the_view_estimator(toy_dataset, toy_body):
+    """encoder.view_landmarks: `one_sided` frames go through the second estimator, exactly as a
+    model whose only estimator it is; whole clouds, and a model without one, ignore it."""
+    plain = _model(toy_dataset, toy_body, landmark_motion_residual=False, landmark_code_steps=3)
+    both = _model(
+        toy_dataset,
+        toy_body,
+        landmark_motion_residual=False,
+        landmark_code_steps=3,
+        view_landmarks=True,
+        view_landmark_point_widths=(8, 16),
+        view_landmark_global_width=16,
+        view_landmark_head_widths=(16, 8),
+    )
+    alone = _model(
+        toy_dataset,
+        toy_body,
+        landmark_motion_residual=False,
+        landmark_code_steps=3,
+        landmark_point_widths=(8, 16),
+        landmark_global_width=16,
+        landmark_head_widths=(16, 8),
+    )
+    with torch.no_grad():  # every network's weights: the plain model's, the view one's its own
+        for source, target in ((plain, both), (plain, alone)):
+            weights = {k: v for k, v in source.state_dict().items() if not k.startswith("encoder.landmark_net.")}
+            target.load_state_dict(weights, strict=False)
+        for p in both.encoder.view_landmark_net.parameters():
+            p.add_(0.05 * torch.randn_like(p))  # unlike anything the other model has
+        alone.encoder.landmark_net.load_state_dict(both.encoder.view_landmark_net.state_dict())
+    points = torch.randn(1, 30, 64, 3) * 0.3 + torch.tensor([0.0, 0.9, 0.0])
+    with torch.no_grad():
+        whole, one_sided = both.encode(points), both.encode(points, one_sided=True)
+        for name, a, b in zip("spma", whole.tensors(), plain.encode(points).tensors()):
+            assert torch.equal(a, b), name
+        for name, a, b in zip("spma", one_sided.tensors(), alone.encode(points).tensors()):
+            assert torch.equal(a, b), name
+        assert (whole.c_s - one_sided.c_s).abs().max() > 1e-3  # the two estimators do differ here
+        for name, a, b in zip("spma", plain.encode(points, one_sided=True).tensors(), plain.encode(points).tensors()):
+            assert torch.equal(a, b), name
+    assert sum(k.startswith("encoder.view_landmark_net.") for k in both.state_dict()) == len(
+        list(both.encoder.view_landmark_net.state_dict())
+    )
+    config = H4DConfig.narrow()
+    config.encoder.view_landmarks = True
+    with pytest.raises(InputError, match="view_landmarks is a second landmark estimator"):
+        config.__post_init__()

@@ -182,3 +182,36 @@ def test_the_cli_refuses_config_changes_on_resume(tmp_path, capsys, change):
 def test_the_cli_refuses_bad_widths(tmp_path, capsys, bad):
     assert _train_cli(tmp_path, "--head-widths", bad) == 2
     assert "--head-widths" in capsys.readouterr().err
+
+
+def test_attach_rebuilds_the_shipped_model_from_the_committed_estimators(tmp_path):
+    """The shipped model's two estimators are the committed checkpoints: attached to it again
+    (checkpoints/landmarks-resume.pt for whole clouds, landmarks-view.pt for one-sided input)
+    and exported in float16, every weight and the config come back bit for bit; attached
+    without the view estimator, the model has none."""
+    from pathlib import Path
+
+    from h4d.model.checkpoint import export_model, load_checkpoint
+    from h4d.paths import shipped_checkpoint
+    from h4d.train.landmarks import attach_landmarks
+
+    root = Path(__file__).resolve().parents[1] / "checkpoints"
+    shipped = shipped_checkpoint()
+    attach_landmarks(
+        shipped, root / "landmarks-resume.pt", tmp_path / "both.pt", view_checkpoint=root / "landmarks-view.pt"
+    )
+    export_model(tmp_path / "both.pt", tmp_path / "both16.pt", half=True)
+    rebuilt, original = load_checkpoint(tmp_path / "both16.pt"), load_checkpoint(shipped)
+    assert rebuilt["config"]["model"] == original["config"]["model"]
+    assert rebuilt["config"]["model"]["encoder"]["view_landmarks"] is True
+    assert sorted(rebuilt["model"]) == sorted(original["model"])
+    for name, tensor in original["model"].items():
+        assert rebuilt["model"][name].dtype == tensor.dtype and torch.equal(rebuilt["model"][name], tensor), name
+    view, _ = load_landmark_net(root / "landmarks-view.pt")
+    for name, tensor in view.state_dict().items():
+        assert torch.equal(rebuilt["model"][f"encoder.view_landmark_net.{name}"].float(), tensor.half().float()), name
+    attach_landmarks(shipped, root / "landmarks-resume.pt", tmp_path / "one.pt")
+    single = load_checkpoint(tmp_path / "one.pt")
+    assert single["config"]["model"]["encoder"]["view_landmarks"] is False
+    assert not any(k.startswith("encoder.view_landmark_net.") for k in single["model"])
+    assert "view_landmarks_from" not in single["extra"]

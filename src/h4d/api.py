@@ -46,9 +46,11 @@ class Model:
         """Frames per window (30)."""
         return int(self.network.config.num_frames)
 
-    def encode(self, points: np.ndarray | torch.Tensor) -> Codes:
+    def encode(self, points: np.ndarray | torch.Tensor, one_sided: bool = False) -> Codes:
         """One window of points (T, N, 3) (or a batch (B, T, N, 3)), metres, centred per window
-        as the network was trained -> Codes (c_s (B, 10), c_p (B, 72), c_m, c_a)."""
+        as the network was trained -> Codes (c_s (B, 10), c_p (B, 72), c_m, c_a). `one_sided`:
+        the points are what depth cameras see (one side of the person): read by the model's
+        estimator for such input, if it has one."""
         points = torch.as_tensor(np.asarray(points, np.float32))
         if points.ndim == 3:
             points = points[None]
@@ -57,7 +59,7 @@ class Model:
                 f"points must be ({self.num_frames}, N, 3) or (B, {self.num_frames}, N, 3), got {tuple(points.shape)}"
             )
         with torch.no_grad():
-            return self.network.encode(points)
+            return self.network.encode(points, one_sided=one_sided)
 
     def decode(self, codes: Codes, stage: int | None = None) -> Decoded:
         """Codes -> the decoded bodies of the window (vertices_naked, vertices_clothed (B, T, V, 3),

@@ -139,7 +139,9 @@ def reconstruct_window(
     mean β, c_p its frame 0, c_m the LMM coefficients; c_a the encoder's).
     `viewpoints` (W, C, 3): the world positions of the depth cameras that recorded the
     points; the translation is then estimated against the part of the surface they see
-    (`seen_surface_centroids`) instead of the whole surface."""
+    (`seen_surface_centroids`) instead of the whole surface. `partial` or `viewpoints`: the
+    points are one-sided, read by the model's estimator for such input if it has one
+    (encoder.view_landmarks)."""
     if viewpoints is not None:
         viewpoints = viewpoint_array(viewpoints, len(frames))
     if init not in ("encoder", "random", "per-frame"):
@@ -156,11 +158,12 @@ def reconstruct_window(
         translation, passes = centres - rest, ENCODE_PASSES
     sampled = [resample_points(np.asarray(f, np.float32), n_points, rng) for f in frames]
     codes, landmarks = None, None
+    one_sided = partial or viewpoints is not None
     for _ in range(passes if init != "random" or refine is None else 0):
         points = torch.from_numpy(np.stack([p - t for p, t in zip(sampled, translation)]).astype(np.float32))
         with torch.no_grad():
             # a landmark encoder's fit does not depend on the centring: computed once, reused
-            codes, landmarks = model.encode_with_landmarks(points[None], landmarks)
+            codes, landmarks = model.encode_with_landmarks(points[None], landmarks, one_sided)
         if known_translation is None:
             translation = centres - _centroids(_decode(model, codes, stage)[0], faces, viewpoints, translation)
     result, feed_forward = None, None

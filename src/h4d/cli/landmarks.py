@@ -114,6 +114,13 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--output", type=output_path, required=True)
     p.add_argument("--lmm", type=Path, default=None, help="replace the LMM (.npz from `h4d lmm fit`)")
     p.add_argument(
+        "--view-estimator",
+        type=Path,
+        default=None,
+        help="a second estimator for one-sided input (depth recordings, spatial completion): "
+        "one trained with `landmarks train --view`",
+    )
+    p.add_argument(
         "--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides, e.g. model.use_motion_comp=false"
     )
     p.set_defaults(func=_attach)
@@ -229,7 +236,7 @@ def _attach(args: argparse.Namespace) -> int:
     from h4d.train.landmarks import attach_landmarks
 
     check_output_path(args.output)
-    info = attach_landmarks(args.model, args.estimator, args.output, args.lmm, args.set)
+    info = attach_landmarks(args.model, args.estimator, args.output, args.lmm, args.set, args.view_estimator)
     print(f"wrote {info['out']}: {info['kept']} weights kept, motion code of {info['code_dim']} dims")
     if info["untrained"]:
         print(

@@ -81,6 +81,14 @@ class EncoderConfig:
     # at 4 turns, RESULTS.md), "mean" averages them.
     landmark_turns: int = 1
     landmark_turn_fusion: str = "precision"
+    # A second estimator for one-sided input (what one or a few depth cameras see: depth
+    # recordings, spatial completion; `reconstruct(partial=True)` or with `viewpoints`), trained
+    # with `landmarks train --view`: one-camera views cost an estimator trained on them 2-8 % on
+    # whole clouds and gain it 20-40 % on one side (RESULTS.md), so each input kind gets its own.
+    view_landmarks: bool = False
+    view_landmark_point_widths: tuple[int, ...] = (64, 128)
+    view_landmark_global_width: int = 256
+    view_landmark_head_widths: tuple[int, ...] = (256, 128)
 
 
 @dataclass
@@ -169,6 +177,8 @@ class H4DConfig:
             raise InputError("encoder.landmark_fit_steps, landmark_shape_prior and landmark_code_steps must be >= 0")
         if self.encoder.landmark_turns < 1 or not self.encoder.landmark_code_lr > 0:
             raise InputError("encoder.landmark_turns must be >= 1 and encoder.landmark_code_lr > 0")
+        if self.encoder.view_landmarks and not self.encoder.landmarks:
+            raise InputError("encoder.view_landmarks is a second landmark estimator: it needs encoder.landmarks")
         if self.encoder.landmark_turn_fusion not in ("mean", "precision"):
             raise InputError(
                 f"encoder.landmark_turn_fusion must be 'mean' or 'precision', got {self.encoder.landmark_turn_fusion!r}"

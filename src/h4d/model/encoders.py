@@ -275,12 +275,20 @@ class CompositionalEncoder(nn.Module):
             None if enc.landmarks else ResnetPointNet(config.shape_dim, 3, enc.spatial_hidden, enc.spatial_blocks)
         )
         self.landmark_net = None
+        self.view_landmark_net = None  # encoder.view_landmarks: the estimator for one-sided input
         if enc.landmarks:  # c_s and c_p come from the landmark fit (H4D.fit_frames)
             self.pose_encoder = None
             self.landmark_net = LandmarkNet(
                 LandmarkNetConfig(enc.landmark_point_widths, enc.landmark_global_width, enc.landmark_head_widths),
                 NUM_LANDMARKS,
             )
+            if enc.view_landmarks:
+                self.view_landmark_net = LandmarkNet(
+                    LandmarkNetConfig(
+                        enc.view_landmark_point_widths, enc.view_landmark_global_width, enc.view_landmark_head_widths
+                    ),
+                    NUM_LANDMARKS,
+                )
         elif enc.pose_from_frames:
             self.pose_encoder = None  # c_p is frame 0 of the per-frame rotations
         elif enc.pose_head == "rot6d":

@@ -131,19 +131,23 @@ class H4D(nn.Module):
             self.shape_comp = ShapeComp(hierarchy, config.shape_comp, config.aux_dim, config.shape_comp_gru)
 
     # ------------------------------------------------------------------ encoder
-    def encode(self, points: torch.Tensor, landmarks: "LandmarkEncoding | None" = None) -> Codes:
-        """points (B, T, N, 3), global translation removed -> Codes."""
-        return self._encode(points, landmarks)[0]
+    def encode(
+        self, points: torch.Tensor, landmarks: "LandmarkEncoding | None" = None, one_sided: bool = False
+    ) -> Codes:
+        """points (B, T, N, 3), global translation removed -> Codes. `one_sided`: the points
+        are what depth cameras see of the person (one side), read by the estimator for such
+        input where the model has one (encoder.view_landmarks)."""
+        return self._encode(points, landmarks, one_sided)[0]
 
     def encode_with_frames(self, points: torch.Tensor) -> tuple[Codes, Encoded]:
         """`encode`, plus what the encoder read on the way, training signals: the per-frame
         rotations (B, T, J, 3, 3) of its per-frame pose head (config.encoder.frame_pose_head,
         else None) and the per-point part / canonical estimates (encoder.part_head, else None)."""
-        codes, encoded, _ = self._encode(points, None)
+        codes, encoded, _ = self._encode(points, None, False)
         return codes, encoded
 
     def encode_with_landmarks(
-        self, points: torch.Tensor, landmarks: "LandmarkEncoding | None" = None
+        self, points: torch.Tensor, landmarks: "LandmarkEncoding | None" = None, one_sided: bool = False
     ) -> tuple[Codes, "LandmarkEncoding | None"]:
         """`encode`, and with encoder.landmarks what its landmark path found (else None).
 
@@ -151,12 +155,12 @@ class H4D(nn.Module):
         translation of each frame: its answer for the same points centred another way is the
         same shape, rotations and codes. `landmarks` = that answer from an earlier call on the
         same points (e.g. before a better translation estimate) skips it; only the networks that
-        read the centred points (c_a, ...) run again."""
-        codes, _, found = self._encode(points, landmarks)
+        read the centred points (c_a, ...) run again. `one_sided` as in `encode`."""
+        codes, _, found = self._encode(points, landmarks, one_sided)
         return codes, found
 
     def _encode(
-        self, points: torch.Tensor, landmarks: "LandmarkEncoding | None"
+        self, points: torch.Tensor, landmarks: "LandmarkEncoding | None", one_sided: bool
     ) -> tuple[Codes, Encoded, "LandmarkEncoding | None"]:
         if self.encoder is None:
             raise InputError("this H4D model has no encoder (dropped for auto-decoding)")
@@ -165,7 +169,7 @@ class H4D(nn.Module):
             raise InputError("landmarks were given to a model without encoder.landmarks")
         fitted, marks, weights = None, None, None
         if lm and landmarks is None:
-            fits, marks, weights = self.fit_frames(points)
+            fits, marks, weights = self.fit_frames(points, one_sided)
             betas = torch.stack([f.betas for f in fits])
             poses = torch.stack([f.poses for f in fits]).reshape(*points.shape[:2], -1, 3)
             fitted = (betas, axis_angle_to_matrix(poses))
@@ -207,21 +211,27 @@ class H4D(nn.Module):
         return codes, encoded, found
 
     @torch.no_grad()
-    def fit_frames(self, points: torch.Tensor) -> tuple[list[LandmarkFit], torch.Tensor, torch.Tensor]:
+    def fit_frames(
+        self, points: torch.Tensor, one_sided: bool = False
+    ) -> tuple[list[LandmarkFit], torch.Tensor, torch.Tensor]:
         """encoder.landmarks: every frame's landmarks voted by the landmark network (over
         encoder.landmark_turns turns of the frame, combined by encoder.landmark_turn_fusion),
         then the body fitted to each window's (weights 1 / (spread^2 + 1 cm^2): votes the
         points agree on count more). points (B, T, N, 3) -> one LandmarkFit per window, the
-        landmarks (B, T, L, 3) and their weights (B, T, L)."""
+        landmarks (B, T, L, 3) and their weights (B, T, L). `one_sided`: read by
+        encoder.view_landmark_net (trained on one-camera views) where the model has one."""
         if self.encoder is None or self.encoder.landmark_net is None:
             raise InputError("this H4D model has no landmark estimator (encoder.landmarks)")
+        net = self.encoder.landmark_net
+        if one_sided and self.encoder.view_landmark_net is not None:
+            net = self.encoder.view_landmark_net
         batch, frames = points.shape[:2]
         enc = self.config.encoder
         flat = points.reshape(batch * frames, *points.shape[2:])
         turned, variances = [], []
         for turn in range(enc.landmark_turns):  # test-time turns about the vertical
             rotation = yaw_matrices(flat.new_full((1,), 2 * torch.pi * turn / enc.landmark_turns))[0]
-            votes = self.encoder.landmark_net(flat @ rotation.T)
+            votes = net(flat @ rotation.T)
             turned.append(votes.landmarks @ rotation)
             variances.append(votes.spread.square())
         answers, spread2 = torch.stack(turned), torch.stack(variances)  # (K, M, L, 3), (K, M, L)

@@ -367,11 +367,13 @@ def attach_landmarks(
     out: str | Path,
     lmm_path: str | Path | None = None,
     overrides: list[str] | tuple[str, ...] = (),
+    view_checkpoint: str | Path | None = None,
 ) -> dict:
     """A trained H4D checkpoint with the landmark estimator as its per-frame read-out
     (model.encoder.landmarks): every weight of the H4D network whose name and shape still
     fit is kept, the estimator's weights are put in, and `lmm_path` (optional) replaces the
-    LMM. Returns what was kept and what starts untrained (e.g. the motion GRU's read-out
+    LMM. `view_checkpoint` (optional): a second estimator for one-sided input
+    (model.encoder.view_landmarks; one trained with `landmarks train --view`). Returns what was kept and what starts untrained (e.g. the motion GRU's read-out
     and Motion-Comp's input after an LMM of another size: turn them off with overrides
     model.use_motion_comp=false model.encoder.landmark_motion_residual=false, or train
     stage 2 from the result)."""
@@ -391,15 +393,26 @@ def attach_landmarks(
     run.model.encoder.landmark_point_widths = tuple(net_config["point_widths"])
     run.model.encoder.landmark_global_width = int(net_config["global_width"])
     run.model.encoder.landmark_head_widths = tuple(net_config["head_widths"])
+    estimators = [(landmark_checkpoint, lm_payload)]
+    view_net = None
+    run.model.encoder.view_landmarks = view_checkpoint is not None
+    if view_checkpoint is not None:
+        view_net, view_payload = load_landmark_net(view_checkpoint)
+        estimators.append((view_checkpoint, view_payload))
+        view_config = view_payload["config"]["net"]
+        run.model.encoder.view_landmark_point_widths = tuple(view_config["point_widths"])
+        run.model.encoder.view_landmark_global_width = int(view_config["global_width"])
+        run.model.encoder.view_landmark_head_widths = tuple(view_config["head_widths"])
     run = apply_overrides(run, list(overrides))
     run.model.__post_init__()
     body = BodyModel.load(run.body)
     check_body(payload, body)
-    if lm_payload.get("body", {}).get("fingerprint") not in (None, body.fingerprint):
-        raise CheckpointError(
-            f"{landmark_checkpoint}: the estimator was trained on another body "
-            f"({lm_payload['body'].get('name')}) than the model's ({run.body})"
-        )
+    for path, estimator in estimators:
+        if estimator.get("body", {}).get("fingerprint") not in (None, body.fingerprint):
+            raise CheckpointError(
+                f"{path}: the estimator was trained on another body "
+                f"({estimator['body'].get('name')}) than the model's ({run.body})"
+            )
     lmm = (
         LinearMotionModel.load(lmm_path, body.fingerprint)
         if lmm_path is not None
@@ -411,10 +424,14 @@ def attach_landmarks(
     model = H4D(run.model, body, lmm, hierarchy_cache=Path.home() / ".cache" / "h4d")
     kept, untrained = restore_matching(payload, model)
     model.encoder.landmark_net.load_state_dict(net.state_dict())
-    untrained = [name for name in untrained if not name.startswith("encoder.landmark_net.")]
+    if view_net is not None:
+        model.encoder.view_landmark_net.load_state_dict(view_net.state_dict())
+    estimator_weights = ("encoder.landmark_net.", "encoder.view_landmark_net.")
+    untrained = [name for name in untrained if not name.startswith(estimator_weights)]
     extra = {
-        **payload["extra"],
+        **{k: v for k, v in payload["extra"].items() if k != "view_landmarks_from"},
         "landmarks_from": str(landmark_checkpoint),
+        **({"view_landmarks_from": str(view_checkpoint)} if view_checkpoint is not None else {}),
         "attached_to": str(model_checkpoint),
         "untrained": untrained,
     }
