@@ -197,3 +197,26 @@ def test_reconstruct_a_capture_of_a_person_in_a_room(tmp_path, capsys):
     assert main(["reconstruct", str(capture), "--depth", "--bbox", "0,0,0,1,nan,1", "-o", str(tmp_path / "b")]) == 2
     assert main(["reconstruct", str(capture), "--depth", "--bbox", "1,0,0,0,1,1", "-o", str(tmp_path / "b")]) == 2
     assert not (tmp_path / "far").exists() and not (tmp_path / "b").exists()  # nothing written on refusal
+
+
+@pytest.mark.parametrize("command", ["reconstruct", "fit", "complete", "predict"])
+def test_one_sided_point_files_are_read_as_partial(scans, tmp_path, monkeypatch, command):
+    """--one-sided: the applications reconstruct the point files as partial (one-sided) input,
+    the flag the model's one-sided estimator and the observed-to-surface term key on; without it
+    they are whole clouds."""
+    import h4d.apps.reconstruct as rec
+
+    calls = []
+
+    class Stop(Exception):
+        pass
+
+    def recording(*args, **kwargs):
+        calls.append(kwargs["partial"])
+        raise Stop
+
+    monkeypatch.setattr(rec, "reconstruct", recording)
+    for flag in (["--one-sided"], []):
+        with pytest.raises(Stop):
+            main([command, str(scans), "-o", str(tmp_path / "out"), *flag])
+    assert calls == [True, False]

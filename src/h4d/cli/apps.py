@@ -49,8 +49,14 @@ DEPTH_HELP = (
 
 
 def _capture_options(p: argparse.ArgumentParser, depth_help: str) -> None:
-    """--depth (`depth_help` says what the command does with the recording), --bbox, --background."""
+    """--depth (`depth_help` says what the command does with the recording), --one-sided, --bbox, --background."""
     p.add_argument("--depth", action="store_true", help=f"{DEPTH_HELP}; {depth_help}")
+    p.add_argument(
+        "--one-sided",
+        action="store_true",
+        help="the point files are one side of the person (what one or a few depth cameras see): read by "
+        "the model's estimator for one-sided input, and treated as partial points (as --depth input is)",
+    )
     p.add_argument(
         "--bbox",
         type=box,
@@ -268,7 +274,7 @@ def _reconstruct(args: argparse.Namespace) -> int:
         frames,
         stage=stage,
         refine=refine,
-        partial=args.depth,
+        partial=args.depth or args.one_sided,
         overlap=args.overlap,
         n_points=n_points,
         seed=args.seed,
@@ -322,7 +328,7 @@ def _fit(args: argparse.Namespace) -> int:
         observed=observed,
         stage=stage,
         refine=config,
-        partial=args.depth,
+        partial=args.depth or args.one_sided,
         overlap=args.overlap,
         n_points=n_points,
         seed=args.seed,
@@ -457,7 +463,7 @@ def _complete(args: argparse.Namespace) -> int:
         sequence,
         stage=stage,
         refine=config,
-        partial=args.depth,
+        partial=args.depth or args.one_sided,
         overlap=args.overlap,
         n_points=n_points,
         seed=args.seed,
@@ -488,7 +494,7 @@ def _predict(args: argparse.Namespace) -> int:
         sequence,
         stage=stage,
         refine=config,
-        partial=args.depth,
+        partial=args.depth or args.one_sided,
         n_points=n_points,
         seed=args.seed,
         init=init,
