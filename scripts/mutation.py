@@ -52,8 +52,20 @@ TARGETS = (
     Target("lmm", "src/h4d/model/lmm.py", ("tests/test_lmm.py", "tests/test_lmm_mutants.py")),
     Target("trainer", "src/h4d/train/trainer.py", ("tests/test_train_loop.py",)),
     Target("checks", "src/h4d/cli/checks.py", ("tests/test_cli_boundaries.py", "tests/test_cli_checks.py")),
-    Target("landmark_fit", "src/h4d/model/landmark_fit.py", ("tests/test_model_landmark_fit.py",)),
-    Target("frame_cache", "src/h4d/data/frame_cache.py", ("tests/test_data_frame_cache.py",)),
+    Target(
+        "landmark_fit",
+        "src/h4d/model/landmark_fit.py",
+        (
+            "tests/test_model_landmark_fit.py",
+            "tests/test_model_landmark_fit_mutants.py",
+            "tests/test_model_landmark_encoder.py",
+        ),
+    ),
+    Target(
+        "frame_cache",
+        "src/h4d/data/frame_cache.py",
+        ("tests/test_data_frame_cache.py", "tests/test_data_frame_cache_mutants.py"),
+    ),
     Target("recombine", "src/h4d/data/recombine.py", ("tests/test_data_recombine.py",)),
 )
 
