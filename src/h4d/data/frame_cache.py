@@ -242,7 +242,9 @@ class FrameCache:
         """Frames `indices` (B,), each with `n_points` of its stored points drawn at random
         (without replacement), augmented by `augment` (None = none)."""
         indices = np.sort(np.asarray(indices, dtype=np.int64))  # sorted reads of the memory map
-        if len(indices) == 0 or indices.min() < 0 or indices.max() >= len(self):
+        if len(indices) == 0:
+            raise InputError(f"frame indices must be in [0, {len(self)}), got none", self.root)
+        if indices.min() < 0 or indices.max() >= len(self):
             raise InputError(
                 f"frame indices must be in [0, {len(self)}), got {indices.min()}..{indices.max()}", self.root
             )
