@@ -163,7 +163,9 @@ def _rotation_about(axis: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
     return torch.eye(3) + s * k + (1 - c) * (k @ k)
 
 
-@pytest.mark.parametrize(("tilt", "scale", "noise"), [(20.0, 0.1, 0.005), (0.0, 0.0, 0.0), (0.5, 0.001, 1e-4)])
+@pytest.mark.parametrize(
+    ("tilt", "scale", "noise"), [(20.0, 0.1, 0.005), (0.0, 0.0, 0.0), (0.5, 0.001, 1e-4), (5.0, 0.0, 0.004)]
+)
 def test_the_augmentations_are_the_documented_draws_in_their_order(small, toy_body, tilt, scale, noise):
     """One seeded generator, consumed in the documented order — the point subset, then a tilt
     (a horizontal axis at a uniform heading, a uniform angle in ±tilt), a uniform turn about the

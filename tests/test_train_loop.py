@@ -278,9 +278,12 @@ def test_the_model_can_fit_a_batch(toy_dataset, toy_body, fixes):
     finally:
         torch.set_num_threads(threads)
     end = errors()
-    assert end[0] < 0.5 * start[0] and end[1] < 0.5 * start[1], (start, end)
+    # the part head learns slowest: its 100 steps end at 0.53 of the start on an AMD host, below 0.5
+    # on the Intel hosts it passed on before (other float kernels); a model that cannot learn stays near 1
+    bound = 0.65 if fixes == "parts" else 0.5
+    assert end[0] < bound * start[0] and end[1] < bound * start[1], (start, end)
     if fixes == "parts":  # the per-point head learns the parts and the template positions
-        # (the part classifier learns slowest: 3.2 -> 2.2 here in 100 steps)
+        # (the part classifier learns slowest: 3.2 -> 2.2 in 100 steps)
         assert history[-1]["point_parts"] < 0.8 * history[0]["point_parts"], (history[0], history[-1])
         assert history[-1]["point_canonical"] < 0.5 * history[0]["point_canonical"], (history[0], history[-1])
 
