@@ -3,6 +3,7 @@ exact resumption, mismatch errors."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -505,3 +506,31 @@ def test_resume_keeps_what_decides_the_written_files(toy_dataset, toy_body, tmp_
         assert a["step"] == b["step"], name
         assert all(torch.equal(a["model"][k], b["model"][k]) for k in a["model"]), name
         assert a["extra"]["best_pve_mm"] == b["extra"]["best_pve_mm"]
+
+
+def test_resuming_a_finished_run_adds_nothing(toy_dataset, toy_body, tmp_path):
+    """A run resumed at the step it ended on (nothing left to train) neither validates again
+    nor appends to its history: the last validation step comes back with the history."""
+    overrides = ["train.val_every=3"]
+    first = run(toy_dataset, toy_body, tmp_path / "run", steps=6, overrides=overrides)
+    again = run(toy_dataset, toy_body, tmp_path / "run", steps=6, resume=True, overrides=overrides)
+    assert [r["step"] for r in again.history["val"]] == [r["step"] for r in first.history["val"]] == [3, 6]
+    assert again.step == first.step == 6 and again.best_pve_mm == first.best_pve_mm
+
+
+def test_a_resume_writes_a_missing_lmm_file_and_warns_of_another_process_count(toy_dataset, toy_body, tmp_path, capsys):
+    """The run folder's lmm.npz is written again when it is gone; a run saved by 2 processes
+    resumed by 1 says the batch order changes (and still resumes)."""
+    overrides = ["train.val_every=3"]
+    run(toy_dataset, toy_body, tmp_path / "run", steps=3, overrides=overrides)
+    (tmp_path / "run" / "lmm.npz").unlink()
+    raw = torch.load(tmp_path / "run" / "last.pt", map_location="cpu", weights_only=False)
+    extra = json.loads(raw["extra"])  # stored as JSON text
+    assert raw["step"] == 3 and extra["world_size"] == 1
+    raw["extra"] = json.dumps({**extra, "world_size": 2})
+    torch.save(raw, tmp_path / "run" / "last.pt")
+    capsys.readouterr()
+    resumed = run(toy_dataset, toy_body, tmp_path / "run", steps=6, resume=True, overrides=overrides)
+    assert resumed.step == 6 and (tmp_path / "run" / "lmm.npz").is_file()
+    out = capsys.readouterr().out
+    assert "h4d train: warning: resuming a 2-process run on 1 processes: the batch order changes" in out
