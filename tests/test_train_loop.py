@@ -534,3 +534,50 @@ def test_a_resume_writes_a_missing_lmm_file_and_warns_of_another_process_count(t
     assert resumed.step == 6 and (tmp_path / "run" / "lmm.npz").is_file()
     out = capsys.readouterr().out
     assert "h4d train: warning: resuming a 2-process run on 1 processes: the batch order changes" in out
+
+
+def test_yaw_augmentation_turns_each_steps_windows_by_its_seeded_draw(toy_dataset, toy_body, tmp_path, monkeypatch):
+    """train.augment_yaw: every step's batch is turned about the vertical by a draw seeded by
+    (train seed, step, rank) — uniform in [-pi, pi), new every step — and training reads the
+    turned batch."""
+    import math
+
+    import h4d.train.trainer as trainer
+    from h4d.data.compose import seed_for
+
+    seen = []
+    real = trainer.augment_yaw
+
+    def recording(batch, yaw):
+        turned = real(batch, yaw)
+        seen.append((yaw.clone(), batch, turned))
+        return turned
+
+    monkeypatch.setattr(trainer, "augment_yaw", recording)
+    overrides = ["train.augment_yaw=true", "lmm.root_relative=true", "train.seed=7"]
+    run(toy_dataset, toy_body, tmp_path / "run", steps=3, overrides=overrides)
+    assert len(seen) == 3
+    for step, (yaw, batch, turned) in enumerate(seen):
+        g = torch.Generator().manual_seed(seed_for(7, step, 0, 3))
+        expected = (torch.rand(len(batch), generator=g) * 2.0 - 1.0) * math.pi
+        assert torch.equal(yaw, expected), step
+        assert not torch.allclose(turned.points, batch.points)  # the batch really turned
+    assert not torch.equal(seen[0][0], seen[1][0])
+
+
+def test_a_time_limit_stops_the_run_and_the_log_rows_are_interval_means(toy_dataset, toy_body, tmp_path):
+    """max_minutes alone: a limit already spent stops before the first step (the final state is
+    still validated and saved). The training log: each row's loss terms are the mean over its steps, its rate
+    the windows over its wall time, and "lr" the schedule's rate at that step."""
+    from h4d.train.trainer import _LossLog
+
+    stopped = run(toy_dataset, toy_body, tmp_path / "timed", steps=None, max_minutes=1e-9)
+    assert stopped.step == 0 and [r["step"] for r in stopped.history["val"]] == [0]
+    assert (tmp_path / "timed" / "last.pt").is_file()
+    log = _LossLog(every=2)
+    log.add({"total": torch.tensor(3.0), "shape": torch.tensor(1.0)}, windows=4)
+    log.add({"total": torch.tensor(5.0), "shape": torch.tensor(2.0)}, windows=4)
+    row = log.row(step=2, lr=1e-3)
+    assert (row["step"], row["lr"], row["total"], row["shape"]) == (2, 1e-3, 4.0, 1.5)
+    assert 0 < row["_interval_s"] < 60 and row["windows_per_s"] == pytest.approx(8 / row["_interval_s"])
+    assert log.count == 0 and log.sums == {} and log.windows == 0  # the next interval starts empty
