@@ -121,3 +121,21 @@ def test_a_missing_shipped_model_is_an_error_with_the_fix(monkeypatch):
     monkeypatch.setattr(h4d.paths, "shipped_checkpoint", lambda: None)
     with pytest.raises(InputError, match="reinstall h4d or pass a checkpoint file"):
         h4d.load_model()
+
+
+def test_one_sided_frames_are_reconstructed_as_partial(model, walk, monkeypatch):
+    """h4d.reconstruct(one_sided=True) hands the frames on as partial (one-sided) input, what the
+    model's one-sided estimator and the observed-to-surface fit key on; by default they are whole."""
+    import h4d.apps.reconstruct as rec
+
+    calls = []
+
+    def recording(*args, **kwargs):
+        calls.append(kwargs["partial"])
+        return "done"
+
+    monkeypatch.setattr(rec, "reconstruct", recording)
+    frames, _ = walk
+    assert h4d.reconstruct(frames, model, one_sided=True, progress=False) == "done"
+    assert h4d.reconstruct(frames, model, progress=False) == "done"
+    assert calls == [True, False]

@@ -125,11 +125,14 @@ def reconstruct(
     overlap: int = 10,
     seed: int = 0,
     progress: bool = True,
+    one_sided: bool = False,
 ) -> Reconstruction:
     """4D reconstruction of a whole sequence (any length: 30-frame windows cross-faded at the
     seams). refine: "none" (feed-forward), "fast" or "reference" (auto-decoding from the
-    encoder's codes). Returns a Reconstruction (vertices_clothed / vertices_naked (T, V, 3),
-    keypoints (T, 45, 3), poses (T, 72), betas (T, 10), translation (T, 3): metres, world)."""
+    encoder's codes). `one_sided`: the frames show one side of the person (one or a few depth
+    cameras' views): read by the model's estimator for such input and fitted as partial points
+    (`h4d reconstruct --one-sided`). Returns a Reconstruction (vertices_clothed / vertices_naked
+    (T, V, 3), keypoints (T, 45, 3), poses (T, 72), betas (T, 10), translation (T, 3): metres, world)."""
     from h4d.apps.reconstruct import reconstruct as run
 
     model = model or load_model()
@@ -139,6 +142,7 @@ def reconstruct(
         sequence,
         stage=model.stage,
         refine=refine_config(refine),
+        partial=one_sided,
         overlap=overlap,
         n_points=model.n_points,
         seed=seed,
