@@ -10,49 +10,15 @@ recovery on the first windows of a split). RESULTS.md, "What each part of the en
 from __future__ import annotations
 
 import argparse
-import types
 
 import torch
 
-from h4d.body.rotations import yaw_matrices
 from h4d.data.dataset import Open4DDataset
 from h4d.errors import InputError
 from h4d.eval.recovery import evaluate_model
 from h4d.io import write_json_atomic
 from h4d.model.checkpoint import load_trained_model
-from h4d.model.landmark_fit import fit_landmarks
 from h4d.paths import shipped_checkpoint
-
-
-def fused_fit_frames(self, points: torch.Tensor, one_sided: bool = False):
-    """H4D.fit_frames with both estimators' turns pooled before the precision fusion."""
-    batch, frames = points.shape[:2]
-    enc = self.config.encoder
-    flat = points.reshape(batch * frames, *points.shape[2:])
-    turned, variances = [], []
-    for net in (self.encoder.landmark_net, self.encoder.view_landmark_net):
-        for turn in range(enc.landmark_turns):
-            rotation = yaw_matrices(flat.new_full((1,), 2 * torch.pi * turn / enc.landmark_turns))[0]
-            votes = net(flat @ rotation.T)
-            turned.append(votes.landmarks @ rotation)
-            variances.append(votes.spread.square())
-    answers, spread2 = torch.stack(turned), torch.stack(variances)
-    share = 1.0 / (spread2 + 1e-4)
-    share = share / share.sum(0, keepdim=True)
-    marks = (share[..., None] * answers).sum(0).reshape(batch, frames, -1, 3)
-    weights = (1.0 / (spread2.mean(0) + 1e-4)).reshape(batch, frames, -1)
-    fits = [
-        fit_landmarks(
-            self.body,
-            marks[b],
-            self.landmark_vertex_ids,
-            weights[b],
-            lm_steps=enc.landmark_fit_steps,
-            shape_prior=enc.landmark_shape_prior,
-        )
-        for b in range(batch)
-    ]
-    return fits, marks, weights
 
 
 def main() -> int:
@@ -69,7 +35,9 @@ def main() -> int:
         raise InputError("the model has no second estimator (encoder.view_landmarks)", args.checkpoint)
     dataset = Open4DDataset(args.data, args.split, n_points=int(payload["config"]["data"]["n_points"]), body=model.body)
     results = {"whole-cloud estimator": evaluate_model(model, stage, dataset, windows=args.windows)}
-    model.fit_frames = types.MethodType(fused_fit_frames, model)
+    both = (model.encoder.landmark_net, model.encoder.view_landmark_net)
+    fit_frames = model.fit_frames
+    model.fit_frames = lambda points, one_sided=False: fit_frames(points, one_sided, nets=both)
     results["both estimators, fused by precision"] = evaluate_model(model, stage, dataset, windows=args.windows)
     for name, row in results.items():
         print(name, {k: round(v, 2) for k, v in row.items() if isinstance(v, float)})

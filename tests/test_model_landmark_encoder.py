@@ -218,3 +218,19 @@ def test_one_sided_input_is_read_by_the_view_estimator(toy_dataset, toy_body):
     config.encoder.view_landmarks = True
     with pytest.raises(InputError, match="view_landmarks is a second landmark estimator"):
         config.__post_init__()
+
+
+def test_pooled_estimators_are_one_precision_fusion(toy_dataset, toy_body):
+    """fit_frames(nets=...): every estimator's turns enter one fusion — the default estimator
+    passed alone changes nothing, and one estimator passed twice (every vote doubled) gives the
+    same landmarks and weights."""
+    model = _model(toy_dataset, toy_body, landmark_turns=2, landmark_fit_steps=0)
+    points = torch.randn(1, 30, 64, 3) * 0.3
+    net = model.encoder.landmark_net
+    with torch.no_grad():
+        _, marks, weights = model.fit_frames(points)
+        _, alone, alone_w = model.fit_frames(points, nets=(net,))
+        _, twice, twice_w = model.fit_frames(points, nets=(net, net))
+    assert torch.equal(marks, alone) and torch.equal(weights, alone_w)
+    torch.testing.assert_close(twice, marks, atol=1e-6, rtol=0)
+    torch.testing.assert_close(twice_w, weights, atol=0, rtol=1e-5)

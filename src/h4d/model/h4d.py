@@ -212,28 +212,30 @@ class H4D(nn.Module):
 
     @torch.no_grad()
     def fit_frames(
-        self, points: torch.Tensor, one_sided: bool = False
+        self, points: torch.Tensor, one_sided: bool = False, nets: tuple | None = None
     ) -> tuple[list[LandmarkFit], torch.Tensor, torch.Tensor]:
         """encoder.landmarks: every frame's landmarks voted by the landmark network (over
         encoder.landmark_turns turns of the frame, combined by encoder.landmark_turn_fusion),
         then the body fitted to each window's (weights 1 / (spread^2 + 1 cm^2): votes the
         points agree on count more). points (B, T, N, 3) -> one LandmarkFit per window, the
         landmarks (B, T, L, 3) and their weights (B, T, L). `one_sided`: read by
-        encoder.view_landmark_net (trained on one-camera views) where the model has one."""
+        encoder.view_landmark_net (trained on one-camera views) where the model has one.
+        `nets`: estimators whose turns are pooled into one fusion instead (a probe's choice)."""
         if self.encoder is None or self.encoder.landmark_net is None:
             raise InputError("this H4D model has no landmark estimator (encoder.landmarks)")
-        net = self.encoder.landmark_net
-        if one_sided and self.encoder.view_landmark_net is not None:
-            net = self.encoder.view_landmark_net
+        if nets is None:
+            view = self.encoder.view_landmark_net
+            nets = (view if one_sided and view is not None else self.encoder.landmark_net,)
         batch, frames = points.shape[:2]
         enc = self.config.encoder
         flat = points.reshape(batch * frames, *points.shape[2:])
         turned, variances = [], []
-        for turn in range(enc.landmark_turns):  # test-time turns about the vertical
-            rotation = yaw_matrices(flat.new_full((1,), 2 * torch.pi * turn / enc.landmark_turns))[0]
-            votes = net(flat @ rotation.T)
-            turned.append(votes.landmarks @ rotation)
-            variances.append(votes.spread.square())
+        for net in nets:
+            for turn in range(enc.landmark_turns):  # test-time turns about the vertical
+                rotation = yaw_matrices(flat.new_full((1,), 2 * torch.pi * turn / enc.landmark_turns))[0]
+                votes = net(flat @ rotation.T)
+                turned.append(votes.landmarks @ rotation)
+                variances.append(votes.spread.square())
         answers, spread2 = torch.stack(turned), torch.stack(variances)  # (K, M, L, 3), (K, M, L)
         share = 1.0 / (spread2 + 1e-4) if enc.landmark_turn_fusion == "precision" else torch.ones_like(spread2)
         share = share / share.sum(0, keepdim=True)
