@@ -15,19 +15,15 @@ import time
 import numpy as np
 import torch
 
+from bench_segment import walking_body  # the same body as the segmentation benchmark (run from benchmarks/)
+
 from h4d.apps.translation import seen_surface_centroids, surface_centroids
-from h4d.body.model import BodyModel
 
 
 def window(frames: int = 30) -> tuple[torch.Tensor, torch.Tensor]:
-    body = BodyModel.load("open-smpl")
-    poses = torch.zeros(frames, 72)
-    swing = 0.5 * torch.sin(torch.arange(frames) / 3.0)
-    poses[:, 3], poses[:, 6] = swing, -swing  # the hips
-    poses[:, 16 * 3 + 2], poses[:, 17 * 3 + 2] = -1.2, 1.2  # arms down
-    with torch.no_grad():
-        vertices = body(torch.zeros(frames, 10), poses).vertices
-    return vertices, body.faces
+    """The segmentation benchmark's walking open-smpl body (bench_segment.walking_body), as tensors."""
+    vertices, faces = walking_body(frames)
+    return torch.from_numpy(vertices).float(), torch.from_numpy(faces)
 
 
 def cameras(views: int, frames: int, floor: float) -> np.ndarray:
