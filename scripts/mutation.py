@@ -34,6 +34,9 @@ class Target:
     name: str
     module: str  # path under the repository root
     tests: tuple[str, ...]
+    # CPU-time limit per mutant = (estimated test time + 5 s) x this x 2. The trainer's tests
+    # take ~40 s, and its step-counter mutants loop forever: 15 would give each 22 min
+    timeout_multiplier: float = 15.0
 
 
 TARGETS = (
@@ -50,7 +53,12 @@ TARGETS = (
         ("tests/test_geometry_chamfer.py", "tests/test_eval_metrics_reference.py"),
     ),
     Target("lmm", "src/h4d/model/lmm.py", ("tests/test_lmm.py", "tests/test_lmm_mutants.py")),
-    Target("trainer", "src/h4d/train/trainer.py", ("tests/test_train_loop.py",)),
+    Target(
+        "trainer",
+        "src/h4d/train/trainer.py",
+        ("tests/test_train_loop.py", "tests/test_train_trainer_mutants.py"),
+        timeout_multiplier=2.0,
+    ),
     Target("checks", "src/h4d/cli/checks.py", ("tests/test_cli_boundaries.py", "tests/test_cli_checks.py")),
     Target(
         "landmark_fit",
@@ -101,7 +109,7 @@ def prepare(target: Target, work: Path) -> Path:
         # CPU-time limit per mutant = (estimated test time + constant) x multiplier x 2: with 5 and
         # mutmut's 1 s, the LMM tests' untouched mutants (a tqdm label) ran out of CPU at ~10 s and
         # were counted as killed, so the limit leaves room for a module fixture and torch's import
-        "timeout_multiplier = 15.0\n"
+        f"timeout_multiplier = {target.timeout_multiplier}\n"
         "timeout_constant = 5.0\n"
     )
     (root / "pyproject.toml").write_text(config)
@@ -140,8 +148,10 @@ def results(root: Path, mutmut: str) -> dict[str, str]:
     return states
 
 
-def run_target(target: Target, work: Path, out: Path, mutmut: str, children: int) -> dict:
-    root = prepare(target, work)
+def run_target(target: Target, work: Path, out: Path, mutmut: str, children: int, keep: bool = False) -> dict:
+    root = work / target.name
+    if not (keep and (root / "mutants").is_dir()):
+        root = prepare(target, work)
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     shared = REPO.parent / "shared" / "data"
     if "H4D_SHARED_DATA" not in env and shared.is_dir():
@@ -192,6 +202,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--work", type=Path, default=Path("/tmp/h4d-mutation"), help="scratch folder")
     parser.add_argument("--out", type=Path, default=REPO / "docs" / "results" / "mutation")
     parser.add_argument("--children", type=int, default=1, help="mutants tested at once (default 1)")
+    parser.add_argument(
+        "--keep",
+        action="store_true",
+        help="continue a stopped run in its scratch copy (its mutants' results stand) instead of starting afresh",
+    )
     args = parser.parse_args(argv)
     by_name = {t.name: t for t in TARGETS}
     if args.list:
@@ -205,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
     if mutmut is None:
         parser.error("mutmut is not installed (pip install -c requirements.lock mutmut)")
     for name in args.targets or list(by_name):
-        report = run_target(by_name[name], args.work, args.out, mutmut, args.children)
+        report = run_target(by_name[name], args.work, args.out, mutmut, args.children, args.keep)
         print(
             f"{name:13s} {report['mutants']:4d} mutants  score {100 * report['score']:5.1f} %  "
             f"{report['counts']}  {report['seconds']:.0f} s",

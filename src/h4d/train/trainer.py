@@ -244,7 +244,9 @@ class Trainer:
             save_yaml(self.out / "config.yaml", self.cfg)
             from torch.utils.tensorboard import SummaryWriter
 
-            self.writer = SummaryWriter(str(self.out / "tb"), purge_step=state.step if state.step else None)
+            # last.pt of step s is written after step s's log row and validation: what a
+            # stopped run logged past s is dropped from the display, step s itself kept
+            self.writer = SummaryWriter(str(self.out / "tb"), purge_step=state.step + 1 if state.step else None)
             if self.model.lmm is not None and not (self.out / "lmm.npz").exists():
                 self.model.lmm.save(self.out / "lmm.npz")  # every run folder holds the basis it was trained with
 
