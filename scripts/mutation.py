@@ -3,6 +3,8 @@
     python scripts/mutation.py                      # every target below
     python scripts/mutation.py metrics lbs          # some of them
     python scripts/mutation.py --list               # the targets and their tests
+    python scripts/mutation.py trainer --keep       # continue a stopped run
+    python scripts/mutation.py trainer --recheck    # its survivors again, with today's tests
 
 Each target is one module and the tests that own it. For each, the module is mutated by
 `mutmut` (3.x; `pip install -c requirements.lock mutmut`) in a scratch copy of `src/`,
@@ -191,6 +193,70 @@ def run_target(target: Target, work: Path, out: Path, mutmut: str, children: int
     return report
 
 
+def recheck_target(target: Target, work: Path, out: Path, limit_s: float) -> dict:
+    """Test a finished run's survivors again with this checkout's tests (after tests were
+    added for them): each survivor is switched on in the scratch copy's mutated code the way
+    mutmut does it (MUTANT_UNDER_TEST) and the target's tests run on it until one fails.
+    The current tests go into the copy mutmut runs from (mutants/tests), not the one it
+    hashes, so its recorded results stay valid. Updates <target>.json: the counts, the score
+    and the survivors, with the rechecked names listed."""
+    root = work / target.name
+    report_path = out / f"{target.name}.json"
+    if not (root / "mutants").is_dir() or not report_path.is_file():
+        raise SystemExit(f"{target.name}: no finished run to recheck ({root}/mutants, {report_path})")
+    report = json.loads(report_path.read_text())
+    tests_dir = root / "mutants" / "tests"
+    shutil.rmtree(tests_dir)
+    shutil.copytree(REPO / "tests", tests_dir, ignore=shutil.ignore_patterns("__pycache__"))
+    tests = [t for t in target.tests if (REPO / t).is_file()]
+    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", PYTHONPATH=str(root / "mutants" / "src"))
+    shared = REPO.parent / "shared" / "data"
+    if "H4D_SHARED_DATA" not in env and shared.is_dir():
+        env["H4D_SHARED_DATA"] = str(shared)
+    clean = subprocess.run(
+        [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
+        cwd=root / "mutants",
+        env={**env, "MUTANT_UNDER_TEST": ""},
+        capture_output=True,
+        text=True,
+    )
+    if clean.returncode != 0:
+        raise SystemExit(f"{target.name}: the tests fail without a mutant:\n{(clean.stdout + clean.stderr)[-3000:]}")
+    verdicts = {}
+    for name, survivor in report["survivors"].items():
+        try:
+            run = subprocess.run(
+                [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
+                cwd=root / "mutants",
+                env={**env, "MUTANT_UNDER_TEST": name},
+                capture_output=True,
+                text=True,
+                timeout=limit_s,
+            )
+            verdict = {0: "survived", 1: "killed"}.get(run.returncode)
+            if verdict is None:
+                raise SystemExit(f"{name}: pytest exited {run.returncode}:\n{(run.stdout + run.stderr)[-3000:]}")
+        except subprocess.TimeoutExpired:
+            verdict = "timeout"
+        verdicts[name] = verdict
+        print(f"{name}: {survivor['state']} -> {verdict}", flush=True)
+    counts = report["counts"]
+    for name, verdict in verdicts.items():
+        if verdict != "survived":
+            before = report["survivors"].pop(name)["state"]
+            counts[before] -= 1
+            counts[verdict] = counts.get(verdict, 0) + 1
+    report["counts"] = {k: v for k, v in counts.items() if v}
+    ran = sum(v for k, v in counts.items() if k not in ("skipped", "no tests", "not checked"))
+    report["score"] = round((counts.get("killed", 0) + counts.get("timeout", 0)) / ran, 4) if ran else 0.0
+    report["tests"] = tests
+    report["rechecked"] = verdicts
+    tmp = out / f".{target.name}.json.tmp"
+    tmp.write_text(json.dumps(report, indent=1) + "\n")
+    tmp.replace(report_path)
+    return report
+
+
 def mutmut_version(mutmut: str) -> str:
     return subprocess.run([mutmut, "--version"], capture_output=True, text=True).stdout.strip()
 
@@ -207,6 +273,12 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="continue a stopped run in its scratch copy (its mutants' results stand) instead of starting afresh",
     )
+    parser.add_argument(
+        "--recheck",
+        action="store_true",
+        help="test a finished run's survivors again with this checkout's tests and update its JSON",
+    )
+    parser.add_argument("--limit", type=float, default=600.0, help="seconds per survivor on --recheck (default 600)")
     args = parser.parse_args(argv)
     by_name = {t.name: t for t in TARGETS}
     if args.list:
@@ -220,6 +292,10 @@ def main(argv: list[str] | None = None) -> int:
     if mutmut is None:
         parser.error("mutmut is not installed (pip install -c requirements.lock mutmut)")
     for name in args.targets or list(by_name):
+        if args.recheck:
+            report = recheck_target(by_name[name], args.work, args.out, args.limit)
+            print(f"{name:13s} score {100 * report['score']:5.1f} % after the recheck  {report['counts']}", flush=True)
+            continue
         report = run_target(by_name[name], args.work, args.out, mutmut, args.children, args.keep)
         print(
             f"{name:13s} {report['mutants']:4d} mutants  score {100 * report['score']:5.1f} %  "

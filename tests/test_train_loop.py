@@ -337,7 +337,7 @@ def test_resume_on_another_dataset_is_refused(toy_dataset, toy_body, tmp_path):
         BuildConfig(n_points=64, n_val=5, eval_counts={"test": 4, "test_id": 4, "novel": None}),
     )
     config = load_run_config("tiny")
-    with pytest.raises(CheckpointError, match="another dataset"):
+    with pytest.raises(CheckpointError) as error:
         train(
             TrainRequest(
                 config,
@@ -351,6 +351,13 @@ def test_resume_on_another_dataset_is_refused(toy_dataset, toy_body, tmp_path):
                 progress=False,
             )
         )
+    from h4d.data.store import dataset_fingerprint
+
+    stored, current = dataset_fingerprint(toy_dataset[0]), dataset_fingerprint(other)
+    assert str(error.value) == (
+        f"{out / 'last.pt'}: the run was trained on another dataset (fingerprint {stored}, {toy_dataset[0]}); "
+        f"--data {other} is {current}"
+    )
     assert run(toy_dataset, toy_body, out, steps=3, resume=True).step == 3  # the same data still resumes
 
 

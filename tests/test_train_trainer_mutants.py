@@ -395,3 +395,105 @@ def test_the_run_folder_holds_its_config_and_motion_model(toy_dataset, toy_body,
     assert to_dict(written) == to_dict(load_run_config("tiny", overrides))
     saved = LinearMotionModel.load(tmp_path / "run" / "lmm.npz")
     assert torch.equal(saved.components_body, result.model.lmm.components_body.to(saved.components_body.dtype))
+
+
+def test_the_supervised_frame_and_vertex_draws_at_their_boundaries():
+    """Offsets are supervised on a subset of frames only in stage 2 and only for 0 < count <
+    frames (0 or all: every frame, None); vertices likewise for 0 < count < vertices. One
+    frame or vertex is a draw of one."""
+    from h4d.data.compose import seed_for
+
+    cpu = torch.device("cpu")
+    for stage, count in ((1, 4), (0, 4), (2, 0), (2, 30), (2, 31)):
+        assert trainer._offset_frames(stage, count, 30, 0, 0, 0, cpu) is None, (stage, count)
+    for count in (1, 29):
+        drawn = trainer._offset_frames(2, count, 30, 7, 3, 1, cpu)
+        g = torch.Generator().manual_seed(seed_for(7, 3, 1, 2))
+        assert torch.equal(drawn, torch.randperm(30, generator=g)[:count].sort().values)
+    for count in (0, 100, 101):
+        assert trainer._vertex_subset(count, 100, 0, 0, 0, cpu) is None, count
+    for count in (1, 99):
+        drawn = trainer._vertex_subset(count, 100, 7, 3, 1, cpu)
+        g = torch.Generator().manual_seed(seed_for(7, 3, 1, 4))
+        assert torch.equal(drawn, torch.randperm(100, generator=g)[:count].sort().values)
+
+
+def test_the_start_up_refusals_and_notices_word_for_word(toy_dataset, toy_body, tmp_path, capsys):
+    from h4d.errors import InputError
+
+    out = tmp_path / "run"
+    run(toy_dataset, toy_body, out, steps=1)
+    with pytest.raises(InputError) as error:
+        run(toy_dataset, toy_body, out, steps=2)
+    assert (
+        str(error.value)
+        == f"{out}: the run folder already holds last.pt; pass --resume to continue it or choose a new --out"
+    )
+    with pytest.raises(InputError) as error:
+        run(toy_dataset, toy_body, tmp_path / "init", stage=1, steps=1, init=out / "last.pt")
+    assert str(error.value) == f"{out / 'last.pt'}: --init initialises stage 2 from a stage-1 checkpoint"
+    with pytest.raises(ckpt.CheckpointError) as error:
+        run(toy_dataset, toy_body, out, stage=2, steps=2, resume=True)
+    assert str(error.value) == f"{out / 'last.pt'}: a stage-1 checkpoint cannot resume stage 2"
+    with pytest.raises(InputError) as error:
+        run(
+            toy_dataset,
+            toy_body,
+            tmp_path / "yaw",
+            steps=1,
+            overrides=["train.augment_yaw=true", "lmm.root_relative=false"],
+        )
+    assert str(error.value) == (
+        "train.augment_yaw needs a root-relative LMM (lmm.root_relative=true): world axis-angle "
+        "deltas are not the same motion after a turn"
+    )
+    capsys.readouterr()
+    run(
+        toy_dataset,
+        toy_body,
+        out,
+        steps=2,
+        resume=True,
+        overrides=["train.stage1.lr_decay_step=1", "train.stage1.lr=2e-3"],
+    )
+    assert capsys.readouterr().out.splitlines()[0] == (
+        "h4d train: resuming with a changed learning-rate schedule (train.stage1.lr, train.stage1.lr_decay_step)"
+    )
+    run(
+        toy_dataset,
+        toy_body,
+        out,
+        steps=3,
+        resume=True,
+        overrides=["train.stage1.lr_decay_step=1", "train.stage1.lr=2e-3"],
+    )
+    assert "changed learning-rate schedule" not in capsys.readouterr().out  # the same schedule as the file's
+
+
+def test_the_mesh_hierarchy_cache_defaults_to_the_users_cache_folder(toy_dataset, toy_body, tmp_path, monkeypatch):
+    seen = []
+    real = trainer.H4D
+
+    def recording(*args, **kwargs):
+        seen.append(kwargs["hierarchy_cache"])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(trainer, "H4D", recording)
+    run(toy_dataset, toy_body, tmp_path / "a", steps=0)
+    run(toy_dataset, toy_body, tmp_path / "b", steps=0, hierarchy_cache=tmp_path / "cache")
+    assert seen == [Path.home() / ".cache" / "h4d", tmp_path / "cache"]
+
+
+def test_a_validation_that_only_equals_the_best_keeps_the_earlier_best(toy_dataset, toy_body, tmp_path, monkeypatch):
+    """With a learning rate of 1e-30 every validation scores the same: best.pt stays the first
+    (a later model must be better, not as good, to replace it). Each validation redraws the
+    curves of the whole history under the run's title."""
+    import h4d.train.curves as curves
+
+    plots = []
+    monkeypatch.setattr(curves, "plot_training_curves", lambda history, path, title: plots.append((path, title)))
+    zero = ["train.stage1.lr=1e-30", "train.stage1.lr_decayed=1e-30", "train.val_every=1"]
+    result = run(toy_dataset, toy_body, tmp_path / "flat", steps=3, overrides=zero)
+    assert len({row["pve_mm"] for row in result.history["val"]}) == 1 and len(result.history["val"]) == 3
+    assert ckpt.load_checkpoint(tmp_path / "flat" / "best.pt")["step"] == 1
+    assert plots == [(tmp_path / "flat" / "curves.png", "H4D stage 1 (flat)")] * 3
