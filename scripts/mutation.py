@@ -25,6 +25,7 @@ import shutil
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -58,7 +59,7 @@ TARGETS = (
     Target(
         "trainer",
         "src/h4d/train/trainer.py",
-        ("tests/test_train_loop.py", "tests/test_train_trainer_mutants.py"),
+        ("tests/test_train_trainer_mutants.py", "tests/test_train_loop.py"),  # the fast one first: -x stops there
         timeout_multiplier=2.0,
     ),
     Target("checks", "src/h4d/cli/checks.py", ("tests/test_cli_boundaries.py", "tests/test_cli_checks.py")),
@@ -193,7 +194,7 @@ def run_target(target: Target, work: Path, out: Path, mutmut: str, children: int
     return report
 
 
-def recheck_target(target: Target, work: Path, out: Path, limit_s: float) -> dict:
+def recheck_target(target: Target, work: Path, out: Path, limit_s: float, children: int = 1) -> dict:
     """Test a finished run's survivors again with this checkout's tests (after tests were
     added for them): each survivor is switched on in the scratch copy's mutated code the way
     mutmut does it (MUTANT_UNDER_TEST) and the target's tests run on it until one fails.
@@ -222,8 +223,8 @@ def recheck_target(target: Target, work: Path, out: Path, limit_s: float) -> dic
     )
     if clean.returncode != 0:
         raise SystemExit(f"{target.name}: the tests fail without a mutant:\n{(clean.stdout + clean.stderr)[-3000:]}")
-    verdicts = {}
-    for name, survivor in report["survivors"].items():
+
+    def verdict_of(name: str) -> str:
         try:
             run = subprocess.run(
                 [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
@@ -233,13 +234,18 @@ def recheck_target(target: Target, work: Path, out: Path, limit_s: float) -> dic
                 text=True,
                 timeout=limit_s,
             )
-            verdict = {0: "survived", 1: "killed"}.get(run.returncode)
-            if verdict is None:
-                raise SystemExit(f"{name}: pytest exited {run.returncode}:\n{(run.stdout + run.stderr)[-3000:]}")
         except subprocess.TimeoutExpired:
-            verdict = "timeout"
-        verdicts[name] = verdict
-        print(f"{name}: {survivor['state']} -> {verdict}", flush=True)
+            return "timeout"
+        verdict = {0: "survived", 1: "killed"}.get(run.returncode)
+        if verdict is None:
+            raise SystemExit(f"{name}: pytest exited {run.returncode}:\n{(run.stdout + run.stderr)[-3000:]}")
+        return verdict
+
+    verdicts = {}
+    with ThreadPoolExecutor(max_workers=children) as pool:  # each survivor is its own pytest process
+        for name, verdict in zip(report["survivors"], pool.map(verdict_of, list(report["survivors"]))):
+            verdicts[name] = verdict
+            print(f"{name}: {report['survivors'][name]['state']} -> {verdict}", flush=True)
     counts = report["counts"]
     for name, verdict in verdicts.items():
         if verdict != "survived":
@@ -293,7 +299,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("mutmut is not installed (pip install -c requirements.lock mutmut)")
     for name in args.targets or list(by_name):
         if args.recheck:
-            report = recheck_target(by_name[name], args.work, args.out, args.limit)
+            report = recheck_target(by_name[name], args.work, args.out, args.limit, args.children)
             print(f"{name:13s} score {100 * report['score']:5.1f} % after the recheck  {report['counts']}", flush=True)
             continue
         report = run_target(by_name[name], args.work, args.out, mutmut, args.children, args.keep)
