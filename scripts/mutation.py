@@ -205,6 +205,8 @@ def recheck_target(target: Target, work: Path, out: Path, limit_s: float, childr
     report_path = out / f"{target.name}.json"
     if not (root / "mutants").is_dir() or not report_path.is_file():
         raise SystemExit(f"{target.name}: no finished run to recheck ({root}/mutants, {report_path})")
+    if (root / target.module).read_bytes() != (REPO / target.module).read_bytes():
+        raise SystemExit(f"{target.name}: {target.module} changed since the run; run it again instead")
     report = json.loads(report_path.read_text())
     tests_dir = root / "mutants" / "tests"
     shutil.rmtree(tests_dir)
