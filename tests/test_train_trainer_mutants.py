@@ -497,3 +497,31 @@ def test_a_validation_that_only_equals_the_best_keeps_the_earlier_best(toy_datas
     assert len({row["pve_mm"] for row in result.history["val"]}) == 1 and len(result.history["val"]) == 3
     assert ckpt.load_checkpoint(tmp_path / "flat" / "best.pt")["step"] == 1
     assert plots == [(tmp_path / "flat" / "curves.png", "H4D stage 1 (flat)")] * 3
+
+
+def test_a_checkpoint_without_history_or_best_score_resumes_from_scratch_bookkeeping(toy_dataset, toy_body, tmp_path):
+    """A last.pt whose extra lacks the history and the best score (an older writer) resumes
+    with an empty history and no best yet: the next validation writes best.pt."""
+    out = tmp_path / "run"
+    run(toy_dataset, toy_body, out, steps=1, overrides=["train.val_every=1000"])
+    rewrite_last(out, lambda raw: [raw["extra"].pop(key) for key in ("history", "best_pve_mm")])
+    (out / "best.pt").unlink()
+    resumed = run(toy_dataset, toy_body, out, steps=2, resume=True, overrides=["train.val_every=1000"])
+    assert [row["step"] for row in resumed.history["val"]] == [2]
+    assert [row["step"] for row in resumed.history["train"]] == [2]  # step 1's row went with the history
+    assert ckpt.load_checkpoint(out / "best.pt")["step"] == 2
+
+
+def test_an_optimizer_state_that_does_not_fit_is_named(toy_dataset, toy_body, tmp_path):
+    out = tmp_path / "run"
+    run(toy_dataset, toy_body, out, steps=1)
+
+    def drop_a_parameter(raw):
+        raw["optimizer"]["param_groups"][0]["params"] = raw["optimizer"]["param_groups"][0]["params"][:-1]
+
+    rewrite_last(out, drop_a_parameter)
+    with pytest.raises(ckpt.CheckpointError) as error:
+        run(toy_dataset, toy_body, out, steps=2, resume=True)
+    message = str(error.value)
+    assert message.startswith(f"{out / 'last.pt'}: optimizer state does not fit (") and message.endswith(")")
+    assert "parameter group" in message  # torch's own reason, kept
