@@ -194,13 +194,23 @@ def run_target(target: Target, work: Path, out: Path, mutmut: str, children: int
     return report
 
 
-def recheck_target(target: Target, work: Path, out: Path, limit_s: float, children: int = 1) -> dict:
+def recheck_target(
+    target: Target,
+    work: Path,
+    out: Path,
+    limit_s: float,
+    children: int = 1,
+    only: str | None = None,
+    tests: list[str] | None = None,
+) -> dict:
     """Test a finished run's survivors again with this checkout's tests (after tests were
     added for them): each survivor is switched on in the scratch copy's mutated code the way
     mutmut does it (MUTANT_UNDER_TEST) and the target's tests run on it until one fails.
     The current tests go into the copy mutmut runs from (mutants/tests), not the one it
     hashes, so its recorded results stay valid. Updates <target>.json: the counts, the score
-    and the survivors, with the rechecked names listed."""
+    and the survivors, with the rechecked names listed. `only`: the survivors whose diff
+    matches this regular expression; `tests`: other tests than the target's (e.g. one that
+    runs the module in subprocesses, which mutmut cannot attribute to a function)."""
     root = work / target.name
     report_path = out / f"{target.name}.json"
     if not (root / "mutants").is_dir() or not report_path.is_file():
@@ -211,7 +221,7 @@ def recheck_target(target: Target, work: Path, out: Path, limit_s: float, childr
     tests_dir = root / "mutants" / "tests"
     shutil.rmtree(tests_dir)
     shutil.copytree(REPO / "tests", tests_dir, ignore=shutil.ignore_patterns("__pycache__"))
-    tests = [t for t in target.tests if (REPO / t).is_file()]
+    tests = [t for t in (tests or target.tests) if (REPO / t).is_file()]
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", PYTHONPATH=str(root / "mutants" / "src"))
     shared = REPO.parent / "shared" / "data"
     if "H4D_SHARED_DATA" not in env and shared.is_dir():
@@ -243,9 +253,10 @@ def recheck_target(target: Target, work: Path, out: Path, limit_s: float, childr
             raise SystemExit(f"{name}: pytest exited {run.returncode}:\n{(run.stdout + run.stderr)[-3000:]}")
         return verdict
 
+    names = [n for n, v in report["survivors"].items() if only is None or re.search(only, v["diff"])]
     verdicts = {}
     with ThreadPoolExecutor(max_workers=children) as pool:  # each survivor is its own pytest process
-        for name, verdict in zip(report["survivors"], pool.map(verdict_of, list(report["survivors"]))):
+        for name, verdict in zip(names, pool.map(verdict_of, names)):
             verdicts[name] = verdict
             print(f"{name}: {report['survivors'][name]['state']} -> {verdict}", flush=True)
     counts = report["counts"]
@@ -257,8 +268,7 @@ def recheck_target(target: Target, work: Path, out: Path, limit_s: float, childr
     report["counts"] = {k: v for k, v in counts.items() if v}
     ran = sum(v for k, v in counts.items() if k not in ("skipped", "no tests", "not checked"))
     report["score"] = round((counts.get("killed", 0) + counts.get("timeout", 0)) / ran, 4) if ran else 0.0
-    report["tests"] = tests
-    report["rechecked"] = verdicts
+    report.setdefault("rechecked", []).append({"tests": tests, "verdicts": verdicts})
     tmp = out / f".{target.name}.json.tmp"
     tmp.write_text(json.dumps(report, indent=1) + "\n")
     tmp.replace(report_path)
@@ -287,6 +297,8 @@ def main(argv: list[str] | None = None) -> int:
         help="test a finished run's survivors again with this checkout's tests and update its JSON",
     )
     parser.add_argument("--limit", type=float, default=600.0, help="seconds per survivor on --recheck (default 600)")
+    parser.add_argument("--only", help="--recheck only the survivors whose diff matches this regular expression")
+    parser.add_argument("--tests", nargs="+", help="--recheck with these tests instead of the target's")
     args = parser.parse_args(argv)
     by_name = {t.name: t for t in TARGETS}
     if args.list:
@@ -301,7 +313,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("mutmut is not installed (pip install -c requirements.lock mutmut)")
     for name in args.targets or list(by_name):
         if args.recheck:
-            report = recheck_target(by_name[name], args.work, args.out, args.limit, args.children)
+            report = recheck_target(
+                by_name[name], args.work, args.out, args.limit, args.children, args.only, args.tests
+            )
             print(f"{name:13s} score {100 * report['score']:5.1f} % after the recheck  {report['counts']}", flush=True)
             continue
         report = run_target(by_name[name], args.work, args.out, mutmut, args.children, args.keep)

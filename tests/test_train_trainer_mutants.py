@@ -525,3 +525,11 @@ def test_an_optimizer_state_that_does_not_fit_is_named(toy_dataset, toy_body, tm
     message = str(error.value)
     assert message.startswith(f"{out / 'last.pt'}: optimizer state does not fit (") and message.endswith(")")
     assert "parameter group" in message  # torch's own reason, kept
+
+
+def test_a_run_folder_is_made_with_its_parents_and_its_motion_model_written_once(toy_dataset, toy_body, tmp_path):
+    out = tmp_path / "runs" / "stage1" / "first"
+    run(toy_dataset, toy_body, out, steps=1)
+    written = (out / "lmm.npz").stat().st_mtime_ns
+    run(toy_dataset, toy_body, out, steps=2, resume=True)
+    assert (out / "lmm.npz").stat().st_mtime_ns == written  # a resume leaves the basis file alone
