@@ -202,6 +202,7 @@ def recheck_target(
     children: int = 1,
     only: str | None = None,
     tests: list[str] | None = None,
+    keyword: str | None = None,
 ) -> dict:
     """Test a finished run's survivors again with this checkout's tests (after tests were
     added for them): each survivor is switched on in the scratch copy's mutated code the way
@@ -221,7 +222,8 @@ def recheck_target(
     tests_dir = root / "mutants" / "tests"
     shutil.rmtree(tests_dir)
     shutil.copytree(REPO / "tests", tests_dir, ignore=shutil.ignore_patterns("__pycache__"))
-    tests = [t for t in (tests or target.tests) if (REPO / t).is_file()]
+    tests = [t for t in (tests or target.tests) if (REPO / t.split("::")[0]).is_file()]
+    tests += ["-k", keyword] if keyword else []
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", PYTHONPATH=str(root / "mutants" / "src"))
     shared = REPO.parent / "shared" / "data"
     if "H4D_SHARED_DATA" not in env and shared.is_dir():
@@ -299,6 +301,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--limit", type=float, default=600.0, help="seconds per survivor on --recheck (default 600)")
     parser.add_argument("--only", help="--recheck only the survivors whose diff matches this regular expression")
     parser.add_argument("--tests", nargs="+", help="--recheck with these tests instead of the target's")
+    parser.add_argument("--keyword", help="--recheck only the tests pytest -k selects with this expression")
     args = parser.parse_args(argv)
     by_name = {t.name: t for t in TARGETS}
     if args.list:
@@ -314,7 +317,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.targets or list(by_name):
         if args.recheck:
             report = recheck_target(
-                by_name[name], args.work, args.out, args.limit, args.children, args.only, args.tests
+                by_name[name], args.work, args.out, args.limit, args.children, args.only, args.tests, args.keyword
             )
             print(f"{name:13s} score {100 * report['score']:5.1f} % after the recheck  {report['counts']}", flush=True)
             continue
