@@ -533,3 +533,22 @@ def test_a_run_folder_is_made_with_its_parents_and_its_motion_model_written_once
     written = (out / "lmm.npz").stat().st_mtime_ns
     run(toy_dataset, toy_body, out, steps=2, resume=True)
     assert (out / "lmm.npz").stat().st_mtime_ns == written  # a resume leaves the basis file alone
+
+
+def test_last_pt_is_written_every_checkpoint_interval_between_validations(toy_dataset, toy_body, tmp_path, monkeypatch):
+    saved = []
+    real_save = trainer.Trainer.save
+
+    def save(self, name):
+        saved.append((name, self.state.step))
+        return real_save(self, name)
+
+    monkeypatch.setattr(trainer.Trainer, "save", save)
+    result = run(
+        toy_dataset, toy_body, tmp_path / "run", steps=5, overrides=["train.val_every=3", "train.checkpoint_every=2"]
+    )
+    # step 3 validates (which writes last.pt too), step 5 is the final validation
+    improved = result.history["val"][1]["pve_mm"] < result.history["val"][0]["pve_mm"]
+    assert saved == [("last.pt", 2), ("best.pt", 3), ("last.pt", 3), ("last.pt", 4)] + [("best.pt", 5)] * improved + [
+        ("last.pt", 5)
+    ]
