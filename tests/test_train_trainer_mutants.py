@@ -500,11 +500,12 @@ def test_a_validation_that_only_equals_the_best_keeps_the_earlier_best(toy_datas
 
 
 def test_a_checkpoint_without_history_or_best_score_resumes_from_scratch_bookkeeping(toy_dataset, toy_body, tmp_path):
-    """A last.pt whose extra lacks the history and the best score (an older writer) resumes
-    with an empty history and no best yet: the next validation writes best.pt."""
+    """A last.pt whose extra lacks the history, the best score and the dataset record (an older
+    writer) resumes with an empty history and no best yet (the next validation writes best.pt),
+    on the data it is given."""
     out = tmp_path / "run"
     run(toy_dataset, toy_body, out, steps=1, overrides=["train.val_every=1000"])
-    rewrite_last(out, lambda raw: [raw["extra"].pop(key) for key in ("history", "best_pve_mm")])
+    rewrite_last(out, lambda raw: [raw["extra"].pop(key) for key in ("history", "best_pve_mm", "dataset")])
     (out / "best.pt").unlink()
     resumed = run(toy_dataset, toy_body, out, steps=2, resume=True, overrides=["train.val_every=1000"])
     assert [row["step"] for row in resumed.history["val"]] == [2]
@@ -552,3 +553,19 @@ def test_last_pt_is_written_every_checkpoint_interval_between_validations(toy_da
     assert saved == [("last.pt", 2), ("best.pt", 3), ("last.pt", 3), ("last.pt", 4)] + [("best.pt", 5)] * improved + [
         ("last.pt", 5)
     ]
+
+
+def test_without_a_body_the_configs_body_is_loaded(toy_dataset, tmp_path):
+    """No body in the request: the config's (open-smpl-lite) is loaded, and the toy dataset,
+    built for another body, is refused naming the loaded body's fingerprint."""
+    from h4d.body.model import BodyModel
+    from h4d.errors import InputError
+
+    config = load_run_config("tiny", [])
+    request = TrainRequest(config, 1, toy_dataset[0], tmp_path / "run", max_steps=1, progress=False)
+    with pytest.raises(InputError) as error:
+        train(request)
+    assert (
+        f"the config's body 'open-smpl-lite' has fingerprint {BodyModel.load('open-smpl-lite').fingerprint[:12]};"
+        in str(error.value)
+    )
