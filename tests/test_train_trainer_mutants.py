@@ -206,6 +206,8 @@ def test_what_a_stage2_start_from_stage1_and_a_warm_start_say(toy_dataset, toy_b
     assert capsys.readouterr().out.splitlines()[0] == (
         f"h4d train: warm start from {s2.last}: {len(names)} tensors copied, 0 kept their initialisation"
     )
+    run(toy_dataset, toy_body, tmp_path / "init2", stage=2, steps=0, init=s2.last)
+    assert "h4d train:" not in capsys.readouterr().out  # a stage-2 file restores every tensor: nothing to say
 
 
 def test_each_validation_prints_its_scores_and_marks_the_best(toy_dataset, toy_body, tmp_path, capsys):
