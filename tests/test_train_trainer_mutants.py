@@ -571,3 +571,52 @@ def test_without_a_body_the_configs_body_is_loaded(toy_dataset, tmp_path):
         f"the config's body 'open-smpl-lite' has fingerprint {BodyModel.load('open-smpl-lite').fingerprint[:12]};"
         in str(error.value)
     )
+
+
+def test_the_datasets_are_read_with_the_configs_points_seed_body_and_frames(
+    toy_dataset, toy_body, tmp_path, monkeypatch
+):
+    import h4d.data.dataset as dataset
+    from test_train_loop import PART_HEAD
+
+    made = []
+
+    class Recording(dataset.Open4DDataset):
+        def __init__(self, root, split, n_points, seed, **kwargs):
+            made.append((split, n_points, seed, kwargs))
+            super().__init__(root, split, n_points, seed, **kwargs)
+
+    monkeypatch.setattr(dataset, "Open4DDataset", Recording)
+    overrides = PART_HEAD + ["data.n_points=256", "data.seed=3", "train.stage0.batch_size=4"]
+    run(
+        toy_dataset,
+        toy_body,
+        tmp_path / "s0",
+        stage=0,
+        steps=1,
+        overrides=overrides + ["train.stage0.frames_per_window=3"],
+    )
+    common = {"body": toy_body, "pose_offsets_fn": toy_pose_offsets}
+    assert made == [("train", 256, 3, {**common, "frames_per_window": 3}), ("val", 256, 3, common)]
+
+
+def test_the_encoder_learning_rate_scale_applies_to_stage_2_only(toy_dataset, toy_body, tmp_path, monkeypatch):
+    groups = []
+    real = trainer._param_groups
+    monkeypatch.setattr(trainer, "_param_groups", lambda named, scale: groups.append(scale) or real(named, scale))
+    run(toy_dataset, toy_body, tmp_path / "s1", steps=1, overrides=["train.stage1.encoder_lr_scale=0.25"])
+    run(toy_dataset, toy_body, tmp_path / "s2", stage=2, steps=1, overrides=["train.stage2.encoder_lr_scale=0.5"])
+    assert groups == [1.0, 0.5]
+
+
+@pytest.mark.parametrize("kept", [5, 6, 7])
+def test_a_warm_start_lists_at_most_six_kept_tensors(toy_dataset, toy_body, tmp_path, capsys, monkeypatch, kept):
+    s2 = run(toy_dataset, toy_body, tmp_path / "s2", stage=2, steps=0)
+    names = [f"t{i}" for i in range(kept)]
+    monkeypatch.setattr(trainer.ckpt, "restore_matching", lambda payload, model: (10, list(names)))
+    capsys.readouterr()
+    run(toy_dataset, toy_body, tmp_path / "warm", stage=2, steps=0, warm_start=s2.last)
+    shown = ", ".join(names[:6]) + (" ..." if kept > 6 else "")
+    assert capsys.readouterr().out.splitlines()[0] == (
+        f"h4d train: warm start from {s2.last}: 10 tensors copied, {kept} kept their initialisation ({shown})"
+    )
