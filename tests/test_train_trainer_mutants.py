@@ -573,20 +573,29 @@ def test_without_a_body_the_configs_body_is_loaded(toy_dataset, tmp_path):
     )
 
 
-def test_the_datasets_are_read_with_the_configs_points_seed_body_and_frames(
+def test_the_datasets_and_batch_plan_are_made_with_the_configs_points_seed_body_and_frames(
     toy_dataset, toy_body, tmp_path, monkeypatch
 ):
     import h4d.data.dataset as dataset
     from test_train_loop import PART_HEAD
 
-    made = []
+    made, made_sets = [], []
 
     class Recording(dataset.Open4DDataset):
         def __init__(self, root, split, n_points, seed, **kwargs):
             made.append((split, n_points, seed, kwargs))
+            made_sets.append(self)
             super().__init__(root, split, n_points, seed, **kwargs)
 
     monkeypatch.setattr(dataset, "Open4DDataset", Recording)
+    plans = []
+
+    class RecordingPlan(trainer.BatchPlan):
+        def __init__(self, *args):
+            plans.append(args)
+            super().__init__(*args)
+
+    monkeypatch.setattr(trainer, "BatchPlan", RecordingPlan)
     overrides = PART_HEAD + ["data.n_points=256", "data.seed=3", "train.stage0.batch_size=4"]
     run(
         toy_dataset,
@@ -598,6 +607,8 @@ def test_the_datasets_are_read_with_the_configs_points_seed_body_and_frames(
     )
     common = {"body": toy_body, "pose_offsets_fn": toy_pose_offsets}
     assert made == [("train", 256, 3, {**common, "frames_per_window": 3}), ("val", 256, 3, common)]
+    train_windows = len(made_sets[0])
+    assert plans == [(train_windows, 4, 1, 0, 3)]  # windows, batch, processes, rank, seed
 
 
 def test_the_encoder_learning_rate_scale_applies_to_stage_2_only(toy_dataset, toy_body, tmp_path, monkeypatch):
