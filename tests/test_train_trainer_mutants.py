@@ -631,3 +631,28 @@ def test_a_warm_start_lists_at_most_six_kept_tensors(toy_dataset, toy_body, tmp_
     assert capsys.readouterr().out.splitlines()[0] == (
         f"h4d train: warm start from {s2.last}: 10 tensors copied, {kept} kept their initialisation ({shown})"
     )
+
+
+def test_an_lmm_of_another_body_or_a_malformed_stored_one_is_named(toy_dataset, toy_body, tmp_path):
+    """--lmm fitted for another body is refused, for a new run and on a resume; a checkpoint
+    whose stored LMM is malformed is named."""
+    import numpy as np
+
+    from h4d.errors import InputError
+
+    out = tmp_path / "run"
+    run(toy_dataset, toy_body, out, steps=1)
+    arrays = dict(np.load(out / "lmm.npz"))
+    meta = json.loads(str(arrays["metadata"]))
+    meta["body_fingerprint"] = "f" * 64
+    arrays["metadata"] = np.array(json.dumps(meta))
+    other = tmp_path / "other.npz"
+    np.savez(other, **arrays)
+    for kwargs in ({"out": tmp_path / "new"}, {"out": out, "resume": True}):
+        with pytest.raises(InputError) as error:
+            run(toy_dataset, toy_body, kwargs.pop("out"), steps=2, lmm_path=other, **kwargs)
+        assert str(error.value) == f"{other}: fitted for body {'f' * 64}, but the body model is {toy_body.fingerprint}"
+    rewrite_last(out, lambda raw: raw["lmm"].pop("mean_rot"))
+    with pytest.raises(ckpt.CheckpointError) as error:
+        run(toy_dataset, toy_body, out, steps=2, resume=True)
+    assert str(error.value).startswith(f"{out / 'last.pt'}: the stored linear motion model is malformed (")
