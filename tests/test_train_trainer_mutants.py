@@ -341,6 +341,15 @@ def test_the_motion_model_comes_from_the_resumed_file_a_given_file_or_the_datase
     with pytest.raises(ckpt.CheckpointError) as error:
         run(toy_dataset, toy_body, tmp_path / "a", steps=3, resume=True, lmm_path=tmp_path / "b" / "lmm.npz")
     assert str(error.value) == f"{tmp_path / 'a' / 'last.pt'}: its LMM differs from --lmm {tmp_path / 'b' / 'lmm.npz'}"
+    for flags in (("true", "false"), ("false", "true")):  # the config's LMM options reach the fit
+        fitted = run(
+            toy_dataset,
+            toy_body,
+            tmp_path / f"fit{flags}",
+            steps=0,
+            overrides=[f"lmm.whiten={flags[0]}", f"lmm.root_relative={flags[1]}"],
+        ).model.lmm
+        assert (fitted.whiten, fitted.root_relative) == (flags[0] == "true", flags[1] == "true")
     none = run(toy_dataset, toy_body, tmp_path / "none", steps=1, overrides=["model.use_lmm=false"])
     assert none.model.lmm is None and not (tmp_path / "none" / "lmm.npz").exists()
 
