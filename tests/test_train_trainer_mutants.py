@@ -621,12 +621,16 @@ def test_the_datasets_and_batch_plan_are_made_with_the_configs_points_seed_body_
 
 
 def test_the_encoder_learning_rate_scale_applies_to_stage_2_only(toy_dataset, toy_body, tmp_path, monkeypatch):
+    """... and a scale of 1 keeps Adam's single parameter group, so the optimizer state of a
+    run written so resumes."""
     groups = []
     real = trainer._param_groups
     monkeypatch.setattr(trainer, "_param_groups", lambda named, scale: groups.append(scale) or real(named, scale))
     run(toy_dataset, toy_body, tmp_path / "s1", steps=1, overrides=["train.stage1.encoder_lr_scale=0.25"])
     run(toy_dataset, toy_body, tmp_path / "s2", stage=2, steps=1, overrides=["train.stage2.encoder_lr_scale=0.5"])
     assert groups == [1.0, 0.5]
+    for name, count in (("s1", 1), ("s2", 2)):
+        assert len(ckpt.load_checkpoint(tmp_path / name / "last.pt")["optimizer"]["param_groups"]) == count, name
 
 
 @pytest.mark.parametrize("kept", [5, 6, 7])
