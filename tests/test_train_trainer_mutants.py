@@ -510,15 +510,21 @@ def test_a_validation_that_only_equals_the_best_keeps_the_earlier_best(toy_datas
     assert plots == [(tmp_path / "flat" / "curves.png", "H4D stage 1 (flat)")] * 3
 
 
-def test_a_checkpoint_without_history_or_best_score_resumes_from_scratch_bookkeeping(toy_dataset, toy_body, tmp_path):
-    """A last.pt whose extra lacks the history, the best score and the dataset record (an older
-    writer) resumes with an empty history and no best yet (the next validation writes best.pt),
-    on the data it is given."""
+def test_a_checkpoint_without_history_or_best_score_resumes_from_scratch_bookkeeping(
+    toy_dataset, toy_body, tmp_path, capsys
+):
+    """A last.pt whose extra lacks the history, the best score, the process count and the
+    dataset record (an older writer) resumes with an empty history and no best yet (the next
+    validation writes best.pt), as a one-process run, on the data it is given."""
     out = tmp_path / "run"
     run(toy_dataset, toy_body, out, steps=1, overrides=["train.val_every=1000"])
-    rewrite_last(out, lambda raw: [raw["extra"].pop(key) for key in ("history", "best_pve_mm", "dataset")])
+    rewrite_last(
+        out, lambda raw: [raw["extra"].pop(key) for key in ("history", "best_pve_mm", "dataset", "world_size")]
+    )
     (out / "best.pt").unlink()
+    capsys.readouterr()
     resumed = run(toy_dataset, toy_body, out, steps=2, resume=True, overrides=["train.val_every=1000"])
+    assert "warning" not in capsys.readouterr().out  # no process count recorded: a one-process run
     assert [row["step"] for row in resumed.history["val"]] == [2]
     assert [row["step"] for row in resumed.history["train"]] == [2]  # step 1's row went with the history
     assert ckpt.load_checkpoint(out / "best.pt")["step"] == 2
