@@ -308,9 +308,12 @@ def test_a_time_budget_projects_the_bars_total_from_the_logged_rate(toy_dataset,
     minutes left. Here the time left is 1 min less 0.1 per step taken, so the run stops at 10."""
     monkeypatch.setattr(trainer, "tqdm", RecordingBar)
     RecordingBar.made, intervals = [], []
-    monkeypatch.setattr(
-        trainer, "_minutes_left", lambda start, budget: max(1.0 - 0.1 * RecordingBar.made[-1].updates, 0.0)
-    )
+
+    def minutes_left(start, budget):
+        assert isinstance(start, float) and budget == 1.0  # the run's start and its budget
+        return max(1.0 - 0.1 * RecordingBar.made[-1].updates, 0.0)
+
+    monkeypatch.setattr(trainer, "_minutes_left", minutes_left)
     real_row = trainer._LossLog.row
 
     def row(self, step, lr):
@@ -325,6 +328,9 @@ def test_a_time_budget_projects_the_bars_total_from_the_logged_rate(toy_dataset,
     left = [max(1.0 - 0.1 * step, 0.0) for step in (2, 4, 6, 8, 10)]
     assert bar.totals == [step + int(2 / dt * m * 60.0) for step, dt, m in zip((2, 4, 6, 8, 10), intervals, left)]
     assert [p["left_min"] for p in bar.postfixes] == [f"{m:.1f}" for m in left]
+    RecordingBar.made = []
+    run(toy_dataset, toy_body, tmp_path / "both", steps=4, max_minutes=1.0, overrides=["train.log_every=2"])
+    assert RecordingBar.made[0].totals == []  # a step budget as well: its total stands
 
 
 def test_the_motion_model_comes_from_the_resumed_file_a_given_file_or_the_dataset(toy_dataset, toy_body, tmp_path):
@@ -495,7 +501,9 @@ def test_the_mesh_hierarchy_cache_defaults_to_the_users_cache_folder(toy_dataset
     assert seen == [Path.home() / ".cache" / "h4d", tmp_path / "cache"]
 
 
-def test_a_validation_that_only_equals_the_best_keeps_the_earlier_best(toy_dataset, toy_body, tmp_path, monkeypatch):
+def test_a_validation_that_only_equals_the_best_keeps_the_earlier_best(
+    toy_dataset, toy_body, tmp_path, monkeypatch, capsys
+):
     """With a learning rate of 1e-30 every validation scores the same: best.pt stays the first
     (a later model must be better, not as good, to replace it). Each validation redraws the
     curves of the whole history under the run's title."""
@@ -508,6 +516,8 @@ def test_a_validation_that_only_equals_the_best_keeps_the_earlier_best(toy_datas
     assert len({row["pve_mm"] for row in result.history["val"]}) == 1 and len(result.history["val"]) == 3
     assert ckpt.load_checkpoint(tmp_path / "flat" / "best.pt")["step"] == 1
     assert plots == [(tmp_path / "flat" / "curves.png", "H4D stage 1 (flat)")] * 3
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("step ")]
+    assert [line.endswith(" (best)") for line in lines] == [True, False, False]
 
 
 def test_a_checkpoint_without_history_or_best_score_resumes_from_scratch_bookkeeping(
