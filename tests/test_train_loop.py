@@ -581,7 +581,7 @@ def test_a_time_limit_stops_the_run_and_the_log_rows_are_interval_means(toy_data
     stopped = run(toy_dataset, toy_body, tmp_path / "timed", steps=None, max_minutes=1e-9)
     assert stopped.step == 0 and [r["step"] for r in stopped.history["val"]] == [0]
     assert (tmp_path / "timed" / "last.pt").is_file()
-    log = _LossLog(every=2)
+    log = _LossLog()
     log.add({"total": torch.tensor(3.0), "shape": torch.tensor(1.0)}, windows=4)
     log.add({"total": torch.tensor(5.0), "shape": torch.tensor(2.0)}, windows=4)
     row = log.row(step=2, lr=1e-3)

@@ -61,7 +61,7 @@ def test_minutes_left_is_the_budget_minus_the_elapsed_minutes(monkeypatch):
 def test_a_log_row_divides_by_the_intervals_own_wall_time(monkeypatch):
     """A 0.25 s interval (faster than 1 window/s matters: the floor only guards a zero)."""
     monkeypatch.setattr(trainer.time, "perf_counter", FakeClock(10.0, 10.25, 11.0))
-    log = trainer._LossLog(every=1)
+    log = trainer._LossLog()
     log.add({"total": torch.tensor(2.0)}, windows=8)
     row = log.row(step=1, lr=0.1)
     assert row["_interval_s"] == pytest.approx(0.25) and row["windows_per_s"] == pytest.approx(32.0)

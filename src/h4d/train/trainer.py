@@ -146,7 +146,7 @@ class Trainer:
             ckpt.check_config(_with_defaults(init_payload), self.config_dict, section="model")
 
         _check_dataset_body(Path(request.data_root), body, cfg.body)
-        lmm = _motion_model(request, cfg, body, self.resume_payload or init_payload, self.out, info)
+        lmm = _motion_model(request, cfg, body, self.resume_payload or init_payload)
         torch.manual_seed(cfg.train.seed)
         cache = request.hierarchy_cache or Path.home() / ".cache" / "h4d"
         model = H4D(cfg.model, body, lmm, hierarchy_cache=cache)
@@ -359,7 +359,7 @@ class Trainer:
             disable=not (request.progress and info.is_main),
             dynamic_ncols=True,
         )
-        log = _LossLog(cfg.train.log_every)
+        log = _LossLog()
         spb = self.stage_cfg.steps_per_batch
         self.model.train()
         try:
@@ -423,8 +423,7 @@ class Trainer:
 class _LossLog:
     """Running means of the loss terms and the windows/s rate over a logging interval."""
 
-    def __init__(self, every: int):
-        self.every = every
+    def __init__(self):
         self._reset()
 
     def _reset(self) -> None:
@@ -458,9 +457,7 @@ class _LoopState:
     last_val_step: int
 
 
-def _motion_model(
-    request: TrainRequest, cfg: RunConfig, body, payload: dict | None, out: Path, info: DistInfo
-) -> LinearMotionModel | None:
+def _motion_model(request: TrainRequest, cfg: RunConfig, body, payload: dict | None) -> LinearMotionModel | None:
     """The LMM: from the checkpoint being resumed or initialised from, a given file, or
     fitted on the dataset's training windows (every run folder gets a copy as lmm.npz)."""
     if not cfg.model.use_lmm:
