@@ -155,10 +155,7 @@ def run_target(target: Target, work: Path, out: Path, mutmut: str, children: int
     root = work / target.name
     if not (keep and (root / "mutants").is_dir()):
         root = prepare(target, work)
-    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    shared = REPO.parent / "shared" / "data"
-    if "H4D_SHARED_DATA" not in env and shared.is_dir():
-        env["H4D_SHARED_DATA"] = str(shared)
+    env = test_env()
     start = time.perf_counter()
     run = subprocess.run(
         [mutmut, "run", "--max-children", str(children)], cwd=root, env=env, capture_output=True, text=True
@@ -169,8 +166,7 @@ def run_target(target: Target, work: Path, out: Path, mutmut: str, children: int
         raise SystemExit(f"mutmut failed on {target.name} (exit {run.returncode}):\n{tail}")
     states = results(root, mutmut)
     counts = {state: sum(1 for s in states.values() if s == state) for state in EXIT_STATES}
-    ran = len(states) - counts["skipped"] - counts["no tests"] - counts["not checked"]
-    score = (counts["killed"] + counts["timeout"]) / ran if ran else 0.0
+    score = score_of(counts)
     survivors = {}
     for name, state in states.items():
         if state in ("survived", "no tests", "suspicious"):
@@ -187,11 +183,30 @@ def run_target(target: Target, work: Path, out: Path, mutmut: str, children: int
         "mutmut": mutmut_version(mutmut),
         "survivors": survivors,
     }
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = out / f".{target.name}.json.tmp"
-    tmp.write_text(json.dumps(report, indent=1) + "\n")
-    tmp.replace(out / f"{target.name}.json")
+    write_report(report, out / f"{target.name}.json")
     return report
+
+
+def test_env(**extra: str) -> dict[str, str]:
+    """One thread per test process, and the shared data where the checkout has it."""
+    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", **extra)
+    shared = REPO.parent / "shared" / "data"
+    if "H4D_SHARED_DATA" not in env and shared.is_dir():
+        env["H4D_SHARED_DATA"] = str(shared)
+    return env
+
+
+def score_of(counts: dict[str, int]) -> float:
+    """(killed + timeout) over the mutants that ran ("no tests", skipped, unchecked do not)."""
+    ran = sum(v for k, v in counts.items() if k not in ("skipped", "no tests", "not checked"))
+    return round((counts.get("killed", 0) + counts.get("timeout", 0)) / ran, 4) if ran else 0.0
+
+
+def write_report(report: dict, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(report, indent=1) + "\n")
+    tmp.replace(path)
 
 
 def recheck_target(
@@ -224,30 +239,26 @@ def recheck_target(
     shutil.copytree(REPO / "tests", tests_dir, ignore=shutil.ignore_patterns("__pycache__"))
     tests = [t for t in (tests or target.tests) if (REPO / t.split("::")[0]).is_file()]
     tests += ["-k", keyword] if keyword else []
-    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", PYTHONPATH=str(root / "mutants" / "src"))
-    shared = REPO.parent / "shared" / "data"
-    if "H4D_SHARED_DATA" not in env and shared.is_dir():
-        env["H4D_SHARED_DATA"] = str(shared)
-    clean = subprocess.run(
-        [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
-        cwd=root / "mutants",
-        env={**env, "MUTANT_UNDER_TEST": ""},
-        capture_output=True,
-        text=True,
-    )
+    env = test_env(PYTHONPATH=str(root / "mutants" / "src"))
+
+    def pytest_with(mutant: str, timeout: float | None = None) -> subprocess.CompletedProcess:
+        command = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests]
+        return subprocess.run(
+            command,
+            cwd=root / "mutants",
+            env={**env, "MUTANT_UNDER_TEST": mutant},
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+        )
+
+    clean = pytest_with("")
     if clean.returncode != 0:
         raise SystemExit(f"{target.name}: the tests fail without a mutant:\n{(clean.stdout + clean.stderr)[-3000:]}")
 
     def verdict_of(name: str) -> str:
         try:
-            run = subprocess.run(
-                [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
-                cwd=root / "mutants",
-                env={**env, "MUTANT_UNDER_TEST": name},
-                capture_output=True,
-                text=True,
-                timeout=limit_s,
-            )
+            run = pytest_with(name, limit_s)
         except subprocess.TimeoutExpired:
             return "timeout"
         verdict = {0: "survived", 1: "killed"}.get(run.returncode)
@@ -256,24 +267,19 @@ def recheck_target(
         return verdict
 
     names = [n for n, v in report["survivors"].items() if only is None or re.search(only, v["diff"])]
-    verdicts = {}
+    record = {"tests": tests, "verdicts": {}}
+    report.setdefault("rechecked", []).append(record)
     with ThreadPoolExecutor(max_workers=children) as pool:  # each survivor is its own pytest process
         for name, verdict in zip(names, pool.map(verdict_of, names)):
-            verdicts[name] = verdict
             print(f"{name}: {report['survivors'][name]['state']} -> {verdict}", flush=True)
-    counts = report["counts"]
-    for name, verdict in verdicts.items():
-        if verdict != "survived":
-            before = report["survivors"].pop(name)["state"]
-            counts[before] -= 1
-            counts[verdict] = counts.get(verdict, 0) + 1
-    report["counts"] = {k: v for k, v in counts.items() if v}
-    ran = sum(v for k, v in counts.items() if k not in ("skipped", "no tests", "not checked"))
-    report["score"] = round((counts.get("killed", 0) + counts.get("timeout", 0)) / ran, 4) if ran else 0.0
-    report.setdefault("rechecked", []).append({"tests": tests, "verdicts": verdicts})
-    tmp = out / f".{target.name}.json.tmp"
-    tmp.write_text(json.dumps(report, indent=1) + "\n")
-    tmp.replace(report_path)
+            record["verdicts"][name] = verdict
+            if verdict != "survived":
+                counts = report["counts"]
+                counts[report["survivors"].pop(name)["state"]] -= 1
+                counts[verdict] = counts.get(verdict, 0) + 1
+                report["counts"] = {k: v for k, v in counts.items() if v}
+                report["score"] = score_of(counts)
+            write_report(report, report_path)  # after every verdict: a stopped recheck keeps what it found
     return report
 
 

@@ -31,7 +31,7 @@ def run(toy_dataset, toy_body, out: Path, stage: int = 1, steps: int = 6, overri
         max_steps=steps,
         body=kwargs.pop("body", toy_body),
         pose_offsets_fn=toy_pose_offsets,
-        progress=False,
+        progress=kwargs.pop("progress", False),
         **kwargs,
     )
     return train(request)

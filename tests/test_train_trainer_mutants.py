@@ -15,22 +15,7 @@ from conftest import toy_pose_offsets
 from h4d.model import checkpoint as ckpt
 from h4d.train.config import load_run_config
 from h4d.train.trainer import TrainRequest, train
-
-
-def run(toy_dataset, toy_body, out: Path, stage: int = 1, steps: int | None = 2, overrides=(), **kwargs):
-    config = load_run_config("tiny", list(overrides))
-    request = TrainRequest(
-        config,
-        stage,
-        toy_dataset[0],
-        out,
-        max_steps=steps,
-        body=kwargs.pop("body", toy_body),
-        pose_offsets_fn=toy_pose_offsets,
-        progress=kwargs.pop("progress", False),
-        **kwargs,
-    )
-    return train(request)
+from test_train_loop import run  # the tiny config on the toy dataset, as the loop tests train
 
 
 def rewrite_last(out: Path, edit) -> None:
