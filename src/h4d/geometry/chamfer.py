@@ -22,9 +22,8 @@ from h4d.geometry.knn import KDTrees, nearest
 def chamfer_scores(predicted, target) -> dict[str, float]:
     """predicted (N, 3), target (M, 3) -> accuracy, completeness (mean distances), chamfer_l1
     and chamfer_l2, in the points' unit (squared unit for l2)."""
-    to_target, _ = nearest(predicted, target)
+    to_target, _ = nearest(predicted, target)  # float64 distances (scipy's KD-tree computes in float64)
     to_predicted, _ = nearest(target, predicted)
-    to_target, to_predicted = to_target.astype(np.float64), to_predicted.astype(np.float64)
     return {
         "accuracy": float(to_target.mean()),
         "completeness": float(to_predicted.mean()),
@@ -51,16 +50,22 @@ def chamfer_loss(
         raise InputError(f"predicted points must be ({len(frames)}, N, 3), got {tuple(predicted.shape)}")
     if not (predicted_to_observed or observed_to_predicted):
         raise InputError("chamfer_loss needs at least one direction")
-    detached = predicted.detach().cpu().numpy().astype(np.float32)
+    detached = predicted.detach()  # the KD-tree queries take it to float32 numpy (knn._as_points)
     losses = []
     for i, frame in enumerate(frames):
         loss = predicted.new_zeros(())
-        obs = torch.from_numpy(observed.points[frame]).to(predicted.device, predicted.dtype)
+        obs = predicted.new_tensor(observed.points[frame])  # (M, 3), the prediction's dtype and device
         if predicted_to_observed:
             _, idx = observed.query(frame, detached[i])
-            loss = loss + (predicted[i] - obs[torch.from_numpy(idx).to(obs.device)]).square().sum(-1).mean()
+            loss = loss + _mean_squared_distance(predicted[i], obs[torch.from_numpy(idx)])
         if observed_to_predicted:
             _, idx = nearest(observed.points[frame], detached[i])
-            loss = loss + (obs - predicted[i][torch.from_numpy(idx).to(obs.device)]).square().sum(-1).mean()
+            loss = loss + _mean_squared_distance(obs, predicted[i][torch.from_numpy(idx)])
         losses.append(loss)
     return torch.stack(losses)
+
+
+def _mean_squared_distance(points: torch.Tensor, matches: torch.Tensor) -> torch.Tensor:
+    """points (N, 3), their matched points (N, 3) -> the mean over N of the squared distance.
+    (A CPU index tensor indexes a tensor on any device, so the indices are not moved.)"""
+    return (points - matches).square().sum() / len(points)

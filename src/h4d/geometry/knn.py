@@ -33,7 +33,8 @@ def _as_points(points, name: str) -> np.ndarray:
 
 def nearest(query, reference) -> tuple[np.ndarray, np.ndarray]:
     """For each query point, the distance to and index of its nearest reference point:
-    (N, 3), (M, 3) arrays or tensors -> (N,) float32 distances, (N,) int64 indices."""
+    (N, 3), (M, 3) arrays or tensors -> (N,) float64 distances, (N,) int64 indices (the points are
+    taken to float32; scipy's KD-tree computes the distances in float64)."""
     tree = KDTree(_as_points(reference, "reference points"), leafsize=16)
     return _query(tree, _as_points(query, "query points"))
 
