@@ -502,7 +502,7 @@ def test_a_validation_that_only_equals_the_best_keeps_the_earlier_best(
     assert ckpt.load_checkpoint(tmp_path / "flat" / "best.pt")["step"] == 1
     assert plots == [(tmp_path / "flat" / "curves.png", "H4D stage 1 (flat)")] * 3
     lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("step ")]
-    assert [line.endswith(" (best)") for line in lines] == [True, False, False]
+    assert [line.rsplit(" deg", 1)[1] for line in lines] == [" (best)", "", ""]  # nothing after a non-best one
 
 
 def test_a_checkpoint_without_history_or_best_score_resumes_from_scratch_bookkeeping(
@@ -632,6 +632,35 @@ def test_the_encoder_learning_rate_scale_applies_to_stage_2_only(toy_dataset, to
     assert groups == [1.0, 0.5]
     for name, count in (("s1", 1), ("s2", 2)):
         assert len(ckpt.load_checkpoint(tmp_path / name / "last.pt")["optimizer"]["param_groups"]) == count, name
+
+
+def test_the_parameter_groups_of_each_learning_rate_scale():
+    """A scale of 1 is one group of every parameter; any other scale splits them: what stage 1
+    trained gets the scale, the rest the default (no lr_scale: 1)."""
+    named = [("decoder.w", torch.nn.Parameter(torch.zeros(1))), ("encoder.shape.w", torch.nn.Parameter(torch.ones(1)))]
+    stage1 = [trainer.trained_in_stage1(n) for n, _ in named]
+    assert stage1 == [False, True]
+    (one,) = trainer._param_groups(named, 1.0)
+    assert set(one) == {"params"} and [id(p) for p in one["params"]] == [id(p) for _, p in named]
+    rest, scaled = trainer._param_groups(named, 2.0)
+    assert rest["params"] == [named[0][1]] and rest.get("lr_scale", 1.0) == 1.0
+    assert scaled["params"] == [named[1][1]] and scaled["lr_scale"] == 2.0
+    assert [g["params"] for g in trainer._param_groups(named[:1], 0.5)] == [[named[0][1]]]  # no empty group
+
+
+def test_the_tensorboard_writer_is_closed_when_the_run_ends(toy_dataset, toy_body, tmp_path, monkeypatch):
+    import torch.utils.tensorboard as tb
+
+    writers = []
+
+    class Recording(tb.SummaryWriter):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            writers.append(self)
+
+    monkeypatch.setattr(tb, "SummaryWriter", Recording)
+    run(toy_dataset, toy_body, tmp_path / "run", steps=1)
+    assert len(writers) == 1 and writers[0].all_writers is None  # SummaryWriter.close() clears it
 
 
 @pytest.mark.parametrize("kept", [5, 6, 7])

@@ -512,11 +512,11 @@ def _restore_trained(model: H4D, payload: dict, restore) -> list[str]:
 def _param_groups(named: list[tuple[str, torch.nn.Parameter]], encoder_lr_scale: float) -> list[dict]:
     """Adam's parameter groups: one, or with a scale other than 1 the decoders and the
     auxiliary encoder first (full lr; the group the logs report) and what stage 1 trained
-    second (lr x scale, `lr_scale`)."""
+    second (lr x scale, `lr_scale`; a group without one gets 1)."""
     if encoder_lr_scale == 1.0:
         return [{"params": [p for _, p in named]}]
     groups = (
-        {"params": [p for n, p in named if not trained_in_stage1(n)], "lr_scale": 1.0},
+        {"params": [p for n, p in named if not trained_in_stage1(n)]},  # lr_scale: 1 (its default)
         {"params": [p for n, p in named if trained_in_stage1(n)], "lr_scale": encoder_lr_scale},
     )
     return [g for g in groups if g["params"]]
