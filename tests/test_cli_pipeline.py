@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 
 import numpy as np
@@ -87,6 +88,8 @@ def test_train_then_eval(built, tmp_path, capsys):
     result = json.loads(out.read_text())
     assert result["split"] == "test"
     model, baseline = result["results"][str(run / "best.pt")], result["results"]["mean-pose"]
+    assert model["checkpoint_sha256"] == hashlib.sha256((run / "best.pt").read_bytes()).hexdigest()
+    assert "checkpoint_sha256" not in baseline
     for scores in (model, baseline):
         assert scores["windows"] == 3
         assert 0.0 <= scores["heading_deg"] <= 180.0

@@ -4,6 +4,7 @@ the ranges hold that a broken model or pipeline would miss."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 
 import pytest
@@ -39,6 +40,7 @@ def test_quick_benchmark(tmp_path):
         == 0
     )
     results = json.loads((out / "benchmark.json").read_text())
+    assert results["checkpoint_sha256"] == hashlib.sha256(CHECKPOINT.read_bytes()).hexdigest()  # the file measured
     test, novel = results["splits"]["test"], results["splits"]["novel"]
     assert set(test) == {
         "recovery",

@@ -186,9 +186,9 @@ def test_the_cli_refuses_bad_widths(tmp_path, capsys, bad):
 
 def test_attach_rebuilds_the_shipped_model_from_the_committed_estimators(tmp_path):
     """The shipped model's two estimators are the committed checkpoints: attached to it again
-    (checkpoints/landmarks-resume.pt for whole clouds, landmarks-view.pt for one-sided input)
-    and exported in float16, every weight and the config come back bit for bit; attached
-    without the view estimator, the model has none."""
+    (checkpoints/landmarks-resume.pt for whole clouds, landmarks-view2.pt for one-sided input,
+    8 test-time turns) and exported in float16, every weight and the config come back bit for
+    bit; attached without the view estimator, the model has none."""
     from pathlib import Path
 
     from h4d.model.checkpoint import export_model, load_checkpoint
@@ -198,7 +198,11 @@ def test_attach_rebuilds_the_shipped_model_from_the_committed_estimators(tmp_pat
     root = Path(__file__).resolve().parents[1] / "checkpoints"
     shipped = shipped_checkpoint()
     attach_landmarks(
-        shipped, root / "landmarks-resume.pt", tmp_path / "both.pt", view_checkpoint=root / "landmarks-view.pt"
+        shipped,
+        root / "landmarks-resume.pt",
+        tmp_path / "both.pt",
+        overrides=["model.encoder.landmark_turns=8"],
+        view_checkpoint=root / "landmarks-view2.pt",
     )
     export_model(tmp_path / "both.pt", tmp_path / "both16.pt", half=True)
     rebuilt, original = load_checkpoint(tmp_path / "both16.pt"), load_checkpoint(shipped)
@@ -207,7 +211,8 @@ def test_attach_rebuilds_the_shipped_model_from_the_committed_estimators(tmp_pat
     assert sorted(rebuilt["model"]) == sorted(original["model"])
     for name, tensor in original["model"].items():
         assert rebuilt["model"][name].dtype == tensor.dtype and torch.equal(rebuilt["model"][name], tensor), name
-    view, _ = load_landmark_net(root / "landmarks-view.pt")
+    assert rebuilt["config"]["model"]["encoder"]["landmark_turns"] == 8
+    view, _ = load_landmark_net(root / "landmarks-view2.pt")
     for name, tensor in view.state_dict().items():
         assert torch.equal(rebuilt["model"][f"encoder.view_landmark_net.{name}"].float(), tensor.half().float()), name
     attach_landmarks(shipped, root / "landmarks-resume.pt", tmp_path / "one.pt")

@@ -132,6 +132,17 @@ def load_npy(path: str | Path, what: str, mmap: bool = False) -> np.ndarray:
         raise InputError(f"cannot read {what} ({type(exc).__name__}: {exc})", path) from None
 
 
+def file_sha256(path: str | Path) -> str:
+    """The sha256 of a file's bytes (hex): which file a result was measured on."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    with open(path, "rb") as stream:
+        for block in iter(lambda: stream.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
 def own_version() -> str:
     """This h4d's version (what files it writes record as `h4d_version`)."""
     from h4d import __version__

@@ -166,6 +166,7 @@ def _benchmark(args: argparse.Namespace, tasks: tuple[str, ...]) -> int:
     from h4d.eval.report import markdown, write_report
     from h4d.eval.tasks import TaskOptions
     from h4d.fit.autodecode import FitConfig
+    from h4d.io import file_sha256
     from h4d.model.checkpoint import load_trained_model
 
     if args.mean_pose or args.decode_stages:
@@ -219,6 +220,7 @@ def _benchmark(args: argparse.Namespace, tasks: tuple[str, ...]) -> int:
             {p: (m, s) for p, (m, s, _) in loaded.items()}, args.data, splits[0], options, noise_levels=levels
         )
     results["quick"] = bool(args.quick)
+    results["checkpoint_sha256"] = file_sha256(args.checkpoints[0])  # which file, wherever it was
     written = write_report(results, args.out)
     print(markdown(results))
     print("wrote " + ", ".join(str(p) for p in written))
@@ -244,7 +246,7 @@ def _recovery(args: argparse.Namespace) -> int:
     from h4d.data.dataset import Open4DDataset
     from h4d.errors import InputError
     from h4d.eval.recovery import evaluate_mean_pose, evaluate_model, evenly_spaced_frames, mean_training_pose
-    from h4d.io import write_text_atomic
+    from h4d.io import file_sha256, write_text_atomic
     from h4d.model.checkpoint import load_trained_model
 
     split = args.split or "val"
@@ -263,6 +265,7 @@ def _recovery(args: argparse.Namespace) -> int:
                 raise InputError(f"a stage-{stage} checkpoint cannot decode as stage {decode_stage}", path)
             key = str(path) if args.decode_stages is None else f"{path} (decoded as stage {decode_stage})"
             results[key] = {
+                "checkpoint_sha256": file_sha256(path),
                 "stage": stage,
                 "decode_stage": decode_stage,
                 "step": int(payload["step"]),

@@ -4,7 +4,7 @@
 #   drawing 30 x 8192 points per window alone takes ~0.2 s here; 1024 still cover the body.
 # - About a quarter of the widths (PointNets h = 32, GRUs hidden 128, offset decoder
 #   128..32 channels, 8 GroupNorm groups): the same structure with ~15x fewer FLOPs.
-# - Direct supervision beyond the paper's vertex L1 (RESULTS.md "why the first model
+# - Direct supervision beyond the paper's vertex L1 (docs/notes/results-h4d-cpu-v1.md "why the first model
 #   failed"): rotation matrices of every joint and of the root in every frame, the motion
 #   code against the LMM projection of the ground truth, and shape as the rest-pose
 #   surface sees it (the beta L2 is kept at a tenth).

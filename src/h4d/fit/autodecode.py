@@ -84,13 +84,13 @@ class FitConfig:
 
         The priors are the reference's first-iteration weights x 0.001: at x 1 they dominate a
         Chamfer term of ~1e-4 m² and pull the encoder's start toward the mean body (PVE 168 vs
-        67 mm on novel windows, 251 vs 156 in completion, 260 vs 208 in prediction; RESULTS.md,
+        67 mm on novel windows, 251 vs 156 in completion, 260 vs 208 in prediction; docs/notes/results-h4d-cpu-v1.md,
         scripts/compare_fit_priors.py); at 0 nothing keeps unobserved frames plausible.
 
         The body is held to the encoder's landmarks (`landmark_weight` 10, when the model has
         a landmark path): without them the Chamfer terms pulled the shipped model's bodies off
         its feed-forward answer (12 `test` windows, 45-keypoint MPJPE 86.0 against 74.5 mm
-        feed-forward; with them 75.2; RESULTS.md "Refining the feed-forward answer")."""
+        feed-forward; with them 75.2; docs/notes/results-h4d-0.5.0.md "Refining the feed-forward answer")."""
         values = dict(
             coarse_iterations=30,
             iterations=10,

@@ -34,11 +34,11 @@ class EncoderConfig:
     # With frame_pose_head and the LMM: c_m = lmm.project(per-frame poses) + the motion GRU's
     # output (a residual that starts near 0). The code is then exactly as good as the
     # per-frame poses from the first step on, instead of a GRU regressing it from scratch
-    # (which collapsed to a constant on CPU budgets: RESULTS.md).
+    # (which collapsed to a constant on CPU budgets: docs/notes/results-h4d-cpu-v1.md).
     motion_from_frames: bool = False
     # Gaussian smoothing (sigma in frames; 0 = none) of the per-frame rotations before the LMM
     # projection: the per-frame root is noisy frame to frame and the projection passes that
-    # noise into the high orientation components (RESULTS.md "jitter").
+    # noise into the high orientation components (docs/notes/results-h4d-cpu-v1.md "Jitter").
     frame_smoothing: float = 0.0
     # Beyond the paper (PTF-style per-point supervision): a per-point head on the per-frame
     # PointNet predicts each point's body part and its position on the canonical body; the
@@ -78,13 +78,13 @@ class EncoderConfig:
     # the vertical (k = 1..K-1) and the K answers, turned back, are combined (1 = none):
     # "precision" weighs each turn's landmark by 1 / its vote spread^2 (a turn whose points
     # disagree about a landmark counts less; 2 mm better than "mean" on 10 `test` windows
-    # at 4 turns, RESULTS.md), "mean" averages them.
+    # at 4 turns, docs/notes/results-h4d-0.5.0.md), "mean" averages them.
     landmark_turns: int = 1
     landmark_turn_fusion: str = "precision"
     # A second estimator for one-sided input (what one or a few depth cameras see: depth
     # recordings, spatial completion; `reconstruct(partial=True)` or with `viewpoints`), trained
     # with `landmarks train --view`: one-camera views cost an estimator trained on them 2-8 % on
-    # whole clouds and gain it 20-40 % on one side (RESULTS.md), so each input kind gets its own.
+    # whole clouds and gain it 20-40 % on one side (docs/notes/results-h4d-0.5.0.md), so each input kind gets its own.
     view_landmarks: bool = False
     view_landmark_point_widths: tuple[int, ...] = (64, 128)
     view_landmark_global_width: int = 256

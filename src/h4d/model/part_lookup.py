@@ -3,7 +3,7 @@ cell, the part of the template vertex nearest its centre.
 
 The part-based encoder (`encoder.part_assignment: canonical`) assigns each input point the
 part where its predicted canonical position lands, instead of a separate 24-way classifier:
-the position is learned much faster than the classes (RESULTS.md "A part-based encoder"),
+the position is learned much faster than the classes (docs/notes/results-h4d-cpu-v1.md "A part-based encoder"),
 and the two then agree by construction. A lookup costs one gather per point.
 """
 

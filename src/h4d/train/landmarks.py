@@ -39,7 +39,7 @@ class LandmarkTrainConfig:
     batch_size: int = 32
     n_points: int = 1024
     # 3e-3 with the weight loss learnt about 2.5x faster per step than 1e-3 without it
-    # (val joints 143 mm at step 375 against step ~1000; RESULTS.md)
+    # (val joints 143 mm at step 375 against step ~1000; docs/notes/results-h4d-0.5.0.md)
     lr: float = 3e-3
     lr_final: float = 3e-5
     decay_from: float = 0.6  # fraction of the steps at the constant rate
