@@ -260,12 +260,13 @@ def _recovery(args: argparse.Namespace) -> int:
         model, stage, payload = load_trained_model(path)
         points = args.points or int(payload["config"]["data"]["n_points"])
         dataset = Open4DDataset(args.data, split, n_points=points, body=model.body)
+        sha256 = file_sha256(path)
         for decode_stage in args.decode_stages or [stage]:
             if decode_stage > stage:
                 raise InputError(f"a stage-{stage} checkpoint cannot decode as stage {decode_stage}", path)
             key = str(path) if args.decode_stages is None else f"{path} (decoded as stage {decode_stage})"
             results[key] = {
-                "checkpoint_sha256": file_sha256(path),
+                "checkpoint_sha256": sha256,
                 "stage": stage,
                 "decode_stage": decode_stage,
                 "step": int(payload["step"]),

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from h4d.errors import InputError
-from h4d.io import atomic_path, load_npz, own_version, save_npz_atomic, write_json_atomic, written_by
+from h4d.io import atomic_path, file_sha256, load_npz, own_version, save_npz_atomic, write_json_atomic, written_by
 
 FORMAT_VERSION = 1
 
@@ -270,13 +270,7 @@ def check_manifest_against_files(root: Path, manifest: dict, path: Path) -> None
 
 
 def _sha256(path: Path) -> str:
-    import hashlib
-
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()[:16]
+    return file_sha256(path)[:16]
 
 
 HASHED_SUFFIXES = (".npz",)  # small files are hashed; the stored points (hundreds of MB) are sized

@@ -50,11 +50,12 @@ def chamfer_loss(
         raise InputError(f"predicted points must be ({len(frames)}, N, 3), got {tuple(predicted.shape)}")
     if not (predicted_to_observed or observed_to_predicted):
         raise InputError("chamfer_loss needs at least one direction")
-    detached = predicted.detach()  # the KD-tree queries take it to float32 numpy (knn._as_points)
+    detached = predicted.detach().cpu().numpy()  # one transfer; the KD-tree queries cast it to float32
     losses = []
     for i, frame in enumerate(frames):
         loss = predicted.new_zeros(())
-        obs = predicted.new_tensor(observed.points[frame])  # (M, 3), the prediction's dtype and device
+        # (M, 3) in the prediction's dtype and device; no copy when they are the stored float32 on the CPU
+        obs = torch.as_tensor(observed.points[frame], dtype=predicted.dtype, device=predicted.device)
         if predicted_to_observed:
             _, idx = observed.query(frame, detached[i])
             loss = loss + _mean_squared_distance(predicted[i], obs[torch.from_numpy(idx)])
