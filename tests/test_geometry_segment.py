@@ -163,3 +163,118 @@ def test_furniture_a_moving_camera_turns_to_is_not_motion():
     assert precision > 0.99 and recall > 0.95, (precision, recall)
     with pytest.raises(InputError, match="frames of cameras"):
         segment_person(scenes, views=views[:5])
+
+
+def _cube(low, high, step, rng):
+    """Points on the six faces of an axis-aligned box."""
+    return np.concatenate(
+        [_grid((low[0], low[1], z), (high[0], high[1], z), step, rng) for z in (low[2], high[2])]
+        + [_grid((x, low[1], low[2]), (x, high[1], high[2]), step, rng) for x in (low[0], high[0])]
+        + [_grid((low[0], y, low[2]), (high[0], y, high[2]), step, rng) for y in (low[1], high[1])]
+    )
+
+
+def test_a_person_who_stops_moving_is_still_the_person():
+    """The person walks for 5 frames and stands still for 25, beside a box with more points,
+    with a few stray pixels in the air each frame: in the still frames neither the box (larger)
+    nor a stray pixel (all of it "moving") is the person; the one who moved is."""
+    rng = np.random.default_rng(11)
+    floor = _grid((-3, 0, -3), (3, 0, 3), 0.05, rng, 0.003)
+    box = _cube((1.2, 0.0, -0.5), (2.2, 1.2, 0.5), 0.025, rng)  # ~11,000 points, the person 4,000
+    scenes, truths = [], []
+    for t in range(30):
+        person = _person((-0.8 + 0.1 * min(t, 4), 0.0, 0.2), rng)
+        person = person[person[:, 1] > 0.06]
+        stray = rng.uniform(-2.5, 2.5, (12, 3)) * [1, 0.4, 1] + [0, 1.2, 0]
+        still = np.concatenate([floor, box]) + rng.normal(0, 0.002, (len(floor) + len(box), 3))
+        scenes.append(np.concatenate([still, person, stray]))
+        truths.append(np.r_[np.zeros(len(still), bool), np.ones(len(person), bool), np.zeros(len(stray), bool)])
+    result = segment_person(scenes)
+    precision, recall = _precision_recall(result.masks, truths)
+    assert precision > 0.99 and recall > 0.97, (precision, recall)
+    assert not result.stats["empty_frames"]
+
+
+def test_a_narrow_floor_under_the_scene_is_removed_but_a_plane_through_the_person_is_not():
+    """A floor seen as a 1.5 m strip (std 0.43 m across it, under the 0.5 m a free-standing plane
+    needs) with nothing below it is room; the person on it stays whole."""
+    rng = np.random.default_rng(12)
+    floor = _grid((-3, 0, -0.6), (3, 0, 0.9), 0.03, rng, 0.003)
+    scenes, truths = [], []
+    for t in range(10):
+        person = _person((-0.8 + 0.12 * t, 0.0, 0.2), rng)
+        person = person[person[:, 1] > 0.06]
+        scenes.append(np.concatenate([floor + rng.normal(0, 0.002, floor.shape), person]))
+        truths.append(np.arange(len(scenes[-1])) >= len(floor))
+    result = segment_person(scenes)
+    precision, recall = _precision_recall(result.masks, truths)
+    assert precision > 0.99 and recall > 0.97, (precision, recall)
+    assert result.stats["planes"] == 1 and result.up is not None and result.up[1] > 0.999
+    # the same floor with room beneath it (a floor that is not the scene's bound) needs the full spread
+    below = _grid((-3, -1.0, -0.6), (3, -1.0, 0.9), 0.03, rng)[::2] + [0, 0, 0]
+    below = np.concatenate([below + [0, k * 0.2, 0] for k in range(4)])  # clutter under it
+    lifted = segment_person([np.concatenate([s, below]) for s in scenes])
+    assert all(abs(plane.normal[1]) < 0.9 or abs(plane.offset) > 0.05 for plane in lifted.planes)
+
+
+def test_what_a_moving_camera_leaves_out_of_range_is_not_motion():
+    """A handheld camera backs away from the person and a box behind them: from frame 15 on the
+    box is beyond the sensor's range (its pixels are empty) though still in the image. Counted
+    as looked at, its voxels look like motion and the bigger box wins; a voxel further than the
+    furthest point a camera measured is not looked at."""
+    from h4d.geometry.depth import Camera
+
+    rng = np.random.default_rng(13)
+    box = _cube((-0.5, 0.1, -2.5), (0.5, 1.1, -1.5), 0.02, rng)  # ~15,000 points, behind the person
+    scenes, truths, views = [], [], []
+    for t in range(30):
+        person = _person((0.5 + 0.02 * t, 0.0, 0.0), rng)
+        camera = Camera.look_at((0.2, 1.0, 2.5 + 0.05 * t), (0.0, 0.8, -1.0), fov_deg=60, width=200, height=200)
+        seen = box if t < 15 else box[:0]
+        scenes.append(np.concatenate([person, seen + rng.normal(0, 0.002, seen.shape)]))
+        truths.append(np.arange(len(scenes[-1])) < len(person))
+        views.append([camera])
+    # the box stays in the image after it drops out of range
+    local = (box.mean(0) - views[-1][0].position) @ views[-1][0].rotation
+    assert abs(views[-1][0].focal * local[0] / -local[2]) < 100 and -local[2] > 0
+    result = segment_person(scenes, views=views)
+    precision, recall = _precision_recall(result.masks, truths)
+    assert precision > 0.99 and recall > 0.95, (precision, recall)
+
+
+def test_a_limb_split_off_by_a_gap_is_kept_with_the_body():
+    """An arm held out and swinging, whose shoulder is hidden in every other frame (one camera's
+    occlusion does this): then the rest of the arm is a second component. It touched the body
+    the frame before, and it moves, so it is kept; a still box the person touches is not."""
+    rng = np.random.default_rng(14)
+    floor = _grid((-3, 0, -3), (3, 0, 3), 0.05, rng, 0.003)
+    scenes, truths = [], []
+    for t in range(20):
+        centre = np.array([-0.5 + 0.03 * t, 0.0, 0.2])
+        body = _person(centre, rng, n=3000)
+        body = body[body[:, 1] > 0.06]
+        reach = rng.uniform(0.18, 0.8, 1000)
+        arm = centre + np.stack(
+            [reach, 1.4 + 0.15 * np.sin(t / 2) + 0.02 * rng.normal(size=1000), 0.02 * rng.normal(size=1000)], 1
+        )
+        if t % 2:
+            arm = arm[reach > 0.4]  # the shoulder hidden: a 22 cm gap
+        scenes.append(np.concatenate([floor + rng.normal(0, 0.002, floor.shape), body, arm]))
+        truths.append(np.arange(len(scenes[-1])) >= len(floor))
+    result = segment_person(scenes)
+    precision, recall = _precision_recall(result.masks, truths)
+    assert precision > 0.99 and recall > 0.97, (precision, recall)
+    # a person who walks up to a low box, touches it (within a voxel) and walks back: where they
+    # touch they are one component, and the still box is not carried along before or after
+    box = _cube((0.15, 0.0, -0.3), (0.8, 0.8, 0.7), 0.025, rng)
+    scenes, truths = [], []
+    for t in range(20):
+        person = _person((-0.6 + 0.06 * min(t, 19 - t), 0.0, 0.2), rng)
+        person = person[person[:, 1] > 0.06]
+        scenes.append(np.concatenate([floor + rng.normal(0, 0.002, floor.shape), box, person]))
+        truths.append(np.arange(len(scenes[-1])) >= len(floor) + len(box))
+    touched = segment_person(scenes)
+    on_box = [int(mask[len(floor) : len(floor) + len(box)].sum()) for mask in touched.masks]
+    assert max(on_box[8:12]) > 0.5 * len(box)  # merged where they touch
+    assert sum(on_box[:5] + on_box[15:]) == 0, on_box
+    assert _precision_recall(touched.masks, truths)[1] > 0.97

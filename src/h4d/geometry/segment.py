@@ -8,20 +8,28 @@
 A recording of a person holds the room too. The steps, each one robust on its own:
 
 1. **Planes.** The large planes of the scene (floor, walls; found by RANSAC on the points of a
-   few frames, each holding at least `min_plane_fraction` of them and spread at least
-   `min_plane_spread_m` (standard deviation) along both of its axes, so a person's back or a
-   table top is not one) are removed from every frame, with a band of `plane_threshold_m`
-   (depth noise at 3-4 m is 1-3 cm).
+   few frames, each holding at least `min_plane_fraction` of them) are removed from every
+   frame, with a band of `plane_threshold_m` (depth noise at 3-4 m is 1-3 cm). A plane is room
+   when its largest connected piece, in the frame that holds most of it, spreads at least
+   `min_plane_spread_m` (standard deviation) along both of its axes, so that a person's back or
+   a table top is not one; or at least `min_bounding_spread_m` when it bounds the scene (at
+   most `max_beyond_fraction` of the points beyond it: a floor or a wall seen as a strip; a
+   plane through the person has the room, or the rest of the body, on both sides).
 2. **Clusters.** What is left is split, per frame, into connected components of
-   `voxel_m` voxels (26-neighbourhood); the person is the component with the most points
-   that move: points in voxels that (with their 26 neighbours) are empty in at least
-   `1 - static_fraction` of the frames (of the frames a camera looked at them, when moving
-   cameras' poses are given)
-   (furniture and what is left of the walls are occupied in every frame). A still person
-   stays whole (the component is kept, not its moving voxels), a still object not touching
-   the person is dropped; inside `bbox` (when given) only components that reach into it count.
-   A frame whose choice lies further than `track_m` from the median centre of the choices of
-   its 7-frame neighbourhood takes the largest component near that median instead.
+   `voxel_m` voxels (26-neighbourhood); components of consecutive frames within a voxel of
+   each other are one object over time. The person is the object with the most points that
+   move over the whole recording: points in voxels that (with their 26 neighbours) are empty
+   in at least `1 - static_fraction` of the frames (of the frames a camera looked at them,
+   when moving cameras' poses are given: in its image and no further than the furthest point
+   it measured) (furniture and what is left of the walls are occupied in every frame). So a
+   person who stands still for a while is still the one who moved, a still person stays
+   whole (the component is kept, not its moving voxels) and a still object not touching the
+   person is dropped; with nothing moving, the largest object is kept. In each frame its
+   component linked to the neighbouring frame's choice is kept: the most moving of those at
+   least a quarter of that choice's size (not a few stray pixels beside the silhouette; with
+   none, the person is out of view in that frame), with the moving pieces a gap split off it
+   (an arm whose shoulder is hidden); inside `bbox` (when given) only components that reach
+   into it count.
    A background-only recording (`background`), when there is one, is removed first (voxels it
    occupies, grown by one).
 3. **Outliers.** Points of the person with fewer than `min_neighbours` others within
@@ -51,13 +59,16 @@ class SegmentConfig:
     plane_threshold_m: float = 0.05
     min_plane_fraction: float = 0.05  # a plane removed as room holds at least this share of the points
     min_plane_spread_m: float = 0.5  # ... and its inliers spread this far (std) both ways: a wall, not a back
+    min_bounding_spread_m: float = (
+        0.35  # ... or this far (wider than a 1.2 m box face) when the scene is on one side of it
+    )
+    max_beyond_fraction: float = 0.01  # "on one side": at most this share of the points beyond it
     max_planes: int = 6
     voxel_m: float = 0.05
     static_fraction: float = 0.8  # occupied in at least this share of the frames = does not move
     min_neighbours: int = 3
     radius_m: float = 0.04
     floor_gap_m: float = 0.25  # the person's lowest point is at most this far above the floor
-    track_m: float = 0.6  # a frame's person is within this of the median of its neighbours' (7 frames)
     up: tuple[float, float, float] | None = None  # world up if known (planes within 30 degrees)
     bbox: tuple[float, float, float, float, float, float] | None = None  # xmin ymin zmin xmax ymax zmax
     seed: int = 0
@@ -68,7 +79,6 @@ class SegmentConfig:
             "voxel_m": self.voxel_m,
             "radius_m": self.radius_m,
             "floor_gap_m": self.floor_gap_m,
-            "track_m": self.track_m,
         }
         bad = [name for name, value in positive.items() if not (np.isfinite(value) and value > 0)]
         if bad:
@@ -113,19 +123,46 @@ def drop_flying_pixels(depth: np.ndarray, edge_ratio: float = 0.03, edge_m: floa
     return np.where(valid & ~flying, depth, 0.0)
 
 
-def _room_planes(sample: np.ndarray, config: SegmentConfig) -> list[Plane]:
-    planes, rest = [], sample
+def _spread(points: np.ndarray, cell: float) -> float:
+    """The 2nd principal standard deviation of the largest connected piece of points on a plane
+    (cells of `cell` m, 8-connected): a wall is one piece; a box face and a person's back that
+    happen to lie in one plane are two."""
+    from scipy import ndimage
+
+    centre = points.mean(0)
+    _, _, axes = np.linalg.svd(points - centre, full_matrices=False)
+    flat = (points - centre) @ axes[:2].T
+    cells = np.floor((flat - flat.min(0)) / cell).astype(np.int64)
+    grid = np.zeros(tuple(cells.max(0) + 1), dtype=bool)
+    grid[cells[:, 0], cells[:, 1]] = True
+    labels, _ = ndimage.label(grid, structure=np.ones((3, 3), dtype=bool))
+    piece = labels[cells[:, 0], cells[:, 1]]
+    piece = points[piece == np.bincount(piece).argmax()]
+    spread = np.linalg.svd(piece - piece.mean(0), full_matrices=False, compute_uv=False)
+    return float(spread[1] / np.sqrt(len(piece)))
+
+
+def _room_planes(sample: np.ndarray, sample_frame: np.ndarray, config: SegmentConfig) -> list[Plane]:
+    """The room's planes in `sample` (N, 3) points of a few frames (`sample_frame` (N,) which)."""
+    planes, rest = [], np.arange(len(sample))
     need = config.min_plane_fraction * len(sample)
     for k in range(config.max_planes):
-        plane = fit_plane(rest, config.plane_threshold_m, iterations=300, seed=config.seed + k)
+        plane = fit_plane(sample[rest], config.plane_threshold_m, iterations=300, seed=config.seed + k)
         if plane is None:
             break
-        near = np.abs(plane.distance(rest)) < config.plane_threshold_m
+        near = np.abs(plane.distance(sample[rest])) < config.plane_threshold_m
         if near.sum() < need:
             break
-        rest_near = rest[near]
-        spread = np.linalg.svd(rest_near - rest_near.mean(0), full_matrices=False, compute_uv=False)
-        if spread[1] / np.sqrt(len(rest_near)) >= config.min_plane_spread_m:  # the 2nd principal std
+        # its spread in the frame that holds most of it: a person moving along a plane over the
+        # frames is wider than the person
+        inliers = rest[near]
+        frame = np.bincount(sample_frame[inliers]).argmax()
+        spread = _spread(sample[inliers[sample_frame[inliers] == frame]], 2 * config.voxel_m)
+        # a floor or wall bounds the scene: (almost) nothing of the whole sample lies beyond it
+        distance = plane.distance(sample)
+        beyond = min((distance > config.plane_threshold_m).sum(), (distance < -config.plane_threshold_m).sum())
+        bounds = beyond <= config.max_beyond_fraction * len(sample)
+        if spread >= config.min_plane_spread_m or (bounds and spread >= config.min_bounding_spread_m):
             planes.append(plane)
         rest = rest[~near]
         if len(rest) < 3:
@@ -190,21 +227,30 @@ def _check_frames(frames) -> list[np.ndarray]:
     return out
 
 
-def _observed_counts(ids: np.ndarray, origin: np.ndarray, size: float, views) -> np.ndarray:
+def _observed_counts(ids: np.ndarray, origin: np.ndarray, size: float, views, frames: list[np.ndarray]) -> np.ndarray:
     """In how many frames each packed voxel's centre lies in the image of one of that frame's
-    cameras (in front of it): `views` T lists of h4d.geometry.depth.Camera."""
+    cameras (in front of it, and no further than the furthest of the frame's points in that
+    image: a sensor's range ends there): `views` T lists of h4d.geometry.depth.Camera."""
     keys = np.stack([(ids >> 42) & 0x1FFFFF, (ids >> 21) & 0x1FFFFF, ids & 0x1FFFFF], 1)
     centres = origin + (keys + 0.5) * size
+
+    def in_image(points: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray]:
+        local = (points - camera.position) @ camera.rotation  # camera axes: right, up, backward
+        depth = -local[:, 2]
+        ahead = depth > 1e-6
+        u = camera.focal * local[:, 0] / np.where(ahead, depth, 1.0) + 0.5 * camera.width
+        v = -camera.focal * local[:, 1] / np.where(ahead, depth, 1.0) + 0.5 * camera.height
+        return ahead & (u >= 0) & (u < camera.width) & (v >= 0) & (v < camera.height), depth
+
     counts = np.zeros(len(ids), np.int64)
-    for cameras in views:
+    for cameras, frame in zip(views, frames):
         seen = np.zeros(len(ids), dtype=bool)
         for camera in cameras:
-            local = (centres - camera.position) @ camera.rotation  # camera axes: right, up, backward
-            depth = -local[:, 2]
-            ahead = depth > 1e-6
-            u = camera.focal * local[:, 0] / np.where(ahead, depth, 1.0) + 0.5 * camera.width
-            v = -camera.focal * local[:, 1] / np.where(ahead, depth, 1.0) + 0.5 * camera.height
-            seen |= ahead & (u >= 0) & (u < camera.width) & (v >= 0) & (v < camera.height)
+            inside, depth = in_image(frame, camera)
+            if not inside.any():
+                continue
+            visible, centre_depth = in_image(centres, camera)
+            seen |= visible & (centre_depth <= depth[inside].max() + size)
         counts += seen
     return counts
 
@@ -233,9 +279,11 @@ def segment_person(
     # the room's planes, from the points of up to 5 frames spread over the recording
     picks = np.unique(np.linspace(0, len(frames) - 1, min(5, len(frames))).round().astype(int))
     sample = np.concatenate([frames[t] for t in picks])
+    sample_frame = np.repeat(np.arange(len(picks)), [len(frames[t]) for t in picks])
     if len(sample) > 200_000:
-        sample = sample[rng.choice(len(sample), 200_000, replace=False)]
-    planes = _room_planes(sample, config)
+        keep = rng.choice(len(sample), 200_000, replace=False)
+        sample, sample_frame = sample[keep], sample_frame[keep]
+    planes = _room_planes(sample, sample_frame, config)
 
     def off_planes(points: np.ndarray) -> np.ndarray:
         keep = np.ones(len(points), dtype=bool)
@@ -254,13 +302,13 @@ def segment_person(
         if len(views) != len(frames):
             raise InputError(f"{len(views)} frames of cameras for {len(frames)} frames of points")
         # (at least the frames it was occupied in: a voxel at an image's edge)
-        looked_at = np.maximum(_observed_counts(unique, origin, config.voxel_m, views), counts)
+        looked_at = np.maximum(_observed_counts(unique, origin, config.voxel_m, views, frames), counts)
     static_ids = unique[counts >= config.static_fraction * looked_at] if len(frames) > 1 else unique[:0]
     removed = (
         _grown(np.unique(_pack(_voxel_keys(background, origin, config.voxel_m)))) if background is not None else None
     )
     box = None if config.bbox is None else np.asarray(config.bbox, np.float64)
-    # pass 1: every frame's components, each with its moving points, size and centre
+    # every frame's components, each with its moving points and size (inside the box)
     parts = []
     from tqdm import tqdm
 
@@ -271,52 +319,16 @@ def segment_person(
         if removed is not None:
             candidate &= ~np.isin(frame_ids, removed)
         index = np.flatnonzero(candidate)
-        if len(index) == 0:
-            parts.append(None)
-            continue
-        labels = _components(frame_keys[index])
+        labels = _components(frame_keys[index]) if len(index) else np.zeros(0, np.int64)
         inside = np.ones(len(index), dtype=bool)
         if box is not None:
             inside = ((frame[index] >= box[:3]) & (frame[index] <= box[3:])).all(1)
         moving = ~np.isin(frame_ids[index], static_ids) & inside
-        size = np.bincount(labels, weights=inside.astype(np.float64))
+        size = np.bincount(labels, weights=inside.astype(np.float64), minlength=1)
         score = np.bincount(labels, weights=moving.astype(np.float64), minlength=len(size))
-        centre = np.stack([np.bincount(labels, weights=frame[index, k], minlength=len(size)) for k in range(3)], 1)
-        centre /= np.maximum(np.bincount(labels, minlength=len(size)), 1)[:, None]
         size[0] = score[0] = 0  # label 0 is the empty grid
-        parts.append((index, labels, size, score, centre))
-    # the component that moves most in each frame; where nothing moves, the largest
-    first = []
-    for part in parts:
-        if part is None or part[2].max() <= 0:
-            first.append(None)
-            continue
-        _, _, size, score, centre = part
-        first.append(int(score.argmax()) if score.max() > 0 else int(size.argmax()))
-    # pass 2: a frame whose choice is far from what most of its neighbours chose (a box whose
-    # occluded back flickered more than a slow person moved) takes the component nearest to it
-    centres = np.array([parts[t][4][k] if k is not None else np.full(3, np.nan) for t, k in enumerate(first)])
-    sizes = np.array([parts[t][2][k] if k is not None else 0.0 for t, k in enumerate(first)])
-    masks = []
-    for t, (frame, part, k) in enumerate(zip(frames, parts, first)):
-        mask = np.zeros(len(frame), dtype=bool)
-        if part is not None and k is not None:
-            index, labels, size, score, centre = part
-            window = [u for u in range(max(0, t - 3), min(len(frames), t + 4)) if first[u] is not None]
-            support = {
-                u: sum(np.linalg.norm(centres[u] - centres[v]) <= config.track_m for v in window) for u in window
-            }
-            best = max(window, key=lambda u: (support[u], u == t))  # the local mode; ties keep this frame's
-            if support[best] > support[t]:
-                distance = np.linalg.norm(centre - centres[best], axis=1)
-                fits = (distance <= config.track_m) & (size >= 0.25 * sizes[best])
-                fits[0] = False
-                if fits.any():
-                    k = int(np.where(fits, -distance, -np.inf).argmax())
-            chosen = index[labels == k]
-            chosen = chosen[~_outliers(frame[chosen], config.radius_m, config.min_neighbours)]
-            mask[chosen] = True
-        masks.append(mask)
+        parts.append((index, labels, size, score, frame_ids[index]))
+    masks = _follow_person(frames, parts, config)
     person = np.concatenate([f[m] for f, m in zip(frames, masks)]) if any(m.any() for m in masks) else None
     floor, up = _floor(planes, person, config)
     stats = {
@@ -327,6 +339,98 @@ def segment_person(
         "empty_frames": [t for t, m in enumerate(masks) if not m.any()],
     }
     return Segmentation(masks=masks, planes=planes, floor=floor, up=up, stats=stats)
+
+
+def _links(previous_ids: np.ndarray, previous_labels: np.ndarray, ids: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """(K, 2) pairs (label in the previous frame, label in this one) of components that come
+    within one voxel of each other: the same object one frame on (packed voxel ids per point)."""
+    if len(previous_ids) == 0 or len(ids) == 0:
+        return np.zeros((0, 2), np.int64)
+    pairs = np.unique(np.stack([previous_ids, previous_labels], 1), axis=0)
+    keys = np.stack([(pairs[:, 0] >> 42) & 0x1FFFFF, (pairs[:, 0] >> 21) & 0x1FFFFF, pairs[:, 0] & 0x1FFFFF], 1)
+    steps = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"), -1).reshape(-1, 3)
+    around = (keys[:, None] + steps[None]).reshape(-1, 3)
+    grown_labels = np.repeat(pairs[:, 1], len(steps))
+    valid = (around >= 0).all(1)
+    grown, grown_labels = _pack(around[valid]), grown_labels[valid]
+    order = np.argsort(grown, kind="stable")
+    grown, grown_labels = grown[order], grown_labels[order]
+    current = np.unique(np.stack([ids, labels], 1), axis=0)
+    low = np.searchsorted(grown, current[:, 0], "left")
+    count = np.searchsorted(grown, current[:, 0], "right") - low
+    found = [np.stack([grown_labels[low[count > j] + j], current[count > j, 1]], 1) for j in range(int(count.max()))]
+    return np.unique(np.concatenate(found), axis=0) if found else np.zeros((0, 2), np.int64)
+
+
+def _follow_person(frames: list[np.ndarray], parts: list[tuple], config: SegmentConfig) -> list[np.ndarray]:
+    """Per frame (N_t,) bool: the person's points. Components of consecutive frames within a
+    voxel of each other are one object over time; the person is the object with the most moving
+    points over the whole recording (so a person who stands still for a while is still the one
+    who moved), else the largest. In each frame its component linked to the neighbouring frame's
+    choice is kept (the most moving, then the largest, where several are), starting from the
+    frame where it moves most, with the moving pieces a gap split off it."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    offsets = np.cumsum([0] + [len(part[2]) for part in parts])
+    nodes = int(offsets[-1])
+    size = np.concatenate([part[2] for part in parts])
+    score = np.concatenate([part[3] for part in parts])
+    edges = [np.zeros((0, 2), np.int64)]
+    for t in range(1, len(parts)):
+        (_, previous_labels, *_, previous_ids), (_, labels, *_, ids) = parts[t - 1], parts[t]
+        pairs = _links(previous_ids, previous_labels, ids, labels)
+        pairs = pairs[(size[offsets[t - 1] + pairs[:, 0]] > 0) & (size[offsets[t] + pairs[:, 1]] > 0)]
+        edges.append(np.stack([offsets[t - 1] + pairs[:, 0], offsets[t] + pairs[:, 1]], 1))
+    edges = np.concatenate(edges)
+    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(nodes, nodes))
+    _, track = connected_components(graph, directed=False)
+    if size.max(initial=0) <= 0:
+        return [np.zeros(len(frame), dtype=bool) for frame in frames]
+    track_score = np.bincount(track, weights=score)
+    track_size = np.bincount(track, weights=size)
+    person = int(track_score.argmax()) if track_score.max() > 0 else int(track_size.argmax())
+    member = (track == person) & (size > 0)
+    # the component of each frame: from the frame where the person moves most, one frame at a
+    # time, among the components linked to the neighbour's choice and at least a quarter of its
+    # size (not a few stray pixels beside the silhouette; none such: the person is not in view),
+    # the most moving, then the largest
+    rank = np.where(member, score * (size.max() + 1) + size, -1.0)
+    rank[size < 0.25 * size[member].max()] = -1.0
+    start = int(np.searchsorted(offsets, rank.argmax(), "right")) - 1
+    linked = {(int(a), int(b)) for a, b in edges}
+    linked |= {(b, a) for a, b in linked}
+    chosen: dict[int, int] = {start: int(rank.argmax())}  # frame -> node
+    kept: dict[int, list[int]] = {start: [chosen[start]]}
+    for t in list(range(start + 1, len(parts))) + list(range(start - 1, -1, -1)):
+        near = t - 1 if t > start else t + 1
+        members = offsets[t] + np.flatnonzero(member[offsets[t] : offsets[t + 1]])
+        if not len(members):
+            continue
+        candidates, reference = members, size[members].max()
+        if near in chosen:
+            follows = np.asarray([k for k in members if (chosen[near], k) in linked], np.int64)
+            candidates = follows if len(follows) else members
+            reference = size[chosen[near]]
+        candidates = candidates[size[candidates] >= 0.25 * reference]
+        if not len(candidates):  # only crumbs of what the neighbour kept: the person is hidden here
+            continue
+        chosen[t] = int(candidates[(score[candidates] * (size.max() + 1) + size[candidates]).argmax()])
+        # with it, the pieces a limb's gap split off: linked to what was kept beside, and mostly moving
+        # (a still box the person touched once is not carried along)
+        pieces = [
+            int(k)
+            for k in members
+            if k != chosen[t] and score[k] >= 0.5 * size[k] and any((j, k) in linked for j in kept.get(near, []))
+        ]
+        kept[t] = [chosen[t]] + pieces
+    masks = [np.zeros(len(frame), dtype=bool) for frame in frames]
+    for t, nodes_t in kept.items():
+        index, labels = parts[t][0], parts[t][1]
+        keep = index[np.isin(labels, np.asarray(nodes_t) - offsets[t])]
+        keep = keep[~_outliers(frames[t][keep], config.radius_m, config.min_neighbours)]
+        masks[t][keep] = True
+    return masks
 
 
 def _floor(
