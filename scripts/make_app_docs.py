@@ -155,11 +155,16 @@ def main() -> None:
         [f"input: {title}, frames 0-19"],
     )
 
+    import h4d
+    from h4d.io import file_sha256
+
+    which = f"the checkpoint shipped in h4d {h4d.__version__}" if not ckpt else f"`{args.checkpoint.name}`"
+    model_line = f"{which} (sha256 {file_sha256(args.checkpoint)[:12]})"
     index = [
         "# Applications",
         "",
         "Each page was produced by `python scripts/make_app_docs.py --data out/open4d` "
-        "with the shipped checkpoint on real CMU-Open4D scans (the `test` split's first window written as "
+        f"with {model_line} on real CMU-Open4D scans (the `test` split's first window written as "
         "PLY point clouds); the commands are the ones it ran.",
         "",
     ]
