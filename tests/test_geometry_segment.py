@@ -278,3 +278,18 @@ def test_a_limb_split_off_by_a_gap_is_kept_with_the_body():
     assert max(on_box[8:12]) > 0.5 * len(box)  # merged where they touch
     assert sum(on_box[:5] + on_box[15:]) == 0, on_box
     assert _precision_recall(touched.masks, truths)[1] > 0.97
+
+
+def test_tiny_and_sparse_recordings():
+    """A handful of points per frame is segmented without failing (a plane needs three points
+    in the frame that holds it), and a sparse floor (30 points over 2 x 2 m per frame: no two in
+    one 10 cm cell) is still one piece, a plane, and removed."""
+    rng = np.random.default_rng(15)
+    for points in (3, 4, 10, 40):
+        for frames in (1, 2, 5):
+            result = segment_person([rng.normal(size=(points, 3)) for _ in range(frames)])
+            assert [len(mask) for mask in result.masks] == [points] * frames
+    floor = [np.c_[rng.uniform(-1, 1, 30), np.zeros(30), rng.uniform(-1, 1, 30)] for _ in range(5)]
+    result = segment_person(floor)
+    assert result.stats["planes"] == 1 and abs(result.planes[0].normal[1]) > 0.999
+    assert result.stats["person_points"] == 0

@@ -125,19 +125,25 @@ def drop_flying_pixels(depth: np.ndarray, edge_ratio: float = 0.03, edge_m: floa
 
 def _spread(points: np.ndarray, cell: float) -> float:
     """The 2nd principal standard deviation of the largest connected piece of points on a plane
-    (cells of `cell` m, 8-connected): a wall is one piece; a box face and a person's back that
-    happen to lie in one plane are two."""
+    (8-connected cells of `cell` m, or of twice the points' mean spacing where they are sparser):
+    a wall is one piece; a box face and a person's back that happen to lie in one plane are two."""
     from scipy import ndimage
 
+    if len(points) < 3:
+        return 0.0
     centre = points.mean(0)
     _, _, axes = np.linalg.svd(points - centre, full_matrices=False)
     flat = (points - centre) @ axes[:2].T
+    extent = flat.max(0) - flat.min(0)
+    cell = max(cell, 2.0 * float(np.sqrt(extent.prod() / len(points))))
     cells = np.floor((flat - flat.min(0)) / cell).astype(np.int64)
     grid = np.zeros(tuple(cells.max(0) + 1), dtype=bool)
     grid[cells[:, 0], cells[:, 1]] = True
     labels, _ = ndimage.label(grid, structure=np.ones((3, 3), dtype=bool))
     piece = labels[cells[:, 0], cells[:, 1]]
     piece = points[piece == np.bincount(piece).argmax()]
+    if len(piece) < 3:
+        return 0.0
     spread = np.linalg.svd(piece - piece.mean(0), full_matrices=False, compute_uv=False)
     return float(spread[1] / np.sqrt(len(piece)))
 
