@@ -129,6 +129,8 @@ def test_bad_input_is_refused():
         SegmentConfig(bbox=(0, 0, 0, -1, 1, 1))
     with pytest.raises(InputError, match="voxel_m"):
         SegmentConfig(voxel_m=0)
+    with pytest.raises(InputError, match="max_beyond_fraction"):
+        SegmentConfig(max_beyond_fraction=1.0)
 
 
 def test_furniture_a_moving_camera_turns_to_is_not_motion():

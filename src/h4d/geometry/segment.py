@@ -59,9 +59,7 @@ class SegmentConfig:
     plane_threshold_m: float = 0.05
     min_plane_fraction: float = 0.05  # a plane removed as room holds at least this share of the points
     min_plane_spread_m: float = 0.5  # ... and its inliers spread this far (std) both ways: a wall, not a back
-    min_bounding_spread_m: float = (
-        0.35  # ... or this far (wider than a 1.2 m box face) when the scene is on one side of it
-    )
+    min_bounding_spread_m: float = 0.35  # ... or this far (a 1.2 m box face: 0.35) if the scene is on one side
     max_beyond_fraction: float = 0.01  # "on one side": at most this share of the points beyond it
     max_planes: int = 6
     voxel_m: float = 0.05
@@ -76,6 +74,7 @@ class SegmentConfig:
     def __post_init__(self) -> None:
         positive = {
             "plane_threshold_m": self.plane_threshold_m,
+            "min_bounding_spread_m": self.min_bounding_spread_m,
             "voxel_m": self.voxel_m,
             "radius_m": self.radius_m,
             "floor_gap_m": self.floor_gap_m,
@@ -85,6 +84,8 @@ class SegmentConfig:
             raise InputError(f"segmentation settings must be positive: {', '.join(bad)}")
         if not 0 < self.min_plane_fraction < 1 or not 0 < self.static_fraction <= 1:
             raise InputError("min_plane_fraction must be in (0, 1) and static_fraction in (0, 1]")
+        if not 0 <= self.max_beyond_fraction < 1:
+            raise InputError("max_beyond_fraction must be in [0, 1)")
         if self.bbox is not None:
             box = np.asarray(self.bbox, np.float64)
             if box.shape != (6,) or not np.isfinite(box).all() or (box[3:] <= box[:3]).any():
