@@ -31,7 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     from h4d.data.captures import CaptureConfig, capture_points, render_recording
     from h4d.data.dataset import Open4DDataset
     from h4d.eval.scoring import body_scores
-    from h4d.geometry.segment import segment_person
+    from h4d.eval.tasks import CAPTURE_SETUPS, record_and_segment
     from h4d.io import write_json_atomic
     from h4d.model.checkpoint import load_trained_model
     from h4d.paths import shipped_checkpoint
@@ -59,9 +59,9 @@ def main(argv: list[str] | None = None) -> int:
             result = reconstruct(model, frames, **common, **kwargs)
             rows.setdefault(name, []).append(body_scores(result.vertices_naked, result.keypoints, *truth))
 
-        capture = render_recording(world, faces, CaptureConfig(views=1, room=True), seed=index)
-        points, pixels = capture_points(capture)
-        masks = segment_person(points, views=capture.views()).masks
+        one_camera = next(setup for setup in CAPTURE_SETUPS if setup[0] == "1 camera, room")
+        capture, points, pixels, segmentation, _ = record_and_segment(world, faces, one_camera, seed=index)
+        masks = segmentation.masks
         viewpoints = capture.viewpoints()
         score("segmented", [p[m] for p, m in zip(points, masks)], viewpoints=viewpoints)
         truth_masks = [capture.mask[:, t].reshape(-1)[pixels[t]] for t in range(len(points))]

@@ -26,7 +26,8 @@ sys.path.insert(0, str(ROOT / "src"))
 
 from h4d.cli.main import main as h4d  # noqa: E402
 from h4d.data.dataset import Open4DDataset, window_title  # noqa: E402
-from h4d.io import write_text_atomic  # noqa: E402
+from h4d import __version__  # noqa: E402
+from h4d.io import file_sha256, write_text_atomic  # noqa: E402
 from h4d.paths import shipped_checkpoint  # noqa: E402
 
 
@@ -155,10 +156,7 @@ def main() -> None:
         [f"input: {title}, frames 0-19"],
     )
 
-    import h4d
-    from h4d.io import file_sha256
-
-    which = f"the checkpoint shipped in h4d {h4d.__version__}" if not ckpt else f"`{args.checkpoint.name}`"
+    which = f"the checkpoint shipped in h4d {__version__}" if not ckpt else f"`{args.checkpoint.name}`"
     model_line = f"{which} (sha256 {file_sha256(args.checkpoint)[:12]})"
     index = [
         "# Applications",

@@ -3,7 +3,7 @@ recordings with a room"): each stored window rendered as `h4d eval --tasks captu
 (same setup, sensor and seed), segmented, and scored against the rendered person masks.
 
     python scripts/segmentation_windows.py out/open4d --split test_id,test --setup "1 camera, room" \
-        --windows 12 -o docs/results/segmentation_one_camera_12.json
+        --windows 12 -o docs/results/segmentation_windows/one_camera_12.json
 
 `h4d eval` reports the mean over windows; this lists every window, so that one failing window
 is seen (and what the segmentation removed: the planes' count, the frames with no person).
@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -24,13 +23,12 @@ def main(argv: list[str] | None = None) -> int:
     from tqdm import tqdm
 
     from h4d.body.model import BodyModel
-    from h4d.data.captures import CaptureConfig, capture_points, render_recording, segmentation_scores
+    from h4d.data.captures import segmentation_scores
     from h4d.data.dataset import Open4DDataset
-    from h4d.eval.tasks import CAPTURE_SETUPS
-    from h4d.geometry.segment import segment_person
+    from h4d.eval.tasks import CAPTURE_SETUPS, record_and_segment
     from h4d.io import write_json_atomic
 
-    setups = {label: rest for label, *rest in CAPTURE_SETUPS}
+    setups = {setup[0]: setup for setup in CAPTURE_SETUPS}
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("data", help="a built CMU-Open4D dataset folder (h4d data build)")
     parser.add_argument("--split", default="test,test_id", help="comma-separated splits (default test,test_id)")
@@ -41,7 +39,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.windows < 1:
         parser.error("--windows must be at least 1")
-    views, room, handheld = setups[args.setup]
     body = BodyModel.load("open-smpl")
     faces = body.faces.numpy()
     report: dict = {"setup": args.setup, "sensor": args.sensor, "splits": {}}
@@ -51,12 +48,9 @@ def main(argv: list[str] | None = None) -> int:
         for index in tqdm(range(min(args.windows, len(dataset))), desc=split, unit="window"):
             item = dataset[index]
             world = item["vertices_clothed"].numpy() + item["trans"].numpy()[:, None]
-            config = CaptureConfig(views=views, sensor=args.sensor, room=room, size_scale=1.0, handheld=handheld)
-            capture = render_recording(world, faces, config, seed=index)
-            start = time.perf_counter()
-            points, pixels = capture_points(capture)
-            segmentation = segment_person(points, views=capture.views())
-            seconds = (time.perf_counter() - start) / len(points)
+            capture, _, pixels, segmentation, seconds = record_and_segment(
+                world, faces, setups[args.setup], args.sensor, seed=index
+            )
             scores = segmentation_scores(capture, pixels, segmentation.masks)
             rows.append(
                 {

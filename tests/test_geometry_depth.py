@@ -72,3 +72,23 @@ def test_a_depth_folder_reads_back_and_an_empty_image_is_missing_only_when_allow
         np.save(tmp_path / name, np.zeros_like(depth))
     with pytest.raises(InputError, match="no depth image has a valid pixel"):
         load_depth_frames(tmp_path, missing_ok=True)
+
+
+def test_project_inverts_back_project():
+    """Every measured pixel's back-projected point projects onto that pixel's centre at its
+    depth; a point behind the camera or beside the image is not in it."""
+    camera = Camera.look_at((0.4, 1.2, 2.5), (0.0, 0.9, 0.0), fov_deg=55, width=40, height=30)
+    rng = np.random.default_rng(3)
+    depth = rng.uniform(1.0, 4.0, (30, 40))
+    depth[rng.random((30, 40)) < 0.2] = 0.0
+    points = back_project(depth, camera)
+    u, v, z = camera.project(points)
+    rows, cols = np.nonzero(depth > 0)
+    np.testing.assert_allclose(u, cols + 0.5, atol=1e-6)
+    np.testing.assert_allclose(v, rows + 0.5, atol=1e-6)
+    np.testing.assert_allclose(z, depth[rows, cols], atol=1e-9)
+    inside, _ = camera.in_image(points)
+    assert inside.all()
+    behind = 2 * camera.position - points[:1]  # mirrored through the camera
+    beside = camera.position + 3.0 * camera.rotation[:, 0] - 1.0 * camera.rotation[:, 2]  # 3 m right, 1 m ahead
+    assert not camera.in_image(np.concatenate([behind, beside[None]]))[0].any()

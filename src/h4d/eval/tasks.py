@@ -482,6 +482,32 @@ CAPTURE_SETUPS = (
 CAPTURE_WINDOWS = 4  # the task's default window count (each window is rendered 4 times: minutes)
 
 
+def record_and_segment(
+    world_vertices: np.ndarray,
+    faces: np.ndarray,
+    setup: tuple,
+    sensor: str = "azure-nfov",
+    scale: float = 1.0,
+    seed: int = 0,
+):
+    """One window's (T, V, 3) clothed world meshes recorded as the captures task records them
+    (`setup`: a CAPTURE_SETUPS row, seeded) and segmented: the Capture, its per-frame points and
+    their flat pixel ids (`capture_points`), the Segmentation, and the seconds per frame of the
+    back-projection and the segmentation."""
+    import time
+
+    from h4d.data.captures import CaptureConfig, capture_points, render_recording
+    from h4d.geometry.segment import segment_person
+
+    _, views, room, handheld = setup
+    config = CaptureConfig(views=views, sensor=sensor, room=room, size_scale=scale, handheld=handheld)
+    capture = render_recording(world_vertices, faces, config, seed=seed)
+    start = time.perf_counter()
+    points, pixels = capture_points(capture)
+    segmentation = segment_person(points, views=capture.views())  # handheld: per-frame poses
+    return capture, points, pixels, segmentation, (time.perf_counter() - start) / len(points)
+
+
 def captures(model, stage: int, dataset, options: TaskOptions, sensor: str = "azure-nfov") -> dict:
     """The stored windows rendered as depth recordings (`h4d.data.captures`: a room, 1-4
     cameras, sensor noise, flying pixels), the person segmented (`h4d.geometry.segment`) and
@@ -491,11 +517,8 @@ def captures(model, stage: int, dataset, options: TaskOptions, sensor: str = "az
     PVE / MPJPE / PA-MPJPE / acceleration and the clothed surface's IoU (`surface_frames`
     per window) of the feed-forward reconstruction, and the same of the fit from it
     (`options.capture_fit`, the fast fit by default; `fit_*`)."""
-    import time
-
     from h4d.apps.reconstruct import reconstruct
-    from h4d.data.captures import CaptureConfig, capture_points, render_recording, segmentation_scores
-    from h4d.geometry.segment import segment_person
+    from h4d.data.captures import segmentation_scores
 
     faces = model.body.faces.numpy()
     fit = options.capture_fit or FitConfig.fast()
@@ -535,20 +558,15 @@ def captures(model, stage: int, dataset, options: TaskOptions, sensor: str = "az
             return row
 
         rows["clean points"].append(scored(clean, partial=False))
-        for label, views, room, handheld in setups:
-            config = CaptureConfig(
-                views=views, sensor=sensor, room=room, size_scale=options.capture_scale, handheld=handheld
+        for setup in setups:
+            capture, points, pixels, segmentation, seconds = record_and_segment(
+                world, faces, setup, sensor, options.capture_scale, seed=index
             )
-            capture = render_recording(world, faces, config, seed=index)
-            start = time.perf_counter()
-            points, pixels = capture_points(capture)
-            segmentation = segment_person(points, views=capture.views())  # handheld: per-frame poses
-            seconds = (time.perf_counter() - start) / len(points)
             found = [p[m] for p, m in zip(points, segmentation.masks)]
             row = {**segmentation_scores(capture, pixels, segmentation.masks), "segment_s_per_frame": seconds}
             if all(len(f) >= 16 for f in found):
                 row |= scored(found, partial=True, viewpoints=capture.viewpoints())
-            rows[label].append(row)
+            rows[setup[0]].append(row)
     return {name: _mean_rows(r) for name, r in rows.items()}
 
 

@@ -87,6 +87,24 @@ class Camera:
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"camera needs position and rotation (or target), fov_deg, width, height: {exc}") from None
 
+    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(N, 3) world points -> (N,) column u and row v in pixels (pixel centres at +0.5, as
+        `pixel_rays`) and (N,) depth along the viewing axis (<= 0: behind the camera; u, v are
+        then meaningless)."""
+        local = (np.asarray(points, np.float64) - self.position) @ self.rotation  # right, up, backward
+        depth = -local[:, 2]
+        safe = np.where(depth > 1e-9, depth, 1.0)
+        u = self.focal * local[:, 0] / safe + 0.5 * self.width
+        v = -self.focal * local[:, 1] / safe + 0.5 * self.height
+        return u, v, depth
+
+    def in_image(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N,) whether each world point is in front of the camera and inside its image, and
+        (N,) its depth along the viewing axis."""
+        u, v, depth = self.project(points)
+        inside = (depth > 1e-6) & (u >= 0) & (u < self.width) & (v >= 0) & (v < self.height)
+        return inside, depth
+
     def pixel_rays(self) -> np.ndarray:
         """(H*W, 3) world directions through the pixel centres, row-major from the top-left
         pixel, with unit component along the viewing axis (so hit distance = depth)."""

@@ -186,13 +186,26 @@ def _pack(keys: np.ndarray) -> np.ndarray:
     return (keys[:, 0] << 42) | (keys[:, 1] << 21) | keys[:, 2]
 
 
+def _unpack(ids: np.ndarray) -> np.ndarray:
+    """(N,) packed ids -> (N, 3) voxel indices."""
+    return np.stack([(ids >> 42) & 0x1FFFFF, (ids >> 21) & 0x1FFFFF, ids & 0x1FFFFF], 1)
+
+
+_STEPS = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"), -1).reshape(-1, 3)
+
+
+def _around(ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) packed voxel ids -> (27 N',) packed ids of each voxel and its 26 neighbours (those
+    inside the grid) and (27 N',) which input voxel each came from."""
+    around = (_unpack(ids)[:, None] + _STEPS[None]).reshape(-1, 3)
+    source = np.repeat(np.arange(len(ids)), len(_STEPS))
+    valid = (around >= 0).all(1)
+    return _pack(around[valid]), source[valid]
+
+
 def _grown(ids: np.ndarray) -> np.ndarray:
     """Packed voxel ids and their 26 neighbours."""
-    keys = np.stack([(ids >> 42) & 0x1FFFFF, (ids >> 21) & 0x1FFFFF, ids & 0x1FFFFF], 1)
-    steps = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"), -1).reshape(-1, 3)
-    around = (keys[:, None] + steps[None]).reshape(-1, 3)
-    around = around[(around >= 0).all(1)]
-    return np.unique(_pack(around))
+    return np.unique(_around(ids)[0])
 
 
 def _components(keys: np.ndarray) -> np.ndarray:
@@ -238,25 +251,16 @@ def _observed_counts(ids: np.ndarray, origin: np.ndarray, size: float, views, fr
     """In how many frames each packed voxel's centre lies in the image of one of that frame's
     cameras (in front of it, and no further than the furthest of the frame's points in that
     image: a sensor's range ends there): `views` T lists of h4d.geometry.depth.Camera."""
-    keys = np.stack([(ids >> 42) & 0x1FFFFF, (ids >> 21) & 0x1FFFFF, ids & 0x1FFFFF], 1)
-    centres = origin + (keys + 0.5) * size
-
-    def in_image(points: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray]:
-        local = (points - camera.position) @ camera.rotation  # camera axes: right, up, backward
-        depth = -local[:, 2]
-        ahead = depth > 1e-6
-        u = camera.focal * local[:, 0] / np.where(ahead, depth, 1.0) + 0.5 * camera.width
-        v = -camera.focal * local[:, 1] / np.where(ahead, depth, 1.0) + 0.5 * camera.height
-        return ahead & (u >= 0) & (u < camera.width) & (v >= 0) & (v < camera.height), depth
+    centres = origin + (_unpack(ids) + 0.5) * size
 
     counts = np.zeros(len(ids), np.int64)
     for cameras, frame in zip(views, frames):
         seen = np.zeros(len(ids), dtype=bool)
         for camera in cameras:
-            inside, depth = in_image(frame, camera)
+            inside, depth = camera.in_image(frame)
             if not inside.any():
                 continue
-            visible, centre_depth = in_image(centres, camera)
+            visible, centre_depth = camera.in_image(centres)
             seen |= visible & (centre_depth <= depth[inside].max() + size)
         counts += seen
     return counts
@@ -354,12 +358,8 @@ def _links(previous_ids: np.ndarray, previous_labels: np.ndarray, ids: np.ndarra
     if len(previous_ids) == 0 or len(ids) == 0:
         return np.zeros((0, 2), np.int64)
     pairs = np.unique(np.stack([previous_ids, previous_labels], 1), axis=0)
-    keys = np.stack([(pairs[:, 0] >> 42) & 0x1FFFFF, (pairs[:, 0] >> 21) & 0x1FFFFF, pairs[:, 0] & 0x1FFFFF], 1)
-    steps = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"), -1).reshape(-1, 3)
-    around = (keys[:, None] + steps[None]).reshape(-1, 3)
-    grown_labels = np.repeat(pairs[:, 1], len(steps))
-    valid = (around >= 0).all(1)
-    grown, grown_labels = _pack(around[valid]), grown_labels[valid]
+    grown, source = _around(pairs[:, 0])
+    grown_labels = pairs[source, 1]
     order = np.argsort(grown, kind="stable")
     grown, grown_labels = grown[order], grown_labels[order]
     current = np.unique(np.stack([ids, labels], 1), axis=0)
@@ -383,6 +383,9 @@ def _follow_person(frames: list[np.ndarray], parts: list[tuple], config: Segment
     nodes = int(offsets[-1])
     size = np.concatenate([part[2] for part in parts])
     score = np.concatenate([part[3] for part in parts])
+    if size.max(initial=0) <= 0:
+        return [np.zeros(len(frame), dtype=bool) for frame in frames]
+    order = score * (size.max() + 1) + size  # the most moving, then the largest
     edges = [np.zeros((0, 2), np.int64)]
     for t in range(1, len(parts)):
         (_, previous_labels, *_, previous_ids), (_, labels, *_, ids) = parts[t - 1], parts[t]
@@ -392,8 +395,6 @@ def _follow_person(frames: list[np.ndarray], parts: list[tuple], config: Segment
     edges = np.concatenate(edges)
     graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(nodes, nodes))
     _, track = connected_components(graph, directed=False)
-    if size.max(initial=0) <= 0:
-        return [np.zeros(len(frame), dtype=bool) for frame in frames]
     track_score = np.bincount(track, weights=score)
     track_size = np.bincount(track, weights=size)
     person = int(track_score.argmax()) if track_score.max() > 0 else int(track_size.argmax())
@@ -402,8 +403,7 @@ def _follow_person(frames: list[np.ndarray], parts: list[tuple], config: Segment
     # time, among the components linked to the neighbour's choice and at least a quarter of its
     # size (not a few stray pixels beside the silhouette; none such: the person is not in view),
     # the most moving, then the largest
-    rank = np.where(member, score * (size.max() + 1) + size, -1.0)
-    rank[size < 0.25 * size[member].max()] = -1.0
+    rank = np.where(member & (size >= 0.25 * size[member].max()), order, -1.0)
     start = int(np.searchsorted(offsets, rank.argmax(), "right")) - 1
     linked = {(int(a), int(b)) for a, b in edges}
     linked |= {(b, a) for a, b in linked}
@@ -422,7 +422,7 @@ def _follow_person(frames: list[np.ndarray], parts: list[tuple], config: Segment
         candidates = candidates[size[candidates] >= 0.25 * reference]
         if not len(candidates):  # only crumbs of what the neighbour kept: the person is hidden here
             continue
-        chosen[t] = int(candidates[(score[candidates] * (size.max() + 1) + size[candidates]).argmax()])
+        chosen[t] = int(candidates[order[candidates].argmax()])
         # with it, the pieces a limb's gap split off: linked to what was kept beside, and mostly moving
         # (a still box the person touched once is not carried along)
         pieces = [
