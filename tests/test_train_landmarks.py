@@ -116,6 +116,25 @@ def test_checkpoints_load_and_evaluate(toy_frames, toy_body, tmp_path):
         load_landmark_net(tmp_path / "missing.pt")
 
 
+def test_val_one_view_scores_best_pt_on_what_one_camera_sees(toy_frames, toy_body, tmp_path):
+    """With val_one_view the logged validation is the one-view evaluation of the val windows
+    (the same frames `landmarks eval --one-view` scores), so best.pt is chosen on it."""
+    root, cache = toy_frames
+    options = {"body": toy_body, "pose_offsets_fn": toy_pose_offsets}
+    config = _config(6)
+    config.val_one_view = True
+    result = train_landmarks(config, cache, root, tmp_path / "view", progress=False, **options)
+    whole = train_landmarks(_config(6), cache, root, tmp_path / "whole", progress=False, **options)
+    best = torch.load(tmp_path / "view" / "best.pt", weights_only=False)
+    record = next(r for r in result["history"] if r["step"] == best["step"])
+    scored = evaluate_landmark_net(tmp_path / "view" / "best.pt", root, "val", 2, 32, one_view=True, **options)
+    assert scored["landmark_mm"] == pytest.approx(record["landmark_mm"], abs=1e-4)
+    assert scored["mpjpe24_mm"] == pytest.approx(record["mpjpe24_mm"], abs=1e-4)
+    # the same weights at every step (the training draws do not depend on validation), other scores
+    assert [r["train_landmark_mm"] for r in result["history"]] == [r["train_landmark_mm"] for r in whole["history"]]
+    assert all(abs(a["landmark_mm"] - b["landmark_mm"]) > 0.01 for a, b in zip(result["history"], whole["history"]))
+
+
 def test_init_starts_from_a_checkpoint_and_old_runs_still_resume(toy_frames, toy_body, tmp_path):
     from h4d.data.frame_cache import FrameAugment
 

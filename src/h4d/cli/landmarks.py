@@ -79,6 +79,12 @@ def register(subparsers) -> None:
         help="probability of a frame seen by one depth camera only: the points a random viewpoint sees (default 0)",
     )
     p.add_argument(
+        "--val-one-view",
+        action="store_true",
+        help="validate (and choose best.pt) on what one depth camera sees of each val frame, "
+        "for an estimator of one-sided input",
+    )
+    p.add_argument(
         "--point-widths",
         type=widths,
         default=None,
@@ -174,6 +180,7 @@ def _train(args: argparse.Namespace) -> int:
             "--mirror": args.mirror,
             "--tilt": args.tilt,
             "--view": args.view,
+            "--val-one-view": args.val_one_view or None,
             "--point-widths": args.point_widths,
             "--global-width": args.global_width,
             "--head-widths": args.head_widths,
@@ -191,6 +198,7 @@ def _train(args: argparse.Namespace) -> int:
         config = LandmarkTrainConfig(**changes)
         if args.init is not None:
             config.init = str(args.init)
+        config.val_one_view = args.val_one_view
         if args.point_widths is not None or args.global_width is not None or args.head_widths is not None:
             # a wider network than --init's starts as its exact function (h4d.model.widen)
             config.net = LandmarkNetConfig(

@@ -47,6 +47,9 @@ class LandmarkTrainConfig:
     weight_loss: float = 1.0  # cross-entropy of the vote weights against the points near each landmark
     val_every: int = 250
     val_windows: int = 25  # first windows of the fixed val split (x 30 frames)
+    # validate (and keep best.pt) on what one depth camera sees of each val frame: an
+    # estimator for one-sided input is chosen on one-sided input, not on whole clouds
+    val_one_view: bool = False
     seed: int = 0
     # an estimator checkpoint whose weights start this run (a new optimiser and schedule: a
     # warm restart, e.g. with new augmentations or a newly drawn cache); "" = random init
@@ -147,6 +150,19 @@ def val_frames(
     return torch.cat(points), torch.cat(marks)
 
 
+def one_view_frames(stored: torch.Tensor, n_points: int, source: str | Path) -> torch.Tensor:
+    """stored (M, S, 3) frames -> (M, n_points, 3): n_points of what a seeded random viewpoint
+    sees of each (`one_view_picks` with seed 0, the same frames on every call)."""
+    from h4d.data.frame_cache import one_view_picks
+
+    if stored.shape[1] < n_points:
+        raise InputError(f"{stored.shape[1]} stored points per frame, {n_points} requested", source)
+    g = torch.Generator().manual_seed(0)
+    pick = torch.rand(stored.shape[:2], generator=g).argsort(dim=1)[:, :n_points].numpy()
+    pick = one_view_picks(stored.numpy(), pick, 1.0, g)
+    return stored[torch.arange(len(stored))[:, None], torch.from_numpy(pick)]
+
+
 @torch.no_grad()
 def predict_landmarks(net: LandmarkNet, points: torch.Tensor, chunk: int = 64) -> tuple[torch.Tensor, torch.Tensor]:
     """points (M, N, 3) -> landmarks (M, L, 3), spread (M, L), in chunks of frames."""
@@ -237,7 +253,11 @@ def train_landmarks(
             except InputError as error:
                 raise InputError(f"--init: {error}", config.init) from None
     out.mkdir(parents=True, exist_ok=True)
-    val_points, val_marks = val_frames(dataset_root, config.val_windows, config.n_points, **dataset_options)
+    if config.val_one_view:
+        stored, val_marks = val_frames(dataset_root, config.val_windows, None, **dataset_options)
+        val_points = one_view_frames(stored, config.n_points, dataset_root)
+    else:
+        val_points, val_marks = val_frames(dataset_root, config.val_windows, config.n_points, **dataset_options)
     writer = SummaryWriter(str(out / "tensorboard"), purge_step=step)
     body = cache.meta["body"]
 
@@ -332,18 +352,12 @@ def evaluate_landmark_net(
     mean landmark error and 24-joint pelvis-relative MPJPE / PA-MPJPE in mm. `one_view`: each
     frame as one depth camera sees it (`n_points` of the stored points a seeded random viewpoint
     sees, as `FrameAugment.view` draws them in training)."""
-    from h4d.data.frame_cache import one_view_picks
     from h4d.eval.metrics import pa_mpjpe_mm
 
     net, payload = load_landmark_net(checkpoint)
     if one_view:
         stored, target = val_frames(dataset_root, windows, None, split, **dataset_options)
-        if stored.shape[1] < n_points:
-            raise InputError(f"{stored.shape[1]} stored points per frame, {n_points} requested", dataset_root)
-        g = torch.Generator().manual_seed(0)
-        pick = torch.rand(stored.shape[:2], generator=g).argsort(dim=1)[:, :n_points].numpy()
-        pick = one_view_picks(stored.numpy(), pick, 1.0, g)
-        points = stored[torch.arange(len(stored))[:, None], torch.from_numpy(pick)]
+        points = one_view_frames(stored, n_points, dataset_root)
     else:
         points, target = val_frames(dataset_root, windows, n_points, split, **dataset_options)
     predicted, spread = predict_landmarks(net, points)
