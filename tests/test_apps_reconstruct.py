@@ -146,19 +146,30 @@ def test_a_one_sided_view_is_placed_against_the_part_its_camera_sees(toy_dataset
 
 
 @pytest.mark.parametrize(
-    ("options", "one_sided"), [({}, False), ({"partial": True}, True), ({"viewpoints": "front"}, True)]
+    ("options", "one_sided"),
+    [
+        ({}, False),
+        ({"partial": True}, True),
+        ({"viewpoints": "front"}, True),
+        ({"partial": True, "viewpoints": "front and back"}, True),
+        ({"partial": True, "viewpoints": "three round"}, False),
+    ],
 )
 def test_one_sided_input_reaches_the_encoder_as_such(toy_dataset, toy_body, toy_model, monkeypatch, options, one_sided):
     """partial points or known cameras: every encode pass is told the input is one-sided (the
-    model then reads it with its view estimator, if it has one)."""
+    model then reads it with its view estimator, if it has one), except when the cameras
+    surround the person (three evenly round: a whole cloud; two opposite ones are not)."""
     from h4d.data.dataset import Open4DDataset
     from conftest import toy_pose_offsets
 
     root, _, _ = toy_dataset
     item = Open4DDataset(root, "test", n_points=None, body=toy_body, pose_offsets_fn=toy_pose_offsets)[0]
     frames = _frames(item)
-    if options.get("viewpoints") == "front":
-        options = {"viewpoints": np.stack([f.mean(0) + [0.0, 0.3, 2.5] for f in frames])[:, None]}
+    rigs = {"front": [0.0], "front and back": [0.0, 180.0], "three round": [0.0, 120.0, 240.0]}
+    if options.get("viewpoints") in rigs:
+        turns = np.radians(rigs[options["viewpoints"]])
+        ring = np.stack([2.5 * np.sin(turns), np.full_like(turns, 0.3), 2.5 * np.cos(turns)], axis=-1)
+        options = {**options, "viewpoints": np.stack([f.mean(0) + ring for f in frames])}
     seen, real = [], toy_model.encode_with_landmarks
 
     def recording(points, landmarks=None, one_sided=False):

@@ -8,7 +8,13 @@ import pytest
 import torch
 import trimesh
 
-from h4d.apps.translation import seen_surface_centroids, surface_centroids, viewpoint_array
+from h4d.apps.translation import (
+    cameras_surround,
+    largest_camera_gaps,
+    seen_surface_centroids,
+    surface_centroids,
+    viewpoint_array,
+)
 from h4d.errors import InputError
 
 RADIUS = 0.2
@@ -84,3 +90,35 @@ def test_frames_without_cameras_take_the_nearest_frame_s():
         viewpoint_array([None, None], 2)
     with pytest.raises(InputError, match=re.escape("viewpoints must be (3, cameras, 3), got (2, 2, 3)")):
         viewpoint_array([a, b], 3)
+
+
+def test_camera_gaps_and_surrounding_rigs():
+    """The widest heading gap between cameras about the vertical through the person, from rigs
+    whose answer is known: headings 10, 100, 240 deg -> gaps 90, 140, 130; the heights and
+    distances of the cameras and the person's place do not matter, the order of the cameras
+    neither; a rig surrounds the person when its median frame's widest gap is at most 150 deg."""
+    centres = np.array([[0.3, 1.0, -0.2], [5.0, 0.9, 4.0]])
+
+    def rig(degrees, distances, heights):
+        a = np.radians(degrees)
+        ring = np.stack([distances * np.sin(a), heights, distances * np.cos(a)], axis=-1)
+        return np.stack([c + ring for c in centres])
+
+    three = rig(np.array([240.0, 10.0, 100.0]), np.array([2.0, 3.5, 1.2]), np.array([0.5, 2.0, -0.4]))
+    np.testing.assert_allclose(largest_camera_gaps(centres, three), [140.0, 140.0], atol=1e-9)
+    assert cameras_surround(centres, three)
+    assert not cameras_surround(centres, three, max_gap_deg=139.0)
+    opposite = rig(np.array([30.0, 210.0]), np.array([2.5, 3.0]), np.array([1.0, 1.0]))
+    assert not cameras_surround(centres, opposite)
+    # a heading that wraps past 180 deg: 170 and -170 are 20 deg apart, the gap is the other side
+    wrap = rig(np.array([170.0, -170.0]), np.array([2.0, 2.0]), np.array([1.0, 1.0]))
+    np.testing.assert_allclose(largest_camera_gaps(centres, wrap), [340.0, 340.0], atol=1e-9)
+    one = rig(np.array([33.0]), np.array([2.5]), np.array([1.5]))
+    np.testing.assert_allclose(largest_camera_gaps(centres, one), [360.0, 360.0])
+    four = rig(np.array([5.0, 95.0, 185.0, 275.0]), np.full(4, 2.5), np.full(4, 1.5))
+    np.testing.assert_allclose(largest_camera_gaps(centres, four), [90.0, 90.0], atol=1e-9)
+    assert cameras_surround(centres, four) and not cameras_surround(centres, one)
+    # the median frame decides: one frame of three with a camera moved behind its neighbour
+    frames = np.concatenate([four, four[:1]])
+    frames[2, 1] = frames[2, 0]
+    assert cameras_surround(np.concatenate([centres, centres[:1]]), frames)

@@ -20,6 +20,7 @@ import torch
 from h4d.apps.sequences import blend, blend_weights, plan_windows, window_frames
 from h4d.apps.translation import (
     ENCODE_PASSES,
+    cameras_surround,
     point_centres,
     seen_surface_centroids,
     surface_centroids,
@@ -141,7 +142,8 @@ def reconstruct_window(
     points; the translation is then estimated against the part of the surface they see
     (`seen_surface_centroids`) instead of the whole surface. `partial` or `viewpoints`: the
     points are one-sided, read by the model's estimator for such input if it has one
-    (encoder.view_landmarks)."""
+    (encoder.view_landmarks), except where the cameras surround the person
+    (`cameras_surround`: a whole cloud, read by the whole-cloud estimator)."""
     if viewpoints is not None:
         viewpoints = viewpoint_array(viewpoints, len(frames))
     if init not in ("encoder", "random", "per-frame"):
@@ -158,7 +160,11 @@ def reconstruct_window(
         translation, passes = centres - rest, ENCODE_PASSES
     sampled = [resample_points(np.asarray(f, np.float32), n_points, rng) for f in frames]
     codes, landmarks = None, None
+    # one-sided input is read by the model's estimator for it, unless the cameras surround the
+    # person: then the points are a whole cloud (the soles and crown aside)
     one_sided = partial or viewpoints is not None
+    if viewpoints is not None and cameras_surround(point_centres(frames), viewpoints):
+        one_sided = False
     for _ in range(passes if init != "random" or refine is None else 0):
         points = torch.from_numpy(np.stack([p - t for p, t in zip(sampled, translation)]).astype(np.float32))
         with torch.no_grad():

@@ -69,6 +69,29 @@ def seen_surface_centroids(vertices: torch.Tensor, faces: torch.Tensor, viewpoin
     return torch.from_numpy(out)
 
 
+# Cameras all round the person (no gap wider than this between their headings, seen from the
+# person) record a whole cloud, which the whole-cloud estimator reads better than the one-sided
+# one (4 cameras with a room, RESULTS.md "Depth recordings with a room").
+SURROUND_GAP_DEG = 150.0  # three cameras evenly round (120) surround, two opposite ones (180) not
+
+
+def largest_camera_gaps(centres: np.ndarray, viewpoints: np.ndarray) -> np.ndarray:
+    """centres (T, 3) of the person, cameras at viewpoints (T, C, 3), Y up -> (T,) the widest
+    angle (degrees) between the headings of neighbouring cameras about the vertical through
+    each frame's centre: 360 for one camera, 90 for four evenly round."""
+    offsets = np.asarray(viewpoints, np.float64) - np.asarray(centres, np.float64)[:, None]
+    headings = np.sort(np.degrees(np.arctan2(offsets[..., 0], offsets[..., 2])), axis=1)  # (T, C)
+    between = np.diff(headings, axis=1)
+    wrap = 360.0 - (headings[:, -1] - headings[:, 0])
+    return np.maximum(between.max(axis=1, initial=0.0), wrap)
+
+
+def cameras_surround(centres: np.ndarray, viewpoints: np.ndarray, max_gap_deg: float = SURROUND_GAP_DEG) -> bool:
+    """Whether the cameras surround the person over the window (the median frame's widest gap
+    between camera headings at most `max_gap_deg`): their points are then a whole cloud."""
+    return bool(np.median(largest_camera_gaps(centres, viewpoints)) <= max_gap_deg)
+
+
 def viewpoint_array(viewpoints, num_frames: int) -> np.ndarray:
     """Camera positions per frame -> (T, C, 3) float64: an array, or a list whose entries are
     (C, 3) arrays or None for frames no camera recorded (frames to complete or predict), which
