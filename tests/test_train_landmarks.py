@@ -205,7 +205,7 @@ def test_the_cli_refuses_bad_widths(tmp_path, capsys, bad):
 
 def test_attach_rebuilds_the_shipped_model_from_the_committed_estimators(tmp_path):
     """The shipped model's two estimators are the committed checkpoints: attached to it again
-    (checkpoints/landmarks-resume.pt for whole clouds, landmarks-view2.pt for one-sided input,
+    (checkpoints/landmarks-resume.pt for whole clouds, landmarks-view4.pt for one-sided input,
     8 test-time turns) and exported in float16, every weight and the config come back bit for
     bit; attached without the view estimator, the model has none."""
     from pathlib import Path
@@ -221,7 +221,7 @@ def test_attach_rebuilds_the_shipped_model_from_the_committed_estimators(tmp_pat
         root / "landmarks-resume.pt",
         tmp_path / "both.pt",
         overrides=["model.encoder.landmark_turns=8"],
-        view_checkpoint=root / "landmarks-view2.pt",
+        view_checkpoint=root / "landmarks-view4.pt",
     )
     export_model(tmp_path / "both.pt", tmp_path / "both16.pt", half=True)
     rebuilt, original = load_checkpoint(tmp_path / "both16.pt"), load_checkpoint(shipped)
@@ -231,7 +231,7 @@ def test_attach_rebuilds_the_shipped_model_from_the_committed_estimators(tmp_pat
     for name, tensor in original["model"].items():
         assert rebuilt["model"][name].dtype == tensor.dtype and torch.equal(rebuilt["model"][name], tensor), name
     assert rebuilt["config"]["model"]["encoder"]["landmark_turns"] == 8
-    view, _ = load_landmark_net(root / "landmarks-view2.pt")
+    view, _ = load_landmark_net(root / "landmarks-view4.pt")
     for name, tensor in view.state_dict().items():
         assert torch.equal(rebuilt["model"][f"encoder.view_landmark_net.{name}"].float(), tensor.half().float()), name
     attach_landmarks(shipped, root / "landmarks-resume.pt", tmp_path / "one.pt")

@@ -6,7 +6,7 @@ The Python API (docs/api.md): `h4d.load_model`, `h4d.reconstruct`, `h4d.autodeco
 imported on first use, so `import h4d` stays fast (no torch until a function needs it).
 """
 
-__version__ = "0.6.0"
+__version__ = "0.7.0"
 
 _API = {
     "load_model": "h4d.api",
