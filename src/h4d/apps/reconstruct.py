@@ -150,20 +150,21 @@ def reconstruct_window(
         raise InputError(f"unknown fit initialisation '{init}' (encoder, random or per-frame)")
     rng = np.random.default_rng(seed)
     frames = fill_missing(frames, observed)
+    frame_centres = point_centres(frames)  # (W, 3): the translation's start and the cameras' headings
     faces = model.body.faces
     if known_translation is not None:
         translation, passes = np.asarray(known_translation, np.float64), 1
     else:
         # start from the rest body's centroid: the mean of a frame's points sits near it
         rest = surface_centroids(model.body.v_template, faces).numpy()
-        centres = interpolate_translation(point_centres(frames), observed)
+        centres = interpolate_translation(frame_centres, observed)
         translation, passes = centres - rest, ENCODE_PASSES
     sampled = [resample_points(np.asarray(f, np.float32), n_points, rng) for f in frames]
     codes, landmarks = None, None
     # one-sided input is read by the model's estimator for it, unless the cameras surround the
     # person: then the points are a whole cloud (the soles and crown aside)
     one_sided = partial or viewpoints is not None
-    if viewpoints is not None and cameras_surround(point_centres(frames), viewpoints):
+    if viewpoints is not None and cameras_surround(frame_centres, viewpoints):
         one_sided = False
     for _ in range(passes if init != "random" or refine is None else 0):
         points = torch.from_numpy(np.stack([p - t for p, t in zip(sampled, translation)]).astype(np.float32))
