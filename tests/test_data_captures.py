@@ -205,3 +205,37 @@ def test_the_captures_command_writes_mounted_and_handheld_recordings(tmp_path):
     travelled = np.linalg.norm(handheld.camera(0, 29).position - handheld.camera(0, 0).position)
     assert travelled > 0.1
     assert (handheld.mask.any(axis=(2, 3))).mean() > 0.9  # the person stays in view while the camera moves
+
+
+def test_the_sight_corridor_has_the_distance_of_its_geometry():
+    from h4d.data.captures import sight_distance
+
+    camera, path = np.array([[0.0, 0.0]]), np.array([[3.0, 0.0], [3.0, 0.0]])
+    points = np.array([[1.5, 0.0], [0.0, 1.0], [-1.0, 0.0], [4.0, 0.0], [1.5, 2.0]])
+    gap = sight_distance(points, camera, path, body_radius=0.3, camera_radius=0.6)
+    # halfway: 0.45 m inside (the corridor narrows from 0.6 m at the camera to 0.3 m at the body);
+    # beside or behind the camera 1 m off: 0.4 m outside; 1 m behind the body: 0.7 m outside
+    np.testing.assert_allclose(gap[:4], [-0.45, 0.4, 0.4, 0.7], atol=1e-9)
+    assert 1.5 < gap[4] < 2.0 - 0.45 + 1e-9  # 2 m beside the middle: nearest where the corridor is wider
+
+
+@pytest.mark.parametrize("seed", [0, 20])
+def test_the_furniture_never_stands_between_a_camera_and_the_person(seed):
+    """Seeds 0 and 20 put a box in front of a camera before the rule (the person's legs, or
+    more, hidden): every pixel that sees the person alone still sees it in the room, from
+    mounted and handheld cameras alike, and the room still has its boxes."""
+    from h4d.data.captures import SENSORS, make_room, render_recording
+    from h4d.geometry.depth import render_depth_faces
+
+    world, faces = _walker()
+    near, far = SENSORS["azure-nfov"][3:]
+    for views, handheld in ((2, False), (1, True), (1, False)):
+        config = CaptureConfig(views=views, handheld=handheld, size_scale=0.15, noise=False, flying_pixels=0, dropout=0)
+        capture = render_recording(world, faces, config, seed=seed)
+        for c in range(views):
+            for t in range(len(world)):
+                depth, face = render_depth_faces(world[t], faces, capture.camera(c, t))
+                alone = (face >= 0) & (depth >= near) & (depth <= far)
+                assert capture.mask[c, t][alone].mean() > 0.99, (views, handheld, c, t)
+    room_faces = make_room(world, np.random.default_rng(seed), [cam.position for cam in capture.cameras])[1]
+    assert (len(room_faces) - 12 * 4) // 12 >= 2  # the floor, three walls, and at least two boxes

@@ -1,7 +1,7 @@
 """Depth recordings of a moving person, as sensors give them, and reading them back.
 
     cameras = capture_cameras(world_vertices, CaptureConfig(views=4), rng)
-    room = make_room(world_vertices, rng)                       # floor, walls, furniture: (V, 3), (F, 3)
+    room = make_room(world_vertices, rng, [c.position for c in cameras])  # floor, walls, furniture: (V, 3), (F, 3)
     depth, person = render_capture_frame(vertices_t, faces, room, camera, config, rng)
     write_capture(folder, depths, masks, cameras, fps=30, source={...})
     capture = read_capture(folder)                              # Capture: depth (C, T, H, W) m, cameras
@@ -19,15 +19,16 @@ The layout is what a user's recording looks like once exported from the sensor S
                                          captures only: the ground truth of the segmentation)
 
 Rendering (`h4d data captures`) puts a stored window's clothed person into a room (a floor
-at the person's lowest point, walls, boxes away from the person's path), sees it with 1-4
-depth cameras (Kinect v2 512 x 424 or Azure Kinect NFOV 640 x 576 intrinsics, mounted 0.8-2 m
-high at 2.2-3.2 m; nothing measured outside the sensor's range: 0.5-4.5 m, 0.5-3.86 m), then adds
-what sensors add: axial noise growing with the square of the depth (1.2 mm + 1.9 mm
-(z - 0.4 m)^2, the Kinect model of Nguyen et al. 2012, at most 17 mm), flying pixels
-at silhouette edges (a depth between the foreground and the background), dropped pixels, and
-millimetre quantisation. `handheld` cameras move: an operator stepping sideways along an arc
-(up to 0.5 m over the window), the gait's vertical bob, hand tremor and aim jitter, every
-frame's pose in `cameras.json`. Seeded: the same window and seed give the same recording.
+at the person's lowest point, walls, boxes away from the person's path and out of every
+camera's view of the person), sees it with 1-4 depth cameras (Kinect v2 512 x 424 or Azure
+Kinect NFOV 640 x 576 intrinsics, mounted 0.8-2 m high at 2.2-3.2 m; nothing measured
+outside the sensor's range: 0.5-4.5 m, 0.5-3.86 m), then adds what sensors add: axial noise
+growing with the square of the depth (1.2 mm + 1.9 mm (z - 0.4 m)^2, the Kinect model of
+Nguyen et al. 2012, at most 17 mm), flying pixels at silhouette edges (a depth between the
+foreground and the background), dropped pixels, and millimetre quantisation. `handheld`
+cameras move: an operator stepping sideways along an arc (up to 0.5 m over the window), the
+gait's vertical bob, hand tremor and aim jitter, every frame's pose in `cameras.json`.
+Seeded: the same window and seed give the same recording.
 """
 
 from __future__ import annotations
@@ -103,11 +104,38 @@ def _box(low, high) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(box.vertices), np.asarray(box.faces)
 
 
-def make_room(world_vertices: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+# how far a handheld camera may leave its start (`handheld_paths`: at most 0.5 m of arc, bob, tremor)
+CAMERA_CLEARANCE_M = 0.6
+
+
+def sight_distance(
+    points: np.ndarray, cameras: np.ndarray, path: np.ndarray, body_radius: float, camera_radius: float
+) -> np.ndarray:
+    """points (K, 2) on the floor -> (K,) how far each lies outside every camera's view of the
+    person, in metres (negative: inside it). A camera at (C, 2) `cameras` sees the body of
+    each frame (centre (T, 2) `path`, radius `body_radius`) through a corridor that widens from
+    `camera_radius` at the camera (where it may stand) to the body's radius at the body."""
+    u = np.linspace(0.0, 1.0, 21)[:, None, None, None]  # (U, 1, 1, 1) along the sight line
+    start, end = cameras[None, :, None], path[None, None]  # (1, C, 1, 2), (1, 1, T, 2)
+    line = start + u * (end - start)  # (U, C, T, 2)
+    width = camera_radius * (1 - u[..., 0]) + body_radius * u[..., 0]  # (U, 1, 1)
+    gap = np.linalg.norm(points[:, None, None, None] - line[None], axis=-1) - width[None]  # (K, U, C, T)
+    return gap.reshape(len(points), -1).min(1)
+
+
+def make_room(
+    world_vertices: np.ndarray, rng: np.random.Generator, cameras: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """A room around the person of (T, V, 3) world meshes (Y up): a floor at their lowest
-    point, three walls 3.8-4.5 m from the path's centre, 2-3 boxes at least 1.2 m from the path."""
+    point, three walls 3.8-4.5 m from the path's centre, 2-3 boxes at least 1.2 m from the path
+    and, with the (C, 3) world `cameras` given, none between a camera (or where a handheld one
+    may walk) and the person: people set up a depth camera where it sees the person, so the
+    furniture is background, never an occluder (`sight_distance`)."""
     low = world_vertices.reshape(-1, 3).min(0)
     path = world_vertices.mean(1)[:, [0, 2]]  # (T, 2) the body's centre over the floor
+    flat = world_vertices[..., [0, 2]] - path[:, None]
+    body_radius = float(np.linalg.norm(flat, axis=-1).max())  # the widest the person reaches over the floor
+    seen_from = None if cameras is None else np.asarray(cameras, np.float64).reshape(-1, 3)[:, [0, 2]]
     centre = path.mean(0)
     floor_y = float(low[1])
     parts = [_box((centre[0] - 6, floor_y - 0.1, centre[1] - 6), (centre[0] + 6, floor_y, centre[1] + 6))]
@@ -129,7 +157,10 @@ def make_room(world_vertices: np.ndarray, rng: np.random.Generator) -> tuple[np.
         size = rng.uniform([0.3, 0.4, 0.3], [1.0, 1.1, 0.8])
         angle, radius = rng.uniform(0, 2 * np.pi), rng.uniform(1.6, 3.2)
         xz = centre + radius * np.array([np.cos(angle), np.sin(angle)])
-        if np.linalg.norm(path - xz, axis=1).min() < 1.2 + 0.5 * np.linalg.norm(size[[0, 2]]):
+        half = 0.5 * np.linalg.norm(size[[0, 2]])  # the box's footprint, as a disc
+        if np.linalg.norm(path - xz, axis=1).min() < 1.2 + half:
+            continue
+        if cameras is not None and sight_distance(xz[None], seen_from, path, body_radius, CAMERA_CLEARANCE_M)[0] < half:
             continue
         parts.append(
             _box(
@@ -480,7 +511,7 @@ def render_recording(
         raise InputError(f"render_window needs finite (T, V, 3) vertices, got {world_vertices.shape}")
     rng = np.random.default_rng(seed)
     cameras = capture_cameras(world_vertices, config, rng)
-    room = make_room(world_vertices, rng) if config.room else None
+    room = make_room(world_vertices, rng, np.array([c.position for c in cameras])) if config.room else None
     frames = len(world_vertices)
     paths = None
     if config.handheld:  # drawn after the room, so a mounted recording of the same seed is unchanged
