@@ -282,6 +282,42 @@ def test_a_limb_split_off_by_a_gap_is_kept_with_the_body():
     assert _precision_recall(touched.masks, truths)[1] > 0.97
 
 
+def test_a_still_leg_split_off_by_a_hidden_knee_is_kept():
+    """The leg a person stands on does not move; where its knee is hidden (two frames in three:
+    one camera's occlusion does this) the shin is a still component 25 cm below the body. It
+    belongs to the person's object over time, is small and close, so it is kept in every frame;
+    a still stool as close that the person never touches is not."""
+    rng = np.random.default_rng(15)
+    floor = _grid((-3, 0, -3), (3, 0, 3), 0.05, rng, 0.003)
+    stool = _cube((0.35, 0.0, 0.1), (0.6, 0.45, 0.35), 0.025, rng)
+
+    def limb(x, z, low, high, radius, n):
+        angle, height = rng.uniform(0, 2 * np.pi, n), rng.uniform(low, high, n)
+        return np.stack([x + radius * np.cos(angle), height, z + radius * np.sin(angle)], 1)
+
+    shin = limb(-0.08, 0.2, 0.06, 0.3, 0.06, 600)
+    scenes, truths, shin_at = [], [], []
+    for t in range(20):
+        torso = _person((0.0, 0.0, 0.2), rng, n=3000)
+        torso = torso[torso[:, 1] > 0.55]
+        reach = rng.uniform(0.18, 0.8, 800)
+        arm = np.stack(
+            [reach, 1.4 + 0.15 * np.sin(t / 2) + 0.02 * rng.normal(size=800), 0.2 + 0.02 * rng.normal(size=800)], 1
+        )
+        knee = limb(-0.08, 0.2, 0.3, 0.55, 0.07, 400) if t % 3 == 0 else np.zeros((0, 3))
+        still = np.concatenate([floor, stool]) + rng.normal(0, 0.002, (len(floor) + len(stool), 3))
+        person = np.concatenate([torso, arm, knee, shin + rng.normal(0, 0.002, shin.shape)])
+        scenes.append(np.concatenate([still, person]))
+        truths.append(np.arange(len(scenes[-1])) >= len(still))
+        shin_at.append(np.arange(len(scenes[-1]) - len(shin), len(scenes[-1])))
+    result = segment_person(scenes)
+    for t, (mask, shin_ids) in enumerate(zip(result.masks, shin_at)):
+        assert mask[shin_ids].mean() > 0.95, (t, mask[shin_ids].mean())
+        assert not mask[len(floor) : len(floor) + len(stool)].any(), t
+    precision, recall = _precision_recall(result.masks, truths)
+    assert precision > 0.99 and recall > 0.97, (precision, recall)
+
+
 def test_tiny_and_sparse_recordings():
     """A handful of points per frame is segmented without failing (a plane needs three points
     in the frame that holds it), and a sparse floor (30 points over 2 x 2 m per frame: no two in

@@ -27,9 +27,10 @@ A recording of a person holds the room too. The steps, each one robust on its ow
    person is dropped; with nothing moving, the largest object is kept. In each frame its
    component linked to the neighbouring frame's choice is kept: the most moving of those at
    least a quarter of that choice's size (not a few stray pixels beside the silhouette; with
-   none, the person is out of view in that frame), with the moving pieces a gap split off it
-   (an arm whose shoulder is hidden); inside `bbox` (when given) only components that reach
-   into it count.
+   none, the person is out of view in that frame), with the pieces a gap split off it (an arm
+   whose shoulder is hidden, a shin whose knee is): linked to what was kept in the neighbouring
+   frame and moving, or, moving or still, of the person's object over time, smaller than half
+   the body and within `piece_gap_m` of it (the leg the person stands on, its knee hidden); inside `bbox` (when given) only components that reach into it count.
    A background-only recording (`background`), when there is one, is removed first (voxels it
    occupies, grown by one).
 3. **Outliers.** Points of the person with fewer than `min_neighbours` others within
@@ -64,6 +65,7 @@ class SegmentConfig:
     max_planes: int = 6
     voxel_m: float = 0.05
     static_fraction: float = 0.8  # occupied in at least this share of the frames = does not move
+    piece_gap_m: float = 0.5  # a still piece split off the person this close (and small) is the person's
     min_neighbours: int = 3
     radius_m: float = 0.04
     floor_gap_m: float = 0.25  # the person's lowest point is at most this far above the floor
@@ -78,6 +80,7 @@ class SegmentConfig:
             "voxel_m": self.voxel_m,
             "radius_m": self.radius_m,
             "floor_gap_m": self.floor_gap_m,
+            "piece_gap_m": self.piece_gap_m,
         }
         bad = [name for name, value in positive.items() if not (np.isfinite(value) and value > 0)]
         if bad:
@@ -375,7 +378,7 @@ def _follow_person(frames: list[np.ndarray], parts: list[tuple], config: Segment
     points over the whole recording (so a person who stands still for a while is still the one
     who moved), else the largest. In each frame its component linked to the neighbouring frame's
     choice is kept (the most moving, then the largest, where several are), starting from the
-    frame where it moves most, with the moving pieces a gap split off it."""
+    frame where it moves most, with the pieces a gap split off it (moving, or close by)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
@@ -423,14 +426,15 @@ def _follow_person(frames: list[np.ndarray], parts: list[tuple], config: Segment
         if not len(candidates):  # only crumbs of what the neighbour kept: the person is hidden here
             continue
         chosen[t] = int(candidates[order[candidates].argmax()])
-        # with it, the pieces a limb's gap split off: linked to what was kept beside, and mostly moving
-        # (a still box the person touched once is not carried along)
+        # with it, the pieces a limb's gap split off that move: linked to what was kept beside
         pieces = [
             int(k)
             for k in members
             if k != chosen[t] and score[k] >= 0.5 * size[k] and any((j, k) in linked for j in kept.get(near, []))
         ]
         kept[t] = [chosen[t]] + pieces
+    for t in kept:  # and the close ones, still (the leg the person stands on, its knee hidden) or not
+        kept[t] += _nearby_pieces(frames[t], parts[t], offsets[t], member, size, kept[t], config)
     masks = [np.zeros(len(frame), dtype=bool) for frame in frames]
     for t, nodes_t in kept.items():
         index, labels = parts[t][0], parts[t][1]
@@ -438,6 +442,35 @@ def _follow_person(frames: list[np.ndarray], parts: list[tuple], config: Segment
         keep = keep[~_outliers(frames[t][keep], config.radius_m, config.min_neighbours)]
         masks[t][keep] = True
     return masks
+
+
+def _nearby_pieces(
+    points: np.ndarray,
+    part: tuple,
+    offset: int,
+    member: np.ndarray,
+    size: np.ndarray,
+    kept: list[int],
+    config: SegmentConfig,
+) -> list[int]:
+    """The graph nodes of one frame's other pieces of the person's track, moving or still: at
+    most half the size of the body kept (`kept[0]`) and within `piece_gap_m` of it. Only pieces
+    of the track qualify (linked over time to the person's component: a piece of it split off
+    by a gap); a still box the person touched once is larger, or left behind once they step away."""
+    from scipy.spatial import cKDTree
+
+    index, labels = part[0], part[1]
+    nodes = offset + np.flatnonzero(member[offset : offset + len(part[2])])
+    small = [int(k) for k in nodes if k not in kept and 0 < size[k] <= 0.5 * size[kept[0]]]
+    if not small:
+        return []
+    body = cKDTree(points[index[labels == kept[0] - offset]])
+    found = []
+    for k in small:
+        gap, _ = body.query(points[index[labels == k - offset]], distance_upper_bound=config.piece_gap_m)
+        if np.isfinite(gap).any():
+            found.append(k)
+    return found
 
 
 def _floor(
