@@ -318,6 +318,26 @@ def test_a_still_leg_split_off_by_a_hidden_knee_is_kept():
     assert precision > 0.99 and recall > 0.97, (precision, recall)
 
 
+def test_the_crumbs_left_where_the_person_is_hidden_are_not_the_person():
+    """The person is out of view for two frames but for a few pixels (a hand at the image's
+    edge): those crumbs are not the person, and the frames beside them still find the whole
+    person on both sides of the gap."""
+    rng = np.random.default_rng(16)
+    floor = _grid((-3, 0, -3), (3, 0, 3), 0.05, rng, 0.003)
+    scenes, truths = [], []
+    for t in range(8):
+        person = _person((-0.6 + 0.06 * t, 0.0, 0.2), rng)
+        person = person[person[:, 1] > 0.06]
+        if t in (3, 4):
+            person = person[np.argsort(person[:, 1])[-6:]]  # six points of the crown
+        scenes.append(np.concatenate([floor + rng.normal(0, 0.002, floor.shape), person]))
+        truths.append(np.arange(len(scenes[-1])) >= len(floor))
+    result = segment_person(scenes, SegmentConfig(min_neighbours=1))
+    assert result.stats["empty_frames"] == [3, 4]
+    for t in (0, 1, 2, 5, 6, 7):
+        assert result.masks[t][truths[t]].mean() > 0.97, t
+
+
 def test_tiny_and_sparse_recordings():
     """A handful of points per frame is segmented without failing (a plane needs three points
     in the frame that holds it), and a sparse floor (30 points over 2 x 2 m per frame: no two in

@@ -417,7 +417,9 @@ def _follow_person(frames: list[np.ndarray], parts: list[tuple], config: Segment
         members = offsets[t] + np.flatnonzero(member[offsets[t] : offsets[t + 1]])
         if not len(members):
             continue
-        candidates, reference = members, size[members].max()
+        # (the size to compare with: the last choice on the way here, also across frames where
+        # the person was hidden, so that the crumbs left in such a frame are not taken for them)
+        candidates, reference = members, size[chosen[min(chosen, key=lambda f: abs(f - t))]]
         if near in chosen:
             follows = np.asarray([k for k in members if (chosen[near], k) in linked], np.int64)
             candidates = follows if len(follows) else members
