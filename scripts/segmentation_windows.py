@@ -63,6 +63,7 @@ def main(argv: list[str] | None = None) -> int:
             )
             print(
                 f"{split} {index:3d}  precision {scores['precision']:.3f}  recall {scores['recall']:.3f}  "
+                f"worst frame's recall {scores['frame_recall_min']:.3f}  "
                 f"planes {segmentation.stats['planes']}  empty frames {segmentation.stats['empty_frames']}",
                 flush=True,
             )
@@ -70,10 +71,12 @@ def main(argv: list[str] | None = None) -> int:
             "windows": rows,
             "min_precision": min(r["precision"] for r in rows),
             "min_recall": min(r["recall"] for r in rows),
+            "min_frame_recall": min(r["frame_recall_min"] for r in rows),
         }
         print(
             f"{split}: lowest precision {report['splits'][split]['min_precision']:.3f}, "
-            f"lowest recall {report['splits'][split]['min_recall']:.3f}"
+            f"lowest recall {report['splits'][split]['min_recall']:.3f}, "
+            f"lowest recall of one frame {report['splits'][split]['min_frame_recall']:.3f}"
         )
     if args.out:
         write_json_atomic(args.out, report)

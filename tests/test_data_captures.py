@@ -239,3 +239,18 @@ def test_the_furniture_never_stands_between_a_camera_and_the_person(seed):
                 assert capture.mask[c, t][alone].mean() > 0.99, (views, handheld, c, t)
     room_faces = make_room(world, np.random.default_rng(seed), [cam.position for cam in capture.cameras])[1]
     assert (len(room_faces) - 12 * 4) // 12 >= 2  # the floor, three walls, and at least two boxes
+
+
+def test_segmentation_scores_count_points_and_the_worst_frame():
+    """Two frames of a 2 x 3 image: frame 0's person (3 pixels) kept whole with one background
+    pixel, frame 1's (2 pixels) half kept: precision 4 / 5, recall 4 / 5, worst frame 1 / 2."""
+    from h4d.data.captures import Capture, segmentation_scores
+
+    mask = np.zeros((1, 2, 2, 3), bool)
+    mask[0, 0, 0, :] = True
+    mask[0, 1, 1, :2] = True
+    capture = Capture(depth=np.ones((1, 2, 2, 3), np.float32), cameras=[], fps=30.0, names=["c"], mask=mask)
+    pixels = [np.arange(6), np.arange(6)]  # every pixel back-projected, in image order
+    kept = [np.array([1, 1, 1, 1, 0, 0], bool), np.array([0, 0, 0, 1, 0, 0], bool)]
+    scores = segmentation_scores(capture, pixels, kept)
+    assert scores == pytest.approx({"precision": 4 / 5, "recall": 4 / 5, "frame_recall_min": 0.5})

@@ -473,14 +473,18 @@ def capture_points(
 
 def segmentation_scores(capture: Capture, pixels: list[np.ndarray], masks: list[np.ndarray]) -> dict[str, float]:
     """Person-point precision and recall of per-frame kept-point `masks` (over the points of
-    `capture_points`, whose flat pixel ids are `pixels`) against the capture's rendered masks."""
+    `capture_points`, whose flat pixel ids are `pixels`) against the capture's rendered masks,
+    and the lowest recall of a frame that sees the person (`frame_recall_min`: a limb lost in a
+    few frames costs the bodies there far more than the window's recall shows)."""
     if capture.mask is None:
         raise InputError("the capture has no person masks to score against (rendered captures have them)")
     truth = [capture.mask[:, t].reshape(-1)[pixels[t]] for t in range(len(pixels))]
-    right = sum(int((m & g).sum()) for m, g in zip(masks, truth))
+    hits = [int((m & g).sum()) for m, g in zip(masks, truth)]
+    frame_recall = [h / int(g.sum()) for h, g in zip(hits, truth) if g.any()]
     return {
-        "precision": right / max(1, sum(int(m.sum()) for m in masks)),
-        "recall": right / max(1, sum(int(g.sum()) for g in truth)),
+        "precision": sum(hits) / max(1, sum(int(m.sum()) for m in masks)),
+        "recall": sum(hits) / max(1, sum(int(g.sum()) for g in truth)),
+        "frame_recall_min": min(frame_recall, default=1.0),
     }
 
 

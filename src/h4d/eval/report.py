@@ -178,7 +178,12 @@ def markdown(results: dict) -> str:
                 "",
                 _table(
                     {k: v for k, v in tasks["captures"].items() if isinstance(v, dict)},
-                    [("precision", "precision"), ("recall", "recall"), ("segment s / frame", "segment_s_per_frame")]
+                    [
+                        ("precision", "precision"),
+                        ("recall", "recall"),
+                        ("worst frame's recall", "frame_recall_min"),  # mean over windows of each one's lowest
+                        ("segment s / frame", "segment_s_per_frame"),
+                    ]
                     + BODY
                     + [
                         ("IoU", "iou"),
