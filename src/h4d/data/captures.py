@@ -127,7 +127,7 @@ def make_room(
     world_vertices: np.ndarray, rng: np.random.Generator, cameras: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """A room around the person of (T, V, 3) world meshes (Y up): a floor at their lowest
-    point, three walls 3.8-4.5 m from the path's centre, 2-3 boxes at least 1.2 m from the path
+    point, three walls 3.8-4.5 m from the path's centre, up to 3 boxes at least 1.2 m from the path
     and, with the (C, 3) world `cameras` given, none between a camera (or where a handheld one
     may walk) and the person: people set up a depth camera where it sees the person, so the
     furniture is background, never an occluder (`sight_distance`)."""
