@@ -49,6 +49,13 @@ def _scene(frames=10, seed=0, tilt=None):
     return scenes, truths
 
 
+def _on_floor(floor, person, rng):
+    """One frame: the floor (with fresh sensor noise) and the person's points after it, and the
+    truth mask (N,) of the person's."""
+    points = np.concatenate([floor + rng.normal(0, 0.002, floor.shape), person])
+    return points, np.arange(len(points)) >= len(floor)
+
+
 def _precision_recall(masks, truths):
     tp = sum(int((m & t).sum()) for m, t in zip(masks, truths))
     return tp / max(1, sum(int(m.sum()) for m in masks)), tp / sum(int(t.sum()) for t in truths)
@@ -206,8 +213,9 @@ def test_a_narrow_floor_under_the_scene_is_removed_but_a_plane_through_the_perso
     for t in range(10):
         person = _person((-0.8 + 0.12 * t, 0.0, 0.2), rng)
         person = person[person[:, 1] > 0.06]
-        scenes.append(np.concatenate([floor + rng.normal(0, 0.002, floor.shape), person]))
-        truths.append(np.arange(len(scenes[-1])) >= len(floor))
+        points, truth = _on_floor(floor, person, rng)
+        scenes.append(points)
+        truths.append(truth)
     result = segment_person(scenes)
     precision, recall = _precision_recall(result.masks, truths)
     assert precision > 0.99 and recall > 0.97, (precision, recall)
@@ -330,8 +338,9 @@ def test_the_crumbs_left_where_the_person_is_hidden_are_not_the_person():
         person = person[person[:, 1] > 0.06]
         if t in (3, 4):
             person = person[np.argsort(person[:, 1])[-6:]]  # six points of the crown
-        scenes.append(np.concatenate([floor + rng.normal(0, 0.002, floor.shape), person]))
-        truths.append(np.arange(len(scenes[-1])) >= len(floor))
+        points, truth = _on_floor(floor, person, rng)
+        scenes.append(points)
+        truths.append(truth)
     result = segment_person(scenes, SegmentConfig(min_neighbours=1))
     assert result.stats["empty_frames"] == [3, 4]
     for t in (0, 1, 2, 5, 6, 7):

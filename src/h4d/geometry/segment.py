@@ -28,9 +28,10 @@ A recording of a person holds the room too. The steps, each one robust on its ow
    component linked to the neighbouring frame's choice is kept: the most moving of those at
    least a quarter of that choice's size (not a few stray pixels beside the silhouette; with
    none, the person is out of view in that frame), with the pieces a gap split off it (an arm
-   whose shoulder is hidden, a shin whose knee is): linked to what was kept in the neighbouring
-   frame and moving, or, moving or still, of the person's object over time, smaller than half
-   the body and within `piece_gap_m` of it (the leg the person stands on, its knee hidden); inside `bbox` (when given) only components that reach into it count.
+   whose shoulder is hidden, a shin whose knee is): those that move and touched what was kept
+   in the neighbouring frame, and those of the person's object over time, moving or still (the
+   leg the person stands on), at most half the body's size and within `piece_gap_m` of it.
+   Inside `bbox` (when given) only components that reach into it count.
    A background-only recording (`background`), when there is one, is removed first (voxels it
    occupies, grown by one).
 3. **Outliers.** Points of the person with fewer than `min_neighbours` others within
@@ -65,7 +66,7 @@ class SegmentConfig:
     max_planes: int = 6
     voxel_m: float = 0.05
     static_fraction: float = 0.8  # occupied in at least this share of the frames = does not move
-    piece_gap_m: float = 0.5  # a still piece split off the person this close (and small) is the person's
+    piece_gap_m: float = 0.5  # a piece of the person's object this close to the body (and small) is kept
     min_neighbours: int = 3
     radius_m: float = 0.04
     floor_gap_m: float = 0.25  # the person's lowest point is at most this far above the floor
@@ -467,12 +468,10 @@ def _nearby_pieces(
     if not small:
         return []
     body = cKDTree(points[index[labels == kept[0] - offset]])
-    found = []
-    for k in small:
-        gap, _ = body.query(points[index[labels == k - offset]], distance_upper_bound=config.piece_gap_m)
-        if np.isfinite(gap).any():
-            found.append(k)
-    return found
+    candidate = np.isin(labels, np.asarray(small) - offset)  # every small piece's points, one query
+    gap, _ = body.query(points[index[candidate]], distance_upper_bound=config.piece_gap_m)
+    near = np.unique(labels[candidate][np.isfinite(gap)])
+    return [int(k) + offset for k in near]
 
 
 def _floor(
